@@ -1,0 +1,31 @@
+//! # btf-core
+//!
+//! The pure-Rust core of the BTF renderer, with no GPU dependency, so another engine can depend
+//! on it alone: direction conventions ([`direction`]), hemisphere layouts and angular
+//! interpolation ([`layout`]), atlas indexing ([`atlas`]), tangent frames ([`frame`]), the
+//! reference CPU sampler every GPU path is checked against ([`sampler`]), tone mapping
+//! ([`tonemap`]), and materials in memory ([`material`]) and on disk ([`package`],
+//! [`utia_dir`], [`codec`]).
+//!
+//! Conventions in one place: the tangent frame has x = tangent, y = bitangent, z = normal;
+//! directions point away from the surface; spherical form is (polar from the normal, azimuth from
+//! the tangent counter-clockwise seen from above); texture uv has its origin at the bottom-left
+//! of an image.
+
+pub mod atlas;
+pub mod codec;
+pub mod direction;
+pub mod error;
+pub mod frame;
+pub mod layout;
+pub mod material;
+pub mod package;
+pub mod sampler;
+pub mod tonemap;
+pub mod utia_dir;
+
+pub use direction::{Dir, Spherical};
+pub use error::{BtfError, Problem};
+pub use layout::{AngularMethod, AngularWeights, Layout, LayoutSpec, UniformGrid};
+pub use material::{Btf, Encoding, LightSlice, MaterialInfo, SliceSource};
+pub use sampler::{AngularMode, HorizonPolicy, SampleOptions, SpatialFilter, sample};

@@ -1,0 +1,483 @@
+//! In-memory BTF materials: the light and view layouts, image size and channel encoding, and the
+//! light slices that are resident. A light slice holds every view image for one light direction.
+//!
+//! Slices are loaded **selectively** from a [`SliceSource`] (a package, a UTIA-style image
+//! directory, the generator): a caller asks for the light indices its scene needs and only those
+//! are read. Texel data stays in its storage encoding (8-bit sRGB, f16 or f32) and is decoded to
+//! linear RGB per fetch, as a GPU's texture unit does.
+
+use crate::error::{BtfError, Problem};
+use crate::layout::{Layout, LayoutSpec};
+use crate::tonemap::{linear_to_srgb8, srgb8_to_linear_table};
+use half::f16;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// The largest image side accepted (anything larger is treated as corrupt metadata).
+pub const MAX_IMAGE_SIZE: u32 = 8192;
+
+/// How texel values are stored.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Encoding {
+    /// 8-bit sRGB-encoded RGB (PNG on disk).
+    Srgb8,
+    /// Linear RGB in IEEE half floats (OpenEXR on disk). Values above 65504 saturate there.
+    LinearF16,
+    /// Linear RGB in 32-bit floats (OpenEXR on disk).
+    LinearF32,
+}
+
+impl Encoding {
+    /// Bytes per colour channel.
+    pub fn bytes_per_channel(self) -> usize {
+        match self {
+            Encoding::Srgb8 => 1,
+            Encoding::LinearF16 => 2,
+            Encoding::LinearF32 => 4,
+        }
+    }
+}
+
+impl fmt::Display for Encoding {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Encoding::Srgb8 => "srgb8",
+            Encoding::LinearF16 => "linear_f16",
+            Encoding::LinearF32 => "linear_f32",
+        })
+    }
+}
+
+impl std::str::FromStr for Encoding {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "srgb8" => Ok(Encoding::Srgb8),
+            "linear_f16" | "f16" => Ok(Encoding::LinearF16),
+            "linear_f32" | "f32" => Ok(Encoding::LinearF32),
+            _ => Err(format!(
+                "unknown encoding '{s}': expected srgb8, linear_f16 or linear_f32"
+            )),
+        }
+    }
+}
+
+/// What a material is, without its texels.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MaterialInfo {
+    /// A human-readable name.
+    pub name: String,
+    /// Layout of the light directions (one slice each).
+    pub light_layout: LayoutSpec,
+    /// Layout of the view directions (one image per slice each).
+    pub view_layout: LayoutSpec,
+    /// Width of every image, pixels.
+    pub image_width: u32,
+    /// Height of every image, pixels.
+    pub image_height: u32,
+    /// Texel encoding.
+    pub encoding: Encoding,
+}
+
+impl MaterialInfo {
+    /// Checks the image size against [`MAX_IMAGE_SIZE`].
+    pub fn check_dimensions(&self) -> Result<(), Problem> {
+        let ok = |s: u32| (1..=MAX_IMAGE_SIZE).contains(&s);
+        if ok(self.image_width) && ok(self.image_height) {
+            Ok(())
+        } else {
+            Err(Problem::AbsurdDimensions {
+                width: self.image_width,
+                height: self.image_height,
+            })
+        }
+    }
+}
+
+/// Texel storage of one light slice: `[view][row_from_top][column][rgb]`.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SliceData {
+    /// sRGB-encoded bytes.
+    Srgb8(Vec<u8>),
+    /// Linear half floats.
+    LinearF16(Vec<f16>),
+    /// Linear floats.
+    LinearF32(Vec<f32>),
+}
+
+impl SliceData {
+    /// Zeroed storage of `len` channels in `encoding`.
+    pub fn zeroed(encoding: Encoding, len: usize) -> SliceData {
+        match encoding {
+            Encoding::Srgb8 => SliceData::Srgb8(vec![0; len]),
+            Encoding::LinearF16 => SliceData::LinearF16(vec![f16::ZERO; len]),
+            Encoding::LinearF32 => SliceData::LinearF32(vec![0.0; len]),
+        }
+    }
+
+    /// The encoding.
+    pub fn encoding(&self) -> Encoding {
+        match self {
+            SliceData::Srgb8(_) => Encoding::Srgb8,
+            SliceData::LinearF16(_) => Encoding::LinearF16,
+            SliceData::LinearF32(_) => Encoding::LinearF32,
+        }
+    }
+
+    /// Number of channel values.
+    pub fn len(&self) -> usize {
+        match self {
+            SliceData::Srgb8(d) => d.len(),
+            SliceData::LinearF16(d) => d.len(),
+            SliceData::LinearF32(d) => d.len(),
+        }
+    }
+
+    /// True when empty.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Linear value of channel `i`.
+    #[inline]
+    pub fn linear(&self, i: usize) -> f32 {
+        match self {
+            SliceData::Srgb8(d) => srgb8_to_linear_table()[d[i] as usize],
+            SliceData::LinearF16(d) => d[i].to_f32(),
+            SliceData::LinearF32(d) => d[i],
+        }
+    }
+
+    /// Stores linear `value` in channel `i`, encoding it (sRGB rounding, f16 saturating at
+    /// ±65504 instead of overflowing to infinity; NaN stores 0).
+    pub fn set_linear(&mut self, i: usize, value: f32) {
+        let value = if value.is_nan() { 0.0 } else { value };
+        match self {
+            SliceData::Srgb8(d) => d[i] = linear_to_srgb8(value),
+            SliceData::LinearF16(d) => d[i] = f16::from_f32(value.clamp(-65504.0, 65504.0)),
+            SliceData::LinearF32(d) => d[i] = value,
+        }
+    }
+}
+
+/// Every view image for one light direction.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LightSlice {
+    views: u32,
+    width: u32,
+    height: u32,
+    data: SliceData,
+}
+
+impl LightSlice {
+    /// A slice of `views` black images.
+    pub fn zeroed(encoding: Encoding, views: u32, width: u32, height: u32) -> LightSlice {
+        let len = views as usize * width as usize * height as usize * 3;
+        LightSlice {
+            views,
+            width,
+            height,
+            data: SliceData::zeroed(encoding, len),
+        }
+    }
+
+    /// Wraps existing texel data, checking its length.
+    pub fn from_data(
+        data: SliceData,
+        views: u32,
+        width: u32,
+        height: u32,
+    ) -> Result<LightSlice, BtfError> {
+        let expected = views as usize * width as usize * height as usize * 3;
+        if data.len() != expected {
+            return Err(BtfError::Mismatch(format!(
+                "slice data has {} values, {views} views of {width}x{height} RGB need {expected}",
+                data.len()
+            )));
+        }
+        Ok(LightSlice {
+            views,
+            width,
+            height,
+            data,
+        })
+    }
+
+    /// Number of view images.
+    pub fn views(&self) -> u32 {
+        self.views
+    }
+
+    /// Image width.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Image height.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// The texel storage.
+    pub fn data(&self) -> &SliceData {
+        &self.data
+    }
+
+    /// Mutable texel storage.
+    pub fn data_mut(&mut self) -> &mut SliceData {
+        &mut self.data
+    }
+
+    /// Index of the red channel of texel `(column, row_from_top)` of view `view`.
+    #[inline]
+    pub fn offset(&self, view: u32, column: u32, row_from_top: u32) -> usize {
+        ((view as usize * self.height as usize + row_from_top as usize) * self.width as usize
+            + column as usize)
+            * 3
+    }
+
+    /// Linear RGB of a texel.
+    #[inline]
+    pub fn texel(&self, view: u32, column: u32, row_from_top: u32) -> [f32; 3] {
+        let o = self.offset(view, column, row_from_top);
+        [
+            self.data.linear(o),
+            self.data.linear(o + 1),
+            self.data.linear(o + 2),
+        ]
+    }
+
+    /// Stores linear RGB in a texel (encoding it).
+    pub fn set_texel(&mut self, view: u32, column: u32, row_from_top: u32, rgb: [f32; 3]) {
+        let o = self.offset(view, column, row_from_top);
+        for (c, v) in rgb.into_iter().enumerate() {
+            self.data.set_linear(o + c, v);
+        }
+    }
+
+    /// Bytes of texel data.
+    pub fn byte_len(&self) -> usize {
+        self.data.len() * self.data.encoding().bytes_per_channel()
+    }
+
+    /// Smallest and largest linear channel value.
+    pub fn value_range(&self) -> (f32, f32) {
+        (0..self.data.len()).fold((f32::MAX, f32::MIN), |(lo, hi), i| {
+            let v = self.data.linear(i);
+            (lo.min(v), hi.max(v))
+        })
+    }
+}
+
+/// Something that can produce light slices on demand.
+pub trait SliceSource {
+    /// The material's description.
+    fn info(&self) -> &MaterialInfo;
+    /// Reads (or computes) the slice of light `light`.
+    fn load_slice(&self, light: u32) -> Result<LightSlice, BtfError>;
+}
+
+/// A BTF in memory, with some (or all) of its light slices resident.
+#[derive(Clone, Debug)]
+pub struct Btf {
+    info: MaterialInfo,
+    light_layout: Layout,
+    view_layout: Layout,
+    slices: Vec<Option<LightSlice>>,
+}
+
+impl Btf {
+    /// A material with no slices resident yet.
+    pub fn new(info: MaterialInfo) -> Result<Btf, BtfError> {
+        let name = || std::path::PathBuf::from(&info.name);
+        let light_layout = Layout::new(info.light_layout.clone())
+            .map_err(|e| BtfError::bad(name(), Problem::Layout(e)))?;
+        let view_layout = Layout::new(info.view_layout.clone())
+            .map_err(|e| BtfError::bad(name(), Problem::Layout(e)))?;
+        info.check_dimensions()
+            .map_err(|p| BtfError::bad(name(), p))?;
+        let slices = vec![None; light_layout.len()];
+        Ok(Btf {
+            info,
+            light_layout,
+            view_layout,
+            slices,
+        })
+    }
+
+    /// Loads the given light slices from `source` (and nothing else).
+    pub fn from_source(source: &dyn SliceSource, lights: &[u32]) -> Result<Btf, BtfError> {
+        let mut btf = Btf::new(source.info().clone())?;
+        btf.load_lights(source, lights)?;
+        Ok(btf)
+    }
+
+    /// Loads the given slices that are not resident yet.
+    pub fn load_lights(
+        &mut self,
+        source: &dyn SliceSource,
+        lights: &[u32],
+    ) -> Result<(), BtfError> {
+        for &light in lights {
+            self.check_light(light)?;
+            if self.slices[light as usize].is_none() {
+                let slice = source.load_slice(light)?;
+                self.insert_slice(light, slice)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn check_light(&self, light: u32) -> Result<(), BtfError> {
+        if (light as usize) < self.slices.len() {
+            Ok(())
+        } else {
+            Err(BtfError::Mismatch(format!(
+                "light index {light} is outside the layout's {} directions",
+                self.slices.len()
+            )))
+        }
+    }
+
+    /// Makes `slice` resident for `light`, checking its shape and encoding.
+    pub fn insert_slice(&mut self, light: u32, slice: LightSlice) -> Result<(), BtfError> {
+        self.check_light(light)?;
+        let shape = (slice.views as usize, slice.width, slice.height);
+        let expected = (
+            self.view_layout.len(),
+            self.info.image_width,
+            self.info.image_height,
+        );
+        if shape != expected || slice.data.encoding() != self.info.encoding {
+            return Err(BtfError::Mismatch(format!(
+                "slice for light {light} is {shape:?} {}, the material needs {expected:?} {}",
+                slice.data.encoding(),
+                self.info.encoding
+            )));
+        }
+        self.slices[light as usize] = Some(slice);
+        Ok(())
+    }
+
+    /// Drops a resident slice (no-op when absent).
+    pub fn evict(&mut self, light: u32) {
+        if let Some(s) = self.slices.get_mut(light as usize) {
+            *s = None;
+        }
+    }
+
+    /// The resident slice of `light`, if any.
+    pub fn slice(&self, light: u32) -> Option<&LightSlice> {
+        self.slices.get(light as usize).and_then(Option::as_ref)
+    }
+
+    /// Indices of the resident slices, ascending.
+    pub fn resident_lights(&self) -> Vec<u32> {
+        (0..self.slices.len() as u32)
+            .filter(|&l| self.slices[l as usize].is_some())
+            .collect()
+    }
+
+    /// The description.
+    pub fn info(&self) -> &MaterialInfo {
+        &self.info
+    }
+
+    /// The light layout.
+    pub fn light_layout(&self) -> &Layout {
+        &self.light_layout
+    }
+
+    /// The view layout.
+    pub fn view_layout(&self) -> &Layout {
+        &self.view_layout
+    }
+
+    /// Bytes of one resident slice.
+    pub fn bytes_per_slice(&self) -> usize {
+        self.view_layout.len()
+            * self.info.image_width as usize
+            * self.info.image_height as usize
+            * 3
+            * self.info.encoding.bytes_per_channel()
+    }
+
+    /// Bytes of the whole material with every slice resident.
+    pub fn full_bytes(&self) -> usize {
+        self.bytes_per_slice() * self.light_layout.len()
+    }
+
+    /// Bytes of the resident slices.
+    pub fn resident_bytes(&self) -> usize {
+        self.slices.iter().flatten().map(LightSlice::byte_len).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn info(encoding: Encoding) -> MaterialInfo {
+        MaterialInfo {
+            name: "t".into(),
+            light_layout: LayoutSpec::Utia81,
+            view_layout: LayoutSpec::Utia81,
+            image_width: 4,
+            image_height: 2,
+            encoding,
+        }
+    }
+
+    #[test]
+    fn encodings_round_trip_and_saturate() {
+        let mut s = LightSlice::zeroed(Encoding::LinearF16, 1, 1, 1);
+        s.set_texel(0, 0, 0, [1e6, 1e-6, f32::NAN]);
+        let t = s.texel(0, 0, 0);
+        assert_eq!(t[0], 65504.0);
+        assert!((t[1] - 1e-6).abs() < 1e-7);
+        assert_eq!(t[2], 0.0);
+        let mut s = LightSlice::zeroed(Encoding::Srgb8, 1, 1, 1);
+        s.set_texel(0, 0, 0, [0.2158605, 2.0, -1.0]);
+        assert_eq!(s.data(), &SliceData::Srgb8(vec![128, 255, 0]));
+    }
+
+    #[test]
+    fn residency_accounting() {
+        let mut btf = Btf::new(info(Encoding::Srgb8)).unwrap();
+        assert_eq!(btf.bytes_per_slice(), 81 * 4 * 2 * 3);
+        assert_eq!(btf.full_bytes(), 81 * btf.bytes_per_slice());
+        assert_eq!(btf.resident_bytes(), 0);
+        btf.insert_slice(5, LightSlice::zeroed(Encoding::Srgb8, 81, 4, 2))
+            .unwrap();
+        assert_eq!(btf.resident_lights(), vec![5]);
+        assert_eq!(btf.resident_bytes(), btf.bytes_per_slice());
+        // Wrong shape, wrong encoding and out-of-range lights are refused.
+        assert!(
+            btf.insert_slice(6, LightSlice::zeroed(Encoding::Srgb8, 80, 4, 2))
+                .is_err()
+        );
+        assert!(
+            btf.insert_slice(6, LightSlice::zeroed(Encoding::LinearF32, 81, 4, 2))
+                .is_err()
+        );
+        assert!(
+            btf.insert_slice(81, LightSlice::zeroed(Encoding::Srgb8, 81, 4, 2))
+                .is_err()
+        );
+        btf.evict(5);
+        assert!(btf.resident_lights().is_empty());
+    }
+
+    #[test]
+    fn absurd_dimensions_are_refused() {
+        let mut i = info(Encoding::Srgb8);
+        i.image_width = 0;
+        assert!(matches!(
+            Btf::new(i.clone()).unwrap_err().problem(),
+            Some(Problem::AbsurdDimensions { .. })
+        ));
+        i.image_width = 1 << 20;
+        assert!(Btf::new(i).is_err());
+    }
+}

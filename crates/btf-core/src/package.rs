@@ -1,0 +1,525 @@
+//! Material packages on disk: a directory holding `material.json` and one atlas image per light
+//! slice (PNG for 8-bit sRGB, OpenEXR for linear half/float). Read selectively (only the slices
+//! asked for are opened), written atomically (into a hidden sibling directory that is renamed into
+//! place when complete, and removed if the writer is dropped unfinished).
+//!
+//! `material.json`, format version 1:
+//! ```json
+//! { "format_version": 1, "name": "fabric",
+//!   "light_layout": {"kind": "utia81"}, "view_layout": {"kind": "utia81"},
+//!   "image_width": 128, "image_height": 128, "encoding": "srgb8",
+//!   "atlas": {"columns": 9, "rows": 9, "cell_order": "bottom_left_row_major"},
+//!   "slices": [{"light": 0, "file": "light_000.png", "sha256": "…", "bytes": 123456}],
+//!   "value_range": {"min": 0.0, "max": 0.93} }
+//! ```
+//! `slices` may list a subset of the lights (a capture of only the lights a scene needs).
+
+use crate::atlas::AtlasGrid;
+use crate::codec::{RgbImage, decode_image, encode_image, file_extension};
+use crate::error::{BtfError, Problem};
+use crate::layout::Layout;
+use crate::material::{Btf, LightSlice, MaterialInfo, SliceData, SliceSource};
+use serde::{Deserialize, Serialize};
+use sha2::Digest;
+use std::path::{Component, Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU32, Ordering};
+
+/// The format version this code reads and writes.
+pub const FORMAT_VERSION: u32 = 1;
+/// The description file inside a package directory.
+pub const MANIFEST_FILE: &str = "material.json";
+/// The most cells per atlas side accepted.
+const MAX_ATLAS_CELLS_PER_SIDE: u32 = 1024;
+
+/// How atlas cells are ordered; only the thesis's order exists.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CellOrder {
+    /// Storage order from the bottom-left cell, left to right, then rows upward.
+    #[default]
+    BottomLeftRowMajor,
+}
+
+/// The atlas description in `material.json`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AtlasSpec {
+    /// Cells per row.
+    pub columns: u32,
+    /// Rows of cells.
+    pub rows: u32,
+    /// Cell order.
+    #[serde(default)]
+    pub cell_order: CellOrder,
+}
+
+/// One slice file in `material.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SliceEntry {
+    /// Light index (storage order of the light layout).
+    pub light: u32,
+    /// File name, relative to the package directory.
+    pub file: String,
+    /// SHA-256 of the file, lowercase hex.
+    pub sha256: String,
+    /// File size.
+    pub bytes: u64,
+}
+
+/// Range of the linear values stored.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ValueRange {
+    /// Smallest channel value.
+    pub min: f32,
+    /// Largest channel value.
+    pub max: f32,
+}
+
+/// The content of `material.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// [`FORMAT_VERSION`].
+    pub format_version: u32,
+    /// Name, layouts, image size, encoding.
+    #[serde(flatten)]
+    pub info: MaterialInfo,
+    /// Atlas grid of every slice file.
+    pub atlas: AtlasSpec,
+    /// The slices present, ascending by light.
+    pub slices: Vec<SliceEntry>,
+    /// Value range over all slices written.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub value_range: Option<ValueRange>,
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    sha2::Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// The rows to copy between a slice (`[view][row][column]`) and its atlas image:
+/// `(offset in slice, offset in atlas, length)`, in channel values.
+fn cell_rows(
+    grid: AtlasGrid,
+    views: u32,
+    w: u32,
+    h: u32,
+) -> impl Iterator<Item = (usize, usize, usize)> {
+    let (wu, hu) = (w as usize, h as usize);
+    let atlas_width = grid.columns as usize * wu;
+    (0..views)
+        .filter_map(move |v| grid.cell(v).map(|c| (v, c)))
+        .flat_map(move |(view, cell)| {
+            let (x0, y0) = grid.cell_origin_in_file(cell, w, h);
+            (0..hu).map(move |row| {
+                let s = (view as usize * hu + row) * wu * 3;
+                let a = ((y0 as usize + row) * atlas_width + x0 as usize) * 3;
+                (s, a, wu * 3)
+            })
+        })
+}
+
+macro_rules! copy_rows {
+    ($src:expr, $dst:expr, $rows:expr, $to_atlas:expr) => {
+        for (s, a, n) in $rows {
+            if $to_atlas {
+                $dst[a..a + n].copy_from_slice(&$src[s..s + n]);
+            } else {
+                $dst[s..s + n].copy_from_slice(&$src[a..a + n]);
+            }
+        }
+    };
+}
+
+/// Copies rows from `src` to `dst` (slice to atlas when `to_atlas`, else atlas to slice).
+fn transfer(
+    src: &SliceData,
+    dst: &mut SliceData,
+    grid: AtlasGrid,
+    views: u32,
+    (w, h): (u32, u32),
+    to_atlas: bool,
+) {
+    let rows = cell_rows(grid, views, w, h);
+    match (src, dst) {
+        (SliceData::Srgb8(s), SliceData::Srgb8(d)) => copy_rows!(s, d, rows, to_atlas),
+        (SliceData::LinearF16(s), SliceData::LinearF16(d)) => copy_rows!(s, d, rows, to_atlas),
+        (SliceData::LinearF32(s), SliceData::LinearF32(d)) => copy_rows!(s, d, rows, to_atlas),
+        _ => unreachable!("slice and atlas share one encoding"),
+    }
+}
+
+/// Lays a slice's view images out as an atlas image (empty cells black).
+pub fn slice_to_atlas(slice: &LightSlice, grid: AtlasGrid) -> RgbImage {
+    let (w, h) = (slice.width(), slice.height());
+    let (aw, ah) = (grid.columns * w, grid.rows * h);
+    let mut atlas = SliceData::zeroed(slice.data().encoding(), aw as usize * ah as usize * 3);
+    transfer(slice.data(), &mut atlas, grid, slice.views(), (w, h), true);
+    RgbImage {
+        width: aw,
+        height: ah,
+        data: atlas,
+    }
+}
+
+/// Cuts an atlas image into a slice of `views` images of `w x h`.
+pub fn atlas_to_slice(atlas: &RgbImage, grid: AtlasGrid, views: u32, w: u32, h: u32) -> LightSlice {
+    let mut slice = LightSlice::zeroed(atlas.data.encoding(), views, w, h);
+    transfer(&atlas.data, slice.data_mut(), grid, views, (w, h), false);
+    slice
+}
+
+/// A file name that stays inside the package: relative, only normal components.
+fn is_contained(file: &str) -> bool {
+    let path = Path::new(file);
+    !file.is_empty() && path.components().all(|c| matches!(c, Component::Normal(_)))
+}
+
+/// A package opened for reading; slices are read on demand.
+#[derive(Debug)]
+pub struct Package {
+    dir: PathBuf,
+    manifest: Manifest,
+    grid: AtlasGrid,
+    views: u32,
+}
+
+impl Package {
+    /// Reads and checks `material.json` (layouts, sizes, atlas, slice list); no image is read.
+    pub fn open(dir: impl AsRef<Path>) -> Result<Package, BtfError> {
+        let dir = dir.as_ref().to_path_buf();
+        let manifest_path = dir.join(MANIFEST_FILE);
+        let text =
+            std::fs::read_to_string(&manifest_path).map_err(|e| BtfError::io(&manifest_path, e))?;
+        let bad = |p| BtfError::bad(&manifest_path, p);
+        // Check the version before the rest, so a newer file says so instead of a field error.
+        let version = serde_json::from_str::<serde_json::Value>(&text)
+            .map_err(|e| bad(Problem::Manifest(e.to_string())))?
+            .get("format_version")
+            .and_then(serde_json::Value::as_u64);
+        match version {
+            Some(v) if v == FORMAT_VERSION as u64 => {}
+            Some(v) => {
+                return Err(bad(Problem::Version {
+                    found: v.min(u32::MAX as u64) as u32,
+                    supported: FORMAT_VERSION,
+                }));
+            }
+            None => return Err(bad(Problem::Manifest("missing format_version".into()))),
+        }
+        let manifest: Manifest =
+            serde_json::from_str(&text).map_err(|e| bad(Problem::Manifest(e.to_string())))?;
+        manifest.info.check_dimensions().map_err(bad)?;
+        let light_layout =
+            Layout::new(manifest.info.light_layout.clone()).map_err(|e| bad(Problem::Layout(e)))?;
+        let view_layout =
+            Layout::new(manifest.info.view_layout.clone()).map_err(|e| bad(Problem::Layout(e)))?;
+        let AtlasSpec { columns, rows, .. } = manifest.atlas;
+        let grid = AtlasGrid::new(columns, rows);
+        let atlas_ok = columns <= MAX_ATLAS_CELLS_PER_SIDE
+            && rows <= MAX_ATLAS_CELLS_PER_SIDE
+            && grid.capacity() as usize >= view_layout.len()
+            && columns * manifest.info.image_width <= crate::codec::MAX_FILE_SIDE
+            && rows * manifest.info.image_height <= crate::codec::MAX_FILE_SIDE;
+        if !atlas_ok {
+            return Err(bad(Problem::BadAtlas {
+                columns,
+                rows,
+                views: view_layout.len(),
+            }));
+        }
+        let mut seen = vec![false; light_layout.len()];
+        for entry in &manifest.slices {
+            let Some(slot) = seen.get_mut(entry.light as usize) else {
+                return Err(bad(Problem::LightOutOfRange {
+                    light: entry.light,
+                    count: light_layout.len(),
+                }));
+            };
+            if std::mem::replace(slot, true) {
+                return Err(bad(Problem::DuplicateSlice(entry.light)));
+            }
+            if !is_contained(&entry.file) {
+                return Err(bad(Problem::PathEscapes(entry.file.clone())));
+            }
+        }
+        Ok(Package {
+            dir,
+            views: view_layout.len() as u32,
+            manifest,
+            grid,
+        })
+    }
+
+    /// The package directory.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The parsed `material.json`.
+    pub fn manifest(&self) -> &Manifest {
+        &self.manifest
+    }
+
+    /// The atlas grid of the slice files.
+    pub fn atlas_grid(&self) -> AtlasGrid {
+        self.grid
+    }
+
+    /// Light indices that have a slice file, ascending.
+    pub fn available_lights(&self) -> Vec<u32> {
+        let mut lights: Vec<u32> = self.manifest.slices.iter().map(|s| s.light).collect();
+        lights.sort_unstable();
+        lights
+    }
+
+    /// Total size of the slice files according to `material.json`.
+    pub fn bytes_on_disk(&self) -> u64 {
+        self.manifest.slices.iter().map(|s| s.bytes).sum()
+    }
+
+    /// The raw, checksum-verified bytes of light `light`'s atlas file, and its path.
+    pub fn read_slice_file(&self, light: u32) -> Result<(PathBuf, Vec<u8>), BtfError> {
+        let manifest_path = self.dir.join(MANIFEST_FILE);
+        let entry = self
+            .manifest
+            .slices
+            .iter()
+            .find(|s| s.light == light)
+            .ok_or_else(|| BtfError::bad(&manifest_path, Problem::MissingSlice(light)))?;
+        let path = self.dir.join(&entry.file);
+        // A symbolic link may still lead outside the package.
+        let real = path.canonicalize().map_err(|e| BtfError::io(&path, e))?;
+        let root = self
+            .dir
+            .canonicalize()
+            .map_err(|e| BtfError::io(&self.dir, e))?;
+        if !real.starts_with(&root) {
+            return Err(BtfError::bad(
+                &manifest_path,
+                Problem::PathEscapes(entry.file.clone()),
+            ));
+        }
+        let bytes = std::fs::read(&path).map_err(|e| BtfError::io(&path, e))?;
+        let actual = sha256_hex(&bytes);
+        if actual != entry.sha256 {
+            return Err(BtfError::bad(
+                &path,
+                Problem::Checksum {
+                    expected: entry.sha256.clone(),
+                    actual,
+                },
+            ));
+        }
+        Ok((path, bytes))
+    }
+
+    /// Loads the given slices into a new [`Btf`].
+    pub fn load(&self, lights: &[u32]) -> Result<Btf, BtfError> {
+        Btf::from_source(self, lights)
+    }
+
+    /// Reads every slice and reports every problem found (empty when the package is sound).
+    pub fn validate(&self) -> Vec<BtfError> {
+        self.available_lights()
+            .into_iter()
+            .filter_map(|l| self.load_slice(l).err())
+            .collect()
+    }
+}
+
+impl SliceSource for Package {
+    fn info(&self) -> &MaterialInfo {
+        &self.manifest.info
+    }
+
+    fn load_slice(&self, light: u32) -> Result<LightSlice, BtfError> {
+        let (path, bytes) = self.read_slice_file(light)?;
+        let info = &self.manifest.info;
+        let expected = (
+            self.grid.columns * info.image_width,
+            self.grid.rows * info.image_height,
+            info.encoding,
+        );
+        let atlas = decode_image(&path, &bytes, Some(expected))?;
+        Ok(atlas_to_slice(
+            &atlas,
+            self.grid,
+            self.views,
+            info.image_width,
+            info.image_height,
+        ))
+    }
+}
+
+static TEMP_COUNTER: AtomicU32 = AtomicU32::new(0);
+
+/// Writes a package atomically. Slices may be written from several threads.
+#[derive(Debug)]
+pub struct PackageWriter {
+    out: PathBuf,
+    temp: PathBuf,
+    info: MaterialInfo,
+    grid: AtlasGrid,
+    views: u32,
+    state: Mutex<WriterState>,
+    finished: bool,
+}
+
+#[derive(Debug, Default)]
+struct WriterState {
+    entries: Vec<SliceEntry>,
+    range: Option<ValueRange>,
+}
+
+impl PackageWriter {
+    /// Starts a package at `out`. Fails if `out` exists unless `force`.
+    pub fn create(
+        out: impl AsRef<Path>,
+        info: MaterialInfo,
+        force: bool,
+    ) -> Result<PackageWriter, BtfError> {
+        let out = out.as_ref().to_path_buf();
+        if out.exists() && !force {
+            return Err(BtfError::bad(&out, Problem::OutputExists));
+        }
+        // Validate the description before creating anything.
+        let btf = Btf::new(info.clone())?;
+        let views = btf.view_layout().len() as u32;
+        let grid = btf.view_layout().atlas_grid();
+        let name = out
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "package".into());
+        let parent = out
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let temp = parent.join(format!(
+            ".{name}.partial-{}-{}",
+            std::process::id(),
+            TEMP_COUNTER.fetch_add(1, Ordering::Relaxed)
+        ));
+        std::fs::create_dir_all(&temp).map_err(|e| BtfError::io(&temp, e))?;
+        Ok(PackageWriter {
+            out,
+            temp,
+            info,
+            grid,
+            views,
+            state: Mutex::new(WriterState::default()),
+            finished: false,
+        })
+    }
+
+    /// The atlas grid slice files are written with.
+    pub fn atlas_grid(&self) -> AtlasGrid {
+        self.grid
+    }
+
+    /// Encodes and writes the slice of `light`.
+    pub fn write_slice(&self, light: u32, slice: &LightSlice) -> Result<(), BtfError> {
+        let shape_ok = slice.views() == self.views
+            && slice.width() == self.info.image_width
+            && slice.height() == self.info.image_height
+            && slice.data().encoding() == self.info.encoding;
+        if !shape_ok {
+            return Err(BtfError::Mismatch(format!(
+                "slice for light {light} does not match the package's shape or encoding"
+            )));
+        }
+        let file = format!("light_{light:03}.{}", file_extension(self.info.encoding));
+        let path = self.temp.join(&file);
+        let bytes = encode_image(&path, &slice_to_atlas(slice, self.grid))?;
+        let (lo, hi) = slice.value_range();
+        self.write_file(light, file, &bytes, ValueRange { min: lo, max: hi })
+    }
+
+    /// Writes an already encoded atlas file for `light` (its bytes must decode to the package's
+    /// atlas size and encoding; `range` is its value range).
+    pub fn write_file(
+        &self,
+        light: u32,
+        file: String,
+        bytes: &[u8],
+        range: ValueRange,
+    ) -> Result<(), BtfError> {
+        let path = self.temp.join(&file);
+        std::fs::write(&path, bytes).map_err(|e| BtfError::io(&path, e))?;
+        let entry = SliceEntry {
+            light,
+            file,
+            sha256: sha256_hex(bytes),
+            bytes: bytes.len() as u64,
+        };
+        let mut state = self.state.lock().unwrap_or_else(|e| e.into_inner());
+        if state.entries.iter().any(|e| e.light == light) {
+            return Err(BtfError::Mismatch(format!("light {light} written twice")));
+        }
+        state.entries.push(entry);
+        state.range = Some(match state.range {
+            None => range,
+            Some(r) => ValueRange {
+                min: r.min.min(range.min),
+                max: r.max.max(range.max),
+            },
+        });
+        Ok(())
+    }
+
+    /// Writes `material.json` and moves the package into place. Returns its path.
+    pub fn finish(mut self) -> Result<PathBuf, BtfError> {
+        let state = std::mem::take(&mut *self.state.lock().unwrap_or_else(|e| e.into_inner()));
+        let mut slices = state.entries;
+        slices.sort_by_key(|e| e.light);
+        let manifest = Manifest {
+            format_version: FORMAT_VERSION,
+            info: self.info.clone(),
+            atlas: AtlasSpec {
+                columns: self.grid.columns,
+                rows: self.grid.rows,
+                cell_order: CellOrder::BottomLeftRowMajor,
+            },
+            slices,
+            value_range: state.range,
+        };
+        let json = serde_json::to_string_pretty(&manifest).expect("manifest serialises");
+        let manifest_path = self.temp.join(MANIFEST_FILE);
+        std::fs::write(&manifest_path, json).map_err(|e| BtfError::io(&manifest_path, e))?;
+        if self.out.exists() {
+            // Replace (only reached with force): move the old one aside, then drop it.
+            let old = self.temp.with_extension("old");
+            std::fs::rename(&self.out, &old).map_err(|e| BtfError::io(&self.out, e))?;
+            std::fs::rename(&self.temp, &self.out).map_err(|e| BtfError::io(&self.out, e))?;
+            let _ = if old.is_dir() {
+                std::fs::remove_dir_all(&old)
+            } else {
+                std::fs::remove_file(&old)
+            };
+        } else {
+            std::fs::rename(&self.temp, &self.out).map_err(|e| BtfError::io(&self.out, e))?;
+        }
+        self.finished = true;
+        Ok(self.out.clone())
+    }
+}
+
+impl Drop for PackageWriter {
+    fn drop(&mut self) {
+        if !self.finished {
+            let _ = std::fs::remove_dir_all(&self.temp);
+        }
+    }
+}
+
+/// Writes every resident slice of `btf` as a package at `out`.
+pub fn write_package(btf: &Btf, out: impl AsRef<Path>, force: bool) -> Result<PathBuf, BtfError> {
+    let writer = PackageWriter::create(out, btf.info().clone(), force)?;
+    for light in btf.resident_lights() {
+        let slice = btf.slice(light).expect("resident");
+        writer.write_slice(light, slice)?;
+    }
+    writer.finish()
+}
