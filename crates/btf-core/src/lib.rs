@@ -13,6 +13,7 @@
 //! of an image.
 
 pub mod atlas;
+pub mod atomic;
 pub mod codec;
 pub mod direction;
 pub mod error;
@@ -21,6 +22,7 @@ pub mod layout;
 pub mod material;
 pub mod package;
 pub mod sampler;
+pub mod synth;
 pub mod tonemap;
 pub mod utia_dir;
 

@@ -6,6 +6,7 @@
 //! are read. Texel data stays in its storage encoding (8-bit sRGB, f16 or f32) and is decoded to
 //! linear RGB per fetch, as a GPU's texture unit does.
 
+use crate::codec::RgbImage;
 use crate::error::{BtfError, Problem};
 use crate::layout::{Layout, LayoutSpec};
 use crate::tonemap::{linear_to_srgb8, srgb8_to_linear_table};
@@ -254,6 +255,54 @@ impl LightSlice {
         for (c, v) in rgb.into_iter().enumerate() {
             self.data.set_linear(o + c, v);
         }
+    }
+
+    /// A copy of view image `view`.
+    pub fn view_image(&self, view: u32) -> RgbImage {
+        let range = self.view_range(view);
+        let data = match &self.data {
+            SliceData::Srgb8(d) => SliceData::Srgb8(d[range].to_vec()),
+            SliceData::LinearF16(d) => SliceData::LinearF16(d[range].to_vec()),
+            SliceData::LinearF32(d) => SliceData::LinearF32(d[range].to_vec()),
+        };
+        RgbImage {
+            width: self.width,
+            height: self.height,
+            data,
+        }
+    }
+
+    /// Replaces view image `view` (same size and encoding, else an error).
+    pub fn set_view_image(&mut self, view: u32, image: &RgbImage) -> Result<(), BtfError> {
+        let range = self.view_range(view);
+        match (&mut self.data, &image.data) {
+            (SliceData::Srgb8(d), SliceData::Srgb8(s)) if s.len() == range.len() => {
+                d[range].copy_from_slice(s)
+            }
+            (SliceData::LinearF16(d), SliceData::LinearF16(s)) if s.len() == range.len() => {
+                d[range].copy_from_slice(s)
+            }
+            (SliceData::LinearF32(d), SliceData::LinearF32(s)) if s.len() == range.len() => {
+                d[range].copy_from_slice(s)
+            }
+            _ => {
+                return Err(BtfError::Mismatch(format!(
+                    "a {}x{} {} image does not fit a {}x{} {} slice",
+                    image.width,
+                    image.height,
+                    image.data.encoding(),
+                    self.width,
+                    self.height,
+                    self.data.encoding()
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    fn view_range(&self, view: u32) -> std::ops::Range<usize> {
+        let per_view = self.width as usize * self.height as usize * 3;
+        view as usize * per_view..(view as usize + 1) * per_view
     }
 
     /// Bytes of texel data.

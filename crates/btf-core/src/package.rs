@@ -15,6 +15,7 @@
 //! `slices` may list a subset of the lights (a capture of only the lights a scene needs).
 
 use crate::atlas::AtlasGrid;
+use crate::atomic::AtomicDir;
 use crate::codec::{RgbImage, decode_image, encode_image, file_extension};
 use crate::error::{BtfError, Problem};
 use crate::layout::Layout;
@@ -23,7 +24,6 @@ use serde::{Deserialize, Serialize};
 use sha2::Digest;
 use std::path::{Component, Path, PathBuf};
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicU32, Ordering};
 
 /// The format version this code reads and writes.
 pub const FORMAT_VERSION: u32 = 1;
@@ -354,18 +354,14 @@ impl SliceSource for Package {
     }
 }
 
-static TEMP_COUNTER: AtomicU32 = AtomicU32::new(0);
-
-/// Writes a package atomically. Slices may be written from several threads.
+/// Writes a package atomically ([`AtomicDir`]). Slices may be written from several threads.
 #[derive(Debug)]
 pub struct PackageWriter {
-    out: PathBuf,
-    temp: PathBuf,
+    dir: AtomicDir,
     info: MaterialInfo,
     grid: AtlasGrid,
     views: u32,
     state: Mutex<WriterState>,
-    finished: bool,
 }
 
 #[derive(Debug, Default)]
@@ -381,36 +377,16 @@ impl PackageWriter {
         info: MaterialInfo,
         force: bool,
     ) -> Result<PackageWriter, BtfError> {
-        let out = out.as_ref().to_path_buf();
-        if out.exists() && !force {
-            return Err(BtfError::bad(&out, Problem::OutputExists));
-        }
         // Validate the description before creating anything.
         let btf = Btf::new(info.clone())?;
         let views = btf.view_layout().len() as u32;
         let grid = btf.view_layout().atlas_grid();
-        let name = out
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "package".into());
-        let parent = out
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        let temp = parent.join(format!(
-            ".{name}.partial-{}-{}",
-            std::process::id(),
-            TEMP_COUNTER.fetch_add(1, Ordering::Relaxed)
-        ));
-        std::fs::create_dir_all(&temp).map_err(|e| BtfError::io(&temp, e))?;
         Ok(PackageWriter {
-            out,
-            temp,
+            dir: AtomicDir::create(out, force)?,
             info,
             grid,
             views,
             state: Mutex::new(WriterState::default()),
-            finished: false,
         })
     }
 
@@ -431,7 +407,7 @@ impl PackageWriter {
             )));
         }
         let file = format!("light_{light:03}.{}", file_extension(self.info.encoding));
-        let path = self.temp.join(&file);
+        let path = self.dir.path().join(&file);
         let bytes = encode_image(&path, &slice_to_atlas(slice, self.grid))?;
         let (lo, hi) = slice.value_range();
         self.write_file(light, file, &bytes, ValueRange { min: lo, max: hi })
@@ -446,7 +422,7 @@ impl PackageWriter {
         bytes: &[u8],
         range: ValueRange,
     ) -> Result<(), BtfError> {
-        let path = self.temp.join(&file);
+        let path = self.dir.path().join(&file);
         std::fs::write(&path, bytes).map_err(|e| BtfError::io(&path, e))?;
         let entry = SliceEntry {
             light,
@@ -470,13 +446,13 @@ impl PackageWriter {
     }
 
     /// Writes `material.json` and moves the package into place. Returns its path.
-    pub fn finish(mut self) -> Result<PathBuf, BtfError> {
-        let state = std::mem::take(&mut *self.state.lock().unwrap_or_else(|e| e.into_inner()));
+    pub fn finish(self) -> Result<PathBuf, BtfError> {
+        let state = self.state.into_inner().unwrap_or_else(|e| e.into_inner());
         let mut slices = state.entries;
         slices.sort_by_key(|e| e.light);
         let manifest = Manifest {
             format_version: FORMAT_VERSION,
-            info: self.info.clone(),
+            info: self.info,
             atlas: AtlasSpec {
                 columns: self.grid.columns,
                 rows: self.grid.rows,
@@ -486,31 +462,9 @@ impl PackageWriter {
             value_range: state.range,
         };
         let json = serde_json::to_string_pretty(&manifest).expect("manifest serialises");
-        let manifest_path = self.temp.join(MANIFEST_FILE);
+        let manifest_path = self.dir.path().join(MANIFEST_FILE);
         std::fs::write(&manifest_path, json).map_err(|e| BtfError::io(&manifest_path, e))?;
-        if self.out.exists() {
-            // Replace (only reached with force): move the old one aside, then drop it.
-            let old = self.temp.with_extension("old");
-            std::fs::rename(&self.out, &old).map_err(|e| BtfError::io(&self.out, e))?;
-            std::fs::rename(&self.temp, &self.out).map_err(|e| BtfError::io(&self.out, e))?;
-            let _ = if old.is_dir() {
-                std::fs::remove_dir_all(&old)
-            } else {
-                std::fs::remove_file(&old)
-            };
-        } else {
-            std::fs::rename(&self.temp, &self.out).map_err(|e| BtfError::io(&self.out, e))?;
-        }
-        self.finished = true;
-        Ok(self.out.clone())
-    }
-}
-
-impl Drop for PackageWriter {
-    fn drop(&mut self) {
-        if !self.finished {
-            let _ = std::fs::remove_dir_all(&self.temp);
-        }
+        self.dir.commit()
     }
 }
 

@@ -17,7 +17,7 @@ use crate::codec::{decode_image, read_header};
 use crate::direction::Spherical;
 use crate::error::{BtfError, Problem};
 use crate::layout::{Layout, LayoutSpec, UniformGrid};
-use crate::material::{Encoding, LightSlice, MaterialInfo, SliceData, SliceSource};
+use crate::material::{Encoding, LightSlice, MaterialInfo, SliceSource};
 use std::collections::BTreeMap;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -379,18 +379,11 @@ impl SliceSource for UtiaDir {
             self.info.encoding,
         );
         let mut slice = LightSlice::zeroed(encoding, self.views, w, h);
-        let per_view = w as usize * h as usize * 3;
         for view in 0..self.views {
             let path = self.image_path(light, view);
             let bytes = std::fs::read(path).map_err(|e| BtfError::io(path, e))?;
             let image = decode_image(path, &bytes, Some((w, h, encoding)))?;
-            let range = view as usize * per_view..(view as usize + 1) * per_view;
-            match (slice.data_mut(), &image.data) {
-                (SliceData::Srgb8(d), SliceData::Srgb8(s)) => d[range].copy_from_slice(s),
-                (SliceData::LinearF16(d), SliceData::LinearF16(s)) => d[range].copy_from_slice(s),
-                (SliceData::LinearF32(d), SliceData::LinearF32(s)) => d[range].copy_from_slice(s),
-                _ => unreachable!("decode_image checked the encoding"),
-            }
+            slice.set_view_image(view, &image)?;
         }
         Ok(slice)
     }

@@ -1,0 +1,100 @@
+//! `pack`: a UTIA-style image directory into a package, streaming one light slice at a time.
+
+use super::print_json;
+use crate::progress::Context;
+use btf_core::package::PackageWriter;
+use btf_core::utia_dir::{AzimuthOrientation, UtiaDir, UtiaReadOptions};
+use btf_core::{BtfError, Layout, SliceSource};
+use clap::ValueEnum;
+use rayon::prelude::*;
+use serde_json::json;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// Which way the file names count azimuth, seen from above.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum Orientation {
+    /// Counter-clockwise (this project's convention).
+    Ccw,
+    /// Clockwise: a named azimuth φ is read as 360° − φ.
+    Cw,
+}
+
+/// `pack` arguments.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Directory of images named tl{θ}_pl{φ}_tv{θ}_pv{φ}.png|.exr, flat or one folder per view.
+    input: PathBuf,
+    /// Output package directory.
+    #[arg(long, short)]
+    output: PathBuf,
+    /// Azimuth orientation of the file names.
+    #[arg(long, value_enum, default_value = "ccw")]
+    orientation: Orientation,
+    /// Largest difference in degrees between a named angle and a layout direction (raise it for
+    /// captures that list shifted light angles where light and view meet).
+    #[arg(long, default_value_t = 1.0)]
+    tolerance_deg: f32,
+    /// Replace an existing output.
+    #[arg(long)]
+    force: bool,
+    /// Print a JSON report.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `pack`.
+pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
+    let options = UtiaReadOptions {
+        orientation: match a.orientation {
+            Orientation::Ccw => AzimuthOrientation::CounterClockwise,
+            Orientation::Cw => AzimuthOrientation::Clockwise,
+        },
+        tolerance_deg: a.tolerance_deg,
+    };
+    let start = Instant::now();
+    let dir = UtiaDir::open(&a.input, &options)?;
+    let info = dir.info().clone();
+    let lights = Layout::new(info.light_layout.clone())?.len() as u32;
+    let views = Layout::new(info.view_layout.clone())?.len();
+    for ignored in &dir.report().ignored {
+        ctx.info(format!(
+            "warning: ignored {} (name is not tl…_pl…_tv…_pv….png|exr)",
+            ignored.display()
+        ));
+    }
+    ctx.info(format!(
+        "found {} images: light layout {} ({lights}), view layout {} ({views}), {}x{} {}",
+        dir.report().images,
+        info.light_layout,
+        info.view_layout,
+        info.image_width,
+        info.image_height,
+        info.encoding
+    ));
+    let writer = PackageWriter::create(&a.output, info.clone(), a.force)?;
+    let bar = ctx.bar(lights as u64, "pack");
+    (0..lights).into_par_iter().try_for_each(|light| {
+        writer.write_slice(light, &dir.load_slice(light)?)?;
+        bar.inc(1);
+        Ok::<_, BtfError>(())
+    })?;
+    bar.finish_and_clear();
+    let out = writer.finish()?;
+    let seconds = start.elapsed().as_secs_f64();
+    if a.json {
+        print_json(&json!({
+            "output": out,
+            "images": dir.report().images,
+            "ignored": dir.report().ignored,
+            "light_layout": info.light_layout.to_string(), "lights": lights,
+            "view_layout": info.view_layout.to_string(), "views": views,
+            "image_width": info.image_width, "image_height": info.image_height,
+            "encoding": info.encoding, "seconds": seconds,
+        }));
+    } else {
+        ctx.info(format!("wrote {} in {seconds:.1} s", out.display()));
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,85 @@
+//! `unpack`: a package back out as one UTIA-style image per (light, view), written atomically.
+
+use crate::progress::Context;
+use anyhow::bail;
+use btf_core::atomic::AtomicDir;
+use btf_core::codec::{encode_image, file_extension};
+use btf_core::package::Package;
+use btf_core::utia_dir::utia_file_stem;
+use btf_core::{BtfError, Layout, SliceSource};
+use rayon::prelude::*;
+use std::collections::HashSet;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// `unpack` arguments.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The package directory.
+    package: PathBuf,
+    /// Output directory for the images.
+    #[arg(long, short)]
+    output: PathBuf,
+    /// One sub-folder per view (tv000_pv000/...), as some UTIA downloads are laid out.
+    #[arg(long)]
+    per_view_folders: bool,
+    /// Replace an existing output.
+    #[arg(long)]
+    force: bool,
+}
+
+/// Runs `unpack`.
+pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
+    let package = Package::open(&a.package)?;
+    let info = package.manifest().info.clone();
+    let light_layout = Layout::new(info.light_layout.clone())?;
+    let view_layout = Layout::new(info.view_layout.clone())?;
+    let ext = file_extension(info.encoding);
+    let lights = package.available_lights();
+    // Names carry whole degrees: make sure no two images would share one.
+    let name = |l: u32, v: u32| {
+        utia_file_stem(
+            light_layout.directions()[l as usize],
+            view_layout.directions()[v as usize],
+        )
+    };
+    let mut seen = HashSet::new();
+    for &l in &lights {
+        for v in 0..view_layout.len() as u32 {
+            if !seen.insert(name(l, v)) {
+                bail!(
+                    "{}: two images would be named {} (directions closer than the names' whole degrees)",
+                    a.package.display(),
+                    name(l, v)
+                );
+            }
+        }
+    }
+    let out = AtomicDir::create(&a.output, a.force)?;
+    let bar = ctx.bar(lights.len() as u64, "unpack");
+    lights.par_iter().try_for_each(|&l| {
+        let slice = package.load_slice(l)?;
+        for v in 0..view_layout.len() as u32 {
+            let stem = name(l, v);
+            let dir = if a.per_view_folders {
+                out.path().join(&stem[12..])
+            } else {
+                out.path().to_path_buf()
+            };
+            std::fs::create_dir_all(&dir).map_err(|e| BtfError::io(&dir, e))?;
+            let path = dir.join(format!("{stem}.{ext}"));
+            let bytes = encode_image(&path, &slice.view_image(v))?;
+            std::fs::write(&path, bytes).map_err(|e| BtfError::io(&path, e))?;
+        }
+        bar.inc(1);
+        Ok::<_, BtfError>(())
+    })?;
+    bar.finish_and_clear();
+    let done = out.commit()?;
+    ctx.info(format!(
+        "wrote {} images to {}",
+        lights.len() * view_layout.len(),
+        done.display()
+    ));
+    Ok(ExitCode::SUCCESS)
+}

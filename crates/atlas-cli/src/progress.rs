@@ -1,0 +1,35 @@
+//! Progress bars and informational output, both silenced by `--quiet`.
+
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// What every command needs to know about the terminal session.
+pub struct Context {
+    /// `--quiet` was given.
+    pub quiet: bool,
+}
+
+impl Context {
+    /// A progress bar over `len` steps (hidden when quiet or when stderr is not a terminal).
+    pub fn bar(&self, len: u64, message: &str) -> ProgressBar {
+        if self.quiet {
+            return ProgressBar::hidden();
+        }
+        let bar = ProgressBar::new(len);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{msg:12} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
+        );
+        bar.set_message(message.to_string());
+        bar
+    }
+
+    /// Prints an informational line to stderr unless quiet.
+    pub fn info(&self, line: impl AsRef<str>) {
+        if !self.quiet {
+            eprintln!("{}", line.as_ref());
+        }
+    }
+}

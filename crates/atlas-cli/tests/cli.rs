@@ -1,0 +1,518 @@
+//! End-to-end tests of every atlas-cli command and its errors (exit codes and one-line messages).
+
+use assert_cmd::cargo::cargo_bin_cmd;
+use predicates::prelude::*;
+use serde_json::Value;
+use std::path::Path;
+
+fn cli() -> assert_cmd::Command {
+    let mut c = cargo_bin_cmd!("atlas-cli");
+    c.arg("--quiet");
+    c
+}
+
+fn json_of(out: &[u8]) -> Value {
+    serde_json::from_slice(out).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(out)))
+}
+
+/// A tiny synthetic package: 8 x 8 images, uniform 4 x 2 light grid, UTIA views.
+fn synth(dir: &Path, name: &str, encoding: &str, lights: &str) -> std::path::PathBuf {
+    let out = dir.join(name);
+    cli()
+        .args([
+            "synth",
+            "-m",
+            "fabric",
+            "--layout",
+            "uniform:4x2:60",
+            "--view-layout",
+            "utia",
+        ])
+        .args([
+            "--size",
+            "8",
+            "--encoding",
+            encoding,
+            "--lights",
+            lights,
+            "-o",
+        ])
+        .arg(&out)
+        .assert()
+        .success();
+    out
+}
+
+fn manifest(pkg: &Path) -> Value {
+    json_of(&std::fs::read(pkg.join("material.json")).unwrap())
+}
+
+#[test]
+fn every_command_has_help() {
+    for cmd in [
+        "synth", "pack", "unpack", "inspect", "validate", "layout", "weights", "sample", "truth",
+    ] {
+        cli()
+            .args([cmd, "--help"])
+            .assert()
+            .success()
+            .stdout(predicate::str::contains("Usage"));
+    }
+    cli().arg("--help").assert().success();
+    cli().arg("frobnicate").assert().code(2);
+}
+
+#[test]
+fn utia_layout_equals_the_reference_table() {
+    let out = cli()
+        .args(["layout", "utia"])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let reference = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../tests/data/utia-atlas-layout.csv"
+    ))
+    .unwrap();
+    assert_eq!(
+        String::from_utf8(out).unwrap().trim_end(),
+        reference.trim_end()
+    );
+}
+
+#[test]
+fn layout_formats_and_errors() {
+    let out = cli()
+        .args(["layout", "uniform:16x8:55", "--format", "json"])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let rows = json_of(&out);
+    assert_eq!(rows.as_array().unwrap().len(), 128);
+    assert_eq!(rows[17]["polar_deg"], 6.875);
+    assert_eq!(rows[17]["azimuth_deg"], 22.5);
+    assert_eq!(rows[17]["column"], 1);
+    assert_eq!(rows[17]["row_from_bottom"], 1);
+    let ubo = cli()
+        .args(["layout", "ubo151"])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    assert_eq!(String::from_utf8(ubo).unwrap().lines().count(), 152);
+    cli()
+        .args(["layout", "uniform:16x8"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("uniform:AxP:MAX"));
+}
+
+#[test]
+fn weights_reproduce_the_thesis_example() {
+    let out = cli()
+        .args([
+            "weights",
+            "--layout",
+            "utia",
+            "--polar",
+            "27",
+            "--azimuth",
+            "110",
+            "--method",
+            "barycentric",
+            "--json",
+        ])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let v = json_of(&out);
+    let mut idx: Vec<u64> = v["weights"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w["index"].as_u64().unwrap())
+        .collect();
+    idx.sort();
+    assert_eq!(idx, vec![3, 10, 11]);
+    let sum: f64 = v["weights"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w["weight"].as_f64().unwrap())
+        .sum();
+    assert!((sum - 1.0).abs() < 1e-5);
+    let bilinear = cli()
+        .args([
+            "weights",
+            "--layout",
+            "uniform:16x8:55",
+            "--polar",
+            "10",
+            "--azimuth",
+            "-1e-9",
+            "--json",
+        ])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    assert_eq!(json_of(&bilinear)["method"], "bilinear");
+    cli()
+        .args([
+            "weights",
+            "--layout",
+            "utia",
+            "--polar",
+            "10",
+            "--azimuth",
+            "0",
+            "--method",
+            "bilinear",
+        ])
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("--method").and(predicate::str::contains("uniform grid")));
+}
+
+#[test]
+fn synth_inspect_validate_sample_truth() {
+    let tmp = tempfile::tempdir().unwrap();
+    let pkg = synth(tmp.path(), "fabric", "linear_f32", "0,6");
+    let info = json_of(
+        &cli()
+            .arg("inspect")
+            .arg(&pkg)
+            .arg("--json")
+            .assert()
+            .success()
+            .get_output()
+            .stdout,
+    );
+    assert_eq!(info["lights"], 8);
+    assert_eq!(info["lights_present"], 2);
+    assert_eq!(info["views"], 81);
+    assert_eq!(info["bytes_per_slice_resident"], 81 * 8 * 8 * 3 * 4);
+    assert!(info["bytes_on_disk"].as_u64().unwrap() > 0);
+    cli()
+        .arg("inspect")
+        .arg(&pkg)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("uniform:4x2:60"));
+    cli().arg("validate").arg(&pkg).assert().success();
+
+    // At a measured light (index 0: polar 0), a measured view (index 20: 45°, 20°) and a pixel
+    // centre, nearest sampling returns the stored value, which is the generator's exact value.
+    let query = [
+        "--light",
+        "0,90",
+        "--view",
+        "45,20",
+        "--uv",
+        "0.3125,0.6875",
+    ];
+    let sampled = json_of(
+        &cli()
+            .arg("sample")
+            .arg(&pkg)
+            .args(query)
+            .args([
+                "--view-interp",
+                "nearest",
+                "--light-interp",
+                "nearest",
+                "--spatial",
+                "nearest",
+                "--json",
+            ])
+            .assert()
+            .success()
+            .get_output()
+            .stdout,
+    );
+    let truth = json_of(
+        &cli()
+            .args(["truth", "-m", "fabric", "--size", "8", "--json"])
+            .args(query)
+            .assert()
+            .success()
+            .get_output()
+            .stdout,
+    );
+    assert_eq!(sampled["rgb"], truth["rgb"], "{sampled} vs {truth}");
+    assert_eq!(sampled["light_weights"][0]["index"], 0);
+    assert_eq!(sampled["view_weights"][0]["index"], 20);
+    // A light the package lacks is a clear error.
+    cli()
+        .arg("sample")
+        .arg(&pkg)
+        .args([
+            "--light",
+            "30,270",
+            "--view",
+            "0,0",
+            "--uv",
+            "0,0",
+            "--light-interp",
+            "nearest",
+        ])
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("light 7 has no slice"));
+}
+
+#[test]
+fn synth_refuses_bad_arguments() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("x");
+    let base = |extra: &[&str]| {
+        let mut c = cli();
+        c.args(["synth", "-m", "test", "-o"]).arg(&out).args(extra);
+        if !extra.contains(&"--size") {
+            c.args(["--size", "8"]);
+        }
+        c
+    };
+    base(&["--lights", "0,81"])
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("--lights").and(predicate::str::contains("81")));
+    base(&["--lights", "0,x"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("--lights"));
+    base(&["--layout", "uniform:0x8:55"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("--layout"));
+    base(&["--size", "0"])
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("--size"));
+    cli()
+        .args(["synth", "-m", "velvet", "-o", "y"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("fabric"));
+    // Nothing was left behind by the failures.
+    assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0);
+    base(&["--lights", "3"]).assert().success();
+    base(&["--lights", "3"])
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("already exists"));
+    base(&["--lights", "3", "--force"]).assert().success();
+}
+
+/// pack -> unpack -> pack gives byte-identical slice files, for 8-bit and HDR.
+#[test]
+fn pack_unpack_pack_round_trips_bit_exactly() {
+    for encoding in ["srgb8", "linear_f16"] {
+        let tmp = tempfile::tempdir().unwrap();
+        let first = synth(tmp.path(), "first", encoding, "all");
+        let images = tmp.path().join("images");
+        cli()
+            .arg("unpack")
+            .arg(&first)
+            .arg("-o")
+            .arg(&images)
+            .assert()
+            .success();
+        let ext = if encoding == "srgb8" { "png" } else { "exr" };
+        assert!(
+            images
+                .join(format!("tl030_pl090_tv045_pv020.{ext}"))
+                .exists()
+        );
+        assert_eq!(std::fs::read_dir(&images).unwrap().count(), 8 * 81);
+        let second = tmp.path().join("second");
+        let report = json_of(
+            &cli()
+                .arg("pack")
+                .arg(&images)
+                .arg("-o")
+                .arg(&second)
+                .arg("--json")
+                .assert()
+                .success()
+                .get_output()
+                .stdout,
+        );
+        assert_eq!(report["light_layout"], "uniform:4x2:60");
+        assert_eq!(report["view_layout"], "utia");
+        assert_eq!(report["images"], 8 * 81);
+        let (a, b) = (manifest(&first), manifest(&second));
+        assert_eq!(a["slices"], b["slices"], "{encoding}");
+        assert_eq!(a["encoding"], b["encoding"]);
+        // Per-view folders read back the same.
+        let folders = tmp.path().join("folders");
+        cli()
+            .arg("unpack")
+            .arg(&first)
+            .arg("-o")
+            .arg(&folders)
+            .arg("--per-view-folders")
+            .assert()
+            .success();
+        let third = tmp.path().join("third");
+        cli()
+            .arg("pack")
+            .arg(&folders)
+            .arg("-o")
+            .arg(&third)
+            .assert()
+            .success();
+        assert_eq!(manifest(&third)["slices"], a["slices"]);
+    }
+}
+
+#[test]
+fn pack_and_unpack_report_bad_input() {
+    let tmp = tempfile::tempdir().unwrap();
+    cli()
+        .arg("pack")
+        .arg(tmp.path().join("nope"))
+        .arg("-o")
+        .arg(tmp.path().join("o"))
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("nope"));
+    let empty = tmp.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    cli()
+        .arg("pack")
+        .arg(&empty)
+        .arg("-o")
+        .arg(tmp.path().join("o"))
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("no UTIA-style images"));
+
+    let pkg = synth(tmp.path(), "pkg", "srgb8", "all");
+    let images = tmp.path().join("images");
+    cli()
+        .arg("unpack")
+        .arg(&pkg)
+        .arg("-o")
+        .arg(&images)
+        .assert()
+        .success();
+    cli()
+        .arg("unpack")
+        .arg(&pkg)
+        .arg("-o")
+        .arg(&images)
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("already exists"));
+    // A missing image names itself.
+    std::fs::remove_file(images.join("tl030_pl090_tv045_pv020.png")).unwrap();
+    cli()
+        .arg("pack")
+        .arg(&images)
+        .arg("-o")
+        .arg(tmp.path().join("o"))
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("tl030_pl090_tv045_pv020"));
+    // A corrupt image found while packing leaves no partial package.
+    cli()
+        .arg("unpack")
+        .arg(&pkg)
+        .arg("-o")
+        .arg(&images)
+        .arg("--force")
+        .assert()
+        .success();
+    let victim = images.join("tl030_pl090_tv045_pv020.png");
+    let bytes = std::fs::read(&victim).unwrap();
+    std::fs::write(&victim, &bytes[..bytes.len() - 12]).unwrap();
+    cli()
+        .arg("pack")
+        .arg(&images)
+        .arg("-o")
+        .arg(tmp.path().join("o"))
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("tl030_pl090_tv045_pv020.png"));
+    let leftovers: Vec<_> = std::fs::read_dir(tmp.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(leftovers.len(), 3, "{leftovers:?}"); // empty, pkg, images
+}
+
+#[test]
+fn validate_reports_every_problem() {
+    let tmp = tempfile::tempdir().unwrap();
+    let pkg = synth(tmp.path(), "pkg", "srgb8", "all");
+    std::fs::write(pkg.join("light_002.png"), b"garbage").unwrap();
+    std::fs::remove_file(pkg.join("light_005.png")).unwrap();
+    let out = cli()
+        .arg("validate")
+        .arg(&pkg)
+        .arg("--json")
+        .assert()
+        .code(1)
+        .get_output()
+        .stdout
+        .clone();
+    let v = json_of(&out);
+    assert_eq!(v["valid"], false);
+    assert_eq!(v["slices_checked"], 8);
+    let problems: Vec<String> = v["problems"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p.as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(problems.len(), 2, "{problems:?}");
+    assert!(
+        problems[0].contains("light_002.png") && problems[0].contains("checksum"),
+        "{problems:?}"
+    );
+    assert!(problems[1].contains("light_005.png"), "{problems:?}");
+    cli()
+        .arg("validate")
+        .arg(tmp.path().join("nothing"))
+        .assert()
+        .code(1);
+    cli()
+        .arg("inspect")
+        .arg(tmp.path().join("nothing"))
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("material.json"));
+}
+
+#[test]
+fn truth_is_finite_at_the_extremes() {
+    for (light, view) in [
+        ("0,0", "89.99,359.9999"),
+        ("120,0", "0,0"),
+        ("75,360", "-5,10"),
+    ] {
+        let v = json_of(
+            &cli()
+                .args([
+                    "truth", "-m", "grass", "--size", "16", "--light", light, "--view", view,
+                    "--uv", "1e6,-3", "--json",
+                ])
+                .assert()
+                .success()
+                .get_output()
+                .stdout,
+        );
+        for c in v["rgb"].as_array().unwrap() {
+            assert!(c.as_f64().unwrap().is_finite());
+        }
+    }
+}
