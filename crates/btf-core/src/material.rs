@@ -312,10 +312,21 @@ impl LightSlice {
 
     /// Smallest and largest linear channel value.
     pub fn value_range(&self) -> (f32, f32) {
-        (0..self.data.len()).fold((f32::MAX, f32::MIN), |(lo, hi), i| {
-            let v = self.data.linear(i);
-            (lo.min(v), hi.max(v))
-        })
+        let fold = |it: &mut dyn Iterator<Item = f32>| {
+            it.fold((f32::MAX, f32::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)))
+        };
+        match &self.data {
+            // sRGB decoding is monotonic: take the extreme codes, then decode two values.
+            SliceData::Srgb8(d) => {
+                let (lo, hi) = d
+                    .iter()
+                    .fold((u8::MAX, u8::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+                let table = srgb8_to_linear_table();
+                (table[lo as usize], table[hi as usize])
+            }
+            SliceData::LinearF16(d) => fold(&mut d.iter().map(|v| v.to_f32())),
+            SliceData::LinearF32(d) => fold(&mut d.iter().copied()),
+        }
     }
 }
 

@@ -468,6 +468,26 @@ impl PackageWriter {
     }
 }
 
+/// Writes the given lights of any source (a UTIA-style directory, the generator, another
+/// package) as a package at `out`, several slices at a time (rayon) but never more than a few in
+/// memory. `on_slice` is called after each slice is written (progress reporting).
+pub fn write_from_source(
+    source: &(dyn SliceSource + Sync),
+    lights: &[u32],
+    out: impl AsRef<Path>,
+    force: bool,
+    on_slice: &(dyn Fn() + Sync),
+) -> Result<PathBuf, BtfError> {
+    use rayon::prelude::*;
+    let writer = PackageWriter::create(out, source.info().clone(), force)?;
+    lights.par_iter().try_for_each(|&light| {
+        writer.write_slice(light, &source.load_slice(light)?)?;
+        on_slice();
+        Ok::<_, BtfError>(())
+    })?;
+    writer.finish()
+}
+
 /// Writes every resident slice of `btf` as a package at `out`.
 pub fn write_package(btf: &Btf, out: impl AsRef<Path>, force: bool) -> Result<PathBuf, BtfError> {
     let writer = PackageWriter::create(out, btf.info().clone(), force)?;

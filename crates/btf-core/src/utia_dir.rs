@@ -217,13 +217,20 @@ fn list_candidates(dir: &Path) -> Result<Vec<PathBuf>, BtfError> {
     Ok(files)
 }
 
-/// Reads the first bytes of a file, enough for any image header.
-fn read_head(path: &Path) -> Result<Vec<u8>, BtfError> {
+/// Size and encoding of an image file from its first 4 KiB (a PNG's header is 33 bytes, an
+/// OpenEXR header usually well under 4 KiB; a longer one is read whole).
+fn header_of(path: &Path) -> Result<(u32, u32, Encoding), BtfError> {
     let mut head = Vec::new();
     std::fs::File::open(path)
-        .and_then(|f| f.take(1 << 16).read_to_end(&mut head))
+        .and_then(|f| f.take(4096).read_to_end(&mut head))
         .map_err(|e| BtfError::io(path, e))?;
-    Ok(head)
+    read_header(path, &head).or_else(|e| {
+        if head.len() < 4096 {
+            return Err(e);
+        }
+        let whole = std::fs::read(path).map_err(|e| BtfError::io(path, e))?;
+        read_header(path, &whole)
+    })
 }
 
 fn rel(root: &Path, p: &Path) -> String {
@@ -295,31 +302,34 @@ impl UtiaDir {
             }));
         }
         let files: Vec<PathBuf> = files.into_iter().flatten().collect();
-        let mut first: Option<(PathBuf, (u32, u32, Encoding))> = None;
-        for path in &files {
-            let header = read_header(path, &read_head(path)?)?;
-            match &first {
-                None => first = Some((path.clone(), header)),
-                Some((p0, h0)) if (h0.0, h0.1) != (header.0, header.1) => {
-                    return Err(bad(Problem::MixedImageSizes {
-                        first: rel(&root, p0),
-                        first_size: format!("{}x{}", h0.0, h0.1),
-                        other: rel(&root, path),
-                        other_size: format!("{}x{}", header.0, header.1),
-                    }));
-                }
-                Some((p0, h0)) if h0.2 != header.2 => {
-                    return Err(bad(Problem::MixedEncodings {
-                        first: rel(&root, p0),
-                        first_encoding: h0.2.to_string(),
-                        other: rel(&root, path),
-                        other_encoding: header.2.to_string(),
-                    }));
-                }
-                _ => {}
+        // Headers only (4 KiB a file), in parallel; then one pass for consistency.
+        let headers: Vec<(u32, u32, Encoding)> = {
+            use rayon::prelude::*;
+            files
+                .par_iter()
+                .map(|p| header_of(p))
+                .collect::<Result<_, _>>()?
+        };
+        let (p0, h0) = (&files[0], headers[0]);
+        for (path, header) in files.iter().zip(&headers) {
+            if (h0.0, h0.1) != (header.0, header.1) {
+                return Err(bad(Problem::MixedImageSizes {
+                    first: rel(&root, p0),
+                    first_size: format!("{}x{}", h0.0, h0.1),
+                    other: rel(&root, path),
+                    other_size: format!("{}x{}", header.0, header.1),
+                }));
+            }
+            if h0.2 != header.2 {
+                return Err(bad(Problem::MixedEncodings {
+                    first: rel(&root, p0),
+                    first_encoding: h0.2.to_string(),
+                    other: rel(&root, path),
+                    other_encoding: header.2.to_string(),
+                }));
             }
         }
-        let (_, (width, height, encoding)) = first.expect("at least one image");
+        let (width, height, encoding) = h0;
         let name = root
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())

@@ -2,11 +2,10 @@
 
 use super::print_json;
 use crate::progress::Context;
-use btf_core::package::PackageWriter;
+use btf_core::package::write_from_source;
 use btf_core::utia_dir::{AzimuthOrientation, UtiaDir, UtiaReadOptions};
-use btf_core::{BtfError, Layout, SliceSource};
+use btf_core::{Layout, SliceSource};
 use clap::ValueEnum;
-use rayon::prelude::*;
 use serde_json::json;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -73,15 +72,10 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
         info.image_height,
         info.encoding
     ));
-    let writer = PackageWriter::create(&a.output, info.clone(), a.force)?;
     let bar = ctx.bar(lights as u64, "pack");
-    (0..lights).into_par_iter().try_for_each(|light| {
-        writer.write_slice(light, &dir.load_slice(light)?)?;
-        bar.inc(1);
-        Ok::<_, BtfError>(())
-    })?;
+    let all: Vec<u32> = (0..lights).collect();
+    let out = write_from_source(&dir, &all, &a.output, a.force, &|| bar.inc(1))?;
     bar.finish_and_clear();
-    let out = writer.finish()?;
     let seconds = start.elapsed().as_secs_f64();
     if a.json {
         print_json(&json!({

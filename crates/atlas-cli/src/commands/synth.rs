@@ -4,10 +4,9 @@
 use super::print_json;
 use crate::args::{self, Lights};
 use crate::progress::Context;
-use btf_core::package::PackageWriter;
+use btf_core::package::write_from_source;
 use btf_core::synth::{MaterialKind, SynthSource};
-use btf_core::{BtfError, Encoding, LayoutSpec, SliceSource};
-use rayon::prelude::*;
+use btf_core::{Encoding, LayoutSpec, SliceSource};
 use serde_json::json;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -60,17 +59,10 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
     let light_count = btf_core::Layout::new(source.info().light_layout.clone())?.len();
     let view_count = btf_core::Layout::new(source.info().view_layout.clone())?.len();
     let lights = a.lights.resolve(light_count)?;
-    let writer = PackageWriter::create(&a.output, source.info().clone(), a.force)?;
     let start = Instant::now();
     let bar = ctx.bar(lights.len() as u64, "synth");
-    lights.par_iter().try_for_each(|&light| {
-        let slice = source.load_slice(light)?;
-        writer.write_slice(light, &slice)?;
-        bar.inc(1);
-        Ok::<_, BtfError>(())
-    })?;
+    let out = write_from_source(&source, &lights, &a.output, a.force, &|| bar.inc(1))?;
     bar.finish_and_clear();
-    let out = writer.finish()?;
     let seconds = start.elapsed().as_secs_f64();
     if a.json {
         print_json(&json!({
