@@ -172,6 +172,40 @@ pub fn fetch(slice: &LightSlice, view: u32, uv: Vec2, filter: SpatialFilter) -> 
     }
 }
 
+/// The blend every sampling path shares: `fetch(light, view)` gives that image's value at the
+/// point (any spatial filter), or `None` for a light slice that is not resident, which is skipped
+/// with the remaining light weights renormalised (black when none is left).
+pub fn blend(
+    weights: &SampleWeights,
+    mut fetch: impl FnMut(u32, u32) -> Option<[f32; 3]>,
+) -> [f32; 3] {
+    let mut acc = [0.0f32; 3];
+    if weights.scale == 0.0 {
+        return acc;
+    }
+    let mut resident = 0.0;
+    for (light_index, light_weight) in weights.light.iter() {
+        let mut present = false;
+        for (view_index, view_weight) in weights.view.iter() {
+            let Some(texel) = fetch(light_index, view_index) else {
+                break;
+            };
+            present = true;
+            let w = light_weight * view_weight;
+            for k in 0..3 {
+                acc[k] += w * texel[k];
+            }
+        }
+        if present {
+            resident += light_weight;
+        }
+    }
+    if resident <= 0.0 {
+        return [0.0; 3];
+    }
+    acc.map(|c| c * (weights.scale / resident))
+}
+
 /// The BTF's linear RGB at `uv` (bottom-left origin, wrapping) for `light` and `view` in the
 /// tangent frame. Fails only when a needed light slice is not resident.
 pub fn sample(
@@ -182,23 +216,30 @@ pub fn sample(
     options: &SampleOptions,
 ) -> Result<[f32; 3], BtfError> {
     let weights = sample_weights(btf, light, view, options);
-    let mut acc = [0.0f32; 3];
-    if weights.scale == 0.0 {
-        return Ok(acc);
+    if weights.scale != 0.0
+        && let Some((missing, _)) = weights.light.iter().find(|(l, _)| btf.slice(*l).is_none())
+    {
+        return Err(BtfError::NotResident { light: missing });
     }
-    for (light_index, light_weight) in weights.light.iter() {
-        let slice = btf
-            .slice(light_index)
-            .ok_or(BtfError::NotResident { light: light_index })?;
-        for (view_index, view_weight) in weights.view.iter() {
-            let texel = fetch(slice, view_index, uv, options.spatial);
-            let w = light_weight * view_weight;
-            for k in 0..3 {
-                acc[k] += w * texel[k];
-            }
-        }
-    }
-    Ok(acc.map(|c| c * weights.scale))
+    Ok(blend(&weights, |l, v| {
+        btf.slice(l).map(|s| fetch(s, v, uv, options.spatial))
+    }))
+}
+
+/// The GPU's streaming fallback, on the CPU: like [`sample`], but light slices that are not
+/// resident are skipped and the remaining light weights renormalised (black when none is
+/// resident). While slices stream in, the renderer shows this.
+pub fn sample_available(
+    btf: &Btf,
+    uv: Vec2,
+    light: Dir,
+    view: Dir,
+    options: &SampleOptions,
+) -> [f32; 3] {
+    let weights = sample_weights(btf, light, view, options);
+    blend(&weights, |l, v| {
+        btf.slice(l).map(|s| fetch(s, v, uv, options.spatial))
+    })
 }
 
 #[cfg(test)]

@@ -1,0 +1,111 @@
+//! Mip-maps of light slices and trilinear lookups: the CPU twin of the GPU's trilinear filter.
+//! The renderer uploads exactly these levels, so a lookup at an explicit level of detail gives
+//! the same value on both sides.
+//!
+//! Level k + 1 is the 2 x 2 box filter of level k in linear light, stored in the slice's encoding
+//! (sizes halve and round down, never below 1; an odd last row or column is averaged with
+//! itself).
+
+use crate::atlas::bilinear_texels;
+use crate::material::LightSlice;
+use glam::Vec2;
+
+/// Number of levels of a `width x height` image (down to 1 x 1).
+pub fn level_count(width: u32, height: u32) -> u32 {
+    32 - width.max(height).max(1).leading_zeros()
+}
+
+/// The next level of every view image of `slice`.
+pub fn downsample(slice: &LightSlice) -> LightSlice {
+    let (w, h) = (slice.width(), slice.height());
+    let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
+    let mut out = LightSlice::zeroed(slice.data().encoding(), slice.views(), nw, nh);
+    for view in 0..slice.views() {
+        for y in 0..nh {
+            for x in 0..nw {
+                let mut acc = [0.0f32; 3];
+                for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                    let t = slice.texel(view, (2 * x + dx).min(w - 1), (2 * y + dy).min(h - 1));
+                    for k in 0..3 {
+                        acc[k] += 0.25 * t[k];
+                    }
+                }
+                out.set_texel(view, x, y, acc);
+            }
+        }
+    }
+    out
+}
+
+/// Levels 1.. of `slice` (level 0 is the slice itself).
+pub fn build_mips(slice: &LightSlice) -> Vec<LightSlice> {
+    let count = level_count(slice.width(), slice.height());
+    let mut levels: Vec<LightSlice> = Vec::with_capacity(count as usize - 1);
+    for _ in 1..count {
+        let next = downsample(levels.last().unwrap_or(slice));
+        levels.push(next);
+    }
+    levels
+}
+
+fn bilinear(level: &LightSlice, view: u32, uv: Vec2) -> [f32; 3] {
+    let mut acc = [0.0f32; 3];
+    for (c, r, w) in bilinear_texels(uv, level.width(), level.height()) {
+        let t = level.texel(view, c, r);
+        for k in 0..3 {
+            acc[k] += w * t[k];
+        }
+    }
+    acc
+}
+
+/// Trilinear lookup at level of detail `lod` (clamped to the chain): bilinear on the two nearest
+/// levels, blended. `levels[0]` is the base slice.
+pub fn fetch_trilinear(levels: &[&LightSlice], view: u32, uv: Vec2, lod: f32) -> [f32; 3] {
+    let last = (levels.len() - 1) as f32;
+    let lod = if lod.is_finite() {
+        lod.clamp(0.0, last)
+    } else {
+        0.0
+    };
+    let l0 = lod.floor();
+    let f = lod - l0;
+    let a = bilinear(levels[l0 as usize], view, uv);
+    if f == 0.0 {
+        return a;
+    }
+    let b = bilinear(levels[(l0 as usize + 1).min(levels.len() - 1)], view, uv);
+    [0, 1, 2].map(|k| a[k] + (b[k] - a[k]) * f)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::material::Encoding;
+
+    #[test]
+    fn levels_halve_and_average() {
+        assert_eq!(level_count(128, 128), 8);
+        assert_eq!(level_count(5, 3), 3);
+        let mut s = LightSlice::zeroed(Encoding::LinearF32, 1, 4, 2);
+        for x in 0..4 {
+            s.set_texel(0, x, 0, [x as f32; 3]);
+            s.set_texel(0, x, 1, [x as f32 + 4.0; 3]);
+        }
+        let mips = build_mips(&s);
+        assert_eq!(mips.len(), 2);
+        assert_eq!((mips[0].width(), mips[0].height()), (2, 1));
+        assert_eq!(mips[0].texel(0, 0, 0), [2.5; 3]);
+        assert!((mips[1].texel(0, 0, 0)[0] - 3.5).abs() < 1e-5);
+        let levels: Vec<&LightSlice> = std::iter::once(&s).chain(mips.iter()).collect();
+        // At lod 2 (and beyond) the 1 x 1 level; halfway between levels 1 and 2 their mean.
+        assert!((fetch_trilinear(&levels, 0, Vec2::new(0.3, 0.3), 7.0)[0] - 3.5).abs() < 1e-5);
+        let mid = fetch_trilinear(&levels, 0, Vec2::new(0.25, 0.5), 1.5);
+        let l1 = fetch_trilinear(&levels, 0, Vec2::new(0.25, 0.5), 1.0);
+        assert!((mid[0] - 0.5 * (l1[0] + 3.5)).abs() < 1e-6);
+        assert_eq!(
+            fetch_trilinear(&levels, 0, Vec2::ZERO, f32::NAN),
+            fetch_trilinear(&levels, 0, Vec2::ZERO, 0.0)
+        );
+    }
+}

@@ -1,0 +1,121 @@
+//! Which light slices a scene needs: "model only what a scene requires". Given points on the
+//! surfaces that use a material (position and tangent frame) and the scene's lights, the light
+//! direction in each point's frame selects light slices through the layout's weights; their union
+//! (with the summed weights as priority) is what must be resident.
+//!
+//! A plane under one directional light has one local light direction: at most 3 slices (4 on a
+//! uniform grid). A curved object sees a different local direction at every point.
+
+use crate::direction::Dir;
+use crate::frame::TangentFrame;
+use crate::layout::Layout;
+use crate::sampler::{AngularMode, axis_weights};
+use glam::Vec3;
+
+/// A light as residency sees it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LightSample {
+    /// Parallel light arriving *from* `towards` (unit, world).
+    Directional {
+        /// Direction towards the light.
+        towards: Vec3,
+    },
+    /// A point (or spot) light at `position` (world).
+    Point {
+        /// Position.
+        position: Vec3,
+    },
+}
+
+/// A point on a surface that uses the material.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfaceSample {
+    /// World position.
+    pub position: Vec3,
+    /// World tangent frame.
+    pub frame: TangentFrame,
+}
+
+/// The light slices the samples need under `lights`, with a priority (summed weight over the
+/// samples), highest priority first (ties by index). Lights below a point's horizon add nothing.
+pub fn required_lights(
+    samples: &[SurfaceSample],
+    lights: &[LightSample],
+    layout: &Layout,
+    mode: AngularMode,
+) -> Vec<(u32, f32)> {
+    let mut priority = vec![0.0f32; layout.len()];
+    for s in samples {
+        for light in lights {
+            let towards = match *light {
+                LightSample::Directional { towards } => towards,
+                LightSample::Point { position } => position - s.position,
+            };
+            let local = Dir::new(s.frame.to_tangent(towards));
+            if !local.is_above_horizon() {
+                continue;
+            }
+            for (index, weight) in axis_weights(layout, local, mode).iter() {
+                priority[index as usize] += weight;
+            }
+        }
+    }
+    let mut needed: Vec<(u32, f32)> = priority
+        .into_iter()
+        .enumerate()
+        .filter(|&(_, p)| p > 0.0)
+        .map(|(i, p)| (i as u32, p))
+        .collect();
+    needed.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    needed
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::layout::LayoutSpec;
+
+    #[test]
+    fn a_plane_under_one_directional_light_needs_at_most_three_slices() {
+        let utia = Layout::new(LayoutSpec::Utia81).unwrap();
+        let plane: Vec<SurfaceSample> = (0..100)
+            .map(|i| SurfaceSample {
+                position: Vec3::new(i as f32, 0.0, 0.0),
+                frame: TangentFrame::IDENTITY,
+            })
+            .collect();
+        let light = [LightSample::Directional {
+            towards: Vec3::new(0.3, 0.2, 0.9).normalize(),
+        }];
+        let needed = required_lights(&plane, &light, &utia, AngularMode::Interpolated);
+        assert!(!needed.is_empty() && needed.len() <= 3, "{needed:?}");
+        assert_eq!(
+            required_lights(&plane, &light, &utia, AngularMode::Nearest).len(),
+            1
+        );
+        // From below the plane nothing is needed.
+        let below = [LightSample::Directional { towards: -Vec3::Z }];
+        assert!(required_lights(&plane, &below, &utia, AngularMode::Interpolated).is_empty());
+    }
+
+    #[test]
+    fn a_sphere_needs_many_slices_and_priorities_are_ordered() {
+        let utia = Layout::new(LayoutSpec::Utia81).unwrap();
+        let sphere: Vec<SurfaceSample> = (0..400)
+            .map(|i| {
+                let (t, p) = ((i / 20) as f32 / 20.0 * 3.1, (i % 20) as f32 / 20.0 * std::f32::consts::TAU);
+                let n = Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos());
+                SurfaceSample {
+                    position: n,
+                    frame: TangentFrame::from_normal(n),
+                }
+            })
+            .collect();
+        let light = [LightSample::Point {
+            position: Vec3::new(0.0, 0.0, 5.0),
+        }];
+        let needed = required_lights(&sphere, &light, &utia, AngularMode::Interpolated);
+        assert!(needed.len() > 20, "{}", needed.len());
+        assert!(needed.windows(2).all(|w| w[0].1 >= w[1].1));
+    }
+}

@@ -1,0 +1,146 @@
+//! The GPU device: adapter selection (honouring `WGPU_BACKEND` and `WGPU_ADAPTER_NAME`), device
+//! creation with the optional features the renderer uses, and device-loss reporting.
+
+use crate::error::RenderError;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// A device and queue with what the renderer needs to know about them.
+pub struct GpuContext {
+    /// The adapter.
+    pub adapter: wgpu::Adapter,
+    /// The device.
+    pub device: wgpu::Device,
+    /// The queue.
+    pub queue: wgpu::Queue,
+    /// Whether timestamp queries work (GPU frame times).
+    pub timestamps: bool,
+    lost: Arc<AtomicBool>,
+    lost_reason: Arc<std::sync::Mutex<String>>,
+}
+
+impl GpuContext {
+    /// A headless device. Fails with a message saying how to install lavapipe when there is no
+    /// adapter at all.
+    pub fn headless() -> Result<GpuContext, RenderError> {
+        pollster::block_on(Self::create())
+    }
+
+    async fn create() -> Result<GpuContext, RenderError> {
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        if std::env::var_os("WGPU_BACKEND").is_none() {
+            // Vulkan, Metal and DX12 only: the GL backend is unreliable on software rasterisers.
+            desc.backends = wgpu::Backends::PRIMARY;
+        }
+        let instance = wgpu::Instance::new(desc);
+        let adapter = Self::pick_adapter(&instance).await?;
+        Self::from_adapter(adapter).await
+    }
+
+    async fn pick_adapter(instance: &wgpu::Instance) -> Result<wgpu::Adapter, RenderError> {
+        let adapters = instance.enumerate_adapters(wgpu::Backends::all()).await;
+        let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
+        if let Ok(wanted) = std::env::var("WGPU_ADAPTER_NAME") {
+            let wanted = wanted.to_lowercase();
+            return adapters
+                .into_iter()
+                .find(|a| a.get_info().name.to_lowercase().contains(&wanted))
+                .ok_or_else(|| {
+                    RenderError::NoAdapter(format!(
+                        "WGPU_ADAPTER_NAME={wanted} matches none of {names:?}"
+                    ))
+                });
+        }
+        let rank = |a: &wgpu::Adapter| match a.get_info().device_type {
+            wgpu::DeviceType::DiscreteGpu => 0,
+            wgpu::DeviceType::IntegratedGpu => 1,
+            wgpu::DeviceType::VirtualGpu => 2,
+            wgpu::DeviceType::Cpu => 3,
+            wgpu::DeviceType::Other => 4,
+        };
+        adapters
+            .into_iter()
+            .min_by_key(rank)
+            .ok_or_else(|| RenderError::NoAdapter("no Vulkan, Metal or DX12 adapter".into()))
+    }
+
+    /// A device on a given adapter (the viewer passes eframe's).
+    pub async fn from_adapter(adapter: wgpu::Adapter) -> Result<GpuContext, RenderError> {
+        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        let mut required_features = wgpu::Features::empty();
+        if timestamps {
+            required_features |= wgpu::Features::TIMESTAMP_QUERY;
+        }
+        let limits = adapter.limits();
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("btf renderer"),
+                required_features,
+                required_limits: wgpu::Limits {
+                    max_texture_array_layers: limits.max_texture_array_layers,
+                    max_texture_dimension_2d: limits.max_texture_dimension_2d,
+                    max_storage_buffer_binding_size: limits.max_storage_buffer_binding_size,
+                    max_buffer_size: limits.max_buffer_size,
+                    ..wgpu::Limits::downlevel_defaults()
+                },
+                ..Default::default()
+            })
+            .await
+            .map_err(|e| RenderError::Device(e.to_string()))?;
+        Ok(Self::wrap(adapter, device, queue))
+    }
+
+    /// Wraps an existing device (the viewer's eframe device).
+    pub fn wrap(adapter: wgpu::Adapter, device: wgpu::Device, queue: wgpu::Queue) -> GpuContext {
+        let timestamps = device.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        let lost = Arc::new(AtomicBool::new(false));
+        let lost_reason = Arc::new(std::sync::Mutex::new(String::new()));
+        {
+            let (lost, reason) = (lost.clone(), lost_reason.clone());
+            device.set_device_lost_callback(move |why, message| {
+                lost.store(true, Ordering::SeqCst);
+                if let Ok(mut r) = reason.lock() {
+                    *r = format!("{why:?}: {message}");
+                }
+            });
+        }
+        GpuContext {
+            adapter,
+            device,
+            queue,
+            timestamps,
+            lost,
+            lost_reason,
+        }
+    }
+
+    /// `Err` once the device has been lost.
+    pub fn check_lost(&self) -> Result<(), RenderError> {
+        if self.lost.load(Ordering::SeqCst) {
+            let reason = self
+                .lost_reason
+                .lock()
+                .map(|r| r.clone())
+                .unwrap_or_default();
+            return Err(RenderError::DeviceLost(reason));
+        }
+        Ok(())
+    }
+
+    /// Adapter name and backend, for reports.
+    pub fn describe(&self) -> String {
+        let info = self.adapter.get_info();
+        format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type)
+    }
+
+    /// Blocks until the GPU is idle (generous timeout: lavapipe is slow).
+    pub fn wait(&self) -> Result<(), RenderError> {
+        self.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: Some(std::time::Duration::from_secs(120)),
+            })
+            .map(|_| ())
+            .map_err(|e| RenderError::Readback(e.to_string()))
+    }
+}

@@ -1,0 +1,463 @@
+//! Triangle meshes: the built-in shapes (plane, cube, UV sphere, torus), OBJ and glTF 2.0
+//! loading, normal generation where a file has none, MikkTSpace tangents where a file has none,
+//! and the checks that decide a mesh is usable.
+//!
+//! Texture coordinates follow the BTF convention (origin bottom-left, v up): OBJ's as they are,
+//! glTF's flipped (`v' = 1 - v`, glTF's origin is top-left). Tangents are glTF-style
+//! (`xyz` along +u, `w` = bitangent sign, bitangent along +v).
+
+use crate::error::RenderError;
+use crate::gpu_data::Vertex;
+use glam::{Mat3, Mat4, Vec2, Vec3, Vec4};
+use std::f32::consts::{PI, TAU};
+use std::path::Path;
+
+/// An indexed triangle mesh.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mesh {
+    /// A name for logs.
+    pub name: String,
+    /// Vertices.
+    pub vertices: Vec<Vertex>,
+    /// Triangle list indices.
+    pub indices: Vec<u32>,
+}
+
+fn vertex(p: Vec3, n: Vec3, uv: Vec2, t: Vec3, b_desired: Vec3) -> Vertex {
+    let w = if n.cross(t).dot(b_desired) < 0.0 {
+        -1.0
+    } else {
+        1.0
+    };
+    Vertex {
+        position: p.to_array(),
+        normal: n.to_array(),
+        uv: uv.to_array(),
+        tangent: [t.x, t.y, t.z, w],
+    }
+}
+
+/// Indices of a `cols x rows` grid of quads over `(cols + 1) x (rows + 1)` vertices.
+fn grid_indices(cols: u32, rows: u32) -> Vec<u32> {
+    let mut idx = Vec::with_capacity((cols * rows * 6) as usize);
+    for j in 0..rows {
+        for i in 0..cols {
+            let a = j * (cols + 1) + i;
+            let (b, c, d) = (a + 1, a + cols + 1, a + cols + 2);
+            idx.extend_from_slice(&[a, b, d, a, d, c]);
+        }
+    }
+    idx
+}
+
+impl Mesh {
+    /// A square of side `size` in the XZ plane, facing +Y, uv 0..1 (u along +X, v along -Z).
+    pub fn plane(size: f32) -> Mesh {
+        let h = size * 0.5;
+        let corners = [
+            (-h, h, 0.0, 0.0),
+            (h, h, 1.0, 0.0),
+            (-h, -h, 0.0, 1.0),
+            (h, -h, 1.0, 1.0),
+        ];
+        let vertices = corners
+            .iter()
+            .map(|&(x, z, u, v)| {
+                vertex(
+                    Vec3::new(x, 0.0, z),
+                    Vec3::Y,
+                    Vec2::new(u, v),
+                    Vec3::X,
+                    -Vec3::Z,
+                )
+            })
+            .collect();
+        Mesh {
+            name: "plane".into(),
+            vertices,
+            indices: vec![0, 1, 3, 0, 3, 2],
+        }
+    }
+
+    /// A cube of side `size` centred at the origin; each face maps the whole uv square.
+    pub fn cube(size: f32) -> Mesh {
+        let h = size * 0.5;
+        let mut vertices = Vec::new();
+        let mut indices = Vec::new();
+        // (normal, u axis, v axis)
+        let faces = [
+            (Vec3::X, -Vec3::Z, Vec3::Y),
+            (-Vec3::X, Vec3::Z, Vec3::Y),
+            (Vec3::Y, Vec3::X, -Vec3::Z),
+            (-Vec3::Y, Vec3::X, Vec3::Z),
+            (Vec3::Z, Vec3::X, Vec3::Y),
+            (-Vec3::Z, -Vec3::X, Vec3::Y),
+        ];
+        for (n, u, v) in faces {
+            let base = vertices.len() as u32;
+            for (du, dv) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)] {
+                let p = (n + u * (2.0 * du - 1.0) + v * (2.0 * dv - 1.0)) * h;
+                vertices.push(vertex(p, n, Vec2::new(du, dv), u, v));
+            }
+            indices.extend_from_slice(&[base, base + 1, base + 3, base, base + 3, base + 2]);
+        }
+        Mesh {
+            name: "cube".into(),
+            vertices,
+            indices,
+        }
+    }
+
+    /// A UV sphere: u = azimuth / 2π around +Y, v = 1 at the north pole.
+    pub fn uv_sphere(radius: f32, segments: u32, rings: u32) -> Mesh {
+        let (segments, rings) = (segments.max(3), rings.max(2));
+        let mut vertices = Vec::new();
+        for j in 0..=rings {
+            let theta = PI * j as f32 / rings as f32;
+            for i in 0..=segments {
+                let phi = TAU * i as f32 / segments as f32;
+                let n = Vec3::new(
+                    theta.sin() * phi.cos(),
+                    theta.cos(),
+                    -theta.sin() * phi.sin(),
+                );
+                let t = Vec3::new(-phi.sin(), 0.0, -phi.cos());
+                let north = -Vec3::new(
+                    theta.cos() * phi.cos(),
+                    -theta.sin(),
+                    -theta.cos() * phi.sin(),
+                );
+                let uv = Vec2::new(i as f32 / segments as f32, 1.0 - j as f32 / rings as f32);
+                vertices.push(vertex(n * radius, n, uv, t, north));
+            }
+        }
+        Mesh {
+            name: "sphere".into(),
+            vertices,
+            indices: grid_indices(segments, rings),
+        }
+    }
+
+    /// A torus around +Y: major radius `major`, tube radius `minor`.
+    pub fn torus(major: f32, minor: f32, segments: u32, sides: u32) -> Mesh {
+        let (segments, sides) = (segments.max(3), sides.max(3));
+        let mut vertices = Vec::new();
+        for j in 0..=sides {
+            let psi = TAU * j as f32 / sides as f32;
+            for i in 0..=segments {
+                let phi = TAU * i as f32 / segments as f32;
+                let ring = major + minor * psi.cos();
+                let p = Vec3::new(ring * phi.cos(), minor * psi.sin(), -ring * phi.sin());
+                let n = Vec3::new(psi.cos() * phi.cos(), psi.sin(), -psi.cos() * phi.sin());
+                let t = Vec3::new(-phi.sin(), 0.0, -phi.cos());
+                let b = Vec3::new(-psi.sin() * phi.cos(), psi.cos(), psi.sin() * phi.sin());
+                let uv = Vec2::new(i as f32 / segments as f32, j as f32 / sides as f32);
+                vertices.push(vertex(p, n, uv, t, b));
+            }
+        }
+        Mesh {
+            name: "torus".into(),
+            vertices,
+            indices: grid_indices(segments, sides),
+        }
+    }
+
+    /// Loads an OBJ (`.obj`) or glTF 2.0 (`.gltf`, `.glb`) file, generating what it lacks
+    /// (normals, tangents) and checking the result ([`Mesh::validate`]).
+    pub fn load(path: impl AsRef<Path>) -> Result<Mesh, RenderError> {
+        let path = path.as_ref();
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        let mesh = match ext.as_deref() {
+            Some("obj") => load_obj(path)?,
+            Some("gltf" | "glb") => load_gltf(path)?,
+            _ => {
+                return Err(mesh_error(
+                    path,
+                    "unknown mesh format (expected .obj, .gltf or .glb)",
+                ));
+            }
+        };
+        mesh.validate().map_err(|m| mesh_error(path, &m))?;
+        Ok(mesh)
+    }
+
+    /// Checks that the mesh can be drawn: triangles, indices in range, finite positions, normals
+    /// and texture coordinates. Returns what is wrong.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.indices.is_empty() || !self.indices.len().is_multiple_of(3) {
+            return Err(format!(
+                "{} indices do not form triangles",
+                self.indices.len()
+            ));
+        }
+        if let Some(i) = self
+            .indices
+            .iter()
+            .find(|&&i| i as usize >= self.vertices.len())
+        {
+            return Err(format!(
+                "index {i} is past the {} vertices",
+                self.vertices.len()
+            ));
+        }
+        for (k, v) in self.vertices.iter().enumerate() {
+            let finite = v
+                .position
+                .iter()
+                .chain(&v.normal)
+                .chain(&v.uv)
+                .chain(&v.tangent)
+                .all(|c| c.is_finite());
+            if !finite {
+                return Err(format!(
+                    "vertex {k} has a non-finite position, normal, uv or tangent"
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Replaces every normal by the area-weighted mean of its faces' normals (by position, so
+    /// uv seams stay smooth). Fails when every face has zero area (no way to make normals).
+    pub fn generate_normals(&mut self) -> Result<(), String> {
+        let mut by_position: std::collections::HashMap<[u32; 3], Vec3> = Default::default();
+        let key = |p: [f32; 3]| p.map(f32::to_bits);
+        let mut any_area = false;
+        for tri in self.indices.chunks_exact(3) {
+            let [a, b, c] = [0, 1, 2].map(|k| Vec3::from(self.vertices[tri[k] as usize].position));
+            let n = (b - a).cross(c - a);
+            if !n.is_finite() {
+                continue;
+            }
+            any_area |= n.length_squared() > 0.0;
+            for &i in tri {
+                *by_position
+                    .entry(key(self.vertices[i as usize].position))
+                    .or_insert(Vec3::ZERO) += n;
+            }
+        }
+        if !any_area {
+            return Err("no normals, and every face has zero area, so none can be made".into());
+        }
+        for v in &mut self.vertices {
+            let n = by_position
+                .get(&key(v.position))
+                .copied()
+                .unwrap_or(Vec3::ZERO);
+            // A vertex only on zero-area faces keeps +Y (the shader's frame handles any normal).
+            v.normal = n.try_normalize().unwrap_or(Vec3::Y).to_array();
+        }
+        Ok(())
+    }
+
+    /// Generates MikkTSpace tangents. Vertices MikkTSpace cannot handle keep a zero tangent,
+    /// which the shader's tangent frame replaces by its deterministic fallback.
+    pub fn generate_tangents(&mut self) {
+        struct Geometry<'a>(&'a mut Mesh, Vec<[f32; 4]>);
+        impl bevy_mikktspace::Geometry for Geometry<'_> {
+            fn num_faces(&self) -> usize {
+                self.0.indices.len() / 3
+            }
+            fn num_vertices_of_face(&self, _: usize) -> usize {
+                3
+            }
+            fn position(&self, f: usize, v: usize) -> [f32; 3] {
+                self.0.vertices[self.0.indices[f * 3 + v] as usize].position
+            }
+            fn normal(&self, f: usize, v: usize) -> [f32; 3] {
+                self.0.vertices[self.0.indices[f * 3 + v] as usize].normal
+            }
+            fn tex_coord(&self, f: usize, v: usize) -> [f32; 2] {
+                self.0.vertices[self.0.indices[f * 3 + v] as usize].uv
+            }
+            fn set_tangent(
+                &mut self,
+                t: Option<bevy_mikktspace::TangentSpace>,
+                f: usize,
+                v: usize,
+            ) {
+                if let Some(t) = t {
+                    self.1[self.0.indices[f * 3 + v] as usize] = t.tangent_encoded();
+                }
+            }
+        }
+        let mut g = Geometry(self, vec![[0.0; 4]; 0]);
+        g.1 = vec![[0.0; 4]; g.0.vertices.len()];
+        // Failure leaves zero tangents (the documented fallback).
+        let _ = bevy_mikktspace::generate_tangents(&mut g);
+        let tangents = g.1;
+        for (v, t) in self.vertices.iter_mut().zip(tangents) {
+            v.tangent = if t.iter().all(|c| c.is_finite()) {
+                t
+            } else {
+                [0.0; 4]
+            };
+        }
+    }
+
+    /// The axis-aligned bounds (min, max).
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        self.vertices.iter().fold(
+            (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+            |(lo, hi), v| {
+                let p = Vec3::from(v.position);
+                (lo.min(p), hi.max(p))
+            },
+        )
+    }
+}
+
+fn mesh_error(path: &Path, message: &str) -> RenderError {
+    RenderError::Mesh {
+        path: path.to_path_buf(),
+        message: message.to_string(),
+    }
+}
+
+fn load_obj(path: &Path) -> Result<Mesh, RenderError> {
+    let options = tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ..Default::default()
+    };
+    let (models, _materials) =
+        tobj::load_obj(path, &options).map_err(|e| mesh_error(path, &e.to_string()))?;
+    let mut mesh = Mesh {
+        name: path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        vertices: Vec::new(),
+        indices: Vec::new(),
+    };
+    let mut has_normals = true;
+    for model in &models {
+        let m = &model.mesh;
+        if m.texcoords.is_empty() {
+            return Err(mesh_error(
+                path,
+                "the mesh has no texture coordinates (a BTF needs them)",
+            ));
+        }
+        has_normals &= !m.normals.is_empty();
+        let base = mesh.vertices.len() as u32;
+        for k in 0..m.positions.len() / 3 {
+            let p = [
+                m.positions[3 * k],
+                m.positions[3 * k + 1],
+                m.positions[3 * k + 2],
+            ];
+            let n = if m.normals.len() >= 3 * k + 3 {
+                [m.normals[3 * k], m.normals[3 * k + 1], m.normals[3 * k + 2]]
+            } else {
+                [0.0; 3]
+            };
+            let uv = [
+                *m.texcoords.get(2 * k).unwrap_or(&0.0),
+                *m.texcoords.get(2 * k + 1).unwrap_or(&0.0),
+            ];
+            mesh.vertices.push(Vertex {
+                position: p,
+                normal: n,
+                uv,
+                tangent: [0.0; 4],
+            });
+        }
+        mesh.indices.extend(m.indices.iter().map(|i| base + i));
+    }
+    if mesh.vertices.is_empty() {
+        return Err(mesh_error(path, "the file holds no geometry"));
+    }
+    if !has_normals {
+        mesh.generate_normals().map_err(|m| mesh_error(path, &m))?;
+    }
+    mesh.generate_tangents();
+    Ok(mesh)
+}
+
+fn load_gltf(path: &Path) -> Result<Mesh, RenderError> {
+    let fail = |m: String| mesh_error(path, &m);
+    let gltf = gltf::Gltf::open(path).map_err(|e| fail(e.to_string()))?;
+    let buffers = gltf::import_buffers(&gltf.document, path.parent(), gltf.blob.clone())
+        .map_err(|e| fail(e.to_string()))?;
+    let mut mesh = Mesh {
+        name: path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        vertices: Vec::new(),
+        indices: Vec::new(),
+    };
+    let (mut missing_normals, mut missing_tangents) = (false, false);
+    let scene = gltf
+        .document
+        .default_scene()
+        .or_else(|| gltf.document.scenes().next())
+        .ok_or_else(|| fail("the file has no scene".into()))?;
+    let mut stack: Vec<(gltf::Node, Mat4)> = scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
+    while let Some((node, parent)) = stack.pop() {
+        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+        stack.extend(node.children().map(|c| (c, world)));
+        let Some(m) = node.mesh() else { continue };
+        let normal_matrix = Mat3::from_mat4(world).inverse().transpose();
+        for prim in m.primitives() {
+            if prim.mode() != gltf::mesh::Mode::Triangles {
+                continue;
+            }
+            let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+            let positions: Vec<[f32; 3]> = reader
+                .read_positions()
+                .ok_or_else(|| fail("a primitive has no positions".into()))?
+                .collect();
+            let uvs: Vec<[f32; 2]> = reader
+                .read_tex_coords(0)
+                .ok_or_else(|| {
+                    fail("the mesh has no texture coordinates (a BTF needs them)".into())
+                })?
+                .into_f32()
+                .collect();
+            let normals: Option<Vec<[f32; 3]>> = reader.read_normals().map(|n| n.collect());
+            let tangents: Option<Vec<[f32; 4]>> = reader.read_tangents().map(|t| t.collect());
+            missing_normals |= normals.is_none();
+            missing_tangents |= tangents.is_none();
+            let base = mesh.vertices.len() as u32;
+            for (k, p) in positions.iter().enumerate() {
+                let n = normals
+                    .as_ref()
+                    .and_then(|n| n.get(k))
+                    .map(|n| (normal_matrix * Vec3::from(*n)).normalize_or_zero())
+                    .unwrap_or(Vec3::ZERO);
+                let t = tangents.as_ref().and_then(|t| t.get(k)).map(|t| {
+                    let xyz = world
+                        .transform_vector3(Vec3::new(t[0], t[1], t[2]))
+                        .normalize_or_zero();
+                    Vec4::new(xyz.x, xyz.y, xyz.z, t[3])
+                });
+                let uv = uvs.get(k).copied().unwrap_or([0.0; 2]);
+                mesh.vertices.push(Vertex {
+                    position: world.transform_point3(Vec3::from(*p)).to_array(),
+                    normal: n.to_array(),
+                    uv: [uv[0], 1.0 - uv[1]],
+                    tangent: t.unwrap_or(Vec4::ZERO).to_array(),
+                });
+            }
+            match reader.read_indices() {
+                Some(i) => mesh.indices.extend(i.into_u32().map(|i| base + i)),
+                None => mesh.indices.extend(base..base + positions.len() as u32),
+            }
+        }
+    }
+    if mesh.vertices.is_empty() {
+        return Err(fail("the file holds no triangle geometry".into()));
+    }
+    if missing_normals {
+        mesh.generate_normals().map_err(fail)?;
+    }
+    if missing_tangents {
+        mesh.generate_tangents();
+    }
+    Ok(mesh)
+}

@@ -1,0 +1,271 @@
+//! What the renderer draws: objects (a mesh, a transform, a material), lights, a perspective
+//! camera, and the render options (sampling modes, tone mapping, exposure, MSAA).
+
+use crate::mesh::Mesh;
+use btf_core::sampler::{AngularMode, HorizonPolicy};
+use btf_core::tonemap::ToneMap;
+use btf_core::{MaterialInfo, SliceSource};
+use glam::{Mat4, Vec3};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// A perspective camera (right-handed, y up).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    /// Eye position.
+    pub position: Vec3,
+    /// Point looked at.
+    pub target: Vec3,
+    /// Up direction.
+    pub up: Vec3,
+    /// Vertical field of view, degrees.
+    pub fov_y_deg: f32,
+    /// Near plane distance.
+    pub near: f32,
+    /// Far plane distance.
+    pub far: f32,
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Camera {
+            position: Vec3::new(0.0, 1.5, 2.0),
+            target: Vec3::ZERO,
+            up: Vec3::Y,
+            fov_y_deg: 45.0,
+            near: 0.05,
+            far: 100.0,
+        }
+    }
+}
+
+impl Camera {
+    /// Clip from world for an image of `aspect` = width / height (WebGPU clip space: depth 0..1,
+    /// y up). Total: a degenerate camera (target at the eye, up along the view, non-finite
+    /// values) gets substitutes instead of a NaN matrix.
+    pub fn view_proj(&self, aspect: f32) -> Mat4 {
+        let eye = if self.position.is_finite() {
+            self.position
+        } else {
+            Vec3::ZERO
+        };
+        let forward = (self.target - eye).try_normalize().unwrap_or(-Vec3::Z);
+        let up = self.up.try_normalize().unwrap_or(Vec3::Y);
+        let up = if forward.cross(up).length_squared() < 1e-8 {
+            if forward.y.abs() < 0.9 {
+                Vec3::Y
+            } else {
+                Vec3::Z
+            }
+        } else {
+            up
+        };
+        let view = glam::camera::rh::view::look_to_mat4(eye, forward, up);
+        let finite_or = |x: f32, d: f32| if x.is_finite() { x } else { d };
+        let fov = finite_or(self.fov_y_deg, 45.0)
+            .to_radians()
+            .clamp(0.01, 3.1);
+        let near = finite_or(self.near, 0.05).max(1e-6);
+        let far = finite_or(self.far, 100.0).max(near * 2.0);
+        let aspect = finite_or(aspect, 1.0).max(1e-6);
+        glam::camera::rh::proj::directx::perspective(fov, aspect, near, far) * view
+    }
+}
+
+/// How a light emits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LightKind {
+    /// Parallel light travelling along `direction` (world).
+    Directional {
+        /// Direction the light travels.
+        direction: Vec3,
+    },
+    /// A point light with inverse-square falloff.
+    Point {
+        /// Position.
+        position: Vec3,
+    },
+    /// A point light limited to a cone with a smooth edge.
+    Spot {
+        /// Position.
+        position: Vec3,
+        /// Axis (direction the light travels).
+        direction: Vec3,
+        /// Full intensity inside this half-angle, degrees.
+        inner_deg: f32,
+        /// Dark outside this half-angle, degrees.
+        outer_deg: f32,
+    },
+}
+
+/// A light.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Light {
+    /// Type and placement.
+    pub kind: LightKind,
+    /// Linear RGB colour.
+    pub color: Vec3,
+    /// Intensity (irradiance for directional lights, intensity at 1 unit for point/spot).
+    pub intensity: f32,
+}
+
+impl Light {
+    /// A white directional light coming *from* the given polar/azimuth (degrees) in a y-up world
+    /// (azimuth from +x towards -z, so a plane's tangent frame sees the same angles).
+    pub fn directional_from(polar_deg: f32, azimuth_deg: f32, intensity: f32) -> Light {
+        let (p, a) = (polar_deg.to_radians(), azimuth_deg.to_radians());
+        let towards = Vec3::new(p.sin() * a.cos(), p.cos(), -p.sin() * a.sin());
+        Light {
+            kind: LightKind::Directional {
+                direction: -towards,
+            },
+            color: Vec3::ONE,
+            intensity,
+        }
+    }
+}
+
+static NEXT_MATERIAL_ID: AtomicU64 = AtomicU64::new(1);
+
+/// A BTF material: where its slices come from, and its description. Slices are loaded by the
+/// renderer when (and only when) a scene needs them.
+pub struct BtfMaterial {
+    id: u64,
+    /// A name for logs and the UI.
+    pub name: String,
+    /// Where slices come from (a package, a UTIA-style directory, the generator).
+    pub source: Arc<dyn SliceSource + Send + Sync>,
+    /// Mesh uv times this is BTF uv (tiling).
+    pub uv_scale: f32,
+}
+
+impl std::fmt::Debug for BtfMaterial {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("BtfMaterial")
+            .field("id", &self.id)
+            .field("name", &self.name)
+            .finish()
+    }
+}
+
+impl BtfMaterial {
+    /// A material over `source`.
+    pub fn new(
+        name: impl Into<String>,
+        source: Arc<dyn SliceSource + Send + Sync>,
+        uv_scale: f32,
+    ) -> Arc<BtfMaterial> {
+        Arc::new(BtfMaterial {
+            id: NEXT_MATERIAL_ID.fetch_add(1, Ordering::Relaxed),
+            name: name.into(),
+            source,
+            uv_scale,
+        })
+    }
+
+    /// A unique id (the renderer keys its GPU data by it).
+    pub fn id(&self) -> u64 {
+        self.id
+    }
+
+    /// The description of the material.
+    pub fn info(&self) -> &MaterialInfo {
+        self.source.info()
+    }
+}
+
+/// What an object is made of.
+#[derive(Clone, Debug)]
+pub enum Material {
+    /// A measured material.
+    Btf(Arc<BtfMaterial>),
+    /// GGX metallic-roughness (the conventional reference).
+    Pbr {
+        /// Linear base colour.
+        base_color: Vec3,
+        /// 0 dielectric .. 1 metal.
+        metallic: f32,
+        /// Perceptual roughness.
+        roughness: f32,
+    },
+    /// A material that failed to load: drawn in loud magenta; the reason is logged.
+    Missing(String),
+}
+
+/// One drawable.
+#[derive(Clone, Debug)]
+pub struct Object {
+    /// Geometry.
+    pub mesh: Arc<Mesh>,
+    /// World from model.
+    pub transform: Mat4,
+    /// Material.
+    pub material: Material,
+}
+
+/// Spatial filter on the GPU (btf-core's nearest and bilinear, plus trilinear mip-mapping).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Spatial {
+    /// Nearest texel.
+    Nearest,
+    /// Bilinear, base level.
+    Bilinear,
+    /// Bilinear on two mip levels, blended (level from the uv derivatives).
+    Trilinear,
+}
+
+/// Render options.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RenderOptions {
+    /// View axis lookup.
+    pub view_mode: AngularMode,
+    /// Light axis lookup.
+    pub light_mode: AngularMode,
+    /// Texel filter.
+    pub spatial: Spatial,
+    /// Views past the last ring.
+    pub view_horizon: HorizonPolicy,
+    /// Lights past the last ring.
+    pub light_horizon: HorizonPolicy,
+    /// The thesis's "simple view vector": the view direction from the scene origin to the camera
+    /// for every fragment, instead of from the fragment.
+    pub simple_view_vector: bool,
+    /// Tone curve.
+    pub tone_map: ToneMap,
+    /// Exposure multiplier.
+    pub exposure: f32,
+    /// MSAA samples (1 or 4).
+    pub msaa_samples: u32,
+    /// GPU memory for resident light slices, bytes.
+    pub slice_budget_bytes: u64,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            view_mode: AngularMode::Interpolated,
+            light_mode: AngularMode::Interpolated,
+            spatial: Spatial::Bilinear,
+            view_horizon: HorizonPolicy::Clamp,
+            light_horizon: HorizonPolicy::Fade,
+            simple_view_vector: false,
+            tone_map: ToneMap::None,
+            exposure: 1.0,
+            msaa_samples: 1,
+            slice_budget_bytes: 512 << 20,
+        }
+    }
+}
+
+/// A scene.
+#[derive(Clone, Debug, Default)]
+pub struct Scene {
+    /// Drawables.
+    pub objects: Vec<Object>,
+    /// Lights (the first eight are used).
+    pub lights: Vec<Light>,
+    /// Camera.
+    pub camera: Camera,
+    /// Options.
+    pub options: RenderOptions,
+}

@@ -1,0 +1,107 @@
+//! WGSL sources (compiled in from `shaders/` at the workspace root), the `#include "file.wgsl"`
+//! resolver, and validation with naga. Tests validate with exactly this resolver, so what is
+//! validated is what runs.
+
+use crate::error::RenderError;
+
+/// Every WGSL file, by name.
+pub const FILES: &[(&str, &str)] = &[
+    ("common.wgsl", include_str!("../../../shaders/common.wgsl")),
+    (
+        "btf_sample.wgsl",
+        include_str!("../../../shaders/btf_sample.wgsl"),
+    ),
+    ("btf.wgsl", include_str!("../../../shaders/btf.wgsl")),
+    ("pbr.wgsl", include_str!("../../../shaders/pbr.wgsl")),
+    (
+        "fallback.wgsl",
+        include_str!("../../../shaders/fallback.wgsl"),
+    ),
+];
+
+/// The shader programs (one WGSL entry file each, with `vs_main` and `fs_main`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Program {
+    /// BTF materials.
+    Btf,
+    /// The GGX metallic-roughness reference material.
+    Pbr,
+    /// One loud colour.
+    Fallback,
+}
+
+impl Program {
+    /// All programs.
+    pub const ALL: [Program; 3] = [Program::Btf, Program::Pbr, Program::Fallback];
+
+    /// The entry file.
+    pub fn file(self) -> &'static str {
+        match self {
+            Program::Btf => "btf.wgsl",
+            Program::Pbr => "pbr.wgsl",
+            Program::Fallback => "fallback.wgsl",
+        }
+    }
+}
+
+fn lookup(name: &str) -> Option<&'static str> {
+    FILES.iter().find(|(n, _)| *n == name).map(|(_, s)| *s)
+}
+
+/// Expands `#include "name.wgsl"` lines (each file at most once, depth first) in `source`.
+pub fn resolve_source(name: &str, source: &str) -> Result<String, RenderError> {
+    let mut out = String::new();
+    let mut included = Vec::new();
+    expand(name, source, &mut out, &mut included)?;
+    Ok(out)
+}
+
+fn expand(
+    name: &str,
+    source: &str,
+    out: &mut String,
+    included: &mut Vec<String>,
+) -> Result<(), RenderError> {
+    for line in source.lines() {
+        let Some(rest) = line.trim().strip_prefix("#include") else {
+            out.push_str(line);
+            out.push('\n');
+            continue;
+        };
+        let target = rest.trim().trim_matches('"');
+        if included.iter().any(|i| i == target) {
+            continue;
+        }
+        let text = lookup(target).ok_or_else(|| RenderError::Shader {
+            name: name.to_string(),
+            message: format!("#include of unknown file '{target}'"),
+        })?;
+        included.push(target.to_string());
+        expand(target, text, out, included)?;
+    }
+    Ok(())
+}
+
+/// The resolved source of a program.
+pub fn program_source(program: Program) -> Result<String, RenderError> {
+    let file = program.file();
+    resolve_source(file, lookup(file).expect("every program file is listed"))
+}
+
+/// Parses and validates WGSL with naga, returning the module (for reflection) or naga's
+/// diagnostic.
+pub fn validate(name: &str, source: &str) -> Result<naga::Module, RenderError> {
+    let fail = |message: String| RenderError::Shader {
+        name: name.to_string(),
+        message,
+    };
+    let module =
+        naga::front::wgsl::parse_str(source).map_err(|e| fail(e.emit_to_string(source)))?;
+    naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::default(),
+    )
+    .validate(&module)
+    .map_err(|e| fail(e.emit_to_string(source)))?;
+    Ok(module)
+}

@@ -1,0 +1,363 @@
+// The GPU twin of btf-core's reference sampler: angular weights on the light and view axes
+// (nearest, barycentric over the spherical triangulation, bilinear on uniform grids), the
+// horizon policies, and the blend of up to 4 x 4 images from the resident light slices.
+// Keep in sync with btf-core: layout/mod.rs, layout/triangulation.rs, sampler.rs, atlas.rs, and
+// with crates/render/src/gpu_data.rs (LayoutInfo, BtfParams) and btf_gpu.rs (table packing).
+
+const LOCATE_GRID_SIZE: u32 = 32u;
+const INSIDE_TOLERANCE: f32 = 1e-5;
+const FRAC_PI_2: f32 = 1.5707963267949;
+
+const LAYOUT_TRIANGULATED: u32 = 0u;
+const LAYOUT_UNIFORM_GRID: u32 = 1u;
+
+const MODE_NEAREST: u32 = 0u;
+const MODE_INTERPOLATED: u32 = 1u;
+
+const SPATIAL_NEAREST: u32 = 0u;
+const SPATIAL_BILINEAR: u32 = 1u;
+const SPATIAL_TRILINEAR: u32 = 2u;
+
+const HORIZON_CLAMP: u32 = 0u;
+const HORIZON_FADE: u32 = 1u;
+
+// Where one layout's tables sit in `tables` (offsets in vec4 units).
+struct LayoutInfo {
+    count: u32,
+    kind: u32,
+    triangle_count: u32,
+    hull_count: u32,
+    directions_offset: u32,
+    triangles_offset: u32,
+    cells_offset: u32,
+    hull_offset: u32,
+    grid_azimuth_steps: u32,
+    grid_polar_steps: u32,
+    grid_polar_step_rad: f32,
+    max_polar_rad: f32,
+}
+
+struct BtfParams {
+    light: LayoutInfo,
+    view: LayoutInfo,
+    views_per_slot: u32,
+    light_mode: u32,
+    view_mode: u32,
+    spatial: u32,
+    light_horizon: u32,
+    view_horizon: u32,
+    uv_scale: f32,
+    _pad: u32,
+}
+
+@group(2) @binding(0) var<uniform> btf: BtfParams;
+// Both layouts' tables, packed as 32-bit words (floats bit-cast):
+// directions: (x, y, z, canonical index); triangles: (v0, v1, v2, -) then the three dual rows;
+// cells: cell_start[LOCATE_GRID_SIZE² + 1] then the cell triangle lists, 4 words a vec4;
+// hull edges: (v0, v1, -, -) then the two end vectors.
+@group(2) @binding(1) var<storage, read> tables: array<vec4<u32>>;
+// Texture-array slot of each light slice, -1 when not resident.
+@group(2) @binding(2) var<storage, read> slot_of_light: array<i32>;
+@group(2) @binding(3) var slices: texture_2d_array<f32>;
+@group(2) @binding(4) var slice_sampler: sampler;
+
+struct Weights {
+    index: array<u32, 4>,
+    weight: array<f32, 4>,
+    len: u32,
+}
+
+fn push(w: ptr<function, Weights>, index: u32, weight: f32) {
+    if !(weight > 0.0) {
+        return;
+    }
+    for (var k = 0u; k < (*w).len; k++) {
+        if (*w).index[k] == index {
+            (*w).weight[k] += weight;
+            return;
+        }
+    }
+    (*w).index[(*w).len] = index;
+    (*w).weight[(*w).len] = weight;
+    (*w).len += 1u;
+}
+
+fn single(index: u32) -> Weights {
+    var w: Weights;
+    push(&w, index, 1.0);
+    return w;
+}
+
+fn table_vec3(i: u32) -> vec3<f32> {
+    return bitcast<vec3<f32>>(tables[i].xyz);
+}
+
+fn table_word(base: u32, i: u32) -> u32 {
+    let v = tables[base + i / 4u];
+    switch i % 4u {
+        case 0u: { return v.x; }
+        case 1u: { return v.y; }
+        case 2u: { return v.z; }
+        default: { return v.w; }
+    }
+}
+
+// Dir::clamped_to_hemisphere: below the horizon, straight up onto it; straight down -> tangent.
+fn clamp_to_hemisphere(p: vec3<f32>) -> vec3<f32> {
+    if p.z >= 0.0 {
+        return p;
+    }
+    if p.x == 0.0 && p.y == 0.0 {
+        return vec3<f32>(1.0, 0.0, 0.0);
+    }
+    return normalize(vec3<f32>(p.x, p.y, 0.0));
+}
+
+fn polar_of(p: vec3<f32>) -> f32 {
+    return atan2(length(p.xy), p.z);
+}
+
+fn azimuth_of(p: vec3<f32>) -> f32 {
+    if p.x == 0.0 && p.y == 0.0 {
+        return 0.0;
+    }
+    var a = atan2(p.y, p.x);
+    if a < 0.0 {
+        a += TAU;
+    }
+    if a >= TAU {
+        a = 0.0;
+    }
+    return a;
+}
+
+fn nearest(info: LayoutInfo, dir: vec3<f32>) -> u32 {
+    let p = clamp_to_hemisphere(dir);
+    var best = 0u;
+    var best_cos = -3.0e38;
+    for (var i = 0u; i < info.count; i++) {
+        let c = dot(table_vec3(info.directions_offset + i), p);
+        if c > best_cos {
+            best = i;
+            best_cos = c;
+        }
+    }
+    return tables[info.directions_offset + best].w;
+}
+
+fn locate_cell(p: vec3<f32>) -> u32 {
+    let d = 1.0 + max(p.z, 0.0);
+    let s = vec2<f32>(p.x / d, p.y / d);
+    let n = f32(LOCATE_GRID_SIZE);
+    let cx = min(u32(max(floor((s.x + 1.0) * 0.5 * n), 0.0)), LOCATE_GRID_SIZE - 1u);
+    let cy = min(u32(max(floor((s.y + 1.0) * 0.5 * n), 0.0)), LOCATE_GRID_SIZE - 1u);
+    return cy * LOCATE_GRID_SIZE + cx;
+}
+
+// The point of hull edge `e` nearest to `p`: (closeness, weights).
+struct ArcHit {
+    closeness: f32,
+    weights: Weights,
+}
+
+fn arc_weights(info: LayoutInfo, e: u32, p: vec3<f32>) -> ArcHit {
+    let base = info.hull_offset + 3u * e;
+    let ids = tables[base];
+    let a = table_vec3(base + 1u);
+    let b = table_vec3(base + 2u);
+    let ab = dot(a, b);
+    let pa = dot(p, a);
+    let pb = dot(p, b);
+    let denom = 1.0 - ab * ab;
+    var alpha = 1.0;
+    var beta = 0.0;
+    if denom > 1e-12 {
+        alpha = (pa - ab * pb) / denom;
+        beta = (pb - ab * pa) / denom;
+    }
+    if alpha <= 0.0 || beta <= 0.0 {
+        if (beta <= 0.0 && alpha > 0.0) || (alpha <= 0.0 && beta <= 0.0 && pa >= pb) {
+            return ArcHit(pa, single(ids.x));
+        }
+        return ArcHit(pb, single(ids.y));
+    }
+    let q = a * alpha + b * beta;
+    let sum = alpha + beta;
+    // (A pointer into a struct member here trips naga 30's SPIR-V writer: use a local.)
+    var w: Weights;
+    push(&w, ids.x, alpha / sum);
+    push(&w, ids.y, beta / sum);
+    return ArcHit(dot(p, q) / length(q), w);
+}
+
+fn barycentric(info: LayoutInfo, dir: vec3<f32>) -> Weights {
+    let p = clamp_to_hemisphere(dir);
+    if info.triangle_count == 0u {
+        return single(nearest(info, dir));
+    }
+    let cell = locate_cell(p);
+    let first = table_word(info.cells_offset, cell);
+    let last = table_word(info.cells_offset, cell + 1u);
+    let lists = LOCATE_GRID_SIZE * LOCATE_GRID_SIZE + 1u;
+    var best_t = 0u;
+    var best_min = -3.0e38;
+    var best_bary = vec3<f32>(0.0);
+    var found = false;
+    for (var k = first; k < last; k++) {
+        let t = table_word(info.cells_offset, lists + k);
+        let base = info.triangles_offset + 4u * t;
+        let bary = vec3<f32>(
+            dot(table_vec3(base + 1u), p),
+            dot(table_vec3(base + 2u), p),
+            dot(table_vec3(base + 3u), p),
+        );
+        let m = min(min(bary.x, bary.y), bary.z);
+        if !found || m > best_min {
+            found = true;
+            best_t = t;
+            best_min = m;
+            best_bary = bary;
+        }
+    }
+    if found && best_min >= -INSIDE_TOLERANCE {
+        let c = max(best_bary, vec3<f32>(0.0));
+        let sum = c.x + c.y + c.z;
+        let ids = tables[info.triangles_offset + 4u * best_t];
+        var w: Weights;
+        push(&w, ids.x, c.x / sum);
+        push(&w, ids.y, c.y / sum);
+        push(&w, ids.z, c.z / sum);
+        return w;
+    }
+    // Past the last ring: the nearest point of the boundary arcs.
+    var best_hit: ArcHit;
+    var have = false;
+    for (var e = 0u; e < info.hull_count; e++) {
+        let hit = arc_weights(info, e, p);
+        if !have || hit.closeness > best_hit.closeness {
+            have = true;
+            best_hit = hit;
+        }
+    }
+    return best_hit.weights;
+}
+
+fn bilinear(info: LayoutInfo, dir: vec3<f32>) -> Weights {
+    let p = clamp_to_hemisphere(dir);
+    let rows = info.grid_polar_steps;
+    let cols = info.grid_azimuth_steps;
+    let row = clamp(polar_of(p) / info.grid_polar_step_rad, 0.0, f32(rows - 1u));
+    var row0 = u32(floor(row));
+    if rows >= 2u {
+        row0 = min(row0, rows - 2u);
+    } else {
+        row0 = 0u;
+    }
+    let row_frac = clamp(row - f32(row0), 0.0, 1.0);
+    let row1 = min(row0 + 1u, rows - 1u);
+    let col = azimuth_of(p) / (TAU / f32(cols));
+    let col_floor = floor(col);
+    let col0 = u32(col_floor) % cols;
+    let col1 = (col0 + 1u) % cols;
+    let col_frac = clamp(col - col_floor, 0.0, 1.0);
+    let d = info.directions_offset;
+    var w: Weights;
+    push(&w, tables[d + row0 * cols + col0].w, (1.0 - row_frac) * (1.0 - col_frac));
+    push(&w, tables[d + row0 * cols + col1].w, (1.0 - row_frac) * col_frac);
+    push(&w, tables[d + row1 * cols + col0].w, row_frac * (1.0 - col_frac));
+    push(&w, tables[d + row1 * cols + col1].w, row_frac * col_frac);
+    return w;
+}
+
+fn axis_weights(info: LayoutInfo, dir: vec3<f32>, mode: u32) -> Weights {
+    if mode == MODE_NEAREST {
+        return single(nearest(info, dir));
+    }
+    if info.kind == LAYOUT_UNIFORM_GRID {
+        return bilinear(info, dir);
+    }
+    return barycentric(info, dir);
+}
+
+fn horizon_fade(info: LayoutInfo, dir: vec3<f32>) -> f32 {
+    let polar = polar_of(dir);
+    if polar <= info.max_polar_rad {
+        return 1.0;
+    }
+    let span = FRAC_PI_2 - info.max_polar_rad;
+    if span <= 1e-6 {
+        return select(0.0, 1.0, polar < FRAC_PI_2);
+    }
+    let t = clamp((polar - info.max_polar_rad) / span, 0.0, 1.0);
+    return 1.0 - t * t * (3.0 - 2.0 * t);
+}
+
+fn wrap_unit(x: f32) -> f32 {
+    let f = x - floor(x);
+    return select(f, 0.0, f >= 1.0);
+}
+
+// Mip level for trilinear filtering from the uv derivatives (in BTF image texels).
+fn mip_lod(uv: vec2<f32>) -> f32 {
+    let s = uv * btf.uv_scale * vec2<f32>(textureDimensions(slices));
+    let dx = dpdx(s);
+    let dy = dpdy(s);
+    let rho = max(dot(dx, dx), dot(dy, dy));
+    return max(0.5 * log2(max(rho, 1e-20)), 0.0);
+}
+
+// btf_core::sampler::sample_available: the BTF's linear RGB at `uv` for tangent-frame light and
+// view directions, blending only resident light slices (weights renormalised over them).
+fn sample_btf(uv_mesh: vec2<f32>, lod: f32, light: vec3<f32>, view: vec3<f32>) -> vec3<f32> {
+    if !(light.z > 0.0) {
+        return vec3<f32>(0.0);
+    }
+    var scale = 1.0;
+    if btf.light_horizon == HORIZON_FADE {
+        scale *= horizon_fade(btf.light, light);
+    }
+    if btf.view_horizon == HORIZON_FADE {
+        scale *= horizon_fade(btf.view, view);
+    }
+    if scale == 0.0 {
+        return vec3<f32>(0.0);
+    }
+    let lw = axis_weights(btf.light, light, btf.light_mode);
+    let vw = axis_weights(btf.view, view, btf.view_mode);
+    let uv = uv_mesh * btf.uv_scale;
+    // BTF uv has its origin at the bottom-left; textures at the top-left.
+    let tex = vec2<f32>(wrap_unit(uv.x), 1.0 - wrap_unit(uv.y));
+    var level = 0.0;
+    if btf.spatial == SPATIAL_TRILINEAR {
+        level = lod;
+    }
+    // Nearest texels are addressed exactly (btf-core atlas::nearest_texel), not through the
+    // sampler's fixed-point coordinates, so both sides pick the same texel.
+    let size = textureDimensions(slices);
+    let column = min(u32(wrap_unit(uv.x) * f32(size.x)), size.x - 1u);
+    let row_from_bottom = min(u32(wrap_unit(uv.y) * f32(size.y)), size.y - 1u);
+    let texel = vec2<i32>(i32(column), i32(size.y - 1u - row_from_bottom));
+    var acc = vec3<f32>(0.0);
+    var resident = 0.0;
+    for (var i = 0u; i < lw.len; i++) {
+        let slot = slot_of_light[lw.index[i]];
+        if slot < 0 {
+            continue;
+        }
+        resident += lw.weight[i];
+        for (var j = 0u; j < vw.len; j++) {
+            let layer = u32(slot) * btf.views_per_slot + vw.index[j];
+            var value: vec3<f32>;
+            if btf.spatial == SPATIAL_NEAREST {
+                value = textureLoad(slices, texel, layer, 0).rgb;
+            } else {
+                value = textureSampleLevel(slices, slice_sampler, tex, layer, level).rgb;
+            }
+            acc += lw.weight[i] * vw.weight[j] * value;
+        }
+    }
+    if resident <= 0.0 {
+        return vec3<f32>(0.0);
+    }
+    return acc * (scale / resident);
+}

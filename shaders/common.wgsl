@@ -1,0 +1,250 @@
+// Shared by every pipeline: frame and light uniforms, the vertex stage, tangent frames, tone
+// mapping and the sRGB encoding.
+// Keep in sync with crates/render/src/gpu_data.rs (structs), btf-core frame.rs (tangent frame)
+// and btf-core tonemap.rs (curves).
+
+const PI: f32 = 3.14159265358979;
+const TAU: f32 = 6.28318530717959;
+const MAX_LIGHTS: u32 = 8u;
+
+const OUTPUT_DISPLAY: u32 = 0u;   // tone-mapped, display-encoded
+const OUTPUT_LINEAR: u32 = 1u;    // linear radiance (HDR readback)
+const OUTPUT_UV_LOD: u32 = 2u;    // (u, v, mip lod, 1) in BTF texture space
+const OUTPUT_LIGHT0: u32 = 3u;    // first light's direction in the tangent frame
+const OUTPUT_VIEW: u32 = 4u;      // view direction in the tangent frame
+
+const LIGHT_DIRECTIONAL: u32 = 0u;
+const LIGHT_POINT: u32 = 1u;
+const LIGHT_SPOT: u32 = 2u;
+
+struct Frame {
+    view_proj: mat4x4<f32>,
+    camera_position: vec4<f32>,
+    // Origin of the thesis's "simple view vector" (scene origin); w = 1 when it is on.
+    simple_view_origin: vec4<f32>,
+    exposure: f32,
+    tone_map: u32,
+    output_mode: u32,
+    light_count: u32,
+}
+
+struct Light {
+    // Directional: direction the light travels (world). Point/spot: position.
+    position_or_direction: vec4<f32>,
+    // Spot axis (direction the light travels).
+    spot_direction: vec4<f32>,
+    // Linear RGB times intensity.
+    radiance: vec4<f32>,
+    // x = kind, y = cos(inner angle), z = cos(outer angle).
+    params: vec4<f32>,
+}
+
+struct Lights {
+    items: array<Light, 8>,
+}
+
+struct Object {
+    model: mat4x4<f32>,
+    // Inverse transpose of the model matrix's upper 3x3 (in a mat4 for alignment).
+    normal_matrix: mat4x4<f32>,
+}
+
+@group(0) @binding(0) var<uniform> frame: Frame;
+@group(0) @binding(1) var<uniform> lights: Lights;
+@group(1) @binding(0) var<uniform> object: Object;
+
+struct VertexIn {
+    @location(0) position: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) uv: vec2<f32>,
+    @location(3) tangent: vec4<f32>,
+}
+
+struct VertexOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) world_position: vec3<f32>,
+    @location(1) world_normal: vec3<f32>,
+    @location(2) uv: vec2<f32>,
+    @location(3) world_tangent: vec4<f32>,
+}
+
+@vertex
+fn vs_main(v: VertexIn) -> VertexOut {
+    var out: VertexOut;
+    let world = object.model * vec4<f32>(v.position, 1.0);
+    out.clip = frame.view_proj * world;
+    out.world_position = world.xyz;
+    // Normals with the inverse transpose and w = 0; tangents with the model matrix, w = 0.
+    out.world_normal = (object.normal_matrix * vec4<f32>(v.normal, 0.0)).xyz;
+    out.world_tangent = vec4<f32>((object.model * vec4<f32>(v.tangent.xyz, 0.0)).xyz, v.tangent.w);
+    out.uv = v.uv;
+    return out;
+}
+
+// ---- tangent frames (btf-core frame.rs) ----
+
+struct TangentFrame {
+    t: vec3<f32>,
+    b: vec3<f32>,
+    n: vec3<f32>,
+}
+
+fn try_normalize(v: vec3<f32>) -> vec4<f32> {
+    // Returns (unit vector, 1) or (0, 0) when v is zero or not finite.
+    let scale = max(max(abs(v.x), abs(v.y)), abs(v.z));
+    if !(scale > 0.0) || scale > 3.0e38 {
+        return vec4<f32>(0.0);
+    }
+    let s = v / scale;
+    return vec4<f32>(s / length(s), 1.0);
+}
+
+fn fallback_tangent(n: vec3<f32>) -> vec3<f32> {
+    var sign = 1.0;
+    if n.z < 0.0 {
+        sign = -1.0;
+    }
+    let a = -1.0 / (sign + n.z);
+    let b = n.x * n.y * a;
+    return vec3<f32>(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x);
+}
+
+fn tangent_frame(normal: vec3<f32>, tangent: vec3<f32>, bitangent_sign: f32) -> TangentFrame {
+    var f: TangentFrame;
+    let nn = try_normalize(normal);
+    f.n = select(vec3<f32>(0.0, 0.0, 1.0), nn.xyz, nn.w > 0.5);
+    let tt = try_normalize(tangent);
+    var t = fallback_tangent(f.n);
+    if tt.w > 0.5 {
+        let ortho = tt.xyz - f.n * dot(f.n, tt.xyz);
+        if dot(ortho, ortho) > 1e-6 {
+            t = normalize(ortho);
+        }
+    }
+    f.t = t;
+    var sign = 1.0;
+    if bitangent_sign < 0.0 {
+        sign = -1.0;
+    }
+    f.b = cross(f.n, t) * sign;
+    return f;
+}
+
+fn to_tangent(f: TangentFrame, world: vec3<f32>) -> vec3<f32> {
+    return vec3<f32>(dot(world, f.t), dot(world, f.b), dot(world, f.n));
+}
+
+// ---- lights ----
+
+// Direction towards the light from `p` (world, unit) and the radiance arriving there.
+struct Incoming {
+    direction: vec3<f32>,
+    radiance: vec3<f32>,
+}
+
+fn incoming(light: Light, p: vec3<f32>) -> Incoming {
+    var i: Incoming;
+    let kind = u32(light.params.x + 0.5);
+    if kind == LIGHT_DIRECTIONAL {
+        i.direction = normalize(-light.position_or_direction.xyz);
+        i.radiance = light.radiance.rgb;
+        return i;
+    }
+    let to_light = light.position_or_direction.xyz - p;
+    let d2 = max(dot(to_light, to_light), 1e-8);
+    i.direction = to_light * inverseSqrt(d2);
+    var falloff = 1.0 / d2;
+    if kind == LIGHT_SPOT {
+        let c = dot(-i.direction, normalize(light.spot_direction.xyz));
+        falloff = falloff * smoothstep(light.params.z, light.params.y, c);
+    }
+    i.radiance = light.radiance.rgb * falloff;
+    return i;
+}
+
+fn view_direction(world_position: vec3<f32>) -> vec3<f32> {
+    var origin = world_position;
+    if frame.simple_view_origin.w > 0.5 {
+        origin = frame.simple_view_origin.xyz;
+    }
+    return normalize(frame.camera_position.xyz - origin);
+}
+
+// ---- tone mapping (btf-core tonemap.rs) ----
+
+fn sanitize(x: f32) -> f32 {
+    // NaN fails both comparisons and becomes 0.
+    if x > 0.0 {
+        return min(x, 3.0e38);
+    }
+    return 0.0;
+}
+
+fn srgb_encode(linear: f32) -> f32 {
+    let x = min(sanitize(linear), 1.0);
+    if x <= 0.0031308 {
+        return 12.92 * x;
+    }
+    return 1.055 * pow(x, 1.0 / 2.4) - 0.055;
+}
+
+fn hejl_burgess_dawson(x: f32) -> f32 {
+    let c = max(sanitize(x) - 0.004, 0.0);
+    if c > 1e6 {
+        return 1.0;
+    }
+    return clamp(c * (6.2 * c + 0.5) / (c * (6.2 * c + 1.7) + 0.06), 0.0, 1.0);
+}
+
+fn rrt_odt(v: f32) -> f32 {
+    if v > 1e6 {
+        return 1.0 / 0.983729;
+    }
+    let a = v * (v + 0.0245786) - 0.000090537;
+    let b = v * (0.983729 * v + 0.432951) + 0.238081;
+    return a / b;
+}
+
+fn aces_fitted(rgb: vec3<f32>) -> vec3<f32> {
+    let c = vec3<f32>(sanitize(rgb.r), sanitize(rgb.g), sanitize(rgb.b));
+    let v = vec3<f32>(
+        0.59719 * c.r + 0.35458 * c.g + 0.04823 * c.b,
+        0.07600 * c.r + 0.90834 * c.g + 0.01566 * c.b,
+        0.02840 * c.r + 0.13383 * c.g + 0.83777 * c.b,
+    );
+    let w = vec3<f32>(rrt_odt(v.r), rrt_odt(v.g), rrt_odt(v.b));
+    let o = vec3<f32>(
+        1.60475 * w.r - 0.53108 * w.g - 0.07367 * w.b,
+        -0.10208 * w.r + 1.10813 * w.g - 0.00605 * w.b,
+        -0.00327 * w.r - 0.07276 * w.g + 1.07602 * w.b,
+    );
+    return vec3<f32>(min(sanitize(o.r), 1.0), min(sanitize(o.g), 1.0), min(sanitize(o.b), 1.0));
+}
+
+const TONE_NONE: u32 = 0u;
+const TONE_HEJL: u32 = 1u;
+const TONE_ACES: u32 = 2u;
+
+fn tone_map(rgb: vec3<f32>) -> vec3<f32> {
+    let e = sanitize(frame.exposure);
+    let s = vec3<f32>(sanitize(sanitize(rgb.r) * e), sanitize(sanitize(rgb.g) * e), sanitize(sanitize(rgb.b) * e));
+    if frame.tone_map == TONE_HEJL {
+        return vec3<f32>(hejl_burgess_dawson(s.r), hejl_burgess_dawson(s.g), hejl_burgess_dawson(s.b));
+    }
+    var m = s;
+    if frame.tone_map == TONE_ACES {
+        m = aces_fitted(s);
+    }
+    return vec3<f32>(srgb_encode(m.r), srgb_encode(m.g), srgb_encode(m.b));
+}
+
+// The fragment output for the frame's output mode, from the shaded radiance and the debug values.
+fn finish(radiance: vec3<f32>, uv_lod: vec3<f32>, light0: vec3<f32>, view: vec3<f32>) -> vec4<f32> {
+    switch frame.output_mode {
+        case 1u: { return vec4<f32>(radiance, 1.0); }
+        case 2u: { return vec4<f32>(uv_lod, 1.0); }
+        case 3u: { return vec4<f32>(light0, 1.0); }
+        case 4u: { return vec4<f32>(view, 1.0); }
+        default: { return vec4<f32>(tone_map(radiance), 1.0); }
+    }
+}

@@ -1,0 +1,51 @@
+// The reference material: GGX metallic-roughness (Lambert diffuse, Smith height-correlated
+// masking-shadowing, Schlick Fresnel), lit like the BTF so the two compare.
+// Keep in sync with btf-core pbr.rs.
+#include "common.wgsl"
+
+struct PbrMaterial {
+    base_color: vec4<f32>,
+    metallic: f32,
+    roughness: f32,
+    _pad0: f32,
+    _pad1: f32,
+}
+
+@group(2) @binding(0) var<uniform> material: PbrMaterial;
+
+// Radiance towards `v` for unit radiance arriving from `l`, with the cosine (btf-core pbr.rs).
+fn ggx(n: vec3<f32>, l: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
+    let n_dot_l = dot(n, l);
+    let n_dot_v = dot(n, v);
+    if n_dot_l <= 0.0 || n_dot_v <= 0.0 {
+        return vec3<f32>(0.0);
+    }
+    let alpha = max(material.roughness * material.roughness, 0.002);
+    let a2 = alpha * alpha;
+    let h = normalize(l + v);
+    let n_dot_h = max(dot(n, h), 0.0);
+    let d_denom = n_dot_h * n_dot_h * (a2 - 1.0) + 1.0;
+    let d = a2 / (PI * d_denom * d_denom);
+    let lambda_l = 0.5 * (-1.0 + sqrt(1.0 + a2 * (1.0 - n_dot_l * n_dot_l) / (n_dot_l * n_dot_l)));
+    let lambda_v = 0.5 * (-1.0 + sqrt(1.0 + a2 * (1.0 - n_dot_v * n_dot_v) / (n_dot_v * n_dot_v)));
+    let g = 1.0 / (1.0 + lambda_l + lambda_v);
+    let base = material.base_color.rgb;
+    let f0 = mix(vec3<f32>(0.04), base, material.metallic);
+    let f = f0 + (vec3<f32>(1.0) - f0) * pow(1.0 - clamp(dot(v, h), 0.0, 1.0), 5.0);
+    let specular = d * g * f / (4.0 * n_dot_l * n_dot_v);
+    let diffuse = (vec3<f32>(1.0) - f) * (1.0 - material.metallic) * base / PI;
+    return (diffuse + specular) * PI * n_dot_l;
+}
+
+@fragment
+fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
+    let nn = try_normalize(in.world_normal);
+    let n = select(vec3<f32>(0.0, 0.0, 1.0), nn.xyz, nn.w > 0.5);
+    let v = view_direction(in.world_position);
+    var radiance = vec3<f32>(0.0);
+    for (var i = 0u; i < min(frame.light_count, MAX_LIGHTS); i++) {
+        let inc = incoming(lights.items[i], in.world_position);
+        radiance += ggx(n, inc.direction, v) * inc.radiance;
+    }
+    return finish(radiance, vec3<f32>(in.uv, 0.0), vec3<f32>(0.0), v);
+}
