@@ -1,5 +1,6 @@
 // The reference material: GGX metallic-roughness (Lambert diffuse, Smith height-correlated
-// masking-shadowing, Schlick Fresnel), lit like the BTF so the two compare.
+// masking-shadowing, Schlick Fresnel), lit like the BTF so the two compare. Shaded in the
+// tangent frame (normal = +z).
 // Keep in sync with btf-core pbr.rs.
 #include "common.wgsl"
 
@@ -13,25 +14,27 @@ struct PbrMaterial {
 
 @group(2) @binding(0) var<uniform> material: PbrMaterial;
 
-// Radiance towards `v` for unit radiance arriving from `l`, with the cosine (btf-core pbr.rs).
-fn ggx(n: vec3<f32>, l: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
-    let n_dot_l = dot(n, l);
-    let n_dot_v = dot(n, v);
+// Radiance towards `v` for unit radiance arriving from `l`, cosine included; both in the tangent
+// frame, normal = +z (btf-core pbr.rs).
+fn ggx(l: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
+    let n_dot_l = l.z;
+    let n_dot_v = v.z;
     if n_dot_l <= 0.0 || n_dot_v <= 0.0 {
         return vec3<f32>(0.0);
     }
     let alpha = max(material.roughness * material.roughness, 0.002);
     let a2 = alpha * alpha;
     let h = normalize(l + v);
-    let n_dot_h = max(dot(n, h), 0.0);
+    let n_dot_h = max(h.z, 0.0);
     let d_denom = n_dot_h * n_dot_h * (a2 - 1.0) + 1.0;
     let d = a2 / (PI * d_denom * d_denom);
     let lambda_l = 0.5 * (-1.0 + sqrt(1.0 + a2 * (1.0 - n_dot_l * n_dot_l) / (n_dot_l * n_dot_l)));
     let lambda_v = 0.5 * (-1.0 + sqrt(1.0 + a2 * (1.0 - n_dot_v * n_dot_v) / (n_dot_v * n_dot_v)));
     let g = 1.0 / (1.0 + lambda_l + lambda_v);
     let base = material.base_color.rgb;
-    let f0 = mix(vec3<f32>(0.04), base, material.metallic);
-    let f = f0 + (vec3<f32>(1.0) - f0) * pow(1.0 - clamp(dot(v, h), 0.0, 1.0), 5.0);
+    let f0 = vec3<f32>(0.04) + (base - vec3<f32>(0.04)) * material.metallic;
+    let schlick = pow(1.0 - clamp(dot(v, h), 0.0, 1.0), 5.0);
+    let f = f0 + (vec3<f32>(1.0) - f0) * schlick;
     let specular = d * g * f / (4.0 * n_dot_l * n_dot_v);
     let diffuse = (vec3<f32>(1.0) - f) * (1.0 - material.metallic) * base / PI;
     return (diffuse + specular) * PI * n_dot_l;
@@ -39,13 +42,18 @@ fn ggx(n: vec3<f32>, l: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
 
 @fragment
 fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
-    let nn = try_normalize(in.world_normal);
-    let n = select(vec3<f32>(0.0, 0.0, 1.0), nn.xyz, nn.w > 0.5);
-    let v = view_direction(in.world_position);
+    // Shaded in the tangent frame like the BTF, so the debug outputs mean the same thing.
+    let f = tangent_frame(in.world_normal, in.world_tangent.xyz, in.world_tangent.w);
+    let v = to_tangent(f, view_direction(in.world_position));
     var radiance = vec3<f32>(0.0);
+    var light0 = vec3<f32>(0.0);
     for (var i = 0u; i < min(frame.light_count, MAX_LIGHTS); i++) {
         let inc = incoming(lights.items[i], in.world_position);
-        radiance += ggx(n, inc.direction, v) * inc.radiance;
+        let l = to_tangent(f, inc.direction);
+        if i == 0u {
+            light0 = l;
+        }
+        radiance += ggx(l, v) * inc.radiance;
     }
-    return finish(radiance, vec3<f32>(in.uv, 0.0), vec3<f32>(0.0), v);
+    return finish(radiance, vec3<f32>(in.uv, 0.0), light0, v);
 }

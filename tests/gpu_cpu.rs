@@ -12,7 +12,7 @@
 mod common;
 
 use btf_core::mip::{build_mips, fetch_trilinear};
-use btf_core::sampler::{AngularMode, SpatialFilter, blend, fetch, sample_weights};
+use btf_core::sampler::{AngularMode, SpatialFilter, available_weights, blend, fetch};
 use btf_core::synth::{MaterialKind, SynthSource};
 use btf_core::tonemap::ToneMap;
 use btf_core::{
@@ -30,11 +30,18 @@ struct Agreement {
     max_diff: u32,
 }
 
+/// The CPU twin's copy of the material: the slices (and their mips) the GPU has held so far.
+struct Reference {
+    btf: Btf,
+    mips: HashMap<u32, Vec<LightSlice>>,
+}
+
 fn compare(
     renderer: &mut Renderer,
     scene: &Scene,
     source: &SynthSource,
     material_id: u64,
+    cpu: &mut Reference,
 ) -> Agreement {
     let (w, h) = SIZE;
     let display = renderer
@@ -51,13 +58,21 @@ fn compare(
         .unwrap();
     // The CPU twin holds exactly the slices the GPU holds.
     let report = renderer.residency(material_id).unwrap();
-    let mut btf = Btf::new(source.info().clone()).unwrap();
-    btf.load_lights(source, &report.resident_lights).unwrap();
-    let mips: HashMap<u32, Vec<LightSlice>> = report
-        .resident_lights
-        .iter()
-        .map(|&l| (l, build_mips(btf.slice(l).unwrap())))
-        .collect();
+    for l in cpu.btf.resident_lights() {
+        if !report.resident_lights.contains(&l) {
+            cpu.btf.evict(l);
+        }
+    }
+    cpu.btf
+        .load_lights(source, &report.resident_lights)
+        .unwrap();
+    for &l in &report.resident_lights {
+        if !cpu.mips.contains_key(&l) {
+            let mips = build_mips(cpu.btf.slice(l).unwrap());
+            cpu.mips.insert(l, mips);
+        }
+    }
+    let (btf, mips) = (&cpu.btf, &cpu.mips);
     let o = scene.options;
     let options = SampleOptions {
         view: o.view_mode,
@@ -85,7 +100,7 @@ fn compare(
             let uv = Vec2::new(g[0], g[1]) * uv_scale;
             let l = Dir::new(Vec3::from_slice(&light.get(x, y)[..3]));
             let v = Dir::new(Vec3::from_slice(&view.get(x, y)[..3]));
-            let weights = sample_weights(&btf, l, v, &options);
+            let weights = available_weights(btf, l, v, &options);
             let rgb = blend(&weights, |li, vi| {
                 let slice = btf.slice(li)?;
                 Some(if o.spatial == Spatial::Trilinear {
@@ -115,6 +130,10 @@ fn compare(
 fn run_modes(kind: MaterialKind, layout: LayoutSpec) {
     let mut renderer = common::renderer();
     let (material, source) = common::synth(kind, layout.clone(), 32, Encoding::Srgb8);
+    let mut cpu = Reference {
+        btf: Btf::new(source.info().clone()).unwrap(),
+        mips: HashMap::new(),
+    };
     let mut report = Vec::new();
     let mut failed = Vec::new();
     // Geometry does not depend on the sampling mode: every mode covers the same pixels.
@@ -138,7 +157,7 @@ fn run_modes(kind: MaterialKind, layout: LayoutSpec) {
                         common::sphere_scene(Material::Btf(material.clone()), options),
                     ),
                 ] {
-                    let a = compare(&mut renderer, &scene, &source, material.id());
+                    let a = compare(&mut renderer, &scene, &source, material.id(), &mut cpu);
                     let share = a.within_2 as f64 / a.pixels.max(1) as f64;
                     let line = format!(
                         "{kind} {layout} {shape} view {view_mode:?} light {light_mode:?} {spatial:?}: {} px, {:.4} % within 2/255, max {}/255",
@@ -174,4 +193,66 @@ fn gpu_equals_cpu_on_a_uniform_grid() {
         MaterialKind::Test,
         LayoutSpec::Uniform(UniformGrid::THESIS_GRASS),
     );
+}
+
+/// The GGX reference shader against btf-core's `pbr::ggx`, same inputs and tolerance as above.
+#[test]
+fn pbr_gpu_equals_cpu() {
+    use btf_core::pbr::{PbrParams, ggx};
+    let mut renderer = common::renderer();
+    let (w, h) = SIZE;
+    for p in [
+        PbrParams {
+            base_color: [0.6, 0.08, 0.05],
+            metallic: 0.0,
+            roughness: 0.35,
+        },
+        PbrParams {
+            base_color: [0.95, 0.7, 0.3],
+            metallic: 1.0,
+            roughness: 0.2,
+        },
+    ] {
+        let material = Material::Pbr {
+            base_color: Vec3::from(p.base_color),
+            metallic: p.metallic,
+            roughness: p.roughness,
+        };
+        let scene = common::sphere_scene(material, RenderOptions::default());
+        let display = renderer
+            .render_pixels(&scene, w, h, OutputMode::Display)
+            .unwrap();
+        let light = renderer
+            .render_pixels(&scene, w, h, OutputMode::LightInTangent)
+            .unwrap();
+        let view = renderer
+            .render_pixels(&scene, w, h, OutputMode::ViewInTangent)
+            .unwrap();
+        let (mut pixels, mut within_2, mut max_diff) = (0, 0, 0);
+        for y in 0..h {
+            for x in 0..w {
+                if light.get(x, y)[3] < 0.5 {
+                    continue;
+                }
+                let l = Dir::new(Vec3::from_slice(&light.get(x, y)[..3]));
+                let v = Dir::new(Vec3::from_slice(&view.get(x, y)[..3]));
+                let cpu = ToneMap::None
+                    .apply(ggx(&p, l, v), 1.0)
+                    .map(|c| (c * 255.0).round() as i32);
+                let gpu = display.get(x, y).map(|c| (c * 255.0).round() as i32);
+                let diff = (0..3)
+                    .map(|k| (cpu[k] - gpu[k]).unsigned_abs())
+                    .max()
+                    .unwrap();
+                pixels += 1;
+                within_2 += (diff <= 2) as usize;
+                max_diff = max_diff.max(diff);
+            }
+        }
+        println!(
+            "pbr {p:?}: {pixels} px, {:.4} % within 2/255, max {max_diff}/255",
+            100.0 * within_2 as f64 / pixels as f64
+        );
+        assert!(pixels > 1000 && within_2 as f64 >= 0.999 * pixels as f64 && max_diff <= 8);
+    }
 }

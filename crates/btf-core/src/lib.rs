@@ -22,6 +22,7 @@ pub mod layout;
 pub mod material;
 pub mod mip;
 pub mod package;
+pub mod pbr;
 pub mod residency;
 pub mod sampler;
 pub mod synth;

@@ -103,7 +103,10 @@ mod tests {
         let utia = Layout::new(LayoutSpec::Utia81).unwrap();
         let sphere: Vec<SurfaceSample> = (0..400)
             .map(|i| {
-                let (t, p) = ((i / 20) as f32 / 20.0 * 3.1, (i % 20) as f32 / 20.0 * std::f32::consts::TAU);
+                let (t, p) = (
+                    (i / 20) as f32 / 20.0 * 3.1,
+                    (i % 20) as f32 / 20.0 * std::f32::consts::TAU,
+                );
                 let n = Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos());
                 SurfaceSample {
                     position: n,

@@ -226,9 +226,45 @@ pub fn sample(
     }))
 }
 
+/// The nearest light direction among those `resident` accepts (ties: lowest index), or `None`
+/// when none is.
+pub fn nearest_resident(
+    layout: &Layout,
+    light: Dir,
+    resident: impl Fn(u32) -> bool,
+) -> Option<u32> {
+    let p = light.clamped_to_hemisphere().vec();
+    let mut best: Option<(u32, f32)> = None;
+    for i in 0..layout.len() as u32 {
+        let c = layout.vector(i).dot(p);
+        if resident(i) && best.is_none_or(|(_, b)| c > b) {
+            best = Some((i, c));
+        }
+    }
+    best.map(|(i, _)| i)
+}
+
+/// The weights the renderer uses while slices stream in: [`sample_weights`], except that when
+/// none of the chosen light slices is resident, the nearest resident light slice stands in for
+/// them (rather than black).
+pub fn available_weights(
+    btf: &Btf,
+    light: Dir,
+    view: Dir,
+    options: &SampleOptions,
+) -> SampleWeights {
+    let mut weights = sample_weights(btf, light, view, options);
+    if weights.light.iter().all(|(l, _)| btf.slice(l).is_none())
+        && let Some(l) = nearest_resident(btf.light_layout(), light, |i| btf.slice(i).is_some())
+    {
+        weights.light = AngularWeights::single(l);
+    }
+    weights
+}
+
 /// The GPU's streaming fallback, on the CPU: like [`sample`], but light slices that are not
-/// resident are skipped and the remaining light weights renormalised (black when none is
-/// resident). While slices stream in, the renderer shows this.
+/// resident are skipped and the remaining light weights renormalised, and when none is resident
+/// the nearest resident slice stands in ([`available_weights`]; black when nothing is resident).
 pub fn sample_available(
     btf: &Btf,
     uv: Vec2,
@@ -236,7 +272,7 @@ pub fn sample_available(
     view: Dir,
     options: &SampleOptions,
 ) -> [f32; 3] {
-    let weights = sample_weights(btf, light, view, options);
+    let weights = available_weights(btf, light, view, options);
     blend(&weights, |l, v| {
         btf.slice(l).map(|s| fetch(s, v, uv, options.spatial))
     })

@@ -15,6 +15,8 @@ use std::sync::mpsc::{Receiver, Sender, channel};
 
 /// Slices uploaded per frame at most while streaming (keeps frames smooth).
 pub const UPLOADS_PER_FRAME: usize = 4;
+/// Texture arrays bound per material (`slices0..slices7` in btf_sample.wgsl).
+pub const MAX_ARRAYS: usize = 8;
 
 fn f32_bits(v: [f32; 3], w: u32) -> [u32; 4] {
     [v[0].to_bits(), v[1].to_bits(), v[2].to_bits(), w]
@@ -129,8 +131,10 @@ pub struct GpuBtf {
     views: u32,
     levels: u32,
     format: wgpu::TextureFormat,
-    texture: wgpu::Texture,
-    pub(crate) view: wgpu::TextureView,
+    textures: Vec<wgpu::Texture>,
+    /// One view per bound array; unused bindings get a 1-layer placeholder.
+    pub(crate) views_bound: Vec<wgpu::TextureView>,
+    slots_per_array: usize,
     pub(crate) tables: wgpu::Buffer,
     pub(crate) slots_buffer: wgpu::Buffer,
     pub(crate) params_buffer: wgpu::Buffer,
@@ -167,28 +171,41 @@ impl GpuBtf {
         // A full mip chain adds a third.
         let slot_bytes = views as u64 * (base + base / 3);
         let max_layers = device.limits().max_texture_array_layers.max(1);
+        let slots_per_array = ((max_layers / views.max(1)) as usize).max(1);
         let capacity = ((budget_bytes / slot_bytes.max(1)) as usize)
-            .min((max_layers / views.max(1)) as usize)
+            .min(slots_per_array * MAX_ARRAYS)
             .min(light_layout.len())
             .max(1);
-        let texture = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some(&format!("btf slices: {}", material.name)),
-            size: wgpu::Extent3d {
-                width: info.image_width,
-                height: info.image_height,
-                depth_or_array_layers: capacity as u32 * views,
-            },
-            mip_level_count: levels,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        });
-        let view = texture.create_view(&wgpu::TextureViewDescriptor {
-            dimension: Some(wgpu::TextureViewDimension::D2Array),
-            ..Default::default()
-        });
+        let array = |slots: usize, label: &str| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d {
+                    width: info.image_width,
+                    height: info.image_height,
+                    depth_or_array_layers: (slots as u32 * views).max(1),
+                },
+                mip_level_count: levels,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                view_formats: &[],
+            })
+        };
+        let label = format!("btf slices: {}", material.name);
+        let textures: Vec<wgpu::Texture> = (0..capacity.div_ceil(slots_per_array))
+            .map(|a| array(slots_per_array.min(capacity - a * slots_per_array), &label))
+            .collect();
+        let array_view = |t: &wgpu::Texture| {
+            t.create_view(&wgpu::TextureViewDescriptor {
+                dimension: Some(wgpu::TextureViewDimension::D2Array),
+                ..Default::default()
+            })
+        };
+        let placeholder = array(0, "unused btf array");
+        let views_bound = (0..MAX_ARRAYS)
+            .map(|a| array_view(textures.get(a).unwrap_or(&placeholder)))
+            .collect();
         let mut words = Vec::new();
         let light_info = pack_layout(&light_layout, &mut words);
         let view_info = pack_layout(&view_layout, &mut words);
@@ -229,8 +246,9 @@ impl GpuBtf {
             views,
             levels,
             format,
-            texture,
-            view,
+            textures,
+            views_bound,
+            slots_per_array,
             tables,
             slots_buffer,
             params_buffer,
@@ -274,7 +292,7 @@ impl GpuBtf {
             light_horizon: horizon(options.light_horizon),
             view_horizon: horizon(options.view_horizon),
             uv_scale: self.material.uv_scale,
-            _pad: 0,
+            slots_per_array: self.slots_per_array as u32,
         }
     }
 
@@ -357,6 +375,7 @@ impl GpuBtf {
     fn upload(&mut self, queue: &wgpu::Queue, slot: usize, light: u32, slice: &LightSlice) {
         let mips = btf_core::mip::build_mips(slice);
         let texel_bytes = self.format.block_copy_size(None).unwrap_or(4);
+        let (array, local) = (slot / self.slots_per_array, slot % self.slots_per_array);
         for (level, data) in std::iter::once(slice)
             .chain(mips.iter())
             .enumerate()
@@ -364,12 +383,12 @@ impl GpuBtf {
         {
             queue.write_texture(
                 wgpu::TexelCopyTextureInfo {
-                    texture: &self.texture,
+                    texture: &self.textures[array],
                     mip_level: level as u32,
                     origin: wgpu::Origin3d {
                         x: 0,
                         y: 0,
-                        z: slot as u32 * self.views,
+                        z: local as u32 * self.views,
                     },
                     aspect: wgpu::TextureAspect::All,
                 },

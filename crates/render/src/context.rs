@@ -17,6 +17,7 @@ pub struct GpuContext {
     pub timestamps: bool,
     lost: Arc<AtomicBool>,
     lost_reason: Arc<std::sync::Mutex<String>>,
+    errors: Arc<std::sync::Mutex<Vec<String>>>,
 }
 
 impl GpuContext {
@@ -104,6 +105,16 @@ impl GpuContext {
                 }
             });
         }
+        // wgpu's default handler panics; collect the errors for the log instead.
+        let errors = Arc::new(std::sync::Mutex::new(Vec::new()));
+        {
+            let errors = errors.clone();
+            device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+                if let Ok(mut list) = errors.lock() {
+                    list.push(e.to_string());
+                }
+            }));
+        }
         GpuContext {
             adapter,
             device,
@@ -111,7 +122,16 @@ impl GpuContext {
             timestamps,
             lost,
             lost_reason,
+            errors,
         }
+    }
+
+    /// GPU errors reported since the last call (validation errors outside an error scope).
+    pub fn take_errors(&self) -> Vec<String> {
+        self.errors
+            .lock()
+            .map(|mut e| std::mem::take(&mut *e))
+            .unwrap_or_default()
     }
 
     /// `Err` once the device has been lost.

@@ -111,8 +111,8 @@ pub struct BtfParams {
     pub view_horizon: u32,
     /// Mesh uv times this is BTF uv (tiling).
     pub uv_scale: f32,
-    /// Padding.
-    pub _pad: u32,
+    /// Slots per texture array.
+    pub slots_per_array: u32,
 }
 
 /// `PbrMaterial` (group 2, binding 0 of the PBR program).

@@ -11,6 +11,7 @@
 
 pub mod btf_gpu;
 pub mod context;
+pub mod demo;
 pub mod error;
 pub mod gpu_data;
 pub mod mesh;

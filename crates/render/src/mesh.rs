@@ -318,64 +318,69 @@ fn mesh_error(path: &Path, message: &str) -> RenderError {
 }
 
 fn load_obj(path: &Path) -> Result<Mesh, RenderError> {
-    let options = tobj::LoadOptions {
-        triangulate: true,
-        single_index: true,
-        ..Default::default()
-    };
-    let (models, _materials) =
-        tobj::load_obj(path, &options).map_err(|e| mesh_error(path, &e.to_string()))?;
-    let mut mesh = Mesh {
-        name: path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        vertices: Vec::new(),
-        indices: Vec::new(),
-    };
-    let mut has_normals = true;
-    for model in &models {
-        let m = &model.mesh;
-        if m.texcoords.is_empty() {
-            return Err(mesh_error(
-                path,
-                "the mesh has no texture coordinates (a BTF needs them)",
-            ));
+    let bytes = std::fs::read(path).map_err(|e| mesh_error(path, &e.to_string()))?;
+    let name = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    Mesh::from_obj_bytes(&name, &bytes).map_err(|m| mesh_error(path, &m))
+}
+
+impl Mesh {
+    /// Parses OBJ text (materials are ignored), generating normals when it has none and
+    /// MikkTSpace tangents. Returns what is wrong on failure.
+    pub fn from_obj_bytes(name: &str, bytes: &[u8]) -> Result<Mesh, String> {
+        let options = tobj::LoadOptions {
+            triangulate: true,
+            single_index: true,
+            ..Default::default()
+        };
+        let (models, _) = tobj::load_obj_buf(&mut std::io::Cursor::new(bytes), &options, |_| {
+            Ok((Vec::new(), Default::default()))
+        })
+        .map_err(|e| e.to_string())?;
+        let mut mesh = Mesh {
+            name: name.to_string(),
+            vertices: Vec::new(),
+            indices: Vec::new(),
+        };
+        let mut has_normals = true;
+        for model in &models {
+            let m = &model.mesh;
+            if m.texcoords.is_empty() {
+                return Err("the mesh has no texture coordinates (a BTF needs them)".into());
+            }
+            has_normals &= !m.normals.is_empty();
+            let base = mesh.vertices.len() as u32;
+            for k in 0..m.positions.len() / 3 {
+                let at = |v: &[f32], i: usize| v.get(i).copied().unwrap_or(0.0);
+                mesh.vertices.push(Vertex {
+                    position: [
+                        m.positions[3 * k],
+                        m.positions[3 * k + 1],
+                        m.positions[3 * k + 2],
+                    ],
+                    normal: [
+                        at(&m.normals, 3 * k),
+                        at(&m.normals, 3 * k + 1),
+                        at(&m.normals, 3 * k + 2),
+                    ],
+                    uv: [at(&m.texcoords, 2 * k), at(&m.texcoords, 2 * k + 1)],
+                    tangent: [0.0; 4],
+                });
+            }
+            mesh.indices.extend(m.indices.iter().map(|i| base + i));
         }
-        has_normals &= !m.normals.is_empty();
-        let base = mesh.vertices.len() as u32;
-        for k in 0..m.positions.len() / 3 {
-            let p = [
-                m.positions[3 * k],
-                m.positions[3 * k + 1],
-                m.positions[3 * k + 2],
-            ];
-            let n = if m.normals.len() >= 3 * k + 3 {
-                [m.normals[3 * k], m.normals[3 * k + 1], m.normals[3 * k + 2]]
-            } else {
-                [0.0; 3]
-            };
-            let uv = [
-                *m.texcoords.get(2 * k).unwrap_or(&0.0),
-                *m.texcoords.get(2 * k + 1).unwrap_or(&0.0),
-            ];
-            mesh.vertices.push(Vertex {
-                position: p,
-                normal: n,
-                uv,
-                tangent: [0.0; 4],
-            });
+        if mesh.vertices.is_empty() {
+            return Err("the file holds no geometry".into());
         }
-        mesh.indices.extend(m.indices.iter().map(|i| base + i));
+        mesh.validate()?;
+        if !has_normals {
+            mesh.generate_normals()?;
+        }
+        mesh.generate_tangents();
+        Ok(mesh)
     }
-    if mesh.vertices.is_empty() {
-        return Err(mesh_error(path, "the file holds no geometry"));
-    }
-    if !has_normals {
-        mesh.generate_normals().map_err(|m| mesh_error(path, &m))?;
-    }
-    mesh.generate_tangents();
-    Ok(mesh)
 }
 
 fn load_gltf(path: &Path) -> Result<Mesh, RenderError> {

@@ -168,6 +168,16 @@ impl Renderer {
     pub fn new(ctx: GpuContext) -> Renderer {
         let device = &ctx.device;
         let vf = wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT;
+        let slices_entry = wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                view_dimension: wgpu::TextureViewDimension::D2Array,
+                multisampled: false,
+            },
+            count: None,
+        };
         let layouts = BindGroupLayouts {
             frame: device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("frame"),
@@ -183,18 +193,41 @@ impl Renderer {
                     uniform_entry(0, wgpu::ShaderStages::FRAGMENT),
                     storage_entry(1),
                     storage_entry(2),
+                    // btf_gpu::MAX_ARRAYS texture arrays at bindings 3..=10, then the sampler.
                     wgpu::BindGroupLayoutEntry {
                         binding: 3,
-                        visibility: wgpu::ShaderStages::FRAGMENT,
-                        ty: wgpu::BindingType::Texture {
-                            sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                            view_dimension: wgpu::TextureViewDimension::D2Array,
-                            multisampled: false,
-                        },
-                        count: None,
+                        ..slices_entry
                     },
                     wgpu::BindGroupLayoutEntry {
                         binding: 4,
+                        ..slices_entry
+                    },
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 5,
+                        ..slices_entry
+                    },
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 6,
+                        ..slices_entry
+                    },
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 7,
+                        ..slices_entry
+                    },
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 8,
+                        ..slices_entry
+                    },
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 9,
+                        ..slices_entry
+                    },
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 10,
+                        ..slices_entry
+                    },
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 11,
                         visibility: wgpu::ShaderStages::FRAGMENT,
                         ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
                         count: None,
@@ -322,8 +355,11 @@ impl Renderer {
         }
     }
 
-    /// Takes the log entries written since the last call.
+    /// Takes the log entries written since the last call (including GPU errors).
     pub fn take_log(&mut self) -> Vec<LogEntry> {
+        for e in self.ctx.take_errors() {
+            self.error(format!("GPU error: {e}"));
+        }
         std::mem::take(&mut self.log)
     }
 
@@ -431,6 +467,9 @@ impl Renderer {
     /// without waiting (at most a few uploads per call) or, when `blocking`, until every needed
     /// slice is resident.
     pub fn prepare(&mut self, scene: &Scene, blocking: bool) {
+        if self.ctx.check_lost().is_err() {
+            return;
+        }
         self.frame_index += 1;
         let lights: Vec<LightSample> = scene
             .lights
@@ -894,34 +933,37 @@ impl Renderer {
         {
             return group.clone();
         }
+        let mut entries = vec![
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: gpu.params_buffer.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: gpu.tables.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: gpu.slots_buffer.as_entire_binding(),
+            },
+        ];
+        for (k, view) in gpu.views_bound.iter().enumerate() {
+            entries.push(wgpu::BindGroupEntry {
+                binding: 3 + k as u32,
+                resource: wgpu::BindingResource::TextureView(view),
+            });
+        }
+        entries.push(wgpu::BindGroupEntry {
+            binding: 11,
+            resource: wgpu::BindingResource::Sampler(&sampler),
+        });
         let group = self
             .ctx
             .device
             .create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("btf material"),
                 layout: &self.layouts.btf,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: gpu.params_buffer.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: gpu.tables.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: gpu.slots_buffer.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 3,
-                        resource: wgpu::BindingResource::TextureView(&gpu.view),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 4,
-                        resource: wgpu::BindingResource::Sampler(&sampler),
-                    },
-                ],
+                entries: &entries,
             });
         gpu.bind_group = Some((options.spatial, group.clone()));
         group

@@ -90,7 +90,7 @@ fn shared_structs_match_the_shaders() {
             light_horizon,
             view_horizon,
             uv_scale,
-            _pad
+            slots_per_array
         ]
     );
     check!(

@@ -1,0 +1,131 @@
+//! Golden images of the demo scenes (PBR reference, BTF plane, BTF on Spot and a torus, BTF on a
+//! custom glTF mesh), compared with NVIDIA's FLIP.
+//!
+//! On failure `tests/golden/NAME-actual.png` and `NAME-diff.png` (the FLIP error map) are
+//! written beside the reference. `UPDATE_GOLDEN=1 cargo test --test golden` rewrites the
+//! references on purpose (say why in the commit, with the before/after FLIP figure).
+
+mod common;
+
+use btf_core::synth::MaterialKind;
+use render::demo::{DemoScene, builtin_material, scene};
+use render::{Material, RenderOptions};
+use std::path::{Path, PathBuf};
+
+const SIZE: (u32, u32) = (160, 120);
+
+/// Mean FLIP above which a render fails. Where it comes from: wgpu's own image tests accept
+/// 0.01-0.1 per test; llvmpipe output for identical inputs moves by 1-3 levels between CPUs, which
+/// is below 0.005 here, while a wrong light slice or a shifted uv measures above 0.05
+/// (`flip_catches_a_wrong_light`).
+const MEAN_FLIP_THRESHOLD: f32 = 0.02;
+
+fn golden_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden")
+}
+
+fn mean_flip(reference: &image::RgbImage, test: &image::RgbImage) -> (f32, image::RgbImage) {
+    let (w, h) = reference.dimensions();
+    let a = nv_flip::FlipImageRgb8::with_data(w, h, reference.as_raw());
+    let b = nv_flip::FlipImageRgb8::with_data(w, h, test.as_raw());
+    let error = nv_flip::flip(a, b, nv_flip::DEFAULT_PIXELS_PER_DEGREE);
+    let values = error.to_vec();
+    let mean = values.iter().sum::<f32>() / values.len() as f32;
+    let map = error.apply_color_lut(&nv_flip::magma_lut());
+    (
+        mean,
+        image::RgbImage::from_raw(w, h, map.to_vec()).expect("same size"),
+    )
+}
+
+fn check(name: &str, actual: &image::RgbImage) {
+    let reference_path = golden_dir().join(format!("{name}.png"));
+    if std::env::var_os("UPDATE_GOLDEN").is_some() {
+        actual.save(&reference_path).unwrap();
+        return;
+    }
+    let reference = image::open(&reference_path)
+        .unwrap_or_else(|e| {
+            panic!(
+                "{}: {e}; create it with UPDATE_GOLDEN=1",
+                reference_path.display()
+            )
+        })
+        .to_rgb8();
+    assert_eq!(
+        reference.dimensions(),
+        actual.dimensions(),
+        "{name}: size changed"
+    );
+    let (mean, diff) = mean_flip(&reference, actual);
+    println!("{name}: mean FLIP {mean:.5}");
+    if mean > MEAN_FLIP_THRESHOLD {
+        actual
+            .save(golden_dir().join(format!("{name}-actual.png")))
+            .unwrap();
+        diff.save(golden_dir().join(format!("{name}-diff.png")))
+            .unwrap();
+        panic!(
+            "{name}: mean FLIP {mean:.4} > {MEAN_FLIP_THRESHOLD} (see tests/golden/{name}-actual.png and -diff.png)"
+        );
+    }
+}
+
+fn render(which: DemoScene, kind: MaterialKind) -> image::RgbImage {
+    let mut renderer = common::renderer();
+    let material = Material::Btf(builtin_material(kind, 32).unwrap());
+    let (scene, problem) = scene(&which, material, RenderOptions::default());
+    assert_eq!(problem, None);
+    let img = renderer.render_to_image(&scene, SIZE.0, SIZE.1).unwrap();
+    assert!(renderer.take_log().is_empty(), "the demo logged errors");
+    image::DynamicImage::ImageRgba8(img).to_rgb8()
+}
+
+#[test]
+fn pbr_reference_scene() {
+    check("pbr", &render(DemoScene::Pbr, MaterialKind::Fabric));
+}
+
+#[test]
+fn btf_plane_scene() {
+    check(
+        "plane-fabric",
+        &render(DemoScene::Plane, MaterialKind::Fabric),
+    );
+}
+
+#[test]
+fn btf_object_scene() {
+    check(
+        "object-fabric",
+        &render(DemoScene::Object, MaterialKind::Fabric),
+    );
+}
+
+#[test]
+fn btf_custom_mesh_scene() {
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/meshes/BoxTextured/BoxTextured.gltf");
+    check(
+        "custom-box-leather",
+        &render(DemoScene::Custom(path), MaterialKind::Leather),
+    );
+}
+
+/// The metric can fail: the plane under a light 20° away differs by more than the threshold.
+#[test]
+fn flip_catches_a_wrong_light() {
+    let mut renderer = common::renderer();
+    let material = Material::Btf(builtin_material(MaterialKind::Fabric, 32).unwrap());
+    let (mut scene, _) = scene(&DemoScene::Plane, material, RenderOptions::default());
+    let a =
+        image::DynamicImage::ImageRgba8(renderer.render_to_image(&scene, SIZE.0, SIZE.1).unwrap())
+            .to_rgb8();
+    scene.lights[0] = render::Light::directional_from(55.0, 50.0, 1.0);
+    let b =
+        image::DynamicImage::ImageRgba8(renderer.render_to_image(&scene, SIZE.0, SIZE.1).unwrap())
+            .to_rgb8();
+    let (mean, _) = mean_flip(&a, &b);
+    println!("wrong light: mean FLIP {mean:.4}");
+    assert!(mean > 2.5 * MEAN_FLIP_THRESHOLD, "{mean}");
+}
