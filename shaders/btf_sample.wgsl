@@ -4,9 +4,12 @@
 // Keep in sync with btf-core: layout/mod.rs, layout/triangulation.rs, sampler.rs, atlas.rs, and
 // with crates/render/src/gpu_data.rs (LayoutInfo, BtfParams) and btf_gpu.rs (table packing).
 
-const LOCATE_GRID_SIZE: u32 = 32u;
+const LOCATE_GRID_SIZE: u32 = 64u;
 const INSIDE_TOLERANCE: f32 = 1e-5;
 const FRAC_PI_2: f32 = 1.5707963267949;
+
+const CELL_CERTAIN: u32 = 0x80000000u;
+const NO_TRIANGLE: u32 = 0xffffffffu;
 
 const LAYOUT_TRIANGULATED: u32 = 0u;
 const LAYOUT_UNIFORM_GRID: u32 = 1u;
@@ -31,10 +34,14 @@ struct LayoutInfo {
     triangles_offset: u32,
     cells_offset: u32,
     hull_offset: u32,
+    seeds_offset: u32,
+    covers_offset: u32,
+    neighbors_offset: u32,
     grid_azimuth_steps: u32,
     grid_polar_steps: u32,
     grid_polar_step_rad: f32,
     max_polar_rad: f32,
+    _pad: u32,
 }
 
 struct BtfParams {
@@ -54,7 +61,8 @@ struct BtfParams {
 // Both layouts' tables, packed as 32-bit words (floats bit-cast):
 // directions: (x, y, z, canonical index); triangles: (v0, v1, v2, -) then the three dual rows;
 // cells: cell_start[LOCATE_GRID_SIZE² + 1] then the cell triangle lists, 4 words a vec4;
-// hull edges: (v0, v1, -, -) then the two end vectors.
+// hull edges: (v0, v1, -, -) then the two end vectors; walk seeds and covering triangles: one
+// word per grid cell; neighbours: start[count + 1] then the lists, as words.
 @group(2) @binding(1) var<storage, read> tables: array<vec4<u32>>;
 // Slot of each light slice, -1 when not resident. Slot s lives in texture array
 // s / slots_per_array, layers (s % slots_per_array) * views_per_slot + view.
@@ -70,9 +78,11 @@ struct BtfParams {
 @group(2) @binding(10) var slices7: texture_2d_array<f32>;
 @group(2) @binding(11) var slice_sampler: sampler;
 
+// Vectors, not arrays: llvmpipe keeps them in registers (arrays indexed at run time go to
+// memory and cost ~20 % of a frame).
 struct Weights {
-    index: array<u32, 4>,
-    weight: array<f32, 4>,
+    index: vec4<u32>,
+    weight: vec4<f32>,
     len: u32,
 }
 
@@ -140,18 +150,48 @@ fn azimuth_of(p: vec3<f32>) -> f32 {
     return a;
 }
 
+// btf-core Triangulation::nearest: a greedy walk on the Delaunay graph from the cell's seed
+// (equal to scanning every direction; the scan remains for layouts with no triangles).
 fn nearest(info: LayoutInfo, dir: vec3<f32>) -> u32 {
     let p = clamp_to_hemisphere(dir);
-    var best = 0u;
-    var best_cos = -3.0e38;
-    for (var i = 0u; i < info.count; i++) {
-        let c = dot(table_vec3(info.directions_offset + i), p);
-        if c > best_cos {
-            best = i;
-            best_cos = c;
+    if info.triangle_count == 0u {
+        var best = 0u;
+        var best_cos = -3.0e38;
+        for (var i = 0u; i < info.count; i++) {
+            let c = dot(table_vec3(info.directions_offset + i), p);
+            if c > best_cos {
+                best = i;
+                best_cos = c;
+            }
         }
+        return tables[info.directions_offset + best].w;
     }
-    return tables[info.directions_offset + best].w;
+    let seed = table_word(info.seeds_offset, locate_cell(p));
+    if (seed & CELL_CERTAIN) != 0u {
+        return seed & ~CELL_CERTAIN;
+    }
+    var current = seed;
+    var current_cos = dot(table_vec3(info.directions_offset + current), p);
+    for (var step = 0u; step < info.count; step++) {
+        let first = table_word(info.neighbors_offset, current);
+        let last = table_word(info.neighbors_offset, current + 1u);
+        var best = current;
+        var best_cos = current_cos;
+        for (var k = first; k < last; k++) {
+            let n = table_word(info.neighbors_offset, info.count + 1u + k);
+            let c = dot(table_vec3(info.directions_offset + n), p);
+            if c > best_cos || (c == best_cos && n < best) {
+                best = n;
+                best_cos = c;
+            }
+        }
+        if best == current {
+            break;
+        }
+        current = best;
+        current_cos = best_cos;
+    }
+    return current;
 }
 
 fn locate_cell(p: vec3<f32>) -> u32 {
@@ -205,15 +245,24 @@ fn barycentric(info: LayoutInfo, dir: vec3<f32>) -> Weights {
         return single(nearest(info, dir));
     }
     let cell = locate_cell(p);
-    let first = table_word(info.cells_offset, cell);
-    let last = table_word(info.cells_offset, cell + 1u);
+    // A triangle covering the whole cell needs no search.
+    let cover = table_word(info.covers_offset, cell);
+    var first = table_word(info.cells_offset, cell);
+    var last = table_word(info.cells_offset, cell + 1u);
+    if cover != NO_TRIANGLE {
+        first = 0u;
+        last = 1u;
+    }
     let lists = LOCATE_GRID_SIZE * LOCATE_GRID_SIZE + 1u;
     var best_t = 0u;
     var best_min = -3.0e38;
     var best_bary = vec3<f32>(0.0);
     var found = false;
     for (var k = first; k < last; k++) {
-        let t = table_word(info.cells_offset, lists + k);
+        var t = cover;
+        if cover == NO_TRIANGLE {
+            t = table_word(info.cells_offset, lists + k);
+        }
         let base = info.triangles_offset + 4u * t;
         let bary = vec3<f32>(
             dot(table_vec3(base + 1u), p),

@@ -52,19 +52,43 @@ pub fn pack_layout(layout: &Layout, out: &mut Vec<[u32; 4]>) -> LayoutInfo {
             out.push(f32_bits(row.to_array(), 0));
         }
     }
-    info.cells_offset = out.len() as u32;
-    let cells = (LOCATE_GRID_SIZE * LOCATE_GRID_SIZE + 1) as usize;
+    // Word lists, packed 4 to a vec4.
+    let mut push_words = |words: &[u32], out: &mut Vec<[u32; 4]>| {
+        let offset = out.len() as u32;
+        for chunk in words.chunks(4) {
+            let mut v = [0u32; 4];
+            v[..chunk.len()].copy_from_slice(chunk);
+            out.push(v);
+        }
+        offset
+    };
+    let cells = (LOCATE_GRID_SIZE * LOCATE_GRID_SIZE) as usize;
     let mut words: Vec<u32> = if t.cell_start.is_empty() {
-        vec![0; cells]
+        vec![0; cells + 1]
     } else {
         t.cell_start.clone()
     };
     words.extend_from_slice(&t.cell_triangles);
-    for chunk in words.chunks(4) {
-        let mut v = [0u32; 4];
-        v[..chunk.len()].copy_from_slice(chunk);
-        out.push(v);
-    }
+    info.cells_offset = push_words(&words, out);
+    let seeds = if t.cell_seed.is_empty() {
+        vec![0; cells]
+    } else {
+        t.cell_seed.clone()
+    };
+    info.seeds_offset = push_words(&seeds, out);
+    let covers = if t.cell_cover.is_empty() {
+        vec![u32::MAX; cells]
+    } else {
+        t.cell_cover.clone()
+    };
+    info.covers_offset = push_words(&covers, out);
+    let mut neighbors = if t.neighbor_start.is_empty() {
+        vec![0; layout.len() + 1]
+    } else {
+        t.neighbor_start.clone()
+    };
+    neighbors.extend_from_slice(&t.neighbors);
+    info.neighbors_offset = push_words(&neighbors, out);
     info.hull_offset = out.len() as u32;
     for e in &t.hull_edges {
         out.push([e.vertices[0], e.vertices[1], 0, 0]);

@@ -79,6 +79,12 @@ pub struct LayoutInfo {
     pub cells_offset: u32,
     /// Offset of the hull edges.
     pub hull_offset: u32,
+    /// Offset of the per-cell walk seeds (words, 4 a vec4).
+    pub seeds_offset: u32,
+    /// Offset of the per-cell covering triangles (words).
+    pub covers_offset: u32,
+    /// Offset of the Delaunay neighbour lists (start[count + 1] then the lists, words).
+    pub neighbors_offset: u32,
     /// Uniform grid: azimuth columns.
     pub grid_azimuth_steps: u32,
     /// Uniform grid: polar rows.
@@ -87,6 +93,8 @@ pub struct LayoutInfo {
     pub grid_polar_step_rad: f32,
     /// Last ring's polar angle, radians.
     pub max_polar_rad: f32,
+    /// Padding (uniform structs are 16-byte multiples).
+    pub _pad: u32,
 }
 
 /// `BtfParams` (group 2, binding 0 of the BTF program).

@@ -71,10 +71,14 @@ fn shared_structs_match_the_shaders() {
             triangles_offset,
             cells_offset,
             hull_offset,
+            seeds_offset,
+            covers_offset,
+            neighbors_offset,
             grid_azimuth_steps,
             grid_polar_steps,
             grid_polar_step_rad,
-            max_polar_rad
+            max_polar_rad,
+            _pad
         ]
     );
     check!(

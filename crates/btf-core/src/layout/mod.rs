@@ -9,7 +9,8 @@
 mod triangulation;
 
 pub use triangulation::{
-    HullEdge, INSIDE_TOLERANCE, LOCATE_GRID_SIZE, Triangle, Triangulation, locate_cell,
+    CELL_CERTAIN, HullEdge, INSIDE_TOLERANCE, LOCATE_GRID_SIZE, NO_TRIANGLE, Triangle,
+    Triangulation, locate_cell,
 };
 
 use crate::atlas::AtlasGrid;
@@ -358,7 +359,7 @@ impl Layout {
             .iter()
             .map(|d| d.polar_rad)
             .fold(0.0f32, f32::max);
-        let triangulation = Triangulation::build(&unique);
+        let triangulation = Triangulation::build(&unique, directions.len());
         let atlas = spec.atlas_grid(directions.len());
         Ok(Layout {
             spec,
@@ -451,7 +452,16 @@ impl Layout {
 
     /// The nearest measured direction by great-circle distance; ties go to the lowest index.
     /// Queries below the horizon are first clamped onto it ([`Dir::clamped_to_hemisphere`]).
+    /// Found by a walk on the triangulation (equal to [`Layout::nearest_by_scan`]).
     pub fn nearest(&self, dir: Dir) -> u32 {
+        let p = dir.clamped_to_hemisphere().vec();
+        self.triangulation
+            .nearest(p, |i| self.vectors[i as usize])
+            .unwrap_or_else(|| self.nearest_by_scan(dir))
+    }
+
+    /// The nearest measured direction by scanning every direction: the definition.
+    pub fn nearest_by_scan(&self, dir: Dir) -> u32 {
         let p = dir.clamped_to_hemisphere().vec();
         let mut best = (0u32, f32::MIN);
         for (i, v) in self.vectors.iter().enumerate() {

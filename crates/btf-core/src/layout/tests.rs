@@ -3,7 +3,13 @@
 use super::*;
 use proptest::prelude::*;
 
+/// Built once: layouts take ~10-20 ms to build (their lookup grids).
 fn all_layouts() -> Vec<Layout> {
+    static LAYOUTS: std::sync::OnceLock<Vec<Layout>> = std::sync::OnceLock::new();
+    LAYOUTS.get_or_init(build_layouts).clone()
+}
+
+fn build_layouts() -> Vec<Layout> {
     [
         LayoutSpec::Utia81,
         LayoutSpec::Ubo151,
@@ -309,6 +315,8 @@ proptest! {
     fn nearest_is_the_closest_direction(d in query()) {
         for layout in all_layouts() {
             let n = layout.nearest(d);
+            // The walk finds exactly what scanning every direction finds.
+            prop_assert_eq!(n, layout.nearest_by_scan(d), "{:?} at {:?}", layout.spec(), d.spherical());
             let p = d.clamped_to_hemisphere().vec();
             let best = (0..layout.len() as u32).map(|i| layout.vector(i).dot(p)).fold(f32::MIN, f32::max);
             prop_assert!((layout.vector(n).dot(p) - best).abs() < 1e-6);
@@ -344,6 +352,24 @@ fn continuity_across_azimuth_wrap_and_edges() {
                     layout.spec()
                 );
                 last = w;
+            }
+        }
+    }
+}
+
+#[test]
+fn nearest_walk_equals_the_scan_on_a_dense_sweep() {
+    for layout in all_layouts() {
+        for i in 0..=180 {
+            for j in 0..360 {
+                let d = deg(i as f32 * 0.55, j as f32 + 0.37 * i as f32);
+                assert_eq!(
+                    layout.nearest(d),
+                    layout.nearest_by_scan(d),
+                    "{:?} at {:?}",
+                    layout.spec(),
+                    d.spherical()
+                );
             }
         }
     }

@@ -17,17 +17,30 @@
 //! Point location uses a uniform grid over the stereographic unit disk whose cells list the
 //! triangles that may cover them; the candidate whose smallest barycentric coordinate is largest
 //! wins. The grid and the per-triangle tables are plain arrays so the GPU can run the same code.
+//!
+//! The nearest direction is found by a greedy walk on the Delaunay graph from the direction
+//! nearest to the query's grid cell: on a Delaunay triangulation a site that is not the nearest
+//! always has a neighbour that is nearer, so the walk ends at the nearest site (a few steps
+//! instead of a scan of every direction; a property test checks it against the scan).
 
 use glam::{DVec3, Vec3};
 
 use super::AngularWeights;
 
 /// Cells per side of the point-location grid over the stereographic unit disk.
-pub const LOCATE_GRID_SIZE: u32 = 32;
+pub const LOCATE_GRID_SIZE: u32 = 64;
 
 /// A query whose smallest barycentric coordinate is above `-INSIDE_TOLERANCE` counts as inside
 /// the triangle (rounding of a point on an edge).
 pub const INSIDE_TOLERANCE: f32 = 1e-5;
+
+/// Flag in [`Triangulation::cell_seed`]: the seed is the nearest direction in the whole cell.
+pub const CELL_CERTAIN: u32 = 1 << 31;
+/// [`Triangulation::cell_cover`] of a cell no single triangle covers.
+pub const NO_TRIANGLE: u32 = u32::MAX;
+/// Margin of the per-cell shortcuts: a cosine (nearest) or a barycentric coordinate (covering
+/// triangle) must beat its rival by this much on every sampled point of the cell's boundary.
+const CELL_MARGIN: f64 = 1e-4;
 
 /// One spherical triangle with the table that turns a direction into its barycentric weights.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -60,6 +73,18 @@ pub struct Triangulation {
     pub cell_start: Vec<u32>,
     /// Triangle indices listed per cell.
     pub cell_triangles: Vec<u32>,
+    /// Per grid cell, the direction nearest to the cell's centre: where nearest walks start.
+    /// With [`CELL_CERTAIN`] set, that direction is the nearest everywhere in the cell (by a
+    /// margin) and no walk is needed.
+    pub cell_seed: Vec<u32>,
+    /// Per grid cell, a triangle that covers the whole cell (by a margin), or [`NO_TRIANGLE`]:
+    /// then no candidate search is needed.
+    pub cell_cover: Vec<u32>,
+    /// `neighbor_start[i]..neighbor_start[i + 1]` indexes `neighbors` for layout index `i`
+    /// (Delaunay neighbours; empty for duplicates of another direction).
+    pub neighbor_start: Vec<u32>,
+    /// Neighbour lists.
+    pub neighbors: Vec<u32>,
 }
 
 /// The grid cell (row-major index) containing the stereographic image of `p` (upper hemisphere).
@@ -80,7 +105,7 @@ impl Triangulation {
     /// Triangulates `points` (unit vectors on the upper hemisphere, pairwise distinct, with their
     /// layout indices). Fewer than three points, or all on one great circle, give an empty
     /// triangulation, for which [`Triangulation::weights`] returns `None`.
-    pub fn build(points: &[(u32, Vec3)]) -> Triangulation {
+    pub fn build(points: &[(u32, Vec3)], layout_len: usize) -> Triangulation {
         let planar: Vec<delaunator::Point> = points
             .iter()
             .map(|(_, v)| {
@@ -124,12 +149,53 @@ impl Triangulation {
             })
             .collect();
         let (cell_start, cell_triangles) = build_grid(&triangles, points);
+        let (neighbor_start, neighbors) = build_neighbors(&triangles, layout_len);
+        let cell_seed = build_seeds(points, &neighbor_start, &neighbors);
+        let cell_cover = build_covers(&triangles, &cell_start, &cell_triangles);
         Triangulation {
             triangles,
             hull_edges,
             cell_start,
             cell_triangles,
+            cell_seed,
+            cell_cover,
+            neighbor_start,
+            neighbors,
         }
+    }
+
+    /// The nearest layout index to unit `p` (upper hemisphere) by the greedy walk, or `None` for
+    /// an empty triangulation. Ties go to the lower index.
+    pub fn nearest(&self, p: Vec3, vector: impl Fn(u32) -> Vec3) -> Option<u32> {
+        if self.triangles.is_empty() {
+            return None;
+        }
+        let better = |a: u32, ca: f32, b: u32, cb: f32| ca > cb || (ca == cb && a < b);
+        let seed = self.cell_seed[locate_cell(p) as usize];
+        if seed & CELL_CERTAIN != 0 {
+            return Some(seed & !CELL_CERTAIN);
+        }
+        let mut current = seed;
+        let mut current_cos = vector(current).dot(p);
+        // Each step strictly improves (cos, -index), so the walk ends; the bound is a safeguard.
+        for _ in 0..self.neighbor_start.len() {
+            let mut best = (current, current_cos);
+            let (a, b) = (
+                self.neighbor_start[current as usize],
+                self.neighbor_start[current as usize + 1],
+            );
+            for &n in &self.neighbors[a as usize..b as usize] {
+                let c = vector(n).dot(p);
+                if better(n, c, best.0, best.1) {
+                    best = (n, c);
+                }
+            }
+            if best.0 == current {
+                break;
+            }
+            (current, current_cos) = best;
+        }
+        Some(current)
     }
 
     /// Barycentric weights of `p` (a unit vector with `p.z >= 0`), or `None` for a degenerate
@@ -205,6 +271,127 @@ fn arc_weights(p: Vec3, edge: &HullEdge) -> (f32, AngularWeights) {
     w.push(edge.vertices[0], alpha / sum);
     w.push(edge.vertices[1], beta / sum);
     (closeness, w)
+}
+
+/// Delaunay neighbours of every layout index (from the triangles' edges), as CSR lists.
+fn build_neighbors(triangles: &[Triangle], layout_len: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut lists: Vec<Vec<u32>> = vec![Vec::new(); layout_len];
+    for t in triangles {
+        for k in 0..3 {
+            let (a, b) = (t.vertices[k], t.vertices[(k + 1) % 3]);
+            for (x, y) in [(a, b), (b, a)] {
+                if !lists[x as usize].contains(&y) {
+                    lists[x as usize].push(y);
+                }
+            }
+        }
+    }
+    let mut start = Vec::with_capacity(layout_len + 1);
+    let mut flat = Vec::new();
+    for mut l in lists {
+        l.sort_unstable();
+        start.push(flat.len() as u32);
+        flat.extend(l);
+    }
+    start.push(flat.len() as u32);
+    (start, flat)
+}
+
+/// Points on the boundary of grid cell `cell`, on the sphere (the extremes of a linear function
+/// over the cell lie on its boundary).
+fn cell_boundary(cell: usize) -> Vec<DVec3> {
+    const PER_EDGE: usize = 16;
+    let n = LOCATE_GRID_SIZE as usize;
+    let (cx, cy) = ((cell % n) as f64, (cell / n) as f64);
+    let corner = |fx: f64, fy: f64| {
+        glam::DVec2::new(
+            (cx + fx) / n as f64 * 2.0 - 1.0,
+            (cy + fy) / n as f64 * 2.0 - 1.0,
+        )
+    };
+    let mut out = Vec::with_capacity(4 * PER_EDGE + 1);
+    for k in 0..=4 * PER_EDGE {
+        let t = (k % PER_EDGE) as f64 / PER_EDGE as f64;
+        let s = match k / PER_EDGE {
+            0 => corner(t, 0.0),
+            1 => corner(1.0, t),
+            2 => corner(1.0 - t, 1.0),
+            3 => corner(0.0, 1.0 - t),
+            _ => corner(0.0, 0.0),
+        };
+        out.push(unproject(s));
+    }
+    out.push(unproject(corner(0.5, 0.5)));
+    out
+}
+
+/// Inverse stereographic projection from the south pole, clamped to the unit disk (the upper
+/// hemisphere).
+fn unproject(mut s: glam::DVec2) -> DVec3 {
+    if s.length() > 1.0 {
+        s = s.normalize();
+    }
+    let r2 = s.length_squared();
+    DVec3::new(2.0 * s.x, 2.0 * s.y, 1.0 - r2) / (1.0 + r2)
+}
+
+/// The point nearest to each grid cell's centre, flagged [`CELL_CERTAIN`] when it beats every
+/// Delaunay neighbour on the whole cell boundary by [`CELL_MARGIN`]: a Voronoi cell is bounded
+/// by the bisectors with its Delaunay neighbours only, so the grid cell then lies inside it.
+fn build_seeds(points: &[(u32, Vec3)], neighbor_start: &[u32], neighbors: &[u32]) -> Vec<u32> {
+    let n = LOCATE_GRID_SIZE as usize;
+    let vectors: Vec<(u32, DVec3)> = points.iter().map(|(i, v)| (*i, v.as_dvec3())).collect();
+    let vector_of = |i: u32| {
+        vectors
+            .iter()
+            .find(|(j, _)| *j == i)
+            .map(|(_, v)| *v)
+            .unwrap_or(DVec3::Z)
+    };
+    (0..n * n)
+        .map(|cell| {
+            let boundary = cell_boundary(cell);
+            let centre = *boundary.last().expect("centre");
+            let (seed, seed_v, _) =
+                vectors
+                    .iter()
+                    .fold((0, DVec3::ZERO, f64::MIN), |best, (i, v)| {
+                        let c = v.dot(centre);
+                        if c > best.2 { (*i, *v, c) } else { best }
+                    });
+            let rivals: Vec<DVec3> = neighbors[neighbor_start[seed as usize] as usize
+                ..neighbor_start[seed as usize + 1] as usize]
+                .iter()
+                .map(|&r| vector_of(r))
+                .collect();
+            let certain = boundary.iter().all(|q| {
+                let own = seed_v.dot(*q);
+                rivals.iter().all(|v| own - v.dot(*q) > CELL_MARGIN)
+            });
+            if certain { seed | CELL_CERTAIN } else { seed }
+        })
+        .collect()
+}
+
+/// Per cell, a candidate triangle whose barycentric coordinates are all above [`CELL_MARGIN`] on
+/// the whole cell boundary (so it covers the cell), or [`NO_TRIANGLE`].
+fn build_covers(triangles: &[Triangle], cell_start: &[u32], cell_triangles: &[u32]) -> Vec<u32> {
+    let n = LOCATE_GRID_SIZE as usize;
+    (0..n * n)
+        .map(|cell| {
+            let boundary = cell_boundary(cell);
+            let list = &cell_triangles[cell_start[cell] as usize..cell_start[cell + 1] as usize];
+            list.iter()
+                .copied()
+                .find(|&t| {
+                    let dual = triangles[t as usize].dual.map(|r| r.as_dvec3());
+                    boundary
+                        .iter()
+                        .all(|q| dual.iter().all(|r| r.dot(*q) > CELL_MARGIN))
+                })
+                .unwrap_or(NO_TRIANGLE)
+        })
+        .collect()
 }
 
 /// Lists, for every grid cell, the triangles whose stereographic image may overlap it. The image
