@@ -53,7 +53,7 @@ pub fn pack_layout(layout: &Layout, out: &mut Vec<[u32; 4]>) -> LayoutInfo {
         }
     }
     // Word lists, packed 4 to a vec4.
-    let mut push_words = |words: &[u32], out: &mut Vec<[u32; 4]>| {
+    let push_words = |words: &[u32], out: &mut Vec<[u32; 4]>| {
         let offset = out.len() as u32;
         for chunk in words.chunks(4) {
             let mut v = [0u32; 4];
