@@ -14,6 +14,7 @@
 
 pub mod atlas;
 pub mod atomic;
+pub mod cache;
 pub mod codec;
 pub mod direction;
 pub mod error;

@@ -979,7 +979,20 @@ impl Renderer {
         height: u32,
         output: OutputMode,
     ) -> Result<Pixels, RenderError> {
-        self.prepare(scene, true);
+        self.render_image(scene, width, height, output, true)
+    }
+
+    /// Like [`Renderer::render_pixels`]; with `blocking` false, slices stream in as in
+    /// [`Renderer::render`] (the image shows what is resident now).
+    pub fn render_image(
+        &mut self,
+        scene: &Scene,
+        width: u32,
+        height: u32,
+        output: OutputMode,
+        blocking: bool,
+    ) -> Result<Pixels, RenderError> {
+        self.prepare(scene, blocking);
         let format = if output == OutputMode::Display {
             DISPLAY_FORMAT
         } else {

@@ -101,6 +101,7 @@ pub struct Generator {
     labels: (Layout, Layout),
     /// Recently used shadow maps, most recent first, keyed by the light vector's bits.
     shadow_maps: Mutex<Vec<([u32; 3], Arc<ShadowMap>)>>,
+    rays_override: Option<u32>,
 }
 
 impl Generator {
@@ -126,6 +127,7 @@ impl Generator {
             surface,
             labels: (layout.clone(), layout),
             shadow_maps: Mutex::new(Vec::new()),
+            rays_override: None,
         }
     }
 
@@ -224,14 +226,24 @@ impl Generator {
         }
     }
 
-    /// Rays per pixel side at `resolution`: about 256 rays across the patch, 1 to 4 per pixel.
-    pub fn rays_per_pixel_side(resolution: u32) -> u32 {
-        (256 / resolution.max(1)).clamp(1, 4)
+    /// Rays per pixel side at `resolution`: about 256 rays across the patch, 1 to 4 per pixel,
+    /// unless set with [`Generator::with_rays_per_pixel_side`].
+    pub fn rays_per_pixel_side(&self, resolution: u32) -> u32 {
+        self.rays_override
+            .unwrap_or((256 / resolution.max(1)).clamp(1, 4))
+    }
+
+    /// Uses `n x n` rays per pixel at every resolution (1: fastest, aliased fine detail). The
+    /// ground truth of such a generator is its own: compare captures only with truths of the same
+    /// setting.
+    pub fn with_rays_per_pixel_side(mut self, n: u32) -> Generator {
+        self.rays_override = Some(n.clamp(1, 8));
+        self
     }
 
     /// The ray positions of the pixel footprint centred at `uv` in a `resolution`-sized image.
-    fn footprint(uv: Vec2, resolution: u32) -> impl Iterator<Item = Vec2> {
-        let n = Generator::rays_per_pixel_side(resolution);
+    fn footprint(&self, uv: Vec2, resolution: u32) -> impl Iterator<Item = Vec2> + use<> {
+        let n = self.rays_per_pixel_side(resolution);
         let size = 1.0 / resolution.max(1) as f32;
         (0..n * n).map(move |k| {
             let (i, j) = (k % n, k / n);
@@ -259,7 +271,8 @@ impl Generator {
     pub fn pixel(&self, light: Dir, view: Dir, uv: Vec2, resolution: u32) -> [f32; 3] {
         let (l, v) = (Generator::light_vector(light), Generator::view_vector(view));
         let shadows = self.shadow_map(l);
-        let hits: Vec<Vec3> = Generator::footprint(uv, resolution)
+        let hits: Vec<Vec3> = self
+            .footprint(uv, resolution)
             .map(|p| self.hit(v, p))
             .collect();
         self.average(l, v, &hits, &shadows)
@@ -285,7 +298,7 @@ impl Generator {
         (0..pixels)
             .into_par_iter()
             .flat_map_iter(|i| {
-                Generator::footprint(Generator::pixel_centre(i, resolution), resolution)
+                self.footprint(Generator::pixel_centre(i, resolution), resolution)
                     .map(move |p| self.hit(v, p))
             })
             .collect()
@@ -301,7 +314,7 @@ impl Generator {
     ) -> Vec<[f32; 3]> {
         let (l, v) = (Generator::light_vector(light), Generator::view_vector(view));
         let shadows = self.shadow_map(l);
-        let rays = (Generator::rays_per_pixel_side(resolution).pow(2)) as usize;
+        let rays = (self.rays_per_pixel_side(resolution).pow(2)) as usize;
         hits.chunks(rays)
             .map(|h| self.average(l, v, h, &shadows))
             .collect()
@@ -366,6 +379,16 @@ impl SynthSource {
     /// The generator (the ground truth).
     pub fn generator(&self) -> &Generator {
         &self.generator
+    }
+
+    /// Uses `n x n` rays per pixel ([`Generator::with_rays_per_pixel_side`]): the viewer's
+    /// built-ins use 1 to appear quickly on a cold cache.
+    pub fn with_rays_per_pixel_side(mut self, n: u32) -> SynthSource {
+        self.generator = self.generator.with_rays_per_pixel_side(n);
+        self.view_hits = (0..self.view_layout.len())
+            .map(|_| OnceLock::new())
+            .collect();
+        self
     }
 }
 

@@ -1,0 +1,186 @@
+//! Command-line options, shared by the window and the headless `--screenshot` mode.
+
+use crate::materials::MaterialChoice;
+use crate::settings::{LightSettings, ViewerSettings};
+use btf_core::sampler::AngularMode;
+use btf_core::synth::MaterialKind;
+use btf_core::tonemap::ToneMap;
+use clap::{Parser, ValueEnum};
+use render::Spatial;
+use render::demo::DemoScene;
+use std::path::PathBuf;
+
+/// Scene names on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SceneName {
+    /// GGX reference, no BTF.
+    Pbr,
+    /// The BTF on a square.
+    Plane,
+    /// The BTF on Spot and a torus.
+    Object,
+    /// The BTF on `--mesh`.
+    Custom,
+}
+
+/// Spatial filters on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SpatialName {
+    /// Nearest texel.
+    Nearest,
+    /// Bilinear.
+    Bilinear,
+    /// Trilinear mip-mapping.
+    Trilinear,
+}
+
+/// The BTF Visualizer. With no arguments it opens a window on the synthetic fabric.
+#[derive(Parser, Debug)]
+#[command(name = "viewer", version, about)]
+pub struct Args {
+    /// Scene: pbr, plane, object or custom (with --mesh).
+    #[arg(long, value_enum)]
+    pub scene: Option<SceneName>,
+    /// Material: fabric, grass, test, leather, or the path of a package or UTIA-style folder.
+    #[arg(long)]
+    pub material: Option<String>,
+    /// A mesh (.obj, .gltf, .glb) for the custom scene.
+    #[arg(long)]
+    pub mesh: Option<PathBuf>,
+    /// A directional light from POLAR,AZIMUTH (degrees); repeat for more lights.
+    #[arg(long, value_parser = parse_direction, allow_hyphen_values = true)]
+    pub light: Vec<(f32, f32)>,
+    /// Both angular axes: nearest or interpolated.
+    #[arg(long)]
+    pub mode: Option<AngularMode>,
+    /// View axis (overrides --mode).
+    #[arg(long)]
+    pub view_interp: Option<AngularMode>,
+    /// Light axis (overrides --mode).
+    #[arg(long)]
+    pub light_interp: Option<AngularMode>,
+    /// Spatial filter.
+    #[arg(long, value_enum)]
+    pub spatial: Option<SpatialName>,
+    /// The thesis's simple view vector.
+    #[arg(long)]
+    pub simple_view_vector: bool,
+    /// Tone map: none, hejl (the thesis's filmic) or aces.
+    #[arg(long)]
+    pub tone_map: Option<ToneMap>,
+    /// Exposure.
+    #[arg(long)]
+    pub exposure: Option<f32>,
+    /// 4x MSAA.
+    #[arg(long)]
+    pub msaa: bool,
+    /// Image size WIDTHxHEIGHT (headless) or window size.
+    #[arg(long, value_parser = parse_size, default_value = "1280x720")]
+    pub size: (u32, u32),
+    /// Render headless to this PNG and exit.
+    #[arg(long)]
+    pub screenshot: Option<PathBuf>,
+    /// Window: render every frame (for FPS measurements).
+    #[arg(long)]
+    pub continuous: bool,
+    /// Window: quit after this many seconds and print the frame statistics.
+    #[arg(long)]
+    pub quit_after: Option<f64>,
+    /// Window: before quitting (--quit-after), save a screenshot of the whole window here.
+    #[arg(long)]
+    pub window_screenshot: Option<PathBuf>,
+    /// Window: inspect this pixel (X,Y of the image) once the slices are loaded.
+    #[arg(long, value_parser = parse_pixel)]
+    pub inspect: Option<(u32, u32)>,
+}
+
+fn parse_pixel(s: &str) -> Result<(u32, u32), String> {
+    let (x, y) = s
+        .split_once(',')
+        .ok_or_else(|| format!("expected X,Y, got '{s}'"))?;
+    let n = |v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .map_err(|_| format!("'{v}' is not a pixel coordinate"))
+    };
+    Ok((n(x)?, n(y)?))
+}
+
+fn parse_direction(s: &str) -> Result<(f32, f32), String> {
+    let (p, a) = s
+        .split_once(',')
+        .ok_or_else(|| format!("expected POLAR,AZIMUTH, got '{s}'"))?;
+    let num = |x: &str| {
+        x.trim()
+            .parse::<f32>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("'{x}' is not a finite number"))
+    };
+    Ok((num(p)?, num(a)?))
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once('x')
+        .ok_or_else(|| format!("expected WIDTHxHEIGHT, got '{s}'"))?;
+    let n = |x: &str| {
+        x.parse::<u32>()
+            .ok()
+            .filter(|v| (16..=8192).contains(v))
+            .ok_or_else(|| format!("'{x}' is not a size in 16..=8192"))
+    };
+    Ok((n(w)?, n(h)?))
+}
+
+impl Args {
+    /// The settings these options describe (defaults for what is not given).
+    pub fn settings(&self) -> ViewerSettings {
+        let scene = match (self.scene, &self.mesh) {
+            (Some(SceneName::Pbr), _) => DemoScene::Pbr,
+            (Some(SceneName::Object), _) => DemoScene::Object,
+            (Some(SceneName::Custom) | None, Some(mesh)) => DemoScene::Custom(mesh.clone()),
+            (Some(SceneName::Custom), None) => {
+                DemoScene::Custom(PathBuf::from("(no --mesh given)"))
+            }
+            (Some(SceneName::Plane) | None, _) => DemoScene::Plane,
+        };
+        let mut s = ViewerSettings { scene, ..Default::default() };
+        if let Some(m) = &self.material {
+            s.material = match m.parse::<MaterialKind>() {
+                Ok(kind) => MaterialChoice::Builtin(kind),
+                Err(_) => MaterialChoice::Path(PathBuf::from(m)),
+            };
+        }
+        if !self.light.is_empty() {
+            s.lights = self
+                .light
+                .iter()
+                .map(|&(polar_deg, azimuth_deg)| LightSettings {
+                    polar_deg,
+                    azimuth_deg,
+                    ..Default::default()
+                })
+                .collect();
+        }
+        let o = &mut s.options;
+        if let Some(m) = self.mode {
+            o.view_mode = m;
+            o.light_mode = m;
+        }
+        o.view_mode = self.view_interp.unwrap_or(o.view_mode);
+        o.light_mode = self.light_interp.unwrap_or(o.light_mode);
+        if let Some(sp) = self.spatial {
+            o.spatial = match sp {
+                SpatialName::Nearest => Spatial::Nearest,
+                SpatialName::Bilinear => Spatial::Bilinear,
+                SpatialName::Trilinear => Spatial::Trilinear,
+            };
+        }
+        o.simple_view_vector = self.simple_view_vector;
+        o.tone_map = self.tone_map.unwrap_or(o.tone_map);
+        o.exposure = self.exposure.unwrap_or(o.exposure);
+        o.msaa_samples = if self.msaa { 4 } else { 1 };
+        s
+    }
+}

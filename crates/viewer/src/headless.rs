@@ -1,0 +1,29 @@
+//! `viewer ... --screenshot out.png`: render one frame without a window and exit. Problems (a
+//! mesh or material that failed and was replaced by its fallback) are printed and make the exit
+//! code 1; the image is still written (atomically: a temporary file renamed into place).
+
+use crate::materials::MaterialLibrary;
+use crate::settings::ViewerSettings;
+use anyhow::Context;
+use std::path::Path;
+
+/// Renders `settings` at `size` to `out`. Returns the problems met.
+pub fn screenshot(
+    settings: &ViewerSettings,
+    size: (u32, u32),
+    out: &Path,
+    library: &mut MaterialLibrary,
+) -> anyhow::Result<Vec<String>> {
+    let mut renderer = render::Renderer::headless().context("cannot render headless")?;
+    let (scene, mut problems) = settings.scene(library);
+    let image = renderer
+        .render_to_image(&scene, size.0, size.1)
+        .context("render failed")?;
+    problems.extend(renderer.take_log().into_iter().map(|e| e.message));
+    let temp = out.with_extension("partial.png");
+    image
+        .save(&temp)
+        .with_context(|| format!("cannot write {}", temp.display()))?;
+    std::fs::rename(&temp, out).with_context(|| format!("cannot write {}", out.display()))?;
+    Ok(problems)
+}

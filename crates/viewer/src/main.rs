@@ -1,0 +1,124 @@
+//! `viewer`: opens the BTF Visualizer window, or renders one frame headless with `--screenshot`.
+
+use clap::Parser;
+use viewer::cli::Args;
+use viewer::materials::{MaterialLibrary, cache_root};
+
+fn main() -> std::process::ExitCode {
+    let args = Args::parse();
+    let settings = args.settings();
+    if let Some(out) = &args.screenshot {
+        let mut library = MaterialLibrary::new(cache_root());
+        return match viewer::headless::screenshot(&settings, args.size, out, &mut library) {
+            Ok(problems) if problems.is_empty() => std::process::ExitCode::SUCCESS,
+            Ok(problems) => {
+                for p in problems {
+                    eprintln!("error: {p}");
+                }
+                std::process::ExitCode::FAILURE
+            }
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                std::process::ExitCode::FAILURE
+            }
+        };
+    }
+    let mut app = viewer::ViewerApp::new(settings, cache_root());
+    app.continuous = args.continuous;
+    let quit_after = args.quit_after;
+    let window_screenshot = args.window_screenshot.clone();
+    let inspect = args.inspect;
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title("BTF Visualizer")
+            .with_inner_size([args.size.0 as f32, args.size.1 as f32]),
+        renderer: eframe::Renderer::Wgpu,
+        ..Default::default()
+    };
+    let result = eframe::run_native(
+        "BTF Visualizer",
+        options,
+        Box::new(move |_cc| {
+            Ok(Box::new(TimedApp {
+                app,
+                quit_after,
+                window_screenshot,
+                inspect,
+                start: std::time::Instant::now(),
+                requested: false,
+                saved: Default::default(),
+            }))
+        }),
+    );
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: cannot open the window: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+/// The app with an optional time limit that prints the frame statistics when it ends (and can
+/// save a screenshot of the window first).
+struct TimedApp {
+    app: viewer::ViewerApp,
+    quit_after: Option<f64>,
+    window_screenshot: Option<std::path::PathBuf>,
+    inspect: Option<(u32, u32)>,
+    start: std::time::Instant,
+    requested: bool,
+    saved: std::sync::Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl eframe::App for TimedApp {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        eframe::App::ui(&mut self.app, ui, frame);
+        if let Some((x, y)) = self.inspect
+            && self.app.first_complete_frame.is_some()
+        {
+            self.app.inspect(x, y);
+            self.inspect = None;
+        }
+        if let Some(limit) = self.quit_after {
+            ui.ctx().request_repaint();
+            if self.start.elapsed().as_secs_f64() > limit && self.window_screenshot.is_some() {
+                if !self.requested {
+                    let path = self.window_screenshot.clone().expect("checked");
+                    let done = self.saved.clone();
+                    let save = egui::ScreenshotCallback::new(move |image| {
+                        let [w, h] = image.size;
+                        let bytes: Vec<u8> =
+                            image.pixels.iter().flat_map(|c| c.to_array()).collect();
+                        match image::RgbaImage::from_raw(w as u32, h as u32, bytes)
+                            .map(|i| i.save(&path))
+                        {
+                            Some(Ok(())) => {}
+                            _ => eprintln!("error: cannot save {}", path.display()),
+                        }
+                        done.store(true, std::sync::atomic::Ordering::SeqCst);
+                    });
+                    ui.ctx()
+                        .send_viewport_cmd(egui::ViewportCommand::Screenshot(save));
+                    self.requested = true;
+                }
+                if self.saved.load(std::sync::atomic::Ordering::SeqCst) {
+                    self.window_screenshot = None;
+                }
+            } else if self.start.elapsed().as_secs_f64() > limit {
+                let h = &self.app.history;
+                let cpu: f64 =
+                    h.samples.iter().map(|s| s.cpu_ms).sum::<f64>() / h.samples.len().max(1) as f64;
+                println!(
+                    "{} · {}: {:.2} FPS over the last {} frames, render {cpu:.1} ms per frame; first complete frame after {:.2} s",
+                    self.app.settings.scene.name(),
+                    self.app.settings.material.label(),
+                    h.fps(),
+                    h.samples.len(),
+                    self.app.first_complete_frame.unwrap_or(f64::NAN)
+                );
+                ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+            }
+        }
+    }
+}

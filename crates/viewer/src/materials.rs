@@ -1,0 +1,132 @@
+//! The materials the viewer offers: the built-in synthetic ones (generated on demand, only the
+//! slices a scene needs, cached on disk in the user's cache directory) and materials opened from
+//! disk (a package directory or a UTIA-style image folder).
+
+use btf_core::cache::DiskCache;
+use btf_core::package::Package;
+use btf_core::synth::{MaterialKind, SynthSource};
+use btf_core::utia_dir::{UtiaDir, UtiaReadOptions};
+use btf_core::{Encoding, SliceSource};
+use render::{BtfMaterial, Material};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Image size of the built-in materials.
+pub const BUILTIN_SIZE: u32 = 128;
+/// Bump when the generator changes, so old caches are not reused.
+const GENERATOR_VERSION: u32 = 1;
+/// One ray per pixel for the built-ins: the first picture on a cold cache comes four times
+/// sooner than with the generator's default 2 x 2 at 128 pixels.
+const BUILTIN_RAYS_PER_PIXEL_SIDE: u32 = 1;
+
+/// Which material.
+#[derive(Clone, Debug, PartialEq)]
+pub enum MaterialChoice {
+    /// A built-in synthetic material.
+    Builtin(MaterialKind),
+    /// A package directory or a UTIA-style image folder.
+    Path(PathBuf),
+}
+
+impl MaterialChoice {
+    /// A short label.
+    pub fn label(&self) -> String {
+        match self {
+            MaterialChoice::Builtin(k) => k.to_string(),
+            MaterialChoice::Path(p) => p
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| p.display().to_string()),
+        }
+    }
+}
+
+/// Where the built-in materials are cached: `$XDG_CACHE_HOME/btf-viewer` (or the platform's
+/// cache directory), overridable with `BTF_VIEWER_CACHE`.
+pub fn cache_root() -> PathBuf {
+    if let Some(dir) = std::env::var_os("BTF_VIEWER_CACHE") {
+        return PathBuf::from(dir);
+    }
+    dirs::cache_dir()
+        .unwrap_or_else(std::env::temp_dir)
+        .join("btf-viewer")
+}
+
+/// Opens materials once and keeps them (so their GPU residency survives switching back).
+pub struct MaterialLibrary {
+    cache_root: PathBuf,
+    builtin_size: u32,
+    opened: HashMap<String, Material>,
+}
+
+impl MaterialLibrary {
+    /// A library caching built-ins (at [`BUILTIN_SIZE`]) under `cache_root`.
+    pub fn new(cache_root: PathBuf) -> MaterialLibrary {
+        MaterialLibrary::with_builtin_size(cache_root, BUILTIN_SIZE)
+    }
+
+    /// A library whose built-ins are `size` x `size` (tests use small ones).
+    pub fn with_builtin_size(cache_root: PathBuf, size: u32) -> MaterialLibrary {
+        MaterialLibrary {
+            cache_root,
+            builtin_size: size,
+            opened: HashMap::new(),
+        }
+    }
+
+    /// The material for `choice`: a BTF, or [`Material::Missing`] with the reason it failed.
+    pub fn get(&mut self, choice: &MaterialChoice) -> Material {
+        let key = format!("{choice:?}");
+        if let Some(m) = self.opened.get(&key) {
+            return m.clone();
+        }
+        let material = match self.open(choice) {
+            Ok(m) => Material::Btf(m),
+            Err(why) => Material::Missing(why),
+        };
+        // Failures are not kept, so fixing the file and opening it again works.
+        if matches!(material, Material::Btf(_)) {
+            self.opened.insert(key, material.clone());
+        }
+        material
+    }
+
+    fn open(&self, choice: &MaterialChoice) -> Result<Arc<BtfMaterial>, String> {
+        match choice {
+            MaterialChoice::Builtin(kind) => {
+                let layout = kind.default_layout();
+                let size = self.builtin_size;
+                let synth = SynthSource::new(
+                    *kind,
+                    1,
+                    layout.clone(),
+                    layout.clone(),
+                    size,
+                    Encoding::Srgb8,
+                )
+                .map_err(|e| e.to_string())?
+                .with_rays_per_pixel_side(BUILTIN_RAYS_PER_PIXEL_SIDE);
+                let dir = self.cache_root.join(format!(
+                    "{kind}-{}-{size}-r{BUILTIN_RAYS_PER_PIXEL_SIDE}-v{GENERATOR_VERSION}",
+                    layout.to_string().replace(':', "_")
+                ));
+                let cached = DiskCache::new(Arc::new(synth), dir).map_err(|e| e.to_string())?;
+                Ok(BtfMaterial::new(kind.to_string(), Arc::new(cached), 2.0))
+            }
+            MaterialChoice::Path(path) => open_path(path),
+        }
+    }
+}
+
+/// A package directory (with `material.json`) or a UTIA-style image folder.
+pub fn open_path(path: &Path) -> Result<Arc<BtfMaterial>, String> {
+    let name = MaterialChoice::Path(path.to_path_buf()).label();
+    let source: Arc<dyn SliceSource + Send + Sync> =
+        if path.join(btf_core::package::MANIFEST_FILE).is_file() {
+            Arc::new(Package::open(path).map_err(|e| e.to_string())?)
+        } else {
+            Arc::new(UtiaDir::open(path, &UtiaReadOptions::default()).map_err(|e| e.to_string())?)
+        };
+    Ok(BtfMaterial::new(name, source, 1.0))
+}

@@ -1,0 +1,135 @@
+//! Everything the user can set, and how it becomes a renderer scene. The window and the headless
+//! `--screenshot` mode build their scenes through [`ViewerSettings::scene`], so what the UI changes
+//! reaches the renderer the same way in both.
+
+use crate::camera::OrbitCamera;
+use crate::materials::{MaterialChoice, MaterialLibrary};
+use glam::Vec3;
+use render::demo::DemoScene;
+use render::{Light, LightKind, Material, RenderOptions, Scene};
+
+/// How one light is set up in the UI.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightSettings {
+    /// 0 directional, 1 point, 2 spot.
+    pub kind: LightType,
+    /// Direction the light comes from: polar angle from +y, degrees.
+    pub polar_deg: f32,
+    /// Direction the light comes from: azimuth from +x towards -z, degrees.
+    pub azimuth_deg: f32,
+    /// Distance of point and spot lights from the origin.
+    pub distance: f32,
+    /// Linear RGB.
+    pub color: [f32; 3],
+    /// Intensity.
+    pub intensity: f32,
+    /// Spot cone half-angle, degrees.
+    pub cone_deg: f32,
+}
+
+/// Light types.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LightType {
+    /// Parallel light.
+    Directional,
+    /// Point light.
+    Point,
+    /// Spot light aimed at the origin.
+    Spot,
+}
+
+impl Default for LightSettings {
+    fn default() -> Self {
+        LightSettings {
+            kind: LightType::Directional,
+            polar_deg: 35.0,
+            azimuth_deg: 50.0,
+            distance: 2.5,
+            color: [1.0; 3],
+            intensity: 1.0,
+            cone_deg: 25.0,
+        }
+    }
+}
+
+impl LightSettings {
+    /// The renderer's light.
+    pub fn light(&self) -> Light {
+        let d = Light::directional_from(self.polar_deg, self.azimuth_deg, 1.0);
+        let LightKind::Directional { direction } = d.kind else {
+            unreachable!()
+        };
+        let position = -direction * self.distance;
+        // Point and spot intensities are per unit distance: scale so a light at `distance` gives
+        // the same irradiance at the origin as a directional one of the same intensity.
+        let at_distance = self.intensity * self.distance * self.distance;
+        let (kind, intensity) = match self.kind {
+            LightType::Directional => (LightKind::Directional { direction }, self.intensity),
+            LightType::Point => (LightKind::Point { position }, at_distance),
+            LightType::Spot => (
+                LightKind::Spot {
+                    position,
+                    direction,
+                    inner_deg: self.cone_deg * 0.7,
+                    outer_deg: self.cone_deg,
+                },
+                at_distance,
+            ),
+        };
+        Light {
+            kind,
+            color: Vec3::from(self.color),
+            intensity,
+        }
+    }
+}
+
+/// The viewer's state that defines the picture.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ViewerSettings {
+    /// Which demo.
+    pub scene: DemoScene,
+    /// Which material (ignored by the PBR demo).
+    pub material: MaterialChoice,
+    /// Lights (at most 8).
+    pub lights: Vec<LightSettings>,
+    /// Sampling, tone mapping, exposure, MSAA, budget.
+    pub options: RenderOptions,
+    /// The camera.
+    pub camera: OrbitCamera,
+}
+
+impl Default for ViewerSettings {
+    /// The default scene: the synthetic fabric on the plane under a directional light.
+    fn default() -> Self {
+        ViewerSettings {
+            scene: DemoScene::Plane,
+            material: MaterialChoice::Builtin(btf_core::synth::MaterialKind::Fabric),
+            lights: vec![LightSettings::default()],
+            options: RenderOptions::default(),
+            camera: OrbitCamera::default(),
+        }
+    }
+}
+
+impl ViewerSettings {
+    /// The renderer's scene, and the problems met building it (a mesh or material that failed,
+    /// replaced by a fallback).
+    pub fn scene(&self, library: &mut MaterialLibrary) -> (Scene, Vec<String>) {
+        let material = library.get(&self.material);
+        let mut problems = Vec::new();
+        if let Material::Missing(why) = &material {
+            problems.push(format!("material {}: {why}", self.material.label()));
+        }
+        let (mut scene, problem) = render::demo::scene(&self.scene, material, self.options);
+        problems.extend(problem);
+        scene.lights = self
+            .lights
+            .iter()
+            .take(render::gpu_data::MAX_LIGHTS)
+            .map(LightSettings::light)
+            .collect();
+        scene.camera = self.camera.camera();
+        (scene, problems)
+    }
+}

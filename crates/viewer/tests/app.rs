@@ -1,0 +1,216 @@
+//! The viewer's wiring: every scene and built-in material renders headless; scene, material and
+//! option changes reach the renderer; the panels exist (egui_kittest); the inspector's weights sum
+//! to 1; bad files end in a log entry and a fallback, not a crash.
+
+use btf_core::synth::MaterialKind;
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use render::demo::DemoScene;
+use render::{Material, Spatial};
+use viewer::materials::{MaterialChoice, MaterialLibrary};
+use viewer::{ViewerApp, ViewerSettings};
+
+fn library(dir: &std::path::Path) -> MaterialLibrary {
+    MaterialLibrary::with_builtin_size(dir.to_path_buf(), 16)
+}
+
+#[test]
+fn every_scene_and_builtin_material_renders_headless() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut lib = library(tmp.path());
+    let mesh = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../assets/meshes/BoxTextured/BoxTextured.gltf");
+    for scene in [
+        DemoScene::Pbr,
+        DemoScene::Plane,
+        DemoScene::Object,
+        DemoScene::Custom(mesh),
+    ] {
+        for kind in MaterialKind::ALL {
+            let settings = ViewerSettings {
+                scene: scene.clone(),
+                material: MaterialChoice::Builtin(kind),
+                ..Default::default()
+            };
+            let out = tmp.path().join(format!("{}-{kind}.png", scene.name()));
+            let problems =
+                viewer::headless::screenshot(&settings, (64, 48), &out, &mut lib).unwrap();
+            assert!(problems.is_empty(), "{} {kind}: {problems:?}", scene.name());
+            let img = image::open(&out).unwrap().to_rgb8();
+            assert!(
+                img.pixels().any(|p| p.0 != [0, 0, 0]),
+                "{} {kind} rendered black",
+                scene.name()
+            );
+        }
+    }
+    // The built-ins were cached on disk, one file per generated slice.
+    let cached: Vec<_> = std::fs::read_dir(tmp.path())
+        .unwrap()
+        .flatten()
+        .filter(|e| e.path().is_dir())
+        .collect();
+    assert_eq!(cached.len(), 4);
+}
+
+#[test]
+fn changes_reach_the_renderer() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut lib = library(tmp.path());
+    let mut s = ViewerSettings::default();
+    let (scene, _) = s.scene(&mut lib);
+    assert_eq!(scene.objects.len(), 1);
+    assert!(matches!(&scene.objects[0].material, Material::Btf(m) if m.name == "fabric"));
+    s.scene = DemoScene::Object;
+    s.material = MaterialChoice::Builtin(MaterialKind::Leather);
+    s.options.spatial = Spatial::Trilinear;
+    s.options.exposure = 2.5;
+    s.lights.push(viewer::settings::LightSettings {
+        polar_deg: 70.0,
+        ..Default::default()
+    });
+    let (scene, _) = s.scene(&mut lib);
+    assert_eq!(scene.objects.len(), 2);
+    assert!(matches!(&scene.objects[0].material, Material::Btf(m) if m.name == "leather"));
+    assert_eq!(scene.options.spatial, Spatial::Trilinear);
+    assert_eq!(scene.options.exposure, 2.5);
+    assert_eq!(scene.lights.len(), 2);
+    s.scene = DemoScene::Pbr;
+    let (scene, _) = s.scene(&mut lib);
+    assert!(
+        scene
+            .objects
+            .iter()
+            .all(|o| matches!(o.material, Material::Pbr { .. }))
+    );
+}
+
+fn harness(app: ViewerApp) -> Harness<'static, ViewerApp> {
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1200.0, 800.0))
+        .build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
+    h.run_steps(3);
+    h
+}
+
+#[test]
+fn the_panels_exist_and_the_inspector_weights_sum_to_one() {
+    let tmp = tempfile::tempdir().unwrap();
+    let app = ViewerApp::with_library(ViewerSettings::default(), library(tmp.path()));
+    let mut h = harness(app);
+    for label in [
+        "Stats",
+        "Residency",
+        "Inspector",
+        "Log",
+        "Light & sampling",
+        "File",
+        "Scenes",
+        "Materials",
+    ] {
+        h.get_by_label(label);
+    }
+    // Let the slices stream in, then click the middle of the image.
+    for _ in 0..200 {
+        h.run_steps(1);
+        if h.state().residency().is_some_and(|r| r.pending == 0) {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(
+        !h.state().history.samples.is_empty(),
+        "no frame was rendered"
+    );
+    let app = h.state_mut();
+    assert!(
+        app.residency().is_some(),
+        "the plane's material has a residency report"
+    );
+    // The plane fills the lower middle of the default view.
+    let [w, hgt] = app.image_size();
+    app.inspect(w / 2, hgt * 3 / 5);
+    let inspection = app
+        .inspection
+        .clone()
+        .expect("the centre pixel shows the plane");
+    let sum = |w: &[(u32, f32)]| w.iter().map(|(_, x)| x).sum::<f32>();
+    assert!(
+        (sum(&inspection.light_weights) - 1.0).abs() < 1e-4,
+        "{inspection:?}"
+    );
+    assert!(
+        (sum(&inspection.view_weights) - 1.0).abs() < 1e-4,
+        "{inspection:?}"
+    );
+    assert!(inspection.view_weights.len() <= 3 && inspection.light_weights.len() <= 3);
+    h.run_steps(2);
+    h.get_by_label_contains("light weights (sum 1.0000)");
+}
+
+#[test]
+fn bad_files_end_in_a_log_entry_and_a_fallback() {
+    let tmp = tempfile::tempdir().unwrap();
+    let app = ViewerApp::with_library(ViewerSettings::default(), library(tmp.path()));
+    let mut h = harness(app);
+    // A corrupt OBJ.
+    let obj = tmp.path().join("broken.obj");
+    std::fs::write(&obj, "v 0 0 0\nf 1 2 3\nthis is not obj\n").unwrap();
+    h.state_mut().set_scene(DemoScene::Custom(obj));
+    h.run_steps(2);
+    assert!(
+        h.state()
+            .log
+            .iter()
+            .any(|l| l.message.contains("broken.obj") && l.message.contains("default cube")),
+        "{:?}",
+        h.state().log
+    );
+    // A package with a missing slice: the material is drawn magenta and the log says why.
+    let btf = btf_core::synth::capture(
+        &btf_core::synth::SynthSource::new(
+            MaterialKind::Test,
+            1,
+            btf_core::LayoutSpec::Utia81,
+            btf_core::LayoutSpec::Utia81,
+            8,
+            btf_core::Encoding::Srgb8,
+        )
+        .unwrap(),
+        &(0..81).collect::<Vec<_>>(),
+    )
+    .unwrap();
+    let pkg = btf_core::package::write_package(&btf, tmp.path().join("pkg"), false).unwrap();
+    for l in 0..81 {
+        std::fs::remove_file(pkg.join(format!("light_{l:03}.png"))).unwrap();
+    }
+    h.state_mut().set_scene(DemoScene::Plane);
+    h.state_mut().set_material(MaterialChoice::Path(pkg));
+    for _ in 0..50 {
+        h.run_steps(1);
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(
+        h.state().log.iter().any(|l| l.message.contains("light_0")),
+        "{:?}",
+        h.state().log
+    );
+    assert!(
+        h.state().log.iter().any(|l| l.message.contains("magenta")),
+        "{:?}",
+        h.state().log
+    );
+    // A material folder that is not a material at all.
+    let empty = tmp.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    h.state_mut().set_material(MaterialChoice::Path(empty));
+    h.run_steps(2);
+    assert!(
+        h.state()
+            .log
+            .iter()
+            .any(|l| l.message.contains("no UTIA-style images")),
+        "{:?}",
+        h.state().log
+    );
+}
