@@ -25,7 +25,8 @@ struct Cli {
 enum Command {
     /// Capture a synthetic material (with ground truth) into a package.
     Synth(commands::synth::Args),
-    /// Pack a UTIA-style image directory (tl{θ}_pl{φ}_tv{θ}_pv{φ}.png|.exr) into a package.
+    /// Pack a UTIA-style image directory (tl{θ}_pl{φ}_tv{θ}_pv{φ}.png|.exr), or a Bonn DFMF
+    /// `.btf` file (UBO2014), into a package.
     Pack(commands::pack::Args),
     /// Write a package back out as one UTIA-style image per (light, view).
     Unpack(commands::unpack::Args),
@@ -41,6 +42,11 @@ enum Command {
     Sample(commands::query::SampleArgs),
     /// The generator's exact value for one point, light and view (ground truth).
     Truth(commands::query::TruthArgs),
+    /// Factorise a package to a rank (every light resident in bounded memory), or to a Bonn
+    /// DFMF `.btf` file.
+    Compress(commands::compress::Args),
+    /// Measure the speed/accuracy trade of every sampling option against the ground truth.
+    Tradeoff(commands::tradeoff::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -56,6 +62,8 @@ fn main() -> std::process::ExitCode {
         Command::Weights(a) => commands::layout::weights(a),
         Command::Sample(a) => commands::query::sample(a),
         Command::Truth(a) => commands::query::truth(a),
+        Command::Compress(a) => commands::compress::run(a, &ctx),
+        Command::Tradeoff(a) => commands::tradeoff::run(a, &ctx),
     };
     match result {
         Ok(code) => code,

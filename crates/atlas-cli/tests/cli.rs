@@ -51,6 +51,7 @@ fn manifest(pkg: &Path) -> Value {
 fn every_command_has_help() {
     for cmd in [
         "synth", "pack", "unpack", "inspect", "validate", "layout", "weights", "sample", "truth",
+        "compress", "tradeoff",
     ] {
         cli()
             .args([cmd, "--help"])
@@ -515,4 +516,146 @@ fn truth_is_finite_at_the_extremes() {
             assert!(c.as_f64().unwrap().is_finite());
         }
     }
+}
+
+#[test]
+fn tradeoff_quick_writes_the_report_csv_and_plots() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("tradeoff");
+    cli()
+        .args(["tradeoff", "--quick", "-o"])
+        .arg(&out)
+        .assert()
+        .success();
+    let csv = std::fs::read_to_string(out.join("tradeoff.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    for column in [
+        "psnr_db",
+        "ssim",
+        "delta_e2000_mean",
+        "flip_mean",
+        "cpu_ns_per_sample",
+        "gpu_x_pbr",
+        "bytes_full",
+    ] {
+        assert!(header.contains(&column), "{column} missing from {header:?}");
+    }
+    // Two layouts x 12 modes, every value finite.
+    assert_eq!(csv.lines().count(), 1 + 24);
+    let psnr = header.iter().position(|c| *c == "psnr_db").unwrap();
+    for line in csv.lines().skip(1) {
+        let v: f64 = line.split(',').nth(psnr).unwrap().parse().unwrap();
+        assert!(v.is_finite() && v > 5.0, "{line}");
+    }
+    let readme = std::fs::read_to_string(out.join("README.md")).unwrap();
+    assert!(
+        readme.contains("Recommended default sampling mode"),
+        "{readme}"
+    );
+    assert!(
+        readme.contains("| 0 |"),
+        "the stability table reports no NaN/Inf: {readme}"
+    );
+    for f in ["pareto.png", "pareto.svg"] {
+        assert!(std::fs::metadata(out.join(f)).unwrap().len() > 1000, "{f}");
+    }
+    // Rerunning replaces the previous study; an unrelated directory needs --force.
+    cli()
+        .args(["tradeoff", "--quick", "-o"])
+        .arg(&out)
+        .assert()
+        .success();
+    let other = tmp.path().join("other");
+    std::fs::create_dir(&other).unwrap();
+    cli()
+        .args(["tradeoff", "--quick", "-o"])
+        .arg(&other)
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("already exists"));
+}
+
+#[test]
+fn compress_reports_ratio_and_psnr_and_writes_dfmf_that_packs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let pkg = synth(tmp.path(), "full", "srgb8", "all");
+    let run = |rank: &str, out: &Path| {
+        json_of(
+            &cli()
+                .args(["compress", "--rank", rank, "--json", "-o"])
+                .arg(out)
+                .arg(&pkg)
+                .assert()
+                .success()
+                .get_output()
+                .stdout,
+        )
+    };
+    let low = run("1", &tmp.path().join("k1"));
+    let high = run("12", &tmp.path().join("k12"));
+    assert_eq!(high["space"], "srgb");
+    let (psnr_low, psnr_high) = (
+        low["psnr_db"].as_f64().unwrap(),
+        high["psnr_db"].as_f64().unwrap(),
+    );
+    assert!(
+        psnr_high > psnr_low + 3.0,
+        "rank 12 {psnr_high} dB vs rank 1 {psnr_low} dB"
+    );
+    // 8 lights x 81 views of 8 x 8 x 3 bytes, against (12 maps of 8 x 8 x 3 + 648 x 12) halves.
+    let ratio = 8.0 * 81.0 * 192.0 / ((12.0 * 192.0 + 648.0 * 12.0) * 2.0);
+    assert!((high["compression_ratio"].as_f64().unwrap() - ratio).abs() < 1e-9);
+    assert!(tmp.path().join("k12/spatial.f16").is_file());
+    // A factorised package is not an image package: a named error, not a panic.
+    cli()
+        .args(["inspect"])
+        .arg(tmp.path().join("k12"))
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("factorised"));
+    // Output exists: refused without --force.
+    cli()
+        .args(["compress", "-o"])
+        .arg(tmp.path().join("k12"))
+        .arg(&pkg)
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("already exists"));
+    // A DFMF file, packed back into images.
+    let btf = tmp.path().join("m.btf");
+    let dfmf = run("12", &btf);
+    assert_eq!(dfmf["space"], "linear");
+    let packed = tmp.path().join("from-btf");
+    let report = json_of(
+        &cli()
+            .args(["pack", "--json", "-o"])
+            .arg(&packed)
+            .arg(&btf)
+            .assert()
+            .success()
+            .get_output()
+            .stdout,
+    );
+    assert_eq!(report["lights"], 8);
+    assert_eq!(report["views"], 81);
+    cli().arg("validate").arg(&packed).assert().success();
+    // A truncated DFMF file: named, exit 1.
+    let bytes = std::fs::read(&btf).unwrap();
+    std::fs::write(&btf, &bytes[..bytes.len() / 2]).unwrap();
+    cli()
+        .args(["pack", "-o"])
+        .arg(tmp.path().join("bad"))
+        .arg(&btf)
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("m.btf").and(predicate::str::contains("truncated")));
+    // A package missing lights cannot be compressed.
+    let partial = synth(tmp.path(), "partial", "srgb8", "0,1");
+    cli()
+        .args(["compress", "-o"])
+        .arg(tmp.path().join("p"))
+        .arg(&partial)
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("light 2 has no slice"));
 }

@@ -210,6 +210,31 @@ pub enum Problem {
         /// That encoding.
         other_encoding: String,
     },
+    /// A binary data file of the wrong length.
+    #[error("file holds {found} bytes, expected {expected}")]
+    WrongLength {
+        /// Bytes the description implies.
+        expected: u64,
+        /// Bytes in the file.
+        found: u64,
+    },
+    /// Non-finite numbers in a binary data file.
+    #[error("value {index} is not finite")]
+    NonFiniteValue {
+        /// Position of the value in the file.
+        index: usize,
+    },
+    /// A factorised package where an image package was expected (or the reverse).
+    #[error("this is a {found} package; {hint}")]
+    WrongPackageKind {
+        /// What the directory holds.
+        found: String,
+        /// How to open it.
+        hint: String,
+    },
+    /// A malformed Bonn DFMF (`.btf`) file.
+    #[error("not a readable DFMF file: {0}")]
+    Dfmf(String),
     /// Output that exists and may not be replaced.
     #[error("already exists (pass --force to replace it)")]
     OutputExists,

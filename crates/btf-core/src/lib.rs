@@ -3,9 +3,9 @@
 //! The pure-Rust core of the BTF renderer, with no GPU dependency, so another engine can depend
 //! on it alone: direction conventions ([`direction`]), hemisphere layouts and angular
 //! interpolation ([`layout`]), atlas indexing ([`atlas`]), tangent frames ([`frame`]), the
-//! reference CPU sampler every GPU path is checked against ([`sampler`]), tone mapping
-//! ([`tonemap`]), and materials in memory ([`material`]) and on disk ([`package`],
-//! [`utia_dir`], [`codec`]).
+//! reference CPU sampler every GPU path is checked against ([`sampler`]), factorised materials
+//! that keep every light resident ([`factor`]), tone mapping ([`tonemap`]), and materials in
+//! memory ([`material`]) and on disk ([`package`], [`utia_dir`], [`codec`], Bonn's [`dfmf`]).
 //!
 //! Conventions in one place: the tangent frame has x = tangent, y = bitangent, z = normal;
 //! directions point away from the surface; spherical form is (polar from the normal, azimuth from
@@ -16,11 +16,14 @@ pub mod atlas;
 pub mod atomic;
 pub mod cache;
 pub mod codec;
+pub mod dfmf;
 pub mod direction;
 pub mod error;
+pub mod factor;
 pub mod frame;
 pub mod layout;
 pub mod material;
+pub mod metrics;
 pub mod mip;
 pub mod package;
 pub mod pbr;

@@ -17,10 +17,16 @@ pub fn level_count(width: u32, height: u32) -> u32 {
 
 /// The next level of every view image of `slice`.
 pub fn downsample(slice: &LightSlice) -> LightSlice {
+    let all: Vec<u32> = (0..slice.views()).collect();
+    downsample_views(slice, &all)
+}
+
+/// The next level of the listed view images of `slice` (the others stay black).
+pub fn downsample_views(slice: &LightSlice, views: &[u32]) -> LightSlice {
     let (w, h) = (slice.width(), slice.height());
     let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
     let mut out = LightSlice::zeroed(slice.data().encoding(), slice.views(), nw, nh);
-    for view in 0..slice.views() {
+    for &view in views {
         for y in 0..nh {
             for x in 0..nw {
                 let mut acc = [0.0f32; 3];
@@ -39,10 +45,16 @@ pub fn downsample(slice: &LightSlice) -> LightSlice {
 
 /// Levels 1.. of `slice` (level 0 is the slice itself).
 pub fn build_mips(slice: &LightSlice) -> Vec<LightSlice> {
+    let all: Vec<u32> = (0..slice.views()).collect();
+    build_mips_for_views(slice, &all)
+}
+
+/// Levels 1.. of the listed view images of `slice` (the others stay black).
+pub fn build_mips_for_views(slice: &LightSlice, views: &[u32]) -> Vec<LightSlice> {
     let count = level_count(slice.width(), slice.height());
     let mut levels: Vec<LightSlice> = Vec::with_capacity(count as usize - 1);
     for _ in 1..count {
-        let next = downsample(levels.last().unwrap_or(slice));
+        let next = downsample_views(levels.last().unwrap_or(slice), views);
         levels.push(next);
     }
     levels

@@ -92,7 +92,7 @@ pub struct Manifest {
     pub value_range: Option<ValueRange>,
 }
 
-fn sha256_hex(bytes: &[u8]) -> String {
+pub(crate) fn sha256_hex(bytes: &[u8]) -> String {
     sha2::Sha256::digest(bytes)
         .iter()
         .map(|b| format!("{b:02x}"))
@@ -194,9 +194,19 @@ impl Package {
         let text =
             std::fs::read_to_string(&manifest_path).map_err(|e| BtfError::io(&manifest_path, e))?;
         let bad = |p| BtfError::bad(&manifest_path, p);
-        // Check the version before the rest, so a newer file says so instead of a field error.
-        let version = serde_json::from_str::<serde_json::Value>(&text)
-            .map_err(|e| bad(Problem::Manifest(e.to_string())))?
+        // Check the kind and version before the rest, so a factorised or newer package says
+        // so instead of giving a field error.
+        let value = serde_json::from_str::<serde_json::Value>(&text)
+            .map_err(|e| bad(Problem::Manifest(e.to_string())))?;
+        if value.get("kind").and_then(serde_json::Value::as_str)
+            == Some(crate::factor::FACTORISED_KIND)
+        {
+            return Err(bad(Problem::WrongPackageKind {
+                found: "factorised".into(),
+                hint: "open it with btf_core::factor::FactorisedBtf::open".into(),
+            }));
+        }
+        let version = value
             .get("format_version")
             .and_then(serde_json::Value::as_u64);
         match version {

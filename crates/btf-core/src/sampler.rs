@@ -137,17 +137,28 @@ pub struct SampleWeights {
 
 /// The angular part of [`sample`].
 pub fn sample_weights(btf: &Btf, light: Dir, view: Dir, options: &SampleOptions) -> SampleWeights {
+    layout_weights(btf.light_layout(), btf.view_layout(), light, view, options)
+}
+
+/// [`sample_weights`] for any material with these light and view layouts (a factorised one too).
+pub fn layout_weights(
+    light_layout: &Layout,
+    view_layout: &Layout,
+    light: Dir,
+    view: Dir,
+    options: &SampleOptions,
+) -> SampleWeights {
     let fade = |layout: &Layout, dir: Dir, policy: HorizonPolicy| match policy {
         HorizonPolicy::Clamp => 1.0,
         HorizonPolicy::Fade => layout.horizon_fade(dir),
     };
     let lit = if light.is_above_horizon() { 1.0 } else { 0.0 };
     SampleWeights {
-        light: axis_weights(btf.light_layout(), light, options.light),
-        view: axis_weights(btf.view_layout(), view, options.view),
+        light: axis_weights(light_layout, light, options.light),
+        view: axis_weights(view_layout, view, options.view),
         scale: lit
-            * fade(btf.light_layout(), light, options.light_horizon)
-            * fade(btf.view_layout(), view, options.view_horizon),
+            * fade(light_layout, light, options.light_horizon)
+            * fade(view_layout, view, options.view_horizon),
     }
 }
 

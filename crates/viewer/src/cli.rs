@@ -145,7 +145,10 @@ impl Args {
             }
             (Some(SceneName::Plane) | None, _) => DemoScene::Plane,
         };
-        let mut s = ViewerSettings { scene, ..Default::default() };
+        let mut s = ViewerSettings {
+            scene,
+            ..Default::default()
+        };
         if let Some(m) = &self.material {
             s.material = match m.parse::<MaterialKind>() {
                 Ok(kind) => MaterialChoice::Builtin(kind),

@@ -10,7 +10,19 @@ fn screenshots_render_and_bad_meshes_fall_back() {
     let out = tmp.path().join("shot.png");
     cargo_bin_cmd!("viewer")
         .env("BTF_VIEWER_CACHE", tmp.path().join("cache"))
-        .args(["--scene", "plane", "--material", "test", "--light", "30,45", "--mode", "nearest", "--size", "64x48", "--screenshot"])
+        .args([
+            "--scene",
+            "plane",
+            "--material",
+            "test",
+            "--light",
+            "30,45",
+            "--mode",
+            "nearest",
+            "--size",
+            "64x48",
+            "--screenshot",
+        ])
         .arg(&out)
         .assert()
         .success();
@@ -27,5 +39,8 @@ fn screenshots_render_and_bad_meshes_fall_back() {
         .code(1)
         .stderr(predicate::str::contains("bad.obj").and(predicate::str::contains("default cube")));
     assert!(out.exists());
-    cargo_bin_cmd!("viewer").args(["--size", "10x10", "--screenshot", "x.png"]).assert().code(2);
+    cargo_bin_cmd!("viewer")
+        .args(["--size", "10x10", "--screenshot", "x.png"])
+        .assert()
+        .code(2);
 }

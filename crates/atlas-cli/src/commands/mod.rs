@@ -1,10 +1,12 @@
 //! One module per group of subcommands, plus the output helpers they share.
 
+pub mod compress;
 pub mod inspect;
 pub mod layout;
 pub mod pack;
 pub mod query;
 pub mod synth;
+pub mod tradeoff;
 pub mod unpack;
 
 use btf_core::{AngularWeights, Layout};

@@ -1,0 +1,115 @@
+//! `compress`: factorise a package (every light) to `--rank` terms, streaming its slices, and
+//! report the compression ratio, the PSNR against the input, throughput and peak memory.
+
+use super::print_json;
+use crate::progress::Context;
+use btf_core::SliceSource;
+use btf_core::factor::{CompressOptions, FactorSpace, compress, psnr_against};
+use btf_core::package::Package;
+use serde_json::json;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// `compress` arguments.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Input package (every light slice must be present).
+    input: PathBuf,
+    /// Terms kept (spatial maps and angular coefficients per (light, view) pair).
+    #[arg(long, default_value_t = 16)]
+    rank: u32,
+    /// Output: a factorised package directory, or a Bonn DFMF file when it ends in `.btf`.
+    #[arg(long, short)]
+    output: PathBuf,
+    /// Value space of the factorisation (default: srgb for 8-bit input, linear for HDR; a
+    /// `.btf` output is always linear).
+    #[arg(long)]
+    space: Option<FactorSpace>,
+    /// Power iterations of the randomised SVD (each adds two passes over the slices).
+    #[arg(long, default_value_t = 1)]
+    power_iterations: u32,
+    /// Replace an existing output.
+    #[arg(long)]
+    force: bool,
+    /// Print a JSON report.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Peak resident memory of this process, MiB (Linux; `None` elsewhere).
+pub fn peak_memory_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
+/// Runs `compress`.
+pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
+    let dfmf = a.output.extension().is_some_and(|e| e == "btf");
+    if a.output.exists() && !a.force {
+        anyhow::bail!(
+            "{}: already exists (pass --force to replace it)",
+            a.output.display()
+        );
+    }
+    let package = Package::open(&a.input)?;
+    let lights = btf_core::Layout::new(package.info().light_layout.clone())?.len() as u32;
+    if let Some(missing) = (0..lights).find(|l| !package.available_lights().contains(l)) {
+        anyhow::bail!(
+            "{}: light {missing} has no slice; compress needs every light",
+            a.input.display()
+        );
+    }
+    let options = CompressOptions {
+        rank: a.rank,
+        space: if dfmf {
+            Some(FactorSpace::Linear)
+        } else {
+            a.space
+        },
+        power_iterations: a.power_iterations,
+        ..CompressOptions::default()
+    };
+    let start = Instant::now();
+    let bar = ctx.bar(
+        (options.svd_passes() as u64 + 1) * lights as u64,
+        "compress",
+    );
+    let factorised = compress(&package, &options, &|| bar.inc(1))?;
+    let compress_seconds = start.elapsed().as_secs_f64();
+    let psnr = psnr_against(&package, &factorised, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let out = if dfmf {
+        btf_core::dfmf::Dfmf::from_factorised(&factorised)?.write(&a.output, a.force)?;
+        a.output.clone()
+    } else {
+        factorised.write(&a.output, a.force)?
+    };
+    let raw = factorised.raw_8bit_bytes();
+    let report = json!({
+        "output": out,
+        "rank": factorised.rank(),
+        "space": factorised.space().to_string(),
+        "raw_8bit_bytes": raw,
+        "compressed_bytes": factorised.compressed_bytes(),
+        "compression_ratio": factorised.compression_ratio(),
+        "psnr_db": psnr,
+        "compress_seconds": compress_seconds,
+        "throughput_mib_per_s": raw as f64 / (1 << 20) as f64 / compress_seconds.max(1e-9),
+        "slice_passes": options.svd_passes(),
+        "peak_memory_mib": peak_memory_mib(),
+    });
+    if a.json {
+        print_json(&report);
+    } else {
+        ctx.info(format!(
+            "wrote {}: rank {}, {:.1}:1 against raw 8-bit, PSNR {psnr:.2} dB, {compress_seconds:.1} s",
+            out.display(),
+            factorised.rank(),
+            factorised.compression_ratio()
+        ));
+    }
+    Ok(ExitCode::SUCCESS)
+}

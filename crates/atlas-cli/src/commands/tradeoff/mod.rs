@@ -1,0 +1,133 @@
+//! `tradeoff`: the speed/accuracy study. Writes `README.md` (tables, machine, adapter, command,
+//! the recommended default), `tradeoff.csv` (every row) and `pareto.png` / `pareto.svg` to the
+//! output directory, replacing a previous study there.
+
+mod gpu;
+mod plot;
+mod report;
+mod study;
+
+use crate::progress::Context;
+use btf_core::atomic::AtomicDir;
+use btf_core::synth::Generator;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// `tradeoff` arguments.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The CI-sized study: one material, two layouts, 32 x 32, four test pairs, no GPU columns
+    /// (under two minutes).
+    #[arg(long)]
+    quick: bool,
+    /// Output directory (e.g. docs/tradeoff).
+    #[arg(long, short)]
+    output: PathBuf,
+    /// Replace an existing directory that is not a previous study.
+    #[arg(long)]
+    force: bool,
+}
+
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string());
+    format!(
+        "{cpu}, {} threads, {}",
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1),
+        std::env::consts::OS
+    )
+}
+
+/// Runs the study.
+pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
+    let previous = a.output.join("tradeoff.csv").is_file();
+    let out = AtomicDir::create(&a.output, a.force || previous)?;
+    let plan = if a.quick {
+        study::Plan::quick()
+    } else {
+        study::Plan::full()
+    };
+    let pairs = study::pairs(plan.random_pairs, plan.grazing_pairs);
+    let steps = plan.materials.len() * plan.sizes.len() * (1 + plan.layouts.len())
+        + 1
+        + if plan.gpu { plan.layouts.len() * 12 } else { 0 };
+    let bar = ctx.bar(steps as u64, "tradeoff");
+    let mut rows = Vec::new();
+    for &material in &plan.materials {
+        let generator = Generator::new(material, 1);
+        for &size in &plan.sizes {
+            let truth = study::truths(&generator, &pairs, size);
+            bar.inc(1);
+            for layout in &plan.layouts {
+                rows.extend(study::evaluate(
+                    &generator, &truth, &pairs, layout, size, material,
+                ));
+                bar.inc(1);
+            }
+        }
+    }
+    let stability = study::stability(plan.stability_samples);
+    bar.inc(1);
+    let gpu = if plan.gpu {
+        Some(gpu::measure(&plan.layouts, &|| bar.inc(1))?)
+    } else {
+        None
+    };
+    bar.finish_and_clear();
+    if let Some(g) = &gpu {
+        for r in &mut rows {
+            if let Some(&(ms, x)) = g.by_mode.get(&(r.layout.to_string(), r.mode.label())) {
+                r.gpu_ms = Some(ms);
+                r.gpu_x_pbr = Some(x);
+            }
+        }
+    }
+    let command = format!(
+        "cargo run --release -p atlas-cli -- tradeoff{} -o {}",
+        if a.quick { " --quick" } else { "" },
+        a.output.display()
+    );
+    let readme = report::readme(
+        &rows,
+        &stability,
+        &command,
+        &machine(),
+        gpu.as_ref().map(|g| g.adapter.as_str()),
+        gpu.as_ref().map(|g| g.pbr_ms),
+    );
+    let write = |name: &str, text: &str| -> anyhow::Result<()> {
+        let path = out.path().join(name);
+        std::fs::write(&path, text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    };
+    write("README.md", &readme)?;
+    write("tradeoff.csv", &report::csv(&rows))?;
+    plot::write(
+        &rows,
+        &out.path().join("pareto.png"),
+        &out.path().join("pareto.svg"),
+    )?;
+    let dir = out.commit()?;
+    let (mode, why) = report::recommendation(&rows);
+    ctx.info(format!(
+        "wrote {} ({} rows); recommended `{}`: {why}",
+        dir.display(),
+        rows.len(),
+        mode.label()
+    ));
+    let bad: usize = stability.iter().map(|s| s.non_finite).sum();
+    if bad > 0 {
+        anyhow::bail!(
+            "{bad} non-finite samples in the stability check (see {}/README.md)",
+            dir.display()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

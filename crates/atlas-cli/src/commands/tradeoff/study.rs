@@ -1,0 +1,627 @@
+//! The measurements: for each material, layout and image size, a sparse capture of exactly the
+//! images the test directions need, the generator's ground truth at those directions (which are
+//! not measured), and every sampling mode's reconstruction, compared with PSNR, SSIM, ΔE2000 and
+//! FLIP, and timed on the CPU.
+//!
+//! Evaluation: each test (light, view) pair is looked at through a grid of `size / 1.5` points
+//! (a 1.5x minification, as a surface seen at a moderate distance; mip level log2 1.5), each
+//! compared with the generator's value over the same footprint.
+
+use btf_core::direction::Dir;
+use btf_core::layout::{Layout, LayoutSpec, UniformGrid};
+use btf_core::metrics::{ImageRef, delta_e2000_stats, psnr_db, ssim};
+use btf_core::mip::{build_mips_for_views, fetch_trilinear};
+use btf_core::sampler::{AngularMode, HorizonPolicy, SpatialFilter, blend, fetch, sample_weights};
+use btf_core::synth::{Generator, MaterialKind};
+use btf_core::tonemap::ToneMap;
+use btf_core::{Btf, Encoding, LightSlice, MaterialInfo, SampleOptions, Spherical};
+use glam::Vec2;
+use rayon::prelude::*;
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::time::Instant;
+
+/// Minification of the evaluation grid against the captured images.
+pub const MINIFICATION: f32 = 1.5;
+
+/// Spatial filters studied.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Spatial {
+    /// Nearest texel.
+    Nearest,
+    /// Bilinear on the base level.
+    Bilinear,
+    /// Trilinear mip-mapping at the evaluation's level of detail.
+    Mip,
+}
+
+/// One sampling mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Mode {
+    /// View axis.
+    pub view: AngularMode,
+    /// Light axis.
+    pub light: AngularMode,
+    /// Inside an image.
+    pub spatial: Spatial,
+}
+
+impl Mode {
+    /// All 12 modes.
+    pub fn all() -> Vec<Mode> {
+        let axes = [AngularMode::Nearest, AngularMode::Interpolated];
+        let mut v = Vec::new();
+        for spatial in [Spatial::Nearest, Spatial::Bilinear, Spatial::Mip] {
+            for view in axes {
+                for light in axes {
+                    v.push(Mode {
+                        view,
+                        light,
+                        spatial,
+                    });
+                }
+            }
+        }
+        v
+    }
+
+    /// A short label: `view/light/spatial`, each `n` or `i` and `nearest|bilinear|mip`.
+    pub fn label(&self) -> String {
+        let a = |m: AngularMode| if m == AngularMode::Nearest { "n" } else { "i" };
+        let s = match self.spatial {
+            Spatial::Nearest => "nearest",
+            Spatial::Bilinear => "bilinear",
+            Spatial::Mip => "mip",
+        };
+        format!("{}{}/{s}", a(self.view), a(self.light))
+    }
+}
+
+/// What the study covers.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    /// Materials.
+    pub materials: Vec<MaterialKind>,
+    /// Layouts (light and view alike).
+    pub layouts: Vec<LayoutSpec>,
+    /// Image sizes.
+    pub sizes: Vec<u32>,
+    /// Test pairs at random directions.
+    pub random_pairs: usize,
+    /// Test pairs near and past the last ring.
+    pub grazing_pairs: usize,
+    /// Samples of the stability check per case.
+    pub stability_samples: usize,
+    /// Measure GPU frame times too.
+    pub gpu: bool,
+}
+
+impl Plan {
+    /// The full study.
+    pub fn full() -> Plan {
+        Plan {
+            materials: vec![MaterialKind::Fabric, MaterialKind::Grass],
+            layouts: vec![
+                LayoutSpec::Utia81,
+                LayoutSpec::Uniform(UniformGrid::THESIS_GRASS),
+                LayoutSpec::Uniform(UniformGrid {
+                    azimuth_steps: 32,
+                    polar_steps: 16,
+                    max_polar_deg: 90.0,
+                }),
+                LayoutSpec::Ubo151,
+            ],
+            sizes: vec![64, 128, 256],
+            random_pairs: 8,
+            grazing_pairs: 4,
+            stability_samples: 10_000_000,
+            gpu: true,
+        }
+    }
+
+    /// The CI-sized check (under two minutes).
+    pub fn quick() -> Plan {
+        Plan {
+            materials: vec![MaterialKind::Fabric],
+            layouts: vec![
+                LayoutSpec::Utia81,
+                LayoutSpec::Uniform(UniformGrid::THESIS_GRASS),
+            ],
+            sizes: vec![32],
+            random_pairs: 3,
+            grazing_pairs: 1,
+            stability_samples: 100_000,
+            gpu: false,
+        }
+    }
+}
+
+/// A test pair.
+#[derive(Clone, Copy, Debug)]
+pub struct Pair {
+    /// Light direction.
+    pub light: Spherical,
+    /// View direction.
+    pub view: Spherical,
+    /// Near or past the last ring.
+    pub grazing: bool,
+}
+
+/// A deterministic hash to `[0, 1)`.
+fn unit(i: u64, k: u64) -> f32 {
+    let mut x = i.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ k.wrapping_mul(0xD1B5_4A32_D192_ED03);
+    x ^= x >> 31;
+    x = x.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    x ^= x >> 29;
+    (x >> 40) as f32 / (1u64 << 24) as f32
+}
+
+/// The test pairs: random directions up to 70° and a grazing set at 72-86°. Fixed, so every
+/// configuration sees the same ones.
+pub fn pairs(random: usize, grazing: usize) -> Vec<Pair> {
+    let dir = |i: u64, k: u64, lo: f32, hi: f32| {
+        Spherical::from_deg(lo + (hi - lo) * unit(i, k), 360.0 * unit(i, k + 1))
+    };
+    let mut v: Vec<Pair> = (0..random as u64)
+        .map(|i| Pair {
+            light: dir(i, 1, 5.0, 70.0),
+            view: dir(i, 3, 5.0, 70.0),
+            grazing: false,
+        })
+        .collect();
+    v.extend((0..grazing as u64).map(|i| Pair {
+        light: dir(
+            i + 100,
+            1,
+            if i % 2 == 0 { 72.0 } else { 20.0 },
+            if i % 2 == 0 { 86.0 } else { 60.0 },
+        ),
+        view: dir(i + 100, 3, 72.0, 86.0),
+        grazing: true,
+    }));
+    v
+}
+
+/// One row of results.
+#[derive(Clone, Debug)]
+pub struct Row {
+    /// Material.
+    pub material: MaterialKind,
+    /// Layout.
+    pub layout: LayoutSpec,
+    /// Image size.
+    pub size: u32,
+    /// Mode.
+    pub mode: Mode,
+    /// PSNR over all test pairs, dB.
+    pub psnr_db: f64,
+    /// PSNR over the grazing pairs, dB.
+    pub psnr_grazing_db: f64,
+    /// Mean SSIM.
+    pub ssim: f64,
+    /// Mean ΔE2000.
+    pub delta_e_mean: f64,
+    /// 95th percentile ΔE2000.
+    pub delta_e_p95: f64,
+    /// Mean FLIP.
+    pub flip_mean: f64,
+    /// CPU reference sampler time per sample, ns (one thread).
+    pub cpu_ns_per_sample: f64,
+    /// GPU frame time at 1280x720, ms (fabric 128, same layout and mode), when measured.
+    pub gpu_ms: Option<f64>,
+    /// GPU frame time as a multiple of the GGX shader's.
+    pub gpu_x_pbr: Option<f64>,
+    /// Bytes of one light slice (RGB, 8-bit storage).
+    pub bytes_per_slice: u64,
+    /// Bytes of the whole material (RGB, 8-bit storage).
+    pub bytes_full: u64,
+}
+
+fn display(rgb: [f32; 3]) -> [f32; 3] {
+    ToneMap::None.apply(rgb, 1.0)
+}
+
+fn mean_flip(reference: &[[f32; 3]], test: &[[f32; 3]], w: usize, h: usize) -> f64 {
+    let bytes = |img: &[[f32; 3]]| {
+        img.iter()
+            .flat_map(|p| p.map(|c| (c * 255.0).round().clamp(0.0, 255.0) as u8))
+            .collect::<Vec<u8>>()
+    };
+    let a = nv_flip::FlipImageRgb8::with_data(w as u32, h as u32, &bytes(reference));
+    let b = nv_flip::FlipImageRgb8::with_data(w as u32, h as u32, &bytes(test));
+    let map = nv_flip::flip(a, b, nv_flip::DEFAULT_PIXELS_PER_DEGREE).to_vec();
+    map.iter().map(|&x| x as f64).sum::<f64>() / map.len().max(1) as f64
+}
+
+/// The evaluation points of one pair (footprint centres), rows top-down.
+fn eval_points(size: u32) -> (usize, Vec<Vec2>) {
+    let e = ((size as f32 / MINIFICATION).round() as usize).max(4);
+    let points = (0..e * e)
+        .map(|i| {
+            Vec2::new(
+                ((i % e) as f32 + 0.5) / e as f32,
+                1.0 - ((i / e) as f32 + 0.5) / e as f32,
+            )
+        })
+        .collect();
+    (e, points)
+}
+
+/// Ground truth of every pair for `material` at `size`: display-encoded, pair by pair.
+pub fn truths(generator: &Generator, pairs: &[Pair], size: u32) -> Vec<Vec<[f32; 3]>> {
+    let (e, points) = eval_points(size);
+    pairs
+        .iter()
+        .map(|p| {
+            points
+                .par_iter()
+                .map(|uv| {
+                    display(generator.pixel(p.light.to_dir(), p.view.to_dir(), *uv, e as u32))
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Rows for one material, layout and size (all modes).
+pub fn evaluate(
+    generator: &Generator,
+    truth: &[Vec<[f32; 3]>],
+    pairs: &[Pair],
+    spec: &LayoutSpec,
+    size: u32,
+    material: MaterialKind,
+) -> Vec<Row> {
+    let info = MaterialInfo {
+        name: material.to_string(),
+        light_layout: spec.clone(),
+        view_layout: spec.clone(),
+        image_width: size,
+        image_height: size,
+        encoding: Encoding::Srgb8,
+    };
+    let mut btf = Btf::new(info).expect("valid study configuration");
+    let modes = Mode::all();
+    let options = |m: &Mode| SampleOptions {
+        view: m.view,
+        light: m.light,
+        spatial: if m.spatial == Spatial::Nearest {
+            SpatialFilter::Nearest
+        } else {
+            SpatialFilter::Bilinear
+        },
+        view_horizon: HorizonPolicy::Clamp,
+        light_horizon: HorizonPolicy::Fade,
+    };
+    // Which images any mode needs: light -> views.
+    let mut needed: BTreeMap<u32, BTreeSet<u32>> = BTreeMap::new();
+    for p in pairs {
+        for m in &modes {
+            let w = sample_weights(&btf, p.light.to_dir(), p.view.to_dir(), &options(m));
+            for (l, _) in w.light.iter() {
+                needed
+                    .entry(l)
+                    .or_default()
+                    .extend(w.view.iter().map(|(v, _)| v));
+            }
+        }
+    }
+    // Capture only those images (the others stay black: nothing reads them).
+    let view_layout: &Layout = btf.view_layout();
+    let light_layout: &Layout = btf.light_layout();
+    let all_views: BTreeSet<u32> = needed.values().flatten().copied().collect();
+    let hits: HashMap<u32, Vec<glam::Vec3>> = all_views
+        .iter()
+        .map(|&v| {
+            (
+                v,
+                generator.view_hits(view_layout.directions()[v as usize].to_dir(), size),
+            )
+        })
+        .collect();
+    let views = view_layout.len() as u32;
+    let mut slices: Vec<(u32, LightSlice, Vec<LightSlice>)> = Vec::new();
+    for (&l, vs) in &needed {
+        let light_dir = light_layout.directions()[l as usize].to_dir();
+        let mut slice = LightSlice::zeroed(Encoding::Srgb8, views, size, size);
+        let images: Vec<(u32, Vec<[f32; 3]>)> = vs
+            .par_iter()
+            .map(|&v| {
+                (
+                    v,
+                    generator.shade_image(
+                        light_dir,
+                        view_layout.directions()[v as usize].to_dir(),
+                        &hits[&v],
+                        size,
+                    ),
+                )
+            })
+            .collect();
+        for (v, pixels) in images {
+            for (i, rgb) in pixels.iter().enumerate() {
+                slice.set_texel(v, i as u32 % size, i as u32 / size, *rgb);
+            }
+        }
+        let list: Vec<u32> = vs.iter().copied().collect();
+        let mips = build_mips_for_views(&slice, &list);
+        slices.push((l, slice, mips));
+    }
+    let mips: HashMap<u32, Vec<LightSlice>> =
+        slices.iter().map(|(l, _, m)| (*l, m.clone())).collect();
+    for (l, s, _) in slices {
+        btf.insert_slice(l, s).expect("shape matches");
+    }
+    let (e, points) = eval_points(size);
+    let lod = MINIFICATION.log2();
+    let bytes_per_slice = btf.bytes_per_slice() as u64;
+    let bytes_full = btf.full_bytes() as u64;
+    modes
+        .iter()
+        .map(|m| {
+            let o = options(m);
+            let start = Instant::now();
+            let recon: Vec<Vec<[f32; 3]>> = pairs
+                .iter()
+                .map(|p| {
+                    let (l, v) = (p.light.to_dir(), p.view.to_dir());
+                    let w = sample_weights(&btf, l, v, &o);
+                    points
+                        .iter()
+                        .map(|uv| {
+                            blend(&w, |li, vi| {
+                                let slice = btf.slice(li)?;
+                                Some(match m.spatial {
+                                    Spatial::Mip => {
+                                        let levels: Vec<&LightSlice> = std::iter::once(slice)
+                                            .chain(mips[&li].iter())
+                                            .collect();
+                                        fetch_trilinear(&levels, vi, *uv, lod)
+                                    }
+                                    _ => fetch(slice, vi, *uv, o.spatial),
+                                })
+                            })
+                        })
+                        .collect()
+                })
+                .collect();
+            let samples = (pairs.len() * points.len()).max(1);
+            let cpu_ns_per_sample = start.elapsed().as_secs_f64() * 1e9 / samples as f64;
+            let recon: Vec<Vec<[f32; 3]>> = recon
+                .into_iter()
+                .map(|img| img.into_iter().map(display).collect())
+                .collect();
+            score(
+                material,
+                spec,
+                size,
+                *m,
+                truth,
+                &recon,
+                pairs,
+                e,
+                cpu_ns_per_sample,
+                bytes_per_slice,
+                bytes_full,
+            )
+        })
+        .collect()
+}
+
+fn square(pixels: &[[f32; 3]], side: usize) -> ImageRef<'_> {
+    ImageRef {
+        width: side,
+        height: side,
+        pixels,
+    }
+}
+
+/// Pooled pixels as one row (metrics that do not look at neighbours).
+fn flat(pixels: &[[f32; 3]]) -> ImageRef<'_> {
+    ImageRef {
+        width: pixels.len(),
+        height: 1,
+        pixels,
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn score(
+    material: MaterialKind,
+    spec: &LayoutSpec,
+    size: u32,
+    mode: Mode,
+    truth: &[Vec<[f32; 3]>],
+    recon: &[Vec<[f32; 3]>],
+    pairs: &[Pair],
+    e: usize,
+    cpu_ns_per_sample: f64,
+    bytes_per_slice: u64,
+    bytes_full: u64,
+) -> Row {
+    let pooled = |filter: &dyn Fn(&Pair) -> bool| {
+        let (a, b): (Vec<[f32; 3]>, Vec<[f32; 3]>) = truth
+            .iter()
+            .zip(recon)
+            .zip(pairs)
+            .filter(|(_, p)| filter(p))
+            .flat_map(|((t, r), _)| t.iter().copied().zip(r.iter().copied()))
+            .unzip();
+        (a, b)
+    };
+    let (ta, ra) = pooled(&|_| true);
+    let (tg, rg) = pooled(&|p| p.grazing);
+    let (de_mean, de_p95) = delta_e2000_stats(flat(&ta), flat(&ra));
+    let n = pairs.len().max(1) as f64;
+    Row {
+        material,
+        layout: spec.clone(),
+        size,
+        mode,
+        psnr_db: psnr_db(flat(&ta), flat(&ra)),
+        psnr_grazing_db: if tg.is_empty() {
+            f64::NAN
+        } else {
+            psnr_db(flat(&tg), flat(&rg))
+        },
+        ssim: truth
+            .iter()
+            .zip(recon)
+            .map(|(t, r)| ssim(square(t, e), square(r, e)))
+            .sum::<f64>()
+            / n,
+        delta_e_mean: de_mean,
+        delta_e_p95: de_p95,
+        flip_mean: truth
+            .iter()
+            .zip(recon)
+            .map(|(t, r)| mean_flip(t, r, e, e))
+            .sum::<f64>()
+            / n,
+        cpu_ns_per_sample,
+        gpu_ms: None,
+        gpu_x_pbr: None,
+        bytes_per_slice,
+        bytes_full,
+    }
+}
+
+/// One line of the stability table.
+#[derive(Clone, Debug)]
+pub struct Stability {
+    /// Storage encoding.
+    pub encoding: Encoding,
+    /// The constant value written.
+    pub value: f32,
+    /// What the encoding stores for it (f16 saturates at 65504, 8-bit rounds).
+    pub stored: f32,
+    /// Samples taken.
+    pub samples: usize,
+    /// NaN or infinite results.
+    pub non_finite: usize,
+    /// Largest relative error against the stored value times the horizon scale.
+    pub max_relative_error: f64,
+}
+
+/// Samples a constant material with adversarial inputs (the pole, the horizon, past the last
+/// ring, below the horizon, azimuth wrap, degenerate tangent frames, huge uvs) and counts
+/// non-finite results; for a constant material the exact answer is the value times the horizon
+/// scale, so the error is measurable.
+pub fn stability(samples: usize) -> Vec<Stability> {
+    use btf_core::frame::TangentFrame;
+    use glam::Vec3;
+    let mut out = Vec::new();
+    for encoding in [Encoding::LinearF32, Encoding::LinearF16, Encoding::Srgb8] {
+        let values: &[f32] = if encoding == Encoding::Srgb8 {
+            &[0.001, 0.5, 1.0]
+        } else {
+            &[1e-6, 1.0, 1e6]
+        };
+        for &value in values {
+            let info = MaterialInfo {
+                name: "constant".into(),
+                light_layout: LayoutSpec::Utia81,
+                view_layout: LayoutSpec::Utia81,
+                image_width: 4,
+                image_height: 4,
+                encoding,
+            };
+            let mut btf = Btf::new(info).expect("valid");
+            let mut stored = 0.0;
+            for l in 0..81 {
+                let mut s = LightSlice::zeroed(encoding, 81, 4, 4);
+                for v in 0..81 {
+                    for y in 0..4 {
+                        for x in 0..4 {
+                            s.set_texel(v, x, y, [value; 3]);
+                        }
+                    }
+                }
+                stored = s.texel(0, 0, 0)[0];
+                btf.insert_slice(l, s).expect("shape");
+            }
+            let pick = |i: u64, k: u64| -> f32 {
+                let specials = [
+                    0.0, 1e-7, 74.99, 75.0, 75.01, 89.999, 90.0, 90.001, 135.0, 180.0,
+                ];
+                let u = unit(i, k);
+                if u < 0.3 {
+                    specials[(unit(i, k + 7) * specials.len() as f32) as usize % specials.len()]
+                } else {
+                    u * 180.0
+                }
+            };
+            let azimuths = [0.0, 359.9999, 360.0, -1e-9, 1e6];
+            let (non_finite, max_err) = (0..samples as u64)
+                .into_par_iter()
+                .map(|i| {
+                    let az = |k| {
+                        if unit(i, k) < 0.2 {
+                            azimuths[(unit(i, k + 1) * 5.0) as usize % 5]
+                        } else {
+                            unit(i, k) * 360.0
+                        }
+                    };
+                    let l = Spherical::from_deg(pick(i, 1), az(2)).to_dir();
+                    let v = Spherical::from_deg(pick(i, 3), az(4)).to_dir();
+                    let frame = match i % 4 {
+                        0 => TangentFrame::IDENTITY,
+                        1 => TangentFrame::from_normal_tangent(-Vec3::Y, Vec3::ZERO, 0.0),
+                        2 => TangentFrame::from_normal_tangent(
+                            Vec3::new(1e-30, 0.0, 0.0),
+                            Vec3::new(1.0, 0.0, 0.0),
+                            -1.0,
+                        ),
+                        _ => TangentFrame::from_normal(Vec3::new(
+                            unit(i, 9) - 0.5,
+                            unit(i, 10) - 0.5,
+                            unit(i, 11) - 0.5,
+                        )),
+                    };
+                    let (lt, vt) = (
+                        Dir::new(frame.to_tangent(l.vec())),
+                        Dir::new(frame.to_tangent(v.vec())),
+                    );
+                    let uv = Vec2::new((unit(i, 12) - 0.5) * 2e6, (unit(i, 13) - 0.5) * 2e6);
+                    let mode = Mode::all()[(i % 12) as usize];
+                    let o = SampleOptions {
+                        view: mode.view,
+                        light: mode.light,
+                        spatial: if mode.spatial == Spatial::Nearest {
+                            SpatialFilter::Nearest
+                        } else {
+                            SpatialFilter::Bilinear
+                        },
+                        view_horizon: if i % 2 == 0 {
+                            HorizonPolicy::Clamp
+                        } else {
+                            HorizonPolicy::Fade
+                        },
+                        light_horizon: if i % 3 == 0 {
+                            HorizonPolicy::Clamp
+                        } else {
+                            HorizonPolicy::Fade
+                        },
+                    };
+                    let rgb = btf_core::sample(&btf, uv, lt, vt, &o).expect("all resident");
+                    let scale = sample_weights(&btf, lt, vt, &o).scale;
+                    let bad = rgb.iter().any(|c| !c.is_finite());
+                    let expected = stored as f64 * scale as f64;
+                    let err = rgb
+                        .iter()
+                        .map(|&c| (c as f64 - expected).abs() / (stored as f64).max(1e-30))
+                        .fold(0.0, f64::max);
+                    (bad as usize, if bad { 0.0 } else { err })
+                })
+                .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1.max(b.1)));
+            out.push(Stability {
+                encoding,
+                value,
+                stored,
+                samples,
+                non_finite,
+                max_relative_error: max_err,
+            });
+        }
+    }
+    out
+}

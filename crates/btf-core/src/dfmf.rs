@@ -1,0 +1,841 @@
+//! Bonn University's factorised BTF files (`.btf`, signature `!DFMF08FC`), the distribution
+//! format of the UBO2014 database: a header with the view and light directions (radians), then
+//! per colour channel a truncated SVD of the (light, view) x pixel matrix, `U` (one row of
+//! components per (light, view) pair) and `S·Vᵀ` (one row per pixel), in half, single or double
+//! floats, and a colour model (0 = RGB, 11 = log-luminance YUV).
+//!
+//! The layout follows the reference loader shipped with the `btf-extractor` Python package
+//! (`btf.hh`): all integers little-endian `u32`, a 264-byte common header whose `Size` counts the
+//! header bytes including the version-dependent fields, every view storing the full light list,
+//! pair index `view * lights + light`, pixel index `y * width + x` with `y` counted from the
+//! **bottom** (the loader flips rows to a top-left origin after reading), and nothing after the
+//! last matrix. This module reads it (every length checked against the
+//! file before anything is allocated) and writes it, and is a [`SliceSource`], so `pack` turns a
+//! `.btf` file into an ordinary package.
+
+use crate::direction::Spherical;
+use crate::error::{BtfError, Problem};
+use crate::factor::{FactorSpace, FactorisedBtf};
+use crate::layout::LayoutSpec;
+use crate::material::{Encoding, LightSlice, MaterialInfo, SliceSource};
+use half::f16;
+use std::io::{BufReader, BufWriter, Read, Write};
+use std::path::{Path, PathBuf};
+
+const SIGNATURE: &[u8] = b"!DFMF08FC";
+const COMMON_HEADER_BYTES: u32 = 4 + 4 + 3 * 80 + 4 + 12;
+const MAX_DIRECTIONS: u32 = 100_000;
+const MAX_COMPONENTS: u32 = 65_536;
+const MAX_TEXT: u32 = 1 << 24;
+/// The loader's offset that keeps log-luminance finite at black.
+const DRR_EPS: f32 = 1e-5;
+
+/// How the three channels encode colour.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ColorModel {
+    /// Linear RGB.
+    Rgb,
+    /// Channel 0 is `ln(Y + 1e-5)`, channels 1 and 2 are U/Y and V/Y (colour model 11).
+    LogYuv,
+}
+
+impl ColorModel {
+    fn code(self) -> u32 {
+        match self {
+            ColorModel::Rgb => 0,
+            ColorModel::LogYuv => 11,
+        }
+    }
+}
+
+/// The precision of the stored matrices.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scalar {
+    /// IEEE half.
+    F16,
+    /// IEEE single.
+    F32,
+    /// IEEE double.
+    F64,
+}
+
+impl Scalar {
+    fn size(self) -> u8 {
+        match self {
+            Scalar::F16 => 2,
+            Scalar::F32 => 4,
+            Scalar::F64 => 8,
+        }
+    }
+}
+
+/// The descriptive part of the header.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct DfmfHeader {
+    /// Header version (1 to 4; this writer writes 4).
+    pub version: u32,
+    /// Free text, at most 80 bytes.
+    pub measurement_setup: String,
+    /// Free text, at most 80 bytes.
+    pub image_sensor: String,
+    /// Free text, at most 80 bytes.
+    pub light_source: String,
+    /// Pixels per millimetre.
+    pub ppmm: f32,
+    /// Reference RGB of the light.
+    pub rgb: [f32; 3],
+    /// The cosine flag (version 2 and later).
+    pub cosine_flag: u32,
+    /// XML metadata (version 3 and later).
+    pub xml: String,
+    /// Channel names (version 4 and later; "R", "G", "B" before).
+    pub channel_names: Vec<String>,
+}
+
+/// One colour channel's factors.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DfmfChannel {
+    /// The singular values (informational: `sxv` already includes them).
+    pub singular_values: Vec<f64>,
+    /// `[view * lights + light][component]`.
+    pub u: Vec<f32>,
+    /// `[y_from_bottom * width + x][component]`, as in the file.
+    pub sxv: Vec<f32>,
+}
+
+impl DfmfChannel {
+    /// Components of this channel.
+    pub fn components(&self) -> usize {
+        self.singular_values.len()
+    }
+}
+
+/// A DFMF file in memory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dfmf {
+    /// Where it was read from (used in error messages and as the material name).
+    pub path: PathBuf,
+    /// Header text and flags.
+    pub header: DfmfHeader,
+    /// View directions, in storage order.
+    pub views: Vec<Spherical>,
+    /// Light directions, in storage order.
+    pub lights: Vec<Spherical>,
+    /// Image width.
+    pub width: u32,
+    /// Image height.
+    pub height: u32,
+    /// Rotation matrices (present with the `R` flag).
+    pub rotations: Option<Vec<[f32; 9]>>,
+    /// The colour model.
+    pub color_model: ColorModel,
+    /// Colour mean (stored, unused by decoding, as in the reference loader).
+    pub color_mean: [f32; 3],
+    /// Colour transform (stored, unused by decoding, as in the reference loader).
+    pub color_transform: [f32; 9],
+    /// Precision of the matrices on disk.
+    pub scalar: Scalar,
+    /// The three channels.
+    pub channels: Vec<DfmfChannel>,
+}
+
+/// A reader that knows its file and how many bytes are left.
+struct Input {
+    path: PathBuf,
+    reader: BufReader<std::fs::File>,
+    left: u64,
+}
+
+impl Input {
+    fn bad(&self, message: impl Into<String>) -> BtfError {
+        BtfError::bad(&self.path, Problem::Dfmf(message.into()))
+    }
+
+    fn bytes(&mut self, n: u64, what: &str) -> Result<Vec<u8>, BtfError> {
+        if n > self.left {
+            return Err(self.bad(format!(
+                "{what} needs {n} bytes, only {} are left (truncated file?)",
+                self.left
+            )));
+        }
+        let mut buf = vec![0; n as usize];
+        self.reader
+            .read_exact(&mut buf)
+            .map_err(|e| BtfError::io(&self.path, e))?;
+        self.left -= n;
+        Ok(buf)
+    }
+
+    fn u8(&mut self, what: &str) -> Result<u8, BtfError> {
+        Ok(self.bytes(1, what)?[0])
+    }
+
+    fn u32(&mut self, what: &str) -> Result<u32, BtfError> {
+        let b = self.bytes(4, what)?;
+        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+
+    fn f32s<const N: usize>(&mut self, what: &str) -> Result<[f32; N], BtfError> {
+        let b = self.bytes(4 * N as u64, what)?;
+        Ok(std::array::from_fn(|i| {
+            f32::from_le_bytes([b[4 * i], b[4 * i + 1], b[4 * i + 2], b[4 * i + 3]])
+        }))
+    }
+
+    fn counted(&mut self, max: u32, what: &str) -> Result<u32, BtfError> {
+        let n = self.u32(what)?;
+        if n > max {
+            return Err(self.bad(format!("{what} is {n}, more than the {max} accepted")));
+        }
+        Ok(n)
+    }
+
+    fn text(&mut self, len: u64, what: &str) -> Result<String, BtfError> {
+        let b = self.bytes(len, what)?;
+        let end = b.iter().position(|&c| c == 0).unwrap_or(b.len());
+        Ok(String::from_utf8_lossy(&b[..end]).into_owned())
+    }
+
+    fn direction(&mut self, what: &str) -> Result<Spherical, BtfError> {
+        let [polar_rad, azimuth_rad] = self.f32s::<2>(what)?;
+        if !polar_rad.is_finite() || !azimuth_rad.is_finite() {
+            return Err(self.bad(format!("{what} is not finite")));
+        }
+        Ok(Spherical {
+            polar_rad,
+            azimuth_rad,
+        })
+    }
+
+    /// `count` scalars of `scalar` as f32, refusing non-finite values.
+    fn scalars(&mut self, scalar: Scalar, count: u64, what: &str) -> Result<Vec<f32>, BtfError> {
+        let size = scalar.size() as u64;
+        let bytes = self.bytes(count.saturating_mul(size), what)?;
+        let values: Vec<f32> = match scalar {
+            Scalar::F16 => bytes
+                .chunks_exact(2)
+                .map(|b| f16::from_le_bytes([b[0], b[1]]).to_f32())
+                .collect(),
+            Scalar::F32 => bytes
+                .chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect(),
+            Scalar::F64 => bytes
+                .chunks_exact(8)
+                .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")) as f32)
+                .collect(),
+        };
+        if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+            return Err(self.bad(format!("{what}: value {i} is not finite (or beyond f32)")));
+        }
+        Ok(values)
+    }
+}
+
+impl Dfmf {
+    /// Reads and checks a DFMF file.
+    pub fn read(path: impl AsRef<Path>) -> Result<Dfmf, BtfError> {
+        let path = path.as_ref().to_path_buf();
+        let file = std::fs::File::open(&path).map_err(|e| BtfError::io(&path, e))?;
+        let left = file.metadata().map_err(|e| BtfError::io(&path, e))?.len();
+        let mut input = Input {
+            path: path.clone(),
+            reader: BufReader::new(file),
+            left,
+        };
+        let signature = input.bytes(SIGNATURE.len() as u64, "the signature")?;
+        if signature != SIGNATURE {
+            return Err(input.bad(format!(
+                "the file starts with {:?}, expected \"!DFMF08FC\"",
+                String::from_utf8_lossy(&signature)
+            )));
+        }
+        // An optional 'R' says rotation matrices follow the image size; the reader peeks at it.
+        let mut header_start = input.bytes(1, "the header")?;
+        let rotations_included = header_start[0] == b'R';
+        if rotations_included {
+            header_start = Vec::new();
+        }
+        let rest = input.bytes(
+            COMMON_HEADER_BYTES as u64 - header_start.len() as u64,
+            "the header",
+        )?;
+        header_start.extend(rest);
+        let h = &header_start;
+        let word = |o: usize| u32::from_le_bytes([h[o], h[o + 1], h[o + 2], h[o + 3]]);
+        let float = |o: usize| f32::from_le_bytes([h[o], h[o + 1], h[o + 2], h[o + 3]]);
+        let text = |o: usize| {
+            let b = &h[o..o + 80];
+            let end = b.iter().position(|&c| c == 0).unwrap_or(80);
+            String::from_utf8_lossy(&b[..end]).into_owned()
+        };
+        let size = word(0);
+        let mut header = DfmfHeader {
+            version: word(4),
+            measurement_setup: text(8),
+            image_sensor: text(88),
+            light_source: text(168),
+            ppmm: float(248),
+            rgb: [float(252), float(256), float(260)],
+            ..DfmfHeader::default()
+        };
+        let mut read = COMMON_HEADER_BYTES;
+        if header.version > 1 {
+            header.cosine_flag = input.u32("the cosine flag")?;
+            read += 4;
+        }
+        if header.version > 2 {
+            let len = input.counted(MAX_TEXT, "the XML length")?;
+            header.xml = input.text(len as u64, "the XML")?;
+            read += 4 + len;
+        }
+        if header.version > 3 {
+            let count = input.counted(16, "the channel count")?;
+            for _ in 0..count {
+                let len = input.counted(MAX_TEXT, "a channel name length")?;
+                header
+                    .channel_names
+                    .push(input.text(len as u64, "a channel name")?);
+                read += 4 + len;
+            }
+            read += 4;
+        } else {
+            header.channel_names = vec!["R".into(), "G".into(), "B".into()];
+        }
+        if read != size {
+            return Err(input.bad(format!(
+                "the header says it is {size} bytes, its fields take {read}"
+            )));
+        }
+        if header.channel_names.len() != 3 {
+            return Err(input.bad(format!(
+                "{} channels; only 3-channel files are supported",
+                header.channel_names.len()
+            )));
+        }
+        let view_count = input.counted(MAX_DIRECTIONS, "the view count")?;
+        let mut views = Vec::with_capacity(view_count as usize);
+        let mut lights: Vec<Spherical> = Vec::new();
+        for v in 0..view_count {
+            views.push(input.direction("a view direction")?);
+            let light_count = input.counted(MAX_DIRECTIONS, "the light count")?;
+            if v > 0 && light_count as usize != lights.len() {
+                return Err(input.bad(format!(
+                    "view {v} lists {light_count} lights, view 0 listed {}",
+                    lights.len()
+                )));
+            }
+            for _ in 0..light_count {
+                let l = input.direction("a light direction")?;
+                if v == 0 {
+                    lights.push(l);
+                }
+            }
+        }
+        let width = input.u32("the width")?;
+        let height = input.u32("the height")?;
+        let max = crate::material::MAX_IMAGE_SIZE;
+        if !(1..=max).contains(&width) || !(1..=max).contains(&height) {
+            return Err(BtfError::bad(
+                &path,
+                Problem::AbsurdDimensions { width, height },
+            ));
+        }
+        let rotations = if rotations_included {
+            let n = input.counted(MAX_DIRECTIONS, "the rotation count")?;
+            Some(
+                (0..n)
+                    .map(|_| input.f32s::<9>("a rotation"))
+                    .collect::<Result<Vec<_>, _>>()?,
+            )
+        } else {
+            None
+        };
+        let _components = input.u32("the component count")?;
+        let color_model = match input.u32("the colour model")? {
+            0 => ColorModel::Rgb,
+            11 => ColorModel::LogYuv,
+            other => {
+                return Err(input.bad(format!(
+                    "colour model {other} is not supported (0 = RGB, 11 = log-luminance YUV)"
+                )));
+            }
+        };
+        let color_mean = input.f32s::<3>("the colour mean")?;
+        let color_transform = input.f32s::<9>("the colour transform")?;
+        let (pairs, pixels) = (
+            views.len() as u64 * lights.len() as u64,
+            width as u64 * height as u64,
+        );
+        let mut scalar = None;
+        let mut channels = Vec::with_capacity(3);
+        for c in 0..3 {
+            let this = match input.u8("a scalar size")? {
+                2 => Scalar::F16,
+                4 => Scalar::F32,
+                8 => Scalar::F64,
+                other => {
+                    return Err(input.bad(format!(
+                        "channel {c}: scalar size {other} (expected 2, 4 or 8)"
+                    )));
+                }
+            };
+            if scalar.is_some_and(|s| s != this) {
+                return Err(input.bad("channels with different scalar sizes"));
+            }
+            scalar = Some(this);
+            let components = input.counted(MAX_COMPONENTS, "a component count")?.max(1) as u64;
+            let rows = input.u32("a row count")? as u64;
+            let columns = input.u32("a column count")? as u64;
+            if rows != pairs || columns != pixels {
+                return Err(input.bad(format!(
+                    "channel {c} is a {rows} x {columns} matrix, the header implies {pairs} (light, view) pairs x {pixels} pixels"
+                )));
+            }
+            let singular_values = input
+                .scalars(this, components, "the singular values")?
+                .into_iter()
+                .map(f64::from)
+                .collect();
+            let u = input.scalars(this, rows * components, "U")?;
+            let sxv = input.scalars(this, columns * components, "S·V")?;
+            channels.push(DfmfChannel {
+                singular_values,
+                u,
+                sxv,
+            });
+        }
+        if input.left != 0 {
+            return Err(input.bad(format!("{} bytes follow the last matrix", input.left)));
+        }
+        Ok(Dfmf {
+            path,
+            header,
+            views,
+            lights,
+            width,
+            height,
+            rotations,
+            color_model,
+            color_mean,
+            color_transform,
+            scalar: scalar.expect("three channels read"),
+            channels,
+        })
+    }
+
+    /// Writes the file atomically (a temporary sibling renamed into place); an existing file is
+    /// replaced only with `force`.
+    pub fn write(&self, path: impl AsRef<Path>, force: bool) -> Result<(), BtfError> {
+        let path = path.as_ref();
+        if path.exists() && !force {
+            return Err(BtfError::bad(path, Problem::OutputExists));
+        }
+        self.check_shapes()?;
+        let temp = path.with_extension(format!("btf.partial-{}", std::process::id()));
+        let result = (|| {
+            let file = std::fs::File::create(&temp).map_err(|e| BtfError::io(&temp, e))?;
+            let mut out = BufWriter::new(file);
+            self.encode(&mut out).map_err(|e| BtfError::io(&temp, e))?;
+            out.flush().map_err(|e| BtfError::io(&temp, e))?;
+            std::fs::rename(&temp, path).map_err(|e| BtfError::io(path, e))
+        })();
+        if result.is_err() {
+            let _ = std::fs::remove_file(&temp);
+        }
+        result
+    }
+
+    fn check_shapes(&self) -> Result<(), BtfError> {
+        let pairs = self.views.len() * self.lights.len();
+        let pixels = self.width as usize * self.height as usize;
+        let ok = self.channels.len() == 3
+            && self.header.channel_names.len() == 3
+            && self.channels.iter().all(|c| {
+                c.components() >= 1
+                    && c.u.len() == pairs * c.components()
+                    && c.sxv.len() == pixels * c.components()
+            });
+        if ok {
+            Ok(())
+        } else {
+            Err(BtfError::Mismatch(
+                "DFMF channels do not match the directions and image size".into(),
+            ))
+        }
+    }
+
+    fn encode(&self, out: &mut impl Write) -> std::io::Result<()> {
+        let u32le = |out: &mut dyn Write, v: u32| out.write_all(&v.to_le_bytes());
+        let f32le = |out: &mut dyn Write, v: f32| out.write_all(&v.to_le_bytes());
+        out.write_all(SIGNATURE)?;
+        if self.rotations.is_some() {
+            out.write_all(b"R")?;
+        }
+        let h = &self.header;
+        let names_bytes: u32 = h.channel_names.iter().map(|n| 4 + n.len() as u32).sum();
+        let size = COMMON_HEADER_BYTES + 4 + 4 + h.xml.len() as u32 + 4 + names_bytes;
+        u32le(out, size)?;
+        u32le(out, 4)?;
+        for text in [&h.measurement_setup, &h.image_sensor, &h.light_source] {
+            let mut field = [0u8; 80];
+            let n = text.len().min(79);
+            field[..n].copy_from_slice(&text.as_bytes()[..n]);
+            out.write_all(&field)?;
+        }
+        f32le(out, h.ppmm)?;
+        for v in h.rgb {
+            f32le(out, v)?;
+        }
+        u32le(out, h.cosine_flag)?;
+        u32le(out, h.xml.len() as u32)?;
+        out.write_all(h.xml.as_bytes())?;
+        u32le(out, h.channel_names.len() as u32)?;
+        for name in &h.channel_names {
+            u32le(out, name.len() as u32)?;
+            out.write_all(name.as_bytes())?;
+        }
+        u32le(out, self.views.len() as u32)?;
+        for v in &self.views {
+            f32le(out, v.polar_rad)?;
+            f32le(out, v.azimuth_rad)?;
+            u32le(out, self.lights.len() as u32)?;
+            for l in &self.lights {
+                f32le(out, l.polar_rad)?;
+                f32le(out, l.azimuth_rad)?;
+            }
+        }
+        u32le(out, self.width)?;
+        u32le(out, self.height)?;
+        if let Some(rotations) = &self.rotations {
+            u32le(out, rotations.len() as u32)?;
+            for m in rotations {
+                for v in m {
+                    f32le(out, *v)?;
+                }
+            }
+        }
+        let max_components = self.channels.iter().map(DfmfChannel::components).max();
+        u32le(out, max_components.unwrap_or(1) as u32)?;
+        u32le(out, self.color_model.code())?;
+        for v in self.color_mean.iter().chain(&self.color_transform) {
+            f32le(out, *v)?;
+        }
+        let pairs = (self.views.len() * self.lights.len()) as u32;
+        let pixels = self.width * self.height;
+        for c in &self.channels {
+            out.write_all(&[self.scalar.size()])?;
+            u32le(out, c.components() as u32)?;
+            u32le(out, pairs)?;
+            u32le(out, pixels)?;
+            let scalars = c.singular_values.iter().map(|&s| s as f32);
+            for v in scalars
+                .chain(c.u.iter().copied())
+                .chain(c.sxv.iter().copied())
+            {
+                match self.scalar {
+                    Scalar::F16 => out.write_all(&f16::from_f32(v).to_le_bytes())?,
+                    Scalar::F32 => out.write_all(&v.to_le_bytes())?,
+                    Scalar::F64 => out.write_all(&(v as f64).to_le_bytes())?,
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// A DFMF file holding a factorised material made in linear space (colour model RGB, every
+    /// channel sharing the angular coefficients, half floats).
+    pub fn from_factorised(f: &FactorisedBtf) -> Result<Dfmf, BtfError> {
+        if f.space() != FactorSpace::Linear {
+            return Err(BtfError::Mismatch(format!(
+                "DFMF colour model RGB needs a linear factorisation, this one is {}",
+                f.space()
+            )));
+        }
+        let info = f.info();
+        let (lights, views) = (f.light_layout().len(), f.view_layout().len());
+        let (k, pixels) = (
+            f.rank() as usize,
+            info.image_width as usize * info.image_height as usize,
+        );
+        let mut u = vec![0.0f32; lights * views * k];
+        for light in 0..lights {
+            for view in 0..views {
+                let dst = (view * lights + light) * k;
+                for (j, c) in f.coefficients(light as u32, view as u32).iter().enumerate() {
+                    u[dst + j] = c.to_f32();
+                }
+            }
+        }
+        let channels = (0..3)
+            .map(|c| {
+                let mut sxv = vec![0.0f32; pixels * k];
+                let (w, h) = (info.image_width as usize, info.image_height as usize);
+                for j in 0..k {
+                    for p in 0..pixels {
+                        let (row_from_top, column) = (p / w, p % w);
+                        let file_pixel = (h - 1 - row_from_top) * w + column;
+                        sxv[file_pixel * k + j] = f.spatial()[(j * pixels + p) * 3 + c].to_f32();
+                    }
+                }
+                let singular_values = (0..k)
+                    .map(|j| {
+                        let norm = |it: &mut dyn Iterator<Item = f32>| {
+                            it.map(|x| (x as f64).powi(2)).sum::<f64>().sqrt()
+                        };
+                        norm(&mut u.iter().skip(j).step_by(k).copied())
+                            * norm(&mut sxv.iter().skip(j).step_by(k).copied())
+                    })
+                    .collect();
+                DfmfChannel {
+                    singular_values,
+                    u: u.clone(),
+                    sxv,
+                }
+            })
+            .collect();
+        Ok(Dfmf {
+            path: PathBuf::from(format!("{}.btf", info.name)),
+            header: DfmfHeader {
+                version: 4,
+                measurement_setup: "btf-core factorisation".into(),
+                image_sensor: "synthetic".into(),
+                light_source: "synthetic".into(),
+                ppmm: 1.0,
+                rgb: [1.0; 3],
+                cosine_flag: 0,
+                xml: String::new(),
+                channel_names: vec!["R".into(), "G".into(), "B".into()],
+            },
+            views: f.view_layout().directions().to_vec(),
+            lights: f.light_layout().directions().to_vec(),
+            width: info.image_width,
+            height: info.image_height,
+            rotations: None,
+            color_model: ColorModel::Rgb,
+            color_mean: [0.0; 3],
+            color_transform: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            scalar: Scalar::F16,
+            channels,
+        })
+    }
+
+    /// Linear RGB of pixel (`x`, `row_from_top`) for `light` and `view` (storage indices), as
+    /// the reference loader decodes it (colour model 11 clamps to `[0, 1]`).
+    pub fn fetch(&self, light: usize, view: usize, x: u32, row_from_top: u32) -> [f32; 3] {
+        let pair = view * self.lights.len() + light;
+        let y_from_bottom = self.height.saturating_sub(1 + row_from_top) as usize;
+        let pixel = y_from_bottom * self.width as usize + x as usize;
+        let c: [f32; 3] = std::array::from_fn(|i| {
+            let ch = &self.channels[i];
+            let k = ch.components();
+            ch.u[pair * k..(pair + 1) * k]
+                .iter()
+                .zip(&ch.sxv[pixel * k..(pixel + 1) * k])
+                .map(|(a, b)| a * b)
+                .sum()
+        });
+        let rgb = match self.color_model {
+            ColorModel::Rgb => c,
+            ColorModel::LogYuv => {
+                let y = c[0].min(80.0).exp() - DRR_EPS;
+                let (u, v) = (c[1] * y + DRR_EPS, c[2] * y + DRR_EPS);
+                [
+                    y + 1.13983 * v,
+                    y - 0.39465 * u - 0.5806 * v,
+                    y + 2.03211 * u,
+                ]
+                .map(|x| x.clamp(0.0, 1.0))
+            }
+        };
+        rgb.map(|x| if x.is_finite() { x } else { 0.0 })
+    }
+
+    /// The material description of this file: measured light and view layouts, linear f32.
+    pub fn info(&self) -> MaterialInfo {
+        MaterialInfo {
+            name: self
+                .path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "dfmf".into()),
+            light_layout: LayoutSpec::Measured {
+                directions: self.lights.clone(),
+            },
+            view_layout: LayoutSpec::Measured {
+                directions: self.views.clone(),
+            },
+            image_width: self.width,
+            image_height: self.height,
+            encoding: Encoding::LinearF32,
+        }
+    }
+}
+
+/// A DFMF file as a source of light slices (decoded on demand).
+#[derive(Debug)]
+pub struct DfmfSource {
+    dfmf: Dfmf,
+    info: MaterialInfo,
+}
+
+impl DfmfSource {
+    /// Reads `path` and checks that its directions form usable layouts.
+    pub fn open(path: impl AsRef<Path>) -> Result<DfmfSource, BtfError> {
+        let dfmf = Dfmf::read(&path)?;
+        let info = dfmf.info();
+        crate::material::Btf::new(info.clone()).map_err(|e| match e {
+            BtfError::BadInput { problem, .. } => BtfError::BadInput {
+                path: path.as_ref().to_path_buf(),
+                problem,
+            },
+            other => other,
+        })?;
+        Ok(DfmfSource { dfmf, info })
+    }
+
+    /// The file's content.
+    pub fn dfmf(&self) -> &Dfmf {
+        &self.dfmf
+    }
+}
+
+impl SliceSource for DfmfSource {
+    fn info(&self) -> &MaterialInfo {
+        &self.info
+    }
+
+    fn load_slice(&self, light: u32) -> Result<LightSlice, BtfError> {
+        let d = &self.dfmf;
+        if light as usize >= d.lights.len() {
+            return Err(BtfError::bad(
+                &d.path,
+                Problem::LightOutOfRange {
+                    light,
+                    count: d.lights.len(),
+                },
+            ));
+        }
+        let views = d.views.len() as u32;
+        let mut slice = LightSlice::zeroed(Encoding::LinearF32, views, d.width, d.height);
+        for view in 0..views {
+            for y in 0..d.height {
+                for x in 0..d.width {
+                    slice.set_texel(view, x, y, d.fetch(light as usize, view as usize, x, y));
+                }
+            }
+        }
+        Ok(slice)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small file: 4 lights, 3 views, 5 x 2 pixels, log-YUV, 2 components.
+    pub(crate) fn small(scalar: Scalar, rotations: bool) -> Dfmf {
+        let dirs = |n: usize| {
+            (0..n)
+                .map(|i| Spherical {
+                    polar_rad: 0.2 * i as f32,
+                    azimuth_rad: 1.1 * i as f32,
+                })
+                .collect::<Vec<_>>()
+        };
+        let value = |i: usize, c: usize| ((i * 7 + c * 3) % 13) as f32 / 16.0 - 0.375;
+        Dfmf {
+            path: "small.btf".into(),
+            header: DfmfHeader {
+                version: 4,
+                measurement_setup: "test".into(),
+                channel_names: vec!["Y".into(), "U".into(), "V".into()],
+                xml: "<x/>".into(),
+                ..DfmfHeader::default()
+            },
+            views: dirs(3),
+            lights: dirs(4),
+            width: 5,
+            height: 2,
+            rotations: rotations.then(|| vec![[0.5; 9]]),
+            color_model: ColorModel::LogYuv,
+            color_mean: [0.1, 0.2, 0.3],
+            color_transform: [0.0; 9],
+            scalar,
+            channels: (0..3)
+                .map(|c| DfmfChannel {
+                    singular_values: vec![2.0, 1.0],
+                    u: (0..12 * 2).map(|i| value(i, c)).collect(),
+                    sxv: (0..10 * 2).map(|i| value(i + 5, c)).collect(),
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn write_then_read_round_trips_for_every_precision() {
+        let tmp = tempfile::tempdir().unwrap();
+        for scalar in [Scalar::F16, Scalar::F32, Scalar::F64] {
+            for rotations in [false, true] {
+                let path = tmp.path().join(format!("{scalar:?}{rotations}.btf"));
+                let mut d = small(scalar, rotations);
+                d.path = path.clone();
+                d.write(&path, false).unwrap();
+                let back = Dfmf::read(&path).unwrap();
+                // The test values are exact in half precision.
+                assert_eq!(back, d, "{scalar:?} rotations {rotations}");
+                // And writing what was read gives the same bytes.
+                let again = tmp.path().join("again.btf");
+                back.write(&again, true).unwrap();
+                assert_eq!(
+                    std::fs::read(&again).unwrap(),
+                    std::fs::read(&path).unwrap()
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn log_yuv_decodes_as_the_reference_loader() {
+        let mut d = small(Scalar::F32, false);
+        // Y channel: ln(0.5 + eps), U = V = 0 (grey): RGB = 0.5 + eps-size corrections.
+        for (c, ch) in d.channels.iter_mut().enumerate() {
+            ch.u = [1.0, 0.0].repeat(12);
+            ch.sxv = [if c == 0 { (0.5f32 + 1e-5).ln() } else { 0.0 }, 0.0].repeat(10);
+        }
+        let rgb = d.fetch(1, 2, 3, 1);
+        let (u, v) = (1e-5, 1e-5);
+        let want = [
+            0.5 + 1.13983 * v,
+            0.5 - 0.39465 * u - 0.5806 * v,
+            0.5 + 2.03211 * u,
+        ];
+        for k in 0..3 {
+            assert!((rgb[k] - want[k]).abs() < 1e-6, "{rgb:?} vs {want:?}");
+        }
+    }
+
+    #[test]
+    fn damaged_files_are_named_errors() {
+        let tmp = tempfile::tempdir().unwrap();
+        let path = tmp.path().join("d.btf");
+        small(Scalar::F16, false).write(&path, false).unwrap();
+        let good = std::fs::read(&path).unwrap();
+        let expect = |bytes: &[u8], needle: &str| {
+            std::fs::write(&path, bytes).unwrap();
+            let err = Dfmf::read(&path).unwrap_err().to_string();
+            assert!(err.contains("d.btf") && err.contains(needle), "{err}");
+        };
+        expect(&good[..good.len() - 1], "truncated");
+        expect(&[&good[..], &[0]].concat(), "follow the last matrix");
+        expect(b"!FMF1xxxx", "expected");
+        let mut bad = good.clone();
+        bad[9..13].copy_from_slice(&7u32.to_le_bytes());
+        expect(&bad, "header says");
+        // Every truncation fails cleanly, none panics.
+        for len in 0..good.len() {
+            std::fs::write(&path, &good[..len]).unwrap();
+            assert!(Dfmf::read(&path).is_err());
+        }
+    }
+}
