@@ -1,6 +1,8 @@
 //! Benchmark (not a test): frame time at 1280x720 of each BTF sampling mode against the GGX PBR
-//! shader, same mesh, camera and adapter, in one run; plus the resident BTF bytes of each demo
-//! scene. `cargo bench --bench frame_time` (`BTF_BENCH_FRAMES` frames per row, default 30).
+//! shader, same mesh, camera and adapter, in one run; factorised fabric (all 81 light slices
+//! resident) at ranks 8, 16 and 32; and the resident BTF bytes of each demo scene.
+//! `cargo bench --bench frame_time` (`BTF_BENCH_FRAMES` frames per row, default 30;
+//! `BTF_BENCH_ROWS=images|factored` runs only those rows after the PBR one).
 //!
 //! GPU time comes from timestamp queries when the adapter has them; otherwise it is the wall
 //! time of submitting the frame and waiting for it (on lavapipe the GPU is the CPU).
@@ -95,7 +97,6 @@ fn main() {
         },
         options,
     };
-    let fabric = builtin_material(MaterialKind::Fabric, 128).expect("built-in");
     let pbr = Material::Pbr {
         base_color: Vec3::new(0.6, 0.1, 0.05),
         metallic: 0.0,
@@ -114,6 +115,26 @@ fn main() {
     println!("| material | view | light | spatial | ms | x PBR |");
     println!("|---|---|---|---|---:|---:|");
     println!("| GGX PBR | - | - | - | {pbr_ms:.2} | 1.00 |");
+    let rows = std::env::var("BTF_BENCH_ROWS").unwrap_or_default();
+    if rows != "factored" {
+        image_rows(&mut renderer, &make, &target, frames, pbr_ms);
+    }
+    if rows != "images" {
+        factored_rows(&mut renderer, &make, &target, frames, pbr_ms);
+    }
+    if rows.is_empty() {
+        residency_rows(&mut renderer);
+    }
+}
+
+fn image_rows(
+    renderer: &mut Renderer,
+    make: &dyn Fn(Material, RenderOptions) -> Scene,
+    target: &RenderTarget,
+    frames: usize,
+    pbr_ms: f64,
+) {
+    let fabric = builtin_material(MaterialKind::Fabric, 128).expect("built-in");
     for spatial in [Spatial::Nearest, Spatial::Bilinear, Spatial::Trilinear] {
         for (view_mode, light_mode) in [
             (AngularMode::Nearest, AngularMode::Nearest),
@@ -128,9 +149,9 @@ fn main() {
                 ..Default::default()
             };
             let (ms, _) = frame_ms(
-                &mut renderer,
+                renderer,
                 &make(Material::Btf(fabric.clone()), options),
-                &target,
+                target,
                 frames,
             );
             println!(
@@ -139,7 +160,63 @@ fn main() {
             );
         }
     }
+}
 
+/// Fabric at 128 x 128 on UTIA 81 x 81, captured whole and factorised: every light resident.
+fn factored_rows(
+    renderer: &mut Renderer,
+    make: &dyn Fn(Material, RenderOptions) -> Scene,
+    target: &RenderTarget,
+    frames: usize,
+    pbr_ms: f64,
+) {
+    use btf_core::factor::{CompressOptions, compress};
+    use btf_core::layout::LayoutSpec;
+    use btf_core::synth::{SynthSource, capture};
+    let source = SynthSource::new(
+        MaterialKind::Fabric,
+        1,
+        LayoutSpec::Utia81,
+        LayoutSpec::Utia81,
+        128,
+        btf_core::Encoding::Srgb8,
+    )
+    .expect("synthetic fabric");
+    let all: Vec<u32> = (0..81).collect();
+    let btf = capture(&source, &all).expect("capture");
+    for rank in [8, 16, 32] {
+        let options = CompressOptions {
+            rank,
+            ..CompressOptions::default()
+        };
+        let factors = Arc::new(compress(&btf, &options, &|| {}).expect("compress"));
+        let material = render::FactoredMaterial::new(format!("fabric k{rank}"), factors, 2.0);
+        for (view_mode, light_mode, spatial) in [
+            (AngularMode::Nearest, AngularMode::Nearest, Spatial::Nearest),
+            (
+                AngularMode::Interpolated,
+                AngularMode::Interpolated,
+                Spatial::Bilinear,
+            ),
+        ] {
+            let options = RenderOptions {
+                view_mode,
+                light_mode,
+                spatial,
+                ..Default::default()
+            };
+            let scene = make(Material::Factored(material.clone()), options);
+            let (ms, _) = frame_ms(renderer, &scene, target, frames);
+            let mib = renderer.factored_bytes(material.id()).expect("uploaded") as f64 / 1048576.0;
+            println!(
+                "| factorised fabric 128, rank {rank}, 81/81 lights resident ({mib:.1} MiB) | {view_mode:?} | {light_mode:?} | {spatial:?} | {ms:.2} | {:.2} |",
+                ms / pbr_ms
+            );
+        }
+    }
+}
+
+fn residency_rows(renderer: &mut Renderer) {
     println!();
     println!(
         "resident BTF bytes per demo scene (fabric, UTIA 81 x 81, 128 x 128, RGBA8 with mips on the GPU):"

@@ -256,3 +256,128 @@ fn pbr_gpu_equals_cpu() {
         assert!(pixels > 1000 && within_2 as f64 >= 0.999 * pixels as f64 && max_diff <= 8);
     }
 }
+
+/// The factorised shader against `FactorisedBtf::sample`, in both factor spaces, for every
+/// angular mode and the nearest and bilinear spatial filters, same tolerance as above.
+#[test]
+fn factored_gpu_equals_cpu() {
+    use btf_core::factor::{CompressOptions, FactorSpace, compress};
+    use btf_core::synth::capture;
+    use render::FactoredMaterial;
+    use std::sync::Arc;
+    let mut renderer = common::renderer();
+    let (w, h) = SIZE;
+    let lights = LayoutSpec::Uniform(UniformGrid {
+        azimuth_steps: 8,
+        polar_steps: 3,
+        max_polar_deg: 70.0,
+    });
+    let mut failed = Vec::new();
+    for (encoding, space) in [
+        (Encoding::Srgb8, FactorSpace::Srgb),
+        (Encoding::LinearF16, FactorSpace::Linear),
+    ] {
+        let source = SynthSource::new(
+            MaterialKind::Fabric,
+            1,
+            lights.clone(),
+            LayoutSpec::Utia81,
+            32,
+            encoding,
+        )
+        .unwrap();
+        let all: Vec<u32> = (0..24).collect();
+        let btf = capture(&source, &all).unwrap();
+        let options = CompressOptions {
+            rank: 8,
+            ..CompressOptions::default()
+        };
+        let factors = Arc::new(compress(&btf, &options, &|| {}).unwrap());
+        assert_eq!(factors.space(), space);
+        let material = FactoredMaterial::new("fabric k8", factors.clone(), 2.0);
+        for spatial in [Spatial::Nearest, Spatial::Bilinear] {
+            for view_mode in [AngularMode::Nearest, AngularMode::Interpolated] {
+                for light_mode in [AngularMode::Nearest, AngularMode::Interpolated] {
+                    let options = RenderOptions {
+                        view_mode,
+                        light_mode,
+                        spatial,
+                        ..Default::default()
+                    };
+                    let sample = SampleOptions {
+                        view: view_mode,
+                        light: light_mode,
+                        spatial: if spatial == Spatial::Nearest {
+                            SpatialFilter::Nearest
+                        } else {
+                            SpatialFilter::Bilinear
+                        },
+                        view_horizon: options.view_horizon,
+                        light_horizon: options.light_horizon,
+                    };
+                    for (shape, scene) in [
+                        (
+                            "plane",
+                            common::plane_scene(Material::Factored(material.clone()), options),
+                        ),
+                        (
+                            "sphere",
+                            common::sphere_scene(Material::Factored(material.clone()), options),
+                        ),
+                    ] {
+                        let display = renderer
+                            .render_pixels(&scene, w, h, OutputMode::Display)
+                            .unwrap();
+                        let uv_lod = renderer
+                            .render_pixels(&scene, w, h, OutputMode::UvLod)
+                            .unwrap();
+                        let light = renderer
+                            .render_pixels(&scene, w, h, OutputMode::LightInTangent)
+                            .unwrap();
+                        let view = renderer
+                            .render_pixels(&scene, w, h, OutputMode::ViewInTangent)
+                            .unwrap();
+                        let (mut pixels, mut within_2, mut max_diff) = (0usize, 0usize, 0u32);
+                        for y in 0..h {
+                            for x in 0..w {
+                                let g = uv_lod.get(x, y);
+                                if g[3] < 0.5 {
+                                    continue;
+                                }
+                                let uv = Vec2::new(g[0], g[1]) * 2.0;
+                                let l = Dir::new(Vec3::from_slice(&light.get(x, y)[..3]));
+                                let v = Dir::new(Vec3::from_slice(&view.get(x, y)[..3]));
+                                let cpu = ToneMap::None
+                                    .apply(factors.sample(uv, l, v, &sample), 1.0)
+                                    .map(|c| (c * 255.0).round() as i32);
+                                let gpu = display.get(x, y).map(|c| (c * 255.0).round() as i32);
+                                let diff = (0..3)
+                                    .map(|k| (cpu[k] - gpu[k]).unsigned_abs())
+                                    .max()
+                                    .unwrap();
+                                pixels += 1;
+                                within_2 += (diff <= 2) as usize;
+                                max_diff = max_diff.max(diff);
+                            }
+                        }
+                        let share = within_2 as f64 / pixels.max(1) as f64;
+                        let line = format!(
+                            "factored {space} {shape} view {view_mode:?} light {light_mode:?} {spatial:?}: {pixels} px, {:.4} % within 2/255, max {max_diff}/255",
+                            share * 100.0
+                        );
+                        println!("{line}");
+                        if pixels < 1000 || share < 0.999 || max_diff > 8 {
+                            failed.push(line);
+                        }
+                    }
+                }
+            }
+        }
+        assert!(renderer.factored_bytes(material.id()).is_some());
+    }
+    assert!(
+        failed.is_empty(),
+        "GPU and CPU disagree:\n{}",
+        failed.join("\n")
+    );
+}

@@ -540,8 +540,19 @@ fn tradeoff_quick_writes_the_report_csv_and_plots() {
     ] {
         assert!(header.contains(&column), "{column} missing from {header:?}");
     }
-    // Two layouts x 12 modes, every value finite.
-    assert_eq!(csv.lines().count(), 1 + 24);
+    // Two layouts x 12 modes, and ranks 2 and 4 of the factorised capture, every value finite.
+    assert_eq!(csv.lines().count(), 1 + 24 + 2);
+    let col = |name: &str| header.iter().position(|c| *c == name).unwrap();
+    let factored: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|f| !f[col("rank")].is_empty())
+        .collect();
+    assert_eq!(factored.len(), 2);
+    let num = |f: &Vec<&str>, name: &str| f[col(name)].parse::<f64>().unwrap();
+    assert!(num(&factored[0], "compression_ratio") > num(&factored[1], "compression_ratio"));
+    assert!(num(&factored[1], "psnr_vs_input_db") > num(&factored[0], "psnr_vs_input_db"));
     let psnr = header.iter().position(|c| *c == "psnr_db").unwrap();
     for line in csv.lines().skip(1) {
         let v: f64 = line.split(',').nth(psnr).unwrap().parse().unwrap();

@@ -338,6 +338,20 @@ pub trait SliceSource {
     fn load_slice(&self, light: u32) -> Result<LightSlice, BtfError>;
 }
 
+/// A material in memory is a source of its resident slices (a copy each; others are
+/// [`BtfError::NotResident`]).
+impl SliceSource for Btf {
+    fn info(&self) -> &MaterialInfo {
+        &self.info
+    }
+
+    fn load_slice(&self, light: u32) -> Result<LightSlice, BtfError> {
+        self.slice(light)
+            .cloned()
+            .ok_or(BtfError::NotResident { light })
+    }
+}
+
 /// A BTF in memory, with some (or all) of its light slices resident.
 #[derive(Clone, Debug)]
 pub struct Btf {

@@ -98,6 +98,31 @@ pub fn pack_layout(layout: &Layout, out: &mut Vec<[u32; 4]>) -> LayoutInfo {
     info
 }
 
+/// `MODE_*` in angular.wgsl.
+pub(crate) fn mode_code(mode: AngularMode) -> u32 {
+    match mode {
+        AngularMode::Nearest => 0,
+        AngularMode::Interpolated => 1,
+    }
+}
+
+/// `HORIZON_*` in angular.wgsl.
+pub(crate) fn horizon_code(policy: HorizonPolicy) -> u32 {
+    match policy {
+        HorizonPolicy::Clamp => 0,
+        HorizonPolicy::Fade => 1,
+    }
+}
+
+/// `SPATIAL_*` in angular.wgsl.
+pub(crate) fn spatial_code(spatial: Spatial) -> u32 {
+    match spatial {
+        Spatial::Nearest => 0,
+        Spatial::Bilinear => 1,
+        Spatial::Trilinear => 2,
+    }
+}
+
 /// The texture format of an encoding (HDR data is stored as half floats; f32 materials saturate
 /// at 65504 on upload, the CPU twin reads them the same way).
 pub fn texture_format(encoding: Encoding) -> wgpu::TextureFormat {
@@ -294,27 +319,15 @@ impl GpuBtf {
 
     /// The shader parameters for `options`.
     pub fn params(&self, options: &RenderOptions) -> BtfParams {
-        let mode = |m: AngularMode| match m {
-            AngularMode::Nearest => 0,
-            AngularMode::Interpolated => 1,
-        };
-        let horizon = |h: HorizonPolicy| match h {
-            HorizonPolicy::Clamp => 0,
-            HorizonPolicy::Fade => 1,
-        };
         BtfParams {
             light: self.layout_info.0,
             view: self.layout_info.1,
             views_per_slot: self.views,
-            light_mode: mode(options.light_mode),
-            view_mode: mode(options.view_mode),
-            spatial: match options.spatial {
-                Spatial::Nearest => 0,
-                Spatial::Bilinear => 1,
-                Spatial::Trilinear => 2,
-            },
-            light_horizon: horizon(options.light_horizon),
-            view_horizon: horizon(options.view_horizon),
+            light_mode: mode_code(options.light_mode),
+            view_mode: mode_code(options.view_mode),
+            spatial: spatial_code(options.spatial),
+            light_horizon: horizon_code(options.light_horizon),
+            view_horizon: horizon_code(options.view_horizon),
             uv_scale: self.material.uv_scale,
             slots_per_array: self.slots_per_array as u32,
         }

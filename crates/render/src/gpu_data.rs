@@ -123,6 +123,32 @@ pub struct BtfParams {
     pub slots_per_array: u32,
 }
 
+/// `FactorParams` (group 2, binding 0 of the factorised program).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct FactorParams {
+    /// Light layout tables.
+    pub light: LayoutInfo,
+    /// View layout tables.
+    pub view: LayoutInfo,
+    /// Terms: spatial maps, and coefficients per (light, view) pair.
+    pub rank: u32,
+    /// 0 sRGB, 1 linear (`FactorSpace`).
+    pub space: u32,
+    /// 0 nearest, 1 interpolated.
+    pub light_mode: u32,
+    /// 0 nearest, 1 interpolated.
+    pub view_mode: u32,
+    /// 0 nearest, otherwise bilinear (no mips).
+    pub spatial: u32,
+    /// 0 clamp, 1 fade.
+    pub light_horizon: u32,
+    /// 0 clamp, 1 fade.
+    pub view_horizon: u32,
+    /// Mesh uv times this is BTF uv (tiling).
+    pub uv_scale: f32,
+}
+
 /// `PbrMaterial` (group 2, binding 0 of the PBR program).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]

@@ -7,12 +7,14 @@
 //!
 //! Only the light slices a scene needs are on the GPU ([`btf_gpu`]): the renderer works them out
 //! from the lights and each mesh's tangent frames (btf-core's `residency`), streams them in under
-//! a memory budget, and reports resident bytes against the full material.
+//! a memory budget, and reports resident bytes against the full material. Factorised materials
+//! ([`factored`]) keep every light resident at once.
 
 pub mod btf_gpu;
 pub mod context;
 pub mod demo;
 pub mod error;
+pub mod factored;
 pub mod gpu_data;
 pub mod mesh;
 pub mod renderer;
@@ -24,5 +26,6 @@ pub use error::RenderError;
 pub use mesh::Mesh;
 pub use renderer::{FrameStats, LogEntry, OutputMode, PixelData, Pixels, RenderTarget, Renderer};
 pub use scene::{
-    BtfMaterial, Camera, Light, LightKind, Material, Object, RenderOptions, Scene, Spatial,
+    BtfMaterial, Camera, FactoredMaterial, Light, LightKind, Material, Object, RenderOptions,
+    Scene, Spatial,
 };

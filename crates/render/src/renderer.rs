@@ -7,6 +7,7 @@
 use crate::btf_gpu::{GpuBtf, ResidencyReport};
 use crate::context::GpuContext;
 use crate::error::RenderError;
+use crate::factored::GpuFactored;
 use crate::gpu_data::{self, Fallback, Frame, Lights, Object, PbrMaterial, Vertex};
 use crate::mesh::Mesh;
 use crate::scene::{LightKind, Material, Scene, Spatial};
@@ -82,6 +83,7 @@ struct BindGroupLayouts {
     frame: wgpu::BindGroupLayout,
     object: wgpu::BindGroupLayout,
     btf: wgpu::BindGroupLayout,
+    factored: wgpu::BindGroupLayout,
     uniform_material: wgpu::BindGroupLayout,
 }
 
@@ -115,6 +117,7 @@ pub struct Renderer {
     default_mesh: Arc<Mesh>,
     objects: Vec<ObjectSlot>,
     btfs: HashMap<u64, GpuBtf>,
+    factored: HashMap<u64, Result<GpuFactored, String>>,
     samplers: HashMap<Spatial, wgpu::Sampler>,
     frame_index: u64,
     log: Vec<LogEntry>,
@@ -234,6 +237,24 @@ impl Renderer {
                     },
                 ],
             }),
+            factored: device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("factored material"),
+                entries: &[
+                    uniform_entry(0, wgpu::ShaderStages::FRAGMENT),
+                    storage_entry(1),
+                    storage_entry(2),
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 3,
+                        ..slices_entry
+                    },
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 4,
+                        visibility: wgpu::ShaderStages::FRAGMENT,
+                        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                        count: None,
+                    },
+                ],
+            }),
             uniform_material: device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("uniform material"),
                 entries: &[uniform_entry(0, wgpu::ShaderStages::FRAGMENT)],
@@ -296,6 +317,7 @@ impl Renderer {
             default_mesh: Arc::new(Mesh::cube(1.0)),
             objects: Vec::new(),
             btfs: HashMap::new(),
+            factored: HashMap::new(),
             samplers: HashMap::new(),
             frame_index: 0,
             log: Vec::new(),
@@ -363,8 +385,12 @@ impl Renderer {
         std::mem::take(&mut self.log)
     }
 
-    /// The residency of a material, if the renderer has seen it.
+    /// The residency of a material, if the renderer has seen it (a factorised material has
+    /// every light resident, its bytes being those of its factors).
     pub fn residency(&self, material_id: u64) -> Option<ResidencyReport> {
+        if let Some(Ok(f)) = self.factored.get(&material_id) {
+            return Some(f.report());
+        }
         self.btfs.get(&material_id).map(GpuBtf::report)
     }
 
@@ -379,6 +405,7 @@ impl Renderer {
             let module = self.modules.get(&program)?.as_ref().ok()?;
             let group2 = match program {
                 Program::Btf => &self.layouts.btf,
+                Program::Factored => &self.layouts.factored,
                 Program::Pbr | Program::Fallback => &self.layouts.uniform_material,
             };
             let device = &self.ctx.device;
@@ -487,6 +514,16 @@ impl Renderer {
         let mut per_material: HashMap<u64, (Arc<crate::scene::BtfMaterial>, Vec<SurfaceSample>)> =
             HashMap::new();
         for object in &scene.objects {
+            if let Material::Factored(m) = &object.material
+                && !self.factored.contains_key(&m.id())
+            {
+                let budget = scene.options.slice_budget_bytes;
+                let result = GpuFactored::new(&self.ctx.device, &self.ctx.queue, m.clone(), budget);
+                if let Err(e) = &result {
+                    self.error(format!("{}: {e}", m.name));
+                }
+                self.factored.insert(m.id(), result);
+            }
             let Material::Btf(material) = &object.material else {
                 continue;
             };
@@ -748,6 +785,16 @@ impl Renderer {
                         fallback(MISSING_MATERIAL_COLOUR)
                     }
                 },
+                Material::Factored(m) => match self.factored.get(&m.id()) {
+                    Some(Ok(_)) => (Program::Factored, Vec::new()),
+                    _ => {
+                        self.error(format!(
+                            "factorised material '{}' is not available; drawing it magenta",
+                            m.name
+                        ));
+                        fallback(MISSING_MATERIAL_COLOUR)
+                    }
+                },
                 Material::Pbr {
                     base_color,
                     metallic,
@@ -782,6 +829,11 @@ impl Renderer {
                     unreachable!()
                 };
                 self.btf_bind_group(m.id(), options)
+            } else if program == Program::Factored {
+                let Material::Factored(m) = &object.material else {
+                    unreachable!()
+                };
+                self.factored_bind_group(m.id(), options)
             } else {
                 self.ctx
                     .queue
@@ -918,6 +970,66 @@ impl Renderer {
         read.unmap();
         let period = self.ctx.queue.get_timestamp_period() as f64;
         Some(ticks[1].saturating_sub(ticks[0]) as f64 * period / 1e6)
+    }
+
+    fn factored_bind_group(
+        &mut self,
+        id: u64,
+        options: crate::scene::RenderOptions,
+    ) -> wgpu::BindGroup {
+        let sampler = self.sampler(options.spatial).clone();
+        let Some(Ok(gpu)) = self.factored.get_mut(&id) else {
+            unreachable!("checked by the caller")
+        };
+        self.ctx.queue.write_buffer(
+            &gpu.params_buffer,
+            0,
+            bytemuck::bytes_of(&gpu.params(&options)),
+        );
+        if let Some((spatial, group)) = &gpu.bind_group
+            && *spatial == options.spatial
+        {
+            return group.clone();
+        }
+        let group = self
+            .ctx
+            .device
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("factored material"),
+                layout: &self.layouts.factored,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: gpu.params_buffer.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: gpu.tables.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: gpu.coefficients.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: wgpu::BindingResource::TextureView(&gpu.maps),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 4,
+                        resource: wgpu::BindingResource::Sampler(&sampler),
+                    },
+                ],
+            });
+        gpu.bind_group = Some((options.spatial, group.clone()));
+        group
+    }
+
+    /// GPU bytes of a factorised material the renderer has uploaded, if it has.
+    pub fn factored_bytes(&self, material_id: u64) -> Option<u64> {
+        match self.factored.get(&material_id) {
+            Some(Ok(g)) => Some(g.gpu_bytes),
+            _ => None,
+        }
     }
 
     fn btf_bind_group(&mut self, id: u64, options: crate::scene::RenderOptions) -> wgpu::BindGroup {

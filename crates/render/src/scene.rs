@@ -2,6 +2,7 @@
 //! camera, and the render options (sampling modes, tone mapping, exposure, MSAA).
 
 use crate::mesh::Mesh;
+use btf_core::factor::FactorisedBtf;
 use btf_core::sampler::{AngularMode, HorizonPolicy};
 use btf_core::tonemap::ToneMap;
 use btf_core::{MaterialInfo, SliceSource};
@@ -174,11 +175,55 @@ impl BtfMaterial {
     }
 }
 
+/// A factorised BTF material: every light direction resident at once (btf-core's `factor`).
+pub struct FactoredMaterial {
+    id: u64,
+    /// A name for logs and the UI.
+    pub name: String,
+    /// The factors.
+    pub btf: Arc<FactorisedBtf>,
+    /// Mesh uv times this is BTF uv (tiling).
+    pub uv_scale: f32,
+}
+
+impl std::fmt::Debug for FactoredMaterial {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FactoredMaterial")
+            .field("id", &self.id)
+            .field("name", &self.name)
+            .field("rank", &self.btf.rank())
+            .finish()
+    }
+}
+
+impl FactoredMaterial {
+    /// A material over `btf`.
+    pub fn new(
+        name: impl Into<String>,
+        btf: Arc<FactorisedBtf>,
+        uv_scale: f32,
+    ) -> Arc<FactoredMaterial> {
+        Arc::new(FactoredMaterial {
+            id: NEXT_MATERIAL_ID.fetch_add(1, Ordering::Relaxed),
+            name: name.into(),
+            btf,
+            uv_scale,
+        })
+    }
+
+    /// A unique id (the renderer keys its GPU data by it).
+    pub fn id(&self) -> u64 {
+        self.id
+    }
+}
+
 /// What an object is made of.
 #[derive(Clone, Debug)]
 pub enum Material {
-    /// A measured material.
+    /// A measured material (light slices streamed in as the scene needs them).
     Btf(Arc<BtfMaterial>),
+    /// A factorised measured material (every light resident).
+    Factored(Arc<FactoredMaterial>),
     /// GGX metallic-roughness (the conventional reference).
     Pbr {
         /// Linear base colour.

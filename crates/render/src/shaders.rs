@@ -8,10 +8,18 @@ use crate::error::RenderError;
 pub const FILES: &[(&str, &str)] = &[
     ("common.wgsl", include_str!("../../../shaders/common.wgsl")),
     (
+        "angular.wgsl",
+        include_str!("../../../shaders/angular.wgsl"),
+    ),
+    (
         "btf_sample.wgsl",
         include_str!("../../../shaders/btf_sample.wgsl"),
     ),
     ("btf.wgsl", include_str!("../../../shaders/btf.wgsl")),
+    (
+        "btf_factored.wgsl",
+        include_str!("../../../shaders/btf_factored.wgsl"),
+    ),
     ("pbr.wgsl", include_str!("../../../shaders/pbr.wgsl")),
     (
         "fallback.wgsl",
@@ -22,8 +30,10 @@ pub const FILES: &[(&str, &str)] = &[
 /// The shader programs (one WGSL entry file each, with `vs_main` and `fs_main`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Program {
-    /// BTF materials.
+    /// BTF materials stored as images (resident light slices).
     Btf,
+    /// Factorised BTF materials (every light resident).
+    Factored,
     /// The GGX metallic-roughness reference material.
     Pbr,
     /// One loud colour.
@@ -32,12 +42,18 @@ pub enum Program {
 
 impl Program {
     /// All programs.
-    pub const ALL: [Program; 3] = [Program::Btf, Program::Pbr, Program::Fallback];
+    pub const ALL: [Program; 4] = [
+        Program::Btf,
+        Program::Factored,
+        Program::Pbr,
+        Program::Fallback,
+    ];
 
     /// The entry file.
     pub fn file(self) -> &'static str {
         match self {
             Program::Btf => "btf.wgsl",
+            Program::Factored => "btf_factored.wgsl",
             Program::Pbr => "pbr.wgsl",
             Program::Fallback => "fallback.wgsl",
         }

@@ -98,6 +98,22 @@ fn shared_structs_match_the_shaders() {
         ]
     );
     check!(
+        Program::Factored,
+        FactorParams,
+        [
+            light,
+            view,
+            rank,
+            space,
+            light_mode,
+            view_mode,
+            spatial,
+            light_horizon,
+            view_horizon,
+            uv_scale
+        ]
+    );
+    check!(
         Program::Pbr,
         PbrMaterial,
         [base_color, metallic, roughness, _pad0, _pad1]

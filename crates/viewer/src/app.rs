@@ -73,6 +73,8 @@ pub struct ViewerApp {
     /// Render every frame (for FPS measurements) instead of only on change.
     pub continuous: bool,
     material: Option<Arc<BtfMaterial>>,
+    /// The shown material's id (image or factorised), for the residency panel.
+    material_id: Option<u64>,
     started: Instant,
     /// Time from start to the first frame with every needed slice resident.
     pub first_complete_frame: Option<f64>,
@@ -104,6 +106,7 @@ impl ViewerApp {
             quit: false,
             continuous: false,
             material: None,
+            material_id: None,
             started: Instant::now(),
             first_complete_frame: None,
         };
@@ -154,8 +157,7 @@ impl ViewerApp {
 
     /// The residency of the shown material, if any.
     pub fn residency(&self) -> Option<render::btf_gpu::ResidencyReport> {
-        let (r, m) = (self.renderer.as_ref()?, self.material.as_ref()?);
-        r.residency(m.id())
+        self.renderer.as_ref()?.residency(self.material_id?)
     }
 
     /// Renders the scene at `w x h` into the image texture.
@@ -166,6 +168,11 @@ impl ViewerApp {
         }
         self.material = scene.objects.iter().find_map(|o| match &o.material {
             Material::Btf(m) => Some(m.clone()),
+            _ => None,
+        });
+        self.material_id = scene.objects.iter().find_map(|o| match &o.material {
+            Material::Btf(m) => Some(m.id()),
+            Material::Factored(m) => Some(m.id()),
             _ => None,
         });
         let Some(renderer) = self.renderer.as_mut() else {

@@ -41,7 +41,8 @@ pub struct Args {
     /// Scene: pbr, plane, object or custom (with --mesh).
     #[arg(long, value_enum)]
     pub scene: Option<SceneName>,
-    /// Material: fabric, grass, test, leather, or the path of a package or UTIA-style folder.
+    /// Material: fabric, grass, test, leather, or the path of a package (images or factorised),
+    /// a UTIA-style folder or a DFMF `.btf` file.
     #[arg(long)]
     pub material: Option<String>,
     /// A mesh (.obj, .gltf, .glb) for the custom scene.

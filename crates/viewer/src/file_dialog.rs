@@ -48,7 +48,9 @@ impl FileDialog {
         let mut result = None;
         let title = match self.pick {
             Pick::Mesh => "Open mesh (.obj, .gltf, .glb)",
-            Pick::Material => "Open material (package or UTIA-style image folder)",
+            Pick::Material => {
+                "Open material (package, factorised package or UTIA-style image folder)"
+            }
         };
         egui::Window::new(title)
             .collapsible(false)

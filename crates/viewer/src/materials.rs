@@ -1,13 +1,15 @@
 //! The materials the viewer offers: the built-in synthetic ones (generated on demand, only the
 //! slices a scene needs, cached on disk in the user's cache directory) and materials opened from
-//! disk (a package directory or a UTIA-style image folder).
+//! disk (a package directory, a factorised package, a UTIA-style image folder, a Bonn `.btf`).
 
 use btf_core::cache::DiskCache;
+use btf_core::dfmf::DfmfSource;
+use btf_core::factor::FactorisedBtf;
 use btf_core::package::Package;
 use btf_core::synth::{MaterialKind, SynthSource};
 use btf_core::utia_dir::{UtiaDir, UtiaReadOptions};
 use btf_core::{Encoding, SliceSource};
-use render::{BtfMaterial, Material};
+use render::{BtfMaterial, FactoredMaterial, Material};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -25,7 +27,7 @@ const BUILTIN_RAYS_PER_PIXEL_SIDE: u32 = 1;
 pub enum MaterialChoice {
     /// A built-in synthetic material.
     Builtin(MaterialKind),
-    /// A package directory or a UTIA-style image folder.
+    /// A package directory, a factorised package, a UTIA-style image folder or a DFMF `.btf`.
     Path(PathBuf),
 }
 
@@ -82,17 +84,17 @@ impl MaterialLibrary {
             return m.clone();
         }
         let material = match self.open(choice) {
-            Ok(m) => Material::Btf(m),
+            Ok(m) => m,
             Err(why) => Material::Missing(why),
         };
         // Failures are not kept, so fixing the file and opening it again works.
-        if matches!(material, Material::Btf(_)) {
+        if !matches!(material, Material::Missing(_)) {
             self.opened.insert(key, material.clone());
         }
         material
     }
 
-    fn open(&self, choice: &MaterialChoice) -> Result<Arc<BtfMaterial>, String> {
+    fn open(&self, choice: &MaterialChoice) -> Result<Material, String> {
         match choice {
             MaterialChoice::Builtin(kind) => {
                 let layout = kind.default_layout();
@@ -112,21 +114,41 @@ impl MaterialLibrary {
                     layout.to_string().replace(':', "_")
                 ));
                 let cached = DiskCache::new(Arc::new(synth), dir).map_err(|e| e.to_string())?;
-                Ok(BtfMaterial::new(kind.to_string(), Arc::new(cached), 2.0))
+                Ok(Material::Btf(BtfMaterial::new(
+                    kind.to_string(),
+                    Arc::new(cached),
+                    2.0,
+                )))
             }
             MaterialChoice::Path(path) => open_path(path),
         }
     }
 }
 
-/// A package directory (with `material.json`) or a UTIA-style image folder.
-pub fn open_path(path: &Path) -> Result<Arc<BtfMaterial>, String> {
+/// A package directory (with `material.json`: images, or factorised with every light
+/// resident), a UTIA-style image folder, or a Bonn DFMF `.btf` file.
+pub fn open_path(path: &Path) -> Result<Material, String> {
     let name = MaterialChoice::Path(path.to_path_buf()).label();
-    let source: Arc<dyn SliceSource + Send + Sync> =
-        if path.join(btf_core::package::MANIFEST_FILE).is_file() {
-            Arc::new(Package::open(path).map_err(|e| e.to_string())?)
-        } else {
-            Arc::new(UtiaDir::open(path, &UtiaReadOptions::default()).map_err(|e| e.to_string())?)
-        };
-    Ok(BtfMaterial::new(name, source, 1.0))
+    let manifest = path.join(btf_core::package::MANIFEST_FILE);
+    let is_factorised = manifest.is_file()
+        && std::fs::read_to_string(&manifest)
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .is_some_and(|v| v["kind"] == btf_core::factor::FACTORISED_KIND);
+    if is_factorised {
+        let btf = FactorisedBtf::open(path).map_err(|e| e.to_string())?;
+        return Ok(Material::Factored(FactoredMaterial::new(
+            name,
+            Arc::new(btf),
+            1.0,
+        )));
+    }
+    let source: Arc<dyn SliceSource + Send + Sync> = if manifest.is_file() {
+        Arc::new(Package::open(path).map_err(|e| e.to_string())?)
+    } else if path.is_file() && path.extension().is_some_and(|e| e == "btf") {
+        Arc::new(DfmfSource::open(path).map_err(|e| e.to_string())?)
+    } else {
+        Arc::new(UtiaDir::open(path, &UtiaReadOptions::default()).map_err(|e| e.to_string())?)
+    };
+    Ok(Material::Btf(BtfMaterial::new(name, source, 1.0)))
 }

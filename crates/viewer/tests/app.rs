@@ -214,3 +214,80 @@ fn bad_files_end_in_a_log_entry_and_a_fallback() {
         h.state().log
     );
 }
+
+/// A factorised package and a DFMF file open like any material: every light is resident (the
+/// residency report says so), and moving the light needs no streaming.
+#[test]
+fn factorised_packages_and_dfmf_files_open_and_render() {
+    use btf_core::factor::{CompressOptions, FactorSpace, compress};
+    use btf_core::layout::LayoutSpec;
+    use btf_core::synth::{SynthSource, capture};
+    let tmp = tempfile::tempdir().unwrap();
+    let source = SynthSource::new(
+        MaterialKind::Fabric,
+        1,
+        LayoutSpec::Utia81,
+        LayoutSpec::Utia81,
+        8,
+        btf_core::Encoding::Srgb8,
+    )
+    .unwrap();
+    let btf = capture(&source, &(0..81).collect::<Vec<u32>>()).unwrap();
+    let options = CompressOptions {
+        rank: 4,
+        ..CompressOptions::default()
+    };
+    let f = compress(&btf, &options, &|| {}).unwrap();
+    let package = tmp.path().join("fabric-k4");
+    f.write(&package, false).unwrap();
+    let linear = CompressOptions {
+        space: Some(FactorSpace::Linear),
+        ..options
+    };
+    let dfmf = tmp.path().join("fabric.btf");
+    btf_core::dfmf::Dfmf::from_factorised(&compress(&btf, &linear, &|| {}).unwrap())
+        .unwrap()
+        .write(&dfmf, false)
+        .unwrap();
+    let mut lib = library(tmp.path());
+    let m = lib.get(&MaterialChoice::Path(package.clone()));
+    assert!(matches!(m, Material::Factored(_)), "{m:?}");
+    assert!(matches!(
+        lib.get(&MaterialChoice::Path(dfmf.clone())),
+        Material::Btf(_)
+    ));
+    for (path, light) in [
+        (&package, (20.0, 10.0)),
+        (&package, (60.0, 250.0)),
+        (&dfmf, (30.0, 45.0)),
+    ] {
+        let mut settings = ViewerSettings {
+            scene: DemoScene::Plane,
+            material: MaterialChoice::Path(path.clone()),
+            ..Default::default()
+        };
+        settings.lights[0].polar_deg = light.0;
+        settings.lights[0].azimuth_deg = light.1;
+        let out = tmp.path().join("shot.png");
+        let problems = viewer::headless::screenshot(&settings, (64, 48), &out, &mut lib).unwrap();
+        assert!(problems.is_empty(), "{}: {problems:?}", path.display());
+        let img = image::open(&out).unwrap().to_rgb8();
+        assert!(
+            img.pixels().any(|p| p.0 != [0, 0, 0]),
+            "{} rendered black",
+            path.display()
+        );
+    }
+    let settings = ViewerSettings {
+        material: MaterialChoice::Path(package),
+        ..Default::default()
+    };
+    let mut h = harness(ViewerApp::with_library(settings, library(tmp.path())));
+    h.run_steps(2);
+    let report = h
+        .state()
+        .residency()
+        .expect("the factorised material's residency");
+    assert_eq!(report.resident_lights.len(), 81);
+    assert_eq!(report.pending, 0);
+}

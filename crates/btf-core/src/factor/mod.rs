@@ -498,21 +498,8 @@ mod tests {
         btf
     }
 
-    struct Whole(Btf);
-    impl SliceSource for Whole {
-        fn info(&self) -> &MaterialInfo {
-            self.0.info()
-        }
-        fn load_slice(&self, light: u32) -> Result<LightSlice, BtfError> {
-            self.0
-                .slice(light)
-                .cloned()
-                .ok_or(BtfError::NotResident { light })
-        }
-    }
-
-    fn compressed(rank: u32) -> (Whole, FactorisedBtf) {
-        let src = Whole(rank_two(Encoding::LinearF32));
+    fn compressed(rank: u32) -> (Btf, FactorisedBtf) {
+        let src = rank_two(Encoding::LinearF32);
         let f = compress(
             &src,
             &CompressOptions {
@@ -573,7 +560,7 @@ mod tests {
                     Spherical::from_deg(vp, va).to_dir(),
                 );
                 let uv = Vec2::new(0.37, 0.81);
-                let want = sample(&src.0, uv, l, v, &options).unwrap();
+                let want = sample(&src, uv, l, v, &options).unwrap();
                 let got = f.sample(uv, l, v, &options);
                 for c in 0..3 {
                     assert!((want[c] - got[c]).abs() < 2e-3, "{got:?} vs {want:?}");
@@ -591,7 +578,7 @@ mod tests {
 
     #[test]
     fn bad_ranks_are_refused() {
-        let src = Whole(rank_two(Encoding::Srgb8));
+        let src = rank_two(Encoding::Srgb8);
         for rank in [0, MAX_RANK + 1] {
             let r = compress(
                 &src,

@@ -57,10 +57,12 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
     };
     let pairs = study::pairs(plan.random_pairs, plan.grazing_pairs);
     let steps = plan.materials.len() * plan.sizes.len() * (1 + plan.layouts.len())
+        + plan.materials.len() * (1 + plan.ranks.len())
         + 1
         + if plan.gpu { plan.layouts.len() * 12 } else { 0 };
     let bar = ctx.bar(steps as u64, "tradeoff");
     let mut rows = Vec::new();
+    let mut rank_rows = Vec::new();
     for &material in &plan.materials {
         let generator = Generator::new(material, 1);
         for &size in &plan.sizes {
@@ -73,6 +75,16 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
                 bar.inc(1);
             }
         }
+        let truth = study::truths(&generator, &pairs, plan.rank_size);
+        bar.inc(1);
+        rank_rows.extend(study::evaluate_factored(
+            &truth,
+            &pairs,
+            plan.rank_size,
+            material,
+            &plan.ranks,
+            &|| bar.inc(1),
+        ));
     }
     let stability = study::stability(plan.stability_samples);
     bar.inc(1);
@@ -97,6 +109,7 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
     );
     let readme = report::readme(
         &rows,
+        &rank_rows,
         &stability,
         &command,
         &machine(),
@@ -108,9 +121,10 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
         std::fs::write(&path, text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
     };
     write("README.md", &readme)?;
-    write("tradeoff.csv", &report::csv(&rows))?;
+    write("tradeoff.csv", &report::csv(&rows, &rank_rows))?;
     plot::write(
         &rows,
+        &rank_rows,
         &out.path().join("pareto.png"),
         &out.path().join("pareto.svg"),
     )?;

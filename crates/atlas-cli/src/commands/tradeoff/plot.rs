@@ -1,8 +1,9 @@
 //! The Pareto plot: error (mean ΔE2000) against cost (CPU ns per sample), one point per
-//! configuration, one panel per material, the Pareto-optimal points labelled. Drawn with
+//! configuration (factorised materials as their own series, labelled by rank), one panel per
+//! material, the Pareto-optimal points labelled. Drawn with
 //! plotters to PNG and SVG (text in egui's bundled Ubuntu font, so no system fonts are needed).
 
-use super::study::Row;
+use super::study::{RankRow, Row};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -32,6 +33,7 @@ fn label(r: &Row) -> String {
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     rows: &[Row],
+    rank_rows: &[RankRow],
 ) -> Result<(), String>
 where
     DB::ErrorType: 'static,
@@ -51,10 +53,15 @@ where
             .iter()
             .filter(|r| &r.material.to_string() == material)
             .collect();
-        let (xmin, xmax) = subset.iter().fold((f64::MAX, f64::MIN), |(a, b), r| {
+        let ranks: Vec<&RankRow> = rank_rows
+            .iter()
+            .filter(|k| &k.row.material.to_string() == material)
+            .collect();
+        let all = subset.iter().copied().chain(ranks.iter().map(|k| &k.row));
+        let (xmin, xmax) = all.clone().fold((f64::MAX, f64::MIN), |(a, b), r| {
             (a.min(r.cpu_ns_per_sample), b.max(r.cpu_ns_per_sample))
         });
-        let ymax = subset.iter().map(|r| r.delta_e_mean).fold(0.0, f64::max) * 1.1 + 1e-3;
+        let ymax = all.map(|r| r.delta_e_mean).fold(0.0, f64::max) * 1.1 + 1e-3;
         let mut chart = ChartBuilder::on(panel)
             .caption(
                 format!("{material}: error against cost"),
@@ -90,6 +97,19 @@ where
                 .label(layout.clone())
                 .legend(move |(x, y)| Circle::new((x, y), 4, colour.filled()));
         }
+        if !ranks.is_empty() {
+            let size = ranks[0].row.size;
+            chart
+                .draw_series(ranks.iter().map(|k| {
+                    let p = (k.row.cpu_ns_per_sample, k.row.delta_e_mean);
+                    EmptyElement::at(p)
+                        + TriangleMarker::new((0, 0), 5, BLACK.filled())
+                        + Text::new(format!("k={}", k.rank), (6, -4), ("sans-serif", 11))
+                }))
+                .map_err(|e| e.to_string())?
+                .label(format!("utia {size} factorised (rank k)"))
+                .legend(|(x, y)| TriangleMarker::new((x, y), 5, BLACK.filled()));
+        }
         for i in pareto_front(&subset) {
             let r = subset[i];
             chart
@@ -112,7 +132,7 @@ where
 }
 
 /// Writes the plot as PNG and SVG.
-pub fn write(rows: &[Row], png: &Path, svg: &Path) -> anyhow::Result<()> {
+pub fn write(rows: &[Row], rank_rows: &[RankRow], png: &Path, svg: &Path) -> anyhow::Result<()> {
     // Registering twice fails harmlessly.
     let _ = plotters::style::register_font(
         "sans-serif",
@@ -129,9 +149,14 @@ pub fn write(rows: &[Row], png: &Path, svg: &Path) -> anyhow::Result<()> {
     draw(
         BitMapBackend::new(png, (width, 520)).into_drawing_area(),
         rows,
+        rank_rows,
     )
     .map_err(|e| anyhow::anyhow!("{}: {e}", png.display()))?;
-    draw(SVGBackend::new(svg, (width, 520)).into_drawing_area(), rows)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", svg.display()))?;
+    draw(
+        SVGBackend::new(svg, (width, 520)).into_drawing_area(),
+        rows,
+        rank_rows,
+    )
+    .map_err(|e| anyhow::anyhow!("{}: {e}", svg.display()))?;
     Ok(())
 }

@@ -2,7 +2,7 @@
 //! adapter, the command, the recommended default and the stability table.
 
 use super::plot::pareto_front;
-use super::study::{Mode, Row, Spatial, Stability};
+use super::study::{Mode, RANK_MODE, RankRow, Row, Spatial, Stability};
 use btf_core::sampler::AngularMode;
 use std::fmt::Write as _;
 
@@ -10,11 +10,21 @@ fn opt(v: Option<f64>, digits: usize) -> String {
     v.map(|x| format!("{x:.digits$}")).unwrap_or_default()
 }
 
-/// Every row as CSV (header first).
-pub fn csv(rows: &[Row]) -> String {
+/// Every row as CSV (header first); the factorised rows have a rank, a compression ratio and
+/// their PSNR against the uncompressed capture, the others leave those empty.
+pub fn csv(rows: &[Row], rank_rows: &[RankRow]) -> String {
     let mut s = String::from(
-        "material,layout,size,view,light,spatial,psnr_db,psnr_grazing_db,ssim,delta_e2000_mean,delta_e2000_p95,flip_mean,cpu_ns_per_sample,gpu_ms_1280x720,gpu_x_pbr,bytes_per_slice,bytes_full\n",
+        "material,layout,size,view,light,spatial,rank,compression_ratio,psnr_vs_input_db,psnr_db,psnr_grazing_db,ssim,delta_e2000_mean,delta_e2000_p95,flip_mean,cpu_ns_per_sample,gpu_ms_1280x720,gpu_x_pbr,bytes_per_slice,bytes_full\n",
     );
+    let factored = rank_rows.iter().map(|k| {
+        (
+            &k.row,
+            format!(
+                "{},{:.2},{:.3}",
+                k.rank, k.compression_ratio, k.psnr_vs_input_db
+            ),
+        )
+    });
     let axis = |m: AngularMode| {
         if m == AngularMode::Nearest {
             "nearest"
@@ -22,7 +32,7 @@ pub fn csv(rows: &[Row]) -> String {
             "interpolated"
         }
     };
-    for r in rows {
+    for (r, rank) in rows.iter().map(|r| (r, ",,".to_string())).chain(factored) {
         let spatial = match r.mode.spatial {
             Spatial::Nearest => "nearest",
             Spatial::Bilinear => "bilinear",
@@ -30,7 +40,7 @@ pub fn csv(rows: &[Row]) -> String {
         };
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{:.3},{:.3},{:.5},{:.4},{:.4},{:.5},{:.1},{},{},{},{}",
+            "{},{},{},{},{},{},{rank},{:.3},{:.3},{:.5},{:.4},{:.4},{:.5},{:.1},{},{},{},{}",
             r.material,
             r.layout,
             r.size,
@@ -115,6 +125,7 @@ pub fn recommendation(rows: &[Row]) -> (Mode, String) {
 /// The README of the study.
 pub fn readme(
     rows: &[Row],
+    rank_rows: &[RankRow],
     stability: &[Stability],
     command: &str,
     machine: &str,
@@ -228,6 +239,42 @@ pub fn readme(
         }
         let _ = writeln!(s);
     }
+    let _ = writeln!(s, "## Factorised materials: the rank axis\n");
+    let _ = writeln!(
+        s,
+        "A full capture on UTIA 81 x 81, factorised by `atlas-cli compress` (a randomised SVD of the (pixel, colour) x (light, view) matrix in display-encoded space, half-float factors) and sampled with `{}` at the same test pairs. \
+         Ratio: raw 8-bit bytes over factor bytes. `PSNR vs input`: every image of the factorised material against the uncompressed capture. \
+         The other columns compare with ground truth, as above, and are directly comparable with the `utia` rows of the same size.\n",
+        RANK_MODE.label()
+    );
+    let _ = writeln!(
+        s,
+        "| material | size | rank | ratio | PSNR vs input dB | ΔE2000 mean | PSNR dB | SSIM | FLIP | CPU ns/sample | MiB | compress s |"
+    );
+    let _ = writeln!(
+        s,
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+    );
+    for k in rank_rows {
+        let r = &k.row;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.0}:1 | {:.1} | {:.2} | {:.1} | {:.3} | {:.3} | {:.0} | {:.2} | {:.1} |",
+            r.material,
+            r.size,
+            k.rank,
+            k.compression_ratio,
+            k.psnr_vs_input_db,
+            r.delta_e_mean,
+            r.psnr_db,
+            r.ssim,
+            r.flip_mean,
+            r.cpu_ns_per_sample,
+            r.bytes_full as f64 / 1048576.0,
+            k.compress_seconds
+        );
+    }
+    let _ = writeln!(s);
     let _ = writeln!(s, "## Numerical stability at the extremes\n");
     let _ = writeln!(
         s,

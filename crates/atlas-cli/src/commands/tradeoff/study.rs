@@ -93,6 +93,10 @@ pub struct Plan {
     pub stability_samples: usize,
     /// Measure GPU frame times too.
     pub gpu: bool,
+    /// Ranks of the factorised rows (UTIA 81 x 81, full capture, `ii/bilinear`).
+    pub ranks: Vec<u32>,
+    /// Image size of the factorised rows.
+    pub rank_size: u32,
 }
 
 impl Plan {
@@ -115,6 +119,8 @@ impl Plan {
             grazing_pairs: 4,
             stability_samples: 10_000_000,
             gpu: true,
+            ranks: vec![4, 8, 16, 32, 64],
+            rank_size: 128,
         }
     }
 
@@ -131,6 +137,8 @@ impl Plan {
             grazing_pairs: 1,
             stability_samples: 100_000,
             gpu: false,
+            ranks: vec![2, 4],
+            rank_size: 16,
         }
     }
 }
@@ -403,6 +411,113 @@ pub fn evaluate(
                 bytes_per_slice,
                 bytes_full,
             )
+        })
+        .collect()
+}
+
+/// A factorised configuration: its rank, its compression, and its row against ground truth.
+#[derive(Clone, Debug)]
+pub struct RankRow {
+    /// Terms kept.
+    pub rank: u32,
+    /// Raw 8-bit bytes over factor bytes.
+    pub compression_ratio: f64,
+    /// PSNR of the factorised material against the uncompressed capture, every image, dB.
+    pub psnr_vs_input_db: f64,
+    /// Seconds the factorisation took.
+    pub compress_seconds: f64,
+    /// Errors against ground truth and cost, like every other row (`bytes_*` are the factors').
+    pub row: Row,
+}
+
+/// The sampling mode of the factorised rows.
+pub const RANK_MODE: Mode = Mode {
+    view: AngularMode::Interpolated,
+    light: AngularMode::Interpolated,
+    spatial: Spatial::Bilinear,
+};
+
+/// Rows for factorised materials: a full UTIA 81 x 81 capture at `size`, factorised at each of
+/// `ranks`, sampled with [`RANK_MODE`] at the same test pairs as every other row.
+pub fn evaluate_factored(
+    truth: &[Vec<[f32; 3]>],
+    pairs: &[Pair],
+    size: u32,
+    material: MaterialKind,
+    ranks: &[u32],
+    on_rank: &dyn Fn(),
+) -> Vec<RankRow> {
+    use btf_core::factor::{CompressOptions, compress, psnr_against};
+    use btf_core::synth::{SynthSource, capture};
+    let spec = LayoutSpec::Utia81;
+    let source = SynthSource::new(
+        material,
+        1,
+        spec.clone(),
+        spec.clone(),
+        size,
+        Encoding::Srgb8,
+    )
+    .expect("valid study configuration");
+    let all: Vec<u32> = (0..81).collect();
+    let btf = capture(&source, &all).expect("synthetic capture");
+    let (e, points) = eval_points(size);
+    let options = SampleOptions {
+        view: RANK_MODE.view,
+        light: RANK_MODE.light,
+        spatial: SpatialFilter::Bilinear,
+        view_horizon: HorizonPolicy::Clamp,
+        light_horizon: HorizonPolicy::Fade,
+    };
+    ranks
+        .iter()
+        .map(|&rank| {
+            let start = Instant::now();
+            let compress_options = CompressOptions {
+                rank,
+                ..CompressOptions::default()
+            };
+            let f = compress(&btf, &compress_options, &|| {}).expect("in-memory source");
+            let compress_seconds = start.elapsed().as_secs_f64();
+            let psnr_vs_input_db = psnr_against(&btf, &f, &|| {}).expect("in-memory source");
+            let start = Instant::now();
+            let recon: Vec<Vec<[f32; 3]>> = pairs
+                .iter()
+                .map(|p| {
+                    let (l, v) = (p.light.to_dir(), p.view.to_dir());
+                    points
+                        .iter()
+                        .map(|uv| f.sample(*uv, l, v, &options))
+                        .collect()
+                })
+                .collect();
+            let samples = (pairs.len() * points.len()).max(1);
+            let cpu_ns_per_sample = start.elapsed().as_secs_f64() * 1e9 / samples as f64;
+            let recon: Vec<Vec<[f32; 3]>> = recon
+                .into_iter()
+                .map(|img| img.into_iter().map(display).collect())
+                .collect();
+            let bytes = f.compressed_bytes() as u64;
+            on_rank();
+            RankRow {
+                rank,
+                compression_ratio: f.compression_ratio(),
+                psnr_vs_input_db,
+                compress_seconds,
+                row: score(
+                    material,
+                    &spec,
+                    size,
+                    RANK_MODE,
+                    truth,
+                    &recon,
+                    pairs,
+                    e,
+                    cpu_ns_per_sample,
+                    bytes,
+                    bytes,
+                ),
+            }
         })
         .collect()
 }
