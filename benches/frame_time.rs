@@ -9,46 +9,13 @@
 
 use btf_core::AngularMode;
 use btf_core::synth::MaterialKind;
-use glam::{Mat4, Vec3};
 use render::demo::{DemoScene, builtin_material, scene};
-use render::{
-    Camera, Light, Material, Mesh, Object, OutputMode, RenderOptions, RenderTarget, Renderer,
-    Scene, Spatial,
-};
+use render::timing::{FrameTimer, reference_pbr, sphere_scene};
+use render::{Material, RenderOptions, Renderer, Spatial};
 use std::sync::Arc;
-use std::time::Instant;
 
 const WIDTH: u32 = 1280;
 const HEIGHT: u32 = 720;
-
-fn frame_ms(
-    renderer: &mut Renderer,
-    scene: &Scene,
-    target: &RenderTarget,
-    frames: usize,
-) -> (f64, &'static str) {
-    renderer.prepare(scene, true);
-    renderer.measure_gpu_time = renderer.context().timestamps;
-    let mut times = Vec::with_capacity(frames);
-    for _ in 0..frames + 2 {
-        let start = Instant::now();
-        let stats = renderer
-            .render(scene, target, OutputMode::Display)
-            .expect("frame");
-        renderer.context().wait().expect("wait");
-        times.push(stats.gpu_ms.unwrap_or(start.elapsed().as_secs_f64() * 1e3));
-    }
-    times.drain(..2); // warm-up
-    times.sort_by(f64::total_cmp);
-    (
-        times[times.len() / 2],
-        if renderer.context().timestamps {
-            "GPU timestamps"
-        } else {
-            "CPU wall time"
-        },
-    )
-}
 
 fn main() {
     let frames: usize = std::env::var("BTF_BENCH_FRAMES")
@@ -57,83 +24,32 @@ fn main() {
         .unwrap_or(30);
     let mut renderer = Renderer::headless()
         .expect("a GPU adapter (lavapipe: apt-get install mesa-vulkan-drivers)");
-    let texture = renderer
-        .context()
-        .device
-        .create_texture(&wgpu::TextureDescriptor {
-            label: Some("bench target"),
-            size: wgpu::Extent3d {
-                width: WIDTH,
-                height: HEIGHT,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: render::renderer::DISPLAY_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-            view_formats: &[],
-        });
-    let view = texture.create_view(&Default::default());
-    let target = RenderTarget {
-        view: &view,
-        format: render::renderer::DISPLAY_FORMAT,
-        width: WIDTH,
-        height: HEIGHT,
-    };
-
-    // One sphere filling most of the frame: every pixel shaded once.
-    let sphere = Arc::new(Mesh::uv_sphere(1.0, 96, 48));
-    let make = |material: Material, options: RenderOptions| Scene {
-        objects: vec![Object {
-            mesh: sphere.clone(),
-            transform: Mat4::IDENTITY,
-            material,
-        }],
-        lights: vec![Light::directional_from(35.0, 50.0, 1.0)],
-        camera: Camera {
-            position: Vec3::new(0.0, 0.0, 2.6),
-            ..Default::default()
-        },
-        options,
-    };
-    let pbr = Material::Pbr {
-        base_color: Vec3::new(0.6, 0.1, 0.05),
-        metallic: 0.0,
-        roughness: 0.4,
-    };
-    let (pbr_ms, clock) = frame_ms(
-        &mut renderer,
-        &make(pbr, RenderOptions::default()),
-        &target,
-        frames,
-    );
+    let timer = FrameTimer::new(&mut renderer, WIDTH, HEIGHT);
+    let pbr_scene = sphere_scene(reference_pbr(), RenderOptions::default());
+    let pbr_ms = timer
+        .median_ms(&mut renderer, &pbr_scene, frames)
+        .expect("frame");
     println!(
-        "frame time at {WIDTH}x{HEIGHT}, {} ({clock}), median of {frames} frames, sphere covering the frame",
-        renderer.context().describe()
+        "frame time at {WIDTH}x{HEIGHT}, {} ({}), median of {frames} frames, sphere covering the frame",
+        renderer.context().describe(),
+        FrameTimer::clock(&renderer)
     );
     println!("| material | view | light | spatial | ms | x PBR |");
     println!("|---|---|---|---|---:|---:|");
     println!("| GGX PBR | - | - | - | {pbr_ms:.2} | 1.00 |");
     let rows = std::env::var("BTF_BENCH_ROWS").unwrap_or_default();
     if rows != "factored" {
-        image_rows(&mut renderer, &make, &target, frames, pbr_ms);
+        image_rows(&mut renderer, &timer, frames, pbr_ms);
     }
     if rows != "images" {
-        factored_rows(&mut renderer, &make, &target, frames, pbr_ms);
+        factored_rows(&mut renderer, &timer, frames, pbr_ms);
     }
     if rows.is_empty() {
         residency_rows(&mut renderer);
     }
 }
 
-fn image_rows(
-    renderer: &mut Renderer,
-    make: &dyn Fn(Material, RenderOptions) -> Scene,
-    target: &RenderTarget,
-    frames: usize,
-    pbr_ms: f64,
-) {
+fn image_rows(renderer: &mut Renderer, timer: &FrameTimer, frames: usize, pbr_ms: f64) {
     let fabric = builtin_material(MaterialKind::Fabric, 128).expect("built-in");
     for spatial in [Spatial::Nearest, Spatial::Bilinear, Spatial::Trilinear] {
         for (view_mode, light_mode) in [
@@ -148,12 +64,8 @@ fn image_rows(
                 spatial,
                 ..Default::default()
             };
-            let (ms, _) = frame_ms(
-                renderer,
-                &make(Material::Btf(fabric.clone()), options),
-                target,
-                frames,
-            );
+            let scene = sphere_scene(Material::Btf(fabric.clone()), options);
+            let ms = timer.median_ms(renderer, &scene, frames).expect("frame");
             println!(
                 "| BTF fabric 128 | {view_mode:?} | {light_mode:?} | {spatial:?} | {ms:.2} | {:.2} |",
                 ms / pbr_ms
@@ -163,13 +75,7 @@ fn image_rows(
 }
 
 /// Fabric at 128 x 128 on UTIA 81 x 81, captured whole and factorised: every light resident.
-fn factored_rows(
-    renderer: &mut Renderer,
-    make: &dyn Fn(Material, RenderOptions) -> Scene,
-    target: &RenderTarget,
-    frames: usize,
-    pbr_ms: f64,
-) {
+fn factored_rows(renderer: &mut Renderer, timer: &FrameTimer, frames: usize, pbr_ms: f64) {
     use btf_core::factor::{CompressOptions, compress};
     use btf_core::layout::LayoutSpec;
     use btf_core::synth::{SynthSource, capture};
@@ -205,8 +111,8 @@ fn factored_rows(
                 spatial,
                 ..Default::default()
             };
-            let scene = make(Material::Factored(material.clone()), options);
-            let (ms, _) = frame_ms(renderer, &scene, target, frames);
+            let scene = sphere_scene(Material::Factored(material.clone()), options);
+            let ms = timer.median_ms(renderer, &scene, frames).expect("frame");
             let mib = renderer.factored_bytes(material.id()).expect("uploaded") as f64 / 1048576.0;
             println!(
                 "| factorised fabric 128, rank {rank}, 81/81 lights resident ({mib:.1} MiB) | {view_mode:?} | {light_mode:?} | {spatial:?} | {ms:.2} | {:.2} |",

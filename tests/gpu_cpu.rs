@@ -36,6 +36,70 @@ struct Reference {
     mips: HashMap<u32, Vec<LightSlice>>,
 }
 
+/// Renders `scene` and, per covered pixel, compares the display value with `cpu(uv, lod, light,
+/// view)` evaluated from the GPU's own lookup inputs (uv already times the material's uv scale 2).
+fn agreement(
+    renderer: &mut Renderer,
+    scene: &Scene,
+    cpu: impl Fn(Vec2, f32, Dir, Dir) -> [f32; 3],
+) -> Agreement {
+    let (w, h) = SIZE;
+    let mut render = |mode| renderer.render_pixels(scene, w, h, mode).unwrap();
+    let display = render(OutputMode::Display);
+    let uv_lod = render(OutputMode::UvLod);
+    let light = render(OutputMode::LightInTangent);
+    let view = render(OutputMode::ViewInTangent);
+    let mut a = Agreement {
+        pixels: 0,
+        within_2: 0,
+        max_diff: 0,
+    };
+    for y in 0..h {
+        for x in 0..w {
+            let g = uv_lod.get(x, y);
+            if g[3] < 0.5 {
+                continue; // background
+            }
+            let l = Dir::new(Vec3::from_slice(&light.get(x, y)[..3]));
+            let v = Dir::new(Vec3::from_slice(&view.get(x, y)[..3]));
+            let rgb = cpu(Vec2::new(g[0], g[1]) * 2.0, g[2], l, v);
+            let cpu = ToneMap::None
+                .apply(rgb, 1.0)
+                .map(|c| (c * 255.0).round() as i32);
+            let gpu = display.get(x, y).map(|c| (c * 255.0).round() as i32);
+            let diff = (0..3)
+                .map(|k| (cpu[k] - gpu[k]).unsigned_abs())
+                .max()
+                .unwrap();
+            a.pixels += 1;
+            a.within_2 += (diff <= 2) as usize;
+            a.max_diff = a.max_diff.max(diff);
+        }
+    }
+    a
+}
+
+impl Agreement {
+    fn share(&self) -> f64 {
+        self.within_2 as f64 / self.pixels.max(1) as f64
+    }
+
+    /// The target: >= 99.9 % within 2/255, none beyond 8/255, on a real number of pixels.
+    fn passes(&self) -> bool {
+        self.pixels >= 1000 && self.share() >= 0.999 && self.max_diff <= 8
+    }
+
+    fn line(&self, what: &str) -> String {
+        format!(
+            "{what}: {} px, {:.4} % within 2/255, max {}/255",
+            self.pixels,
+            self.share() * 100.0,
+            self.max_diff
+        )
+    }
+}
+
+/// The image path: the CPU twin holds exactly the slices the GPU holds (and their mips).
 fn compare(
     renderer: &mut Renderer,
     scene: &Scene,
@@ -43,20 +107,8 @@ fn compare(
     material_id: u64,
     cpu: &mut Reference,
 ) -> Agreement {
-    let (w, h) = SIZE;
-    let display = renderer
-        .render_pixels(scene, w, h, OutputMode::Display)
-        .unwrap();
-    let uv_lod = renderer
-        .render_pixels(scene, w, h, OutputMode::UvLod)
-        .unwrap();
-    let light = renderer
-        .render_pixels(scene, w, h, OutputMode::LightInTangent)
-        .unwrap();
-    let view = renderer
-        .render_pixels(scene, w, h, OutputMode::ViewInTangent)
-        .unwrap();
-    // The CPU twin holds exactly the slices the GPU holds.
+    // Rendering makes the needed slices resident; the CPU copy follows what the GPU holds.
+    renderer.prepare(scene, true);
     let report = renderer.residency(material_id).unwrap();
     for l in cpu.btf.resident_lights() {
         if !report.resident_lights.contains(&l) {
@@ -85,46 +137,19 @@ fn compare(
         view_horizon: o.view_horizon,
         light_horizon: o.light_horizon,
     };
-    let uv_scale = 2.0;
-    let mut a = Agreement {
-        pixels: 0,
-        within_2: 0,
-        max_diff: 0,
-    };
-    for y in 0..h {
-        for x in 0..w {
-            let g = uv_lod.get(x, y);
-            if g[3] < 0.5 {
-                continue; // background
-            }
-            let uv = Vec2::new(g[0], g[1]) * uv_scale;
-            let l = Dir::new(Vec3::from_slice(&light.get(x, y)[..3]));
-            let v = Dir::new(Vec3::from_slice(&view.get(x, y)[..3]));
-            let weights = available_weights(btf, l, v, &options);
-            let rgb = blend(&weights, |li, vi| {
-                let slice = btf.slice(li)?;
-                Some(if o.spatial == Spatial::Trilinear {
-                    let levels: Vec<&LightSlice> =
-                        std::iter::once(slice).chain(mips[&li].iter()).collect();
-                    fetch_trilinear(&levels, vi, uv, g[2])
-                } else {
-                    fetch(slice, vi, uv, options.spatial)
-                })
-            });
-            let cpu = ToneMap::None
-                .apply(rgb, 1.0)
-                .map(|c| (c * 255.0).round() as i32);
-            let gpu = display.get(x, y).map(|c| (c * 255.0).round() as i32);
-            let diff = (0..3)
-                .map(|k| (cpu[k] - gpu[k]).unsigned_abs())
-                .max()
-                .unwrap();
-            a.pixels += 1;
-            a.within_2 += (diff <= 2) as usize;
-            a.max_diff = a.max_diff.max(diff);
-        }
-    }
-    a
+    agreement(renderer, scene, |uv, lod, l, v| {
+        let weights = available_weights(btf, l, v, &options);
+        blend(&weights, |li, vi| {
+            let slice = btf.slice(li)?;
+            Some(if o.spatial == Spatial::Trilinear {
+                let levels: Vec<&LightSlice> =
+                    std::iter::once(slice).chain(mips[&li].iter()).collect();
+                fetch_trilinear(&levels, vi, uv, lod)
+            } else {
+                fetch(slice, vi, uv, options.spatial)
+            })
+        })
+    })
 }
 
 fn run_modes(kind: MaterialKind, layout: LayoutSpec) {
@@ -158,15 +183,11 @@ fn run_modes(kind: MaterialKind, layout: LayoutSpec) {
                     ),
                 ] {
                     let a = compare(&mut renderer, &scene, &source, material.id(), &mut cpu);
-                    let share = a.within_2 as f64 / a.pixels.max(1) as f64;
-                    let line = format!(
-                        "{kind} {layout} {shape} view {view_mode:?} light {light_mode:?} {spatial:?}: {} px, {:.4} % within 2/255, max {}/255",
-                        a.pixels,
-                        share * 100.0,
-                        a.max_diff
-                    );
+                    let line = a.line(&format!(
+                        "{kind} {layout} {shape} view {view_mode:?} light {light_mode:?} {spatial:?}"
+                    ));
                     let first = *coverage.entry(shape).or_insert(a.pixels);
-                    if a.pixels < 1000 || a.pixels != first || share < 0.999 || a.max_diff > 8 {
+                    if !a.passes() || a.pixels != first {
                         failed.push(line.clone());
                     }
                     report.push(line);
@@ -200,7 +221,6 @@ fn gpu_equals_cpu_on_a_uniform_grid() {
 fn pbr_gpu_equals_cpu() {
     use btf_core::pbr::{PbrParams, ggx};
     let mut renderer = common::renderer();
-    let (w, h) = SIZE;
     for p in [
         PbrParams {
             base_color: [0.6, 0.08, 0.05],
@@ -219,41 +239,9 @@ fn pbr_gpu_equals_cpu() {
             roughness: p.roughness,
         };
         let scene = common::sphere_scene(material, RenderOptions::default());
-        let display = renderer
-            .render_pixels(&scene, w, h, OutputMode::Display)
-            .unwrap();
-        let light = renderer
-            .render_pixels(&scene, w, h, OutputMode::LightInTangent)
-            .unwrap();
-        let view = renderer
-            .render_pixels(&scene, w, h, OutputMode::ViewInTangent)
-            .unwrap();
-        let (mut pixels, mut within_2, mut max_diff) = (0, 0, 0);
-        for y in 0..h {
-            for x in 0..w {
-                if light.get(x, y)[3] < 0.5 {
-                    continue;
-                }
-                let l = Dir::new(Vec3::from_slice(&light.get(x, y)[..3]));
-                let v = Dir::new(Vec3::from_slice(&view.get(x, y)[..3]));
-                let cpu = ToneMap::None
-                    .apply(ggx(&p, l, v), 1.0)
-                    .map(|c| (c * 255.0).round() as i32);
-                let gpu = display.get(x, y).map(|c| (c * 255.0).round() as i32);
-                let diff = (0..3)
-                    .map(|k| (cpu[k] - gpu[k]).unsigned_abs())
-                    .max()
-                    .unwrap();
-                pixels += 1;
-                within_2 += (diff <= 2) as usize;
-                max_diff = max_diff.max(diff);
-            }
-        }
-        println!(
-            "pbr {p:?}: {pixels} px, {:.4} % within 2/255, max {max_diff}/255",
-            100.0 * within_2 as f64 / pixels as f64
-        );
-        assert!(pixels > 1000 && within_2 as f64 >= 0.999 * pixels as f64 && max_diff <= 8);
+        let a = agreement(&mut renderer, &scene, |_, _, l, v| ggx(&p, l, v));
+        println!("{}", a.line(&format!("pbr {p:?}")));
+        assert!(a.passes(), "{}", a.line("pbr"));
     }
 }
 
@@ -266,7 +254,6 @@ fn factored_gpu_equals_cpu() {
     use render::FactoredMaterial;
     use std::sync::Arc;
     let mut renderer = common::renderer();
-    let (w, h) = SIZE;
     let lights = LayoutSpec::Uniform(UniformGrid {
         azimuth_steps: 8,
         polar_steps: 3,
@@ -325,48 +312,14 @@ fn factored_gpu_equals_cpu() {
                             common::sphere_scene(Material::Factored(material.clone()), options),
                         ),
                     ] {
-                        let display = renderer
-                            .render_pixels(&scene, w, h, OutputMode::Display)
-                            .unwrap();
-                        let uv_lod = renderer
-                            .render_pixels(&scene, w, h, OutputMode::UvLod)
-                            .unwrap();
-                        let light = renderer
-                            .render_pixels(&scene, w, h, OutputMode::LightInTangent)
-                            .unwrap();
-                        let view = renderer
-                            .render_pixels(&scene, w, h, OutputMode::ViewInTangent)
-                            .unwrap();
-                        let (mut pixels, mut within_2, mut max_diff) = (0usize, 0usize, 0u32);
-                        for y in 0..h {
-                            for x in 0..w {
-                                let g = uv_lod.get(x, y);
-                                if g[3] < 0.5 {
-                                    continue;
-                                }
-                                let uv = Vec2::new(g[0], g[1]) * 2.0;
-                                let l = Dir::new(Vec3::from_slice(&light.get(x, y)[..3]));
-                                let v = Dir::new(Vec3::from_slice(&view.get(x, y)[..3]));
-                                let cpu = ToneMap::None
-                                    .apply(factors.sample(uv, l, v, &sample), 1.0)
-                                    .map(|c| (c * 255.0).round() as i32);
-                                let gpu = display.get(x, y).map(|c| (c * 255.0).round() as i32);
-                                let diff = (0..3)
-                                    .map(|k| (cpu[k] - gpu[k]).unsigned_abs())
-                                    .max()
-                                    .unwrap();
-                                pixels += 1;
-                                within_2 += (diff <= 2) as usize;
-                                max_diff = max_diff.max(diff);
-                            }
-                        }
-                        let share = within_2 as f64 / pixels.max(1) as f64;
-                        let line = format!(
-                            "factored {space} {shape} view {view_mode:?} light {light_mode:?} {spatial:?}: {pixels} px, {:.4} % within 2/255, max {max_diff}/255",
-                            share * 100.0
-                        );
+                        let a = agreement(&mut renderer, &scene, |uv, _, l, v| {
+                            factors.sample(uv, l, v, &sample)
+                        });
+                        let line = a.line(&format!(
+                            "factored {space} {shape} view {view_mode:?} light {light_mode:?} {spatial:?}"
+                        ));
                         println!("{line}");
-                        if pixels < 1000 || share < 0.999 || max_diff > 8 {
+                        if !a.passes() {
                             failed.push(line);
                         }
                     }

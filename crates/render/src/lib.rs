@@ -20,6 +20,7 @@ pub mod mesh;
 pub mod renderer;
 pub mod scene;
 pub mod shaders;
+pub mod timing;
 
 pub use context::GpuContext;
 pub use error::RenderError;

@@ -4,14 +4,10 @@
 use super::study::{Mode, Spatial};
 use btf_core::synth::{MaterialKind, SynthSource};
 use btf_core::{Encoding, LayoutSpec};
-use glam::{Mat4, Vec3};
-use render::{
-    BtfMaterial, Camera, Light, Material, Mesh, Object, OutputMode, RenderOptions, RenderTarget,
-    Renderer, Scene,
-};
+use render::timing::{FrameTimer, reference_pbr, sphere_scene};
+use render::{BtfMaterial, Material, RenderOptions, Renderer};
 use std::collections::HashMap;
 use std::sync::Arc;
-use std::time::Instant;
 
 const WIDTH: u32 = 1280;
 const HEIGHT: u32 = 720;
@@ -28,78 +24,17 @@ pub struct GpuTimes {
     pub adapter: String,
 }
 
-fn median_ms(renderer: &mut Renderer, scene: &Scene, target: &RenderTarget) -> anyhow::Result<f64> {
-    renderer.prepare(scene, true);
-    let mut times = Vec::new();
-    for _ in 0..FRAMES + 1 {
-        let start = Instant::now();
-        let stats = renderer.render(scene, target, OutputMode::Display)?;
-        renderer.context().wait()?;
-        times.push(stats.gpu_ms.unwrap_or(start.elapsed().as_secs_f64() * 1e3));
-    }
-    times.remove(0);
-    times.sort_by(f64::total_cmp);
-    Ok(times[times.len() / 2])
-}
-
 /// Measures every layout x mode.
 pub fn measure(layouts: &[LayoutSpec], progress: &dyn Fn()) -> anyhow::Result<GpuTimes> {
     let mut renderer = Renderer::headless()?;
-    renderer.measure_gpu_time = renderer.context().timestamps;
-    let clock = if renderer.context().timestamps {
-        "GPU timestamps"
-    } else {
-        "CPU wall time"
-    };
-    let adapter = format!("{} ({clock})", renderer.context().describe());
-    let texture = renderer
-        .context()
-        .device
-        .create_texture(&wgpu::TextureDescriptor {
-            label: Some("tradeoff target"),
-            size: wgpu::Extent3d {
-                width: WIDTH,
-                height: HEIGHT,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: render::renderer::DISPLAY_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-            view_formats: &[],
-        });
-    let view = texture.create_view(&Default::default());
-    let target = RenderTarget {
-        view: &view,
-        format: render::renderer::DISPLAY_FORMAT,
-        width: WIDTH,
-        height: HEIGHT,
-    };
-    let sphere = Arc::new(Mesh::uv_sphere(1.0, 96, 48));
-    let scene = |material: Material, options: RenderOptions| Scene {
-        objects: vec![Object {
-            mesh: sphere.clone(),
-            transform: Mat4::IDENTITY,
-            material,
-        }],
-        lights: vec![Light::directional_from(35.0, 50.0, 1.0)],
-        camera: Camera {
-            position: Vec3::new(0.0, 0.0, 2.6),
-            ..Default::default()
-        },
-        options,
-    };
-    let pbr = Material::Pbr {
-        base_color: Vec3::new(0.6, 0.1, 0.05),
-        metallic: 0.0,
-        roughness: 0.4,
-    };
-    let pbr_ms = median_ms(
-        &mut renderer,
-        &scene(pbr, RenderOptions::default()),
-        &target,
-    )?;
+    let timer = FrameTimer::new(&mut renderer, WIDTH, HEIGHT);
+    let adapter = format!(
+        "{} ({})",
+        renderer.context().describe(),
+        FrameTimer::clock(&renderer)
+    );
+    let pbr_scene = sphere_scene(reference_pbr(), RenderOptions::default());
+    let pbr_ms = timer.median_ms(&mut renderer, &pbr_scene, FRAMES)?;
     let mut by_mode = HashMap::new();
     for layout in layouts {
         let source = SynthSource::new(
@@ -122,11 +57,8 @@ pub fn measure(layouts: &[LayoutSpec], progress: &dyn Fn()) -> anyhow::Result<Gp
                 },
                 ..Default::default()
             };
-            let ms = median_ms(
-                &mut renderer,
-                &scene(Material::Btf(material.clone()), options),
-                &target,
-            )?;
+            let scene = sphere_scene(Material::Btf(material.clone()), options);
+            let ms = timer.median_ms(&mut renderer, &scene, FRAMES)?;
             by_mode.insert((layout.to_string(), mode.label()), (ms, ms / pbr_ms));
             progress();
         }

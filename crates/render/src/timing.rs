@@ -1,0 +1,118 @@
+//! Frame timing for benchmarks and the trade study: the benchmark scene (a sphere covering the
+//! frame under one directional light, so every pixel is shaded once), the GGX material it is
+//! compared with, and the median frame time on an offscreen target of a given size.
+
+use crate::error::RenderError;
+use crate::mesh::Mesh;
+use crate::renderer::{DISPLAY_FORMAT, OutputMode, RenderTarget, Renderer};
+use crate::scene::{Camera, Light, Material, Object, RenderOptions, Scene};
+use glam::{Mat4, Vec3};
+use std::sync::{Arc, OnceLock};
+use std::time::Instant;
+
+/// The benchmark scene: `material` on a sphere covering most of a 16:9 frame.
+pub fn sphere_scene(material: Material, options: RenderOptions) -> Scene {
+    static SPHERE: OnceLock<Arc<Mesh>> = OnceLock::new();
+    let mesh = SPHERE
+        .get_or_init(|| Arc::new(Mesh::uv_sphere(1.0, 96, 48)))
+        .clone();
+    Scene {
+        objects: vec![Object {
+            mesh,
+            transform: Mat4::IDENTITY,
+            material,
+        }],
+        lights: vec![Light::directional_from(35.0, 50.0, 1.0)],
+        camera: Camera {
+            position: Vec3::new(0.0, 0.0, 2.6),
+            ..Default::default()
+        },
+        options,
+    }
+}
+
+/// The GGX material BTF frame times are divided by.
+pub fn reference_pbr() -> Material {
+    Material::Pbr {
+        base_color: Vec3::new(0.6, 0.1, 0.05),
+        metallic: 0.0,
+        roughness: 0.4,
+    }
+}
+
+/// An offscreen display-format target to time frames on.
+pub struct FrameTimer {
+    _texture: wgpu::Texture,
+    view: wgpu::TextureView,
+    width: u32,
+    height: u32,
+}
+
+impl FrameTimer {
+    /// A `width x height` target on `renderer`'s device; GPU timestamps are switched on when the
+    /// adapter has them.
+    pub fn new(renderer: &mut Renderer, width: u32, height: u32) -> FrameTimer {
+        renderer.measure_gpu_time = renderer.context().timestamps;
+        let texture = renderer
+            .context()
+            .device
+            .create_texture(&wgpu::TextureDescriptor {
+                label: Some("frame timer target"),
+                size: wgpu::Extent3d {
+                    width,
+                    height,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: DISPLAY_FORMAT,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+                view_formats: &[],
+            });
+        let view = texture.create_view(&Default::default());
+        FrameTimer {
+            _texture: texture,
+            view,
+            width,
+            height,
+        }
+    }
+
+    /// What the times measure: "GPU timestamps" or "CPU wall time" (submit and wait; on a
+    /// software adapter the GPU is the CPU).
+    pub fn clock(renderer: &Renderer) -> &'static str {
+        if renderer.context().timestamps {
+            "GPU timestamps"
+        } else {
+            "CPU wall time"
+        }
+    }
+
+    /// The median of `frames` frame times of `scene`, ms, after every slice it needs is resident
+    /// and one warm-up frame.
+    pub fn median_ms(
+        &self,
+        renderer: &mut Renderer,
+        scene: &Scene,
+        frames: usize,
+    ) -> Result<f64, RenderError> {
+        let target = RenderTarget {
+            view: &self.view,
+            format: DISPLAY_FORMAT,
+            width: self.width,
+            height: self.height,
+        };
+        renderer.prepare(scene, true);
+        let mut times = Vec::with_capacity(frames + 1);
+        for _ in 0..frames.max(1) + 1 {
+            let start = Instant::now();
+            let stats = renderer.render(scene, &target, OutputMode::Display)?;
+            renderer.context().wait()?;
+            times.push(stats.gpu_ms.unwrap_or(start.elapsed().as_secs_f64() * 1e3));
+        }
+        times.remove(0);
+        times.sort_by(f64::total_cmp);
+        Ok(times[times.len() / 2])
+    }
+}
