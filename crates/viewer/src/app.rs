@@ -329,8 +329,13 @@ impl ViewerApp {
         Some(texture)
     }
 
+    /// A folder or a `.btf` file is a material, anything else a mesh.
     fn open_path(&mut self, path: PathBuf) {
-        if path.is_dir() {
+        if path.is_dir()
+            || path
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("btf"))
+        {
             self.set_material(MaterialChoice::Path(path));
         } else {
             self.set_scene(DemoScene::Custom(path));
