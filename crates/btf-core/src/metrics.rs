@@ -83,9 +83,19 @@ fn blur(values: &[f64], w: usize, h: usize) -> Vec<f64> {
 
 /// Mean SSIM of the luminance against `reference`, in `[-1, 1]` (1 for identical images).
 /// Images smaller than the window (11 x 11) give 1 when identical and are compared without
-/// cropping otherwise.
+/// cropping otherwise; an empty image gives 1, images of different shapes (or with fewer pixels
+/// than their size says) give 0.
 pub fn ssim(reference: ImageRef, test: ImageRef) -> f64 {
     let (w, h) = (reference.width, reference.height);
+    if (w, h) != (test.width, test.height)
+        || reference.pixels.len() < w * h
+        || test.pixels.len() < w * h
+    {
+        return 0.0;
+    }
+    if w == 0 || h == 0 {
+        return 1.0;
+    }
     let x: Vec<f64> = reference.pixels.iter().map(luminance).collect();
     let y: Vec<f64> = test.pixels.iter().map(luminance).collect();
     let product = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| p * q).collect::<Vec<f64>>();
@@ -154,6 +164,27 @@ mod tests {
             .flat_map(|i| (0..w).map(move |j| (i, j)))
             .map(|(i, j)| [f(i, j) as f32; 3])
             .collect()
+    }
+
+    #[test]
+    fn degenerate_shapes_do_not_panic() {
+        let px = grey(3, 2, |_, _| 0.5);
+        fn img(width: usize, height: usize, pixels: &[[f32; 3]]) -> ImageRef<'_> {
+            ImageRef {
+                width,
+                height,
+                pixels,
+            }
+        }
+        assert_eq!(ssim(img(0, 0, &[]), img(0, 0, &[])), 1.0);
+        assert_eq!(ssim(img(3, 2, &px), img(2, 3, &px)), 0.0);
+        assert_eq!(ssim(img(4, 4, &px), img(4, 4, &px)), 0.0);
+        assert_eq!(ssim(img(3, 2, &px), img(3, 2, &px)), 1.0);
+        assert_eq!(psnr_db(img(0, 0, &[]), img(0, 0, &[])), 120.0);
+        assert_eq!(
+            delta_e2000_stats(img(0, 0, &[]), img(0, 0, &[])),
+            (0.0, 0.0)
+        );
     }
 
     #[test]

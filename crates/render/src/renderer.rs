@@ -153,6 +153,28 @@ fn storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     }
 }
 
+fn texture_array_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Float { filterable: true },
+            view_dimension: wgpu::TextureViewDimension::D2Array,
+            multisampled: false,
+        },
+        count: None,
+    }
+}
+
+fn sampler_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+        count: None,
+    }
+}
+
 fn tone_map_code(t: ToneMap) -> u32 {
     match t {
         ToneMap::None => 0,
@@ -171,16 +193,6 @@ impl Renderer {
     pub fn new(ctx: GpuContext) -> Renderer {
         let device = &ctx.device;
         let vf = wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT;
-        let slices_entry = wgpu::BindGroupLayoutEntry {
-            binding: 0,
-            visibility: wgpu::ShaderStages::FRAGMENT,
-            ty: wgpu::BindingType::Texture {
-                sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                view_dimension: wgpu::TextureViewDimension::D2Array,
-                multisampled: false,
-            },
-            count: None,
-        };
         let layouts = BindGroupLayouts {
             frame: device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("frame"),
@@ -197,44 +209,15 @@ impl Renderer {
                     storage_entry(1),
                     storage_entry(2),
                     // btf_gpu::MAX_ARRAYS texture arrays at bindings 3..=10, then the sampler.
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 3,
-                        ..slices_entry
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 4,
-                        ..slices_entry
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 5,
-                        ..slices_entry
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 6,
-                        ..slices_entry
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 7,
-                        ..slices_entry
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 8,
-                        ..slices_entry
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 9,
-                        ..slices_entry
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 10,
-                        ..slices_entry
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 11,
-                        visibility: wgpu::ShaderStages::FRAGMENT,
-                        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                        count: None,
-                    },
+                    texture_array_entry(3),
+                    texture_array_entry(4),
+                    texture_array_entry(5),
+                    texture_array_entry(6),
+                    texture_array_entry(7),
+                    texture_array_entry(8),
+                    texture_array_entry(9),
+                    texture_array_entry(10),
+                    sampler_entry(11),
                 ],
             }),
             factored: device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -243,16 +226,8 @@ impl Renderer {
                     uniform_entry(0, wgpu::ShaderStages::FRAGMENT),
                     storage_entry(1),
                     storage_entry(2),
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 3,
-                        ..slices_entry
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 4,
-                        visibility: wgpu::ShaderStages::FRAGMENT,
-                        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                        count: None,
-                    },
+                    texture_array_entry(3),
+                    sampler_entry(4),
                 ],
             }),
             uniform_material: device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
