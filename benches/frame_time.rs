@@ -1,84 +1,164 @@
-//! Benchmark (not a test): frame time at 1280x720 of each BTF sampling mode against the GGX PBR
-//! shader, same mesh, camera and adapter, in one run; factorised fabric (all 81 light slices
+//! Benchmark (not a test): frame time of each BTF sampling mode against the GGX PBR shader, same
+//! mesh, camera and adapter, in one run: fabric at 128 x 128 on UTIA 81 x 81 in every mode, on
+//! the dense 32 x 16 grid in the two extreme modes, factorised fabric (all 81 light slices
 //! resident) at ranks 8, 16 and 32; and the resident BTF bytes of each demo scene.
-//! `cargo bench --bench frame_time` (`BTF_BENCH_FRAMES` frames per row, default 30;
-//! `BTF_BENCH_ROWS=images|factored` runs only those rows after the PBR one).
 //!
+//! `cargo bench --bench frame_time`. `BTF_BENCH_FRAMES` frames per row (default 30),
+//! `BTF_BENCH_ROWS=images|dense|factored` runs only those rows, `BTF_BENCH_SIZE=1920x1080`
+//! changes the frame (default 1280x720).
+//!
+//! Every row is timed interleaved with the GGX shader (one frame of each in turn); `ms` is the
+//! fastest frame and `x PBR` the ratio of the two fastest: a shared machine speeds up and slows
+//! down, both sides of a ratio must see the same machine, and other work only ever adds time
+//! (see `FrameTimer::interleaved_ms`). The `GGX PBR` row is the median of the rows' GGX times.
 //! GPU time comes from timestamp queries when the adapter has them; otherwise it is the wall
 //! time of submitting the frame and waiting for it (on lavapipe the GPU is the CPU).
 
 use btf_core::AngularMode;
-use btf_core::synth::MaterialKind;
+use btf_core::layout::{LayoutSpec, UniformGrid};
+use btf_core::synth::{MaterialKind, SynthSource};
 use render::demo::{DemoScene, builtin_material, scene};
 use render::timing::{FrameTimer, reference_pbr, sphere_scene};
-use render::{Material, RenderOptions, Renderer, Spatial};
+use render::{BtfMaterial, Material, RenderOptions, Renderer, Spatial};
 use std::sync::Arc;
 
-const WIDTH: u32 = 1280;
-const HEIGHT: u32 = 720;
+struct Bench {
+    renderer: Renderer,
+    timer: FrameTimer,
+    frames: usize,
+    pbr: Vec<f64>,
+}
+
+impl Bench {
+    /// Times `material` on the sphere under `options` against the GGX shader and prints a row.
+    fn row(&mut self, label: &str, material: Material, options: RenderOptions) {
+        let scene = sphere_scene(material, options);
+        let reference = sphere_scene(reference_pbr(), options);
+        let (ms, pbr_ms) = self
+            .timer
+            .interleaved_ms(&mut self.renderer, &scene, &reference, self.frames)
+            .expect("frame");
+        self.pbr.push(pbr_ms);
+        println!(
+            "| {label} | {:?} | {:?} | {:?} | {ms:.2} | {:.2} |",
+            options.view_mode,
+            options.light_mode,
+            options.spatial,
+            ms / pbr_ms
+        );
+    }
+}
+
+fn options(view_mode: AngularMode, light_mode: AngularMode, spatial: Spatial) -> RenderOptions {
+    RenderOptions {
+        view_mode,
+        light_mode,
+        spatial,
+        ..Default::default()
+    }
+}
 
 fn main() {
     let frames: usize = std::env::var("BTF_BENCH_FRAMES")
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(30);
+    let (width, height) = std::env::var("BTF_BENCH_SIZE")
+        .ok()
+        .and_then(|s| {
+            let (w, h) = s.split_once('x')?;
+            Some((w.parse().ok()?, h.parse().ok()?))
+        })
+        .unwrap_or((1280u32, 720u32));
+    let rows = std::env::var("BTF_BENCH_ROWS").unwrap_or_default();
     let mut renderer = Renderer::headless()
         .expect("a GPU adapter (lavapipe: apt-get install mesa-vulkan-drivers)");
-    let timer = FrameTimer::new(&mut renderer, WIDTH, HEIGHT);
-    let pbr_scene = sphere_scene(reference_pbr(), RenderOptions::default());
-    let pbr_ms = timer
-        .median_ms(&mut renderer, &pbr_scene, frames)
-        .expect("frame");
+    let timer = FrameTimer::new(&mut renderer, width, height);
     println!(
-        "frame time at {WIDTH}x{HEIGHT}, {} ({}), median of {frames} frames, sphere covering the frame",
+        "frame time at {width}x{height}, {} ({}), fastest of {frames} frames per row, interleaved \
+         with the GGX shader's, sphere covering the frame",
         renderer.context().describe(),
         FrameTimer::clock(&renderer)
     );
     println!("| material | view | light | spatial | ms | x PBR |");
     println!("|---|---|---|---|---:|---:|");
-    println!("| GGX PBR | - | - | - | {pbr_ms:.2} | 1.00 |");
-    let rows = std::env::var("BTF_BENCH_ROWS").unwrap_or_default();
-    if rows != "factored" {
-        image_rows(&mut renderer, &timer, frames, pbr_ms);
+    let mut bench = Bench {
+        renderer,
+        timer,
+        frames,
+        pbr: Vec::new(),
+    };
+    let all = rows.is_empty();
+    if all || rows == "images" {
+        image_rows(&mut bench);
     }
-    if rows != "images" {
-        factored_rows(&mut renderer, &timer, frames, pbr_ms);
+    if all || rows == "dense" || rows == "images" {
+        dense_rows(&mut bench);
     }
-    if rows.is_empty() {
-        residency_rows(&mut renderer);
+    if all || rows == "factored" {
+        factored_rows(&mut bench);
+    }
+    let mut pbr = bench.pbr.clone();
+    pbr.sort_by(f64::total_cmp);
+    if let Some(m) = pbr.get(pbr.len() / 2) {
+        println!("| GGX PBR | - | - | - | {m:.2} | 1.00 |");
+    }
+    if all {
+        residency_rows(&mut bench.renderer);
     }
 }
 
-fn image_rows(renderer: &mut Renderer, timer: &FrameTimer, frames: usize, pbr_ms: f64) {
+fn image_rows(bench: &mut Bench) {
     let fabric = builtin_material(MaterialKind::Fabric, 128).expect("built-in");
     for spatial in [Spatial::Nearest, Spatial::Bilinear, Spatial::Trilinear] {
-        for (view_mode, light_mode) in [
+        for (view, light) in [
             (AngularMode::Nearest, AngularMode::Nearest),
             (AngularMode::Interpolated, AngularMode::Nearest),
             (AngularMode::Nearest, AngularMode::Interpolated),
             (AngularMode::Interpolated, AngularMode::Interpolated),
         ] {
-            let options = RenderOptions {
-                view_mode,
-                light_mode,
-                spatial,
-                ..Default::default()
-            };
-            let scene = sphere_scene(Material::Btf(fabric.clone()), options);
-            let ms = timer.median_ms(renderer, &scene, frames).expect("frame");
-            println!(
-                "| BTF fabric 128 | {view_mode:?} | {light_mode:?} | {spatial:?} | {ms:.2} | {:.2} |",
-                ms / pbr_ms
+            bench.row(
+                "BTF fabric 128",
+                Material::Btf(fabric.clone()),
+                options(view, light, spatial),
             );
         }
     }
 }
 
+/// The 512-direction grid of the trade study: the lookup's cost must not grow with the layout.
+fn dense_rows(bench: &mut Bench) {
+    let grid = LayoutSpec::Uniform(UniformGrid {
+        azimuth_steps: 32,
+        polar_steps: 16,
+        max_polar_deg: 90.0,
+    });
+    let source = SynthSource::new(
+        MaterialKind::Fabric,
+        1,
+        grid.clone(),
+        grid,
+        128,
+        btf_core::Encoding::Srgb8,
+    )
+    .expect("synthetic fabric");
+    let material = BtfMaterial::new("fabric 32x16", Arc::new(source), 2.0);
+    for (mode, spatial) in [
+        (AngularMode::Nearest, Spatial::Nearest),
+        (AngularMode::Interpolated, Spatial::Bilinear),
+    ] {
+        bench.row(
+            "BTF fabric 128, 32 x 16 grid",
+            Material::Btf(material.clone()),
+            options(mode, mode, spatial),
+        );
+    }
+}
+
 /// Fabric at 128 x 128 on UTIA 81 x 81, captured whole and factorised: every light resident.
-fn factored_rows(renderer: &mut Renderer, timer: &FrameTimer, frames: usize, pbr_ms: f64) {
+fn factored_rows(bench: &mut Bench) {
     use btf_core::factor::{CompressOptions, compress};
-    use btf_core::layout::LayoutSpec;
-    use btf_core::synth::{SynthSource, capture};
+    use btf_core::synth::capture;
     let source = SynthSource::new(
         MaterialKind::Fabric,
         1,
@@ -91,32 +171,35 @@ fn factored_rows(renderer: &mut Renderer, timer: &FrameTimer, frames: usize, pbr
     let all: Vec<u32> = (0..81).collect();
     let btf = capture(&source, &all).expect("capture");
     for rank in [8, 16, 32] {
-        let options = CompressOptions {
+        let compress_options = CompressOptions {
             rank,
             ..CompressOptions::default()
         };
-        let factors = Arc::new(compress(&btf, &options, &|| {}).expect("compress"));
+        let factors = Arc::new(compress(&btf, &compress_options, &|| {}).expect("compress"));
         let material = render::FactoredMaterial::new(format!("fabric k{rank}"), factors, 2.0);
-        for (view_mode, light_mode, spatial) in [
-            (AngularMode::Nearest, AngularMode::Nearest, Spatial::Nearest),
-            (
-                AngularMode::Interpolated,
-                AngularMode::Interpolated,
-                Spatial::Bilinear,
+        // Upload first, so that the label can say how much it takes.
+        bench.renderer.prepare(
+            &sphere_scene(
+                Material::Factored(material.clone()),
+                RenderOptions::default(),
             ),
+            true,
+        );
+        let mib = bench
+            .renderer
+            .factored_bytes(material.id())
+            .expect("uploaded") as f64
+            / 1048576.0;
+        let label =
+            format!("factorised fabric 128, rank {rank}, 81/81 lights resident ({mib:.1} MiB)");
+        for (mode, spatial) in [
+            (AngularMode::Nearest, Spatial::Nearest),
+            (AngularMode::Interpolated, Spatial::Bilinear),
         ] {
-            let options = RenderOptions {
-                view_mode,
-                light_mode,
-                spatial,
-                ..Default::default()
-            };
-            let scene = sphere_scene(Material::Factored(material.clone()), options);
-            let ms = timer.median_ms(renderer, &scene, frames).expect("frame");
-            let mib = renderer.factored_bytes(material.id()).expect("uploaded") as f64 / 1048576.0;
-            println!(
-                "| factorised fabric 128, rank {rank}, 81/81 lights resident ({mib:.1} MiB) | {view_mode:?} | {light_mode:?} | {spatial:?} | {ms:.2} | {:.2} |",
-                ms / pbr_ms
+            bench.row(
+                &label,
+                Material::Factored(material.clone()),
+                options(mode, mode, spatial),
             );
         }
     }
@@ -125,7 +208,8 @@ fn factored_rows(renderer: &mut Renderer, timer: &FrameTimer, frames: usize, pbr
 fn residency_rows(renderer: &mut Renderer) {
     println!();
     println!(
-        "resident BTF bytes per demo scene (fabric, UTIA 81 x 81, 128 x 128, RGBA8 with mips on the GPU):"
+        "resident BTF bytes per demo scene (fabric, UTIA 81 x 81, 128 x 128, RGBA8 atlases with \
+         gutters and mips on the GPU, default budget):"
     );
     println!("| scene | slices resident | resident MiB | full material MiB | share |");
     println!("|---|---:|---:|---:|---:|");
@@ -140,9 +224,10 @@ fn residency_rows(renderer: &mut Renderer) {
         let r = renderer.residency(material.id()).expect("seen");
         let mib = |b: u64| b as f64 / 1048576.0;
         println!(
-            "| {} | {} of 81 | {:.1} | {:.1} | {:.1} % |",
+            "| {} | {} of 81 ({} needed) | {:.1} | {:.1} | {:.1} % |",
             which.name(),
             r.resident_lights.len(),
+            r.resident_lights.len() + r.over_budget,
             mib(r.resident_bytes),
             mib(r.full_bytes),
             100.0 * r.resident_bytes as f64 / r.full_bytes as f64

@@ -1,160 +1,121 @@
-// The GPU twin of btf-core's reference sampler for image materials: the angular weights of
-// angular.wgsl on the light and view axes, the horizon policies, and the blend of up to 4 x 4
-// images from the resident light slices.
+// The GPU twin of btf-core's sampler for image materials: the taps of both axes from the lookup
+// maps (angular.wgsl), the streaming rule over the resident light slices (sampler::with_stand_in),
+// and the blend of up to 4 x 4 images. Each resident light slice is one layer of `slices`: its
+// view images are the cells of an atlas with gutters (atlas::SliceAtlas), so bilinear and
+// trilinear filtering never bleed between images.
 // Keep in sync with btf-core: sampler.rs, atlas.rs, and with crates/render/src/gpu_data.rs
-// (BtfParams) and btf_gpu.rs (slots).
+// (BtfParams, SlotTable, the codes) and btf_gpu.rs.
 #include "angular.wgsl"
 
+// Slot table entries (16 bits per light slice).
+const SLOT_RESIDENT: u32 = 0x8000u;
+const SLOT_INDEX: u32 = 0x7fffu;
+const SLOT_NONE: u32 = 0x7fffu;
+
 struct BtfParams {
-    light: LayoutInfo,
-    view: LayoutInfo,
-    views_per_slot: u32,
-    light_mode: u32,
-    view_mode: u32,
-    spatial: u32,
-    light_horizon: u32,
-    view_horizon: u32,
+    // 1 / the atlas texture's size at level 0, texels.
+    inv_atlas_size: vec2<f32>,
+    // Mesh uv times this is BTF uv (tiling).
     uv_scale: f32,
-    slots_per_array: u32,
+    // Trilinear lookups clamp their level of detail to this (the atlas's last level).
+    max_lod: f32,
+    map_resolution: u32,
+    atlas_columns: u32,
+    // 1 / atlas_columns (the cell row comes from a float multiply: an integer division is eight
+    // scalar divisions per vector on a CPU rasteriser).
+    inv_atlas_columns: f32,
+    image_width: u32,
+    image_height: u32,
+    cell_width: u32,
+    cell_height: u32,
+    gutter: u32,
+}
+
+// Per light slice, 16 bits, two to a u32: SLOT_RESIDENT | its layer in `slices`, or the layer of
+// the resident slice standing in for it without SLOT_RESIDENT, or SLOT_NONE.
+struct SlotTable {
+    entries: array<vec4<u32>, 1024>,
 }
 
 @group(2) @binding(0) var<uniform> btf: BtfParams;
-// Both layouts' tables, packed as 32-bit words (floats bit-cast):
-// directions: (x, y, z, canonical index); triangles: (v0, v1, v2, -) then the three dual rows;
-// cells: cell_start[LOCATE_GRID_SIZE² + 1] then the cell triangle lists, 4 words a vec4;
-// hull edges: (v0, v1, -, -) then the two end vectors; walk seeds and covering triangles: one
-// word per grid cell; neighbours: start[count + 1] then the lists, as words.
-@group(2) @binding(1) var<storage, read> tables: array<vec4<u32>>;
-// Slot of each light slice, -1 when not resident. Slot s lives in texture array
-// s / slots_per_array, layers (s % slots_per_array) * views_per_slot + view.
-@group(2) @binding(2) var<storage, read> slot_of_light: array<i32>;
-// Several arrays, since one holds at most max_texture_array_layers (2048 in WebGPU) images.
-@group(2) @binding(3) var slices0: texture_2d_array<f32>;
-@group(2) @binding(4) var slices1: texture_2d_array<f32>;
-@group(2) @binding(5) var slices2: texture_2d_array<f32>;
-@group(2) @binding(6) var slices3: texture_2d_array<f32>;
-@group(2) @binding(7) var slices4: texture_2d_array<f32>;
-@group(2) @binding(8) var slices5: texture_2d_array<f32>;
-@group(2) @binding(9) var slices6: texture_2d_array<f32>;
-@group(2) @binding(10) var slices7: texture_2d_array<f32>;
-@group(2) @binding(11) var slice_sampler: sampler;
+@group(2) @binding(1) var<uniform> slot_table: SlotTable;
+@group(2) @binding(2) var lookup_maps: texture_2d_array<u32>;
+@group(2) @binding(3) var slices: texture_2d_array<f32>;
+@group(2) @binding(4) var slice_sampler: sampler;
+
+fn slot_entry(light: u32) -> u32 {
+    let word = slot_table.entries[light / 8u][(light / 2u) % 4u];
+    return (word >> ((light % 2u) * 16u)) & 0xffffu;
+}
 
 // Mip level for trilinear filtering from the uv derivatives (in BTF image texels).
 fn mip_lod(uv: vec2<f32>) -> f32 {
-    let s = uv * btf.uv_scale * vec2<f32>(textureDimensions(slices0));
+    let s = uv * btf.uv_scale * vec2<f32>(f32(btf.image_width), f32(btf.image_height));
     let dx = dpdx(s);
     let dy = dpdy(s);
     let rho = max(dot(dx, dx), dot(dy, dy));
     return max(0.5 * log2(max(rho, 1e-20)), 0.0);
 }
 
-// One texel (exact address) of image `layer` of texture array `array`.
-fn load_image(array: u32, texel: vec2<i32>, layer: u32) -> vec3<f32> {
-    switch array {
-        case 0u: { return textureLoad(slices0, texel, layer, 0).rgb; }
-        case 1u: { return textureLoad(slices1, texel, layer, 0).rgb; }
-        case 2u: { return textureLoad(slices2, texel, layer, 0).rgb; }
-        case 3u: { return textureLoad(slices3, texel, layer, 0).rgb; }
-        case 4u: { return textureLoad(slices4, texel, layer, 0).rgb; }
-        case 5u: { return textureLoad(slices5, texel, layer, 0).rgb; }
-        case 6u: { return textureLoad(slices6, texel, layer, 0).rgb; }
-        default: { return textureLoad(slices7, texel, layer, 0).rgb; }
-    }
-}
-
-// A filtered lookup (the sampler decides bilinear or trilinear) in image `layer` of `array`.
-fn sample_image(array: u32, tex: vec2<f32>, layer: u32, level: f32) -> vec3<f32> {
-    switch array {
-        case 0u: { return textureSampleLevel(slices0, slice_sampler, tex, layer, level).rgb; }
-        case 1u: { return textureSampleLevel(slices1, slice_sampler, tex, layer, level).rgb; }
-        case 2u: { return textureSampleLevel(slices2, slice_sampler, tex, layer, level).rgb; }
-        case 3u: { return textureSampleLevel(slices3, slice_sampler, tex, layer, level).rgb; }
-        case 4u: { return textureSampleLevel(slices4, slice_sampler, tex, layer, level).rgb; }
-        case 5u: { return textureSampleLevel(slices5, slice_sampler, tex, layer, level).rgb; }
-        case 6u: { return textureSampleLevel(slices6, slice_sampler, tex, layer, level).rgb; }
-        default: { return textureSampleLevel(slices7, slice_sampler, tex, layer, level).rgb; }
-    }
-}
-
-// btf_core::sampler::nearest_resident: the nearest light direction whose slice is resident.
-fn nearest_resident(info: LayoutInfo, dir: vec3<f32>) -> i32 {
-    let p = clamp_to_hemisphere(dir);
-    var best = -1;
-    var best_cos = -3.0e38;
-    for (var i = 0u; i < info.count; i++) {
-        let c = dot(table_vec3(info.directions_offset + i), p);
-        if slot_of_light[i] >= 0 && (best < 0 || c > best_cos) {
-            best = i32(i);
-            best_cos = c;
-        }
-    }
-    return best;
-}
-
-// btf_core::sampler::sample_available: the BTF's linear RGB at `uv` for tangent-frame light and
-// view directions, blending only resident light slices (weights renormalised over them; when none
-// of the chosen ones is resident, the nearest resident slice stands in).
+// btf_core::sampler::available_weights, then blend: the BTF's linear RGB at `uv_mesh` for
+// tangent-frame light and view directions, blending the resident light slices (weights
+// renormalised over them; when none of the chosen ones is resident, the stand-in of the heaviest).
+// Loops run over the taps with weight, so the work follows the taps, not the layout; in nearest
+// modes their count is the constant 1, which lets the compiler unroll them.
 fn sample_btf(uv_mesh: vec2<f32>, lod: f32, light: vec3<f32>, view: vec3<f32>) -> vec3<f32> {
-    if !(light.z > 0.0) {
+    let lt = lookup(light, MAP_LAYER_LIGHT + LIGHT_MODE, LIGHT_MODE, btf.map_resolution);
+    let vt = lookup(view, MAP_LAYER_VIEW + VIEW_MODE, VIEW_MODE, btf.map_resolution);
+    let scale = horizon_scale(light, lt, vt);
+    let light_taps = select(lt.count, 1u, LIGHT_MODE == MODE_NEAREST);
+    let view_taps = select(vt.count, 1u, VIEW_MODE == MODE_NEAREST);
+    // Each light tap's layer (its own, or its stand-in's); the weights of taps that are not
+    // resident are dropped. (Written per component, not compacted: fixed indices stay in
+    // registers.)
+    var layers = vec4<u32>(0u);
+    var weights = vec4<f32>(0.0);
+    for (var i = 0u; i < select(4u, 1u, LIGHT_MODE == MODE_NEAREST); i++) {
+        let e = slot_entry(lt.index[i]);
+        layers[i] = e & SLOT_INDEX;
+        weights[i] = select(0.0, lt.weight[i], (e & SLOT_RESIDENT) != 0u);
+    }
+    var resident = weights.x + weights.y + weights.z + weights.w;
+    if resident == 0.0 {
+        // None resident: the heaviest tap's stand-in takes all the light weight.
+        weights = vec4<f32>(select(0.0, 1.0, layers.x != SLOT_NONE), 0.0, 0.0, 0.0);
+        resident = weights.x;
+    }
+    if resident == 0.0 || scale == 0.0 {
         return vec3<f32>(0.0);
     }
-    var scale = 1.0;
-    if btf.light_horizon == HORIZON_FADE {
-        scale *= horizon_fade(btf.light, light);
-    }
-    if btf.view_horizon == HORIZON_FADE {
-        scale *= horizon_fade(btf.view, view);
-    }
-    if scale == 0.0 {
-        return vec3<f32>(0.0);
-    }
-    var lw = axis_weights(btf.light, light, btf.light_mode);
-    var any_resident = false;
-    for (var i = 0u; i < lw.len; i++) {
-        any_resident = any_resident || slot_of_light[lw.index[i]] >= 0;
-    }
-    if !any_resident {
-        let stand_in = nearest_resident(btf.light, light);
-        if stand_in >= 0 {
-            lw = single(u32(stand_in));
-        }
-    }
-    let vw = axis_weights(btf.view, view, btf.view_mode);
     let uv = uv_mesh * btf.uv_scale;
-    // BTF uv has its origin at the bottom-left; textures at the top-left.
-    let tex = vec2<f32>(wrap_unit(uv.x), 1.0 - wrap_unit(uv.y));
-    var level = 0.0;
-    if btf.spatial == SPATIAL_TRILINEAR {
-        level = lod;
-    }
+    // BTF uv has its origin at the bottom-left, textures at the top-left.
+    let wrapped = vec2<f32>(wrap_unit(uv.x), wrap_unit(uv.y));
+    let size = vec2<f32>(f32(btf.image_width), f32(btf.image_height));
+    let in_image = vec2<f32>(wrapped.x, 1.0 - wrapped.y) * size;
     // Nearest texels are addressed exactly (btf-core atlas::nearest_texel), not through the
     // sampler's fixed-point coordinates, so both sides pick the same texel.
-    let size = textureDimensions(slices0);
-    let column = min(u32(wrap_unit(uv.x) * f32(size.x)), size.x - 1u);
-    let row_from_bottom = min(u32(wrap_unit(uv.y) * f32(size.y)), size.y - 1u);
-    let texel = vec2<i32>(i32(column), i32(size.y - 1u - row_from_bottom));
+    let column = min(u32(wrapped.x * size.x), btf.image_width - 1u);
+    let row_from_bottom = min(u32(wrapped.y * size.y), btf.image_height - 1u);
+    let texel = vec2<u32>(column, btf.image_height - 1u - row_from_bottom);
+    let level = min(lod, btf.max_lod);
     var acc = vec3<f32>(0.0);
-    var resident = 0.0;
-    for (var i = 0u; i < lw.len; i++) {
-        let slot = slot_of_light[lw.index[i]];
-        if slot < 0 {
-            continue;
-        }
-        resident += lw.weight[i];
-        for (var j = 0u; j < vw.len; j++) {
-            let array = u32(slot) / btf.slots_per_array;
-            let layer = (u32(slot) % btf.slots_per_array) * btf.views_per_slot + vw.index[j];
+    for (var j = 0u; j < view_taps; j++) {
+        let v = vt.index[j];
+        let row = u32((f32(v) + 0.5) * btf.inv_atlas_columns);
+        let cell = vec2<u32>(v - row * btf.atlas_columns, row);
+        let origin = cell * vec2<u32>(btf.cell_width, btf.cell_height) + vec2<u32>(btf.gutter);
+        let coord = (vec2<f32>(origin) + in_image) * btf.inv_atlas_size;
+        for (var i = 0u; i < light_taps; i++) {
             var value: vec3<f32>;
-            if btf.spatial == SPATIAL_NEAREST {
-                value = load_image(array, texel, layer);
+            if SPATIAL == SPATIAL_NEAREST {
+                value = textureLoad(slices, origin + texel, layers[i], 0).rgb;
+            } else if SPATIAL == SPATIAL_BILINEAR {
+                value = textureSampleLevel(slices, slice_sampler, coord, layers[i], 0.0).rgb;
             } else {
-                value = sample_image(array, tex, layer, level);
+                value = textureSampleLevel(slices, slice_sampler, coord, layers[i], level).rgb;
             }
-            acc += lw.weight[i] * vw.weight[j] * value;
+            acc += (weights[i] * vt.weight[j]) * value;
         }
-    }
-    if resident <= 0.0 {
-        return vec3<f32>(0.0);
     }
     return acc * (scale / resident);
 }

@@ -1,7 +1,8 @@
 // Shared by every pipeline: frame and light uniforms, the vertex stage, tangent frames, tone
-// mapping and the sRGB encoding.
-// Keep in sync with crates/render/src/gpu_data.rs (structs), btf-core frame.rs (tangent frame)
-// and btf-core tonemap.rs (curves).
+// mapping and the sRGB encoding, and the fragment entry points of the programs that define
+// `fn shade(in: VertexOut) -> Shaded`.
+// Keep in sync with crates/render/src/gpu_data.rs (structs, codes, bindings), btf-core frame.rs
+// (tangent frame) and btf-core tonemap.rs (curves).
 
 const PI: f32 = 3.14159265358979;
 const TAU: f32 = 6.28318530717959;
@@ -13,6 +14,14 @@ const OUTPUT_UV_LOD: u32 = 2u;    // (u, v, mip lod, 1) in BTF texture space
 const OUTPUT_LIGHT0: u32 = 3u;    // first light's direction in the tangent frame
 const OUTPUT_VIEW: u32 = 4u;      // view direction in the tangent frame
 
+const TONE_NONE: u32 = 0u;
+const TONE_HEJL: u32 = 1u;
+const TONE_ACES: u32 = 2u;
+
+// What fs_main writes and how it tone-maps: pipeline-overridable, so only one path is compiled.
+override OUTPUT: u32 = OUTPUT_DISPLAY;
+override TONE_MAP: u32 = TONE_NONE;
+
 const LIGHT_DIRECTIONAL: u32 = 0u;
 const LIGHT_POINT: u32 = 1u;
 const LIGHT_SPOT: u32 = 2u;
@@ -23,9 +32,9 @@ struct Frame {
     // Origin of the thesis's "simple view vector" (scene origin); w = 1 when it is on.
     simple_view_origin: vec4<f32>,
     exposure: f32,
-    tone_map: u32,
-    output_mode: u32,
     light_count: u32,
+    _pad0: u32,
+    _pad1: u32,
 }
 
 struct Light {
@@ -35,8 +44,11 @@ struct Light {
     spot_direction: vec4<f32>,
     // Linear RGB times intensity.
     radiance: vec4<f32>,
-    // x = kind, y = cos(inner angle), z = cos(outer angle).
-    params: vec4<f32>,
+    // LIGHT_*.
+    kind: u32,
+    cos_inner: f32,
+    cos_outer: f32,
+    _pad: u32,
 }
 
 struct Lights {
@@ -144,8 +156,7 @@ struct Incoming {
 
 fn incoming(light: Light, p: vec3<f32>) -> Incoming {
     var i: Incoming;
-    let kind = u32(light.params.x + 0.5);
-    if kind == LIGHT_DIRECTIONAL {
+    if light.kind == LIGHT_DIRECTIONAL {
         i.direction = normalize(-light.position_or_direction.xyz);
         i.radiance = light.radiance.rgb;
         return i;
@@ -154,9 +165,9 @@ fn incoming(light: Light, p: vec3<f32>) -> Incoming {
     let d2 = max(dot(to_light, to_light), 1e-8);
     i.direction = to_light * inverseSqrt(d2);
     var falloff = 1.0 / d2;
-    if kind == LIGHT_SPOT {
+    if light.kind == LIGHT_SPOT {
         let c = dot(-i.direction, normalize(light.spot_direction.xyz));
-        falloff = falloff * smoothstep(light.params.z, light.params.y, c);
+        falloff = falloff * smoothstep(light.cos_outer, light.cos_inner, c);
     }
     i.radiance = light.radiance.rgb * falloff;
     return i;
@@ -221,30 +232,62 @@ fn aces_fitted(rgb: vec3<f32>) -> vec3<f32> {
     return vec3<f32>(min(sanitize(o.r), 1.0), min(sanitize(o.g), 1.0), min(sanitize(o.b), 1.0));
 }
 
-const TONE_NONE: u32 = 0u;
-const TONE_HEJL: u32 = 1u;
-const TONE_ACES: u32 = 2u;
-
 fn tone_map(rgb: vec3<f32>) -> vec3<f32> {
     let e = sanitize(frame.exposure);
     let s = vec3<f32>(sanitize(sanitize(rgb.r) * e), sanitize(sanitize(rgb.g) * e), sanitize(sanitize(rgb.b) * e));
-    if frame.tone_map == TONE_HEJL {
+    if TONE_MAP == TONE_HEJL {
         return vec3<f32>(hejl_burgess_dawson(s.r), hejl_burgess_dawson(s.g), hejl_burgess_dawson(s.b));
     }
     var m = s;
-    if frame.tone_map == TONE_ACES {
+    if TONE_MAP == TONE_ACES {
         m = aces_fitted(s);
     }
     return vec3<f32>(srgb_encode(m.r), srgb_encode(m.g), srgb_encode(m.b));
 }
 
-// The fragment output for the frame's output mode, from the shaded radiance and the debug values.
-fn finish(radiance: vec3<f32>, uv_lod: vec3<f32>, light0: vec3<f32>, view: vec3<f32>) -> vec4<f32> {
-    switch frame.output_mode {
-        case 1u: { return vec4<f32>(radiance, 1.0); }
-        case 2u: { return vec4<f32>(uv_lod, 1.0); }
-        case 3u: { return vec4<f32>(light0, 1.0); }
-        case 4u: { return vec4<f32>(view, 1.0); }
-        default: { return vec4<f32>(tone_map(radiance), 1.0); }
+// ---- fragment entry points ----
+
+// What a program's `shade` computes for a fragment: the radiance and the inputs of its lookup.
+struct Shaded {
+    radiance: vec3<f32>,
+    // (u, v, mip lod) in BTF texture space.
+    uv_lod: vec3<f32>,
+    // First light's direction in the tangent frame.
+    light0: vec3<f32>,
+    // View direction in the tangent frame.
+    view: vec3<f32>,
+}
+
+// The fragment output for OUTPUT.
+fn finish(s: Shaded) -> vec4<f32> {
+    if OUTPUT == OUTPUT_LINEAR {
+        return vec4<f32>(s.radiance, 1.0);
     }
+    if OUTPUT == OUTPUT_UV_LOD {
+        return vec4<f32>(s.uv_lod, 1.0);
+    }
+    if OUTPUT == OUTPUT_LIGHT0 {
+        return vec4<f32>(s.light0, 1.0);
+    }
+    if OUTPUT == OUTPUT_VIEW {
+        return vec4<f32>(s.view, 1.0);
+    }
+    return vec4<f32>(tone_map(s.radiance), 1.0);
+}
+
+// Every output of one fragment at once (the pixel inspector's single-pixel pass).
+struct Inspected {
+    @location(0) radiance: vec4<f32>,
+    @location(1) uv_lod: vec4<f32>,
+    @location(2) light0: vec4<f32>,
+    @location(3) view: vec4<f32>,
+}
+
+fn inspected(s: Shaded) -> Inspected {
+    return Inspected(
+        vec4<f32>(s.radiance, 1.0),
+        vec4<f32>(s.uv_lod, 1.0),
+        vec4<f32>(s.light0, 1.0),
+        vec4<f32>(s.view, 1.0),
+    );
 }

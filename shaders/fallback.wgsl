@@ -8,10 +8,23 @@ struct Fallback {
 
 @group(2) @binding(0) var<uniform> fallback: Fallback;
 
+fn shaded(in: VertexOut) -> Shaded {
+    var s: Shaded;
+    s.radiance = fallback.colour.rgb;
+    s.uv_lod = vec3<f32>(in.uv, 0.0);
+    return s;
+}
+
 @fragment
 fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
-    if frame.output_mode == OUTPUT_DISPLAY {
+    // The display output is the colour itself, not tone-mapped.
+    if OUTPUT == OUTPUT_DISPLAY {
         return fallback.colour;
     }
-    return finish(fallback.colour.rgb, vec3<f32>(in.uv, 0.0), vec3<f32>(0.0), vec3<f32>(0.0));
+    return finish(shaded(in));
+}
+
+@fragment
+fn fs_inspect(in: VertexOut) -> Inspected {
+    return inspected(shaded(in));
 }

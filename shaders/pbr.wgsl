@@ -2,7 +2,7 @@
 // masking-shadowing, Schlick Fresnel), lit like the BTF so the two compare. Shaded in the
 // tangent frame (normal = +z).
 // Keep in sync with btf-core pbr.rs.
-#include "common.wgsl"
+#include "shade_entry.wgsl"
 
 struct PbrMaterial {
     base_color: vec4<f32>,
@@ -40,20 +40,19 @@ fn ggx(l: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
     return (diffuse + specular) * PI * n_dot_l;
 }
 
-@fragment
-fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
+fn shade(in: VertexOut) -> Shaded {
     // Shaded in the tangent frame like the BTF, so the debug outputs mean the same thing.
     let f = tangent_frame(in.world_normal, in.world_tangent.xyz, in.world_tangent.w);
-    let v = to_tangent(f, view_direction(in.world_position));
-    var radiance = vec3<f32>(0.0);
-    var light0 = vec3<f32>(0.0);
+    var s: Shaded;
+    s.view = to_tangent(f, view_direction(in.world_position));
+    s.uv_lod = vec3<f32>(in.uv, 0.0);
     for (var i = 0u; i < min(frame.light_count, MAX_LIGHTS); i++) {
         let inc = incoming(lights.items[i], in.world_position);
         let l = to_tangent(f, inc.direction);
         if i == 0u {
-            light0 = l;
+            s.light0 = l;
         }
-        radiance += ggx(l, v) * inc.radiance;
+        s.radiance += ggx(l, s.view) * inc.radiance;
     }
-    return finish(radiance, vec3<f32>(in.uv, 0.0), light0, v);
+    return s;
 }

@@ -1,5 +1,6 @@
-//! GPU = CPU: the BTF shader against btf-core's reference sampler, for every sampling mode, on a
-//! plane and on a sphere.
+//! GPU = CPU: the BTF shader against btf-core's CPU twin (the same lookup maps, the streaming
+//! rule, the blend, and the slices' mips up to the atlas's last level), for every sampling mode,
+//! on a plane and on a sphere.
 //!
 //! The GPU renders the display image and, per pixel, the inputs of its BTF lookup (uv and mip
 //! level, light and view directions in the tangent frame). btf-core evaluates the same lookup
@@ -125,6 +126,8 @@ fn compare(
         }
     }
     let (btf, mips) = (&cpu.btf, &cpu.mips);
+    let maps = renderer.lookup_maps(material_id).unwrap();
+    let levels = renderer.gpu_btf(material_id).unwrap().atlas().levels as usize;
     let o = scene.options;
     let options = SampleOptions {
         view: o.view_mode,
@@ -138,12 +141,14 @@ fn compare(
         light_horizon: o.light_horizon,
     };
     agreement(renderer, scene, |uv, lod, l, v| {
-        let weights = available_weights(btf, l, v, &options);
+        let weights = available_weights(btf, &maps, l, v, &options);
         blend(&weights, |li, vi| {
             let slice = btf.slice(li)?;
             Some(if o.spatial == Spatial::Trilinear {
-                let levels: Vec<&LightSlice> =
-                    std::iter::once(slice).chain(mips[&li].iter()).collect();
+                let levels: Vec<&LightSlice> = std::iter::once(slice)
+                    .chain(mips[&li].iter())
+                    .take(levels)
+                    .collect();
                 fetch_trilinear(&levels, vi, uv, lod)
             } else {
                 fetch(slice, vi, uv, options.spatial)
@@ -312,8 +317,14 @@ fn factored_gpu_equals_cpu() {
                             common::sphere_scene(Material::Factored(material.clone()), options),
                         ),
                     ] {
+                        renderer.prepare(&scene, true);
+                        let maps = renderer.lookup_maps(material.id()).unwrap();
                         let a = agreement(&mut renderer, &scene, |uv, _, l, v| {
-                            factors.sample(uv, l, v, &sample)
+                            factors.sample_weighted(
+                                uv,
+                                &maps.weights(l, v, &sample),
+                                sample.spatial,
+                            )
                         });
                         let line = a.line(&format!(
                             "factored {space} {shape} view {view_mode:?} light {light_mode:?} {spatial:?}"

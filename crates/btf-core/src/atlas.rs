@@ -12,6 +12,7 @@
 //! - Atlas cells are filled in storage order from the **bottom-left** cell, left to right, then the
 //!   next row up (thesis Figure 5.3).
 
+use crate::material::{LightSlice, SliceData};
 use glam::Vec2;
 use serde::{Deserialize, Serialize};
 
@@ -88,18 +89,154 @@ impl AtlasGrid {
     }
 }
 
-/// Texture arrays hold one image per layer: the view images of each resident light slice in
-/// storage order, slice after slice.
+/// How the GPU stores one light slice: one texture layer holding every view image as a cell of a
+/// grid, each image inside a gutter of its own wrapped texels, so that bilinear and trilinear
+/// filtering near an image's edge read what repeat addressing reads, never a neighbour.
+///
+/// Cells are numbered by view index row-major from the **top-left** of the texture (this is the
+/// GPU's private layout, not the file atlas of [`AtlasGrid`]). The mip chain has [`levels`]
+/// levels; level `k` is every image's `k`-th mip ([`crate::mip`]) with a gutter of
+/// `gutter >> k` texels, exactly the level-0 layout scaled by `2^-k`, so one normalised texture
+/// coordinate addresses the same point of an image at every level. The gutter is
+/// `2^(levels - 1)` texels, so the last level still has one; the chain stops at
+/// [`SliceAtlas::SMALLEST_LEVEL`] texels or where a size would stop halving evenly, and trilinear
+/// lookups clamp their level of detail to it.
+///
+/// [`levels`]: SliceAtlas::levels
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct TextureArrayLayout {
-    /// Views per light slice (layers per slice).
-    pub views_per_light: u32,
+pub struct SliceAtlas {
+    /// Cells per row and rows of cells (the squarest grid holding every view).
+    pub grid: AtlasGrid,
+    /// Image width, texels.
+    pub image_width: u32,
+    /// Image height, texels.
+    pub image_height: u32,
+    /// Gutter on every side of every image at level 0, texels.
+    pub gutter: u32,
+    /// Mip levels stored (at least 1).
+    pub levels: u32,
 }
 
-impl TextureArrayLayout {
-    /// Layer of view `view` of the light slice held in slot `slot`.
-    pub fn layer(&self, slot: u32, view: u32) -> u32 {
-        slot * self.views_per_light + view
+impl SliceAtlas {
+    /// Images are not mip-mapped below this many texels per side.
+    pub const SMALLEST_LEVEL: u32 = 16;
+
+    /// The atlas of `views` images of `image_width x image_height` texels.
+    pub fn new(views: u32, image_width: u32, image_height: u32) -> SliceAtlas {
+        let (w, h) = (image_width.max(1), image_height.max(1));
+        let mut levels = 1;
+        while levels < 16 {
+            let k = levels; // the candidate next level
+            let halves_evenly = w % (1 << k) == 0 && h % (1 << k) == 0;
+            if !halves_evenly || w.min(h) >> k < Self::SMALLEST_LEVEL {
+                break;
+            }
+            levels += 1;
+        }
+        SliceAtlas {
+            grid: AtlasGrid::squarest(views.max(1)),
+            image_width: w,
+            image_height: h,
+            gutter: 1 << (levels - 1),
+            levels,
+        }
+    }
+
+    /// Width of one cell (image and gutters) at level 0.
+    pub fn cell_width(&self) -> u32 {
+        self.image_width + 2 * self.gutter
+    }
+
+    /// Height of one cell at level 0.
+    pub fn cell_height(&self) -> u32 {
+        self.image_height + 2 * self.gutter
+    }
+
+    /// Texture width at level 0.
+    pub fn width(&self) -> u32 {
+        self.grid.columns * self.cell_width()
+    }
+
+    /// Texture height at level 0.
+    pub fn height(&self) -> u32 {
+        self.grid.rows * self.cell_height()
+    }
+
+    /// Texel (column, row from the top) of the texture where view `view`'s image starts (inside
+    /// its gutter), at level 0.
+    pub fn image_origin(&self, view: u32) -> (u32, u32) {
+        let (column, row) = (view % self.grid.columns, view / self.grid.columns);
+        (
+            column * self.cell_width() + self.gutter,
+            row * self.cell_height() + self.gutter,
+        )
+    }
+
+    /// Level `level` of the layer holding one light slice, as the GPU stores it: `slice_level` is
+    /// that level's mip of the slice (images `image_width >> level` wide), and the result its
+    /// texels row-major from the top-left, RGBA: for [`crate::Encoding::Srgb8`] four bytes (the sRGB
+    /// bytes, alpha 255), for linear encodings four little-endian half floats (f32 values
+    /// saturate at ±65504, as [`crate::material::SliceData::set_linear`] stores them). Unused cells
+    /// are zero.
+    pub fn rgba_level(&self, slice_level: &LightSlice, level: u32) -> Vec<u8> {
+        use half::f16;
+        let half = |v: f32| f16::from_f32(v.clamp(-65504.0, 65504.0));
+        let halves = |texel: [f16; 4]| texel.map(|h| h.to_le_bytes());
+        match slice_level.data() {
+            SliceData::Srgb8(d) => self
+                .pack_level(slice_level, level, [0u8; 4], |o| {
+                    [d[o], d[o + 1], d[o + 2], 255]
+                })
+                .concat(),
+            SliceData::LinearF16(d) => self
+                .pack_level(slice_level, level, [[0u8; 2]; 4], |o| {
+                    halves([d[o], d[o + 1], d[o + 2], f16::ONE])
+                })
+                .into_iter()
+                .flatten()
+                .flatten()
+                .collect(),
+            SliceData::LinearF32(d) => self
+                .pack_level(slice_level, level, [[0u8; 2]; 4], |o| {
+                    halves([half(d[o]), half(d[o + 1]), half(d[o + 2]), f16::ONE])
+                })
+                .into_iter()
+                .flatten()
+                .flatten()
+                .collect(),
+        }
+    }
+
+    /// The texels of one level, each made by `texel` from the index of its source texel's red
+    /// channel in the slice's data.
+    fn pack_level<T: Copy>(
+        &self,
+        slice_level: &LightSlice,
+        level: u32,
+        empty: T,
+        texel: impl Fn(usize) -> T,
+    ) -> Vec<T> {
+        let (w, h) = (slice_level.width(), slice_level.height());
+        let g = self.gutter >> level;
+        let (cw, ch) = (w + 2 * g, h + 2 * g);
+        let (tw, th) = (self.grid.columns * cw, self.grid.rows * ch);
+        let mut out = vec![empty; tw as usize * th as usize];
+        for view in 0..slice_level.views().min(self.grid.capacity()) {
+            let (x0, y0) = (
+                (view % self.grid.columns) * cw,
+                (view / self.grid.columns) * ch,
+            );
+            for y in 0..ch {
+                // The gutter wraps: row (y - g) mod h of the image, and likewise columns.
+                let row = (y + h - g % h) % h;
+                let start = (y0 + y) as usize * tw as usize + x0 as usize;
+                for x in 0..cw {
+                    let column = (x + w - g % w) % w;
+                    out[start + x as usize] = texel(slice_level.offset(view, column, row));
+                }
+            }
+        }
+        out
     }
 }
 
@@ -207,13 +344,62 @@ mod tests {
         assert_eq!((t[0].0, t[1].0), (3, 0));
         assert!((t[0].2 - 0.5).abs() < 1e-6 && (t[1].2 - 0.5).abs() < 1e-6);
         assert_eq!(wrap_unit(-1e-9), 0.0);
-        assert_eq!(
-            TextureArrayLayout {
-                views_per_light: 81
+    }
+
+    #[test]
+    fn slice_atlases_keep_a_gutter_at_every_level() {
+        let a = SliceAtlas::new(81, 128, 128);
+        assert_eq!((a.levels, a.gutter, a.grid), (4, 8, AtlasGrid::new(9, 9)));
+        assert_eq!((a.width(), a.height()), (9 * 144, 9 * 144));
+        assert_eq!(a.image_origin(10), (144 + 8, 144 + 8));
+        for level in 0..a.levels {
+            assert!(a.gutter >> level >= 1 && (a.image_width >> level) >= 16);
+            assert_eq!(a.width() >> level, 9 * (a.cell_width() >> level));
+        }
+        assert_eq!(SliceAtlas::new(81, 16, 16).levels, 1);
+        assert_eq!(SliceAtlas::new(81, 32, 32).gutter, 2);
+        // 400 halves evenly four times (25 texels), then stops.
+        assert_eq!(SliceAtlas::new(151, 400, 400).levels, 5);
+        assert_eq!(SliceAtlas::new(3, 100, 48).levels, 2);
+        assert_eq!(SliceAtlas::new(1, 7, 5).gutter, 1);
+    }
+
+    #[test]
+    fn gutters_hold_the_wrapped_image() {
+        let mut s = LightSlice::zeroed(crate::Encoding::LinearF32, 2, 4, 3);
+        for v in 0..2 {
+            for r in 0..3 {
+                for c in 0..4 {
+                    s.set_texel(v, c, r, [v as f32, c as f32, r as f32]);
+                }
             }
-            .layer(2, 3),
-            165
+        }
+        let a = SliceAtlas::new(2, 4, 3);
+        assert_eq!(a.gutter, 1);
+        let bytes = a.rgba_level(&s, 0);
+        assert_eq!(bytes.len() as u32, a.width() * a.height() * 8);
+        let at = |x: u32, y: u32| {
+            let i = ((y * a.width() + x) * 8) as usize;
+            [0, 2, 4].map(|k| half::f16::from_le_bytes([bytes[i + k], bytes[i + k + 1]]).to_f32())
+        };
+        let (x0, y0) = a.image_origin(1);
+        assert_eq!(at(x0, y0), [1.0, 0.0, 0.0]);
+        assert_eq!(
+            at(x0 - 1, y0 - 1),
+            [1.0, 3.0, 2.0],
+            "top-left gutter wraps to the far corner"
         );
+        assert_eq!(
+            at(x0 + 4, y0 + 1),
+            [1.0, 0.0, 1.0],
+            "right gutter is the first column"
+        );
+        assert_eq!(
+            at(x0 + 2, y0 + 3),
+            [1.0, 2.0, 0.0],
+            "bottom gutter is the first row"
+        );
+        assert_eq!(a.grid, AtlasGrid::new(2, 1));
     }
 
     proptest! {

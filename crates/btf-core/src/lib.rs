@@ -2,7 +2,7 @@
 //!
 //! The pure-Rust core of the BTF renderer, with no GPU dependency, so another engine can depend
 //! on it alone: direction conventions ([`direction`]), hemisphere layouts and angular
-//! interpolation ([`layout`]), atlas indexing ([`atlas`]), tangent frames ([`frame`]), the
+//! interpolation ([`layout`]) and the lookup maps the GPU reads it from ([`angular_map`]), atlas indexing ([`atlas`]), tangent frames ([`frame`]), the
 //! reference CPU sampler every GPU path is checked against ([`sampler`]), factorised materials
 //! that keep every light resident ([`factor`]), tone mapping ([`tonemap`]), and materials in
 //! memory ([`material`]) and on disk ([`package`], [`utia_dir`], [`codec`], Bonn's [`dfmf`]).
@@ -12,6 +12,7 @@
 //! the tangent counter-clockwise seen from above); texture uv has its origin at the bottom-left
 //! of an image.
 
+pub mod angular_map;
 pub mod atlas;
 pub mod atomic;
 pub mod cache;

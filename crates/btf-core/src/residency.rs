@@ -1,15 +1,15 @@
 //! Which light slices a scene needs: "model only what a scene requires". Given points on the
 //! surfaces that use a material (position and tangent frame) and the scene's lights, the light
 //! direction in each point's frame selects light slices through the layout's weights; their union
-//! (with the summed weights as priority) is what must be resident.
+//! (with the summed weights as priority) is what must be resident. The weights are those the GPU
+//! reads, from the light axis's lookup map ([`crate::angular_map`]).
 //!
 //! A plane under one directional light has one local light direction: at most 3 slices (4 on a
 //! uniform grid). A curved object sees a different local direction at every point.
 
+use crate::angular_map::AngularMap;
 use crate::direction::Dir;
 use crate::frame::TangentFrame;
-use crate::layout::Layout;
-use crate::sampler::{AngularMode, axis_weights};
 use glam::Vec3;
 
 /// A light as residency sees it.
@@ -36,15 +36,16 @@ pub struct SurfaceSample {
     pub frame: TangentFrame,
 }
 
-/// The light slices the samples need under `lights`, with a priority (summed weight over the
+/// The light slices the samples need under `lights`, looked up in `light_map` (the light axis's
+/// map for the angular mode in use; it covers `light_count` directions), with a priority (summed weight over the
 /// samples), highest priority first (ties by index). Lights below a point's horizon add nothing.
 pub fn required_lights(
     samples: &[SurfaceSample],
     lights: &[LightSample],
-    layout: &Layout,
-    mode: AngularMode,
+    light_map: &AngularMap,
+    light_count: usize,
 ) -> Vec<(u32, f32)> {
-    let mut priority = vec![0.0f32; layout.len()];
+    let mut priority = vec![0.0f32; light_count];
     for s in samples {
         for light in lights {
             let towards = match *light {
@@ -55,8 +56,10 @@ pub fn required_lights(
             if !local.is_above_horizon() {
                 continue;
             }
-            for (index, weight) in axis_weights(layout, local, mode).iter() {
-                priority[index as usize] += weight;
+            for (index, weight) in light_map.lookup(local).weights.iter() {
+                if let Some(p) = priority.get_mut(index as usize) {
+                    *p += weight;
+                }
             }
         }
     }
@@ -73,11 +76,20 @@ pub fn required_lights(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::layout::LayoutSpec;
+    use crate::angular_map::{AxisMaps, MapSpec};
+    use crate::layout::{Layout, LayoutSpec};
+    use crate::sampler::AngularMode;
+
+    fn utia_maps() -> AxisMaps {
+        AxisMaps::bake(
+            &Layout::new(LayoutSpec::Utia81).unwrap(),
+            MapSpec::default(),
+        )
+    }
 
     #[test]
     fn a_plane_under_one_directional_light_needs_at_most_three_slices() {
-        let utia = Layout::new(LayoutSpec::Utia81).unwrap();
+        let utia = utia_maps();
         let plane: Vec<SurfaceSample> = (0..100)
             .map(|i| SurfaceSample {
                 position: Vec3::new(i as f32, 0.0, 0.0),
@@ -87,20 +99,22 @@ mod tests {
         let light = [LightSample::Directional {
             towards: Vec3::new(0.3, 0.2, 0.9).normalize(),
         }];
-        let needed = required_lights(&plane, &light, &utia, AngularMode::Interpolated);
+        let needed = required_lights(&plane, &light, utia.get(AngularMode::Interpolated), 81);
         assert!(!needed.is_empty() && needed.len() <= 3, "{needed:?}");
         assert_eq!(
-            required_lights(&plane, &light, &utia, AngularMode::Nearest).len(),
+            required_lights(&plane, &light, utia.get(AngularMode::Nearest), 81).len(),
             1
         );
         // From below the plane nothing is needed.
         let below = [LightSample::Directional { towards: -Vec3::Z }];
-        assert!(required_lights(&plane, &below, &utia, AngularMode::Interpolated).is_empty());
+        assert!(
+            required_lights(&plane, &below, utia.get(AngularMode::Interpolated), 81).is_empty()
+        );
     }
 
     #[test]
     fn a_sphere_needs_many_slices_and_priorities_are_ordered() {
-        let utia = Layout::new(LayoutSpec::Utia81).unwrap();
+        let utia = utia_maps();
         let sphere: Vec<SurfaceSample> = (0..400)
             .map(|i| {
                 let (t, p) = (
@@ -117,7 +131,7 @@ mod tests {
         let light = [LightSample::Point {
             position: Vec3::new(0.0, 0.0, 5.0),
         }];
-        let needed = required_lights(&sphere, &light, &utia, AngularMode::Interpolated);
+        let needed = required_lights(&sphere, &light, utia.get(AngularMode::Interpolated), 81);
         assert!(needed.len() > 20, "{}", needed.len());
         assert!(needed.windows(2).all(|w| w[0].1 >= w[1].1));
     }

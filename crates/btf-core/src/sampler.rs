@@ -18,6 +18,7 @@
 //! "bilinear" mode light nearest + view interpolated, both with the thesis's hard black cut
 //! replaced by a [`HorizonPolicy`].
 
+use crate::angular_map::LookupMaps;
 use crate::atlas::{bilinear_texels, nearest_texel};
 use crate::direction::Dir;
 use crate::error::BtfError;
@@ -255,35 +256,68 @@ pub fn nearest_resident(
     best.map(|(i, _)| i)
 }
 
-/// The weights the renderer uses while slices stream in: [`sample_weights`], except that when
-/// none of the chosen light slices is resident, the nearest resident light slice stands in for
-/// them (rather than black).
-pub fn available_weights(
-    btf: &Btf,
-    light: Dir,
-    view: Dir,
-    options: &SampleOptions,
+/// For every light slice, the resident slice that stands in for it while slices stream in:
+/// itself when resident, else the resident direction nearest to its own ([`nearest_resident`]),
+/// `None` when nothing is resident. The renderer uploads this table; [`with_stand_in`] applies
+/// the same rule on the CPU.
+pub fn stand_ins(layout: &Layout, resident: impl Fn(u32) -> bool) -> Vec<Option<u32>> {
+    (0..layout.len() as u32)
+        .map(|l| {
+            if resident(l) {
+                Some(l)
+            } else {
+                nearest_resident(layout, Dir::new(layout.vector(l)), &resident)
+            }
+        })
+        .collect()
+}
+
+/// The streaming rule: when none of the chosen light slices is resident, the stand-in of the
+/// heaviest one ([`stand_ins`]) takes all the light weight (rather than black). Otherwise the
+/// weights are unchanged, and [`blend`] skips the missing slices.
+pub fn with_stand_in(
+    mut weights: SampleWeights,
+    layout: &Layout,
+    resident: impl Fn(u32) -> bool,
 ) -> SampleWeights {
-    let mut weights = sample_weights(btf, light, view, options);
-    if weights.light.iter().all(|(l, _)| btf.slice(l).is_none())
-        && let Some(l) = nearest_resident(btf.light_layout(), light, |i| btf.slice(i).is_some())
-    {
-        weights.light = AngularWeights::single(l);
+    if weights.light.iter().all(|(l, _)| !resident(l)) {
+        let heaviest = weights
+            .light
+            .iter()
+            .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)));
+        if let Some(s) = heaviest
+            .and_then(|(l, _)| nearest_resident(layout, Dir::new(layout.vector(l)), &resident))
+        {
+            weights.light = AngularWeights::single(s);
+        }
     }
     weights
 }
 
-/// The GPU's streaming fallback, on the CPU: like [`sample`], but light slices that are not
-/// resident are skipped and the remaining light weights renormalised, and when none is resident
-/// the nearest resident slice stands in ([`available_weights`]; black when nothing is resident).
+/// The weights the renderer uses: from the lookup maps ([`LookupMaps::weights`]), with the
+/// streaming rule ([`with_stand_in`]) over the slices resident in `btf`.
+pub fn available_weights(
+    btf: &Btf,
+    maps: &LookupMaps,
+    light: Dir,
+    view: Dir,
+    options: &SampleOptions,
+) -> SampleWeights {
+    let weights = maps.weights(light, view, options);
+    with_stand_in(weights, btf.light_layout(), |l| btf.slice(l).is_some())
+}
+
+/// The GPU's image path on the CPU (nearest and bilinear texels): [`available_weights`], then
+/// [`blend`] over the resident slices (black when nothing is resident).
 pub fn sample_available(
     btf: &Btf,
+    maps: &LookupMaps,
     uv: Vec2,
     light: Dir,
     view: Dir,
     options: &SampleOptions,
 ) -> [f32; 3] {
-    let weights = available_weights(btf, light, view, options);
+    let weights = available_weights(btf, maps, light, view, options);
     blend(&weights, |l, v| {
         btf.slice(l).map(|s| fetch(s, v, uv, options.spatial))
     })

@@ -1,127 +1,21 @@
-//! A BTF material on the GPU: its layout tables (packed for `btf_sample.wgsl`), a texture array
-//! with one layer per view image of each resident light slice (so filtering never bleeds between
-//! images; each layer has its own mip chain), the light -> slot map, and the streaming of slices
-//! in and out under a memory budget without stalling frames (a loader thread reads slices; each
-//! frame uploads at most a few).
+//! A BTF material stored as images, on the GPU: its lookup maps (baked by btf-core), one texture
+//! array with one layer per resident light slice (the slice's view images as the cells of an
+//! atlas with gutters, btf-core's `SliceAtlas`, each level of the mip chain packed the same way),
+//! the slot table that tells the shader where each light slice is (or which resident slice stands
+//! in for it), and the streaming of slices in and out under a memory budget without stalling
+//! frames (a loader thread reads slices; each frame uploads at most a few).
 
-use crate::gpu_data::{BtfParams, LayoutInfo};
-use crate::scene::{BtfMaterial, RenderOptions, Spatial};
-use btf_core::layout::{LOCATE_GRID_SIZE, Layout, LayoutSpec};
-use btf_core::material::SliceData;
-use btf_core::sampler::{AngularMode, HorizonPolicy};
-use btf_core::{BtfError, Encoding, LightSlice};
+use crate::gpu_data::{BtfParams, SLOT_TABLE_LIGHTS, SlotTable, codes};
+use crate::maps;
+use crate::scene::{BtfMaterial, Spatial};
+use btf_core::angular_map::{LookupMaps, MapSpec};
+use btf_core::atlas::SliceAtlas;
+use btf_core::{BtfError, Encoding, Layout, LightSlice};
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, Sender, channel};
 
 /// Slices uploaded per frame at most while streaming (keeps frames smooth).
 pub const UPLOADS_PER_FRAME: usize = 4;
-/// Texture arrays bound per material (`slices0..slices7` in btf_sample.wgsl).
-pub const MAX_ARRAYS: usize = 8;
-
-fn f32_bits(v: [f32; 3], w: u32) -> [u32; 4] {
-    [v[0].to_bits(), v[1].to_bits(), v[2].to_bits(), w]
-}
-
-/// Appends one layout's tables to `out` (vec4 words) and describes where they are.
-pub fn pack_layout(layout: &Layout, out: &mut Vec<[u32; 4]>) -> LayoutInfo {
-    let t = layout.triangulation();
-    let mut info = LayoutInfo {
-        count: layout.len() as u32,
-        triangle_count: t.triangles.len() as u32,
-        hull_count: t.hull_edges.len() as u32,
-        max_polar_rad: layout.max_polar_rad(),
-        ..Default::default()
-    };
-    if let LayoutSpec::Uniform(g) = layout.spec() {
-        info.kind = 1;
-        info.grid_azimuth_steps = g.azimuth_steps;
-        info.grid_polar_steps = g.polar_steps;
-        info.grid_polar_step_rad = g.max_polar_deg.to_radians() / g.polar_steps as f32;
-    }
-    info.directions_offset = out.len() as u32;
-    for i in 0..layout.len() as u32 {
-        out.push(f32_bits(
-            layout.vector(i).to_array(),
-            layout.canonical_index(i),
-        ));
-    }
-    info.triangles_offset = out.len() as u32;
-    for tri in &t.triangles {
-        out.push([tri.vertices[0], tri.vertices[1], tri.vertices[2], 0]);
-        for row in tri.dual {
-            out.push(f32_bits(row.to_array(), 0));
-        }
-    }
-    // Word lists, packed 4 to a vec4.
-    let push_words = |words: &[u32], out: &mut Vec<[u32; 4]>| {
-        let offset = out.len() as u32;
-        for chunk in words.chunks(4) {
-            let mut v = [0u32; 4];
-            v[..chunk.len()].copy_from_slice(chunk);
-            out.push(v);
-        }
-        offset
-    };
-    let cells = (LOCATE_GRID_SIZE * LOCATE_GRID_SIZE) as usize;
-    let mut words: Vec<u32> = if t.cell_start.is_empty() {
-        vec![0; cells + 1]
-    } else {
-        t.cell_start.clone()
-    };
-    words.extend_from_slice(&t.cell_triangles);
-    info.cells_offset = push_words(&words, out);
-    let seeds = if t.cell_seed.is_empty() {
-        vec![0; cells]
-    } else {
-        t.cell_seed.clone()
-    };
-    info.seeds_offset = push_words(&seeds, out);
-    let covers = if t.cell_cover.is_empty() {
-        vec![u32::MAX; cells]
-    } else {
-        t.cell_cover.clone()
-    };
-    info.covers_offset = push_words(&covers, out);
-    let mut neighbors = if t.neighbor_start.is_empty() {
-        vec![0; layout.len() + 1]
-    } else {
-        t.neighbor_start.clone()
-    };
-    neighbors.extend_from_slice(&t.neighbors);
-    info.neighbors_offset = push_words(&neighbors, out);
-    info.hull_offset = out.len() as u32;
-    for e in &t.hull_edges {
-        out.push([e.vertices[0], e.vertices[1], 0, 0]);
-        out.push(f32_bits(e.ends[0].to_array(), 0));
-        out.push(f32_bits(e.ends[1].to_array(), 0));
-    }
-    info
-}
-
-/// `MODE_*` in angular.wgsl.
-pub(crate) fn mode_code(mode: AngularMode) -> u32 {
-    match mode {
-        AngularMode::Nearest => 0,
-        AngularMode::Interpolated => 1,
-    }
-}
-
-/// `HORIZON_*` in angular.wgsl.
-pub(crate) fn horizon_code(policy: HorizonPolicy) -> u32 {
-    match policy {
-        HorizonPolicy::Clamp => 0,
-        HorizonPolicy::Fade => 1,
-    }
-}
-
-/// `SPATIAL_*` in angular.wgsl.
-pub(crate) fn spatial_code(spatial: Spatial) -> u32 {
-    match spatial {
-        Spatial::Nearest => 0,
-        Spatial::Bilinear => 1,
-        Spatial::Trilinear => 2,
-    }
-}
 
 /// The texture format of an encoding (HDR data is stored as half floats; f32 materials saturate
 /// at 65504 on upload, the CPU twin reads them the same way).
@@ -129,26 +23,6 @@ pub fn texture_format(encoding: Encoding) -> wgpu::TextureFormat {
     match encoding {
         Encoding::Srgb8 => wgpu::TextureFormat::Rgba8UnormSrgb,
         Encoding::LinearF16 | Encoding::LinearF32 => wgpu::TextureFormat::Rgba16Float,
-    }
-}
-
-/// RGBA texels of every view of one level, as the texture stores them.
-pub fn rgba_bytes(slice: &LightSlice) -> Vec<u8> {
-    match slice.data() {
-        SliceData::Srgb8(d) => d
-            .chunks_exact(3)
-            .flat_map(|c| [c[0], c[1], c[2], 255])
-            .collect(),
-        SliceData::LinearF16(d) => d
-            .chunks_exact(3)
-            .flat_map(|c| [c[0], c[1], c[2], half::f16::ONE])
-            .flat_map(|h| h.to_le_bytes())
-            .collect(),
-        SliceData::LinearF32(d) => d
-            .chunks_exact(3)
-            .flat_map(|c| [c[0], c[1], c[2], 1.0])
-            .flat_map(|v| half::f16::from_f32(v.clamp(-65504.0, 65504.0)).to_le_bytes())
-            .collect(),
     }
 }
 
@@ -161,9 +35,9 @@ pub struct ResidencyReport {
     pub pending: usize,
     /// Slices the scene needs beyond the budget (dropped by priority).
     pub over_budget: usize,
-    /// Bytes of the resident slices on the GPU (RGBA, with mips).
+    /// Bytes of the resident slices on the GPU (RGBA atlases with gutters and mips).
     pub resident_bytes: u64,
-    /// Bytes of the whole material if every slice were resident (RGBA, with mips).
+    /// Bytes of the whole material if every slice were resident (RGBA, gutters and mips).
     pub full_bytes: u64,
     /// Bytes of the whole material at its storage encoding (RGB, no mips).
     pub full_bytes_storage: u64,
@@ -177,19 +51,20 @@ pub struct ResidencyReport {
 pub struct GpuBtf {
     pub(crate) material: Arc<BtfMaterial>,
     pub(crate) light_layout: Layout,
+    maps: Arc<LookupMaps>,
     views: u32,
-    levels: u32,
-    format: wgpu::TextureFormat,
-    textures: Vec<wgpu::Texture>,
-    /// One view per bound array; unused bindings get a 1-layer placeholder.
-    pub(crate) views_bound: Vec<wgpu::TextureView>,
-    slots_per_array: usize,
-    pub(crate) tables: wgpu::Buffer,
-    pub(crate) slots_buffer: wgpu::Buffer,
-    pub(crate) params_buffer: wgpu::Buffer,
-    layout_info: (LayoutInfo, LayoutInfo),
-    slot_of_light: Vec<i32>,
+    atlas: SliceAtlas,
+    slices: wgpu::Texture,
+    /// Level 0 only (nearest and bilinear: llvmpipe samples a single-level view much faster).
+    base_view: wgpu::TextureView,
+    /// Every level (trilinear).
+    mip_view: wgpu::TextureView,
+    maps_view: wgpu::TextureView,
+    slot_buffer: wgpu::Buffer,
+    params_buffer: wgpu::Buffer,
+    params: BtfParams,
     light_in_slot: Vec<Option<u32>>,
+    slot_of_light: Vec<Option<usize>>,
     last_used: Vec<u64>,
     capacity: usize,
     pending: Vec<u32>,
@@ -199,82 +74,104 @@ pub struct GpuBtf {
     results: Receiver<(u32, Result<LightSlice, BtfError>)>,
     slot_bytes: u64,
     slots_dirty: bool,
-    pub(crate) bind_group: Option<(Spatial, wgpu::BindGroup)>,
+    bind_groups: [Option<wgpu::BindGroup>; 3],
 }
 
 impl GpuBtf {
-    /// Creates the tables and a texture array sized by the budget.
+    /// Bakes the lookup maps and creates the texture array (as many layers as the budget and the
+    /// device allow), the slot table and the loader thread. Fails, saying why, when the material
+    /// cannot fit this device at all.
     pub fn new(
         device: &wgpu::Device,
+        queue: &wgpu::Queue,
         material: Arc<BtfMaterial>,
         budget_bytes: u64,
     ) -> Result<GpuBtf, BtfError> {
         let info = material.info().clone();
         let btf = btf_core::Btf::new(info.clone())?;
         let (light_layout, view_layout) = (btf.light_layout().clone(), btf.view_layout().clone());
+        if light_layout.len() > SLOT_TABLE_LIGHTS {
+            return Err(BtfError::Mismatch(format!(
+                "{} light directions: the GPU path holds at most {SLOT_TABLE_LIGHTS}",
+                light_layout.len()
+            )));
+        }
         let views = view_layout.len() as u32;
-        let levels = btf_core::mip::level_count(info.image_width, info.image_height);
+        let atlas = SliceAtlas::new(views, info.image_width, info.image_height);
+        let limits = device.limits();
+        if atlas.width().max(atlas.height()) > limits.max_texture_dimension_2d {
+            return Err(BtfError::Mismatch(format!(
+                "a light slice's atlas of {views} views of {}x{} is {}x{} texels, above this \
+                 device's limit of {}",
+                info.image_width,
+                info.image_height,
+                atlas.width(),
+                atlas.height(),
+                limits.max_texture_dimension_2d
+            )));
+        }
         let format = texture_format(info.encoding);
         let texel_bytes = format.block_copy_size(None).unwrap_or(4) as u64;
-        let base = info.image_width as u64 * info.image_height as u64 * texel_bytes;
-        // A full mip chain adds a third.
-        let slot_bytes = views as u64 * (base + base / 3);
-        let max_layers = device.limits().max_texture_array_layers.max(1);
-        let slots_per_array = ((max_layers / views.max(1)) as usize).max(1);
+        let base = atlas.width() as u64 * atlas.height() as u64 * texel_bytes;
+        let slot_bytes: u64 = (0..atlas.levels).map(|k| base >> (2 * k)).sum();
         let capacity = ((budget_bytes / slot_bytes.max(1)) as usize)
-            .min(slots_per_array * MAX_ARRAYS)
+            .min(limits.max_texture_array_layers as usize)
             .min(light_layout.len())
             .max(1);
-        let array = |slots: usize, label: &str| {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some(label),
-                size: wgpu::Extent3d {
-                    width: info.image_width,
-                    height: info.image_height,
-                    depth_or_array_layers: (slots as u32 * views).max(1),
-                },
-                mip_level_count: levels,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-                view_formats: &[],
-            })
-        };
-        let label = format!("btf slices: {}", material.name);
-        let textures: Vec<wgpu::Texture> = (0..capacity.div_ceil(slots_per_array))
-            .map(|a| array(slots_per_array.min(capacity - a * slots_per_array), &label))
-            .collect();
-        let array_view = |t: &wgpu::Texture| {
-            t.create_view(&wgpu::TextureViewDescriptor {
+        let slices = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(&format!("btf slices: {}", material.name)),
+            size: wgpu::Extent3d {
+                width: atlas.width(),
+                height: atlas.height(),
+                depth_or_array_layers: capacity as u32,
+            },
+            mip_level_count: atlas.levels,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        let view = |levels| {
+            slices.create_view(&wgpu::TextureViewDescriptor {
                 dimension: Some(wgpu::TextureViewDimension::D2Array),
+                mip_level_count: levels,
                 ..Default::default()
             })
         };
-        let placeholder = array(0, "unused btf array");
-        let views_bound = (0..MAX_ARRAYS)
-            .map(|a| array_view(textures.get(a).unwrap_or(&placeholder)))
-            .collect();
-        let mut words = Vec::new();
-        let light_info = pack_layout(&light_layout, &mut words);
-        let view_info = pack_layout(&view_layout, &mut words);
+        let (base_view, mip_view) = (view(Some(1)), view(None));
+        let maps = Arc::new(LookupMaps::bake(
+            &light_layout,
+            &view_layout,
+            MapSpec::default(),
+        ));
+        let maps_view = maps::upload(device, queue, &maps);
         use wgpu::util::DeviceExt;
-        let tables = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("btf layout tables"),
-            contents: bytemuck::cast_slice(&words),
-            usage: wgpu::BufferUsages::STORAGE,
-        });
-        let slot_of_light = vec![-1i32; light_layout.len()];
-        let slots_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("btf slot map"),
-            contents: bytemuck::cast_slice(&slot_of_light),
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-        });
-        let params_buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("btf params"),
-            size: std::mem::size_of::<BtfParams>() as u64,
+        let slot_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("btf slot table"),
+            contents: bytemuck::bytes_of(&SlotTable::new(&vec![
+                codes::SLOT_NONE as u16;
+                light_layout.len()
+            ])),
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
+        });
+        let params = BtfParams {
+            inv_atlas_size: [1.0 / atlas.width() as f32, 1.0 / atlas.height() as f32],
+            uv_scale: material.uv_scale,
+            max_lod: (atlas.levels - 1) as f32,
+            map_resolution: maps.light.nearest.resolution(),
+            atlas_columns: atlas.grid.columns,
+            inv_atlas_columns: 1.0 / atlas.grid.columns as f32,
+            image_width: atlas.image_width,
+            image_height: atlas.image_height,
+            cell_width: atlas.cell_width(),
+            cell_height: atlas.cell_height(),
+            gutter: atlas.gutter,
+        };
+        let params_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("btf params"),
+            contents: bytemuck::bytes_of(&params),
+            usage: wgpu::BufferUsages::UNIFORM,
         });
         let (requests, loader_in) = channel::<u32>();
         let (loader_out, results) = channel();
@@ -291,18 +188,18 @@ impl GpuBtf {
             .map_err(|e| BtfError::Mismatch(format!("cannot start the slice loader: {e}")))?;
         Ok(GpuBtf {
             material,
+            slot_of_light: vec![None; light_layout.len()],
             light_layout,
+            maps,
             views,
-            levels,
-            format,
-            textures,
-            views_bound,
-            slots_per_array,
-            tables,
-            slots_buffer,
+            atlas,
+            slices,
+            base_view,
+            mip_view,
+            maps_view,
+            slot_buffer,
             params_buffer,
-            layout_info: (light_info, view_info),
-            slot_of_light,
+            params,
             light_in_slot: vec![None; capacity],
             last_used: vec![0; capacity],
             capacity,
@@ -313,24 +210,23 @@ impl GpuBtf {
             results,
             slot_bytes,
             slots_dirty: false,
-            bind_group: None,
+            bind_groups: [None, None, None],
         })
     }
 
-    /// The shader parameters for `options`.
-    pub fn params(&self, options: &RenderOptions) -> BtfParams {
-        BtfParams {
-            light: self.layout_info.0,
-            view: self.layout_info.1,
-            views_per_slot: self.views,
-            light_mode: mode_code(options.light_mode),
-            view_mode: mode_code(options.view_mode),
-            spatial: spatial_code(options.spatial),
-            light_horizon: horizon_code(options.light_horizon),
-            view_horizon: horizon_code(options.view_horizon),
-            uv_scale: self.material.uv_scale,
-            slots_per_array: self.slots_per_array as u32,
-        }
+    /// The lookup maps the shader reads (the CPU twin uses the same ones).
+    pub fn maps(&self) -> &Arc<LookupMaps> {
+        &self.maps
+    }
+
+    /// How each light slice sits in its texture layer.
+    pub fn atlas(&self) -> SliceAtlas {
+        self.atlas
+    }
+
+    /// The shader parameters.
+    pub fn params(&self) -> BtfParams {
+        self.params
     }
 
     /// Brings the resident set towards `needed` (light, priority), highest priority first:
@@ -348,9 +244,8 @@ impl GpuBtf {
         let wanted: Vec<u32> = needed.iter().take(self.capacity).map(|(l, _)| *l).collect();
         self.over_budget = needed.len().saturating_sub(self.capacity);
         for &l in &wanted {
-            let slot = self.slot_of_light[l as usize];
-            if slot >= 0 {
-                self.last_used[slot as usize] = frame;
+            if let Some(slot) = self.slot_of_light[l as usize] {
+                self.last_used[slot] = frame;
             } else if !self.pending.contains(&l) && !self.failed.contains(&l) {
                 self.pending.push(l);
                 if self.requests.send(l).is_err() {
@@ -385,14 +280,33 @@ impl GpuBtf {
             }
         }
         if self.slots_dirty {
-            queue.write_buffer(
-                &self.slots_buffer,
-                0,
-                bytemuck::cast_slice(&self.slot_of_light),
-            );
+            queue.write_buffer(&self.slot_buffer, 0, bytemuck::bytes_of(&self.slot_table()));
             self.slots_dirty = false;
         }
         log
+    }
+
+    /// The slot table for the resident set: each light's layer, or its stand-in's
+    /// (`btf_core::sampler::stand_ins`).
+    fn slot_table(&self) -> SlotTable {
+        let stand_ins = btf_core::sampler::stand_ins(&self.light_layout, |l| {
+            self.slot_of_light[l as usize].is_some()
+        });
+        let entries: Vec<u16> = stand_ins
+            .iter()
+            .enumerate()
+            .map(|(light, s)| {
+                let layer = s.and_then(|s| self.slot_of_light[s as usize]);
+                match layer {
+                    None => codes::SLOT_NONE as u16,
+                    Some(slot) if *s == Some(light as u32) => {
+                        (codes::SLOT_RESIDENT | slot as u32) as u16
+                    }
+                    Some(slot) => slot as u16,
+                }
+            })
+            .collect();
+        SlotTable::new(&entries)
     }
 
     /// An empty slot, or the least recently used one holding a slice not in `wanted`.
@@ -404,47 +318,96 @@ impl GpuBtf {
             .filter(|&s| self.light_in_slot[s].is_some_and(|l| !wanted.contains(&l)))
             .min_by_key(|&s| self.last_used[s])?;
         if let Some(old) = self.light_in_slot[victim].take() {
-            self.slot_of_light[old as usize] = -1;
+            self.slot_of_light[old as usize] = None;
         }
         Some(victim)
     }
 
     fn upload(&mut self, queue: &wgpu::Queue, slot: usize, light: u32, slice: &LightSlice) {
+        let levels = self.atlas.levels as usize;
         let mips = btf_core::mip::build_mips(slice);
-        let texel_bytes = self.format.block_copy_size(None).unwrap_or(4);
-        let (array, local) = (slot / self.slots_per_array, slot % self.slots_per_array);
+        let texel_bytes = self.slices.format().block_copy_size(None).unwrap_or(4);
         for (level, data) in std::iter::once(slice)
             .chain(mips.iter())
+            .take(levels)
             .enumerate()
-            .take(self.levels as usize)
         {
+            let (w, h) = (self.atlas.width() >> level, self.atlas.height() >> level);
             queue.write_texture(
                 wgpu::TexelCopyTextureInfo {
-                    texture: &self.textures[array],
+                    texture: &self.slices,
                     mip_level: level as u32,
                     origin: wgpu::Origin3d {
                         x: 0,
                         y: 0,
-                        z: local as u32 * self.views,
+                        z: slot as u32,
                     },
                     aspect: wgpu::TextureAspect::All,
                 },
-                &rgba_bytes(data),
+                &self.atlas.rgba_level(data, level as u32),
                 wgpu::TexelCopyBufferLayout {
                     offset: 0,
-                    bytes_per_row: Some(data.width() * texel_bytes),
-                    rows_per_image: Some(data.height()),
+                    bytes_per_row: Some(w * texel_bytes),
+                    rows_per_image: Some(h),
                 },
                 wgpu::Extent3d {
-                    width: data.width(),
-                    height: data.height(),
-                    depth_or_array_layers: self.views,
+                    width: w,
+                    height: h,
+                    depth_or_array_layers: 1,
                 },
             );
         }
         self.light_in_slot[slot] = Some(light);
-        self.slot_of_light[light as usize] = slot as i32;
+        self.slot_of_light[light as usize] = Some(slot);
         self.slots_dirty = true;
+    }
+
+    /// The bind group for `spatial` (made once per filter).
+    pub(crate) fn bind_group(
+        &mut self,
+        device: &wgpu::Device,
+        layout: &wgpu::BindGroupLayout,
+        sampler: &wgpu::Sampler,
+        spatial: Spatial,
+    ) -> wgpu::BindGroup {
+        let index = crate::gpu_data::spatial_code(spatial) as usize;
+        if let Some(group) = &self.bind_groups[index] {
+            return group.clone();
+        }
+        use crate::gpu_data::bindings as b;
+        let slices = if spatial == Spatial::Trilinear {
+            &self.mip_view
+        } else {
+            &self.base_view
+        };
+        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("btf material"),
+            layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: b::BTF_PARAMS,
+                    resource: self.params_buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: b::BTF_SLOT_TABLE,
+                    resource: self.slot_buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: b::BTF_LOOKUP_MAPS,
+                    resource: wgpu::BindingResource::TextureView(&self.maps_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: b::BTF_SLICES,
+                    resource: wgpu::BindingResource::TextureView(slices),
+                },
+                wgpu::BindGroupEntry {
+                    binding: b::BTF_SAMPLER,
+                    resource: wgpu::BindingResource::Sampler(sampler),
+                },
+            ],
+        });
+        self.bind_groups[index] = Some(group.clone());
+        group
     }
 
     /// Whether any slice the scene needs failed to load.
@@ -457,6 +420,7 @@ impl GpuBtf {
         let mut resident: Vec<u32> = self.light_in_slot.iter().flatten().copied().collect();
         resident.sort_unstable();
         let info = self.material.info();
+        let views = self.views as u64;
         let storage = info.image_width as u64
             * info.image_height as u64
             * 3
@@ -464,7 +428,7 @@ impl GpuBtf {
         ResidencyReport {
             resident_bytes: resident.len() as u64 * self.slot_bytes,
             full_bytes: self.light_layout.len() as u64 * self.slot_bytes,
-            full_bytes_storage: storage * self.views as u64 * self.light_layout.len() as u64,
+            full_bytes_storage: storage * views * self.light_layout.len() as u64,
             resident_lights: resident,
             pending: self.pending.len(),
             over_budget: self.over_budget,

@@ -1,11 +1,16 @@
-//! A factorised BTF material on the GPU: every light resident at once, as `rank` spatial maps
-//! (one `rgba16float` texture-array layer each) and the angular coefficients of every (light,
-//! view) pair in a storage buffer, with the layout tables `btf_factored.wgsl` shares with the
-//! image path. Uploaded once, whole; its bytes are reported against the budget.
+//! A factorised BTF material on the GPU: every light resident at once, as its spatial maps (RGB,
+//! packed four terms to three `rgba16float` layers), the angular coefficients of every (light,
+//! view) pair (half floats, eight to an `rgba32uint` texel of a 2D texture) and the lookup maps the
+//! image path uses. No storage buffers: the same bindings work where fragment shaders cannot read
+//! them (WebGL2). The packing only moves the factors' half floats, so the CPU twin
+//! (`FactorisedBtf::sample_weighted`) reads the same values. Uploaded once, whole; its bytes are
+//! reported against the budget.
 
-use crate::btf_gpu::{horizon_code, mode_code, pack_layout, spatial_code};
-use crate::gpu_data::{FactorParams, LayoutInfo};
-use crate::scene::{FactoredMaterial, RenderOptions};
+use crate::btf_gpu::ResidencyReport;
+use crate::gpu_data::{COEFFICIENT_WIDTH, FactorParams, codes};
+use crate::maps;
+use crate::scene::{FactoredMaterial, Spatial};
+use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::factor::FactorSpace;
 use half::f16;
 use std::sync::Arc;
@@ -14,14 +19,22 @@ use wgpu::util::DeviceExt;
 /// One factorised material's GPU objects.
 pub struct GpuFactored {
     material: Arc<FactoredMaterial>,
-    layout_info: (LayoutInfo, LayoutInfo),
-    pub(crate) params_buffer: wgpu::Buffer,
-    pub(crate) tables: wgpu::Buffer,
-    pub(crate) coefficients: wgpu::Buffer,
-    pub(crate) maps: wgpu::TextureView,
-    /// Bytes on the GPU (maps as RGBA halves, coefficients as f32, tables).
+    maps: Arc<LookupMaps>,
+    params_buffer: wgpu::Buffer,
+    maps_view: wgpu::TextureView,
+    coefficients: wgpu::TextureView,
+    spatial_maps: wgpu::TextureView,
+    /// Bytes on the GPU (maps as RGBA halves, coefficients as halves, lookup maps).
     pub gpu_bytes: u64,
-    pub(crate) bind_group: Option<(crate::scene::Spatial, wgpu::BindGroup)>,
+    bind_groups: [Option<wgpu::BindGroup>; 2],
+}
+
+/// `SPACE_*` of a factor space.
+pub fn space_code(space: FactorSpace) -> u32 {
+    match space {
+        FactorSpace::Srgb => codes::SPACE_SRGB,
+        FactorSpace::Linear => codes::SPACE_LINEAR,
+    }
 }
 
 impl GpuFactored {
@@ -36,108 +49,145 @@ impl GpuFactored {
         let f = &material.btf;
         let info = f.info();
         let (w, h, rank) = (info.image_width, info.image_height, f.rank());
-        let maps_bytes = w as u64 * h as u64 * rank as u64 * 8;
-        let coefficient_bytes = f.angular().len() as u64 * 4;
+        let views = f.view_layout().len() as u32;
+        let pairs = f.light_layout().len() as u64 * views as u64;
+        let groups = rank.div_ceil(4);
+        let texels_per_pair = groups.div_ceil(2) as u64;
+        let coefficient_rows = (pairs * texels_per_pair).div_ceil(COEFFICIENT_WIDTH as u64);
+        let layers = 3 * groups;
         let limits = device.limits();
-        if rank > limits.max_texture_array_layers
-            || w > limits.max_texture_dimension_2d
-            || h > limits.max_texture_dimension_2d
-        {
+        let max = limits.max_texture_dimension_2d as u64;
+        if layers > limits.max_texture_array_layers || w as u64 > max || h as u64 > max {
             return Err(format!(
                 "{w}x{h} maps x {rank} exceed this device's texture limits"
             ));
         }
-        if coefficient_bytes > limits.max_storage_buffer_binding_size {
+        if coefficient_rows > max {
             return Err(format!(
-                "{coefficient_bytes} bytes of coefficients exceed this device's storage buffer limit"
+                "{pairs} direction pairs x {rank} coefficients exceed this device's texture limits"
             ));
         }
-        let mut words = Vec::new();
-        let light_info = pack_layout(f.light_layout(), &mut words);
-        let view_info = pack_layout(f.view_layout(), &mut words);
-        let gpu_bytes = maps_bytes + coefficient_bytes + words.len() as u64 * 16;
+        let maps = Arc::new(LookupMaps::bake(
+            f.light_layout(),
+            f.view_layout(),
+            MapSpec::default(),
+        ));
+        let maps_bytes = w as u64 * h as u64 * layers as u64 * 8;
+        let coefficient_bytes = coefficient_rows * COEFFICIENT_WIDTH as u64 * 16;
+        let gpu_bytes = maps_bytes + coefficient_bytes + maps::gpu_bytes(&maps);
         if gpu_bytes > budget_bytes {
             return Err(format!(
                 "needs {gpu_bytes} bytes on the GPU, over the budget of {budget_bytes}"
             ));
         }
-        let tables = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("factored layout tables"),
-            contents: bytemuck::cast_slice(&words),
-            usage: wgpu::BufferUsages::STORAGE,
-        });
-        let angular: Vec<f32> = f.angular().iter().map(|c| c.to_f32()).collect();
-        let coefficients = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("factored coefficients"),
-            contents: bytemuck::cast_slice(&angular),
-            usage: wgpu::BufferUsages::STORAGE,
-        });
-        let texture = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some(&format!("factored maps: {}", material.name)),
-            size: wgpu::Extent3d {
-                width: w,
-                height: h,
-                depth_or_array_layers: rank,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::Rgba16Float,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        });
-        let rgba: Vec<u8> = f
-            .spatial()
-            .chunks_exact(3)
-            .flat_map(|c| [c[0], c[1], c[2], f16::ZERO])
-            .flat_map(|v| v.to_le_bytes())
-            .collect();
-        queue.write_texture(
-            wgpu::TexelCopyTextureInfo {
-                texture: &texture,
-                mip_level: 0,
-                origin: wgpu::Origin3d::ZERO,
-                aspect: wgpu::TextureAspect::All,
-            },
-            &rgba,
-            wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(w * 8),
-                rows_per_image: Some(h),
-            },
-            wgpu::Extent3d {
-                width: w,
-                height: h,
-                depth_or_array_layers: rank,
-            },
-        );
-        let maps = texture.create_view(&wgpu::TextureViewDescriptor {
+        // Pair p's terms in groups of four, zero-padded: eight halves to a texel, texel
+        // p * texels_per_pair + group / 2.
+        let k = rank as usize;
+        let per_pair = texels_per_pair as usize * 8;
+        let mut halves =
+            vec![f16::ZERO; (coefficient_rows * COEFFICIENT_WIDTH as u64 * 8) as usize];
+        for (pair, c) in f.angular().chunks_exact(k).enumerate() {
+            halves[pair * per_pair..pair * per_pair + k].copy_from_slice(c);
+        }
+        let bytes = |h: &[f16]| -> Vec<u8> { h.iter().flat_map(|v| v.to_le_bytes()).collect() };
+        let texture = |label: String, width, height, layers, format, data: &[u8]| {
+            device.create_texture_with_data(
+                queue,
+                &wgpu::TextureDescriptor {
+                    label: Some(&label),
+                    size: wgpu::Extent3d {
+                        width,
+                        height,
+                        depth_or_array_layers: layers,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format,
+                    usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                    view_formats: &[],
+                },
+                wgpu::util::TextureDataOrder::LayerMajor,
+                data,
+            )
+        };
+        let coefficients = texture(
+            format!("factored coefficients: {}", material.name),
+            COEFFICIENT_WIDTH,
+            coefficient_rows as u32,
+            1,
+            wgpu::TextureFormat::Rgba32Uint,
+            &bytes(&halves),
+        )
+        .create_view(&Default::default());
+        // Term 4g + j's RGB are channels 3j..3j + 2 of layers 3g..3g + 2 (texel-interleaved).
+        let texels = (w * h) as usize;
+        let mut packed = vec![f16::ZERO; texels * 4 * layers as usize];
+        for (term, map) in f.spatial().chunks_exact(texels * 3).enumerate() {
+            let (group, j) = (term / 4, term % 4);
+            for (t, rgb) in map.chunks_exact(3).enumerate() {
+                for (c, value) in rgb.iter().enumerate() {
+                    let channel = 3 * j + c;
+                    let layer = 3 * group + channel / 4;
+                    packed[(layer * texels + t) * 4 + channel % 4] = *value;
+                }
+            }
+        }
+        let spatial_maps = texture(
+            format!("factored maps: {}", material.name),
+            w,
+            h,
+            layers,
+            wgpu::TextureFormat::Rgba16Float,
+            &bytes(&packed),
+        )
+        .create_view(&wgpu::TextureViewDescriptor {
             dimension: Some(wgpu::TextureViewDimension::D2Array),
             ..Default::default()
         });
-        let params_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        let params = FactorParams {
+            uv_scale: material.uv_scale,
+            groups,
+            map_resolution: maps.light.nearest.resolution(),
+            views,
+            image_width: w,
+            image_height: h,
+            _pad0: 0,
+            _pad1: 0,
+        };
+        let params_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("factored params"),
-            size: std::mem::size_of::<FactorParams>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
+            contents: bytemuck::bytes_of(&params),
+            usage: wgpu::BufferUsages::UNIFORM,
         });
+        let maps_view = maps::upload(device, queue, &maps);
         Ok(GpuFactored {
             material,
-            layout_info: (light_info, view_info),
-            params_buffer,
-            tables,
-            coefficients,
             maps,
+            params_buffer,
+            maps_view,
+            coefficients,
+            spatial_maps,
             gpu_bytes,
-            bind_group: None,
+            bind_groups: [None, None],
         })
     }
 
+    /// The lookup maps the shader reads.
+    pub fn maps(&self) -> &Arc<LookupMaps> {
+        &self.maps
+    }
+
+    /// `SPACE_*` of the material's factors.
+    pub fn space_code(&self) -> u32 {
+        space_code(self.material.btf.space())
+    }
+
     /// Every light resident; `full_bytes_storage` is the raw 8-bit size it stands for.
-    pub fn report(&self) -> crate::btf_gpu::ResidencyReport {
+    pub fn report(&self) -> ResidencyReport {
         let f = &self.material.btf;
         let lights = f.light_layout().len() as u32;
-        crate::btf_gpu::ResidencyReport {
+        ResidencyReport {
             resident_lights: (0..lights).collect(),
             resident_bytes: self.gpu_bytes,
             full_bytes: self.gpu_bytes,
@@ -147,24 +197,46 @@ impl GpuFactored {
         }
     }
 
-    /// The shader parameters for `options` (trilinear filtering falls back to bilinear: the
-    /// maps have no mips).
-    pub fn params(&self, options: &RenderOptions) -> FactorParams {
-        let f = &self.material.btf;
-        FactorParams {
-            light: self.layout_info.0,
-            view: self.layout_info.1,
-            rank: f.rank(),
-            space: match f.space() {
-                FactorSpace::Srgb => 0,
-                FactorSpace::Linear => 1,
-            },
-            light_mode: mode_code(options.light_mode),
-            view_mode: mode_code(options.view_mode),
-            spatial: spatial_code(options.spatial),
-            light_horizon: horizon_code(options.light_horizon),
-            view_horizon: horizon_code(options.view_horizon),
-            uv_scale: self.material.uv_scale,
+    /// The bind group for `spatial` (trilinear falls back to bilinear: the maps have no mips).
+    pub(crate) fn bind_group(
+        &mut self,
+        device: &wgpu::Device,
+        layout: &wgpu::BindGroupLayout,
+        sampler: &wgpu::Sampler,
+        spatial: Spatial,
+    ) -> wgpu::BindGroup {
+        let index = usize::from(spatial != Spatial::Nearest);
+        if let Some(group) = &self.bind_groups[index] {
+            return group.clone();
         }
+        use crate::gpu_data::bindings as b;
+        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("factored material"),
+            layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: b::FACTOR_PARAMS,
+                    resource: self.params_buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: b::FACTOR_LOOKUP_MAPS,
+                    resource: wgpu::BindingResource::TextureView(&self.maps_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: b::FACTOR_COEFFICIENTS,
+                    resource: wgpu::BindingResource::TextureView(&self.coefficients),
+                },
+                wgpu::BindGroupEntry {
+                    binding: b::FACTOR_SPATIAL_MAPS,
+                    resource: wgpu::BindingResource::TextureView(&self.spatial_maps),
+                },
+                wgpu::BindGroupEntry {
+                    binding: b::FACTOR_SAMPLER,
+                    resource: wgpu::BindingResource::Sampler(sampler),
+                },
+            ],
+        });
+        self.bind_groups[index] = Some(group.clone());
+        group
     }
 }

@@ -1,15 +1,203 @@
-//! Rust twins of the structs that cross into WGSL. Keep in sync with `shaders/common.wgsl`,
-//! `shaders/btf_sample.wgsl` and `shaders/pbr.wgsl`; `tests/layouts.rs` checks every size and
-//! offset against naga's reflection of the shaders.
+//! Everything that crosses into WGSL, with one Rust twin each: the structs (`#[repr(C)]`,
+//! `Pod`), the bind group slots, the shader codes and the pipeline-overridable constants. Keep in
+//! sync with `shaders/*.wgsl`; `tests/layouts.rs` checks every struct's size and offsets, every
+//! binding and every code and override against naga's reflection of the shaders.
 
+use btf_core::sampler::{AngularMode, HorizonPolicy};
+use btf_core::tonemap::ToneMap;
 use bytemuck::{Pod, Zeroable};
 
 /// Most lights a frame holds (`MAX_LIGHTS` in common.wgsl).
 pub const MAX_LIGHTS: usize = 8;
 
+/// Bind group slots: `(group, binding)` of every resource, named as in the WGSL.
+pub mod bindings {
+    /// Per-frame uniforms (`frame`, `lights`).
+    pub const FRAME_GROUP: u32 = 0;
+    /// `frame: Frame`.
+    pub const FRAME: u32 = 0;
+    /// `lights: Lights`.
+    pub const LIGHTS: u32 = 1;
+    /// Per-object uniforms.
+    pub const OBJECT_GROUP: u32 = 1;
+    /// `object: Object`.
+    pub const OBJECT: u32 = 0;
+    /// The material's resources.
+    pub const MATERIAL_GROUP: u32 = 2;
+    /// `btf: BtfParams` (image BTF).
+    pub const BTF_PARAMS: u32 = 0;
+    /// `slot_table: SlotTable` (image BTF).
+    pub const BTF_SLOT_TABLE: u32 = 1;
+    /// `lookup_maps` (image BTF).
+    pub const BTF_LOOKUP_MAPS: u32 = 2;
+    /// `slices` (image BTF).
+    pub const BTF_SLICES: u32 = 3;
+    /// `slice_sampler` (image BTF).
+    pub const BTF_SAMPLER: u32 = 4;
+    /// `factors: FactorParams` (factorised BTF).
+    pub const FACTOR_PARAMS: u32 = 0;
+    /// `lookup_maps` (factorised BTF).
+    pub const FACTOR_LOOKUP_MAPS: u32 = 1;
+    /// `coefficients` (factorised BTF).
+    pub const FACTOR_COEFFICIENTS: u32 = 2;
+    /// `spatial_maps` (factorised BTF).
+    pub const FACTOR_SPATIAL_MAPS: u32 = 3;
+    /// `map_sampler` (factorised BTF).
+    pub const FACTOR_SAMPLER: u32 = 4;
+    /// `material: PbrMaterial` or `fallback: Fallback`.
+    pub const UNIFORM_MATERIAL: u32 = 0;
+}
+
+/// Shader codes: the WGSL `const`s of the same names.
+pub mod codes {
+    /// `OUTPUT_*`: what `fs_main` writes.
+    pub const OUTPUT_DISPLAY: u32 = 0;
+    /// Linear radiance.
+    pub const OUTPUT_LINEAR: u32 = 1;
+    /// (u, v, mip lod).
+    pub const OUTPUT_UV_LOD: u32 = 2;
+    /// First light's direction in the tangent frame.
+    pub const OUTPUT_LIGHT0: u32 = 3;
+    /// View direction in the tangent frame.
+    pub const OUTPUT_VIEW: u32 = 4;
+    /// `TONE_*`.
+    pub const TONE_NONE: u32 = 0;
+    /// Hejl-Burgess-Dawson.
+    pub const TONE_HEJL: u32 = 1;
+    /// ACES fitted.
+    pub const TONE_ACES: u32 = 2;
+    /// `LIGHT_*`: `Light::kind`.
+    pub const LIGHT_DIRECTIONAL: u32 = 0;
+    /// Point light.
+    pub const LIGHT_POINT: u32 = 1;
+    /// Spot light.
+    pub const LIGHT_SPOT: u32 = 2;
+    /// `MODE_*`: angular modes.
+    pub const MODE_NEAREST: u32 = 0;
+    /// Interpolated.
+    pub const MODE_INTERPOLATED: u32 = 1;
+    /// `SPATIAL_*`.
+    pub const SPATIAL_NEAREST: u32 = 0;
+    /// Bilinear.
+    pub const SPATIAL_BILINEAR: u32 = 1;
+    /// Trilinear.
+    pub const SPATIAL_TRILINEAR: u32 = 2;
+    /// `HORIZON_*`.
+    pub const HORIZON_CLAMP: u32 = 0;
+    /// Fade.
+    pub const HORIZON_FADE: u32 = 1;
+    /// `SPACE_*`: factor spaces.
+    pub const SPACE_SRGB: u32 = 0;
+    /// Linear.
+    pub const SPACE_LINEAR: u32 = 1;
+    /// Layer of the light axis's maps in `lookup_maps` (plus the `MODE_*`).
+    pub const MAP_LAYER_LIGHT: u32 = 0;
+    /// Layer of the view axis's maps.
+    pub const MAP_LAYER_VIEW: u32 = 2;
+    /// The weight 1 in a lookup map texel.
+    pub const WEIGHT_ONE: u32 = btf_core::angular_map::WEIGHT_ONE;
+    /// Slot table: the slice is resident in the layer that the low bits give.
+    pub const SLOT_RESIDENT: u32 = 0x8000;
+    /// Slot table: mask of the layer.
+    pub const SLOT_INDEX: u32 = 0x7fff;
+    /// Slot table: nothing resident to stand in.
+    pub const SLOT_NONE: u32 = 0x7fff;
+}
+
+/// `OUTPUT_*` of an output mode.
+pub fn output_code(output: crate::renderer::OutputMode) -> u32 {
+    use crate::renderer::OutputMode;
+    match output {
+        OutputMode::Display => codes::OUTPUT_DISPLAY,
+        OutputMode::Linear => codes::OUTPUT_LINEAR,
+        OutputMode::UvLod => codes::OUTPUT_UV_LOD,
+        OutputMode::LightInTangent => codes::OUTPUT_LIGHT0,
+        OutputMode::ViewInTangent => codes::OUTPUT_VIEW,
+    }
+}
+
+/// `TONE_*` of a tone curve.
+pub fn tone_code(tone: ToneMap) -> u32 {
+    match tone {
+        ToneMap::None => codes::TONE_NONE,
+        ToneMap::HejlBurgessDawson => codes::TONE_HEJL,
+        ToneMap::AcesFitted => codes::TONE_ACES,
+    }
+}
+
+/// `MODE_*` of an angular mode.
+pub fn mode_code(mode: AngularMode) -> u32 {
+    match mode {
+        AngularMode::Nearest => codes::MODE_NEAREST,
+        AngularMode::Interpolated => codes::MODE_INTERPOLATED,
+    }
+}
+
+/// `HORIZON_*` of a horizon policy.
+pub fn horizon_code(policy: HorizonPolicy) -> u32 {
+    match policy {
+        HorizonPolicy::Clamp => codes::HORIZON_CLAMP,
+        HorizonPolicy::Fade => codes::HORIZON_FADE,
+    }
+}
+
+/// `SPATIAL_*` of a spatial filter.
+pub fn spatial_code(spatial: crate::scene::Spatial) -> u32 {
+    use crate::scene::Spatial;
+    match spatial {
+        Spatial::Nearest => codes::SPATIAL_NEAREST,
+        Spatial::Bilinear => codes::SPATIAL_BILINEAR,
+        Spatial::Trilinear => codes::SPATIAL_TRILINEAR,
+    }
+}
+
+/// The values of a program's pipeline-overridable constants: one pipeline per combination in
+/// use, so that the shader compiles only the paths it takes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct Specialisation {
+    /// `OUTPUT`.
+    pub output: u32,
+    /// `TONE_MAP`.
+    pub tone_map: u32,
+    /// `LIGHT_MODE`, `VIEW_MODE`, `SPATIAL`, `LIGHT_HORIZON`, `VIEW_HORIZON` (BTF programs).
+    pub sampling: Option<[u32; 5]>,
+    /// `FACTOR_SPACE` (factorised program).
+    pub factor_space: Option<u32>,
+}
+
+impl Specialisation {
+    /// Override names of every program (common.wgsl).
+    pub const COMMON: [&'static str; 2] = ["OUTPUT", "TONE_MAP"];
+    /// Override names of the BTF programs (angular.wgsl), in `sampling` order.
+    pub const SAMPLING: [&'static str; 5] = [
+        "LIGHT_MODE",
+        "VIEW_MODE",
+        "SPATIAL",
+        "LIGHT_HORIZON",
+        "VIEW_HORIZON",
+    ];
+    /// Override name of the factorised program.
+    pub const FACTOR_SPACE: &'static str = "FACTOR_SPACE";
+
+    /// As wgpu takes them.
+    pub fn constants(&self) -> Vec<(&'static str, f64)> {
+        let mut c = vec![
+            (Self::COMMON[0], self.output as f64),
+            (Self::COMMON[1], self.tone_map as f64),
+        ];
+        if let Some(s) = self.sampling {
+            c.extend(Self::SAMPLING.iter().zip(s).map(|(n, v)| (*n, v as f64)));
+        }
+        if let Some(space) = self.factor_space {
+            c.push((Self::FACTOR_SPACE, space as f64));
+        }
+        c
+    }
+}
+
 /// `Frame` (group 0, binding 0).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 pub struct Frame {
     /// Clip from world.
     pub view_proj: [[f32; 4]; 4],
@@ -19,17 +207,17 @@ pub struct Frame {
     pub simple_view_origin: [f32; 4],
     /// Exposure multiplier.
     pub exposure: f32,
-    /// 0 none, 1 Hejl-Burgess-Dawson, 2 ACES fitted.
-    pub tone_map: u32,
-    /// 0 display, 1 linear, 2 uv+lod, 3 first light in tangent space, 4 view in tangent space.
-    pub output_mode: u32,
     /// Lights in use.
     pub light_count: u32,
+    /// Padding.
+    pub _pad0: u32,
+    /// Padding.
+    pub _pad1: u32,
 }
 
 /// `Light`.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct Light {
     /// Directional: travel direction; point and spot: position.
     pub position_or_direction: [f32; 4],
@@ -37,13 +225,19 @@ pub struct Light {
     pub spot_direction: [f32; 4],
     /// Linear RGB times intensity.
     pub radiance: [f32; 4],
-    /// x = kind (0 directional, 1 point, 2 spot), y = cos inner, z = cos outer.
-    pub params: [f32; 4],
+    /// `LIGHT_*`.
+    pub kind: u32,
+    /// Spot: cosine of the inner (full intensity) half-angle.
+    pub cos_inner: f32,
+    /// Spot: cosine of the outer (dark) half-angle.
+    pub cos_outer: f32,
+    /// Padding.
+    pub _pad: u32,
 }
 
 /// `Lights` (group 0, binding 1).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 pub struct Lights {
     /// The lights; `Frame::light_count` are used.
     pub items: [Light; MAX_LIGHTS],
@@ -59,95 +253,82 @@ pub struct Object {
     pub normal_matrix: [[f32; 4]; 4],
 }
 
-/// `LayoutInfo`: where one layout's tables sit in the packed table buffer.
+/// `BtfParams` (image BTF, `BTF_PARAMS`).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
-pub struct LayoutInfo {
-    /// Directions.
-    pub count: u32,
-    /// 0 triangulated, 1 uniform grid.
-    pub kind: u32,
-    /// Triangles.
-    pub triangle_count: u32,
-    /// Hull edges.
-    pub hull_count: u32,
-    /// Offset of the directions (vec4 units).
-    pub directions_offset: u32,
-    /// Offset of the triangles.
-    pub triangles_offset: u32,
-    /// Offset of the point-location grid.
-    pub cells_offset: u32,
-    /// Offset of the hull edges.
-    pub hull_offset: u32,
-    /// Offset of the per-cell walk seeds (words, 4 a vec4).
-    pub seeds_offset: u32,
-    /// Offset of the per-cell covering triangles (words).
-    pub covers_offset: u32,
-    /// Offset of the Delaunay neighbour lists (start[count + 1] then the lists, words).
-    pub neighbors_offset: u32,
-    /// Uniform grid: azimuth columns.
-    pub grid_azimuth_steps: u32,
-    /// Uniform grid: polar rows.
-    pub grid_polar_steps: u32,
-    /// Uniform grid: polar step, radians.
-    pub grid_polar_step_rad: f32,
-    /// Last ring's polar angle, radians.
-    pub max_polar_rad: f32,
-    /// Padding (uniform structs are 16-byte multiples).
-    pub _pad: u32,
-}
-
-/// `BtfParams` (group 2, binding 0 of the BTF program).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct BtfParams {
-    /// Light layout tables.
-    pub light: LayoutInfo,
-    /// View layout tables.
-    pub view: LayoutInfo,
-    /// Texture-array layers per slot (= views).
-    pub views_per_slot: u32,
-    /// 0 nearest, 1 interpolated.
-    pub light_mode: u32,
-    /// 0 nearest, 1 interpolated.
-    pub view_mode: u32,
-    /// 0 nearest, 1 bilinear, 2 trilinear.
-    pub spatial: u32,
-    /// 0 clamp, 1 fade.
-    pub light_horizon: u32,
-    /// 0 clamp, 1 fade.
-    pub view_horizon: u32,
+    /// 1 / the atlas texture's size at level 0.
+    pub inv_atlas_size: [f32; 2],
     /// Mesh uv times this is BTF uv (tiling).
     pub uv_scale: f32,
-    /// Slots per texture array.
-    pub slots_per_array: u32,
+    /// The atlas's last mip level (trilinear lookups clamp to it).
+    pub max_lod: f32,
+    /// Lookup map texels per side.
+    pub map_resolution: u32,
+    /// Atlas cells per row.
+    pub atlas_columns: u32,
+    /// 1 / `atlas_columns`.
+    pub inv_atlas_columns: f32,
+    /// Image width, texels.
+    pub image_width: u32,
+    /// Image height, texels.
+    pub image_height: u32,
+    /// Cell width (image and gutters) at level 0.
+    pub cell_width: u32,
+    /// Cell height at level 0.
+    pub cell_height: u32,
+    /// Gutter at level 0.
+    pub gutter: u32,
 }
 
-/// `FactorParams` (group 2, binding 0 of the factorised program).
+/// Light slices the slot table can hold (16-bit entries in a 16 KiB uniform, WebGL2's limit).
+pub const SLOT_TABLE_LIGHTS: usize = 8192;
+
+/// `SlotTable` (image BTF, `BTF_SLOT_TABLE`): 16 bits per light slice, two to a word.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct SlotTable {
+    /// The entries (`SLOT_*` in the codes).
+    pub entries: [[u32; 4]; SLOT_TABLE_LIGHTS / 8],
+}
+
+impl SlotTable {
+    /// The table for `entries` (one per light slice, at most [`SLOT_TABLE_LIGHTS`]).
+    pub fn new(entries: &[u16]) -> SlotTable {
+        let mut t = SlotTable {
+            entries: [[0; 4]; SLOT_TABLE_LIGHTS / 8],
+        };
+        for (light, &e) in entries.iter().enumerate().take(SLOT_TABLE_LIGHTS) {
+            t.entries[light / 8][(light / 2) % 4] |= (e as u32) << ((light % 2) * 16);
+        }
+        t
+    }
+}
+
+/// `FactorParams` (factorised BTF, `FACTOR_PARAMS`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct FactorParams {
-    /// Light layout tables.
-    pub light: LayoutInfo,
-    /// View layout tables.
-    pub view: LayoutInfo,
-    /// Terms: spatial maps, and coefficients per (light, view) pair.
-    pub rank: u32,
-    /// 0 sRGB, 1 linear (`FactorSpace`).
-    pub space: u32,
-    /// 0 nearest, 1 interpolated.
-    pub light_mode: u32,
-    /// 0 nearest, 1 interpolated.
-    pub view_mode: u32,
-    /// 0 nearest, otherwise bilinear (no mips).
-    pub spatial: u32,
-    /// 0 clamp, 1 fade.
-    pub light_horizon: u32,
-    /// 0 clamp, 1 fade.
-    pub view_horizon: u32,
     /// Mesh uv times this is BTF uv (tiling).
     pub uv_scale: f32,
+    /// Groups of four terms (rank / 4, rounded up).
+    pub groups: u32,
+    /// Lookup map texels per side.
+    pub map_resolution: u32,
+    /// View directions.
+    pub views: u32,
+    /// Spatial map width.
+    pub image_width: u32,
+    /// Spatial map height.
+    pub image_height: u32,
+    /// Padding.
+    pub _pad0: u32,
+    /// Padding.
+    pub _pad1: u32,
 }
+
+/// Texels per row of the factorised program's coefficient texture (`COEFFICIENT_WIDTH`).
+pub const COEFFICIENT_WIDTH: u32 = 2048;
 
 /// `PbrMaterial` (group 2, binding 0 of the PBR program).
 #[repr(C)]

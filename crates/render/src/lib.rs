@@ -16,16 +16,23 @@ pub mod demo;
 pub mod error;
 pub mod factored;
 pub mod gpu_data;
+pub mod maps;
 pub mod mesh;
+pub mod pipelines;
+pub mod readback;
 pub mod renderer;
 pub mod scene;
 pub mod shaders;
+pub mod targets;
 pub mod timing;
+pub mod uniforms;
 
 pub use context::GpuContext;
 pub use error::RenderError;
 pub use mesh::Mesh;
-pub use renderer::{FrameStats, LogEntry, OutputMode, PixelData, Pixels, RenderTarget, Renderer};
+pub use renderer::{
+    FrameStats, LogEntry, OutputMode, PixelData, PixelInspection, Pixels, RenderTarget, Renderer,
+};
 pub use scene::{
     BtfMaterial, Camera, FactoredMaterial, Light, LightKind, Material, Object, RenderOptions,
     Scene, Spatial,

@@ -1,21 +1,32 @@
-//! The renderer: pipelines for the BTF, PBR and fallback programs, per-frame uniforms, mesh
-//! buffers, residency of BTF light slices, drawing to any target, and headless rendering with
-//! readback. Nothing here panics on bad input: broken meshes are replaced by a default cube,
-//! materials that fail to load are drawn in magenta, a shader that fails to compile is replaced
-//! by the fallback program painting one loud colour; each logs the cause.
+//! The renderer: draws scenes (BTF images, factorised BTFs, the PBR reference, the fallback) to
+//! any target on one device, streams BTF light slices in as the scene needs them, and reads
+//! headless renders and single pixels back. Nothing here panics on bad input: broken meshes are
+//! replaced by a default cube, materials that fail to load are drawn in magenta, a shader that
+//! fails to compile is replaced by the fallback program painting one loud colour; each logs the
+//! cause once.
+//!
+//! Its parts: [`crate::uniforms`] (frame, lights, objects), [`crate::pipelines`] (modules,
+//! pipelines, bind group layouts), [`crate::targets`] (depth and MSAA buffers),
+//! [`crate::readback`], [`crate::btf_gpu`] and [`crate::factored`] (the materials).
 
 use crate::btf_gpu::{GpuBtf, ResidencyReport};
 use crate::context::GpuContext;
 use crate::error::RenderError;
 use crate::factored::GpuFactored;
-use crate::gpu_data::{self, Fallback, Frame, Lights, Object, PbrMaterial, Vertex};
+use crate::gpu_data::{
+    self, Fallback, Lights, Object, PbrMaterial, Specialisation, bindings, horizon_code, mode_code,
+    output_code, spatial_code, tone_code,
+};
 use crate::mesh::Mesh;
-use crate::scene::{LightKind, Material, Scene, Spatial};
-use crate::shaders::{self, Program};
+use crate::pipelines::{INSPECT_FORMAT, INSPECT_TARGETS, Pass, PipelineKey, Pipelines};
+use crate::scene::{LightKind, Material, RenderOptions, Scene, Spatial};
+use crate::shaders::Program;
+use crate::targets::Targets;
+use crate::uniforms::{self, PixelCrop};
+use btf_core::angular_map::LookupMaps;
 use btf_core::frame::TangentFrame;
 use btf_core::residency::{LightSample, SurfaceSample, required_lights};
-use btf_core::tonemap::ToneMap;
-use glam::{Mat3, Mat4, Vec3, Vec4};
+use glam::{Mat3, Vec3, Vec4};
 use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Instant;
@@ -28,23 +39,22 @@ pub const BROKEN_SHADER_COLOUR: [f32; 4] = [0.6, 1.0, 0.0, 1.0];
 pub const DISPLAY_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 /// Colour format of headless linear / debug renders.
 pub const HDR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
-const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// Vertices sampled per object for residency planning (a stride over larger meshes).
 const RESIDENCY_SAMPLES: usize = 4096;
 
-/// What the fragment stage writes (see `common.wgsl`).
+/// What the fragment stage writes (`OUTPUT_*` in the codes).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum OutputMode {
     /// Tone-mapped, display-encoded.
-    Display = 0,
+    Display,
     /// Linear radiance.
-    Linear = 1,
+    Linear,
     /// (u, v, mip lod) of the BTF lookup.
-    UvLod = 2,
+    UvLod,
     /// First light's direction in the tangent frame.
-    LightInTangent = 3,
+    LightInTangent,
     /// View direction in the tangent frame.
-    ViewInTangent = 4,
+    ViewInTangent,
 }
 
 /// A log line for the viewer's log panel.
@@ -79,12 +89,17 @@ pub struct RenderTarget<'a> {
     pub height: u32,
 }
 
-struct BindGroupLayouts {
-    frame: wgpu::BindGroupLayout,
-    object: wgpu::BindGroupLayout,
-    btf: wgpu::BindGroupLayout,
-    factored: wgpu::BindGroupLayout,
-    uniform_material: wgpu::BindGroupLayout,
+/// Everything the GPU computed for one pixel (the inspector's readback).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PixelInspection {
+    /// Linear radiance.
+    pub radiance: Vec3,
+    /// Mesh uv (before the material's uv scale) and the mip level of detail.
+    pub uv_lod: Vec3,
+    /// First light's direction in the tangent frame (not normalised on the GPU).
+    pub light_in_tangent: Vec3,
+    /// View direction in the tangent frame.
+    pub view_in_tangent: Vec3,
 }
 
 struct GpuMesh {
@@ -97,19 +112,47 @@ struct GpuMesh {
     used: u64,
 }
 
+/// Per-object GPU state: its transform uniform and the uniform of a PBR or fallback material.
 struct ObjectSlot {
     buffer: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
     material: wgpu::Buffer,
+    material_group: wgpu::BindGroup,
+}
+
+/// How one object is drawn this frame, resolved once.
+enum Shading {
+    Btf(u64),
+    Factored(u64),
+    Uniform(Program, Vec<u8>),
+}
+
+fn fallback(colour: [f32; 4]) -> Shading {
+    Shading::Uniform(
+        Program::Fallback,
+        bytemuck::bytes_of(&Fallback { colour }).to_vec(),
+    )
+}
+
+/// One draw call, everything resolved before the pass borrows it.
+struct Draw {
+    mesh: usize,
+    object: usize,
+    key: PipelineKey,
+    material: wgpu::BindGroup,
+}
+
+/// Where a pass writes colour.
+enum Colour<'a> {
+    Target(&'a RenderTarget<'a>),
+    Inspect(&'a [wgpu::TextureView]),
 }
 
 /// The renderer. Create one per device.
 pub struct Renderer {
     ctx: GpuContext,
-    layouts: BindGroupLayouts,
-    modules: HashMap<Program, Result<wgpu::ShaderModule, String>>,
-    overrides: HashMap<Program, String>,
-    pipelines: HashMap<(Program, wgpu::TextureFormat, u32), wgpu::RenderPipeline>,
+    pipelines: Pipelines,
+    samplers: HashMap<Spatial, wgpu::Sampler>,
     frame_buffer: wgpu::Buffer,
     lights_buffer: wgpu::Buffer,
     frame_bind_group: wgpu::BindGroup,
@@ -118,7 +161,7 @@ pub struct Renderer {
     objects: Vec<ObjectSlot>,
     btfs: HashMap<u64, GpuBtf>,
     factored: HashMap<u64, Result<GpuFactored, String>>,
-    samplers: HashMap<Spatial, wgpu::Sampler>,
+    targets: Targets,
     frame_index: u64,
     log: Vec<LogEntry>,
     logged: std::collections::HashSet<String>,
@@ -127,114 +170,16 @@ pub struct Renderer {
     pub measure_gpu_time: bool,
 }
 
-fn uniform_entry(binding: u32, visibility: wgpu::ShaderStages) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Uniform,
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
-fn storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::FRAGMENT,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only: true },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
-fn texture_array_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::FRAGMENT,
-        ty: wgpu::BindingType::Texture {
-            sample_type: wgpu::TextureSampleType::Float { filterable: true },
-            view_dimension: wgpu::TextureViewDimension::D2Array,
-            multisampled: false,
-        },
-        count: None,
-    }
-}
-
-fn sampler_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::FRAGMENT,
-        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-        count: None,
-    }
-}
-
-fn tone_map_code(t: ToneMap) -> u32 {
-    match t {
-        ToneMap::None => 0,
-        ToneMap::HejlBurgessDawson => 1,
-        ToneMap::AcesFitted => 2,
-    }
-}
-
 impl Renderer {
     /// A renderer on a headless device (see [`GpuContext::headless`]).
     pub fn headless() -> Result<Renderer, RenderError> {
         Ok(Renderer::new(GpuContext::headless()?))
     }
 
-    /// A renderer on `ctx`.
+    /// A renderer on `ctx` (its own headless device, or the viewer's).
     pub fn new(ctx: GpuContext) -> Renderer {
         let device = &ctx.device;
-        let vf = wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT;
-        let layouts = BindGroupLayouts {
-            frame: device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("frame"),
-                entries: &[uniform_entry(0, vf), uniform_entry(1, vf)],
-            }),
-            object: device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("object"),
-                entries: &[uniform_entry(0, vf)],
-            }),
-            btf: device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("btf material"),
-                entries: &[
-                    uniform_entry(0, wgpu::ShaderStages::FRAGMENT),
-                    storage_entry(1),
-                    storage_entry(2),
-                    // btf_gpu::MAX_ARRAYS texture arrays at bindings 3..=10, then the sampler.
-                    texture_array_entry(3),
-                    texture_array_entry(4),
-                    texture_array_entry(5),
-                    texture_array_entry(6),
-                    texture_array_entry(7),
-                    texture_array_entry(8),
-                    texture_array_entry(9),
-                    texture_array_entry(10),
-                    sampler_entry(11),
-                ],
-            }),
-            factored: device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("factored material"),
-                entries: &[
-                    uniform_entry(0, wgpu::ShaderStages::FRAGMENT),
-                    storage_entry(1),
-                    storage_entry(2),
-                    texture_array_entry(3),
-                    sampler_entry(4),
-                ],
-            }),
-            uniform_material: device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("uniform material"),
-                entries: &[uniform_entry(0, wgpu::ShaderStages::FRAGMENT)],
-            }),
-        };
+        let (pipelines, problems) = Pipelines::new(device);
         let uniform = |label, size: usize| {
             device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -243,18 +188,18 @@ impl Renderer {
                 mapped_at_creation: false,
             })
         };
-        let frame_buffer = uniform("frame", std::mem::size_of::<Frame>());
+        let frame_buffer = uniform("frame", std::mem::size_of::<gpu_data::Frame>());
         let lights_buffer = uniform("lights", std::mem::size_of::<Lights>());
         let frame_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("frame"),
-            layout: &layouts.frame,
+            layout: &pipelines.layouts.frame,
             entries: &[
                 wgpu::BindGroupEntry {
-                    binding: 0,
+                    binding: bindings::FRAME,
                     resource: frame_buffer.as_entire_binding(),
                 },
                 wgpu::BindGroupEntry {
-                    binding: 1,
+                    binding: bindings::LIGHTS,
                     resource: lights_buffer.as_entire_binding(),
                 },
             ],
@@ -265,26 +210,28 @@ impl Renderer {
                 ty: wgpu::QueryType::Timestamp,
                 count: 2,
             });
-            let resolve = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("timestamps"),
-                size: 16,
-                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            });
-            let read = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("timestamps readback"),
-                size: 16,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
+            let buffer = |label, usage| {
+                device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some(label),
+                    size: 16,
+                    usage,
+                    mapped_at_creation: false,
+                })
+            };
+            let resolve = buffer(
+                "timestamps",
+                wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            );
+            let read = buffer(
+                "timestamps readback",
+                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            );
             (set, resolve, read)
         });
         let mut renderer = Renderer {
             ctx,
-            layouts,
-            modules: HashMap::new(),
-            overrides: HashMap::new(),
-            pipelines: HashMap::new(),
+            pipelines,
+            samplers: HashMap::new(),
             frame_buffer,
             lights_buffer,
             frame_bind_group,
@@ -293,15 +240,15 @@ impl Renderer {
             objects: Vec::new(),
             btfs: HashMap::new(),
             factored: HashMap::new(),
-            samplers: HashMap::new(),
+            targets: Targets::default(),
             frame_index: 0,
             log: Vec::new(),
             logged: Default::default(),
             timestamps,
             measure_gpu_time: false,
         };
-        for p in Program::ALL {
-            renderer.compile(p);
+        for p in problems {
+            renderer.error(p);
         }
         renderer
     }
@@ -314,31 +261,12 @@ impl Renderer {
     /// Replaces a program's WGSL (its `#include`s resolve as usual) and recompiles it. A source
     /// that fails is logged and the program is drawn with the fallback until replaced again.
     pub fn override_shader(&mut self, program: Program, source: String) {
-        self.overrides.insert(program, source);
-        self.pipelines.retain(|k, _| k.0 != program);
-        self.compile(program);
-    }
-
-    fn compile(&mut self, program: Program) {
-        let source = match self.overrides.get(&program) {
-            Some(s) => shaders::resolve_source(program.file(), s),
-            None => shaders::program_source(program),
-        };
-        let result = source
-            .and_then(|s| shaders::validate(program.file(), &s).map(|_| s))
-            .map(|s| {
-                self.ctx
-                    .device
-                    .create_shader_module(wgpu::ShaderModuleDescriptor {
-                        label: Some(program.file()),
-                        source: wgpu::ShaderSource::Wgsl(s.into()),
-                    })
-            })
-            .map_err(|e| e.to_string());
-        if let Err(e) = &result {
-            self.error(format!("{e}; drawing its objects with the fallback colour"));
+        if let Some(problem) = self
+            .pipelines
+            .override_shader(&self.ctx.device, program, source)
+        {
+            self.error(problem);
         }
-        self.modules.insert(program, result);
     }
 
     fn error(&mut self, message: String) {
@@ -369,100 +297,58 @@ impl Renderer {
         self.btfs.get(&material_id).map(GpuBtf::report)
     }
 
-    fn pipeline(
-        &mut self,
-        program: Program,
-        format: wgpu::TextureFormat,
-        samples: u32,
-    ) -> Option<&wgpu::RenderPipeline> {
-        let key = (program, format, samples);
-        if !self.pipelines.contains_key(&key) {
-            let module = self.modules.get(&program)?.as_ref().ok()?;
-            let group2 = match program {
-                Program::Btf => &self.layouts.btf,
-                Program::Factored => &self.layouts.factored,
-                Program::Pbr | Program::Fallback => &self.layouts.uniform_material,
-            };
-            let device = &self.ctx.device;
-            let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some(program.file()),
-                bind_group_layouts: &[
-                    Some(&self.layouts.frame),
-                    Some(&self.layouts.object),
-                    Some(group2),
-                ],
-                immediate_size: 0,
-            });
-            let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-            let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(program.file()),
-                layout: Some(&layout),
-                vertex: wgpu::VertexState {
-                    module,
-                    entry_point: Some("vs_main"),
-                    compilation_options: Default::default(),
-                    buffers: &[Some(Vertex::layout())],
-                },
-                primitive: wgpu::PrimitiveState {
-                    topology: wgpu::PrimitiveTopology::TriangleList,
-                    cull_mode: None,
-                    ..Default::default()
-                },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(true),
-                    depth_compare: Some(wgpu::CompareFunction::Less),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
-                multisample: wgpu::MultisampleState {
-                    count: samples,
-                    ..Default::default()
-                },
-                fragment: Some(wgpu::FragmentState {
-                    module,
-                    entry_point: Some("fs_main"),
-                    compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format,
-                        blend: None,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
-                }),
-                multiview_mask: None,
-                cache: None,
-            });
-            if let Some(e) = pollster::block_on(scope.pop()) {
-                let message = format!("{}: pipeline creation failed: {e}", program.file());
-                self.error(message);
-                self.modules
-                    .insert(program, Err("pipeline creation failed".into()));
-                return None;
-            }
-            self.pipelines.insert(key, pipeline);
+    /// GPU bytes of a factorised material the renderer has uploaded, if it has.
+    pub fn factored_bytes(&self, material_id: u64) -> Option<u64> {
+        match self.factored.get(&material_id) {
+            Some(Ok(g)) => Some(g.gpu_bytes),
+            _ => None,
         }
-        self.pipelines.get(&key)
     }
 
-    fn sampler(&mut self, spatial: Spatial) -> &wgpu::Sampler {
+    /// The lookup maps the GPU reads for a material it has uploaded (what the CPU twin needs
+    /// to reproduce its lookups).
+    pub fn lookup_maps(&self, material_id: u64) -> Option<Arc<LookupMaps>> {
+        if let Some(Ok(f)) = self.factored.get(&material_id) {
+            return Some(f.maps().clone());
+        }
+        self.btfs.get(&material_id).map(|g| g.maps().clone())
+    }
+
+    /// The BTF state of an image material the renderer has uploaded.
+    pub fn gpu_btf(&self, material_id: u64) -> Option<&GpuBtf> {
+        self.btfs.get(&material_id)
+    }
+
+    fn sampler(&mut self, spatial: Spatial) -> wgpu::Sampler {
         let device = &self.ctx.device;
-        self.samplers.entry(spatial).or_insert_with(|| {
-            let (filter, mip) = match spatial {
-                Spatial::Nearest => (wgpu::FilterMode::Nearest, wgpu::MipmapFilterMode::Nearest),
-                Spatial::Bilinear => (wgpu::FilterMode::Linear, wgpu::MipmapFilterMode::Nearest),
-                Spatial::Trilinear => (wgpu::FilterMode::Linear, wgpu::MipmapFilterMode::Linear),
-            };
-            device.create_sampler(&wgpu::SamplerDescriptor {
-                label: Some("btf slices"),
-                address_mode_u: wgpu::AddressMode::Repeat,
-                address_mode_v: wgpu::AddressMode::Repeat,
-                address_mode_w: wgpu::AddressMode::ClampToEdge,
-                mag_filter: filter,
-                min_filter: filter,
-                mipmap_filter: mip,
-                ..Default::default()
+        self.samplers
+            .entry(spatial)
+            .or_insert_with(|| {
+                let (filter, mip) = match spatial {
+                    Spatial::Nearest => {
+                        (wgpu::FilterMode::Nearest, wgpu::MipmapFilterMode::Nearest)
+                    }
+                    Spatial::Bilinear => {
+                        (wgpu::FilterMode::Linear, wgpu::MipmapFilterMode::Nearest)
+                    }
+                    Spatial::Trilinear => {
+                        (wgpu::FilterMode::Linear, wgpu::MipmapFilterMode::Linear)
+                    }
+                };
+                // Repeat: factorised maps wrap at their edges; atlas cells carry their own
+                // wrapped gutters and never reach a texture edge.
+                device.create_sampler(&wgpu::SamplerDescriptor {
+                    label: Some("btf"),
+                    address_mode_u: wgpu::AddressMode::Repeat,
+                    address_mode_v: wgpu::AddressMode::Repeat,
+                    address_mode_w: wgpu::AddressMode::ClampToEdge,
+                    mag_filter: filter,
+                    min_filter: filter,
+                    mipmap_filter: mip,
+                    ..Default::default()
+                })
             })
-        })
+            .clone()
     }
 
     /// Works out which light slices each BTF material in the scene needs and streams them in:
@@ -528,7 +414,7 @@ impl Renderer {
         let light_mode = scene.options.light_mode;
         for (id, (material, samples)) in per_material {
             if !self.btfs.contains_key(&id) {
-                match GpuBtf::new(&self.ctx.device, material.clone(), budget) {
+                match GpuBtf::new(&self.ctx.device, &self.ctx.queue, material.clone(), budget) {
                     Ok(g) => {
                         self.btfs.insert(id, g);
                     }
@@ -539,7 +425,8 @@ impl Renderer {
                 }
             }
             let gpu = self.btfs.get_mut(&id).expect("inserted above");
-            let needed = required_lights(&samples, &lights, &gpu.light_layout, light_mode);
+            let light_map = gpu.maps().light.get(light_mode);
+            let needed = required_lights(&samples, &lights, light_map, gpu.light_layout.len());
             let messages = gpu.update(&self.ctx.queue, &needed, self.frame_index, blocking);
             for m in messages {
                 self.error(m);
@@ -584,47 +471,148 @@ impl Renderer {
     fn object_slot(&mut self, index: usize) -> &ObjectSlot {
         while self.objects.len() <= index {
             let device = &self.ctx.device;
-            let buffer = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("object"),
-                size: std::mem::size_of::<Object>() as u64,
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("object"),
-                layout: &self.layouts.object,
-                entries: &[wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: buffer.as_entire_binding(),
-                }],
-            });
-            let material = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("object material"),
-                size: std::mem::size_of::<PbrMaterial>().max(std::mem::size_of::<Fallback>())
-                    as u64,
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
+            let buffer = |label, size: usize| {
+                device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some(label),
+                    size: size as u64,
+                    usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                })
+            };
+            let group = |layout, buffer: &wgpu::Buffer| {
+                device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("object"),
+                    layout,
+                    entries: &[wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: buffer.as_entire_binding(),
+                    }],
+                })
+            };
+            let object = buffer("object", std::mem::size_of::<Object>());
+            let size = std::mem::size_of::<PbrMaterial>().max(std::mem::size_of::<Fallback>());
+            let material = buffer("object material", size);
+            let layouts = &self.pipelines.layouts;
             self.objects.push(ObjectSlot {
-                buffer,
-                bind_group,
+                bind_group: group(&layouts.object, &object),
+                material_group: group(&layouts.uniform_material, &material),
+                buffer: object,
                 material,
             });
         }
         &self.objects[index]
     }
 
-    fn uniform_material_group(&self, buffer: &wgpu::Buffer) -> wgpu::BindGroup {
-        self.ctx
-            .device
-            .create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("material"),
-                layout: &self.layouts.uniform_material,
-                entries: &[wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: buffer.as_entire_binding(),
-                }],
-            })
+    /// How `material` is drawn now (logging why when it falls back).
+    fn shading(&mut self, material: &Material) -> Shading {
+        match material {
+            Material::Btf(m) => match self.btfs.get(&m.id()) {
+                Some(g) if !g.has_failures() => Shading::Btf(m.id()),
+                _ => {
+                    self.error(format!(
+                        "BTF material '{}' is not available; drawing it magenta",
+                        m.name
+                    ));
+                    fallback(MISSING_MATERIAL_COLOUR)
+                }
+            },
+            Material::Factored(m) => match self.factored.get(&m.id()) {
+                Some(Ok(_)) => Shading::Factored(m.id()),
+                _ => {
+                    self.error(format!(
+                        "factorised material '{}' is not available; drawing it magenta",
+                        m.name
+                    ));
+                    fallback(MISSING_MATERIAL_COLOUR)
+                }
+            },
+            Material::Pbr {
+                base_color,
+                metallic,
+                roughness,
+            } => Shading::Uniform(
+                Program::Pbr,
+                bytemuck::bytes_of(&PbrMaterial {
+                    base_color: base_color.extend(1.0).to_array(),
+                    metallic: *metallic,
+                    roughness: *roughness,
+                    _pad0: 0.0,
+                    _pad1: 0.0,
+                })
+                .to_vec(),
+            ),
+            Material::Missing(why) => {
+                self.error(format!(
+                    "material failed to load ({why}); drawing it magenta"
+                ));
+                fallback(MISSING_MATERIAL_COLOUR)
+            }
+        }
+    }
+
+    /// The program, specialisation and material bind group of `shading` for object `index`.
+    fn bind(
+        &mut self,
+        shading: Shading,
+        index: usize,
+        options: &RenderOptions,
+        common: Specialisation,
+    ) -> (Program, Specialisation, wgpu::BindGroup) {
+        let sampling = |spatial| {
+            Some([
+                mode_code(options.light_mode),
+                mode_code(options.view_mode),
+                spatial_code(spatial),
+                horizon_code(options.light_horizon),
+                horizon_code(options.view_horizon),
+            ])
+        };
+        match shading {
+            Shading::Btf(id) => {
+                let sampler = self.sampler(options.spatial);
+                let gpu = self.btfs.get_mut(&id).expect("resolved by shading()");
+                let group = gpu.bind_group(
+                    &self.ctx.device,
+                    &self.pipelines.layouts.btf,
+                    &sampler,
+                    options.spatial,
+                );
+                let spec = Specialisation {
+                    sampling: sampling(options.spatial),
+                    ..common
+                };
+                (Program::Btf, spec, group)
+            }
+            Shading::Factored(id) => {
+                // The factor maps have no mips: trilinear is bilinear there.
+                let spatial = match options.spatial {
+                    Spatial::Trilinear => Spatial::Bilinear,
+                    s => s,
+                };
+                let sampler = self.sampler(spatial);
+                let Some(Ok(gpu)) = self.factored.get_mut(&id) else {
+                    unreachable!("resolved by shading()")
+                };
+                let group = gpu.bind_group(
+                    &self.ctx.device,
+                    &self.pipelines.layouts.factored,
+                    &sampler,
+                    spatial,
+                );
+                let spec = Specialisation {
+                    sampling: sampling(spatial),
+                    factor_space: Some(gpu.space_code()),
+                    ..common
+                };
+                (Program::Factored, spec, group)
+            }
+            Shading::Uniform(program, bytes) => {
+                self.object_slot(index);
+                let slot = &self.objects[index];
+                self.ctx.queue.write_buffer(&slot.material, 0, &bytes);
+                (program, common, slot.material_group.clone())
+            }
+        }
     }
 
     /// Draws `scene` into `target` (streaming slices without waiting). `output` selects what the
@@ -636,85 +624,22 @@ impl Renderer {
         output: OutputMode,
     ) -> Result<FrameStats, RenderError> {
         self.prepare(scene, false);
-        self.draw(scene, target, output)
+        self.draw(scene, Colour::Target(target), output, None)
     }
 
-    fn draw(
+    /// Resolves every object's mesh, pipeline and bind groups before the pass borrows them.
+    fn draws(
         &mut self,
         scene: &Scene,
-        target: &RenderTarget,
+        pass: Pass,
         output: OutputMode,
-    ) -> Result<FrameStats, RenderError> {
-        self.ctx.check_lost()?;
-        let start = Instant::now();
+    ) -> Result<Vec<Draw>, RenderError> {
         let options = scene.options;
-        let samples = if options.msaa_samples >= 4 { 4 } else { 1 };
-        let aspect = target.width as f32 / target.height.max(1) as f32;
-        let view_proj = scene.camera.view_proj(aspect);
-        let frame = Frame {
-            view_proj: view_proj.to_cols_array_2d(),
-            camera_position: scene.camera.position.extend(1.0).to_array(),
-            simple_view_origin: [
-                0.0,
-                0.0,
-                0.0,
-                if options.simple_view_vector { 1.0 } else { 0.0 },
-            ],
-            exposure: options.exposure,
-            tone_map: tone_map_code(options.tone_map),
-            output_mode: output as u32,
-            light_count: scene.lights.len().min(gpu_data::MAX_LIGHTS) as u32,
+        let common = Specialisation {
+            output: output_code(output),
+            tone_map: tone_code(options.tone_map),
+            ..Default::default()
         };
-        let mut lights = Lights {
-            items: [gpu_data::Light::default(); gpu_data::MAX_LIGHTS],
-        };
-        for (slot, l) in lights.items.iter_mut().zip(&scene.lights) {
-            let radiance = (l.color * l.intensity).extend(1.0).to_array();
-            *slot = match l.kind {
-                LightKind::Directional { direction } => gpu_data::Light {
-                    position_or_direction: direction.extend(0.0).to_array(),
-                    radiance,
-                    params: [0.0, 1.0, 1.0, 0.0],
-                    ..Default::default()
-                },
-                LightKind::Point { position } => gpu_data::Light {
-                    position_or_direction: position.extend(1.0).to_array(),
-                    radiance,
-                    params: [1.0, 1.0, 1.0, 0.0],
-                    ..Default::default()
-                },
-                LightKind::Spot {
-                    position,
-                    direction,
-                    inner_deg,
-                    outer_deg,
-                } => gpu_data::Light {
-                    position_or_direction: position.extend(1.0).to_array(),
-                    spot_direction: direction.extend(0.0).to_array(),
-                    radiance,
-                    params: [
-                        2.0,
-                        inner_deg.to_radians().cos(),
-                        outer_deg.max(inner_deg + 0.01).to_radians().cos(),
-                        0.0,
-                    ],
-                },
-            };
-        }
-        self.ctx
-            .queue
-            .write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(&frame));
-        self.ctx
-            .queue
-            .write_buffer(&self.lights_buffer, 0, bytemuck::bytes_of(&lights));
-
-        // Resolve every object's mesh, pipeline and bind groups before the pass borrows them.
-        struct Draw {
-            mesh: usize,
-            program: Program,
-            object: usize,
-            material: wgpu::BindGroup,
-        }
         let mut draws = Vec::new();
         for (index, object) in scene.objects.iter().enumerate() {
             let mesh = match object.mesh.validate() {
@@ -727,167 +652,140 @@ impl Renderer {
                     self.default_mesh.clone()
                 }
             };
-            let mesh_key = self.gpu_mesh(&mesh);
-            let normal_matrix =
-                Mat4::from_mat3(Mat3::from_mat4(object.transform).inverse().transpose());
-            let uniforms = Object {
-                model: object.transform.to_cols_array_2d(),
-                normal_matrix: if normal_matrix.is_finite() {
-                    normal_matrix
-                } else {
-                    Mat4::IDENTITY
-                }
-                .to_cols_array_2d(),
-            };
-            let slot_buffer = self.object_slot(index).buffer.clone();
+            let mesh = self.gpu_mesh(&mesh);
+            let uniforms = uniforms::object(object.transform);
+            let slot = self.object_slot(index).buffer.clone();
             self.ctx
                 .queue
-                .write_buffer(&slot_buffer, 0, bytemuck::bytes_of(&uniforms));
-            let fallback = |colour: [f32; 4]| {
-                (
-                    Program::Fallback,
-                    bytemuck::bytes_of(&Fallback { colour }).to_vec(),
-                )
-            };
-            let (program, uniform_bytes) = match &object.material {
-                Material::Btf(m) => match self.btfs.get(&m.id()) {
-                    Some(g) if !g.has_failures() => (Program::Btf, Vec::new()),
-                    _ => {
-                        self.error(format!(
-                            "BTF material '{}' is not available; drawing it magenta",
-                            m.name
-                        ));
-                        fallback(MISSING_MATERIAL_COLOUR)
-                    }
-                },
-                Material::Factored(m) => match self.factored.get(&m.id()) {
-                    Some(Ok(_)) => (Program::Factored, Vec::new()),
-                    _ => {
-                        self.error(format!(
-                            "factorised material '{}' is not available; drawing it magenta",
-                            m.name
-                        ));
-                        fallback(MISSING_MATERIAL_COLOUR)
-                    }
-                },
-                Material::Pbr {
-                    base_color,
-                    metallic,
-                    roughness,
-                } => (
-                    Program::Pbr,
-                    bytemuck::bytes_of(&PbrMaterial {
-                        base_color: base_color.extend(1.0).to_array(),
-                        metallic: *metallic,
-                        roughness: *roughness,
-                        _pad0: 0.0,
-                        _pad1: 0.0,
-                    })
-                    .to_vec(),
-                ),
-                Material::Missing(why) => {
-                    self.error(format!(
-                        "material failed to load ({why}); drawing it magenta"
-                    ));
-                    fallback(MISSING_MATERIAL_COLOUR)
-                }
-            };
+                .write_buffer(&slot, 0, bytemuck::bytes_of(&uniforms));
+            let mut shading = self.shading(&object.material);
             // A program that failed to compile is replaced by the fallback.
-            let (program, uniform_bytes) =
-                if self.pipeline(program, target.format, samples).is_some() {
-                    (program, uniform_bytes)
-                } else {
-                    fallback(BROKEN_SHADER_COLOUR)
-                };
-            let material = if program == Program::Btf {
-                let Material::Btf(m) = &object.material else {
-                    unreachable!()
-                };
-                self.btf_bind_group(m.id(), options)
-            } else if program == Program::Factored {
-                let Material::Factored(m) = &object.material else {
-                    unreachable!()
-                };
-                self.factored_bind_group(m.id(), options)
-            } else {
-                self.ctx
-                    .queue
-                    .write_buffer(&self.objects[index].material, 0, &uniform_bytes);
-                self.uniform_material_group(&self.objects[index].material)
+            let program = match &shading {
+                Shading::Btf(_) => Program::Btf,
+                Shading::Factored(_) => Program::Factored,
+                Shading::Uniform(p, _) => *p,
             };
-            draws.push(Draw {
-                mesh: mesh_key,
+            if !self.pipelines.usable(program) {
+                shading = fallback(BROKEN_SHADER_COLOUR);
+            }
+            let (program, specialisation, material) = self.bind(shading, index, &options, common);
+            let mut key = PipelineKey {
                 program,
+                pass,
+                specialisation,
+            };
+            if let Err(problem) = self.pipelines.get(&self.ctx.device, key) {
+                self.error(problem);
+                let (program, specialisation, material) =
+                    self.bind(fallback(BROKEN_SHADER_COLOUR), index, &options, common);
+                key = PipelineKey {
+                    program,
+                    pass,
+                    specialisation,
+                };
+                if let Err(message) = self.pipelines.get(&self.ctx.device, key) {
+                    return Err(RenderError::Shader {
+                        name: Program::Fallback.file().into(),
+                        message,
+                    });
+                }
+                draws.push(Draw {
+                    mesh,
+                    object: index,
+                    key,
+                    material,
+                });
+                continue;
+            }
+            draws.push(Draw {
+                mesh,
                 object: index,
+                key,
                 material,
             });
         }
-        for d in &draws {
-            if self.pipeline(d.program, target.format, samples).is_none() {
-                return Err(RenderError::Shader {
-                    name: d.program.file().into(),
-                    message: "the fallback program failed".into(),
-                });
-            }
-        }
+        Ok(draws)
+    }
 
-        let device = &self.ctx.device;
-        let size = wgpu::Extent3d {
-            width: target.width,
-            height: target.height,
-            depth_or_array_layers: 1,
+    fn draw(
+        &mut self,
+        scene: &Scene,
+        colour: Colour,
+        output: OutputMode,
+        crop: Option<PixelCrop>,
+    ) -> Result<FrameStats, RenderError> {
+        self.ctx.check_lost()?;
+        let start = Instant::now();
+        let (width, height, pass) = match &colour {
+            Colour::Target(t) => {
+                let samples = if scene.options.msaa_samples >= 4 {
+                    4
+                } else {
+                    1
+                };
+                let pass = Pass::Main {
+                    format: t.format,
+                    samples,
+                };
+                (t.width, t.height, pass)
+            }
+            Colour::Inspect(_) => (1, 1, Pass::Inspect),
         };
-        let depth = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("depth"),
-            size,
-            mip_level_count: 1,
-            sample_count: samples,
-            dimension: wgpu::TextureDimension::D2,
-            format: DEPTH_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-            view_formats: &[],
-        });
-        let depth_view = depth.create_view(&Default::default());
-        let msaa = (samples > 1).then(|| {
-            device
-                .create_texture(&wgpu::TextureDescriptor {
-                    label: Some("msaa colour"),
-                    size,
-                    mip_level_count: 1,
-                    sample_count: samples,
-                    dimension: wgpu::TextureDimension::D2,
-                    format: target.format,
-                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-                    view_formats: &[],
-                })
-                .create_view(&Default::default())
-        });
-        let clear = if output == OutputMode::Display {
-            wgpu::Color::BLACK
-        } else {
-            wgpu::Color::TRANSPARENT
+        let aspect = match crop {
+            Some(c) => c.width as f32 / c.height.max(1) as f32,
+            None => width as f32 / height.max(1) as f32,
+        };
+        let queue = &self.ctx.queue;
+        let frame = uniforms::frame(scene, aspect, crop);
+        queue.write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(&frame));
+        let lights = uniforms::lights(scene);
+        queue.write_buffer(&self.lights_buffer, 0, bytemuck::bytes_of(&lights));
+        let draws = self.draws(scene, pass, output)?;
+        let samples = match pass {
+            Pass::Main { samples, .. } => samples,
+            Pass::Inspect => 1,
+        };
+        let device = &self.ctx.device;
+        let depth = self.targets.depth(device, width, height, samples).clone();
+        let msaa = match (&colour, samples > 1) {
+            (Colour::Target(t), true) => Some(
+                self.targets
+                    .msaa(device, width, height, samples, t.format)
+                    .clone(),
+            ),
+            _ => None,
+        };
+        // Debug and inspection outputs clear to alpha 0 so covered pixels (alpha 1) stand out.
+        let clear = match (&colour, output) {
+            (Colour::Target(_), OutputMode::Display) => wgpu::Color::BLACK,
+            _ => wgpu::Color::TRANSPARENT,
+        };
+        let attachment = |view, resolve_target| {
+            Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(clear),
+                    store: wgpu::StoreOp::Store,
+                },
+            })
+        };
+        let attachments: Vec<_> = match &colour {
+            Colour::Target(t) => match &msaa {
+                Some(m) => vec![attachment(m, Some(t.view))],
+                None => vec![attachment(t.view, None)],
+            },
+            Colour::Inspect(views) => views.iter().map(|v| attachment(v, None)).collect(),
         };
         let mut encoder = device.create_command_encoder(&Default::default());
         let timestamps = self.timestamps.as_ref().filter(|_| self.measure_gpu_time);
         {
-            let (view, resolve) = match &msaa {
-                Some(m) => (m, Some(target.view)),
-                None => (target.view, None),
-            };
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("scene"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view,
-                    depth_slice: None,
-                    resolve_target: resolve,
-                    // Debug outputs clear to alpha 0 so covered pixels (alpha 1) can be told apart.
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(clear),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
+                color_attachments: &attachments,
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &depth_view,
+                    view: &depth,
                     depth_ops: Some(wgpu::Operations {
                         load: wgpu::LoadOp::Clear(1.0),
                         store: wgpu::StoreOp::Discard,
@@ -902,13 +800,17 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_bind_group(0, &self.frame_bind_group, &[]);
+            pass.set_bind_group(bindings::FRAME_GROUP, &self.frame_bind_group, &[]);
             for d in &draws {
-                let pipeline = &self.pipelines[&(d.program, target.format, samples)];
+                let pipeline = self.pipelines.get(device, d.key).expect("made in draws()");
                 let mesh = &self.meshes[&d.mesh];
                 pass.set_pipeline(pipeline);
-                pass.set_bind_group(1, &self.objects[d.object].bind_group, &[]);
-                pass.set_bind_group(2, &d.material, &[]);
+                pass.set_bind_group(
+                    bindings::OBJECT_GROUP,
+                    &self.objects[d.object].bind_group,
+                    &[],
+                );
+                pass.set_bind_group(bindings::MATERIAL_GROUP, &d.material, &[]);
                 pass.set_vertex_buffer(0, mesh.vertices.slice(..));
                 pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
                 pass.draw_indexed(0..mesh.count, 0, 0..1);
@@ -947,113 +849,69 @@ impl Renderer {
         Some(ticks[1].saturating_sub(ticks[0]) as f64 * period / 1e6)
     }
 
-    fn factored_bind_group(
+    /// What the GPU computes for pixel `(x, y)` of a `width x height` render of `scene`: one
+    /// 1 x 1 pass of every output at once, read back. `None` where no object covers the pixel.
+    /// Slices stream as in [`Renderer::render`], so this inspects what is shown.
+    pub fn inspect_pixel(
         &mut self,
-        id: u64,
-        options: crate::scene::RenderOptions,
-    ) -> wgpu::BindGroup {
-        let sampler = self.sampler(options.spatial).clone();
-        let Some(Ok(gpu)) = self.factored.get_mut(&id) else {
-            unreachable!("checked by the caller")
+        scene: &Scene,
+        width: u32,
+        height: u32,
+        x: u32,
+        y: u32,
+    ) -> Result<Option<PixelInspection>, RenderError> {
+        self.prepare(scene, false);
+        let textures: Vec<wgpu::Texture> = (0..INSPECT_TARGETS)
+            .map(|_| {
+                self.ctx.device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some("inspected pixel"),
+                    size: wgpu::Extent3d {
+                        width: 1,
+                        height: 1,
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: INSPECT_FORMAT,
+                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                    view_formats: &[],
+                })
+            })
+            .collect();
+        let views: Vec<wgpu::TextureView> = textures
+            .iter()
+            .map(|t| t.create_view(&Default::default()))
+            .collect();
+        let crop = PixelCrop {
+            x,
+            y,
+            width,
+            height,
         };
-        self.ctx.queue.write_buffer(
-            &gpu.params_buffer,
-            0,
-            bytemuck::bytes_of(&gpu.params(&options)),
-        );
-        if let Some((spatial, group)) = &gpu.bind_group
-            && *spatial == options.spatial
-        {
-            return group.clone();
+        self.draw(
+            scene,
+            Colour::Inspect(&views),
+            OutputMode::Linear,
+            Some(crop),
+        )?;
+        let refs: Vec<&wgpu::Texture> = textures.iter().collect();
+        let texel = INSPECT_FORMAT.block_copy_size(None).unwrap_or(16);
+        let data = crate::readback::read_textures(&self.ctx, &refs, 1, 1, texel)?;
+        let values: Vec<[f32; 4]> = data
+            .iter()
+            .map(|bytes| bytemuck::pod_read_unaligned(&bytes[..16]))
+            .collect();
+        if values[1][3] < 0.5 {
+            return Ok(None);
         }
-        let group = self
-            .ctx
-            .device
-            .create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("factored material"),
-                layout: &self.layouts.factored,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: gpu.params_buffer.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: gpu.tables.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: gpu.coefficients.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 3,
-                        resource: wgpu::BindingResource::TextureView(&gpu.maps),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 4,
-                        resource: wgpu::BindingResource::Sampler(&sampler),
-                    },
-                ],
-            });
-        gpu.bind_group = Some((options.spatial, group.clone()));
-        group
-    }
-
-    /// GPU bytes of a factorised material the renderer has uploaded, if it has.
-    pub fn factored_bytes(&self, material_id: u64) -> Option<u64> {
-        match self.factored.get(&material_id) {
-            Some(Ok(g)) => Some(g.gpu_bytes),
-            _ => None,
-        }
-    }
-
-    fn btf_bind_group(&mut self, id: u64, options: crate::scene::RenderOptions) -> wgpu::BindGroup {
-        let sampler = self.sampler(options.spatial).clone();
-        let gpu = self.btfs.get_mut(&id).expect("checked by the caller");
-        self.ctx.queue.write_buffer(
-            &gpu.params_buffer,
-            0,
-            bytemuck::bytes_of(&gpu.params(&options)),
-        );
-        if let Some((spatial, group)) = &gpu.bind_group
-            && *spatial == options.spatial
-        {
-            return group.clone();
-        }
-        let mut entries = vec![
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: gpu.params_buffer.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: gpu.tables.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 2,
-                resource: gpu.slots_buffer.as_entire_binding(),
-            },
-        ];
-        for (k, view) in gpu.views_bound.iter().enumerate() {
-            entries.push(wgpu::BindGroupEntry {
-                binding: 3 + k as u32,
-                resource: wgpu::BindingResource::TextureView(view),
-            });
-        }
-        entries.push(wgpu::BindGroupEntry {
-            binding: 11,
-            resource: wgpu::BindingResource::Sampler(&sampler),
-        });
-        let group = self
-            .ctx
-            .device
-            .create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("btf material"),
-                layout: &self.layouts.btf,
-                entries: &entries,
-            });
-        gpu.bind_group = Some((options.spatial, group.clone()));
-        group
+        let v3 = |v: [f32; 4]| Vec3::new(v[0], v[1], v[2]);
+        Ok(Some(PixelInspection {
+            radiance: v3(values[0]),
+            uv_lod: v3(values[1]),
+            light_in_tangent: v3(values[2]),
+            view_in_tangent: v3(values[3]),
+        }))
     }
 
     /// Renders headless and reads the pixels back as RGBA: 8-bit display values for
@@ -1086,8 +944,7 @@ impl Renderer {
             HDR_FORMAT
         };
         let texel = format.block_copy_size(None).unwrap_or(4);
-        let device = &self.ctx.device;
-        let texture = device.create_texture(&wgpu::TextureDescriptor {
+        let texture = self.ctx.device.create_texture(&wgpu::TextureDescriptor {
             label: Some("headless target"),
             size: wgpu::Extent3d {
                 width,
@@ -1108,54 +965,11 @@ impl Renderer {
             width,
             height,
         };
-        let stats = self.draw(scene, &target, output)?;
-        let row = (width * texel).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
-            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let device = &self.ctx.device;
-        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: row as u64 * height as u64,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let mut encoder = device.create_command_encoder(&Default::default());
-        encoder.copy_texture_to_buffer(
-            texture.as_image_copy(),
-            wgpu::TexelCopyBufferInfo {
-                buffer: &buffer,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(row),
-                    rows_per_image: Some(height),
-                },
-            },
-            wgpu::Extent3d {
-                width,
-                height,
-                depth_or_array_layers: 1,
-            },
-        );
-        self.ctx.queue.submit([encoder.finish()]);
-        let slice = buffer.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.ctx.wait()?;
-        rx.recv()
-            .map_err(|e| RenderError::Readback(e.to_string()))?
-            .map_err(|e| RenderError::Readback(e.to_string()))?;
-        let data = slice
-            .get_mapped_range()
-            .map_err(|e| RenderError::Readback(e.to_string()))?;
-        let mut bytes = Vec::with_capacity((width * height * texel) as usize);
-        for y in 0..height as usize {
-            let start = y * row as usize;
-            bytes.extend_from_slice(&data[start..start + (width * texel) as usize]);
-        }
-        drop(data);
-        buffer.unmap();
-        let pixels = if output == OutputMode::Display {
+        let stats = self.draw(scene, Colour::Target(&target), output, None)?;
+        let bytes = crate::readback::read_textures(&self.ctx, &[&texture], width, height, texel)?
+            .pop()
+            .unwrap_or_default();
+        let data = if output == OutputMode::Display {
             PixelData::Rgba8(bytes)
         } else {
             PixelData::RgbaF32(bytemuck::pod_collect_to_vec(&bytes))
@@ -1163,7 +977,7 @@ impl Renderer {
         Ok(Pixels {
             width,
             height,
-            data: pixels,
+            data,
             stats,
         })
     }
@@ -1179,8 +993,15 @@ impl Renderer {
         match pixels.data {
             PixelData::Rgba8(bytes) => image::RgbaImage::from_raw(width, height, bytes)
                 .ok_or_else(|| RenderError::Readback("pixel count mismatch".into())),
-            PixelData::RgbaF32(_) => unreachable!("display output is 8-bit"),
+            PixelData::RgbaF32(_) => Err(RenderError::Readback(
+                "display output came back as floats".into(),
+            )),
         }
+    }
+
+    /// Depth and MSAA attachments held for reuse.
+    pub fn cached_attachments(&self) -> usize {
+        self.targets.held()
     }
 }
 

@@ -8,6 +8,10 @@ use crate::error::RenderError;
 pub const FILES: &[(&str, &str)] = &[
     ("common.wgsl", include_str!("../../../shaders/common.wgsl")),
     (
+        "shade_entry.wgsl",
+        include_str!("../../../shaders/shade_entry.wgsl"),
+    ),
+    (
         "angular.wgsl",
         include_str!("../../../shaders/angular.wgsl"),
     ),
@@ -104,6 +108,11 @@ pub fn program_source(program: Program) -> Result<String, RenderError> {
     resolve_source(file, lookup(file).expect("every program file is listed"))
 }
 
+/// What the shaders may use beyond naga's defaults: `unpack2x16float` (core WGSL; wgpu grants it
+/// on every backend the renderer runs on).
+pub const CAPABILITIES: naga::valid::Capabilities =
+    naga::valid::Capabilities::SHADER_FLOAT16_IN_FLOAT32;
+
 /// Parses and validates WGSL with naga, returning the module (for reflection) or naga's
 /// diagnostic.
 pub fn validate(name: &str, source: &str) -> Result<naga::Module, RenderError> {
@@ -113,11 +122,8 @@ pub fn validate(name: &str, source: &str) -> Result<naga::Module, RenderError> {
     };
     let module =
         naga::front::wgsl::parse_str(source).map_err(|e| fail(e.emit_to_string(source)))?;
-    naga::valid::Validator::new(
-        naga::valid::ValidationFlags::all(),
-        naga::valid::Capabilities::default(),
-    )
-    .validate(&module)
-    .map_err(|e| fail(e.emit_to_string(source)))?;
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), CAPABILITIES)
+        .validate(&module)
+        .map_err(|e| fail(e.emit_to_string(source)))?;
     Ok(module)
 }

@@ -89,6 +89,43 @@ impl FrameTimer {
         }
     }
 
+    /// The fastest of `frames` frame times of `scene` and of `reference`, ms, measured in turn
+    /// (one frame of each per round, after a warm-up frame of each), so that drift in the
+    /// machine's speed reaches both alike: what a ratio between the two needs. The minimum, not
+    /// the median: on a shared machine other work only ever adds time, and the minimum is the
+    /// frame's own cost (medians of the same rows moved by 20 % between runs on the 2-core build
+    /// box; minima by a few percent).
+    pub fn interleaved_ms(
+        &self,
+        renderer: &mut Renderer,
+        scene: &Scene,
+        reference: &Scene,
+        frames: usize,
+    ) -> Result<(f64, f64), RenderError> {
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        self.warm_up(renderer, scene)?;
+        self.warm_up(renderer, reference)?;
+        for _ in 0..frames.max(1) {
+            a.push(self.frame_ms(renderer, scene)?);
+            b.push(self.frame_ms(renderer, reference)?);
+        }
+        let fastest = |v: Vec<f64>| v.into_iter().fold(f64::INFINITY, f64::min);
+        Ok((fastest(a), fastest(b)))
+    }
+
+    fn frame_ms(&self, renderer: &mut Renderer, scene: &Scene) -> Result<f64, RenderError> {
+        let target = RenderTarget {
+            view: &self.view,
+            format: DISPLAY_FORMAT,
+            width: self.width,
+            height: self.height,
+        };
+        let start = Instant::now();
+        let stats = renderer.render(scene, &target, OutputMode::Display)?;
+        renderer.context().wait()?;
+        Ok(stats.gpu_ms.unwrap_or(start.elapsed().as_secs_f64() * 1e3))
+    }
+
     /// The median of `frames` frame times of `scene`, ms, after every slice it needs is resident
     /// and one warm-up frame.
     pub fn median_ms(
@@ -97,22 +134,22 @@ impl FrameTimer {
         scene: &Scene,
         frames: usize,
     ) -> Result<f64, RenderError> {
-        let target = RenderTarget {
-            view: &self.view,
-            format: DISPLAY_FORMAT,
-            width: self.width,
-            height: self.height,
-        };
-        renderer.prepare(scene, true);
-        let mut times = Vec::with_capacity(frames + 1);
-        for _ in 0..frames.max(1) + 1 {
-            let start = Instant::now();
-            let stats = renderer.render(scene, &target, OutputMode::Display)?;
-            renderer.context().wait()?;
-            times.push(stats.gpu_ms.unwrap_or(start.elapsed().as_secs_f64() * 1e3));
-        }
-        times.remove(0);
-        times.sort_by(f64::total_cmp);
-        Ok(times[times.len() / 2])
+        self.warm_up(renderer, scene)?;
+        let times = (0..frames.max(1))
+            .map(|_| self.frame_ms(renderer, scene))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(median(times))
     }
+
+    /// Makes every slice `scene` needs resident and draws it once (pipelines compiled).
+    fn warm_up(&self, renderer: &mut Renderer, scene: &Scene) -> Result<(), RenderError> {
+        renderer.prepare(scene, true);
+        self.frame_ms(renderer, scene).map(|_| ())
+    }
+}
+
+/// The median (0 for no values).
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values.get(values.len() / 2).copied().unwrap_or(0.0)
 }

@@ -1,12 +1,17 @@
-//! Every `#[repr(C)]` struct shared with WGSL matches naga's reflection of the shader: size and
-//! the offset of every member.
+//! Everything shared with WGSL matches naga's reflection of the shaders: every `#[repr(C)]`
+//! struct's size and member offsets, every resource's (group, binding), every shader code and the
+//! pipeline-overridable constants of each program.
 
 use render::gpu_data::*;
 use render::shaders::{Program, program_source, validate};
 use std::mem::{offset_of, size_of};
 
+fn module(program: Program) -> naga::Module {
+    validate(program.file(), &program_source(program).unwrap()).unwrap()
+}
+
 fn reflect(program: Program, name: &str) -> (u32, Vec<(String, u32)>) {
-    let module = validate(program.file(), &program_source(program).unwrap()).unwrap();
+    let module = module(program);
     let (_, ty) = module
         .types
         .iter()
@@ -47,70 +52,56 @@ fn shared_structs_match_the_shaders() {
             camera_position,
             simple_view_origin,
             exposure,
-            tone_map,
-            output_mode,
-            light_count
+            light_count,
+            _pad0,
+            _pad1
         ]
     );
     check!(
         Program::Btf,
         Light,
-        [position_or_direction, spot_direction, radiance, params]
+        [
+            position_or_direction,
+            spot_direction,
+            radiance,
+            kind,
+            cos_inner,
+            cos_outer,
+            _pad
+        ]
     );
     check!(Program::Btf, Lights, [items]);
     check!(Program::Btf, Object, [model, normal_matrix]);
     check!(
         Program::Btf,
-        LayoutInfo,
-        [
-            count,
-            kind,
-            triangle_count,
-            hull_count,
-            directions_offset,
-            triangles_offset,
-            cells_offset,
-            hull_offset,
-            seeds_offset,
-            covers_offset,
-            neighbors_offset,
-            grid_azimuth_steps,
-            grid_polar_steps,
-            grid_polar_step_rad,
-            max_polar_rad,
-            _pad
-        ]
-    );
-    check!(
-        Program::Btf,
         BtfParams,
         [
-            light,
-            view,
-            views_per_slot,
-            light_mode,
-            view_mode,
-            spatial,
-            light_horizon,
-            view_horizon,
+            inv_atlas_size,
             uv_scale,
-            slots_per_array
+            max_lod,
+            map_resolution,
+            atlas_columns,
+            inv_atlas_columns,
+            image_width,
+            image_height,
+            cell_width,
+            cell_height,
+            gutter
         ]
     );
+    check!(Program::Btf, SlotTable, [entries]);
     check!(
         Program::Factored,
         FactorParams,
         [
-            light,
-            view,
-            rank,
-            space,
-            light_mode,
-            view_mode,
-            spatial,
-            light_horizon,
-            view_horizon,
-            uv_scale
+            uv_scale,
+            groups,
+            map_resolution,
+            views,
+            image_width,
+            image_height,
+            _pad0,
+            _pad1
         ]
     );
     check!(
@@ -123,4 +114,185 @@ fn shared_structs_match_the_shaders() {
     let (_, members) = reflect(Program::Btf, "VertexIn");
     assert_eq!(members.len(), Vertex::ATTRIBUTES.len());
     assert_eq!(size_of::<Vertex>(), 48);
+}
+
+/// `(group, binding)` of a global variable.
+fn binding_of(module: &naga::Module, name: &str) -> Option<(u32, u32)> {
+    module
+        .global_variables
+        .iter()
+        .find(|(_, v)| v.name.as_deref() == Some(name))
+        .and_then(|(_, v)| v.binding.as_ref().map(|b| (b.group, b.binding)))
+}
+
+#[test]
+fn bindings_match_the_shaders() {
+    use bindings as b;
+    let common = [
+        ("frame", (b::FRAME_GROUP, b::FRAME)),
+        ("lights", (b::FRAME_GROUP, b::LIGHTS)),
+        ("object", (b::OBJECT_GROUP, b::OBJECT)),
+    ];
+    let material = b::MATERIAL_GROUP;
+    let per_program: [(Program, Vec<(&str, (u32, u32))>); 4] = [
+        (
+            Program::Btf,
+            vec![
+                ("btf", (material, b::BTF_PARAMS)),
+                ("slot_table", (material, b::BTF_SLOT_TABLE)),
+                ("lookup_maps", (material, b::BTF_LOOKUP_MAPS)),
+                ("slices", (material, b::BTF_SLICES)),
+                ("slice_sampler", (material, b::BTF_SAMPLER)),
+            ],
+        ),
+        (
+            Program::Factored,
+            vec![
+                ("factors", (material, b::FACTOR_PARAMS)),
+                ("lookup_maps", (material, b::FACTOR_LOOKUP_MAPS)),
+                ("coefficients", (material, b::FACTOR_COEFFICIENTS)),
+                ("spatial_maps", (material, b::FACTOR_SPATIAL_MAPS)),
+                ("map_sampler", (material, b::FACTOR_SAMPLER)),
+            ],
+        ),
+        (
+            Program::Pbr,
+            vec![("material", (material, b::UNIFORM_MATERIAL))],
+        ),
+        (
+            Program::Fallback,
+            vec![("fallback", (material, b::UNIFORM_MATERIAL))],
+        ),
+    ];
+    for (program, own) in per_program {
+        let m = module(program);
+        let expected: Vec<_> = common.iter().chain(own.iter()).collect();
+        for (name, slot) in &expected {
+            assert_eq!(
+                binding_of(&m, name),
+                Some(*slot),
+                "{name} in {}",
+                program.file()
+            );
+        }
+        let bound = m
+            .global_variables
+            .iter()
+            .filter(|(_, v)| v.binding.is_some())
+            .count();
+        assert_eq!(bound, expected.len(), "resources of {}", program.file());
+    }
+}
+
+/// The value of a WGSL `const` of scalar type, as f64.
+fn const_value(module: &naga::Module, name: &str) -> Option<f64> {
+    let (_, c) = module
+        .constants
+        .iter()
+        .find(|(_, c)| c.name.as_deref() == Some(name))?;
+    match module.global_expressions[c.init] {
+        naga::Expression::Literal(l) => Some(match l {
+            naga::Literal::U32(v) => v as f64,
+            naga::Literal::I32(v) => v as f64,
+            naga::Literal::F32(v) => v as f64,
+            _ => return None,
+        }),
+        _ => None,
+    }
+}
+
+#[test]
+fn shader_codes_match_the_rust_constants() {
+    use codes::*;
+    let shared: &[(&str, u32)] = &[
+        ("OUTPUT_DISPLAY", OUTPUT_DISPLAY),
+        ("OUTPUT_LINEAR", OUTPUT_LINEAR),
+        ("OUTPUT_UV_LOD", OUTPUT_UV_LOD),
+        ("OUTPUT_LIGHT0", OUTPUT_LIGHT0),
+        ("OUTPUT_VIEW", OUTPUT_VIEW),
+        ("TONE_NONE", TONE_NONE),
+        ("TONE_HEJL", TONE_HEJL),
+        ("TONE_ACES", TONE_ACES),
+        ("LIGHT_DIRECTIONAL", LIGHT_DIRECTIONAL),
+        ("LIGHT_POINT", LIGHT_POINT),
+        ("LIGHT_SPOT", LIGHT_SPOT),
+        ("MAX_LIGHTS", MAX_LIGHTS as u32),
+    ];
+    let angular: &[(&str, u32)] = &[
+        ("MODE_NEAREST", MODE_NEAREST),
+        ("MODE_INTERPOLATED", MODE_INTERPOLATED),
+        ("SPATIAL_NEAREST", SPATIAL_NEAREST),
+        ("SPATIAL_BILINEAR", SPATIAL_BILINEAR),
+        ("SPATIAL_TRILINEAR", SPATIAL_TRILINEAR),
+        ("HORIZON_CLAMP", HORIZON_CLAMP),
+        ("HORIZON_FADE", HORIZON_FADE),
+        ("MAP_LAYER_LIGHT", MAP_LAYER_LIGHT),
+        ("MAP_LAYER_VIEW", MAP_LAYER_VIEW),
+        ("WEIGHT_ONE", WEIGHT_ONE),
+    ];
+    let slots: &[(&str, u32)] = &[
+        ("SLOT_RESIDENT", SLOT_RESIDENT),
+        ("SLOT_INDEX", SLOT_INDEX),
+        ("SLOT_NONE", SLOT_NONE),
+    ];
+    let spaces: &[(&str, u32)] = &[
+        ("SPACE_SRGB", SPACE_SRGB),
+        ("SPACE_LINEAR", SPACE_LINEAR),
+        ("COEFFICIENT_WIDTH", COEFFICIENT_WIDTH),
+    ];
+    let checks: [(Program, Vec<&[(&str, u32)]>); 4] = [
+        (Program::Btf, vec![shared, angular, slots]),
+        (Program::Factored, vec![shared, angular, spaces]),
+        (Program::Pbr, vec![shared]),
+        (Program::Fallback, vec![shared]),
+    ];
+    for (program, tables) in checks {
+        let m = module(program);
+        for (name, value) in tables.into_iter().flatten() {
+            assert_eq!(
+                const_value(&m, name),
+                Some(*value as f64),
+                "{name} in {}",
+                program.file()
+            );
+        }
+    }
+    // The angular map's slot table fits the uniform the shader declares.
+    assert_eq!(size_of::<SlotTable>(), 16 << 10);
+    assert_eq!(SLOT_TABLE_LIGHTS * 2, size_of::<SlotTable>());
+}
+
+#[test]
+fn each_program_declares_the_overrides_the_renderer_sets() {
+    let names = |program| {
+        let mut v: Vec<String> = module(program)
+            .overrides
+            .iter()
+            .filter_map(|(_, o)| o.name.clone())
+            .collect();
+        v.sort();
+        v
+    };
+    let expected = |s: Specialisation| {
+        let mut v: Vec<String> = s.constants().iter().map(|(n, _)| n.to_string()).collect();
+        v.sort();
+        v
+    };
+    let sampling = Specialisation {
+        sampling: Some([0; 5]),
+        ..Default::default()
+    };
+    assert_eq!(names(Program::Btf), expected(sampling));
+    assert_eq!(
+        names(Program::Factored),
+        expected(Specialisation {
+            factor_space: Some(0),
+            ..sampling
+        })
+    );
+    assert_eq!(names(Program::Pbr), expected(Specialisation::default()));
+    assert_eq!(
+        names(Program::Fallback),
+        expected(Specialisation::default())
+    );
 }

@@ -1,8 +1,34 @@
 //! Every WGSL program, resolved with the runtime's include resolver, parses, validates and
-//! compiles to SPIR-V with naga, all reported at once. (A construct once validated but made
-//! naga's SPIR-V writer panic inside wgpu: the backend is part of the check.)
+//! compiles to SPIR-V with naga under every value of each of its overridable constants, all
+//! reported at once. (A construct once validated but made naga's SPIR-V writer panic inside
+//! wgpu: the backend is part of the check.)
 
+use render::gpu_data::Specialisation;
 use render::shaders::{Program, program_source, resolve_source, validate};
+
+/// The specialisations to compile: the defaults, and each constant at each of its values.
+fn specialisations(program: Program) -> Vec<naga::back::PipelineConstants> {
+    let mut names: Vec<(&str, u32)> = vec![("OUTPUT", 5), ("TONE_MAP", 3)];
+    if matches!(program, Program::Btf | Program::Factored) {
+        names.extend(
+            Specialisation::SAMPLING
+                .iter()
+                .map(|n| (*n, if *n == "SPATIAL" { 3 } else { 2 })),
+        );
+    }
+    if program == Program::Factored {
+        names.push((Specialisation::FACTOR_SPACE, 2));
+    }
+    let mut out = vec![naga::back::PipelineConstants::default()];
+    for (name, values) in names {
+        for v in 0..values {
+            let mut c = naga::back::PipelineConstants::default();
+            c.insert(name.to_string(), v as f64);
+            out.push(c);
+        }
+    }
+    out
+}
 
 #[test]
 fn every_program_validates_and_compiles_to_spirv() {
@@ -18,24 +44,34 @@ fn every_program_validates_and_compiles_to_spirv() {
         };
         let info = naga::valid::Validator::new(
             naga::valid::ValidationFlags::all(),
-            naga::valid::Capabilities::default(),
+            render::shaders::CAPABILITIES,
         )
         .validate(&module)
         .expect("validated above");
-        for entry in ["vs_main", "fs_main"] {
+        for entry in ["vs_main", "fs_main", "fs_inspect"] {
             assert!(
                 module.entry_points.iter().any(|e| e.name == entry),
                 "{} lacks {entry}",
                 program.file()
             );
         }
-        let spirv = std::panic::catch_unwind(|| {
-            naga::back::spv::write_vec(&module, &info, &Default::default(), None)
-        });
-        match spirv {
-            Ok(Ok(words)) => assert!(!words.is_empty()),
-            Ok(Err(e)) => failures.push(format!("{}: SPIR-V: {e}", program.file())),
-            Err(_) => failures.push(format!("{}: naga's SPIR-V writer panicked", program.file())),
+        for constants in specialisations(program) {
+            let spirv = std::panic::catch_unwind(|| {
+                let (module, info) = naga::back::pipeline_constants::process_overrides(
+                    &module, &info, None, &constants,
+                )
+                .map_err(|e| e.to_string())?;
+                naga::back::spv::write_vec(&module, &info, &Default::default(), None)
+                    .map_err(|e| e.to_string())
+            });
+            match spirv {
+                Ok(Ok(words)) => assert!(!words.is_empty()),
+                Ok(Err(e)) => failures.push(format!("{} {constants:?}: {e}", program.file())),
+                Err(_) => failures.push(format!(
+                    "{} {constants:?}: naga's SPIR-V writer panicked",
+                    program.file()
+                )),
+            }
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));

@@ -22,7 +22,7 @@ use crate::direction::Dir;
 use crate::error::{BtfError, Problem};
 use crate::layout::Layout;
 use crate::material::{Encoding, LightSlice, MaterialInfo, SliceSource};
-use crate::sampler::{SampleOptions, SpatialFilter, layout_weights};
+use crate::sampler::{SampleOptions, SampleWeights, SpatialFilter, layout_weights};
 use crate::tonemap::{srgb_decode, srgb_encode};
 use glam::Vec2;
 use half::f16;
@@ -256,12 +256,24 @@ impl FactorisedBtf {
         slice
     }
 
-    /// The material's linear RGB at `uv` for `light` and `view` in the tangent frame: the CPU
-    /// twin of the factorised WGSL path. Angular weights are those of [`crate::sampler`] (every
-    /// light is resident, so nothing is renormalised); the blend of coefficients and the spatial
-    /// filter act in the factor space, then the value is decoded and the horizon scale applied.
+    /// The material's linear RGB at `uv` for `light` and `view` in the tangent frame, with the
+    /// exact angular weights of [`crate::sampler`] (every light is resident, so nothing is
+    /// renormalised).
     pub fn sample(&self, uv: Vec2, light: Dir, view: Dir, options: &SampleOptions) -> [f32; 3] {
         let weights = layout_weights(&self.light_layout, &self.view_layout, light, view, options);
+        self.sample_weighted(uv, &weights, options.spatial)
+    }
+
+    /// The value at `uv` for given angular weights (exact, or from the lookup maps as the GPU
+    /// reads them: then this is the CPU twin of the factorised WGSL path). The blend of
+    /// coefficients and the spatial filter act in the factor space, then the value is decoded and
+    /// the horizon scale applied.
+    pub fn sample_weighted(
+        &self,
+        uv: Vec2,
+        weights: &SampleWeights,
+        spatial: SpatialFilter,
+    ) -> [f32; 3] {
         if weights.scale == 0.0 {
             return [0.0; 3];
         }
@@ -276,7 +288,7 @@ impl FactorisedBtf {
             }
         }
         let (w, h) = (self.info.image_width, self.info.image_height);
-        let encoded = match options.spatial {
+        let encoded = match spatial {
             SpatialFilter::Nearest => {
                 let (c, r) = nearest_texel(uv, w, h);
                 self.combine_texel(coefficients, c, r)

@@ -1,0 +1,308 @@
+//! Shader modules and render pipelines: one module per program (its WGSL resolved and checked by
+//! naga first), one pipeline per (program, pass, specialisation), made on first use; the bind
+//! group layouts, with the slots of [`crate::gpu_data::bindings`]. A program that fails to
+//! compile is reported once and replaced by the fallback program by the caller.
+
+use crate::gpu_data::{Specialisation, Vertex, bindings as b};
+use crate::shaders::{self, Program};
+use std::collections::HashMap;
+
+/// Depth buffer format of every pass.
+pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// Colour format of the inspector's single-pixel targets (one per output of `fs_inspect`).
+pub const INSPECT_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
+/// Colour targets of the inspector's pass (`Inspected` in common.wgsl).
+pub const INSPECT_TARGETS: usize = 4;
+
+/// What a pipeline draws into.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Pass {
+    /// `fs_main` into one target.
+    Main {
+        /// Colour format.
+        format: wgpu::TextureFormat,
+        /// MSAA samples (1 or 4).
+        samples: u32,
+    },
+    /// `fs_inspect` into [`INSPECT_TARGETS`] targets of [`INSPECT_FORMAT`].
+    Inspect,
+}
+
+/// Which pipeline.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct PipelineKey {
+    /// The program.
+    pub program: Program,
+    /// The pass.
+    pub pass: Pass,
+    /// Its overridable constants.
+    pub specialisation: Specialisation,
+}
+
+/// The bind group layouts.
+pub struct Layouts {
+    /// Group 0: frame and lights.
+    pub frame: wgpu::BindGroupLayout,
+    /// Group 1: the object.
+    pub object: wgpu::BindGroupLayout,
+    /// Group 2 of the image BTF program.
+    pub btf: wgpu::BindGroupLayout,
+    /// Group 2 of the factorised program.
+    pub factored: wgpu::BindGroupLayout,
+    /// Group 2 of the PBR and fallback programs: one uniform.
+    pub uniform_material: wgpu::BindGroupLayout,
+}
+
+fn uniform(binding: u32, visibility: wgpu::ShaderStages) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+fn texture_array(binding: u32, sample_type: wgpu::TextureSampleType) -> wgpu::BindGroupLayoutEntry {
+    texture(binding, sample_type, wgpu::TextureViewDimension::D2Array)
+}
+
+fn texture(
+    binding: u32,
+    sample_type: wgpu::TextureSampleType,
+    view_dimension: wgpu::TextureViewDimension,
+) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Texture {
+            sample_type,
+            view_dimension,
+            multisampled: false,
+        },
+        count: None,
+    }
+}
+
+fn sampler(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+        count: None,
+    }
+}
+
+impl Layouts {
+    fn new(device: &wgpu::Device) -> Layouts {
+        let fragment = wgpu::ShaderStages::FRAGMENT;
+        let both = wgpu::ShaderStages::VERTEX | fragment;
+        let filterable = wgpu::TextureSampleType::Float { filterable: true };
+        let layout = |label, entries: &[wgpu::BindGroupLayoutEntry]| {
+            device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some(label),
+                entries,
+            })
+        };
+        Layouts {
+            frame: layout(
+                "frame",
+                &[uniform(b::FRAME, both), uniform(b::LIGHTS, both)],
+            ),
+            object: layout("object", &[uniform(b::OBJECT, both)]),
+            btf: layout(
+                "btf material",
+                &[
+                    uniform(b::BTF_PARAMS, fragment),
+                    uniform(b::BTF_SLOT_TABLE, fragment),
+                    texture_array(b::BTF_LOOKUP_MAPS, wgpu::TextureSampleType::Uint),
+                    texture_array(b::BTF_SLICES, filterable),
+                    sampler(b::BTF_SAMPLER),
+                ],
+            ),
+            factored: layout(
+                "factored material",
+                &[
+                    uniform(b::FACTOR_PARAMS, fragment),
+                    texture_array(b::FACTOR_LOOKUP_MAPS, wgpu::TextureSampleType::Uint),
+                    texture(
+                        b::FACTOR_COEFFICIENTS,
+                        wgpu::TextureSampleType::Uint,
+                        wgpu::TextureViewDimension::D2,
+                    ),
+                    texture_array(b::FACTOR_SPATIAL_MAPS, filterable),
+                    sampler(b::FACTOR_SAMPLER),
+                ],
+            ),
+            uniform_material: layout(
+                "uniform material",
+                &[uniform(b::UNIFORM_MATERIAL, fragment)],
+            ),
+        }
+    }
+
+    fn material(&self, program: Program) -> &wgpu::BindGroupLayout {
+        match program {
+            Program::Btf => &self.btf,
+            Program::Factored => &self.factored,
+            Program::Pbr | Program::Fallback => &self.uniform_material,
+        }
+    }
+}
+
+/// The programs' modules and pipelines on one device.
+pub struct Pipelines {
+    /// The bind group layouts.
+    pub layouts: Layouts,
+    modules: HashMap<Program, Result<wgpu::ShaderModule, String>>,
+    sources: HashMap<Program, String>,
+    pipelines: HashMap<PipelineKey, wgpu::RenderPipeline>,
+}
+
+impl Pipelines {
+    /// Compiles every program; returns the problems met (each program that failed).
+    pub fn new(device: &wgpu::Device) -> (Pipelines, Vec<String>) {
+        let mut p = Pipelines {
+            layouts: Layouts::new(device),
+            modules: HashMap::new(),
+            sources: HashMap::new(),
+            pipelines: HashMap::new(),
+        };
+        let problems = Program::ALL
+            .into_iter()
+            .filter_map(|program| p.compile(device, program))
+            .collect();
+        (p, problems)
+    }
+
+    /// Replaces a program's WGSL (its `#include`s resolve as usual) and recompiles it; returns
+    /// the problem when it fails.
+    pub fn override_shader(
+        &mut self,
+        device: &wgpu::Device,
+        program: Program,
+        source: String,
+    ) -> Option<String> {
+        self.sources.insert(program, source);
+        self.pipelines.retain(|k, _| k.program != program);
+        self.compile(device, program)
+    }
+
+    fn compile(&mut self, device: &wgpu::Device, program: Program) -> Option<String> {
+        let source = match self.sources.get(&program) {
+            Some(s) => shaders::resolve_source(program.file(), s),
+            None => shaders::program_source(program),
+        };
+        let result = source
+            .and_then(|s| shaders::validate(program.file(), &s).map(|_| s))
+            .map(|s| {
+                device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some(program.file()),
+                    source: wgpu::ShaderSource::Wgsl(s.into()),
+                })
+            })
+            .map_err(|e| e.to_string());
+        let problem = result
+            .as_ref()
+            .err()
+            .map(|e| format!("{e}; drawing its objects with the fallback colour"));
+        self.modules.insert(program, result);
+        problem
+    }
+
+    /// Whether `program` compiled.
+    pub fn usable(&self, program: Program) -> bool {
+        matches!(self.modules.get(&program), Some(Ok(_)))
+    }
+
+    /// The pipeline for `key`, made on first use. On failure the program is marked unusable and
+    /// the problem returned.
+    pub fn get(
+        &mut self,
+        device: &wgpu::Device,
+        key: PipelineKey,
+    ) -> Result<&wgpu::RenderPipeline, String> {
+        if !self.pipelines.contains_key(&key) {
+            let pipeline = self.create(device, key)?;
+            self.pipelines.insert(key, pipeline);
+        }
+        Ok(&self.pipelines[&key])
+    }
+
+    fn create(
+        &mut self,
+        device: &wgpu::Device,
+        key: PipelineKey,
+    ) -> Result<wgpu::RenderPipeline, String> {
+        let program = key.program;
+        let Some(Ok(module)) = self.modules.get(&program) else {
+            return Err(format!("{} did not compile", program.file()));
+        };
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(program.file()),
+            bind_group_layouts: &[
+                Some(&self.layouts.frame),
+                Some(&self.layouts.object),
+                Some(self.layouts.material(program)),
+            ],
+            immediate_size: 0,
+        });
+        let constants = key.specialisation.constants();
+        let options = wgpu::PipelineCompilationOptions {
+            constants: &constants,
+            ..Default::default()
+        };
+        let (entry, targets, samples) = match key.pass {
+            Pass::Main { format, samples } => ("fs_main", vec![Some(format.into())], samples),
+            Pass::Inspect => (
+                "fs_inspect",
+                vec![Some(INSPECT_FORMAT.into()); INSPECT_TARGETS],
+                1,
+            ),
+        };
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some(program.file()),
+            layout: Some(&layout),
+            vertex: wgpu::VertexState {
+                module,
+                entry_point: Some("vs_main"),
+                compilation_options: options.clone(),
+                buffers: &[Some(Vertex::layout())],
+            },
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                cull_mode: None,
+                ..Default::default()
+            },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: DEPTH_FORMAT,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: wgpu::MultisampleState {
+                count: samples,
+                ..Default::default()
+            },
+            fragment: Some(wgpu::FragmentState {
+                module,
+                entry_point: Some(entry),
+                compilation_options: options,
+                targets: &targets,
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            self.modules
+                .insert(program, Err("pipeline creation failed".into()));
+            return Err(format!("{}: pipeline creation failed: {e}", program.file()));
+        }
+        Ok(pipeline)
+    }
+}
