@@ -124,6 +124,22 @@ fn image_rows(bench: &mut Bench) {
             );
         }
     }
+    // The tap threshold (an approximation: fewer taps, error in docs/tradeoff).
+    for tap_threshold in [0.1, 0.2] {
+        let o = RenderOptions {
+            tap_threshold,
+            ..options(
+                AngularMode::Interpolated,
+                AngularMode::Interpolated,
+                Spatial::Bilinear,
+            )
+        };
+        bench.row(
+            &format!("BTF fabric 128, tap threshold {tap_threshold}"),
+            Material::Btf(fabric.clone()),
+            o,
+        );
+    }
 }
 
 /// The 512-direction grid of the trade study: the lookup's cost must not grow with the layout.

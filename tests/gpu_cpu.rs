@@ -208,6 +208,80 @@ fn run_modes(kind: MaterialKind, layout: LayoutSpec) {
     );
 }
 
+/// The approximation and the streaming rule have the same twin: a tap threshold (the maps drop
+/// light taps, the CPU reads the same maps), and a budget of two slices on a sphere that needs
+/// many (most fragments use stand-ins from the slot table; the CPU applies `with_stand_in`).
+#[test]
+fn gpu_equals_cpu_with_a_tap_threshold_and_stand_ins() {
+    let (material, source) = common::synth(
+        MaterialKind::Fabric,
+        LayoutSpec::Utia81,
+        32,
+        Encoding::Srgb8,
+    );
+    let mut renderer = common::renderer();
+    let mut cpu = Reference {
+        btf: Btf::new(source.info().clone()).unwrap(),
+        mips: HashMap::new(),
+    };
+    let thresholded = RenderOptions {
+        tap_threshold: 0.2,
+        ..Default::default()
+    };
+    let mut failed = Vec::new();
+    for (shape, scene) in [
+        (
+            "plane",
+            common::plane_scene(Material::Btf(material.clone()), thresholded),
+        ),
+        (
+            "sphere",
+            common::sphere_scene(Material::Btf(material.clone()), thresholded),
+        ),
+    ] {
+        let a = compare(&mut renderer, &scene, &source, material.id(), &mut cpu);
+        let line = a.line(&format!("{shape}, tap threshold 0.2"));
+        println!("{line}");
+        if !a.passes() {
+            failed.push(line);
+        }
+    }
+    // Two slots of this material's size.
+    let slot = {
+        let r = renderer.residency(material.id()).unwrap();
+        r.resident_bytes / r.resident_lights.len() as u64
+    };
+    let tight = RenderOptions {
+        slice_budget_bytes: 2 * slot,
+        ..Default::default()
+    };
+    let (material, source) = common::synth(
+        MaterialKind::Fabric,
+        LayoutSpec::Utia81,
+        32,
+        Encoding::Srgb8,
+    );
+    let mut cpu = Reference {
+        btf: Btf::new(source.info().clone()).unwrap(),
+        mips: HashMap::new(),
+    };
+    let scene = common::sphere_scene(Material::Btf(material.clone()), tight);
+    let a = compare(&mut renderer, &scene, &source, material.id(), &mut cpu);
+    let report = renderer.residency(material.id()).unwrap();
+    assert_eq!(report.resident_lights.len(), 2, "{report:?}");
+    assert!(report.over_budget > 10, "{report:?}");
+    let line = a.line("sphere, 2 of many slices resident");
+    println!("{line}");
+    if !a.passes() {
+        failed.push(line);
+    }
+    assert!(
+        failed.is_empty(),
+        "GPU and CPU disagree:\n{}",
+        failed.join("\n")
+    );
+}
+
 #[test]
 fn gpu_equals_cpu_on_the_utia_layout() {
     run_modes(MaterialKind::Fabric, LayoutSpec::Utia81);

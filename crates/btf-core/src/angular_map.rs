@@ -44,13 +44,19 @@ pub const WEIGHT_ONE: u32 = 0xffff;
 pub const DEFAULT_RESOLUTION: u32 = 256;
 
 /// How a map is baked.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MapSpec {
     /// Texels per side.
     pub resolution: u32,
     /// Bits per stored weight: 16 (the renderer's), or 8 to measure what a smaller encoding
     /// would cost. Either way the texel format is the same.
     pub weight_bits: u32,
+    /// The tap threshold τ in `[0, 0.25)`, an approximation for speed: every interpolated
+    /// weight is lowered by τ and the rest renormalised, `w' = max(w - τ, 0) / Σ max(w - τ, 0)`,
+    /// so taps whose weight is below τ drop out (fewer texture fetches) while the weights stay
+    /// continuous over the hemisphere and exact at measured directions. 0 is the exact
+    /// interpolation; its cost in error is measured in the trade study.
+    pub tap_threshold: f32,
 }
 
 impl Default for MapSpec {
@@ -58,8 +64,34 @@ impl Default for MapSpec {
         MapSpec {
             resolution: DEFAULT_RESOLUTION,
             weight_bits: 16,
+            tap_threshold: 0.0,
         }
     }
+}
+
+/// The largest tap threshold: with four taps the largest weight is at least 1/4, so a lower
+/// threshold always leaves one.
+pub const MAX_TAP_THRESHOLD: f32 = 0.24;
+
+/// `weights` with the tap threshold `tau` applied ([`MapSpec::tap_threshold`]).
+pub fn threshold_taps(weights: &AngularWeights, tau: f32) -> AngularWeights {
+    let tau = if tau.is_finite() {
+        tau.clamp(0.0, MAX_TAP_THRESHOLD)
+    } else {
+        0.0
+    };
+    if tau == 0.0 || weights.len() < 2 {
+        return *weights;
+    }
+    let total: f32 = weights.iter().map(|(_, w)| (w - tau).max(0.0)).sum();
+    if total <= 0.0 {
+        return *weights;
+    }
+    let mut out = AngularWeights::default();
+    for (i, w) in weights.iter() {
+        out.push(i, (w - tau).max(0.0) / total);
+    }
+    out
 }
 
 /// The map uv in `[0, 1]²` of a direction (tangent frame; any length, any sign of z).
@@ -118,7 +150,7 @@ impl AngularMap {
                 let (x, y) = (i % resolution, i / resolution);
                 let uv = Vec2::new(x as f32 + 0.5, y as f32 + 0.5) / resolution as f32;
                 let dir = Dir::new(hemi_oct_dir(uv));
-                let weights = axis_weights(layout, dir, mode);
+                let weights = threshold_taps(&axis_weights(layout, dir, mode), spec.tap_threshold);
                 encode(&weights, layout.horizon_fade(dir), levels)
             })
             .collect();
@@ -384,13 +416,45 @@ mod tests {
     }
 
     #[test]
+    fn the_tap_threshold_drops_light_taps_continuously() {
+        let mut w = AngularWeights::default();
+        w.push(1, 0.6);
+        w.push(2, 0.3);
+        w.push(3, 0.1);
+        let t = threshold_taps(&w, 0.1);
+        assert_eq!(t.len(), 2, "{t:?}");
+        assert!((t.weight_of(1) - 0.5 / 0.7).abs() < 1e-6);
+        assert_eq!(threshold_taps(&w, 0.0), w);
+        assert_eq!(threshold_taps(&AngularWeights::single(4), 0.2).len(), 1);
+        // Along a path across a triangle the thresholded weights move by no more than the exact
+        // ones allow (continuity), and taps drop out.
+        let layout = Layout::new(LayoutSpec::Utia81).unwrap();
+        let (mut taps, mut last) = (0usize, None::<AngularWeights>);
+        for k in 0..=600 {
+            let d = deg(20.0 + k as f32 * 0.02, 37.0);
+            let t = threshold_taps(&axis_weights(&layout, d, AngularMode::Interpolated), 0.15);
+            taps += t.len();
+            if let Some(p) = last {
+                let jump = p
+                    .iter()
+                    .chain(t.iter())
+                    .map(|(i, _)| (p.weight_of(i) - t.weight_of(i)).abs())
+                    .fold(0.0, f32::max);
+                assert!(jump < 0.02, "step {k}: {p:?} -> {t:?}");
+            }
+            last = Some(t);
+        }
+        assert!(taps < 601 * 3 - 300, "{taps} taps");
+    }
+
+    #[test]
     fn the_map_error_shrinks_with_resolution() {
         let layout = Layout::new(LayoutSpec::Utia81).unwrap();
         let mut last = f32::MAX;
         for resolution in [64, 128, 256, 512] {
             let spec = MapSpec {
                 resolution,
-                weight_bits: 16,
+                ..MapSpec::default()
             };
             let map = AngularMap::bake(&layout, AngularMode::Interpolated, spec);
             let worst = (0..4000)
@@ -444,7 +508,7 @@ mod tests {
             z in prop_oneof![-1.0f32..1.0, Just(0.0), Just(-1.0)],
         ) {
             let layout = Layout::new(LayoutSpec::Utia81).unwrap();
-            let spec = MapSpec { resolution: 32, weight_bits: 16 };
+            let spec = MapSpec { resolution: 32, ..MapSpec::default() };
             let map = AngularMap::bake(&layout, AngularMode::Interpolated, spec);
             let (cx, cy) = map.texel_of(Vec3::new(x, y, z));
             prop_assert!(cx < 32 && cy < 32);

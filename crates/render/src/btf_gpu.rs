@@ -51,7 +51,9 @@ pub struct ResidencyReport {
 pub struct GpuBtf {
     pub(crate) material: Arc<BtfMaterial>,
     pub(crate) light_layout: Layout,
+    view_layout: Layout,
     maps: Arc<LookupMaps>,
+    map_spec: MapSpec,
     views: u32,
     atlas: SliceAtlas,
     slices: wgpu::Texture,
@@ -140,11 +142,8 @@ impl GpuBtf {
             })
         };
         let (base_view, mip_view) = (view(Some(1)), view(None));
-        let maps = Arc::new(LookupMaps::bake(
-            &light_layout,
-            &view_layout,
-            MapSpec::default(),
-        ));
+        let map_spec = MapSpec::default();
+        let maps = Arc::new(LookupMaps::bake(&light_layout, &view_layout, map_spec));
         let maps_view = maps::upload(device, queue, &maps);
         use wgpu::util::DeviceExt;
         let slot_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -190,7 +189,9 @@ impl GpuBtf {
             material,
             slot_of_light: vec![None; light_layout.len()],
             light_layout,
+            view_layout,
             maps,
+            map_spec,
             views,
             atlas,
             slices,
@@ -217,6 +218,21 @@ impl GpuBtf {
     /// The lookup maps the shader reads (the CPU twin uses the same ones).
     pub fn maps(&self) -> &Arc<LookupMaps> {
         &self.maps
+    }
+
+    /// Rebakes the lookup maps when the tap threshold changes.
+    pub fn set_tap_threshold(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, tau: f32) {
+        if self.map_spec.tap_threshold == tau {
+            return;
+        }
+        self.map_spec.tap_threshold = tau;
+        self.maps = Arc::new(LookupMaps::bake(
+            &self.light_layout,
+            &self.view_layout,
+            self.map_spec,
+        ));
+        self.maps_view = maps::upload(device, queue, &self.maps);
+        self.bind_groups = [None, None, None];
     }
 
     /// How each light slice sits in its texture layer.

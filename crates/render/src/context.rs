@@ -65,27 +65,34 @@ impl GpuContext {
             .ok_or_else(|| RenderError::NoAdapter("no Vulkan, Metal or DX12 adapter".into()))
     }
 
-    /// A device on a given adapter (the viewer passes eframe's).
-    pub async fn from_adapter(adapter: wgpu::Adapter) -> Result<GpuContext, RenderError> {
-        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+    /// What the renderer asks of a device on `adapter`: timestamp queries where there are any,
+    /// and the adapter's own texture limits over WebGL2-level defaults. The viewer asks eframe
+    /// for the same, so that it draws into eframe's device.
+    pub fn device_descriptor(adapter: &wgpu::Adapter) -> wgpu::DeviceDescriptor<'static> {
         let mut required_features = wgpu::Features::empty();
-        if timestamps {
+        if adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY) {
             required_features |= wgpu::Features::TIMESTAMP_QUERY;
         }
         let limits = adapter.limits();
+        wgpu::DeviceDescriptor {
+            label: Some("btf renderer"),
+            required_features,
+            required_limits: wgpu::Limits {
+                max_texture_array_layers: limits.max_texture_array_layers,
+                max_texture_dimension_2d: limits.max_texture_dimension_2d,
+                max_buffer_size: limits.max_buffer_size,
+                // The inspector's pass writes four f32 targets where the adapter allows it.
+                max_color_attachment_bytes_per_sample: limits.max_color_attachment_bytes_per_sample,
+                ..wgpu::Limits::downlevel_defaults()
+            },
+            ..Default::default()
+        }
+    }
+
+    /// A device on a given adapter.
+    pub async fn from_adapter(adapter: wgpu::Adapter) -> Result<GpuContext, RenderError> {
         let (device, queue) = adapter
-            .request_device(&wgpu::DeviceDescriptor {
-                label: Some("btf renderer"),
-                required_features,
-                required_limits: wgpu::Limits {
-                    max_texture_array_layers: limits.max_texture_array_layers,
-                    max_texture_dimension_2d: limits.max_texture_dimension_2d,
-                    max_storage_buffer_binding_size: limits.max_storage_buffer_binding_size,
-                    max_buffer_size: limits.max_buffer_size,
-                    ..wgpu::Limits::downlevel_defaults()
-                },
-                ..Default::default()
-            })
+            .request_device(&Self::device_descriptor(&adapter))
             .await
             .map_err(|e| RenderError::Device(e.to_string()))?;
         Ok(Self::wrap(adapter, device, queue))

@@ -20,6 +20,7 @@ use wgpu::util::DeviceExt;
 pub struct GpuFactored {
     material: Arc<FactoredMaterial>,
     maps: Arc<LookupMaps>,
+    map_spec: MapSpec,
     params_buffer: wgpu::Buffer,
     maps_view: wgpu::TextureView,
     coefficients: wgpu::TextureView,
@@ -67,10 +68,11 @@ impl GpuFactored {
                 "{pairs} direction pairs x {rank} coefficients exceed this device's texture limits"
             ));
         }
+        let map_spec = MapSpec::default();
         let maps = Arc::new(LookupMaps::bake(
             f.light_layout(),
             f.view_layout(),
-            MapSpec::default(),
+            map_spec,
         ));
         let maps_bytes = w as u64 * h as u64 * layers as u64 * 8;
         let coefficient_bytes = coefficient_rows * COEFFICIENT_WIDTH as u64 * 16;
@@ -164,6 +166,7 @@ impl GpuFactored {
         Ok(GpuFactored {
             material,
             maps,
+            map_spec,
             params_buffer,
             maps_view,
             coefficients,
@@ -176,6 +179,22 @@ impl GpuFactored {
     /// The lookup maps the shader reads.
     pub fn maps(&self) -> &Arc<LookupMaps> {
         &self.maps
+    }
+
+    /// Rebakes the lookup maps when the tap threshold changes.
+    pub fn set_tap_threshold(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, tau: f32) {
+        if self.map_spec.tap_threshold == tau {
+            return;
+        }
+        self.map_spec.tap_threshold = tau;
+        let f = &self.material.btf;
+        self.maps = Arc::new(LookupMaps::bake(
+            f.light_layout(),
+            f.view_layout(),
+            self.map_spec,
+        ));
+        self.maps_view = maps::upload(device, queue, &self.maps);
+        self.bind_groups = [None, None];
     }
 
     /// `SPACE_*` of the material's factors.

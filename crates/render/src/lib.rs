@@ -16,6 +16,7 @@ pub mod demo;
 pub mod error;
 pub mod factored;
 pub mod gpu_data;
+pub mod gpu_timer;
 pub mod maps;
 pub mod mesh;
 pub mod pipelines;
@@ -29,6 +30,7 @@ pub mod uniforms;
 
 pub use context::GpuContext;
 pub use error::RenderError;
+pub use gpu_timer::GpuTiming;
 pub use mesh::Mesh;
 pub use renderer::{
     FrameStats, LogEntry, OutputMode, PixelData, PixelInspection, Pixels, RenderTarget, Renderer,

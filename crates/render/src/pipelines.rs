@@ -9,10 +9,18 @@ use std::collections::HashMap;
 
 /// Depth buffer format of every pass.
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
-/// Colour format of the inspector's single-pixel targets (one per output of `fs_inspect`).
-pub const INSPECT_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
 /// Colour targets of the inspector's pass (`Inspected` in common.wgsl).
 pub const INSPECT_TARGETS: usize = 4;
+
+/// Colour format of the inspector's single-pixel targets: f32 where the device takes 64 bytes of
+/// colour per sample, else f16 (WebGPU's default limit is 32).
+pub fn inspect_format(device: &wgpu::Device) -> wgpu::TextureFormat {
+    if device.limits().max_color_attachment_bytes_per_sample >= 64 {
+        wgpu::TextureFormat::Rgba32Float
+    } else {
+        wgpu::TextureFormat::Rgba16Float
+    }
+}
 
 /// What a pipeline draws into.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -24,7 +32,7 @@ pub enum Pass {
         /// MSAA samples (1 or 4).
         samples: u32,
     },
-    /// `fs_inspect` into [`INSPECT_TARGETS`] targets of [`INSPECT_FORMAT`].
+    /// `fs_inspect` into [`INSPECT_TARGETS`] targets of [`inspect_format`].
     Inspect,
 }
 
@@ -159,7 +167,8 @@ pub struct Pipelines {
     pub layouts: Layouts,
     modules: HashMap<Program, Result<wgpu::ShaderModule, String>>,
     sources: HashMap<Program, String>,
-    pipelines: HashMap<PipelineKey, wgpu::RenderPipeline>,
+    /// Made pipelines, and the problem of each that could not be made (not retried).
+    pipelines: HashMap<PipelineKey, Result<wgpu::RenderPipeline, String>>,
 }
 
 impl Pipelines {
@@ -218,22 +227,21 @@ impl Pipelines {
         matches!(self.modules.get(&program), Some(Ok(_)))
     }
 
-    /// The pipeline for `key`, made on first use. On failure the program is marked unusable and
-    /// the problem returned.
+    /// The pipeline for `key`, made on first use, or the problem that kept it from being made.
     pub fn get(
         &mut self,
         device: &wgpu::Device,
         key: PipelineKey,
     ) -> Result<&wgpu::RenderPipeline, String> {
         if !self.pipelines.contains_key(&key) {
-            let pipeline = self.create(device, key)?;
+            let pipeline = self.create(device, key);
             self.pipelines.insert(key, pipeline);
         }
-        Ok(&self.pipelines[&key])
+        self.pipelines[&key].as_ref().map_err(Clone::clone)
     }
 
     fn create(
-        &mut self,
+        &self,
         device: &wgpu::Device,
         key: PipelineKey,
     ) -> Result<wgpu::RenderPipeline, String> {
@@ -259,7 +267,7 @@ impl Pipelines {
             Pass::Main { format, samples } => ("fs_main", vec![Some(format.into())], samples),
             Pass::Inspect => (
                 "fs_inspect",
-                vec![Some(INSPECT_FORMAT.into()); INSPECT_TARGETS],
+                vec![Some(inspect_format(device).into()); INSPECT_TARGETS],
                 1,
             ),
         };
@@ -299,8 +307,6 @@ impl Pipelines {
             cache: None,
         });
         if let Some(e) = pollster::block_on(scope.pop()) {
-            self.modules
-                .insert(program, Err("pipeline creation failed".into()));
             return Err(format!("{}: pipeline creation failed: {e}", program.file()));
         }
         Ok(pipeline)

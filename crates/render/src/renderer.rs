@@ -17,8 +17,9 @@ use crate::gpu_data::{
     self, Fallback, Lights, Object, PbrMaterial, Specialisation, bindings, horizon_code, mode_code,
     output_code, spatial_code, tone_code,
 };
+use crate::gpu_timer::{GpuTimer, GpuTiming};
 use crate::mesh::Mesh;
-use crate::pipelines::{INSPECT_FORMAT, INSPECT_TARGETS, Pass, PipelineKey, Pipelines};
+use crate::pipelines::{INSPECT_TARGETS, Pass, PipelineKey, Pipelines, inspect_format};
 use crate::scene::{LightKind, Material, RenderOptions, Scene, Spatial};
 use crate::shaders::Program;
 use crate::targets::Targets;
@@ -165,9 +166,10 @@ pub struct Renderer {
     frame_index: u64,
     log: Vec<LogEntry>,
     logged: std::collections::HashSet<String>,
-    timestamps: Option<(wgpu::QuerySet, wgpu::Buffer, wgpu::Buffer)>,
-    /// Measure GPU time with timestamp queries (waits for the GPU each frame: benchmarks only).
-    pub measure_gpu_time: bool,
+    timer: Option<GpuTimer>,
+    /// Whether and how frames measure their GPU time (timestamp queries, where the adapter has
+    /// them).
+    pub gpu_timing: GpuTiming,
 }
 
 impl Renderer {
@@ -204,30 +206,7 @@ impl Renderer {
                 },
             ],
         });
-        let timestamps = ctx.timestamps.then(|| {
-            let set = device.create_query_set(&wgpu::QuerySetDescriptor {
-                label: Some("frame time"),
-                ty: wgpu::QueryType::Timestamp,
-                count: 2,
-            });
-            let buffer = |label, usage| {
-                device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some(label),
-                    size: 16,
-                    usage,
-                    mapped_at_creation: false,
-                })
-            };
-            let resolve = buffer(
-                "timestamps",
-                wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
-            );
-            let read = buffer(
-                "timestamps readback",
-                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            );
-            (set, resolve, read)
-        });
+        let timer = GpuTimer::new(&ctx);
         let mut renderer = Renderer {
             ctx,
             pipelines,
@@ -244,8 +223,8 @@ impl Renderer {
             frame_index: 0,
             log: Vec::new(),
             logged: Default::default(),
-            timestamps,
-            measure_gpu_time: false,
+            timer,
+            gpu_timing: GpuTiming::Off,
         };
         for p in problems {
             renderer.error(p);
@@ -374,16 +353,21 @@ impl Renderer {
             .collect();
         let mut per_material: HashMap<u64, (Arc<crate::scene::BtfMaterial>, Vec<SurfaceSample>)> =
             HashMap::new();
+        let tau = scene.options.tap_threshold;
         for object in &scene.objects {
-            if let Material::Factored(m) = &object.material
-                && !self.factored.contains_key(&m.id())
-            {
-                let budget = scene.options.slice_budget_bytes;
-                let result = GpuFactored::new(&self.ctx.device, &self.ctx.queue, m.clone(), budget);
-                if let Err(e) = &result {
-                    self.error(format!("{}: {e}", m.name));
+            if let Material::Factored(m) = &object.material {
+                if !self.factored.contains_key(&m.id()) {
+                    let budget = scene.options.slice_budget_bytes;
+                    let result =
+                        GpuFactored::new(&self.ctx.device, &self.ctx.queue, m.clone(), budget);
+                    if let Err(e) = &result {
+                        self.error(format!("{}: {e}", m.name));
+                    }
+                    self.factored.insert(m.id(), result);
                 }
-                self.factored.insert(m.id(), result);
+                if let Some(Ok(f)) = self.factored.get_mut(&m.id()) {
+                    f.set_tap_threshold(&self.ctx.device, &self.ctx.queue, tau);
+                }
             }
             let Material::Btf(material) = &object.material else {
                 continue;
@@ -425,6 +409,7 @@ impl Renderer {
                 }
             }
             let gpu = self.btfs.get_mut(&id).expect("inserted above");
+            gpu.set_tap_threshold(&self.ctx.device, &self.ctx.queue, tau);
             let light_map = gpu.maps().light.get(light_mode);
             let needed = required_lights(&samples, &lights, light_map, gpu.light_layout.len());
             let messages = gpu.update(&self.ctx.queue, &needed, self.frame_index, blocking);
@@ -779,7 +764,13 @@ impl Renderer {
             Colour::Inspect(views) => views.iter().map(|v| attachment(v, None)).collect(),
         };
         let mut encoder = device.create_command_encoder(&Default::default());
-        let timestamps = self.timestamps.as_ref().filter(|_| self.measure_gpu_time);
+        // Only whole frames are timed (not the inspector's pixel).
+        let timer = self
+            .timer
+            .as_mut()
+            .filter(|_| self.gpu_timing != GpuTiming::Off && matches!(colour, Colour::Target(_)));
+        let timestamp_writes = timer.as_ref().and_then(|t| t.pass_writes());
+        let timed = timestamp_writes.is_some();
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("scene"),
@@ -792,11 +783,7 @@ impl Renderer {
                     }),
                     stencil_ops: None,
                 }),
-                timestamp_writes: timestamps.map(|(set, _, _)| wgpu::RenderPassTimestampWrites {
-                    query_set: set,
-                    beginning_of_pass_write_index: Some(0),
-                    end_of_pass_write_index: Some(1),
-                }),
+                timestamp_writes,
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
@@ -816,15 +803,12 @@ impl Renderer {
                 pass.draw_indexed(0..mesh.count, 0, 0..1);
             }
         }
-        if let Some((set, resolve, read)) = timestamps {
-            encoder.resolve_query_set(set, 0..2, resolve, 0);
-            encoder.copy_buffer_to_buffer(resolve, 0, read, 0, 16);
+        if let Some(t) = timer.as_ref().filter(|_| timed) {
+            t.resolve(&mut encoder);
         }
         self.ctx.queue.submit([encoder.finish()]);
-        let gpu_ms = match timestamps {
-            Some((_, _, read)) => self.read_timestamps(read),
-            None => None,
-        };
+        let wait = self.gpu_timing == GpuTiming::Blocking;
+        let gpu_ms = timer.and_then(|t| t.collect(&self.ctx, timed, wait));
         // Forget meshes no object used for a while.
         let frame_index = self.frame_index;
         self.meshes
@@ -834,19 +818,6 @@ impl Renderer {
             gpu_ms,
             draws: draws.len() as u32,
         })
-    }
-
-    fn read_timestamps(&self, read: &wgpu::Buffer) -> Option<f64> {
-        let slice = read.slice(..);
-        slice.map_async(wgpu::MapMode::Read, |_| {});
-        self.ctx.wait().ok()?;
-        let ticks: [u64; 2] = {
-            let data = slice.get_mapped_range().ok()?;
-            bytemuck::pod_read_unaligned(&data[..16])
-        };
-        read.unmap();
-        let period = self.ctx.queue.get_timestamp_period() as f64;
-        Some(ticks[1].saturating_sub(ticks[0]) as f64 * period / 1e6)
     }
 
     /// What the GPU computes for pixel `(x, y)` of a `width x height` render of `scene`: one
@@ -861,6 +832,7 @@ impl Renderer {
         y: u32,
     ) -> Result<Option<PixelInspection>, RenderError> {
         self.prepare(scene, false);
+        let format = inspect_format(&self.ctx.device);
         let textures: Vec<wgpu::Texture> = (0..INSPECT_TARGETS)
             .map(|_| {
                 self.ctx.device.create_texture(&wgpu::TextureDescriptor {
@@ -873,7 +845,7 @@ impl Renderer {
                     mip_level_count: 1,
                     sample_count: 1,
                     dimension: wgpu::TextureDimension::D2,
-                    format: INSPECT_FORMAT,
+                    format,
                     usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
                     view_formats: &[],
                 })
@@ -896,11 +868,15 @@ impl Renderer {
             Some(crop),
         )?;
         let refs: Vec<&wgpu::Texture> = textures.iter().collect();
-        let texel = INSPECT_FORMAT.block_copy_size(None).unwrap_or(16);
+        let texel = format.block_copy_size(None).unwrap_or(16);
         let data = crate::readback::read_textures(&self.ctx, &refs, 1, 1, texel)?;
         let values: Vec<[f32; 4]> = data
             .iter()
-            .map(|bytes| bytemuck::pod_read_unaligned(&bytes[..16]))
+            .map(|bytes| match format {
+                wgpu::TextureFormat::Rgba32Float => bytemuck::pod_read_unaligned(&bytes[..16]),
+                _ => [0, 2, 4, 6]
+                    .map(|i| half::f16::from_le_bytes([bytes[i], bytes[i + 1]]).to_f32()),
+            })
             .collect();
         if values[1][3] < 0.5 {
             return Ok(None);

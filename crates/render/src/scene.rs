@@ -272,6 +272,10 @@ pub struct RenderOptions {
     pub view_horizon: HorizonPolicy,
     /// Lights past the last ring.
     pub light_horizon: HorizonPolicy,
+    /// The lookup maps' tap threshold τ (`btf_core::angular_map::MapSpec::tap_threshold`): 0 is
+    /// the exact interpolation; above it, taps lighter than τ drop out (fewer fetches, a measured
+    /// error).
+    pub tap_threshold: f32,
     /// The thesis's "simple view vector": the view direction from the scene origin to the camera
     /// for every fragment, instead of from the fragment.
     pub simple_view_vector: bool,
@@ -293,6 +297,7 @@ impl Default for RenderOptions {
             spatial: Spatial::Bilinear,
             view_horizon: HorizonPolicy::Clamp,
             light_horizon: HorizonPolicy::Fade,
+            tap_threshold: 0.0,
             simple_view_vector: false,
             tone_map: ToneMap::None,
             exposure: 1.0,

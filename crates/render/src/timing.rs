@@ -52,7 +52,7 @@ impl FrameTimer {
     /// A `width x height` target on `renderer`'s device; GPU timestamps are switched on when the
     /// adapter has them.
     pub fn new(renderer: &mut Renderer, width: u32, height: u32) -> FrameTimer {
-        renderer.measure_gpu_time = renderer.context().timestamps;
+        renderer.gpu_timing = crate::GpuTiming::Blocking;
         let texture = renderer
             .context()
             .device

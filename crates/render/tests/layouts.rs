@@ -116,6 +116,11 @@ fn shared_structs_match_the_shaders() {
     assert_eq!(size_of::<Vertex>(), 48);
 }
 
+/// A resource's name and `(group, binding)`.
+type Slot<'a> = (&'a str, (u32, u32));
+/// Named codes.
+type Codes<'a> = &'a [(&'a str, u32)];
+
 /// `(group, binding)` of a global variable.
 fn binding_of(module: &naga::Module, name: &str) -> Option<(u32, u32)> {
     module
@@ -134,7 +139,7 @@ fn bindings_match_the_shaders() {
         ("object", (b::OBJECT_GROUP, b::OBJECT)),
     ];
     let material = b::MATERIAL_GROUP;
-    let per_program: [(Program, Vec<(&str, (u32, u32))>); 4] = [
+    let per_program: [(Program, Vec<Slot>); 4] = [
         (
             Program::Btf,
             vec![
@@ -240,7 +245,7 @@ fn shader_codes_match_the_rust_constants() {
         ("SPACE_LINEAR", SPACE_LINEAR),
         ("COEFFICIENT_WIDTH", COEFFICIENT_WIDTH),
     ];
-    let checks: [(Program, Vec<&[(&str, u32)]>); 4] = [
+    let checks: [(Program, Vec<Codes>); 4] = [
         (Program::Btf, vec![shared, angular, slots]),
         (Program::Factored, vec![shared, angular, spaces]),
         (Program::Pbr, vec![shared]),

@@ -2,9 +2,11 @@
 //! central panel (orbit with the right mouse button, zoom with the wheel, W/A/S/D rotate, click to
 //! inspect a pixel, drop a mesh or a material folder on it), the panels around it, and Esc to quit.
 //!
-//! The renderer draws on its own device and the image is read back into an egui texture, which
-//! works the same in the window and in UI tests. Slices stream in: the first frame shows at once
-//! with what is resident, and the image fills in as the loader finishes slices.
+//! In the window the renderer draws on eframe's own device into a texture that egui shows as it is
+//! (no second device, no readback); without one (UI tests) it renders on a headless device and
+//! each frame is read back into an egui texture. Slices stream in: the first frame shows at once
+//! with what is resident, and the image fills in as the loader finishes slices. The pixel
+//! inspector reads back only the pixel it shows, from one single-pixel pass.
 
 use crate::file_dialog::{FileDialog, Pick};
 use crate::materials::{MaterialChoice, MaterialLibrary};
@@ -12,9 +14,9 @@ use crate::panels::{self, FrameHistory, FrameSample, Inspection, LogLine};
 use crate::settings::ViewerSettings;
 use btf_core::synth::MaterialKind;
 use btf_core::{Dir, SampleOptions};
-use glam::Vec3;
+use eframe::egui_wgpu;
 use render::demo::DemoScene;
-use render::{BtfMaterial, Material, OutputMode, PixelData, Renderer};
+use render::{BtfMaterial, GpuTiming, Material, OutputMode, PixelData, RenderTarget, Renderer};
 use std::collections::HashSet;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -47,13 +49,47 @@ impl Default for Panels {
     }
 }
 
+/// Where the rendered image lives.
+enum Canvas {
+    /// eframe's device: the renderer draws into a texture registered with egui's renderer.
+    Native {
+        render_state: Box<egui_wgpu::RenderState>,
+        target: Option<NativeTarget>,
+    },
+    /// A headless device (no window): each frame is read back into an egui texture.
+    Readback { image: Option<egui::TextureHandle> },
+}
+
+/// The texture the renderer draws into and egui samples.
+struct NativeTarget {
+    texture: wgpu::Texture,
+    /// Written by the renderer: display-encoded values (the shader encodes sRGB itself).
+    view: wgpu::TextureView,
+    id: egui::TextureId,
+    size: [u32; 2],
+}
+
+/// Format the renderer writes; egui reads it through an sRGB view, so it decodes the values the
+/// shader encoded, as it does its own textures.
+const TARGET_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+const TARGET_VIEW_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+
+impl Canvas {
+    fn texture_id(&self) -> Option<egui::TextureId> {
+        match self {
+            Canvas::Native { target, .. } => target.as_ref().map(|t| t.id),
+            Canvas::Readback { image } => image.as_ref().map(|t| t.id()),
+        }
+    }
+}
+
 /// The application state.
 pub struct ViewerApp {
     /// What is shown.
     pub settings: ViewerSettings,
     library: MaterialLibrary,
     renderer: Option<Renderer>,
-    image: Option<egui::TextureHandle>,
+    canvas: Canvas,
     image_size: [u32; 2],
     dirty: bool,
     /// Frame timings.
@@ -81,18 +117,57 @@ pub struct ViewerApp {
 }
 
 impl ViewerApp {
-    /// A viewer on `settings`, caching built-in materials under `cache_root`.
-    pub fn new(settings: ViewerSettings, cache_root: PathBuf) -> ViewerApp {
-        ViewerApp::with_library(settings, MaterialLibrary::new(cache_root))
+    /// A viewer in eframe's window, drawing on its device (`render_state`; without one, on a
+    /// headless device).
+    pub fn in_window(
+        settings: ViewerSettings,
+        library: MaterialLibrary,
+        render_state: Option<egui_wgpu::RenderState>,
+    ) -> ViewerApp {
+        let Some(state) = render_state else {
+            return ViewerApp::with_library(settings, library);
+        };
+        let ctx = render::GpuContext::wrap(
+            state.adapter.clone(),
+            state.device.clone(),
+            state.queue.clone(),
+        );
+        let mut renderer = Renderer::new(ctx);
+        // Never waits: the stats show the latest GPU time that has come back.
+        renderer.gpu_timing = GpuTiming::Latest;
+        let canvas = Canvas::Native {
+            render_state: Box::new(state),
+            target: None,
+        };
+        ViewerApp::build(settings, library, Ok(renderer), canvas)
     }
 
-    /// A viewer with a given material library.
+    /// A viewer on a headless device, with a given material library (UI tests).
     pub fn with_library(settings: ViewerSettings, library: MaterialLibrary) -> ViewerApp {
+        let renderer = Renderer::headless().map(|mut r| {
+            // The image is read back every frame anyway, so waiting for timestamps costs nothing.
+            r.gpu_timing = GpuTiming::Blocking;
+            r
+        });
+        ViewerApp::build(
+            settings,
+            library,
+            renderer,
+            Canvas::Readback { image: None },
+        )
+    }
+
+    fn build(
+        settings: ViewerSettings,
+        library: MaterialLibrary,
+        renderer: Result<Renderer, render::RenderError>,
+        canvas: Canvas,
+    ) -> ViewerApp {
         let mut app = ViewerApp {
             settings,
             library,
             renderer: None,
-            image: None,
+            canvas,
             image_size: [0, 0],
             dirty: true,
             history: FrameHistory::default(),
@@ -110,14 +185,16 @@ impl ViewerApp {
             started: Instant::now(),
             first_complete_frame: None,
         };
-        match Renderer::headless() {
-            Ok(mut r) => {
+        match renderer {
+            Ok(r) => {
+                let device = match app.canvas {
+                    Canvas::Native { .. } => "the window's device",
+                    Canvas::Readback { .. } => "a headless device",
+                };
                 app.note(
                     log::Level::Info,
-                    format!("adapter: {}", r.context().describe()),
+                    format!("adapter: {} ({device})", r.context().describe()),
                 );
-                // The image is read back every frame anyway, so waiting for timestamps costs nothing.
-                r.measure_gpu_time = r.context().timestamps;
                 app.renderer = Some(r);
             }
             Err(e) => app.note(log::Level::Error, e.to_string()),
@@ -155,6 +232,17 @@ impl ViewerApp {
         self.image_size
     }
 
+    /// The texture the renderer draws into on the window's device (for tests and screenshots;
+    /// `None` on a headless device).
+    pub fn window_target(&self) -> Option<&wgpu::Texture> {
+        match &self.canvas {
+            Canvas::Native {
+                target: Some(t), ..
+            } => Some(&t.texture),
+            _ => None,
+        }
+    }
+
     /// The residency of the shown material, if any.
     pub fn residency(&self) -> Option<render::btf_gpu::ResidencyReport> {
         self.renderer.as_ref()?.residency(self.material_id?)
@@ -179,28 +267,47 @@ impl ViewerApp {
             return;
         };
         let start = Instant::now();
-        let result = renderer.render_image(&scene, w, h, OutputMode::Display, false);
+        let result = match &mut self.canvas {
+            Canvas::Native {
+                render_state,
+                target,
+            } => {
+                let t = native_target(render_state, target, [w, h]);
+                let view = RenderTarget {
+                    view: &t.view,
+                    format: TARGET_FORMAT,
+                    width: w,
+                    height: h,
+                };
+                renderer.render(&scene, &view, OutputMode::Display)
+            }
+            Canvas::Readback { image } => renderer
+                .render_image(&scene, w, h, OutputMode::Display, false)
+                .map(|pixels| {
+                    if let PixelData::Rgba8(bytes) = &pixels.data {
+                        let size = [w as usize, h as usize];
+                        let picture = egui::ColorImage::from_rgba_unmultiplied(size, bytes);
+                        match image {
+                            Some(t) => t.set(picture, egui::TextureOptions::NEAREST),
+                            None => {
+                                *image = Some(ctx.load_texture(
+                                    "render",
+                                    picture,
+                                    egui::TextureOptions::NEAREST,
+                                ))
+                            }
+                        }
+                    }
+                    pixels.stats
+                }),
+        };
         let cpu_ms = start.elapsed().as_secs_f64() * 1e3;
         let entries = renderer.take_log();
         for e in entries {
             self.note(e.level, e.message);
         }
         match result {
-            Ok(pixels) => {
-                if let PixelData::Rgba8(bytes) = &pixels.data {
-                    let image =
-                        egui::ColorImage::from_rgba_unmultiplied([w as usize, h as usize], bytes);
-                    match &mut self.image {
-                        Some(t) => t.set(image, egui::TextureOptions::NEAREST),
-                        None => {
-                            self.image = Some(ctx.load_texture(
-                                "render",
-                                image,
-                                egui::TextureOptions::NEAREST,
-                            ))
-                        }
-                    }
-                }
+            Ok(stats) => {
                 let now = Instant::now();
                 let interval_ms = self
                     .last_frame
@@ -210,7 +317,7 @@ impl ViewerApp {
                 self.history.push(FrameSample {
                     interval_ms,
                     cpu_ms,
-                    gpu_ms: pixels.stats.gpu_ms,
+                    gpu_ms: stats.gpu_ms,
                 });
             }
             Err(e) => self.note(log::Level::Error, format!("render failed: {e}")),
@@ -227,8 +334,10 @@ impl ViewerApp {
         }
     }
 
-    /// Inspects pixel `(x, y)` of the current image: its tangent-frame directions and the
-    /// measured directions and weights the lookup uses.
+    /// Inspects pixel `(x, y)` of the current image: what the GPU computed there (one
+    /// single-pixel pass: its tangent-frame directions and radiance) and the measured directions
+    /// and weights its lookup used (the CPU twin of the shader's, from the same maps and the
+    /// resident slices).
     pub fn inspect(&mut self, x: u32, y: u32) {
         let [w, h] = self.image_size;
         let (Some(_), Some(material)) = (self.renderer.as_ref(), self.material.clone()) else {
@@ -240,28 +349,26 @@ impl ViewerApp {
         }
         let (scene, _) = self.settings.scene(&mut self.library);
         let renderer = self.renderer.as_mut().expect("checked above");
-        let mut read = |mode| {
-            renderer
-                .render_image(&scene, w, h, mode, false)
-                .map(|p| p.get(x, y))
+        let pixel = match renderer.inspect_pixel(&scene, w, h, x, y) {
+            Ok(Some(p)) => p,
+            Ok(None) => {
+                self.inspection = None;
+                self.note(
+                    log::Level::Info,
+                    format!("pixel ({x}, {y}) shows no object"),
+                );
+                return;
+            }
+            Err(e) => {
+                self.note(log::Level::Error, format!("inspection failed: {e}"));
+                return;
+            }
         };
-        let (uv, l, v) = match (
-            read(OutputMode::UvLod),
-            read(OutputMode::LightInTangent),
-            read(OutputMode::ViewInTangent),
-        ) {
-            (Ok(uv), Ok(l), Ok(v)) => (uv, l, v),
-            _ => return,
-        };
-        if uv[3] < 0.5 {
-            self.inspection = None;
-            self.note(
-                log::Level::Info,
-                format!("pixel ({x}, {y}) shows no object"),
-            );
-            return;
-        }
-        let Ok(btf) = btf_core::Btf::new(material.info().clone()) else {
+        let (Some(maps), Some(report), Ok(btf)) = (
+            renderer.lookup_maps(material.id()),
+            renderer.residency(material.id()),
+            btf_core::Btf::new(material.info().clone()),
+        ) else {
             return;
         };
         let o = self.settings.options;
@@ -273,21 +380,29 @@ impl ViewerApp {
             light_horizon: o.light_horizon,
         };
         let (ld, vd) = (
-            Dir::new(Vec3::new(l[0], l[1], l[2])),
-            Dir::new(Vec3::new(v[0], v[1], v[2])),
+            Dir::new(pixel.light_in_tangent),
+            Dir::new(pixel.view_in_tangent),
         );
-        let weights = btf_core::sampler::sample_weights(&btf, ld, vd, &options);
+        let weights = btf_core::sampler::with_stand_in(
+            maps.weights(ld, vd, &options),
+            btf.light_layout(),
+            |l| report.resident_lights.binary_search(&l).is_ok(),
+        );
         let mut light_weights: Vec<(u32, f32)> = weights.light.iter().collect();
         light_weights.sort_by(|a, b| b.1.total_cmp(&a.1));
         let view_weights: Vec<(u32, f32)> = weights.view.iter().collect();
         self.inspection = Some(Inspection {
             pixel: (x, y),
-            uv: [uv[0] * material.uv_scale, uv[1] * material.uv_scale],
+            uv: [
+                pixel.uv_lod.x * material.uv_scale,
+                pixel.uv_lod.y * material.uv_scale,
+            ],
             light: ld.spherical(),
             view: vd.spherical(),
             light_weights,
             view_weights,
             scale: weights.scale,
+            radiance: pixel.radiance.to_array(),
             layouts: (btf.light_layout().clone(), btf.view_layout().clone()),
         });
         self.atlas = None;
@@ -453,11 +568,11 @@ impl ViewerApp {
                 ctx.request_repaint();
             }
         }
-        let Some(texture) = self.image.clone() else {
+        let Some(texture) = self.canvas.texture_id() else {
             return;
         };
         let response = ui.add(
-            egui::Image::new(egui::load::SizedTexture::new(texture.id(), available))
+            egui::Image::new(egui::load::SizedTexture::new(texture, available))
                 .sense(egui::Sense::click_and_drag()),
         );
         if response.dragged_by(egui::PointerButton::Secondary) {
@@ -570,4 +685,60 @@ impl eframe::App for ViewerApp {
             ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
         }
     }
+}
+
+/// The native target of `size`, made (and registered with egui) or resized as needed.
+fn native_target<'a>(
+    state: &egui_wgpu::RenderState,
+    target: &'a mut Option<NativeTarget>,
+    size: [u32; 2],
+) -> &'a NativeTarget {
+    if target.as_ref().is_none_or(|t| t.size != size) {
+        let texture = state.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("viewer image"),
+            size: wgpu::Extent3d {
+                width: size[0],
+                height: size[1],
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: TARGET_FORMAT,
+            // COPY_SRC: window screenshots and tests read it; frames never do.
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::TEXTURE_BINDING
+                | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[TARGET_VIEW_FORMAT],
+        });
+        let view = texture.create_view(&Default::default());
+        let srgb = texture.create_view(&wgpu::TextureViewDescriptor {
+            format: Some(TARGET_VIEW_FORMAT),
+            ..Default::default()
+        });
+        let mut egui_renderer = state.renderer.write();
+        let id = match target.take() {
+            Some(old) => {
+                egui_renderer.update_egui_texture_from_wgpu_texture(
+                    &state.device,
+                    &srgb,
+                    wgpu::FilterMode::Nearest,
+                    old.id,
+                );
+                old.id
+            }
+            None => egui_renderer.register_native_texture(
+                &state.device,
+                &srgb,
+                wgpu::FilterMode::Nearest,
+            ),
+        };
+        *target = Some(NativeTarget {
+            texture,
+            view,
+            id,
+            size,
+        });
+    }
+    target.as_ref().expect("made above")
 }

@@ -63,6 +63,10 @@ pub struct Args {
     /// Spatial filter.
     #[arg(long, value_enum)]
     pub spatial: Option<SpatialName>,
+    /// The lookup maps' tap threshold τ in [0, 0.24]: 0 is exact; above it, taps lighter than τ
+    /// drop out (fewer texture fetches, a measured error: docs/tradeoff).
+    #[arg(long, value_parser = parse_tap_threshold)]
+    pub tap_threshold: Option<f32>,
     /// The thesis's simple view vector.
     #[arg(long)]
     pub simple_view_vector: bool,
@@ -87,6 +91,10 @@ pub struct Args {
     /// Window: quit after this many seconds and print the frame statistics.
     #[arg(long)]
     pub quit_after: Option<f64>,
+    /// Window: render continuously, time this many frames once the slices are loaded, print
+    /// the frame rate (a line with `fps`) and quit.
+    #[arg(long)]
+    pub frames: Option<usize>,
     /// Window: before quitting (--quit-after), save a screenshot of the whole window here.
     #[arg(long)]
     pub window_screenshot: Option<PathBuf>,
@@ -119,6 +127,14 @@ fn parse_direction(s: &str) -> Result<(f32, f32), String> {
             .ok_or_else(|| format!("'{x}' is not a finite number"))
     };
     Ok((num(p)?, num(a)?))
+}
+
+fn parse_tap_threshold(s: &str) -> Result<f32, String> {
+    let max = btf_core::angular_map::MAX_TAP_THRESHOLD;
+    s.parse::<f32>()
+        .ok()
+        .filter(|t| (0.0..=max).contains(t))
+        .ok_or_else(|| format!("'{s}' is not a tap threshold in 0..={max}"))
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
@@ -181,10 +197,30 @@ impl Args {
                 SpatialName::Trilinear => Spatial::Trilinear,
             };
         }
+        o.tap_threshold = self.tap_threshold.unwrap_or(o.tap_threshold);
         o.simple_view_vector = self.simple_view_vector;
         o.tone_map = self.tone_map.unwrap_or(o.tone_map);
         o.exposure = self.exposure.unwrap_or(o.exposure);
         o.msaa_samples = if self.msaa { 4 } else { 1 };
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frames_and_tap_threshold_parse_and_bad_values_are_refused() {
+        let a =
+            Args::try_parse_from(["viewer", "--frames", "100", "--tap-threshold", "0.2"]).unwrap();
+        assert_eq!(a.frames, Some(100));
+        assert_eq!(a.settings().options.tap_threshold, 0.2);
+        let err = Args::try_parse_from(["viewer", "--tap-threshold", "0.5"]).unwrap_err();
+        assert!(err.to_string().contains("tap threshold"), "{err}");
+        assert_eq!(
+            Args::try_parse_from(["viewer"]).unwrap().settings().options,
+            ViewerSettings::default().options
+        );
     }
 }

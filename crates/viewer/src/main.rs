@@ -1,6 +1,7 @@
 //! `viewer`: opens the BTF Visualizer window, or renders one frame headless with `--screenshot`.
 
 use clap::Parser;
+use eframe::egui_wgpu;
 use viewer::cli::Args;
 use viewer::materials::{MaterialLibrary, cache_root};
 
@@ -23,25 +24,45 @@ fn main() -> std::process::ExitCode {
             }
         };
     }
-    let mut app = viewer::ViewerApp::new(settings, cache_root());
-    app.continuous = args.continuous;
+    let continuous = args.continuous || args.frames.is_some();
     let quit_after = args.quit_after;
+    let frames = args.frames;
     let window_screenshot = args.window_screenshot.clone();
     let inspect = args.inspect;
+    // eframe's device is made with what the renderer asks of a device, so it can draw there.
+    let mut setup = egui_wgpu::WgpuSetupCreateNew::without_display_handle();
+    setup.device_descriptor = std::sync::Arc::new(render::GpuContext::device_descriptor);
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("BTF Visualizer")
             .with_inner_size([args.size.0 as f32, args.size.1 as f32]),
         renderer: eframe::Renderer::Wgpu,
+        wgpu_options: egui_wgpu::WgpuConfiguration {
+            // Measured frame rates are the renderer's, not the display's refresh.
+            surface: egui_wgpu::SurfaceConfig {
+                present_mode: wgpu::PresentMode::AutoNoVsync,
+                ..egui_wgpu::SurfaceConfig::HIGH_THROUGHPUT
+            },
+            wgpu_setup: egui_wgpu::WgpuSetup::CreateNew(setup),
+            ..Default::default()
+        },
         ..Default::default()
     };
     let result = eframe::run_native(
         "BTF Visualizer",
         options,
-        Box::new(move |_cc| {
+        Box::new(move |cc| {
+            let mut app = viewer::ViewerApp::in_window(
+                settings,
+                MaterialLibrary::new(cache_root()),
+                cc.wgpu_render_state.clone(),
+            );
+            app.continuous = continuous;
             Ok(Box::new(TimedApp {
                 app,
                 quit_after,
+                frames,
+                counted: None,
                 window_screenshot,
                 inspect,
                 start: std::time::Instant::now(),
@@ -59,11 +80,15 @@ fn main() -> std::process::ExitCode {
     }
 }
 
-/// The app with an optional time limit that prints the frame statistics when it ends (and can
-/// save a screenshot of the window first).
+/// The app with an optional time or frame limit that prints the frame statistics when it ends
+/// (and can save a screenshot of the window first).
 struct TimedApp {
     app: viewer::ViewerApp,
     quit_after: Option<f64>,
+    /// `--frames N`: frames to time once every slice the scene needs is resident.
+    frames: Option<usize>,
+    /// When the timed frames began, and how many were drawn since.
+    counted: Option<(std::time::Instant, usize)>,
     window_screenshot: Option<std::path::PathBuf>,
     inspect: Option<(u32, u32)>,
     start: std::time::Instant,
@@ -79,6 +104,38 @@ impl eframe::App for TimedApp {
         {
             self.app.inspect(x, y);
             self.inspect = None;
+        }
+        if let Some(n) = self.frames
+            && self.app.first_complete_frame.is_some()
+        {
+            ui.ctx().request_repaint();
+            let (since, count) = self.counted.get_or_insert((std::time::Instant::now(), 0));
+            *count += 1;
+            // The first counted frame starts the clock; N intervals follow it.
+            if *count == n + 1 {
+                let seconds = since.elapsed().as_secs_f64();
+                let h = &self.app.history;
+                let recent: Vec<_> = h.samples.iter().rev().take(n).collect();
+                let mean = |f: &dyn Fn(&viewer::panels::FrameSample) -> Option<f64>| {
+                    let v: Vec<f64> = recent.iter().filter_map(|s| f(s)).collect();
+                    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+                };
+                let cpu = mean(&|s| Some(s.cpu_ms)).unwrap_or(f64::NAN);
+                let gpu = mean(&|s| s.gpu_ms)
+                    .map(|g| format!("{g:.1} ms"))
+                    .unwrap_or_else(|| "not measured".into());
+                let [w, h] = self.app.image_size();
+                println!(
+                    "{} · {}: {:.2} fps over {n} frames ({w}x{h} image in the window), render \
+                     {cpu:.1} ms CPU and {gpu} GPU per frame; first complete frame after {:.2} s",
+                    self.app.settings.scene.name(),
+                    self.app.settings.material.label(),
+                    n as f64 / seconds,
+                    self.app.first_complete_frame.unwrap_or(f64::NAN)
+                );
+                ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+            }
+            return;
         }
         if let Some(limit) = self.quit_after {
             ui.ctx().request_repaint();

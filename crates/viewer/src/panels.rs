@@ -67,6 +67,8 @@ pub struct Inspection {
     pub view_weights: Vec<(u32, f32)>,
     /// Horizon fade (0 for a light below the horizon).
     pub scale: f32,
+    /// Linear radiance the GPU computed at the pixel (all lights).
+    pub radiance: [f32; 3],
     /// The material's layouts.
     pub layouts: (Layout, Layout),
 }
@@ -211,6 +213,19 @@ pub fn controls(ui: &mut egui::Ui, s: &mut ViewerSettings) -> bool {
         &mut o.view_horizon,
         &horizon,
     );
+    changed |= ui
+        .add(
+            egui::Slider::new(
+                &mut o.tap_threshold,
+                0.0..=btf_core::angular_map::MAX_TAP_THRESHOLD,
+            )
+            .text("tap threshold τ"),
+        )
+        .on_hover_text(
+            "0: exact interpolation. Above 0, taps lighter than τ drop out (fewer texture \
+             fetches, a measured error: docs/tradeoff)",
+        )
+        .changed();
     changed |= ui
         .checkbox(&mut o.simple_view_vector, "simple view vector (thesis)")
         .changed();
@@ -373,6 +388,10 @@ pub fn inspector(
         i.view_weights
     ));
     ui.label(format!("horizon scale {:.3}", i.scale));
+    ui.label(format!(
+        "radiance (GPU, linear): {:.4} {:.4} {:.4}",
+        i.radiance[0], i.radiance[1], i.radiance[2]
+    ));
     ui.horizontal(|ui| {
         ui.vertical(|ui| {
             ui.label("light layout");

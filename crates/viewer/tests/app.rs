@@ -148,6 +148,79 @@ fn the_panels_exist_and_the_inspector_weights_sum_to_one() {
     h.get_by_label_contains("light weights (sum 1.0000)");
 }
 
+/// In the window the renderer draws on the window's own device (here a headless one standing in
+/// for eframe's) into a texture that egui shows as a native texture, and that image is the one
+/// a headless screenshot of the same settings gives.
+#[test]
+fn the_window_draws_on_its_own_device_what_a_screenshot_shows() {
+    use eframe::egui_wgpu;
+    let tmp = tempfile::tempdir().unwrap();
+    let ctx = render::GpuContext::headless().unwrap();
+    let format = wgpu::TextureFormat::Rgba8Unorm;
+    let state = egui_wgpu::RenderState {
+        adapter: ctx.adapter.clone(),
+        available_adapters: vec![ctx.adapter.clone()],
+        instance: wgpu::Instance::default(),
+        device: ctx.device.clone(),
+        queue: ctx.queue.clone(),
+        target_format: format,
+        renderer: std::sync::Arc::new(egui::mutex::RwLock::new(egui_wgpu::Renderer::new(
+            &ctx.device,
+            format,
+            Default::default(),
+        ))),
+    };
+    let app = ViewerApp::in_window(
+        ViewerSettings::default(),
+        library(tmp.path()),
+        Some(state.clone()),
+    );
+    let mut h = harness(app);
+    for _ in 0..200 {
+        h.run_steps(1);
+        if h.state().residency().is_some_and(|r| r.pending == 0) {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    h.run_steps(2);
+    let app = h.state();
+    assert!(
+        app.log.iter().all(|l| l.level != log::Level::Error),
+        "{:?}",
+        app.log
+    );
+    assert!(
+        app.log
+            .iter()
+            .any(|l| l.message.contains("the window's device"))
+    );
+    let texture = app.window_target().expect("drawn on the window's device");
+    let [w, hgt] = app.image_size();
+    assert_eq!((texture.width(), texture.height()), (w, hgt));
+    let window = render::readback::read_textures(&ctx, &[texture], w, hgt, 4)
+        .unwrap()
+        .pop()
+        .unwrap();
+    let out = tmp.path().join("shot.png");
+    let mut lib = library(tmp.path());
+    let problems =
+        viewer::headless::screenshot(&ViewerSettings::default(), (w, hgt), &out, &mut lib).unwrap();
+    assert!(problems.is_empty(), "{problems:?}");
+    let shot = image::open(&out).unwrap().to_rgba8();
+    let differing = window
+        .chunks_exact(4)
+        .zip(shot.pixels())
+        .filter(|(a, b)| (0..3).any(|k| a[k].abs_diff(b.0[k]) > 2))
+        .count();
+    let lit = shot.pixels().filter(|p| p.0[..3] != [0, 0, 0]).count();
+    assert!(lit > 1000, "the plane covers the image ({lit} px)");
+    assert!(
+        differing * 1000 <= lit,
+        "{differing} of {lit} px differ from the screenshot"
+    );
+}
+
 #[test]
 fn bad_files_end_in_a_log_entry_and_a_fallback() {
     let tmp = tempfile::tempdir().unwrap();

@@ -3,6 +3,7 @@
 //! output directory, replacing a previous study there.
 
 mod gpu;
+mod maps;
 mod plot;
 mod report;
 mod study;
@@ -58,20 +59,32 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
     let pairs = study::pairs(plan.random_pairs, plan.grazing_pairs);
     let steps = plan.materials.len() * plan.sizes.len() * (1 + plan.layouts.len())
         + plan.materials.len() * (1 + plan.ranks.len())
+        + plan.layouts.len() * plan.map_specs.len()
         + 1
-        + if plan.gpu { plan.layouts.len() * 12 } else { 0 };
+        + if plan.gpu {
+            plan.layouts.len() * (12 + plan.map_specs.len())
+        } else {
+            0
+        };
     let bar = ctx.bar(steps as u64, "tradeoff");
     let mut rows = Vec::new();
     let mut rank_rows = Vec::new();
+    let mut mapped = Vec::new();
     for &material in &plan.materials {
         let generator = Generator::new(material, 1);
         for &size in &plan.sizes {
             let truth = study::truths(&generator, &pairs, size);
             bar.inc(1);
             for layout in &plan.layouts {
-                rows.extend(study::evaluate(
-                    &generator, &truth, &pairs, layout, size, material,
-                ));
+                let specs: &[_] = if size == plan.map_size {
+                    &plan.map_specs
+                } else {
+                    &[]
+                };
+                let (r, m) =
+                    study::evaluate(&generator, &truth, &pairs, layout, size, material, specs);
+                rows.extend(r);
+                mapped.extend(m);
                 bar.inc(1);
             }
         }
@@ -89,10 +102,42 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
     let stability = study::stability(plan.stability_samples);
     bar.inc(1);
     let gpu = if plan.gpu {
-        Some(gpu::measure(&plan.layouts, &|| bar.inc(1))?)
+        Some(gpu::measure(&plan.layouts, &plan.map_specs, &|| {
+            bar.inc(1)
+        })?)
     } else {
         None
     };
+    let mut map_rows = Vec::new();
+    for layout in &plan.layouts {
+        for spec in &plan.map_specs {
+            let of_this = |m: &&study::MappedRow| m.row.layout == *layout && m.spec == *spec;
+            let these: Vec<study::MappedRow> = mapped.iter().filter(of_this).cloned().collect();
+            let exact = these
+                .iter()
+                .filter_map(|m| {
+                    rows.iter()
+                        .find(|r| {
+                            r.layout == *layout
+                                && r.size == m.row.size
+                                && r.material == m.row.material
+                                && r.mode == study::RANK_MODE
+                        })
+                        .cloned()
+                })
+                .collect();
+            map_rows.push(maps::MapRow {
+                accuracy: maps::accuracy(layout, *spec, plan.map_samples),
+                mapped: these,
+                exact,
+                gpu: gpu
+                    .as_ref()
+                    .and_then(|g| g.by_map.get(&(layout.to_string(), gpu::map_key(spec))))
+                    .copied(),
+            });
+            bar.inc(1);
+        }
+    }
     bar.finish_and_clear();
     if let Some(g) = &gpu {
         for r in &mut rows {
@@ -107,7 +152,7 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
         if a.quick { " --quick" } else { "" },
         a.output.display()
     );
-    let readme = report::readme(
+    let mut readme = report::readme(
         &rows,
         &rank_rows,
         &stability,
@@ -116,12 +161,14 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
         gpu.as_ref().map(|g| g.adapter.as_str()),
         gpu.as_ref().map(|g| g.pbr_ms),
     );
+    readme.push_str(&maps::section(&map_rows, plan.map_samples));
     let write = |name: &str, text: &str| -> anyhow::Result<()> {
         let path = out.path().join(name);
         std::fs::write(&path, text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
     };
     write("README.md", &readme)?;
     write("tradeoff.csv", &report::csv(&rows, &rank_rows))?;
+    write("lookup_maps.csv", &maps::csv(&map_rows))?;
     plot::write(
         &rows,
         &rank_rows,

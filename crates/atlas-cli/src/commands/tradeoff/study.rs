@@ -7,6 +7,7 @@
 //! (a 1.5x minification, as a surface seen at a moderate distance; mip level log2 1.5), each
 //! compared with the generator's value over the same footprint.
 
+use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::direction::Dir;
 use btf_core::layout::{Layout, LayoutSpec, UniformGrid};
 use btf_core::metrics::{ImageRef, delta_e2000_stats, psnr_db, ssim};
@@ -97,6 +98,34 @@ pub struct Plan {
     pub ranks: Vec<u32>,
     /// Image size of the factorised rows.
     pub rank_size: u32,
+    /// Lookup-map configurations studied (`ii/bilinear` through the maps).
+    pub map_specs: Vec<MapSpec>,
+    /// Image size of the lookup-map rows.
+    pub map_size: u32,
+    /// Directions over which each map's weight error is measured.
+    pub map_samples: usize,
+}
+
+/// The lookup-map configurations of the full study: resolutions, 8-bit weights, tap thresholds.
+fn map_specs(resolutions: &[u32], eight_bit: bool, thresholds: &[f32]) -> Vec<MapSpec> {
+    let mut v: Vec<MapSpec> = resolutions
+        .iter()
+        .map(|&resolution| MapSpec {
+            resolution,
+            ..MapSpec::default()
+        })
+        .collect();
+    if eight_bit {
+        v.push(MapSpec {
+            weight_bits: 8,
+            ..MapSpec::default()
+        });
+    }
+    v.extend(thresholds.iter().map(|&tap_threshold| MapSpec {
+        tap_threshold,
+        ..MapSpec::default()
+    }));
+    v
 }
 
 impl Plan {
@@ -121,6 +150,9 @@ impl Plan {
             gpu: true,
             ranks: vec![4, 8, 16, 32, 64],
             rank_size: 128,
+            map_specs: map_specs(&[64, 128, 256, 512], true, &[0.1, 0.2]),
+            map_size: 128,
+            map_samples: 200_000,
         }
     }
 
@@ -139,6 +171,9 @@ impl Plan {
             gpu: false,
             ranks: vec![2, 4],
             rank_size: 16,
+            map_specs: map_specs(&[64, 256], false, &[0.2]),
+            map_size: 32,
+            map_samples: 5_000,
         }
     }
 }
@@ -270,7 +305,19 @@ pub fn truths(generator: &Generator, pairs: &[Pair], size: u32) -> Vec<Vec<[f32;
         .collect()
 }
 
-/// Rows for one material, layout and size (all modes).
+/// A lookup-map configuration's reconstruction (`ii/bilinear` through the maps).
+#[derive(Clone, Debug)]
+pub struct MappedRow {
+    /// How the maps were baked.
+    pub spec: MapSpec,
+    /// (light taps) x (view taps) per sample, averaged over the evaluation.
+    pub mean_pairs: f64,
+    /// Errors against ground truth and cost, like every other row.
+    pub row: Row,
+}
+
+/// Rows for one material, layout and size: every mode with the exact weights, and `ii/bilinear`
+/// through lookup maps baked with each of `map_specs`.
 pub fn evaluate(
     generator: &Generator,
     truth: &[Vec<[f32; 3]>],
@@ -278,7 +325,8 @@ pub fn evaluate(
     spec: &LayoutSpec,
     size: u32,
     material: MaterialKind,
-) -> Vec<Row> {
+    map_specs: &[MapSpec],
+) -> (Vec<Row>, Vec<MappedRow>) {
     let info = MaterialInfo {
         name: material.to_string(),
         light_layout: spec.clone(),
@@ -300,11 +348,20 @@ pub fn evaluate(
         view_horizon: HorizonPolicy::Clamp,
         light_horizon: HorizonPolicy::Fade,
     };
-    // Which images any mode needs: light -> views.
+    let maps: Vec<LookupMaps> = map_specs
+        .iter()
+        .map(|s| LookupMaps::bake(btf.light_layout(), btf.view_layout(), *s))
+        .collect();
+    let mapped_options = options(&RANK_MODE);
+    // Which images any mode or map needs: light -> views.
     let mut needed: BTreeMap<u32, BTreeSet<u32>> = BTreeMap::new();
     for p in pairs {
-        for m in &modes {
-            let w = sample_weights(&btf, p.light.to_dir(), p.view.to_dir(), &options(m));
+        let (l, v) = (p.light.to_dir(), p.view.to_dir());
+        let exact = modes
+            .iter()
+            .map(|m| sample_weights(&btf, l, v, &options(m)));
+        let mapped = maps.iter().map(|m| m.weights(l, v, &mapped_options));
+        for w in exact.chain(mapped) {
             for (l, _) in w.light.iter() {
                 needed
                     .entry(l)
@@ -363,7 +420,50 @@ pub fn evaluate(
     let lod = MINIFICATION.log2();
     let bytes_per_slice = btf.bytes_per_slice() as u64;
     let bytes_full = btf.full_bytes() as u64;
-    modes
+    let mapped_rows = maps
+        .iter()
+        .zip(map_specs)
+        .map(|(lookup, map_spec)| {
+            let start = Instant::now();
+            let mut taps = 0usize;
+            let recon: Vec<Vec<[f32; 3]>> = pairs
+                .iter()
+                .map(|p| {
+                    let w = lookup.weights(p.light.to_dir(), p.view.to_dir(), &mapped_options);
+                    taps += w.light.len() * w.view.len();
+                    points
+                        .iter()
+                        .map(|uv| {
+                            display(blend(&w, |li, vi| {
+                                btf.slice(li)
+                                    .map(|s| fetch(s, vi, *uv, SpatialFilter::Bilinear))
+                            }))
+                        })
+                        .collect()
+                })
+                .collect();
+            let samples = (pairs.len() * points.len()).max(1);
+            let cpu_ns_per_sample = start.elapsed().as_secs_f64() * 1e9 / samples as f64;
+            MappedRow {
+                spec: *map_spec,
+                mean_pairs: taps as f64 / pairs.len().max(1) as f64,
+                row: score(
+                    material,
+                    spec,
+                    size,
+                    RANK_MODE,
+                    truth,
+                    &recon,
+                    pairs,
+                    e,
+                    cpu_ns_per_sample,
+                    bytes_per_slice,
+                    bytes_full,
+                ),
+            }
+        })
+        .collect();
+    let rows = modes
         .iter()
         .map(|m| {
             let o = options(m);
@@ -412,7 +512,8 @@ pub fn evaluate(
                 bytes_full,
             )
         })
-        .collect()
+        .collect();
+    (rows, mapped_rows)
 }
 
 /// A factorised configuration: its rank, its compression, and its row against ground truth.
