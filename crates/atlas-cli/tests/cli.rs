@@ -570,6 +570,29 @@ fn tradeoff_quick_writes_the_report_csv_and_plots() {
     for f in ["pareto.png", "pareto.svg"] {
         assert!(std::fs::metadata(out.join(f)).unwrap().len() > 1000, "{f}");
     }
+    // Lookup maps: two layouts x three configurations (64², 256², 256² with a tap threshold);
+    // a finer map is closer to the exact weights, and the threshold drops taps.
+    let maps = std::fs::read_to_string(out.join("lookup_maps.csv")).unwrap();
+    let header: Vec<&str> = maps.lines().next().unwrap().split(',').collect();
+    let rows: Vec<Vec<&str>> = maps
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 6, "{maps}");
+    let at = |r: &Vec<&str>, name: &str| -> f64 {
+        r[header.iter().position(|c| *c == name).unwrap()]
+            .parse()
+            .unwrap()
+    };
+    for pair in rows.chunks(3) {
+        assert!(at(&pair[1], "max_weight_error") < at(&pair[0], "max_weight_error"));
+        assert!(at(&pair[2], "pairs_per_sample") < at(&pair[1], "pairs_per_sample"));
+        for r in pair {
+            assert!(at(r, "delta_e2000_mean").is_finite());
+        }
+    }
+    assert!(readme.contains("Lookup maps"), "{readme}");
     // Rerunning replaces the previous study; an unrelated directory needs --force.
     cli()
         .args(["tradeoff", "--quick", "-o"])

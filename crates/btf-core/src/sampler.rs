@@ -1,5 +1,10 @@
 //! The reference CPU sampler: the value of a BTF at a texture coordinate for a light and a view
-//! direction in the tangent frame. Every GPU sampling path is checked against this function.
+//! direction in the tangent frame, with the exact angular weights of the layouts ([`sample`]).
+//!
+//! The GPU reads its weights from lookup maps instead ([`crate::angular_map`]); its CPU twin is
+//! [`available_weights`] (the maps' weights and the streaming rule, [`with_stand_in`]) followed
+//! by the same [`blend`], and every GPU sampling path is checked against that. The maps' distance
+//! from the exact weights here is measured, not assumed (the trade study).
 //!
 //! It is written so that a WGSL port can follow it line by line: fixed-size weight arrays, no
 //! allocation, no hash maps; the layout tables it reads are flat arrays.
@@ -305,22 +310,6 @@ pub fn available_weights(
 ) -> SampleWeights {
     let weights = maps.weights(light, view, options);
     with_stand_in(weights, btf.light_layout(), |l| btf.slice(l).is_some())
-}
-
-/// The GPU's image path on the CPU (nearest and bilinear texels): [`available_weights`], then
-/// [`blend`] over the resident slices (black when nothing is resident).
-pub fn sample_available(
-    btf: &Btf,
-    maps: &LookupMaps,
-    uv: Vec2,
-    light: Dir,
-    view: Dir,
-    options: &SampleOptions,
-) -> [f32; 3] {
-    let weights = available_weights(btf, maps, light, view, options);
-    blend(&weights, |l, v| {
-        btf.slice(l).map(|s| fetch(s, v, uv, options.spatial))
-    })
 }
 
 #[cfg(test)]

@@ -121,19 +121,8 @@ struct ObjectSlot {
     material_group: wgpu::BindGroup,
 }
 
-/// How one object is drawn this frame, resolved once.
-enum Shading {
-    Btf(u64),
-    Factored(u64),
-    Uniform(Program, Vec<u8>),
-}
-
-fn fallback(colour: [f32; 4]) -> Shading {
-    Shading::Uniform(
-        Program::Fallback,
-        bytemuck::bytes_of(&Fallback { colour }).to_vec(),
-    )
-}
+/// A material's program, specialisation and bind group.
+type Binding = (Program, Specialisation, wgpu::BindGroup);
 
 /// One draw call, everything resolved before the pass borrows it.
 struct Draw {
@@ -488,61 +477,16 @@ impl Renderer {
         &self.objects[index]
     }
 
-    /// How `material` is drawn now (logging why when it falls back).
-    fn shading(&mut self, material: &Material) -> Shading {
-        match material {
-            Material::Btf(m) => match self.btfs.get(&m.id()) {
-                Some(g) if !g.has_failures() => Shading::Btf(m.id()),
-                _ => {
-                    self.error(format!(
-                        "BTF material '{}' is not available; drawing it magenta",
-                        m.name
-                    ));
-                    fallback(MISSING_MATERIAL_COLOUR)
-                }
-            },
-            Material::Factored(m) => match self.factored.get(&m.id()) {
-                Some(Ok(_)) => Shading::Factored(m.id()),
-                _ => {
-                    self.error(format!(
-                        "factorised material '{}' is not available; drawing it magenta",
-                        m.name
-                    ));
-                    fallback(MISSING_MATERIAL_COLOUR)
-                }
-            },
-            Material::Pbr {
-                base_color,
-                metallic,
-                roughness,
-            } => Shading::Uniform(
-                Program::Pbr,
-                bytemuck::bytes_of(&PbrMaterial {
-                    base_color: base_color.extend(1.0).to_array(),
-                    metallic: *metallic,
-                    roughness: *roughness,
-                    _pad0: 0.0,
-                    _pad1: 0.0,
-                })
-                .to_vec(),
-            ),
-            Material::Missing(why) => {
-                self.error(format!(
-                    "material failed to load ({why}); drawing it magenta"
-                ));
-                fallback(MISSING_MATERIAL_COLOUR)
-            }
-        }
-    }
-
-    /// The program, specialisation and material bind group of `shading` for object `index`.
-    fn bind(
+    /// How one object is drawn: its program, specialisation and material bind group, resolved
+    /// once per object and frame. A material that is not available is drawn with the fallback
+    /// (magenta), and why is logged.
+    fn material_binding(
         &mut self,
-        shading: Shading,
+        material: &Material,
         index: usize,
         options: &RenderOptions,
         common: Specialisation,
-    ) -> (Program, Specialisation, wgpu::BindGroup) {
+    ) -> Binding {
         let sampling = |spatial| {
             Some([
                 mode_code(options.light_mode),
@@ -552,52 +496,109 @@ impl Renderer {
                 horizon_code(options.view_horizon),
             ])
         };
-        match shading {
-            Shading::Btf(id) => {
+        match material {
+            Material::Btf(m) => {
                 let sampler = self.sampler(options.spatial);
-                let gpu = self.btfs.get_mut(&id).expect("resolved by shading()");
-                let group = gpu.bind_group(
-                    &self.ctx.device,
-                    &self.pipelines.layouts.btf,
-                    &sampler,
-                    options.spatial,
-                );
-                let spec = Specialisation {
-                    sampling: sampling(options.spatial),
-                    ..common
-                };
-                (Program::Btf, spec, group)
+                if let Some(gpu) = self.btfs.get_mut(&m.id()).filter(|g| !g.has_failures()) {
+                    let group = gpu.bind_group(
+                        &self.ctx.device,
+                        &self.pipelines.layouts.btf,
+                        &sampler,
+                        options.spatial,
+                    );
+                    let spec = Specialisation {
+                        sampling: sampling(options.spatial),
+                        ..common
+                    };
+                    return (Program::Btf, spec, group);
+                }
+                self.error(format!(
+                    "BTF material '{}' is not available; drawing it magenta",
+                    m.name
+                ));
             }
-            Shading::Factored(id) => {
+            Material::Factored(m) => {
                 // The factor maps have no mips: trilinear is bilinear there.
                 let spatial = match options.spatial {
                     Spatial::Trilinear => Spatial::Bilinear,
                     s => s,
                 };
                 let sampler = self.sampler(spatial);
-                let Some(Ok(gpu)) = self.factored.get_mut(&id) else {
-                    unreachable!("resolved by shading()")
-                };
-                let group = gpu.bind_group(
-                    &self.ctx.device,
-                    &self.pipelines.layouts.factored,
-                    &sampler,
-                    spatial,
-                );
-                let spec = Specialisation {
-                    sampling: sampling(spatial),
-                    factor_space: Some(gpu.space_code()),
-                    ..common
-                };
-                (Program::Factored, spec, group)
+                if let Some(Ok(gpu)) = self.factored.get_mut(&m.id()) {
+                    let group = gpu.bind_group(
+                        &self.ctx.device,
+                        &self.pipelines.layouts.factored,
+                        &sampler,
+                        spatial,
+                    );
+                    let spec = Specialisation {
+                        sampling: sampling(spatial),
+                        factor_space: Some(gpu.space_code()),
+                        ..common
+                    };
+                    return (Program::Factored, spec, group);
+                }
+                self.error(format!(
+                    "factorised material '{}' is not available; drawing it magenta",
+                    m.name
+                ));
             }
-            Shading::Uniform(program, bytes) => {
-                self.object_slot(index);
-                let slot = &self.objects[index];
-                self.ctx.queue.write_buffer(&slot.material, 0, &bytes);
-                (program, common, slot.material_group.clone())
+            Material::Pbr {
+                base_color,
+                metallic,
+                roughness,
+            } => {
+                let uniform = PbrMaterial {
+                    base_color: base_color.extend(1.0).to_array(),
+                    metallic: *metallic,
+                    roughness: *roughness,
+                    _pad0: 0.0,
+                    _pad1: 0.0,
+                };
+                return self.uniform_binding(
+                    index,
+                    Program::Pbr,
+                    bytemuck::bytes_of(&uniform),
+                    common,
+                );
+            }
+            Material::Missing(why) => {
+                self.error(format!(
+                    "material failed to load ({why}); drawing it magenta"
+                ));
             }
         }
+        self.fallback_binding(index, MISSING_MATERIAL_COLOUR, common)
+    }
+
+    /// A program whose material is one uniform (PBR, fallback), in object `index`'s buffer.
+    fn uniform_binding(
+        &mut self,
+        index: usize,
+        program: Program,
+        bytes: &[u8],
+        common: Specialisation,
+    ) -> Binding {
+        self.object_slot(index);
+        let slot = &self.objects[index];
+        self.ctx.queue.write_buffer(&slot.material, 0, bytes);
+        (program, common, slot.material_group.clone())
+    }
+
+    /// The fallback program painting `colour`.
+    fn fallback_binding(
+        &mut self,
+        index: usize,
+        colour: [f32; 4],
+        common: Specialisation,
+    ) -> Binding {
+        let uniform = Fallback { colour };
+        self.uniform_binding(
+            index,
+            Program::Fallback,
+            bytemuck::bytes_of(&uniform),
+            common,
+        )
     }
 
     /// Draws `scene` into `target` (streaming slices without waiting). `output` selects what the
@@ -643,51 +644,41 @@ impl Renderer {
             self.ctx
                 .queue
                 .write_buffer(&slot, 0, bytemuck::bytes_of(&uniforms));
-            let mut shading = self.shading(&object.material);
-            // A program that failed to compile is replaced by the fallback.
-            let program = match &shading {
-                Shading::Btf(_) => Program::Btf,
-                Shading::Factored(_) => Program::Factored,
-                Shading::Uniform(p, _) => *p,
-            };
-            if !self.pipelines.usable(program) {
-                shading = fallback(BROKEN_SHADER_COLOUR);
+            let mut binding = self.material_binding(&object.material, index, &options, common);
+            // A program that failed to compile, or a pipeline that could not be made, is
+            // replaced by the fallback; the fallback failing is an error.
+            if !self.pipelines.usable(binding.0) {
+                binding = self.fallback_binding(index, BROKEN_SHADER_COLOUR, common);
             }
-            let (program, specialisation, material) = self.bind(shading, index, &options, common);
-            let mut key = PipelineKey {
-                program,
-                pass,
-                specialisation,
-            };
-            if let Err(problem) = self.pipelines.get(&self.ctx.device, key) {
-                self.error(problem);
-                let (program, specialisation, material) =
-                    self.bind(fallback(BROKEN_SHADER_COLOUR), index, &options, common);
-                key = PipelineKey {
+            loop {
+                let (program, specialisation, material) = binding;
+                let key = PipelineKey {
                     program,
                     pass,
                     specialisation,
                 };
-                if let Err(message) = self.pipelines.get(&self.ctx.device, key) {
-                    return Err(RenderError::Shader {
-                        name: Program::Fallback.file().into(),
-                        message,
-                    });
+                match self.pipelines.get(&self.ctx.device, key) {
+                    Ok(_) => {
+                        draws.push(Draw {
+                            mesh,
+                            object: index,
+                            key,
+                            material,
+                        });
+                        break;
+                    }
+                    Err(message) if program == Program::Fallback => {
+                        return Err(RenderError::Shader {
+                            name: program.file().into(),
+                            message,
+                        });
+                    }
+                    Err(problem) => {
+                        self.error(problem);
+                        binding = self.fallback_binding(index, BROKEN_SHADER_COLOUR, common);
+                    }
                 }
-                draws.push(Draw {
-                    mesh,
-                    object: index,
-                    key,
-                    material,
-                });
-                continue;
             }
-            draws.push(Draw {
-                mesh,
-                object: index,
-                key,
-                material,
-            });
         }
         Ok(draws)
     }

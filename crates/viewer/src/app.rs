@@ -63,16 +63,14 @@ enum Canvas {
 /// The texture the renderer draws into and egui samples.
 struct NativeTarget {
     texture: wgpu::Texture,
-    /// Written by the renderer: display-encoded values (the shader encodes sRGB itself).
     view: wgpu::TextureView,
     id: egui::TextureId,
     size: [u32; 2],
 }
 
-/// Format the renderer writes; egui reads it through an sRGB view, so it decodes the values the
-/// shader encoded, as it does its own textures.
+/// Format the renderer writes: display-encoded bytes (the shader encodes sRGB itself), which is
+/// what egui's own textures hold and its shader expects.
 const TARGET_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
-const TARGET_VIEW_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
 
 impl Canvas {
     fn texture_id(&self) -> Option<egui::TextureId> {
@@ -709,19 +707,15 @@ fn native_target<'a>(
             usage: wgpu::TextureUsages::RENDER_ATTACHMENT
                 | wgpu::TextureUsages::TEXTURE_BINDING
                 | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &[TARGET_VIEW_FORMAT],
+            view_formats: &[],
         });
         let view = texture.create_view(&Default::default());
-        let srgb = texture.create_view(&wgpu::TextureViewDescriptor {
-            format: Some(TARGET_VIEW_FORMAT),
-            ..Default::default()
-        });
         let mut egui_renderer = state.renderer.write();
         let id = match target.take() {
             Some(old) => {
                 egui_renderer.update_egui_texture_from_wgpu_texture(
                     &state.device,
-                    &srgb,
+                    &view,
                     wgpu::FilterMode::Nearest,
                     old.id,
                 );
@@ -729,7 +723,7 @@ fn native_target<'a>(
             }
             None => egui_renderer.register_native_texture(
                 &state.device,
-                &srgb,
+                &view,
                 wgpu::FilterMode::Nearest,
             ),
         };

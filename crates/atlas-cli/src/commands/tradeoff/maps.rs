@@ -180,13 +180,34 @@ pub fn section(rows: &[MapRow], samples: usize) -> String {
          Weight error: the largest difference between the map's and the exact weight of any direction, over {samples} directions (uniform in solid angle, a tenth of them at 70-90°); \
          `nearest wrong`: the share of those directions whose nearest map names another direction than the exact nearest. \
          ΔE2000: `ii/bilinear` through the maps against ground truth at the same test pairs as above, beside the exact weights' figure. \
-         τ is the tap threshold (`MapSpec::tap_threshold`): an approximation that drops taps lighter than τ; `pairs` is the mean number of (light, view) images blended per sample.\n"
+         τ is the tap threshold (`MapSpec::tap_threshold`): an approximation that drops taps lighter than τ; `pairs` is the mean number of (light, view) images blended per sample. \
+         GPU: `ii/bilinear` frame time with the renderer's maps ({res}², 16-bit) at that tap threshold, as in the mode tables above.\n",
+        res = btf_core::angular_map::DEFAULT_RESOLUTION
     );
     if let Some((res, mapped, exact)) = smallest_faithful(rows, 0.005) {
         let _ = writeln!(
             s,
             "**Smallest 16-bit resolution within 0.5 % of the exact weights' mean ΔE2000: {res}²** ({mapped:.3} against {exact:.3}); the renderer bakes {}² (`DEFAULT_RESOLUTION`).\n",
             btf_core::angular_map::DEFAULT_RESOLUTION
+        );
+    }
+    let at_bits = |bits| {
+        let v: Vec<&MapRow> = rows
+            .iter()
+            .filter(|r| {
+                r.accuracy.spec
+                    == MapSpec {
+                        weight_bits: bits,
+                        ..MapSpec::default()
+                    }
+            })
+            .collect();
+        (!v.is_empty()).then(|| mean(&v, |r| mean(&r.mapped, |m| m.row.delta_e_mean)))
+    };
+    if let (Some(eight), Some(sixteen)) = (at_bits(8), at_bits(16)) {
+        let _ = writeln!(
+            s,
+            "8-bit weights at the same resolution: mean ΔE2000 {eight:.3} against {sixteen:.3} with 16 bits. The texel (`rgba32uint`) holds 16 bits either way, so the renderer keeps them.\n"
         );
     }
     let _ = writeln!(
@@ -196,8 +217,12 @@ pub fn section(rows: &[MapRow], samples: usize) -> String {
     let _ = writeln!(s, "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
     for r in rows {
         let a = &r.accuracy;
+        // The renderer bakes one resolution and encoding; only its rows have a frame time.
+        let rendered = a.spec.resolution == btf_core::angular_map::DEFAULT_RESOLUTION
+            && a.spec.weight_bits == MapSpec::default().weight_bits;
         let (ms, x) = r
             .gpu
+            .filter(|_| rendered)
             .map(|(ms, x)| (format!("{ms:.1}"), format!("{x:.2}")))
             .unwrap_or_default();
         let _ = writeln!(

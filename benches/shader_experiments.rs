@@ -1,0 +1,219 @@
+//! Benchmark (not a test): where the BTF programs' frame time goes, by taking parts out. Each
+//! experiment edits the resolved WGSL of a program (a text substitution of the committed
+//! shader), times it against the GGX shader as `frame_time` does, and prints a table. The edits
+//! drop correctness (constant taps, no fetches): they only locate the cost, and back what
+//! `docs/benchmarks.md` says bounds the targets on this adapter.
+//!
+//! `cargo bench --bench shader_experiments` (`BTF_BENCH_FRAMES`, default 20). An edit whose text
+//! is no longer in the shader is reported and fails the run: update it with the shader.
+
+use btf_core::AngularMode;
+use btf_core::synth::MaterialKind;
+use render::demo::builtin_material;
+use render::shaders::{Program, program_source};
+use render::timing::{FrameTimer, reference_pbr, sphere_scene};
+use render::{Material, RenderOptions, Renderer, Spatial};
+use std::sync::Arc;
+
+/// One text substitution.
+type Edit = (&'static str, &'static str);
+
+/// A constant tap: index `i`, weight 1 (the map fetch and its unpacking gone).
+const NO_LIGHT_MAP: Edit = (
+    "let lt = lookup(light, MAP_LAYER_LIGHT + LIGHT_MODE, LIGHT_MODE, btf.map_resolution);",
+    "var lt: Taps; lt.index = vec4<u32>(1u); lt.weight = vec4<f32>(1.0, 0.0, 0.0, 0.0); \
+     lt.count = 1u; lt.fade = 1.0;",
+);
+const NO_VIEW_MAP: Edit = (
+    "let vt = lookup(view, MAP_LAYER_VIEW + VIEW_MODE, VIEW_MODE, btf.map_resolution);",
+    "var vt: Taps; vt.index = vec4<u32>(u32(view.x * 8.0 + 8.0)); \
+     vt.weight = vec4<f32>(1.0, 0.0, 0.0, 0.0); vt.count = 1u; vt.fade = 1.0;",
+);
+const ONE_FIXED_FETCH: Edit = (
+    "s.radiance += sample_btf(in.uv, lod, local, view) * inc.radiance;",
+    "s.radiance += textureLoad(slices, vec2<u32>(in.uv * 500.0), 0u, 0).rgb * inc.radiance \
+     + local * 0.001;",
+);
+const NO_BILINEAR_TAPS: Edit = (
+    "value = textureSampleLevel(slices, slice_sampler, coord, layers[i], 0.0).rgb;",
+    "value = vec3<f32>(coord, f32(layers[i]));",
+);
+const NO_MAP_TAPS: Edit = (
+    "return textureSampleLevel(spatial_maps, map_sampler, tex, layer, 0.0);",
+    "return vec4<f32>(tex, f32(layer) * 0.01, 0.5);",
+);
+const NO_COEFFICIENT_LOADS: Edit = (
+    "let packed = textureLoad(coefficients, vec2<u32>(t % COEFFICIENT_WIDTH, t / COEFFICIENT_WIDTH), 0);",
+    "let packed = vec4<u32>(t * 7u, t * 13u, t, 0x3c003c00u);",
+);
+
+struct Experiment {
+    what: &'static str,
+    edits: &'static [Edit],
+}
+
+fn main() {
+    let frames: usize = std::env::var("BTF_BENCH_FRAMES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(20);
+    let mut renderer = Renderer::headless()
+        .expect("a GPU adapter (lavapipe: apt-get install mesa-vulkan-drivers)");
+    let timer = FrameTimer::new(&mut renderer, 1280, 720);
+    println!(
+        "shader experiments at 1280x720, {} ({}), fastest of {frames} frames interleaved with \
+         the GGX shader's, sphere covering the frame",
+        renderer.context().describe(),
+        FrameTimer::clock(&renderer)
+    );
+    println!("| program and mode | experiment | ms | x PBR |");
+    println!("|---|---|---:|---:|");
+    let fabric = Material::Btf(builtin_material(MaterialKind::Fabric, 128).expect("built-in"));
+    let mode = |a, s| RenderOptions {
+        view_mode: a,
+        light_mode: a,
+        spatial: s,
+        ..Default::default()
+    };
+    let nearest = mode(AngularMode::Nearest, Spatial::Nearest);
+    let full = mode(AngularMode::Interpolated, Spatial::Bilinear);
+    let mut stale = Vec::new();
+    let mut run = |renderer: &mut Renderer,
+                   label: &str,
+                   program: Program,
+                   material: &Material,
+                   options: RenderOptions,
+                   experiments: &[Experiment]| {
+        let scene = sphere_scene(material.clone(), options);
+        let reference = sphere_scene(reference_pbr(), options);
+        let original = program_source(program).expect("the program resolves");
+        for e in experiments {
+            let mut source = original.clone();
+            for (from, to) in e.edits {
+                if !source.contains(from) {
+                    stale.push(format!("{}: '{from}'", e.what));
+                }
+                source = source.replace(from, to);
+            }
+            renderer.override_shader(program, source);
+            let (ms, pbr) = timer
+                .interleaved_ms(renderer, &scene, &reference, frames)
+                .expect("frame");
+            for l in renderer.take_log() {
+                stale.push(format!("{}: {}", e.what, l.message));
+            }
+            println!("| {label} | {} | {ms:.2} | {:.2} |", e.what, ms / pbr);
+        }
+        renderer.override_shader(program, original);
+    };
+    run(
+        &mut renderer,
+        "image BTF, nearest / nearest / nearest",
+        Program::Btf,
+        &fabric,
+        nearest,
+        &[
+            Experiment {
+                what: "as committed",
+                edits: &[],
+            },
+            Experiment {
+                what: "light lookup replaced by a constant tap",
+                edits: &[NO_LIGHT_MAP],
+            },
+            Experiment {
+                what: "both lookups replaced by constant taps",
+                edits: &[NO_LIGHT_MAP, NO_VIEW_MAP],
+            },
+            Experiment {
+                what: "the whole lookup replaced by one fixed texel fetch",
+                edits: &[ONE_FIXED_FETCH],
+            },
+        ],
+    );
+    run(
+        &mut renderer,
+        "image BTF, interpolated / interpolated / bilinear",
+        Program::Btf,
+        &fabric,
+        full,
+        &[
+            Experiment {
+                what: "as committed",
+                edits: &[],
+            },
+            Experiment {
+                what: "no texture taps (the blend of the lookup's coordinates)",
+                edits: &[NO_BILINEAR_TAPS],
+            },
+        ],
+    );
+    let factored = factorised_fabric(16);
+    for (label, options) in [
+        ("factorised rank 16, nearest / nearest / nearest", nearest),
+        (
+            "factorised rank 16, interpolated / interpolated / bilinear",
+            full,
+        ),
+    ] {
+        run(
+            &mut renderer,
+            label,
+            Program::Factored,
+            &factored,
+            options,
+            &[
+                Experiment {
+                    what: "as committed",
+                    edits: &[],
+                },
+                Experiment {
+                    what: "no spatial map taps",
+                    edits: &[NO_MAP_TAPS],
+                },
+                Experiment {
+                    what: "no coefficient loads",
+                    edits: &[NO_COEFFICIENT_LOADS],
+                },
+                Experiment {
+                    what: "neither",
+                    edits: &[NO_MAP_TAPS, NO_COEFFICIENT_LOADS],
+                },
+            ],
+        );
+    }
+    if !stale.is_empty() {
+        eprintln!("stale experiments (update them with the shaders):");
+        for s in &stale {
+            eprintln!("  {s}");
+        }
+        std::process::exit(1);
+    }
+}
+
+/// Fabric at 128 x 128 on UTIA 81 x 81, captured whole and factorised at `rank`.
+fn factorised_fabric(rank: u32) -> Material {
+    use btf_core::factor::{CompressOptions, compress};
+    use btf_core::synth::{SynthSource, capture};
+    let source = SynthSource::new(
+        MaterialKind::Fabric,
+        1,
+        btf_core::LayoutSpec::Utia81,
+        btf_core::LayoutSpec::Utia81,
+        128,
+        btf_core::Encoding::Srgb8,
+    )
+    .expect("synthetic fabric");
+    let all: Vec<u32> = (0..81).collect();
+    let btf = capture(&source, &all).expect("capture");
+    let options = CompressOptions {
+        rank,
+        ..CompressOptions::default()
+    };
+    let factors = Arc::new(compress(&btf, &options, &|| {}).expect("compress"));
+    Material::Factored(render::FactoredMaterial::new(
+        format!("fabric k{rank}"),
+        factors,
+        2.0,
+    ))
+}
