@@ -6,7 +6,7 @@
 //! frames (a loader thread reads slices; each frame uploads at most a few).
 
 use crate::gpu_data::{BtfParams, SLOT_TABLE_LIGHTS, SlotTable, codes};
-use crate::maps;
+use crate::maps::GpuMaps;
 use crate::scene::{BtfMaterial, Spatial};
 use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::atlas::SliceAtlas;
@@ -52,8 +52,7 @@ pub struct GpuBtf {
     pub(crate) material: Arc<BtfMaterial>,
     pub(crate) light_layout: Layout,
     view_layout: Layout,
-    maps: Arc<LookupMaps>,
-    map_spec: MapSpec,
+    maps: GpuMaps,
     views: u32,
     atlas: SliceAtlas,
     slices: wgpu::Texture,
@@ -61,7 +60,6 @@ pub struct GpuBtf {
     base_view: wgpu::TextureView,
     /// Every level (trilinear).
     mip_view: wgpu::TextureView,
-    maps_view: wgpu::TextureView,
     slot_buffer: wgpu::Buffer,
     params_buffer: wgpu::Buffer,
     params: BtfParams,
@@ -142,9 +140,13 @@ impl GpuBtf {
             })
         };
         let (base_view, mip_view) = (view(Some(1)), view(None));
-        let map_spec = MapSpec::default();
-        let maps = Arc::new(LookupMaps::bake(&light_layout, &view_layout, map_spec));
-        let maps_view = maps::upload(device, queue, &maps);
+        let maps = GpuMaps::new(
+            device,
+            queue,
+            &light_layout,
+            &view_layout,
+            MapSpec::default(),
+        );
         use wgpu::util::DeviceExt;
         let slot_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("btf slot table"),
@@ -158,7 +160,7 @@ impl GpuBtf {
             inv_atlas_size: [1.0 / atlas.width() as f32, 1.0 / atlas.height() as f32],
             uv_scale: material.uv_scale,
             max_lod: (atlas.levels - 1) as f32,
-            map_resolution: maps.light.nearest.resolution(),
+            map_resolution: maps.maps.light.nearest.resolution(),
             atlas_columns: atlas.grid.columns,
             inv_atlas_columns: 1.0 / atlas.grid.columns as f32,
             image_width: atlas.image_width,
@@ -191,13 +193,11 @@ impl GpuBtf {
             light_layout,
             view_layout,
             maps,
-            map_spec,
             views,
             atlas,
             slices,
             base_view,
             mip_view,
-            maps_view,
             slot_buffer,
             params_buffer,
             params,
@@ -217,22 +217,15 @@ impl GpuBtf {
 
     /// The lookup maps the shader reads (the CPU twin uses the same ones).
     pub fn maps(&self) -> &Arc<LookupMaps> {
-        &self.maps
+        &self.maps.maps
     }
 
     /// Rebakes the lookup maps when the tap threshold changes.
     pub fn set_tap_threshold(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, tau: f32) {
-        if self.map_spec.tap_threshold == tau {
-            return;
+        let (light, view) = (&self.light_layout, &self.view_layout);
+        if self.maps.set_tap_threshold(device, queue, light, view, tau) {
+            self.bind_groups = [None, None, None];
         }
-        self.map_spec.tap_threshold = tau;
-        self.maps = Arc::new(LookupMaps::bake(
-            &self.light_layout,
-            &self.view_layout,
-            self.map_spec,
-        ));
-        self.maps_view = maps::upload(device, queue, &self.maps);
-        self.bind_groups = [None, None, None];
     }
 
     /// How each light slice sits in its texture layer.
@@ -396,32 +389,21 @@ impl GpuBtf {
         } else {
             &self.base_view
         };
-        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("btf material"),
+        let group = crate::pipelines::bind_group(
+            device,
+            "btf material",
             layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: b::BTF_PARAMS,
-                    resource: self.params_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: b::BTF_SLOT_TABLE,
-                    resource: self.slot_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: b::BTF_LOOKUP_MAPS,
-                    resource: wgpu::BindingResource::TextureView(&self.maps_view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: b::BTF_SLICES,
-                    resource: wgpu::BindingResource::TextureView(slices),
-                },
-                wgpu::BindGroupEntry {
-                    binding: b::BTF_SAMPLER,
-                    resource: wgpu::BindingResource::Sampler(sampler),
-                },
+            &[
+                (b::BTF_PARAMS, self.params_buffer.as_entire_binding()),
+                (b::BTF_SLOT_TABLE, self.slot_buffer.as_entire_binding()),
+                (
+                    b::BTF_LOOKUP_MAPS,
+                    wgpu::BindingResource::TextureView(&self.maps.view),
+                ),
+                (b::BTF_SLICES, wgpu::BindingResource::TextureView(slices)),
+                (b::BTF_SAMPLER, wgpu::BindingResource::Sampler(sampler)),
             ],
-        });
+        );
         self.bind_groups[index] = Some(group.clone());
         group
     }

@@ -8,7 +8,7 @@
 
 use crate::btf_gpu::ResidencyReport;
 use crate::gpu_data::{COEFFICIENT_WIDTH, FactorParams, codes};
-use crate::maps;
+use crate::maps::GpuMaps;
 use crate::scene::{FactoredMaterial, Spatial};
 use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::factor::FactorSpace;
@@ -19,10 +19,8 @@ use wgpu::util::DeviceExt;
 /// One factorised material's GPU objects.
 pub struct GpuFactored {
     material: Arc<FactoredMaterial>,
-    maps: Arc<LookupMaps>,
-    map_spec: MapSpec,
+    maps: GpuMaps,
     params_buffer: wgpu::Buffer,
-    maps_view: wgpu::TextureView,
     coefficients: wgpu::TextureView,
     spatial_maps: wgpu::TextureView,
     /// Bytes on the GPU (maps as RGBA halves, coefficients as halves, lookup maps).
@@ -68,15 +66,16 @@ impl GpuFactored {
                 "{pairs} direction pairs x {rank} coefficients exceed this device's texture limits"
             ));
         }
-        let map_spec = MapSpec::default();
-        let maps = Arc::new(LookupMaps::bake(
+        let maps = GpuMaps::new(
+            device,
+            queue,
             f.light_layout(),
             f.view_layout(),
-            map_spec,
-        ));
+            MapSpec::default(),
+        );
         let maps_bytes = w as u64 * h as u64 * layers as u64 * 8;
         let coefficient_bytes = coefficient_rows * COEFFICIENT_WIDTH as u64 * 16;
-        let gpu_bytes = maps_bytes + coefficient_bytes + maps::gpu_bytes(&maps);
+        let gpu_bytes = maps_bytes + coefficient_bytes + maps.gpu_bytes();
         if gpu_bytes > budget_bytes {
             return Err(format!(
                 "needs {gpu_bytes} bytes on the GPU, over the budget of {budget_bytes}"
@@ -150,7 +149,7 @@ impl GpuFactored {
         let params = FactorParams {
             uv_scale: material.uv_scale,
             groups,
-            map_resolution: maps.light.nearest.resolution(),
+            map_resolution: maps.maps.light.nearest.resolution(),
             views,
             image_width: w,
             image_height: h,
@@ -162,13 +161,10 @@ impl GpuFactored {
             contents: bytemuck::bytes_of(&params),
             usage: wgpu::BufferUsages::UNIFORM,
         });
-        let maps_view = maps::upload(device, queue, &maps);
         Ok(GpuFactored {
             material,
             maps,
-            map_spec,
             params_buffer,
-            maps_view,
             coefficients,
             spatial_maps,
             gpu_bytes,
@@ -178,23 +174,16 @@ impl GpuFactored {
 
     /// The lookup maps the shader reads.
     pub fn maps(&self) -> &Arc<LookupMaps> {
-        &self.maps
+        &self.maps.maps
     }
 
     /// Rebakes the lookup maps when the tap threshold changes.
     pub fn set_tap_threshold(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, tau: f32) {
-        if self.map_spec.tap_threshold == tau {
-            return;
-        }
-        self.map_spec.tap_threshold = tau;
         let f = &self.material.btf;
-        self.maps = Arc::new(LookupMaps::bake(
-            f.light_layout(),
-            f.view_layout(),
-            self.map_spec,
-        ));
-        self.maps_view = maps::upload(device, queue, &self.maps);
-        self.bind_groups = [None, None];
+        let (light, view) = (f.light_layout(), f.view_layout());
+        if self.maps.set_tap_threshold(device, queue, light, view, tau) {
+            self.bind_groups = [None, None];
+        }
     }
 
     /// `SPACE_*` of the material's factors.
@@ -229,32 +218,27 @@ impl GpuFactored {
             return group.clone();
         }
         use crate::gpu_data::bindings as b;
-        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("factored material"),
+        let group = crate::pipelines::bind_group(
+            device,
+            "factored material",
             layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: b::FACTOR_PARAMS,
-                    resource: self.params_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: b::FACTOR_LOOKUP_MAPS,
-                    resource: wgpu::BindingResource::TextureView(&self.maps_view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: b::FACTOR_COEFFICIENTS,
-                    resource: wgpu::BindingResource::TextureView(&self.coefficients),
-                },
-                wgpu::BindGroupEntry {
-                    binding: b::FACTOR_SPATIAL_MAPS,
-                    resource: wgpu::BindingResource::TextureView(&self.spatial_maps),
-                },
-                wgpu::BindGroupEntry {
-                    binding: b::FACTOR_SAMPLER,
-                    resource: wgpu::BindingResource::Sampler(sampler),
-                },
+            &[
+                (b::FACTOR_PARAMS, self.params_buffer.as_entire_binding()),
+                (
+                    b::FACTOR_LOOKUP_MAPS,
+                    wgpu::BindingResource::TextureView(&self.maps.view),
+                ),
+                (
+                    b::FACTOR_COEFFICIENTS,
+                    wgpu::BindingResource::TextureView(&self.coefficients),
+                ),
+                (
+                    b::FACTOR_SPATIAL_MAPS,
+                    wgpu::BindingResource::TextureView(&self.spatial_maps),
+                ),
+                (b::FACTOR_SAMPLER, wgpu::BindingResource::Sampler(sampler)),
             ],
-        });
+        );
         self.bind_groups[index] = Some(group.clone());
         group
     }

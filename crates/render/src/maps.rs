@@ -1,8 +1,63 @@
 //! The lookup maps on the GPU: btf-core's `LookupMaps` as one `rgba32uint` texture array whose
 //! layers are, in order, the light axis's nearest and interpolated maps and the view axis's
-//! (`MAP_LAYER_*` and `MODE_*` in the codes).
+//! (`MAP_LAYER_*` and `MODE_*` in the codes), kept with the spec they were baked with.
 
-use btf_core::angular_map::LookupMaps;
+use btf_core::Layout;
+use btf_core::angular_map::{LookupMaps, MapSpec};
+use std::sync::Arc;
+
+/// A material's lookup maps, on the CPU (for its twin and residency) and on the GPU.
+pub struct GpuMaps {
+    /// The maps.
+    pub maps: Arc<LookupMaps>,
+    /// Their texture array.
+    pub view: wgpu::TextureView,
+    spec: MapSpec,
+}
+
+impl GpuMaps {
+    /// Bakes and uploads the maps of both layouts.
+    pub fn new(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        light: &Layout,
+        view: &Layout,
+        spec: MapSpec,
+    ) -> GpuMaps {
+        let maps = Arc::new(LookupMaps::bake(light, view, spec));
+        GpuMaps {
+            view: upload(device, queue, &maps),
+            maps,
+            spec,
+        }
+    }
+
+    /// Rebakes the maps when the tap threshold changes; returns whether it did (bind groups
+    /// holding the old texture must then be made again).
+    pub fn set_tap_threshold(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        light: &Layout,
+        view: &Layout,
+        tau: f32,
+    ) -> bool {
+        if self.spec.tap_threshold == tau {
+            return false;
+        }
+        let spec = MapSpec {
+            tap_threshold: tau,
+            ..self.spec
+        };
+        *self = GpuMaps::new(device, queue, light, view, spec);
+        true
+    }
+
+    /// Bytes on the GPU.
+    pub fn gpu_bytes(&self) -> u64 {
+        gpu_bytes(&self.maps)
+    }
+}
 
 /// Bytes of a material's maps on the GPU.
 pub fn gpu_bytes(maps: &LookupMaps) -> u64 {

@@ -4,6 +4,30 @@
 use crate::context::GpuContext;
 use crate::error::RenderError;
 
+/// A `width x height` colour target that can be read back.
+pub fn readable_target(
+    device: &wgpu::Device,
+    label: &str,
+    width: u32,
+    height: u32,
+    format: wgpu::TextureFormat,
+) -> wgpu::Texture {
+    device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        view_formats: &[],
+    })
+}
+
 /// Copies each of `textures` (all `width x height`, `texel_bytes` per texel) into one buffer in
 /// one submission and returns their texels, rows top-down without padding.
 pub fn read_textures(

@@ -181,20 +181,15 @@ impl Renderer {
         };
         let frame_buffer = uniform("frame", std::mem::size_of::<gpu_data::Frame>());
         let lights_buffer = uniform("lights", std::mem::size_of::<Lights>());
-        let frame_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("frame"),
-            layout: &pipelines.layouts.frame,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: bindings::FRAME,
-                    resource: frame_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: bindings::LIGHTS,
-                    resource: lights_buffer.as_entire_binding(),
-                },
+        let frame_bind_group = crate::pipelines::bind_group(
+            device,
+            "frame",
+            &pipelines.layouts.frame,
+            &[
+                (bindings::FRAME, frame_buffer.as_entire_binding()),
+                (bindings::LIGHTS, lights_buffer.as_entire_binding()),
             ],
-        });
+        );
         let timer = GpuTimer::new(&ctx);
         let mut renderer = Renderer {
             ctx,
@@ -453,23 +448,25 @@ impl Renderer {
                     mapped_at_creation: false,
                 })
             };
-            let group = |layout, buffer: &wgpu::Buffer| {
-                device.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some("object"),
+            let group = |layout, binding, buffer: &wgpu::Buffer| {
+                crate::pipelines::bind_group(
+                    device,
+                    "object",
                     layout,
-                    entries: &[wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: buffer.as_entire_binding(),
-                    }],
-                })
+                    &[(binding, buffer.as_entire_binding())],
+                )
             };
             let object = buffer("object", std::mem::size_of::<Object>());
             let size = std::mem::size_of::<PbrMaterial>().max(std::mem::size_of::<Fallback>());
             let material = buffer("object material", size);
             let layouts = &self.pipelines.layouts;
             self.objects.push(ObjectSlot {
-                bind_group: group(&layouts.object, &object),
-                material_group: group(&layouts.uniform_material, &material),
+                bind_group: group(&layouts.object, bindings::OBJECT, &object),
+                material_group: group(
+                    &layouts.uniform_material,
+                    bindings::UNIFORM_MATERIAL,
+                    &material,
+                ),
                 buffer: object,
                 material,
             });
@@ -826,20 +823,7 @@ impl Renderer {
         let format = inspect_format(&self.ctx.device);
         let textures: Vec<wgpu::Texture> = (0..INSPECT_TARGETS)
             .map(|_| {
-                self.ctx.device.create_texture(&wgpu::TextureDescriptor {
-                    label: Some("inspected pixel"),
-                    size: wgpu::Extent3d {
-                        width: 1,
-                        height: 1,
-                        depth_or_array_layers: 1,
-                    },
-                    mip_level_count: 1,
-                    sample_count: 1,
-                    dimension: wgpu::TextureDimension::D2,
-                    format,
-                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-                    view_formats: &[],
-                })
+                crate::readback::readable_target(&self.ctx.device, "inspected pixel", 1, 1, format)
             })
             .collect();
         let views: Vec<wgpu::TextureView> = textures
@@ -911,20 +895,13 @@ impl Renderer {
             HDR_FORMAT
         };
         let texel = format.block_copy_size(None).unwrap_or(4);
-        let texture = self.ctx.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("headless target"),
-            size: wgpu::Extent3d {
-                width,
-                height,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
+        let texture = crate::readback::readable_target(
+            &self.ctx.device,
+            "headless target",
+            width,
+            height,
             format,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &[],
-        });
+        );
         let view = texture.create_view(&Default::default());
         let target = RenderTarget {
             view: &view,

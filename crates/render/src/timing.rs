@@ -53,23 +53,13 @@ impl FrameTimer {
     /// adapter has them.
     pub fn new(renderer: &mut Renderer, width: u32, height: u32) -> FrameTimer {
         renderer.gpu_timing = crate::GpuTiming::Blocking;
-        let texture = renderer
-            .context()
-            .device
-            .create_texture(&wgpu::TextureDescriptor {
-                label: Some("frame timer target"),
-                size: wgpu::Extent3d {
-                    width,
-                    height,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: DISPLAY_FORMAT,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-                view_formats: &[],
-            });
+        let texture = crate::readback::readable_target(
+            &renderer.context().device,
+            "frame timer target",
+            width,
+            height,
+            DISPLAY_FORMAT,
+        );
         let view = texture.create_view(&Default::default());
         FrameTimer {
             _texture: texture,

@@ -3,7 +3,7 @@
 //! are from the exact ones over many directions, and what that costs in ΔE2000 against ground
 //! truth (`ii/bilinear`, one image size, both materials, beside the exact weights' figure).
 
-use super::study::{MappedRow, Row};
+use super::study::{MappedRow, Row, unit};
 use btf_core::angular_map::{AngularMap, MapSpec, weight_error};
 use btf_core::direction::{Dir, Spherical};
 use btf_core::layout::{Layout, LayoutSpec};
@@ -39,15 +39,6 @@ pub struct MapRow {
     pub gpu: Option<(f64, f64)>,
 }
 
-/// A deterministic hash to `[0, 1)`.
-fn unit(i: u64, k: u64) -> f64 {
-    let mut x = i.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ k.wrapping_mul(0xD1B5_4A32_D192_ED03);
-    x ^= x >> 31;
-    x = x.wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    x ^= x >> 29;
-    (x >> 11) as f64 / (1u64 << 53) as f64
-}
-
 /// `samples` directions: uniform in solid angle over the hemisphere, and every tenth between
 /// 70° and 90° (past the last ring of most layouts).
 fn directions(samples: usize) -> Vec<Dir> {
@@ -59,7 +50,7 @@ fn directions(samples: usize) -> Vec<Dir> {
             } else {
                 unit(i, 1).acos().to_degrees()
             };
-            Spherical::from_deg(polar as f32, azimuth as f32).to_dir()
+            Spherical::from_deg(polar, azimuth).to_dir()
         })
         .collect()
 }

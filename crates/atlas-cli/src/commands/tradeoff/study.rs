@@ -12,7 +12,9 @@ use btf_core::direction::Dir;
 use btf_core::layout::{Layout, LayoutSpec, UniformGrid};
 use btf_core::metrics::{ImageRef, delta_e2000_stats, psnr_db, ssim};
 use btf_core::mip::{build_mips_for_views, fetch_trilinear};
-use btf_core::sampler::{AngularMode, HorizonPolicy, SpatialFilter, blend, fetch, sample_weights};
+use btf_core::sampler::{
+    AngularMode, HorizonPolicy, SampleWeights, SpatialFilter, blend, fetch, sample_weights,
+};
 use btf_core::synth::{Generator, MaterialKind};
 use btf_core::tonemap::ToneMap;
 use btf_core::{Btf, Encoding, LightSlice, MaterialInfo, SampleOptions, Spherical};
@@ -190,7 +192,7 @@ pub struct Pair {
 }
 
 /// A deterministic hash to `[0, 1)`.
-fn unit(i: u64, k: u64) -> f32 {
+pub fn unit(i: u64, k: u64) -> f32 {
     let mut x = i.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ k.wrapping_mul(0xD1B5_4A32_D192_ED03);
     x ^= x >> 31;
     x = x.wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -420,98 +422,72 @@ pub fn evaluate(
     let lod = MINIFICATION.log2();
     let bytes_per_slice = btf.bytes_per_slice() as u64;
     let bytes_full = btf.full_bytes() as u64;
+    // One mode's reconstruction of every pair with the angular weights `weights` gives, timed:
+    // its row, and the mean number of (light, view) images blended per sample.
+    let reconstruct = |m: &Mode, weights: &dyn Fn(Dir, Dir) -> SampleWeights| -> (Row, f64) {
+        let o = options(m);
+        let start = Instant::now();
+        let mut taps = 0usize;
+        let recon: Vec<Vec<[f32; 3]>> = pairs
+            .iter()
+            .map(|p| {
+                let w = weights(p.light.to_dir(), p.view.to_dir());
+                taps += w.light.len() * w.view.len();
+                points
+                    .iter()
+                    .map(|uv| {
+                        blend(&w, |li, vi| {
+                            let slice = btf.slice(li)?;
+                            Some(match m.spatial {
+                                Spatial::Mip => {
+                                    let levels: Vec<&LightSlice> =
+                                        std::iter::once(slice).chain(mips[&li].iter()).collect();
+                                    fetch_trilinear(&levels, vi, *uv, lod)
+                                }
+                                _ => fetch(slice, vi, *uv, o.spatial),
+                            })
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+        let samples = (pairs.len() * points.len()).max(1);
+        let cpu_ns_per_sample = start.elapsed().as_secs_f64() * 1e9 / samples as f64;
+        let recon: Vec<Vec<[f32; 3]>> = recon
+            .into_iter()
+            .map(|img| img.into_iter().map(display).collect())
+            .collect();
+        let row = score(
+            material,
+            spec,
+            size,
+            *m,
+            truth,
+            &recon,
+            pairs,
+            e,
+            cpu_ns_per_sample,
+            bytes_per_slice,
+            bytes_full,
+        );
+        (row, taps as f64 / pairs.len().max(1) as f64)
+    };
     let mapped_rows = maps
         .iter()
         .zip(map_specs)
         .map(|(lookup, map_spec)| {
-            let start = Instant::now();
-            let mut taps = 0usize;
-            let recon: Vec<Vec<[f32; 3]>> = pairs
-                .iter()
-                .map(|p| {
-                    let w = lookup.weights(p.light.to_dir(), p.view.to_dir(), &mapped_options);
-                    taps += w.light.len() * w.view.len();
-                    points
-                        .iter()
-                        .map(|uv| {
-                            display(blend(&w, |li, vi| {
-                                btf.slice(li)
-                                    .map(|s| fetch(s, vi, *uv, SpatialFilter::Bilinear))
-                            }))
-                        })
-                        .collect()
-                })
-                .collect();
-            let samples = (pairs.len() * points.len()).max(1);
-            let cpu_ns_per_sample = start.elapsed().as_secs_f64() * 1e9 / samples as f64;
+            let (row, mean_pairs) =
+                reconstruct(&RANK_MODE, &|l, v| lookup.weights(l, v, &mapped_options));
             MappedRow {
                 spec: *map_spec,
-                mean_pairs: taps as f64 / pairs.len().max(1) as f64,
-                row: score(
-                    material,
-                    spec,
-                    size,
-                    RANK_MODE,
-                    truth,
-                    &recon,
-                    pairs,
-                    e,
-                    cpu_ns_per_sample,
-                    bytes_per_slice,
-                    bytes_full,
-                ),
+                mean_pairs,
+                row,
             }
         })
         .collect();
     let rows = modes
         .iter()
-        .map(|m| {
-            let o = options(m);
-            let start = Instant::now();
-            let recon: Vec<Vec<[f32; 3]>> = pairs
-                .iter()
-                .map(|p| {
-                    let (l, v) = (p.light.to_dir(), p.view.to_dir());
-                    let w = sample_weights(&btf, l, v, &o);
-                    points
-                        .iter()
-                        .map(|uv| {
-                            blend(&w, |li, vi| {
-                                let slice = btf.slice(li)?;
-                                Some(match m.spatial {
-                                    Spatial::Mip => {
-                                        let levels: Vec<&LightSlice> = std::iter::once(slice)
-                                            .chain(mips[&li].iter())
-                                            .collect();
-                                        fetch_trilinear(&levels, vi, *uv, lod)
-                                    }
-                                    _ => fetch(slice, vi, *uv, o.spatial),
-                                })
-                            })
-                        })
-                        .collect()
-                })
-                .collect();
-            let samples = (pairs.len() * points.len()).max(1);
-            let cpu_ns_per_sample = start.elapsed().as_secs_f64() * 1e9 / samples as f64;
-            let recon: Vec<Vec<[f32; 3]>> = recon
-                .into_iter()
-                .map(|img| img.into_iter().map(display).collect())
-                .collect();
-            score(
-                material,
-                spec,
-                size,
-                *m,
-                truth,
-                &recon,
-                pairs,
-                e,
-                cpu_ns_per_sample,
-                bytes_per_slice,
-                bytes_full,
-            )
-        })
+        .map(|m| reconstruct(m, &|l, v| sample_weights(&btf, l, v, &options(m))).0)
         .collect();
     (rows, mapped_rows)
 }
