@@ -155,7 +155,7 @@ pub fn readme(
         (Some(a), Some(p)) => {
             let _ = writeln!(
                 s,
-                "GPU: frame time at 1280x720 of a sphere covering the frame, fabric at 128 x 128 on each layout, on {a}; the GGX shader took {p:.2} ms there; `x PBR` is the ratio.\n"
+                "GPU: frame time at 1280x720 of a sphere covering the frame, fabric at 128 x 128 on each layout, on {a}; each row is timed interleaved with the GGX shader (the fastest of 5 frames of each, as `cargo bench --bench frame_time` does) and `x PBR` is the ratio; the GGX shader took {p:.2} ms there (the median over rows).\n"
             );
         }
         _ => {
