@@ -14,12 +14,12 @@
 //! GPU time comes from timestamp queries when the adapter has them; otherwise it is the wall
 //! time of submitting the frame and waiting for it (on lavapipe the GPU is the CPU).
 
-use btf_core::AngularMode;
 use btf_core::layout::{LayoutSpec, UniformGrid};
 use btf_core::synth::{MaterialKind, SynthSource};
+use btf_core::{AngularMode, SampleOptions, SpatialFilter};
 use render::demo::{DemoScene, builtin_material, scene};
 use render::timing::{FrameTimer, reference_pbr, sphere_scene};
-use render::{BtfMaterial, Material, RenderOptions, Renderer, Spatial};
+use render::{BtfMaterial, Material, RenderOptions, Renderer};
 use std::sync::Arc;
 
 struct Bench {
@@ -41,19 +41,22 @@ impl Bench {
         self.pbr.push(pbr_ms);
         println!(
             "| {label} | {:?} | {:?} | {:?} | {ms:.2} | {:.2} |",
-            options.view_mode,
-            options.light_mode,
-            options.spatial,
+            options.sampling.view,
+            options.sampling.light,
+            options.sampling.spatial,
             ms / pbr_ms
         );
     }
 }
 
-fn options(view_mode: AngularMode, light_mode: AngularMode, spatial: Spatial) -> RenderOptions {
+fn options(view: AngularMode, light: AngularMode, spatial: SpatialFilter) -> RenderOptions {
     RenderOptions {
-        view_mode,
-        light_mode,
-        spatial,
+        sampling: SampleOptions {
+            view,
+            light,
+            spatial,
+            ..Default::default()
+        },
         ..Default::default()
     }
 }
@@ -110,7 +113,11 @@ fn main() {
 
 fn image_rows(bench: &mut Bench) {
     let fabric = builtin_material(MaterialKind::Fabric, 128).expect("built-in");
-    for spatial in [Spatial::Nearest, Spatial::Bilinear, Spatial::Trilinear] {
+    for spatial in [
+        SpatialFilter::Nearest,
+        SpatialFilter::Bilinear,
+        SpatialFilter::Trilinear,
+    ] {
         for (view, light) in [
             (AngularMode::Nearest, AngularMode::Nearest),
             (AngularMode::Interpolated, AngularMode::Nearest),
@@ -131,7 +138,7 @@ fn image_rows(bench: &mut Bench) {
             ..options(
                 AngularMode::Interpolated,
                 AngularMode::Interpolated,
-                Spatial::Bilinear,
+                SpatialFilter::Bilinear,
             )
         };
         bench.row(
@@ -160,8 +167,8 @@ fn dense_rows(bench: &mut Bench) {
     .expect("synthetic fabric");
     let material = BtfMaterial::new("fabric 32x16", Arc::new(source), 2.0);
     for (mode, spatial) in [
-        (AngularMode::Nearest, Spatial::Nearest),
-        (AngularMode::Interpolated, Spatial::Bilinear),
+        (AngularMode::Nearest, SpatialFilter::Nearest),
+        (AngularMode::Interpolated, SpatialFilter::Bilinear),
     ] {
         bench.row(
             "BTF fabric 128, 32 x 16 grid",
@@ -209,8 +216,8 @@ fn factored_rows(bench: &mut Bench) {
         let label =
             format!("factorised fabric 128, rank {rank}, 81/81 lights resident ({mib:.1} MiB)");
         for (mode, spatial) in [
-            (AngularMode::Nearest, Spatial::Nearest),
-            (AngularMode::Interpolated, Spatial::Bilinear),
+            (AngularMode::Nearest, SpatialFilter::Nearest),
+            (AngularMode::Interpolated, SpatialFilter::Bilinear),
         ] {
             bench.row(
                 &label,

@@ -9,10 +9,11 @@
 
 use btf_core::AngularMode;
 use btf_core::synth::MaterialKind;
+use btf_core::{SampleOptions, SpatialFilter};
 use render::demo::builtin_material;
 use render::shaders::{Program, program_source};
 use render::timing::{FrameTimer, reference_pbr, sphere_scene};
-use render::{Material, RenderOptions, Renderer, Spatial};
+use render::{Material, RenderOptions, Renderer};
 use std::sync::Arc;
 
 /// One text substitution.
@@ -69,14 +70,17 @@ fn main() {
     println!("| program and mode | experiment | ms | x PBR |");
     println!("|---|---|---:|---:|");
     let fabric = Material::Btf(builtin_material(MaterialKind::Fabric, 128).expect("built-in"));
-    let mode = |a, s| RenderOptions {
-        view_mode: a,
-        light_mode: a,
-        spatial: s,
+    let mode = |a, spatial| RenderOptions {
+        sampling: SampleOptions {
+            view: a,
+            light: a,
+            spatial,
+            ..Default::default()
+        },
         ..Default::default()
     };
-    let nearest = mode(AngularMode::Nearest, Spatial::Nearest);
-    let full = mode(AngularMode::Interpolated, Spatial::Bilinear);
+    let nearest = mode(AngularMode::Nearest, SpatialFilter::Nearest);
+    let full = mode(AngularMode::Interpolated, SpatialFilter::Bilinear);
     let mut stale = Vec::new();
     let mut run = |renderer: &mut Renderer,
                    label: &str,

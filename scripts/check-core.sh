@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # btf-core must stay usable by another engine on its own: no GPU or windowing crate anywhere in
-# its dependency tree (normal and build dependencies), and it must build for the web.
+# its dependency tree (normal and build dependencies); with no default features only what
+# layouts, weights, the sampler and package reading need; it must build for the web, and its
+# engine example must run on a package. The crates that ship (btf-core, render) must package:
+# every file their sources compile in is inside the crate.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -11,6 +14,20 @@ if echo "$tree" | grep -Ei '^(wgpu|naga|egui|eframe|winit)[ -]'; then
 fi
 echo "btf-core dependency tree: $(echo "$tree" | sort -u | wc -l) crates, no wgpu/naga/egui/winit"
 
+# The lean build: the crates an engine compiles. Anything of the optional features here is an
+# error (the synthetic rig, SVD, metrics, EXR, SHA-256, rayon).
+lean=$(cargo tree -p btf-core -e normal --no-default-features --prefix none --format '{p}' | sort -u)
+if echo "$lean" | grep -Ei '^(nalgebra|palette|exr|sha2|rayon)[ -]'; then
+    echo "error: btf-core without default features still depends on the crates above" >&2
+    exit 1
+fi
+echo "btf-core without default features: $(echo "$lean" | wc -l) crates:" $(echo "$lean" | cut -d' ' -f1)
+cargo build -p btf-core --no-default-features --lib --examples
+example_pkg=$(mktemp -d)/fabric
+cargo run -q -p atlas-cli -- --quiet synth --material fabric --size 16 --lights 30,31,32,33,34,35,36,37,38,39,40,41,42,43,44,45,46,47,48,49,50,51,52,53,54,55,56,57,58,59,60 -o "$example_pkg"
+cargo run -q -p btf-core --no-default-features --example engine -- "$example_pkg"
+rm -rf "$(dirname "$example_pkg")"
+
 if rustup target list --installed 2>/dev/null | grep -q '^wasm32-unknown-unknown$' \
     || rustup target add wasm32-unknown-unknown; then
     cargo build -p btf-core --target wasm32-unknown-unknown
@@ -18,3 +35,21 @@ if rustup target list --installed 2>/dev/null | grep -q '^wasm32-unknown-unknown
 else
     echo "WARNING: the wasm32-unknown-unknown target cannot be installed here; skipped only the wasm build" >&2
 fi
+
+# Packaging: every include_str!/include_bytes! target of a shipped crate is in its package.
+for crate in btf-core render; do
+    list=$(cargo package -p "$crate" --list --allow-dirty)
+    dir=crates/$crate
+    missing=0
+    while IFS= read -r line; do
+        src=${line%%:*}
+        target=$(echo "$line" | sed -E 's/.*include_(str|bytes)!\("([^"]+)"\).*/\2/')
+        resolved=$(realpath -m --relative-to="$dir" "$(dirname "$src")/$target")
+        if ! echo "$list" | grep -qxF "$resolved"; then
+            echo "error: $src includes $target, which is not in the $crate package" >&2
+            missing=1
+        fi
+    done < <(grep -rnoE 'include_(str|bytes)!\("[^"]+"\)' "$dir/src" || true)
+    [ "$missing" = 0 ] || exit 1
+    echo "$crate packages: $(echo "$list" | wc -l) files, every compiled-in file included"
+done

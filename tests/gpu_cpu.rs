@@ -12,15 +12,17 @@
 
 mod common;
 
-use btf_core::mip::{build_mips, fetch_trilinear};
-use btf_core::sampler::{AngularMode, SpatialFilter, available_weights, blend, fetch};
+use btf_core::light::incoming;
+use btf_core::mip::build_mips;
+use btf_core::sampler::{AngularMode, HorizonPolicy, SpatialFilter, available_weights, blend};
 use btf_core::synth::{MaterialKind, SynthSource};
 use btf_core::tonemap::ToneMap;
 use btf_core::{
     Btf, Dir, Encoding, LayoutSpec, LightSlice, SampleOptions, SliceSource, UniformGrid,
+    fetch_at_lod,
 };
 use glam::{Vec2, Vec3};
-use render::{Material, OutputMode, RenderOptions, Renderer, Scene, Spatial};
+use render::{Light, LightKind, Material, OutputMode, RenderOptions, Renderer, Scene};
 use std::collections::HashMap;
 
 const SIZE: (u32, u32) = (128, 96);
@@ -64,8 +66,10 @@ fn agreement(
             let l = Dir::new(Vec3::from_slice(&light.get(x, y)[..3]));
             let v = Dir::new(Vec3::from_slice(&view.get(x, y)[..3]));
             let rgb = cpu(Vec2::new(g[0], g[1]) * 2.0, g[2], l, v);
-            let cpu = ToneMap::None
-                .apply(rgb, 1.0)
+            let cpu = scene
+                .options
+                .tone_map
+                .apply(rgb, scene.options.exposure)
                 .map(|c| (c * 255.0).round() as i32);
             let gpu = display.get(x, y).map(|c| (c * 255.0).round() as i32);
             let diff = (0..3)
@@ -100,13 +104,27 @@ impl Agreement {
     }
 }
 
-/// The image path: the CPU twin holds exactly the slices the GPU holds (and their mips).
+/// The plane of `common::plane_scene` (2 x 2 at y = 0) at a material uv (uv scale 2): where a
+/// point or spot light's distance is measured from.
+fn plane_point(uv: Vec2) -> Vec3 {
+    Vec3::new(uv.x - 1.0, 0.0, 1.0 - uv.y)
+}
+
+/// For scenes under a directional light, where the position does not matter.
+fn anywhere(_: Vec2) -> Vec3 {
+    Vec3::ZERO
+}
+
+/// The image path: the CPU twin holds exactly the slices the GPU holds (and their mips), and
+/// lights the point with the scene's (single) light through btf-core's `light::incoming`, at
+/// `world(uv)`.
 fn compare(
     renderer: &mut Renderer,
     scene: &Scene,
     source: &SynthSource,
     material_id: u64,
     cpu: &mut Reference,
+    world: fn(Vec2) -> Vec3,
 ) -> Agreement {
     // Rendering makes the needed slices resident; the CPU copy follows what the GPU holds.
     renderer.prepare(scene, true);
@@ -127,33 +145,29 @@ fn compare(
     }
     let (btf, mips) = (&cpu.btf, &cpu.mips);
     let maps = renderer.lookup_maps(material_id).unwrap();
-    let levels = renderer.gpu_btf(material_id).unwrap().atlas().levels as usize;
-    let o = scene.options;
-    let options = SampleOptions {
-        view: o.view_mode,
-        light: o.light_mode,
-        spatial: if o.spatial == Spatial::Nearest {
-            SpatialFilter::Nearest
-        } else {
-            SpatialFilter::Bilinear
-        },
-        view_horizon: o.view_horizon,
-        light_horizon: o.light_horizon,
-    };
+    let gpu_levels = renderer.gpu_btf(material_id).unwrap().atlas().levels as usize;
+    let options = scene.options.sampling;
+    let light_layout = btf.light_layout();
+    assert_eq!(
+        scene.lights.len(),
+        1,
+        "the comparison lights with one light"
+    );
+    let light = scene.lights[0];
+    let (emitter, radiance) = (light.kind.emitter(), light.color * light.intensity);
     agreement(renderer, scene, |uv, lod, l, v| {
-        let weights = available_weights(btf, &maps, l, v, &options);
-        blend(&weights, |li, vi| {
-            let slice = btf.slice(li)?;
-            Some(if o.spatial == Spatial::Trilinear {
-                let levels: Vec<&LightSlice> = std::iter::once(slice)
-                    .chain(mips[&li].iter())
-                    .take(levels)
-                    .collect();
-                fetch_trilinear(&levels, vi, uv, lod)
-            } else {
-                fetch(slice, vi, uv, options.spatial)
-            })
-        })
+        let arriving = incoming(&emitter, radiance, world(uv)).radiance;
+        let weights = available_weights(&maps, light_layout, l, v, &options, |l| {
+            btf.slice(l).is_some()
+        });
+        let rgb = blend(&weights, |li, vi| {
+            let levels: Vec<&LightSlice> = std::iter::once(btf.slice(li)?)
+                .chain(mips[&li].iter())
+                .take(gpu_levels)
+                .collect();
+            Some(fetch_at_lod(&levels, vi, uv, lod, options.spatial))
+        });
+        [0, 1, 2].map(|k| rgb[k] * arriving[k])
     })
 }
 
@@ -168,13 +182,20 @@ fn run_modes(kind: MaterialKind, layout: LayoutSpec) {
     let mut failed = Vec::new();
     // Geometry does not depend on the sampling mode: every mode covers the same pixels.
     let mut coverage: HashMap<&str, usize> = HashMap::new();
-    for spatial in [Spatial::Nearest, Spatial::Bilinear, Spatial::Trilinear] {
+    for spatial in [
+        SpatialFilter::Nearest,
+        SpatialFilter::Bilinear,
+        SpatialFilter::Trilinear,
+    ] {
         for view_mode in [AngularMode::Nearest, AngularMode::Interpolated] {
             for light_mode in [AngularMode::Nearest, AngularMode::Interpolated] {
                 let options = RenderOptions {
-                    view_mode,
-                    light_mode,
-                    spatial,
+                    sampling: SampleOptions {
+                        view: view_mode,
+                        light: light_mode,
+                        spatial,
+                        ..Default::default()
+                    },
                     ..Default::default()
                 };
                 for (shape, scene) in [
@@ -187,7 +208,14 @@ fn run_modes(kind: MaterialKind, layout: LayoutSpec) {
                         common::sphere_scene(Material::Btf(material.clone()), options),
                     ),
                 ] {
-                    let a = compare(&mut renderer, &scene, &source, material.id(), &mut cpu);
+                    let a = compare(
+                        &mut renderer,
+                        &scene,
+                        &source,
+                        material.id(),
+                        &mut cpu,
+                        anywhere,
+                    );
                     let line = a.line(&format!(
                         "{kind} {layout} {shape} view {view_mode:?} light {light_mode:?} {spatial:?}"
                     ));
@@ -239,7 +267,14 @@ fn gpu_equals_cpu_with_a_tap_threshold_and_stand_ins() {
             common::sphere_scene(Material::Btf(material.clone()), thresholded),
         ),
     ] {
-        let a = compare(&mut renderer, &scene, &source, material.id(), &mut cpu);
+        let a = compare(
+            &mut renderer,
+            &scene,
+            &source,
+            material.id(),
+            &mut cpu,
+            anywhere,
+        );
         let line = a.line(&format!("{shape}, tap threshold 0.2"));
         println!("{line}");
         if !a.passes() {
@@ -266,7 +301,14 @@ fn gpu_equals_cpu_with_a_tap_threshold_and_stand_ins() {
         mips: HashMap::new(),
     };
     let scene = common::sphere_scene(Material::Btf(material.clone()), tight);
-    let a = compare(&mut renderer, &scene, &source, material.id(), &mut cpu);
+    let a = compare(
+        &mut renderer,
+        &scene,
+        &source,
+        material.id(),
+        &mut cpu,
+        anywhere,
+    );
     let report = renderer.residency(material.id()).unwrap();
     assert_eq!(report.resident_lights.len(), 2, "{report:?}");
     assert!(report.over_budget > 10, "{report:?}");
@@ -274,6 +316,149 @@ fn gpu_equals_cpu_with_a_tap_threshold_and_stand_ins() {
     println!("{line}");
     if !a.passes() {
         failed.push(line);
+    }
+    assert!(
+        failed.is_empty(),
+        "GPU and CPU disagree:\n{}",
+        failed.join("\n")
+    );
+}
+
+/// The display transforms and the horizon rules have the same twin: both tone maps (at an
+/// exposure above 1, so the curves' shoulders are reached), and each of the four combinations of
+/// horizon policy on the light and view axes, on a sphere (its rim sees views and lights past
+/// UTIA's last ring at 75°).
+#[test]
+fn gpu_equals_cpu_with_tone_maps_and_horizon_policies() {
+    let (material, source) = common::synth(
+        MaterialKind::Fabric,
+        LayoutSpec::Utia81,
+        32,
+        Encoding::Srgb8,
+    );
+    let mut renderer = common::renderer();
+    let mut cpu = Reference {
+        btf: Btf::new(source.info().clone()).unwrap(),
+        mips: HashMap::new(),
+    };
+    let mut cases = Vec::new();
+    for tone_map in [ToneMap::HejlBurgessDawson, ToneMap::AcesFitted] {
+        cases.push((
+            format!("{tone_map:?}, exposure 2.5"),
+            RenderOptions {
+                tone_map,
+                exposure: 2.5,
+                ..Default::default()
+            },
+        ));
+    }
+    for light_horizon in [HorizonPolicy::Clamp, HorizonPolicy::Fade] {
+        for view_horizon in [HorizonPolicy::Clamp, HorizonPolicy::Fade] {
+            cases.push((
+                format!("light horizon {light_horizon:?}, view horizon {view_horizon:?}"),
+                RenderOptions {
+                    sampling: SampleOptions {
+                        light_horizon,
+                        view_horizon,
+                        ..Default::default()
+                    },
+                    ..Default::default()
+                },
+            ));
+        }
+    }
+    let mut failed = Vec::new();
+    let mut sums = Vec::new();
+    for (what, options) in cases {
+        let scene = common::sphere_scene(Material::Btf(material.clone()), options);
+        let a = compare(
+            &mut renderer,
+            &scene,
+            &source,
+            material.id(),
+            &mut cpu,
+            anywhere,
+        );
+        let line = a.line(&format!("sphere, {what}"));
+        println!("{line}");
+        if !a.passes() {
+            failed.push(line);
+        }
+        let image = renderer.render_pixels(&scene, SIZE.0, SIZE.1, OutputMode::Display);
+        let image = image.unwrap();
+        let sum: f64 = (0..SIZE.1)
+            .flat_map(|y| (0..SIZE.0).map(move |x| (x, y)))
+            .map(|(x, y)| image.get(x, y)[..3].iter().map(|&c| c as f64).sum::<f64>())
+            .sum();
+        sums.push(sum);
+    }
+    // The cases are not one image: each option changes what is drawn.
+    for (i, a) in sums.iter().enumerate() {
+        for b in &sums[i + 1..] {
+            assert!(
+                (a - b).abs() > 1e-3 * a.abs(),
+                "two cases render alike: {sums:?}"
+            );
+        }
+    }
+    assert!(
+        failed.is_empty(),
+        "GPU and CPU disagree:\n{}",
+        failed.join("\n")
+    );
+}
+
+/// Point and spot lights have the same twin (btf-core's `light::incoming`: inverse-square
+/// falloff, the cone's smooth edge), on the plane: a point light near it, and a spot whose cone
+/// edge crosses it.
+#[test]
+fn gpu_equals_cpu_under_point_and_spot_lights() {
+    let (material, source) = common::synth(
+        MaterialKind::Fabric,
+        LayoutSpec::Utia81,
+        32,
+        Encoding::Srgb8,
+    );
+    let mut renderer = common::renderer();
+    let mut cpu = Reference {
+        btf: Btf::new(source.info().clone()).unwrap(),
+        mips: HashMap::new(),
+    };
+    let point = Light {
+        kind: LightKind::Point {
+            position: Vec3::new(0.4, 1.1, 0.3),
+        },
+        color: Vec3::new(1.0, 0.8, 0.6),
+        intensity: 1.5,
+    };
+    let spot = Light {
+        kind: LightKind::Spot {
+            position: Vec3::new(-0.2, 1.4, 0.1),
+            direction: Vec3::new(0.1, -1.0, 0.0),
+            inner_deg: 15.0,
+            outer_deg: 30.0,
+        },
+        color: Vec3::ONE,
+        intensity: 2.5,
+    };
+    let mut failed = Vec::new();
+    for (what, light) in [("point light", point), ("spot light", spot)] {
+        let mut scene =
+            common::plane_scene(Material::Btf(material.clone()), RenderOptions::default());
+        scene.lights = vec![light];
+        let a = compare(
+            &mut renderer,
+            &scene,
+            &source,
+            material.id(),
+            &mut cpu,
+            plane_point,
+        );
+        let line = a.line(&format!("plane, {what}"));
+        println!("{line}");
+        if !a.passes() {
+            failed.push(line);
+        }
     }
     assert!(
         failed.is_empty(),
@@ -361,25 +546,18 @@ fn factored_gpu_equals_cpu() {
         let factors = Arc::new(compress(&btf, &options, &|| {}).unwrap());
         assert_eq!(factors.space(), space);
         let material = FactoredMaterial::new("fabric k8", factors.clone(), 2.0);
-        for spatial in [Spatial::Nearest, Spatial::Bilinear] {
+        for spatial in [SpatialFilter::Nearest, SpatialFilter::Bilinear] {
             for view_mode in [AngularMode::Nearest, AngularMode::Interpolated] {
                 for light_mode in [AngularMode::Nearest, AngularMode::Interpolated] {
-                    let options = RenderOptions {
-                        view_mode,
-                        light_mode,
-                        spatial,
-                        ..Default::default()
-                    };
                     let sample = SampleOptions {
                         view: view_mode,
                         light: light_mode,
-                        spatial: if spatial == Spatial::Nearest {
-                            SpatialFilter::Nearest
-                        } else {
-                            SpatialFilter::Bilinear
-                        },
-                        view_horizon: options.view_horizon,
-                        light_horizon: options.light_horizon,
+                        spatial,
+                        ..Default::default()
+                    };
+                    let options = RenderOptions {
+                        sampling: sample,
+                        ..Default::default()
                     };
                     for (shape, scene) in [
                         (

@@ -30,7 +30,10 @@ fn a_plane_under_one_directional_light_needs_at_most_three_slices() {
     assert_eq!(r.pending, 0);
     // Nearest on the light axis: one slice.
     let nearest = RenderOptions {
-        light_mode: btf_core::AngularMode::Nearest,
+        sampling: btf_core::SampleOptions {
+            light: btf_core::AngularMode::Nearest,
+            ..Default::default()
+        },
         ..Default::default()
     };
     let mut renderer = common::renderer();

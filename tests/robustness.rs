@@ -142,7 +142,10 @@ fn extremes_give_no_nan_or_inf() {
     );
     let btf = Material::Btf(material);
     let options = RenderOptions {
-        spatial: render::Spatial::Trilinear,
+        sampling: btf_core::SampleOptions {
+            spatial: btf_core::SpatialFilter::Trilinear,
+            ..Default::default()
+        },
         ..Default::default()
     };
     // A camera grazing the plane.

@@ -45,8 +45,6 @@ enum Command {
     /// Factorise a package to a rank (every light resident in bounded memory), or to a Bonn
     /// DFMF `.btf` file.
     Compress(commands::compress::Args),
-    /// Measure the speed/accuracy trade of every sampling option against the ground truth.
-    Tradeoff(commands::tradeoff::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -63,7 +61,6 @@ fn main() -> std::process::ExitCode {
         Command::Sample(a) => commands::query::sample(a),
         Command::Truth(a) => commands::query::truth(a),
         Command::Compress(a) => commands::compress::run(a, &ctx),
-        Command::Tradeoff(a) => commands::tradeoff::run(a, &ctx),
     };
     match result {
         Ok(code) => code,
@@ -79,8 +76,19 @@ fn main() -> std::process::ExitCode {
                     line.push_str(&cause);
                 }
             }
+            if refuses_to_replace(&e) {
+                line.push_str(" (pass --force to replace it)");
+            }
             eprintln!("error: {line}");
             std::process::ExitCode::FAILURE
         }
     }
+}
+
+/// Whether `e` is btf-core refusing to overwrite an output (which `--force` allows).
+fn refuses_to_replace(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<btf_core::BtfError>()
+            .is_some_and(btf_core::BtfError::refuses_to_replace)
+    })
 }

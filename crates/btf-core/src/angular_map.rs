@@ -27,13 +27,12 @@
 //! - w: weight 2 | fade << 16; weight 3 is `WEIGHT_ONE` minus weights 0 to 2, so the weights of
 //!   a texel sum to exactly 1.
 //!
-//! Keep in sync with `shaders/angular.wgsl`.
+//! Keep in sync with `crates/render/shaders/angular.wgsl`.
 
 use crate::direction::Dir;
 use crate::layout::{AngularWeights, Layout, MAX_DIRECTIONS};
 use crate::sampler::{AngularMode, HorizonPolicy, SampleOptions, SampleWeights, axis_weights};
 use glam::{Vec2, Vec3};
-use rayon::prelude::*;
 use std::sync::Arc;
 
 /// The weight 1 in a texel's 16-bit weights.
@@ -144,16 +143,13 @@ impl AngularMap {
         } else {
             WEIGHT_ONE
         };
-        let texels = (0..resolution * resolution)
-            .into_par_iter()
-            .map(|i| {
-                let (x, y) = (i % resolution, i / resolution);
-                let uv = Vec2::new(x as f32 + 0.5, y as f32 + 0.5) / resolution as f32;
-                let dir = Dir::new(hemi_oct_dir(uv));
-                let weights = threshold_taps(&axis_weights(layout, dir, mode), spec.tap_threshold);
-                encode(&weights, layout.horizon_fade(dir), levels)
-            })
-            .collect();
+        let texels = crate::parallel::map_range(resolution * resolution, |i| {
+            let (x, y) = (i % resolution, i / resolution);
+            let uv = Vec2::new(x as f32 + 0.5, y as f32 + 0.5) / resolution as f32;
+            let dir = Dir::new(hemi_oct_dir(uv));
+            let weights = threshold_taps(&axis_weights(layout, dir, mode), spec.tap_threshold);
+            encode(&weights, layout.horizon_fade(dir), levels)
+        });
         AngularMap { resolution, texels }
     }
 

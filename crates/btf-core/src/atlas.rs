@@ -291,7 +291,12 @@ mod tests {
     /// `tests/data/utia-atlas-layout.csv` is the thesis's Figure 5.3, transcribed.
     #[test]
     fn utia_atlas_matches_the_thesis_table() {
-        let csv = include_str!("../../../tests/data/utia-atlas-layout.csv");
+        // Read at run time: the table is the workspace's, outside this crate's package.
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../tests/data/utia-atlas-layout.csv"
+        );
+        let csv = std::fs::read_to_string(path).unwrap();
         let layout = Layout::new(LayoutSpec::Utia81).unwrap();
         let grid = layout.atlas_grid();
         assert_eq!(grid, AtlasGrid::new(9, 9));

@@ -1,12 +1,56 @@
-//! Atomic directory output: everything is written into a hidden sibling directory, which is
-//! renamed into place only when complete. An unfinished (dropped) one is removed, so a failed or
-//! interrupted run leaves no partial output behind.
+//! Atomic output, the one implementation every writer uses: a directory ([`AtomicDir`]) or a
+//! file ([`write_file`]) is written under a hidden sibling name, unique per process and call (so
+//! threads and processes writing the same output never share a temporary), and renamed into
+//! place only when complete. An unfinished one is removed, so a failed or interrupted run leaves
+//! no partial output behind, and of two concurrent writers one wins whole.
 
 use crate::error::{BtfError, Problem};
+use std::fs::File;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU32, Ordering};
 
 static COUNTER: AtomicU32 = AtomicU32::new(0);
+
+/// A hidden sibling of `out` that no other writer (thread or process) uses.
+fn temporary_sibling(out: &Path) -> PathBuf {
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "output".into());
+    let parent = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    parent.join(format!(
+        ".{name}.partial-{}-{}",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    ))
+}
+
+/// Writes the file `path` atomically: `write` fills a temporary sibling, which replaces `path`
+/// only when `write` and the flush succeeded; otherwise it is removed and `path` is untouched.
+/// Errors name the file that failed.
+pub fn write_file(
+    path: impl AsRef<Path>,
+    write: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+) -> Result<(), BtfError> {
+    let path = path.as_ref();
+    let temp = temporary_sibling(path);
+    let result = (|| {
+        let file = File::create(&temp).map_err(|e| BtfError::io(&temp, e))?;
+        let mut out = BufWriter::new(file);
+        write(&mut out).map_err(|e| BtfError::io(&temp, e))?;
+        out.flush().map_err(|e| BtfError::io(&temp, e))?;
+        drop(out);
+        std::fs::rename(&temp, path).map_err(|e| BtfError::io(path, e))
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&temp);
+    }
+    result
+}
 
 /// A directory being written; see the module documentation.
 #[derive(Debug)]
@@ -23,19 +67,7 @@ impl AtomicDir {
         if out.exists() && !force {
             return Err(BtfError::bad(&out, Problem::OutputExists));
         }
-        let name = out
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "output".into());
-        let parent = out
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        let temp = parent.join(format!(
-            ".{name}.partial-{}-{}",
-            std::process::id(),
-            COUNTER.fetch_add(1, Ordering::Relaxed)
-        ));
+        let temp = temporary_sibling(&out);
         std::fs::create_dir_all(&temp).map_err(|e| BtfError::io(&temp, e))?;
         Ok(AtomicDir {
             out,

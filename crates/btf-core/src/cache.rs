@@ -1,13 +1,16 @@
 //! A disk cache in front of any slice source: each slice is read (or synthesised) once, then
 //! served from an atlas file in a cache directory. Used for the built-in synthetic materials,
 //! which are generated on demand, one light slice at a time. Files are written to a temporary
-//! name and renamed, so an interrupted run never leaves a half-written slice.
+//! name and renamed ([`crate::atomic::write_file`]), so an interrupted run never leaves a
+//! half-written slice, and two writers of one entry (the loader thread and another process) leave
+//! one whole file.
 
 use crate::codec::{decode_image, encode_image, file_extension};
 use crate::error::BtfError;
 use crate::layout::Layout;
 use crate::material::{LightSlice, MaterialInfo, SliceSource};
 use crate::package::{atlas_to_slice, slice_to_atlas};
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -26,8 +29,7 @@ impl DiskCache {
         inner: Arc<dyn SliceSource + Send + Sync>,
         dir: impl AsRef<Path>,
     ) -> Result<DiskCache, BtfError> {
-        let layout = Layout::new(inner.info().view_layout.clone())
-            .map_err(|e| BtfError::Mismatch(e.to_string()))?;
+        let layout = Layout::new(inner.info().view_layout.clone())?;
         Ok(DiskCache {
             views: layout.len() as u32,
             grid: layout.atlas_grid(),
@@ -69,14 +71,12 @@ impl SliceSource for DiskCache {
         let slice = self.inner.load_slice(light)?;
         std::fs::create_dir_all(&self.dir).map_err(|e| BtfError::io(&self.dir, e))?;
         let bytes = encode_image(&path, &slice_to_atlas(&slice, self.grid))?;
-        let temp = path.with_extension(format!("partial-{}", std::process::id()));
-        std::fs::write(&temp, bytes).map_err(|e| BtfError::io(&temp, e))?;
-        std::fs::rename(&temp, &path).map_err(|e| BtfError::io(&path, e))?;
+        crate::atomic::write_file(&path, |out| out.write_all(&bytes))?;
         Ok(slice)
     }
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "synth"))]
 mod tests {
     use super::*;
     use crate::synth::{MaterialKind, SynthSource};

@@ -71,6 +71,19 @@ fn check_png_color(color: image::ColorType) -> Result<(), Problem> {
     }
 }
 
+/// What an OpenEXR function answers in a build without the `exr` feature.
+#[cfg(not(feature = "exr"))]
+const NO_EXR: Problem = Problem::NotBuiltIn {
+    what: "OpenEXR images",
+    feature: "exr",
+};
+
+#[cfg(not(feature = "exr"))]
+fn exr_header(_bytes: &[u8]) -> Result<(u32, u32, Encoding), Problem> {
+    Err(NO_EXR)
+}
+
+#[cfg(feature = "exr")]
 fn exr_header(bytes: &[u8]) -> Result<(u32, u32, Encoding), Problem> {
     let meta = exr::meta::MetaData::read_from_buffered(Cursor::new(bytes), false)
         .map_err(|e| Problem::CorruptImage(e.to_string()))?;
@@ -179,6 +192,12 @@ pub fn decode_image(
     Ok(image)
 }
 
+#[cfg(not(feature = "exr"))]
+fn decode_exr(_bytes: &[u8]) -> Result<Vec<f32>, Problem> {
+    Err(NO_EXR)
+}
+
+#[cfg(feature = "exr")]
 fn decode_exr(bytes: &[u8]) -> Result<Vec<f32>, Problem> {
     use exr::prelude::{ReadChannels as _, ReadLayers as _};
     struct Pixels {
@@ -257,6 +276,17 @@ pub fn encode_image(path: &Path, image: &RgbImage) -> Result<Vec<u8>, BtfError> 
     Ok(out)
 }
 
+#[cfg(not(feature = "exr"))]
+fn write_exr<T>(
+    _out: &mut Vec<u8>,
+    _w: usize,
+    _h: usize,
+    _value: impl Fn(usize) -> T + Sync,
+) -> Result<(), String> {
+    Err(NO_EXR.to_string())
+}
+
+#[cfg(feature = "exr")]
 fn write_exr<T: exr::prelude::IntoSample + Copy>(
     out: &mut Vec<u8>,
     w: usize,

@@ -19,7 +19,7 @@ use crate::factor::{FactorSpace, FactorisedBtf};
 use crate::layout::LayoutSpec;
 use crate::material::{Encoding, LightSlice, MaterialInfo, SliceSource};
 use half::f16;
-use std::io::{BufReader, BufWriter, Read, Write};
+use std::io::{BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 
 const SIGNATURE: &[u8] = b"!DFMF08FC";
@@ -432,18 +432,7 @@ impl Dfmf {
             return Err(BtfError::bad(path, Problem::OutputExists));
         }
         self.check_shapes()?;
-        let temp = path.with_extension(format!("btf.partial-{}", std::process::id()));
-        let result = (|| {
-            let file = std::fs::File::create(&temp).map_err(|e| BtfError::io(&temp, e))?;
-            let mut out = BufWriter::new(file);
-            self.encode(&mut out).map_err(|e| BtfError::io(&temp, e))?;
-            out.flush().map_err(|e| BtfError::io(&temp, e))?;
-            std::fs::rename(&temp, path).map_err(|e| BtfError::io(path, e))
-        })();
-        if result.is_err() {
-            let _ = std::fs::remove_file(&temp);
-        }
-        result
+        crate::atomic::write_file(path, |out| self.encode(out))
     }
 
     fn check_shapes(&self) -> Result<(), BtfError> {
@@ -459,8 +448,8 @@ impl Dfmf {
         if ok {
             Ok(())
         } else {
-            Err(BtfError::Mismatch(
-                "DFMF channels do not match the directions and image size".into(),
+            Err(BtfError::NotDfmf(
+                "its channels do not match the directions and the image size",
             ))
         }
     }
@@ -547,10 +536,9 @@ impl Dfmf {
     /// channel sharing the angular coefficients, half floats).
     pub fn from_factorised(f: &FactorisedBtf) -> Result<Dfmf, BtfError> {
         if f.space() != FactorSpace::Linear {
-            return Err(BtfError::Mismatch(format!(
-                "DFMF colour model RGB needs a linear factorisation, this one is {}",
-                f.space()
-            )));
+            return Err(BtfError::NotDfmf(
+                "colour model RGB needs a linear factorisation (sRGB factors are not linear)",
+            ));
         }
         let info = f.info();
         let (lights, views) = (f.light_layout().len(), f.view_layout().len());
@@ -622,6 +610,9 @@ impl Dfmf {
 
     /// Linear RGB of pixel (`x`, `row_from_top`) for `light` and `view` (storage indices), as
     /// the reference loader decodes it (colour model 11 clamps to `[0, 1]`).
+    ///
+    /// # Panics
+    /// When an index or the pixel is outside the file's directions or image.
     pub fn fetch(&self, light: usize, view: usize, x: u32, row_from_top: u32) -> [f32; 3] {
         let pair = view * self.lights.len() + light;
         let y_from_bottom = self.height.saturating_sub(1 + row_from_top) as usize;

@@ -30,9 +30,42 @@ pub enum BtfError {
         /// The light index.
         light: u32,
     },
-    /// An argument that does not fit the material (a programming error of the caller).
-    #[error("{0}")]
-    Mismatch(String),
+    /// A light index beyond the material's light layout (a caller's mistake).
+    #[error("light index {light} is outside the layout's {count} directions")]
+    LightOutOfRange {
+        /// The index.
+        light: u32,
+        /// Directions in the layout.
+        count: usize,
+    },
+    /// Data handed in whose shape or encoding does not fit where it goes (a caller's mistake).
+    #[error("{found} does not fit {expected}")]
+    ShapeMismatch {
+        /// What the destination holds.
+        expected: String,
+        /// What was handed in.
+        found: String,
+    },
+    /// A factorisation rank outside `1..=max`.
+    #[error("rank {rank} is outside 1..={max}")]
+    RankOutOfRange {
+        /// The rank asked for.
+        rank: u32,
+        /// The largest rank (`factor::MAX_RANK`).
+        max: u32,
+    },
+    /// One light's slice written to a package twice.
+    #[error("light {light} written twice")]
+    WrittenTwice {
+        /// The light index.
+        light: u32,
+    },
+    /// A layout, in a description handed in by the caller, that cannot be built.
+    #[error("bad layout: {0}")]
+    Layout(#[from] LayoutError),
+    /// A factorisation that a DFMF file cannot hold as it is.
+    #[error("a DFMF file cannot hold this factorisation: {0}")]
+    NotDfmf(&'static str),
 }
 
 impl BtfError {
@@ -50,6 +83,12 @@ impl BtfError {
             path: path.into(),
             source,
         }
+    }
+
+    /// Whether this refuses to replace an existing output ([`Problem::OutputExists`]); a tool
+    /// that has a way to allow it (atlas-cli's `--force`) says so.
+    pub fn refuses_to_replace(&self) -> bool {
+        self.problem() == Some(&Problem::OutputExists)
     }
 
     /// The [`Problem`], when this is bad input.
@@ -235,7 +274,17 @@ pub enum Problem {
     /// A malformed Bonn DFMF (`.btf`) file.
     #[error("not a readable DFMF file: {0}")]
     Dfmf(String),
+    /// A file kind this build of btf-core leaves out (a cargo feature that is off).
+    #[error(
+        "this build cannot read or write {what} (btf-core was built without its `{feature}` feature)"
+    )]
+    NotBuiltIn {
+        /// The kind of file.
+        what: &'static str,
+        /// The feature that adds it.
+        feature: &'static str,
+    },
     /// Output that exists and may not be replaced.
-    #[error("already exists (pass --force to replace it)")]
+    #[error("already exists")]
     OutputExists,
 }

@@ -2,10 +2,17 @@
 //!
 //! The pure-Rust core of the BTF renderer, with no GPU dependency, so another engine can depend
 //! on it alone: direction conventions ([`direction`]), hemisphere layouts and angular
-//! interpolation ([`layout`]) and the lookup maps the GPU reads it from ([`angular_map`]), atlas indexing ([`atlas`]), tangent frames ([`frame`]), the
+//! interpolation ([`layout`]), lights as the shaders see them ([`light`]) and the lookup maps the GPU reads it from ([`angular_map`]), atlas indexing ([`atlas`]), tangent frames ([`frame`]), the
 //! reference CPU sampler every GPU path is checked against ([`sampler`]), factorised materials
 //! that keep every light resident ([`factor`]), tone mapping ([`tonemap`]), and materials in
 //! memory ([`material`]) and on disk ([`package`], [`utia_dir`], [`codec`], Bonn's [`dfmf`]).
+//!
+//! Cargo features (all on by default; an engine sets `default-features = false` and picks, see
+//! `examples/engine.rs`): `synth` (the synthetic capture rig), `compress` (factorising by SVD),
+//! `metrics` (PSNR, SSIM, ΔE2000), `exr` (OpenEXR slices), `checksums` (SHA-256 of slice files,
+//! and the package writers), `parallel` (rayon). Without any, btf-core is layouts, weights, lookup
+//! maps, atlases, frames, the sampler, tone maps and reading PNG packages, factorised packages
+//! and DFMF files.
 //!
 //! Conventions in one place: the tangent frame has x = tangent, y = bitangent, z = normal;
 //! directions point away from the surface; spherical form is (polar from the normal, azimuth from
@@ -23,13 +30,17 @@ pub mod error;
 pub mod factor;
 pub mod frame;
 pub mod layout;
+pub mod light;
 pub mod material;
+#[cfg(feature = "metrics")]
 pub mod metrics;
 pub mod mip;
 pub mod package;
+mod parallel;
 pub mod pbr;
 pub mod residency;
 pub mod sampler;
+#[cfg(feature = "synth")]
 pub mod synth;
 pub mod tonemap;
 pub mod utia_dir;
@@ -38,4 +49,4 @@ pub use direction::{Dir, Spherical};
 pub use error::{BtfError, Problem};
 pub use layout::{AngularMethod, AngularWeights, Layout, LayoutSpec, UniformGrid};
 pub use material::{Btf, Encoding, LightSlice, MaterialInfo, SliceSource};
-pub use sampler::{AngularMode, HorizonPolicy, SampleOptions, SpatialFilter, sample};
+pub use sampler::{AngularMode, HorizonPolicy, SampleOptions, SpatialFilter, fetch_at_lod, sample};

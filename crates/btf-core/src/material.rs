@@ -141,6 +141,9 @@ impl SliceData {
     }
 
     /// Linear value of channel `i`.
+    ///
+    /// # Panics
+    /// When `i >= self.len()`.
     #[inline]
     pub fn linear(&self, i: usize) -> f32 {
         match self {
@@ -152,6 +155,9 @@ impl SliceData {
 
     /// Stores linear `value` in channel `i`, encoding it (sRGB rounding, f16 saturating at
     /// ±65504 instead of overflowing to infinity; NaN stores 0).
+    ///
+    /// # Panics
+    /// When `i >= self.len()`.
     pub fn set_linear(&mut self, i: usize, value: f32) {
         let value = if value.is_nan() { 0.0 } else { value };
         match self {
@@ -192,10 +198,10 @@ impl LightSlice {
     ) -> Result<LightSlice, BtfError> {
         let expected = views as usize * width as usize * height as usize * 3;
         if data.len() != expected {
-            return Err(BtfError::Mismatch(format!(
-                "slice data has {} values, {views} views of {width}x{height} RGB need {expected}",
-                data.len()
-            )));
+            return Err(BtfError::ShapeMismatch {
+                expected: format!("{views} views of {width}x{height} RGB ({expected} values)"),
+                found: format!("slice data of {} values", data.len()),
+            });
         }
         Ok(LightSlice {
             views,
@@ -239,6 +245,9 @@ impl LightSlice {
     }
 
     /// Linear RGB of a texel.
+    ///
+    /// # Panics
+    /// When the view or the texel is outside the slice.
     #[inline]
     pub fn texel(&self, view: u32, column: u32, row_from_top: u32) -> [f32; 3] {
         let o = self.offset(view, column, row_from_top);
@@ -250,6 +259,9 @@ impl LightSlice {
     }
 
     /// Stores linear RGB in a texel (encoding it).
+    ///
+    /// # Panics
+    /// When the view or the texel is outside the slice.
     pub fn set_texel(&mut self, view: u32, column: u32, row_from_top: u32, rgb: [f32; 3]) {
         let o = self.offset(view, column, row_from_top);
         for (c, v) in rgb.into_iter().enumerate() {
@@ -258,6 +270,9 @@ impl LightSlice {
     }
 
     /// A copy of view image `view`.
+    ///
+    /// # Panics
+    /// When `view >= self.views()`.
     pub fn view_image(&self, view: u32) -> RgbImage {
         let range = self.view_range(view);
         let data = match &self.data {
@@ -286,15 +301,20 @@ impl LightSlice {
                 d[range].copy_from_slice(s)
             }
             _ => {
-                return Err(BtfError::Mismatch(format!(
-                    "a {}x{} {} image does not fit a {}x{} {} slice",
-                    image.width,
-                    image.height,
-                    image.data.encoding(),
-                    self.width,
-                    self.height,
-                    self.data.encoding()
-                )));
+                return Err(BtfError::ShapeMismatch {
+                    expected: format!(
+                        "a {}x{} {} slice",
+                        self.width,
+                        self.height,
+                        self.data.encoding()
+                    ),
+                    found: format!(
+                        "a {}x{} {} image",
+                        image.width,
+                        image.height,
+                        image.data.encoding()
+                    ),
+                });
             }
         }
         Ok(())
@@ -407,10 +427,10 @@ impl Btf {
         if (light as usize) < self.slices.len() {
             Ok(())
         } else {
-            Err(BtfError::Mismatch(format!(
-                "light index {light} is outside the layout's {} directions",
-                self.slices.len()
-            )))
+            Err(BtfError::LightOutOfRange {
+                light,
+                count: self.slices.len(),
+            })
         }
     }
 
@@ -424,11 +444,16 @@ impl Btf {
             self.info.image_height,
         );
         if shape != expected || slice.data.encoding() != self.info.encoding {
-            return Err(BtfError::Mismatch(format!(
-                "slice for light {light} is {shape:?} {}, the material needs {expected:?} {}",
-                slice.data.encoding(),
-                self.info.encoding
-            )));
+            let describe = |(views, w, h): (usize, u32, u32), encoding: Encoding| {
+                format!("{views} views of {w}x{h} {encoding}")
+            };
+            return Err(BtfError::ShapeMismatch {
+                expected: format!("the material's {}", describe(expected, self.info.encoding)),
+                found: format!(
+                    "light {light}'s slice of {}",
+                    describe(shape, slice.data.encoding())
+                ),
+            });
         }
         self.slices[light as usize] = Some(slice);
         Ok(())

@@ -73,6 +73,9 @@ fn bilinear(level: &LightSlice, view: u32, uv: Vec2) -> [f32; 3] {
 
 /// Trilinear lookup at level of detail `lod` (clamped to the chain): bilinear on the two nearest
 /// levels, blended. `levels[0]` is the base slice.
+///
+/// # Panics
+/// When `levels` is empty or `view` is outside the slices.
 pub fn fetch_trilinear(levels: &[&LightSlice], view: u32, uv: Vec2, lod: f32) -> [f32; 3] {
     let last = (levels.len() - 1) as f32;
     let lod = if lod.is_finite() {

@@ -15,14 +15,17 @@
 //! `slices` may list a subset of the lights (a capture of only the lights a scene needs).
 
 use crate::atlas::AtlasGrid;
+#[cfg(feature = "checksums")]
 use crate::atomic::AtomicDir;
-use crate::codec::{RgbImage, decode_image, encode_image, file_extension};
+use crate::codec::{RgbImage, decode_image};
+#[cfg(feature = "checksums")]
+use crate::codec::{encode_image, file_extension};
 use crate::error::{BtfError, Problem};
 use crate::layout::Layout;
 use crate::material::{Btf, LightSlice, MaterialInfo, SliceData, SliceSource};
 use serde::{Deserialize, Serialize};
-use sha2::Digest;
 use std::path::{Component, Path, PathBuf};
+#[cfg(feature = "checksums")]
 use std::sync::Mutex;
 
 /// The format version this code reads and writes.
@@ -92,11 +95,35 @@ pub struct Manifest {
     pub value_range: Option<ValueRange>,
 }
 
+/// The SHA-256 of `bytes`, as lowercase hex (the manifests' `sha256`).
+#[cfg(feature = "checksums")]
 pub(crate) fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
     sha2::Sha256::digest(bytes)
         .iter()
         .map(|b| format!("{b:02x}"))
         .collect()
+}
+
+/// Checks `bytes`, read from `path`, against the manifest's `expected` SHA-256 (with the
+/// `checksums` feature; without it there is nothing to check against and this accepts).
+pub(crate) fn verify_checksum(path: &Path, bytes: &[u8], expected: &str) -> Result<(), BtfError> {
+    #[cfg(feature = "checksums")]
+    {
+        let actual = sha256_hex(bytes);
+        if actual != expected {
+            return Err(BtfError::bad(
+                path,
+                Problem::Checksum {
+                    expected: expected.to_string(),
+                    actual,
+                },
+            ));
+        }
+    }
+    #[cfg(not(feature = "checksums"))]
+    let _ = (path, bytes, expected);
+    Ok(())
 }
 
 /// The rows to copy between a slice (`[view][row][column]`) and its atlas image:
@@ -290,7 +317,7 @@ impl Package {
         self.manifest.slices.iter().map(|s| s.bytes).sum()
     }
 
-    /// The raw, checksum-verified bytes of light `light`'s atlas file, and its path.
+    /// The raw bytes (checksum-verified with the `checksums` feature) of light `light`'s atlas file, and its path.
     pub fn read_slice_file(&self, light: u32) -> Result<(PathBuf, Vec<u8>), BtfError> {
         let manifest_path = self.dir.join(MANIFEST_FILE);
         let entry = self
@@ -313,16 +340,7 @@ impl Package {
             ));
         }
         let bytes = std::fs::read(&path).map_err(|e| BtfError::io(&path, e))?;
-        let actual = sha256_hex(&bytes);
-        if actual != entry.sha256 {
-            return Err(BtfError::bad(
-                &path,
-                Problem::Checksum {
-                    expected: entry.sha256.clone(),
-                    actual,
-                },
-            ));
-        }
+        verify_checksum(&path, &bytes, &entry.sha256)?;
         Ok((path, bytes))
     }
 
@@ -365,6 +383,8 @@ impl SliceSource for Package {
 }
 
 /// Writes a package atomically ([`AtomicDir`]). Slices may be written from several threads.
+/// Needs the `checksums` feature (the manifest records each file's SHA-256).
+#[cfg(feature = "checksums")]
 #[derive(Debug)]
 pub struct PackageWriter {
     dir: AtomicDir,
@@ -374,12 +394,14 @@ pub struct PackageWriter {
     state: Mutex<WriterState>,
 }
 
+#[cfg(feature = "checksums")]
 #[derive(Debug, Default)]
 struct WriterState {
     entries: Vec<SliceEntry>,
     range: Option<ValueRange>,
 }
 
+#[cfg(feature = "checksums")]
 impl PackageWriter {
     /// Starts a package at `out`. Fails if `out` exists unless `force`.
     pub fn create(
@@ -412,9 +434,19 @@ impl PackageWriter {
             && slice.height() == self.info.image_height
             && slice.data().encoding() == self.info.encoding;
         if !shape_ok {
-            return Err(BtfError::Mismatch(format!(
-                "slice for light {light} does not match the package's shape or encoding"
-            )));
+            return Err(BtfError::ShapeMismatch {
+                expected: format!(
+                    "the package's {} views of {}x{} {}",
+                    self.views, self.info.image_width, self.info.image_height, self.info.encoding
+                ),
+                found: format!(
+                    "light {light}'s slice of {} views of {}x{} {}",
+                    slice.views(),
+                    slice.width(),
+                    slice.height(),
+                    slice.data().encoding()
+                ),
+            });
         }
         let file = format!("light_{light:03}.{}", file_extension(self.info.encoding));
         let path = self.dir.path().join(&file);
@@ -442,7 +474,7 @@ impl PackageWriter {
         };
         let mut state = self.state.lock().unwrap_or_else(|e| e.into_inner());
         if state.entries.iter().any(|e| e.light == light) {
-            return Err(BtfError::Mismatch(format!("light {light} written twice")));
+            return Err(BtfError::WrittenTwice { light });
         }
         state.entries.push(entry);
         state.range = Some(match state.range {
@@ -479,8 +511,10 @@ impl PackageWriter {
 }
 
 /// Writes the given lights of any source (a UTIA-style directory, the generator, another
-/// package) as a package at `out`, several slices at a time (rayon) but never more than a few in
-/// memory. `on_slice` is called after each slice is written (progress reporting).
+/// package) as a package at `out`, several slices at a time (with the `parallel` feature) but
+/// never more than a few in memory. `on_slice` is called after each slice is written (progress
+/// reporting).
+#[cfg(feature = "checksums")]
 pub fn write_from_source(
     source: &(dyn SliceSource + Sync),
     lights: &[u32],
@@ -488,9 +522,8 @@ pub fn write_from_source(
     force: bool,
     on_slice: &(dyn Fn() + Sync),
 ) -> Result<PathBuf, BtfError> {
-    use rayon::prelude::*;
     let writer = PackageWriter::create(out, source.info().clone(), force)?;
-    lights.par_iter().try_for_each(|&light| {
+    crate::parallel::try_map(lights, |&light| {
         writer.write_slice(light, &source.load_slice(light)?)?;
         on_slice();
         Ok::<_, BtfError>(())
@@ -499,6 +532,7 @@ pub fn write_from_source(
 }
 
 /// Writes every resident slice of `btf` as a package at `out`.
+#[cfg(feature = "checksums")]
 pub fn write_package(btf: &Btf, out: impl AsRef<Path>, force: bool) -> Result<PathBuf, BtfError> {
     let writer = PackageWriter::create(out, btf.info().clone(), force)?;
     for light in btf.resident_lights() {

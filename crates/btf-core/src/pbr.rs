@@ -1,6 +1,6 @@
 //! The reference material: GGX metallic-roughness (Lambert diffuse, Smith height-correlated
 //! masking-shadowing, Schlick Fresnel), in the tangent frame (normal = +z). The CPU twin of
-//! `shaders/pbr.wgsl`; lit with the same convention as the BTF (a white Lambert surface facing a
+//! `crates/render/shaders/pbr.wgsl`; lit with the same convention as the BTF (a white Lambert surface facing a
 //! light of intensity 1 reads 1), so the two compare side by side.
 
 use crate::direction::Dir;

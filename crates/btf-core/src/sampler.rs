@@ -29,6 +29,7 @@ use crate::direction::Dir;
 use crate::error::BtfError;
 use crate::layout::{AngularWeights, Layout};
 use crate::material::{Btf, LightSlice};
+use crate::mip::fetch_trilinear;
 use glam::Vec2;
 use serde::{Deserialize, Serialize};
 use std::str::FromStr;
@@ -51,6 +52,10 @@ pub enum SpatialFilter {
     Nearest,
     /// Bilinear between the four nearest texel centres.
     Bilinear,
+    /// Bilinear on the two mip levels nearest a level of detail, blended ([`fetch_at_lod`]; the
+    /// GPU takes the level from the uv derivatives). Without a level of detail ([`fetch`],
+    /// [`sample`]) it reads level 0, which is bilinear.
+    Trilinear,
 }
 
 /// What happens past the last measured ring.
@@ -78,7 +83,7 @@ macro_rules! parse_enum {
     };
 }
 parse_enum!(AngularMode, "nearest" => AngularMode::Nearest, "interpolated" => AngularMode::Interpolated);
-parse_enum!(SpatialFilter, "nearest" => SpatialFilter::Nearest, "bilinear" => SpatialFilter::Bilinear);
+parse_enum!(SpatialFilter, "nearest" => SpatialFilter::Nearest, "bilinear" => SpatialFilter::Bilinear, "trilinear" => SpatialFilter::Trilinear);
 parse_enum!(HorizonPolicy, "clamp" => HorizonPolicy::Clamp, "fade" => HorizonPolicy::Fade);
 
 /// Sampling choices, each independent.
@@ -168,7 +173,10 @@ pub fn layout_weights(
     }
 }
 
-/// Linear RGB of view image `view` of `slice` at `uv`.
+/// Linear RGB of view image `view` of `slice` at `uv`, at level 0 (trilinear reads as bilinear).
+///
+/// # Panics
+/// When `view >= slice.views()` (any `uv` is fine: it wraps).
 pub fn fetch(slice: &LightSlice, view: u32, uv: Vec2, filter: SpatialFilter) -> [f32; 3] {
     let (w, h) = (slice.width(), slice.height());
     match filter {
@@ -176,7 +184,7 @@ pub fn fetch(slice: &LightSlice, view: u32, uv: Vec2, filter: SpatialFilter) -> 
             let (c, r) = nearest_texel(uv, w, h);
             slice.texel(view, c, r)
         }
-        SpatialFilter::Bilinear => {
+        SpatialFilter::Bilinear | SpatialFilter::Trilinear => {
             let mut acc = [0.0f32; 3];
             for (c, r, weight) in bilinear_texels(uv, w, h) {
                 let t = slice.texel(view, c, r);
@@ -186,6 +194,27 @@ pub fn fetch(slice: &LightSlice, view: u32, uv: Vec2, filter: SpatialFilter) -> 
             }
             acc
         }
+    }
+}
+
+/// Linear RGB of view image `view` at `uv` and level of detail `lod` (log2 of texels per
+/// pixel), the GPU's spatial filter: `levels` is a slice's mip chain from its base
+/// ([`crate::mip::build_mips`], as far as the GPU holds it). Trilinear blends the two levels
+/// nearest `lod` ([`fetch_trilinear`]); nearest and bilinear read the base level, as the GPU's
+/// single-level view does.
+///
+/// # Panics
+/// When `levels` is empty.
+pub fn fetch_at_lod(
+    levels: &[&LightSlice],
+    view: u32,
+    uv: Vec2,
+    lod: f32,
+    filter: SpatialFilter,
+) -> [f32; 3] {
+    match filter {
+        SpatialFilter::Trilinear => fetch_trilinear(levels, view, uv, lod),
+        SpatialFilter::Nearest | SpatialFilter::Bilinear => fetch(levels[0], view, uv, filter),
     }
 }
 
@@ -299,17 +328,18 @@ pub fn with_stand_in(
     weights
 }
 
-/// The weights the renderer uses: from the lookup maps ([`LookupMaps::weights`]), with the
-/// streaming rule ([`with_stand_in`]) over the slices resident in `btf`.
+/// The weights the renderer uses, exactly: from the lookup maps ([`LookupMaps::weights`]), with
+/// the streaming rule ([`with_stand_in`]) over the light slices `resident` accepts (a [`Btf`]'s
+/// `|l| btf.slice(l).is_some()`, or the renderer's residency report).
 pub fn available_weights(
-    btf: &Btf,
     maps: &LookupMaps,
+    light_layout: &Layout,
     light: Dir,
     view: Dir,
     options: &SampleOptions,
+    resident: impl Fn(u32) -> bool,
 ) -> SampleWeights {
-    let weights = maps.weights(light, view, options);
-    with_stand_in(weights, btf.light_layout(), |l| btf.slice(l).is_some())
+    with_stand_in(maps.weights(light, view, options), light_layout, resident)
 }
 
 #[cfg(test)]

@@ -303,13 +303,8 @@ impl UtiaDir {
         }
         let files: Vec<PathBuf> = files.into_iter().flatten().collect();
         // Headers only (4 KiB a file), in parallel; then one pass for consistency.
-        let headers: Vec<(u32, u32, Encoding)> = {
-            use rayon::prelude::*;
-            files
-                .par_iter()
-                .map(|p| header_of(p))
-                .collect::<Result<_, _>>()?
-        };
+        let headers: Vec<(u32, u32, Encoding)> =
+            crate::parallel::try_map(&files, |p| header_of(p))?;
         let (p0, h0) = (&files[0], headers[0]);
         for (path, header) in files.iter().zip(&headers) {
             if (h0.0, h0.1) != (header.0, header.1) {
@@ -366,6 +361,9 @@ impl UtiaDir {
     }
 
     /// The file holding (light, view).
+    ///
+    /// # Panics
+    /// When `light` or `view` is outside the directory's layouts.
     pub fn image_path(&self, light: u32, view: u32) -> &Path {
         &self.files[(light * self.views + view) as usize]
     }
@@ -379,9 +377,10 @@ impl SliceSource for UtiaDir {
     fn load_slice(&self, light: u32) -> Result<LightSlice, BtfError> {
         let lights = self.files.len() as u32 / self.views;
         if light >= lights {
-            return Err(BtfError::Mismatch(format!(
-                "light index {light} is outside the layout's {lights} directions"
-            )));
+            return Err(BtfError::LightOutOfRange {
+                light,
+                count: lights as usize,
+            });
         }
         let (w, h, encoding) = (
             self.info.image_width,

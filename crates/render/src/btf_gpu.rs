@@ -5,9 +5,11 @@
 //! in for it), and the streaming of slices in and out under a memory budget without stalling
 //! frames (a loader thread reads slices; each frame uploads at most a few).
 
+use crate::error::RenderError;
 use crate::gpu_data::{BtfParams, SLOT_TABLE_LIGHTS, SlotTable, codes};
 use crate::maps::GpuMaps;
-use crate::scene::{BtfMaterial, Spatial};
+use crate::scene::BtfMaterial;
+use btf_core::SpatialFilter;
 use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::atlas::SliceAtlas;
 use btf_core::{BtfError, Encoding, Layout, LightSlice};
@@ -86,29 +88,33 @@ impl GpuBtf {
         queue: &wgpu::Queue,
         material: Arc<BtfMaterial>,
         budget_bytes: u64,
-    ) -> Result<GpuBtf, BtfError> {
+    ) -> Result<GpuBtf, RenderError> {
         let info = material.info().clone();
         let btf = btf_core::Btf::new(info.clone())?;
         let (light_layout, view_layout) = (btf.light_layout().clone(), btf.view_layout().clone());
         if light_layout.len() > SLOT_TABLE_LIGHTS {
-            return Err(BtfError::Mismatch(format!(
-                "{} light directions: the GPU path holds at most {SLOT_TABLE_LIGHTS}",
-                light_layout.len()
-            )));
+            return Err(RenderError::TooLarge {
+                what: format!("{} light directions", light_layout.len()),
+                limit: format!("the slot table's {SLOT_TABLE_LIGHTS}"),
+            });
         }
         let views = view_layout.len() as u32;
         let atlas = SliceAtlas::new(views, info.image_width, info.image_height);
         let limits = device.limits();
         if atlas.width().max(atlas.height()) > limits.max_texture_dimension_2d {
-            return Err(BtfError::Mismatch(format!(
-                "a light slice's atlas of {views} views of {}x{} is {}x{} texels, above this \
-                 device's limit of {}",
-                info.image_width,
-                info.image_height,
-                atlas.width(),
-                atlas.height(),
-                limits.max_texture_dimension_2d
-            )));
+            return Err(RenderError::TooLarge {
+                what: format!(
+                    "a light slice's atlas of {views} views of {}x{} ({}x{} texels)",
+                    info.image_width,
+                    info.image_height,
+                    atlas.width(),
+                    atlas.height()
+                ),
+                limit: format!(
+                    "this device's texture size limit of {}",
+                    limits.max_texture_dimension_2d
+                ),
+            });
         }
         let format = texture_format(info.encoding);
         let texel_bytes = format.block_copy_size(None).unwrap_or(4) as u64;
@@ -186,7 +192,7 @@ impl GpuBtf {
                     }
                 }
             })
-            .map_err(|e| BtfError::Mismatch(format!("cannot start the slice loader: {e}")))?;
+            .map_err(RenderError::Loader)?;
         Ok(GpuBtf {
             material,
             slot_of_light: vec![None; light_layout.len()],
@@ -377,14 +383,14 @@ impl GpuBtf {
         device: &wgpu::Device,
         layout: &wgpu::BindGroupLayout,
         sampler: &wgpu::Sampler,
-        spatial: Spatial,
+        spatial: SpatialFilter,
     ) -> wgpu::BindGroup {
         let index = crate::gpu_data::spatial_code(spatial) as usize;
         if let Some(group) = &self.bind_groups[index] {
             return group.clone();
         }
         use crate::gpu_data::bindings as b;
-        let slices = if spatial == Spatial::Trilinear {
+        let slices = if spatial == SpatialFilter::Trilinear {
             &self.mip_view
         } else {
             &self.base_view

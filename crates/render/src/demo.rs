@@ -3,16 +3,17 @@
 //! user's own mesh. Built-in BTF materials are synthesised on demand (only the slices a scene
 //! needs are rendered).
 
+use crate::error::RenderError;
 use crate::mesh::Mesh;
 use crate::scene::{BtfMaterial, Camera, Light, Material, Object, RenderOptions, Scene};
 use btf_core::synth::{MaterialKind, SynthSource};
-use btf_core::{BtfError, Encoding, LayoutSpec};
+use btf_core::{Encoding, LayoutSpec};
 use glam::{Mat4, Vec3};
 use std::path::Path;
 use std::sync::{Arc, OnceLock};
 
 /// Spot (public domain, Keenan Crane), compiled in so the demos need no files.
-const SPOT_OBJ: &[u8] = include_bytes!("../../../assets/meshes/spot/spot_triangulated.obj");
+const SPOT_OBJ: &[u8] = include_bytes!("../assets/spot/spot_triangulated.obj");
 
 /// Which demo.
 #[derive(Clone, Debug, PartialEq)]
@@ -49,7 +50,7 @@ pub fn spot() -> Arc<Mesh> {
 }
 
 /// A built-in synthetic BTF: fabric on UTIA 81, grass on the thesis's 16 x 8 grid, test, leather.
-pub fn builtin_material(kind: MaterialKind, size: u32) -> Result<Arc<BtfMaterial>, BtfError> {
+pub fn builtin_material(kind: MaterialKind, size: u32) -> Result<Arc<BtfMaterial>, RenderError> {
     let layout: LayoutSpec = kind.default_layout();
     let source = SynthSource::new(kind, 1, layout.clone(), layout, size, Encoding::Srgb8)?;
     Ok(BtfMaterial::new(kind.to_string(), Arc::new(source), 2.0))

@@ -39,4 +39,23 @@ pub enum RenderError {
     /// Reading rendered pixels back failed.
     #[error("readback failed: {0}")]
     Readback(String),
+    /// A material beyond what this device's textures (or the slot table) can hold.
+    #[error("{what} exceeds {limit}")]
+    TooLarge {
+        /// What is too large, with its size.
+        what: String,
+        /// The limit, with its value.
+        limit: String,
+    },
+    /// A material whose GPU form does not fit the memory budget.
+    #[error("needs {needed} bytes on the GPU, over the budget of {budget}")]
+    OverBudget {
+        /// Bytes it needs.
+        needed: u64,
+        /// The budget (`RenderOptions::slice_budget_bytes`).
+        budget: u64,
+    },
+    /// The thread that loads light slices could not be started.
+    #[error("cannot start the slice loader: {0}")]
+    Loader(std::io::Error),
 }

@@ -7,9 +7,11 @@
 //! reported against the budget.
 
 use crate::btf_gpu::ResidencyReport;
+use crate::error::RenderError;
 use crate::gpu_data::{COEFFICIENT_WIDTH, FactorParams, codes};
 use crate::maps::GpuMaps;
-use crate::scene::{FactoredMaterial, Spatial};
+use crate::scene::FactoredMaterial;
+use btf_core::SpatialFilter;
 use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::factor::FactorSpace;
 use half::f16;
@@ -44,7 +46,7 @@ impl GpuFactored {
         queue: &wgpu::Queue,
         material: Arc<FactoredMaterial>,
         budget_bytes: u64,
-    ) -> Result<GpuFactored, String> {
+    ) -> Result<GpuFactored, RenderError> {
         let f = &material.btf;
         let info = f.info();
         let (w, h, rank) = (info.image_width, info.image_height, f.rank());
@@ -57,14 +59,19 @@ impl GpuFactored {
         let limits = device.limits();
         let max = limits.max_texture_dimension_2d as u64;
         if layers > limits.max_texture_array_layers || w as u64 > max || h as u64 > max {
-            return Err(format!(
-                "{w}x{h} maps x {rank} exceed this device's texture limits"
-            ));
+            return Err(RenderError::TooLarge {
+                what: format!("{layers} layers of {w}x{h} spatial maps (rank {rank})"),
+                limit: format!(
+                    "this device's limits of {} layers and {max} texels a side",
+                    limits.max_texture_array_layers
+                ),
+            });
         }
         if coefficient_rows > max {
-            return Err(format!(
-                "{pairs} direction pairs x {rank} coefficients exceed this device's texture limits"
-            ));
+            return Err(RenderError::TooLarge {
+                what: format!("{pairs} direction pairs x {rank} coefficients"),
+                limit: format!("this device's texture size limit of {max} rows"),
+            });
         }
         let maps = GpuMaps::new(
             device,
@@ -77,9 +84,10 @@ impl GpuFactored {
         let coefficient_bytes = coefficient_rows * COEFFICIENT_WIDTH as u64 * 16;
         let gpu_bytes = maps_bytes + coefficient_bytes + maps.gpu_bytes();
         if gpu_bytes > budget_bytes {
-            return Err(format!(
-                "needs {gpu_bytes} bytes on the GPU, over the budget of {budget_bytes}"
-            ));
+            return Err(RenderError::OverBudget {
+                needed: gpu_bytes,
+                budget: budget_bytes,
+            });
         }
         // Pair p's terms in groups of four, zero-padded: eight halves to a texel, texel
         // p * texels_per_pair + group / 2.
@@ -211,9 +219,9 @@ impl GpuFactored {
         device: &wgpu::Device,
         layout: &wgpu::BindGroupLayout,
         sampler: &wgpu::Sampler,
-        spatial: Spatial,
+        spatial: SpatialFilter,
     ) -> wgpu::BindGroup {
-        let index = usize::from(spatial != Spatial::Nearest);
+        let index = usize::from(spatial != SpatialFilter::Nearest);
         if let Some(group) = &self.bind_groups[index] {
             return group.clone();
         }

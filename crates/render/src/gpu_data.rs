@@ -1,6 +1,6 @@
 //! Everything that crosses into WGSL, with one Rust twin each: the structs (`#[repr(C)]`,
 //! `Pod`), the bind group slots, the shader codes and the pipeline-overridable constants. Keep in
-//! sync with `shaders/*.wgsl`; `tests/layouts.rs` checks every struct's size and offsets, every
+//! sync with `crates/render/shaders/*.wgsl`; `tests/layouts.rs` checks every struct's size and offsets, every
 //! binding and every code and override against naga's reflection of the shaders.
 
 use btf_core::sampler::{AngularMode, HorizonPolicy};
@@ -142,12 +142,12 @@ pub fn horizon_code(policy: HorizonPolicy) -> u32 {
 }
 
 /// `SPATIAL_*` of a spatial filter.
-pub fn spatial_code(spatial: crate::scene::Spatial) -> u32 {
-    use crate::scene::Spatial;
+pub fn spatial_code(spatial: btf_core::SpatialFilter) -> u32 {
+    use btf_core::SpatialFilter;
     match spatial {
-        Spatial::Nearest => codes::SPATIAL_NEAREST,
-        Spatial::Bilinear => codes::SPATIAL_BILINEAR,
-        Spatial::Trilinear => codes::SPATIAL_TRILINEAR,
+        SpatialFilter::Nearest => codes::SPATIAL_NEAREST,
+        SpatialFilter::Bilinear => codes::SPATIAL_BILINEAR,
+        SpatialFilter::Trilinear => codes::SPATIAL_TRILINEAR,
     }
 }
 

@@ -36,6 +36,5 @@ pub use renderer::{
     FrameStats, LogEntry, OutputMode, PixelData, PixelInspection, Pixels, RenderTarget, Renderer,
 };
 pub use scene::{
-    BtfMaterial, Camera, FactoredMaterial, Light, LightKind, Material, Object, RenderOptions,
-    Scene, Spatial,
+    BtfMaterial, Camera, FactoredMaterial, Light, LightKind, Material, Object, RenderOptions, Scene,
 };

@@ -20,10 +20,11 @@ use crate::gpu_data::{
 use crate::gpu_timer::{GpuTimer, GpuTiming};
 use crate::mesh::Mesh;
 use crate::pipelines::{INSPECT_TARGETS, Pass, PipelineKey, Pipelines, inspect_format};
-use crate::scene::{LightKind, Material, RenderOptions, Scene, Spatial};
+use crate::scene::{LightKind, Material, RenderOptions, Scene};
 use crate::shaders::Program;
 use crate::targets::Targets;
 use crate::uniforms::{self, PixelCrop};
+use btf_core::SpatialFilter;
 use btf_core::angular_map::LookupMaps;
 use btf_core::frame::TangentFrame;
 use btf_core::residency::{LightSample, SurfaceSample, required_lights};
@@ -142,7 +143,7 @@ enum Colour<'a> {
 pub struct Renderer {
     ctx: GpuContext,
     pipelines: Pipelines,
-    samplers: HashMap<Spatial, wgpu::Sampler>,
+    samplers: HashMap<SpatialFilter, wgpu::Sampler>,
     frame_buffer: wgpu::Buffer,
     lights_buffer: wgpu::Buffer,
     frame_bind_group: wgpu::BindGroup,
@@ -150,7 +151,7 @@ pub struct Renderer {
     default_mesh: Arc<Mesh>,
     objects: Vec<ObjectSlot>,
     btfs: HashMap<u64, GpuBtf>,
-    factored: HashMap<u64, Result<GpuFactored, String>>,
+    factored: HashMap<u64, Result<GpuFactored, RenderError>>,
     targets: Targets,
     frame_index: u64,
     log: Vec<LogEntry>,
@@ -282,19 +283,19 @@ impl Renderer {
         self.btfs.get(&material_id)
     }
 
-    fn sampler(&mut self, spatial: Spatial) -> wgpu::Sampler {
+    fn sampler(&mut self, spatial: SpatialFilter) -> wgpu::Sampler {
         let device = &self.ctx.device;
         self.samplers
             .entry(spatial)
             .or_insert_with(|| {
                 let (filter, mip) = match spatial {
-                    Spatial::Nearest => {
+                    SpatialFilter::Nearest => {
                         (wgpu::FilterMode::Nearest, wgpu::MipmapFilterMode::Nearest)
                     }
-                    Spatial::Bilinear => {
+                    SpatialFilter::Bilinear => {
                         (wgpu::FilterMode::Linear, wgpu::MipmapFilterMode::Nearest)
                     }
-                    Spatial::Trilinear => {
+                    SpatialFilter::Trilinear => {
                         (wgpu::FilterMode::Linear, wgpu::MipmapFilterMode::Linear)
                     }
                 };
@@ -379,7 +380,7 @@ impl Renderer {
             }
         }
         let budget = scene.options.slice_budget_bytes;
-        let light_mode = scene.options.light_mode;
+        let light_mode = scene.options.sampling.light;
         for (id, (material, samples)) in per_material {
             if !self.btfs.contains_key(&id) {
                 match GpuBtf::new(&self.ctx.device, &self.ctx.queue, material.clone(), budget) {
@@ -486,25 +487,25 @@ impl Renderer {
     ) -> Binding {
         let sampling = |spatial| {
             Some([
-                mode_code(options.light_mode),
-                mode_code(options.view_mode),
+                mode_code(options.sampling.light),
+                mode_code(options.sampling.view),
                 spatial_code(spatial),
-                horizon_code(options.light_horizon),
-                horizon_code(options.view_horizon),
+                horizon_code(options.sampling.light_horizon),
+                horizon_code(options.sampling.view_horizon),
             ])
         };
         match material {
             Material::Btf(m) => {
-                let sampler = self.sampler(options.spatial);
+                let sampler = self.sampler(options.sampling.spatial);
                 if let Some(gpu) = self.btfs.get_mut(&m.id()).filter(|g| !g.has_failures()) {
                     let group = gpu.bind_group(
                         &self.ctx.device,
                         &self.pipelines.layouts.btf,
                         &sampler,
-                        options.spatial,
+                        options.sampling.spatial,
                     );
                     let spec = Specialisation {
-                        sampling: sampling(options.spatial),
+                        sampling: sampling(options.sampling.spatial),
                         ..common
                     };
                     return (Program::Btf, spec, group);
@@ -516,8 +517,8 @@ impl Renderer {
             }
             Material::Factored(m) => {
                 // The factor maps have no mips: trilinear is bilinear there.
-                let spatial = match options.spatial {
-                    Spatial::Trilinear => Spatial::Bilinear,
+                let spatial = match options.sampling.spatial {
+                    SpatialFilter::Trilinear => SpatialFilter::Bilinear,
                     s => s,
                 };
                 let sampler = self.sampler(spatial);

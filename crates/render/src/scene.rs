@@ -3,7 +3,8 @@
 
 use crate::mesh::Mesh;
 use btf_core::factor::FactorisedBtf;
-use btf_core::sampler::{AngularMode, HorizonPolicy};
+use btf_core::light::Emitter;
+use btf_core::sampler::SampleOptions;
 use btf_core::tonemap::ToneMap;
 use btf_core::{MaterialInfo, SliceSource};
 use glam::{Mat4, Vec3};
@@ -97,6 +98,22 @@ pub enum LightKind {
         /// Dark outside this half-angle, degrees.
         outer_deg: f32,
     },
+}
+
+impl LightKind {
+    /// The light's shape as btf-core's CPU twin evaluates it (spot cones as cosines).
+    pub fn emitter(&self) -> Emitter {
+        match *self {
+            LightKind::Directional { direction } => Emitter::Directional { direction },
+            LightKind::Point { position } => Emitter::Point { position },
+            LightKind::Spot {
+                position,
+                direction,
+                inner_deg,
+                outer_deg,
+            } => Emitter::spot(position, direction, inner_deg, outer_deg),
+        }
+    }
 }
 
 /// A light.
@@ -248,30 +265,12 @@ pub struct Object {
     pub material: Material,
 }
 
-/// Spatial filter on the GPU (btf-core's nearest and bilinear, plus trilinear mip-mapping).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Spatial {
-    /// Nearest texel.
-    Nearest,
-    /// Bilinear, base level.
-    Bilinear,
-    /// Bilinear on two mip levels, blended (level from the uv derivatives).
-    Trilinear,
-}
-
-/// Render options.
+/// Render options: btf-core's sampling choices (the CPU twin takes the same value), and what
+/// only the GPU path has.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RenderOptions {
-    /// View axis lookup.
-    pub view_mode: AngularMode,
-    /// Light axis lookup.
-    pub light_mode: AngularMode,
-    /// Texel filter.
-    pub spatial: Spatial,
-    /// Views past the last ring.
-    pub view_horizon: HorizonPolicy,
-    /// Lights past the last ring.
-    pub light_horizon: HorizonPolicy,
+    /// Angular modes, spatial filter and horizon policies, as in btf-core's reference sampler.
+    pub sampling: SampleOptions,
     /// The lookup maps' tap threshold τ (`btf_core::angular_map::MapSpec::tap_threshold`): 0 is
     /// the exact interpolation; above it, taps lighter than τ drop out (fewer fetches, a measured
     /// error).
@@ -292,11 +291,7 @@ pub struct RenderOptions {
 impl Default for RenderOptions {
     fn default() -> Self {
         RenderOptions {
-            view_mode: AngularMode::Interpolated,
-            light_mode: AngularMode::Interpolated,
-            spatial: Spatial::Bilinear,
-            view_horizon: HorizonPolicy::Clamp,
-            light_horizon: HorizonPolicy::Fade,
+            sampling: SampleOptions::default(),
             tap_threshold: 0.0,
             simple_view_vector: false,
             tone_map: ToneMap::None,

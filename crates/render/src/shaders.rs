@@ -1,4 +1,4 @@
-//! WGSL sources (compiled in from `shaders/` at the workspace root), the `#include "file.wgsl"`
+//! WGSL sources (compiled in from the crate's `shaders/`), the `#include "file.wgsl"`
 //! resolver, and validation with naga. Tests validate with exactly this resolver, so what is
 //! validated is what runs.
 
@@ -6,29 +6,23 @@ use crate::error::RenderError;
 
 /// Every WGSL file, by name.
 pub const FILES: &[(&str, &str)] = &[
-    ("common.wgsl", include_str!("../../../shaders/common.wgsl")),
+    ("common.wgsl", include_str!("../shaders/common.wgsl")),
     (
         "shade_entry.wgsl",
-        include_str!("../../../shaders/shade_entry.wgsl"),
+        include_str!("../shaders/shade_entry.wgsl"),
     ),
-    (
-        "angular.wgsl",
-        include_str!("../../../shaders/angular.wgsl"),
-    ),
+    ("angular.wgsl", include_str!("../shaders/angular.wgsl")),
     (
         "btf_sample.wgsl",
-        include_str!("../../../shaders/btf_sample.wgsl"),
+        include_str!("../shaders/btf_sample.wgsl"),
     ),
-    ("btf.wgsl", include_str!("../../../shaders/btf.wgsl")),
+    ("btf.wgsl", include_str!("../shaders/btf.wgsl")),
     (
         "btf_factored.wgsl",
-        include_str!("../../../shaders/btf_factored.wgsl"),
+        include_str!("../shaders/btf_factored.wgsl"),
     ),
-    ("pbr.wgsl", include_str!("../../../shaders/pbr.wgsl")),
-    (
-        "fallback.wgsl",
-        include_str!("../../../shaders/fallback.wgsl"),
-    ),
+    ("pbr.wgsl", include_str!("../shaders/pbr.wgsl")),
+    ("fallback.wgsl", include_str!("../shaders/fallback.wgsl")),
 ];
 
 /// The shader programs (one WGSL entry file each, with `vs_main` and `fs_main`).

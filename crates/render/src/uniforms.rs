@@ -2,7 +2,8 @@
 //! cropped to one pixel, for the inspector), the lights, an object's transforms.
 
 use crate::gpu_data::{self, Frame, Lights, MAX_LIGHTS, Object, codes};
-use crate::scene::{LightKind, Scene};
+use crate::scene::Scene;
+use btf_core::light::Emitter;
 use glam::{Mat3, Mat4, Vec3};
 
 /// One pixel of a `width x height` image: a crop makes a 1 x 1 target show exactly what that
@@ -61,32 +62,31 @@ pub fn lights(scene: &Scene) -> Lights {
     };
     for (slot, l) in out.items.iter_mut().zip(&scene.lights) {
         let radiance = (l.color * l.intensity).extend(1.0).to_array();
-        *slot = match l.kind {
-            LightKind::Directional { direction } => gpu_data::Light {
+        *slot = match l.kind.emitter() {
+            Emitter::Directional { direction } => gpu_data::Light {
                 position_or_direction: direction.extend(0.0).to_array(),
                 radiance,
                 kind: codes::LIGHT_DIRECTIONAL,
                 ..Default::default()
             },
-            LightKind::Point { position } => gpu_data::Light {
+            Emitter::Point { position } => gpu_data::Light {
                 position_or_direction: position.extend(1.0).to_array(),
                 radiance,
                 kind: codes::LIGHT_POINT,
                 ..Default::default()
             },
-            LightKind::Spot {
+            Emitter::Spot {
                 position,
                 direction,
-                inner_deg,
-                outer_deg,
+                cos_inner,
+                cos_outer,
             } => gpu_data::Light {
                 position_or_direction: position.extend(1.0).to_array(),
                 spot_direction: direction.extend(0.0).to_array(),
                 radiance,
                 kind: codes::LIGHT_SPOT,
-                cos_inner: inner_deg.to_radians().cos(),
-                // A cone with no soft edge still gets a sliver of one (smoothstep needs a range).
-                cos_outer: outer_deg.max(inner_deg + 0.01).to_radians().cos(),
+                cos_inner,
+                cos_outer,
                 _pad: 0,
             },
         };
@@ -112,7 +112,7 @@ pub fn object(transform: Mat4) -> Object {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::{Camera, Light, RenderOptions};
+    use crate::scene::{Camera, Light, LightKind, RenderOptions};
     use glam::Vec4;
 
     fn scene() -> Scene {

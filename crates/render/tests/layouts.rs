@@ -251,8 +251,11 @@ fn shader_codes_match_the_rust_constants() {
         (Program::Pbr, vec![shared]),
         (Program::Fallback, vec![shared]),
     ];
+    // Constants of pure math, with no Rust twin.
+    const MATH: [&str; 2] = ["PI", "TAU"];
     for (program, tables) in checks {
         let m = module(program);
+        let mut checked: Vec<&str> = MATH.to_vec();
         for (name, value) in tables.into_iter().flatten() {
             assert_eq!(
                 const_value(&m, name),
@@ -260,6 +263,21 @@ fn shader_codes_match_the_rust_constants() {
                 "{name} in {}",
                 program.file()
             );
+            checked.push(name);
+        }
+        // Every scalar `const` the program declares is one of them: a new code cannot be
+        // added to a shader without its Rust twin.
+        for (_, c) in m.constants.iter() {
+            let Some(name) = c.name.as_deref() else {
+                continue;
+            };
+            if const_value(&m, name).is_some() {
+                assert!(
+                    checked.contains(&name),
+                    "const {name} in {} has no Rust twin in this test",
+                    program.file()
+                );
+            }
         }
     }
     // The angular map's slot table fits the uniform the shader declares.

@@ -60,7 +60,10 @@ fn built_in_shapes_are_valid_with_consistent_frames() {
 
 #[test]
 fn spot_obj_gets_normals_and_tangents() {
-    let mesh = Mesh::load(asset("spot/spot_triangulated.obj")).unwrap();
+    // Spot ships inside this crate (the object demo scene compiles it in).
+    let mesh =
+        Mesh::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/spot/spot_triangulated.obj"))
+            .unwrap();
     assert_eq!(mesh.indices.len() / 3, 5856);
     assert!(mesh.vertices.len() >= 2930);
     // The file has no normals: generated ones point outwards (away from the centre) mostly.

@@ -2,7 +2,7 @@
 //! threshold, against the GGX shader, same adapter and run: a sphere covering a 1280x720 frame
 //! under one directional light, the synthetic fabric at 128 x 128.
 
-use super::study::{Mode, RANK_MODE, Spatial};
+use super::study::{Mode, RANK_MODE};
 use btf_core::angular_map::MapSpec;
 use btf_core::synth::{MaterialKind, SynthSource};
 use btf_core::{Encoding, LayoutSpec};
@@ -69,13 +69,7 @@ pub fn measure(
         let material = BtfMaterial::new("fabric", Arc::new(source), 2.0);
         for mode in Mode::all() {
             let options = RenderOptions {
-                view_mode: mode.view,
-                light_mode: mode.light,
-                spatial: match mode.spatial {
-                    Spatial::Nearest => render::Spatial::Nearest,
-                    Spatial::Bilinear => render::Spatial::Bilinear,
-                    Spatial::Mip => render::Spatial::Trilinear,
-                },
+                sampling: mode.options(),
                 ..Default::default()
             };
             let scene = sphere_scene(Material::Btf(material.clone()), options);
@@ -87,8 +81,7 @@ pub fn measure(
         }
         for spec in maps {
             let options = RenderOptions {
-                view_mode: RANK_MODE.view,
-                light_mode: RANK_MODE.light,
+                sampling: RANK_MODE.options(),
                 tap_threshold: spec.tap_threshold,
                 ..Default::default()
             };

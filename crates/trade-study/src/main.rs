@@ -1,6 +1,11 @@
-//! `tradeoff`: the speed/accuracy study. Writes `README.md` (tables, machine, adapter, command,
-//! the recommended default), `tradeoff.csv` (every row) and `pareto.png` / `pareto.svg` to the
-//! output directory, replacing a previous study there.
+//! `trade-study`: the speed/accuracy study of every sampling option against the generator's
+//! ground truth. Writes `README.md` (tables, machine, adapter, command, the recommended default),
+//! `tradeoff.csv` (every row), `lookup_maps.csv` and `pareto.png` / `pareto.svg` to the output
+//! directory, replacing a previous study there. A crate of its own so that atlas-cli, the packing
+//! tool, does not pull in the GPU stack, plotting and FLIP.
+//!
+//! Exit codes: 0 success, 1 failure (including a non-finite sample in the stability check),
+//! 2 bad usage.
 
 mod gpu;
 mod maps;
@@ -8,15 +13,17 @@ mod plot;
 mod report;
 mod study;
 
-use crate::progress::Context;
 use btf_core::atomic::AtomicDir;
 use btf_core::synth::Generator;
+use clap::Parser;
+use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-/// `tradeoff` arguments.
-#[derive(clap::Args, Debug)]
-pub struct Args {
+/// Measures the speed/accuracy trade of every sampling option against the ground truth.
+#[derive(Parser, Debug)]
+#[command(name = "trade-study", version, about, long_about = None)]
+struct Args {
     /// The CI-sized study: one material, two layouts, 32 x 32, four test pairs, no GPU columns
     /// (under two minutes).
     #[arg(long)]
@@ -27,6 +34,28 @@ pub struct Args {
     /// Replace an existing directory that is not a previous study.
     #[arg(long)]
     force: bool,
+    /// No progress bar or summary line (errors are still printed).
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+fn main() -> ExitCode {
+    match run(Args::parse()) {
+        Ok(code) => code,
+        Err(e) => {
+            let refused = e.chain().any(|c| {
+                c.downcast_ref::<btf_core::BtfError>()
+                    .is_some_and(btf_core::BtfError::refuses_to_replace)
+            });
+            let hint = if refused {
+                " (pass --force to replace it)"
+            } else {
+                ""
+            };
+            eprintln!("error: {e:#}{hint}");
+            ExitCode::FAILURE
+        }
+    }
 }
 
 fn machine() -> String {
@@ -47,8 +76,7 @@ fn machine() -> String {
     )
 }
 
-/// Runs the study.
-pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
+fn run(a: Args) -> anyhow::Result<ExitCode> {
     let previous = a.output.join("tradeoff.csv").is_file();
     let out = AtomicDir::create(&a.output, a.force || previous)?;
     let plan = if a.quick {
@@ -66,7 +94,14 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
         } else {
             0
         };
-    let bar = ctx.bar(steps as u64, "tradeoff");
+    let bar = if a.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(steps as u64).with_style(
+            ProgressStyle::with_template("[{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}")?
+                .progress_chars("=> "),
+        )
+    };
     let mut rows = Vec::new();
     let mut rank_rows = Vec::new();
     let mut mapped = Vec::new();
@@ -148,7 +183,7 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
         }
     }
     let command = format!(
-        "cargo run --release -p atlas-cli -- tradeoff{} -o {}",
+        "cargo run --release -p trade-study --{} -o {}",
         if a.quick { " --quick" } else { "" },
         a.output.display()
     );
@@ -177,12 +212,14 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
     )?;
     let dir = out.commit()?;
     let (mode, why) = report::recommendation(&rows);
-    ctx.info(format!(
-        "wrote {} ({} rows); recommended `{}`: {why}",
-        dir.display(),
-        rows.len(),
-        mode.label()
-    ));
+    if !a.quiet {
+        eprintln!(
+            "wrote {} ({} rows); recommended `{}`: {why}",
+            dir.display(),
+            rows.len(),
+            mode.label()
+        );
+    }
     let bad: usize = stability.iter().map(|s| s.non_finite).sum();
     if bad > 0 {
         anyhow::bail!(

@@ -2,7 +2,8 @@
 //! adapter, the command, the recommended default and the stability table.
 
 use super::plot::pareto_front;
-use super::study::{Mode, RANK_MODE, RankRow, Row, Spatial, Stability};
+use super::study::{Mode, RANK_MODE, RankRow, Row, Stability, spatial_label};
+use btf_core::SpatialFilter;
 use btf_core::sampler::AngularMode;
 use std::fmt::Write as _;
 
@@ -33,11 +34,7 @@ pub fn csv(rows: &[Row], rank_rows: &[RankRow]) -> String {
         }
     };
     for (r, rank) in rows.iter().map(|r| (r, ",,".to_string())).chain(factored) {
-        let spatial = match r.mode.spatial {
-            Spatial::Nearest => "nearest",
-            Spatial::Bilinear => "bilinear",
-            Spatial::Mip => "mip",
-        };
+        let spatial = spatial_label(r.mode.spatial);
         let _ = writeln!(
             s,
             "{},{},{},{},{},{},{rank},{:.3},{:.3},{:.5},{:.4},{:.4},{:.5},{:.1},{},{},{},{}",
@@ -105,7 +102,7 @@ pub fn recommendation(rows: &[Row]) -> (Mode, String) {
     let cheapest = Mode {
         view: AngularMode::Nearest,
         light: AngularMode::Nearest,
-        spatial: Spatial::Nearest,
+        spatial: SpatialFilter::Nearest,
     };
     let text = format!(
         "At {size} x {size}, averaged over the materials and layouts, `{}` gives a mean ΔE2000 of {:.2} (PSNR {:.1} dB) against {:.2} ({:.1} dB) for `{}`, at {:.1}x its CPU cost ({:.0} against {:.0} ns per sample); it is the cheapest mode within 2 % of the lowest error measured ({best_err:.2}).",

@@ -11,9 +11,9 @@ use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::direction::Dir;
 use btf_core::layout::{Layout, LayoutSpec, UniformGrid};
 use btf_core::metrics::{ImageRef, delta_e2000_stats, psnr_db, ssim};
-use btf_core::mip::{build_mips_for_views, fetch_trilinear};
+use btf_core::mip::build_mips_for_views;
 use btf_core::sampler::{
-    AngularMode, HorizonPolicy, SampleWeights, SpatialFilter, blend, fetch, sample_weights,
+    AngularMode, HorizonPolicy, SampleWeights, SpatialFilter, blend, fetch_at_lod, sample_weights,
 };
 use btf_core::synth::{Generator, MaterialKind};
 use btf_core::tonemap::ToneMap;
@@ -26,17 +26,6 @@ use std::time::Instant;
 /// Minification of the evaluation grid against the captured images.
 pub const MINIFICATION: f32 = 1.5;
 
-/// Spatial filters studied.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Spatial {
-    /// Nearest texel.
-    Nearest,
-    /// Bilinear on the base level.
-    Bilinear,
-    /// Trilinear mip-mapping at the evaluation's level of detail.
-    Mip,
-}
-
 /// One sampling mode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Mode {
@@ -44,8 +33,8 @@ pub struct Mode {
     pub view: AngularMode,
     /// Light axis.
     pub light: AngularMode,
-    /// Inside an image.
-    pub spatial: Spatial,
+    /// Inside an image (trilinear at the evaluation's level of detail).
+    pub spatial: SpatialFilter,
 }
 
 impl Mode {
@@ -53,7 +42,11 @@ impl Mode {
     pub fn all() -> Vec<Mode> {
         let axes = [AngularMode::Nearest, AngularMode::Interpolated];
         let mut v = Vec::new();
-        for spatial in [Spatial::Nearest, Spatial::Bilinear, Spatial::Mip] {
+        for spatial in [
+            SpatialFilter::Nearest,
+            SpatialFilter::Bilinear,
+            SpatialFilter::Trilinear,
+        ] {
             for view in axes {
                 for light in axes {
                     v.push(Mode {
@@ -70,12 +63,31 @@ impl Mode {
     /// A short label: `view/light/spatial`, each `n` or `i` and `nearest|bilinear|mip`.
     pub fn label(&self) -> String {
         let a = |m: AngularMode| if m == AngularMode::Nearest { "n" } else { "i" };
-        let s = match self.spatial {
-            Spatial::Nearest => "nearest",
-            Spatial::Bilinear => "bilinear",
-            Spatial::Mip => "mip",
-        };
-        format!("{}{}/{s}", a(self.view), a(self.light))
+        format!(
+            "{}{}/{}",
+            a(self.view),
+            a(self.light),
+            spatial_label(self.spatial)
+        )
+    }
+
+    /// btf-core's options for this mode, with the default horizon policies.
+    pub fn options(&self) -> SampleOptions {
+        SampleOptions {
+            view: self.view,
+            light: self.light,
+            spatial: self.spatial,
+            ..SampleOptions::default()
+        }
+    }
+}
+
+/// The study's name of a spatial filter (`mip` for trilinear, as in its tables since the start).
+pub fn spatial_label(spatial: SpatialFilter) -> &'static str {
+    match spatial {
+        SpatialFilter::Nearest => "nearest",
+        SpatialFilter::Bilinear => "bilinear",
+        SpatialFilter::Trilinear => "mip",
     }
 }
 
@@ -339,29 +351,18 @@ pub fn evaluate(
     };
     let mut btf = Btf::new(info).expect("valid study configuration");
     let modes = Mode::all();
-    let options = |m: &Mode| SampleOptions {
-        view: m.view,
-        light: m.light,
-        spatial: if m.spatial == Spatial::Nearest {
-            SpatialFilter::Nearest
-        } else {
-            SpatialFilter::Bilinear
-        },
-        view_horizon: HorizonPolicy::Clamp,
-        light_horizon: HorizonPolicy::Fade,
-    };
     let maps: Vec<LookupMaps> = map_specs
         .iter()
         .map(|s| LookupMaps::bake(btf.light_layout(), btf.view_layout(), *s))
         .collect();
-    let mapped_options = options(&RANK_MODE);
+    let mapped_options = RANK_MODE.options();
     // Which images any mode or map needs: light -> views.
     let mut needed: BTreeMap<u32, BTreeSet<u32>> = BTreeMap::new();
     for p in pairs {
         let (l, v) = (p.light.to_dir(), p.view.to_dir());
         let exact = modes
             .iter()
-            .map(|m| sample_weights(&btf, l, v, &options(m)));
+            .map(|m| sample_weights(&btf, l, v, &m.options()));
         let mapped = maps.iter().map(|m| m.weights(l, v, &mapped_options));
         for w in exact.chain(mapped) {
             for (l, _) in w.light.iter() {
@@ -418,6 +419,13 @@ pub fn evaluate(
     for (l, s, _) in slices {
         btf.insert_slice(l, s).expect("shape matches");
     }
+    // Each resident light's mip chain from its base, for `fetch_at_lod`.
+    let levels: Vec<Option<Vec<&LightSlice>>> = (0..btf.light_layout().len() as u32)
+        .map(|l| {
+            let base = btf.slice(l)?;
+            Some(std::iter::once(base).chain(mips[&l].iter()).collect())
+        })
+        .collect();
     let (e, points) = eval_points(size);
     let lod = MINIFICATION.log2();
     let bytes_per_slice = btf.bytes_per_slice() as u64;
@@ -425,7 +433,6 @@ pub fn evaluate(
     // One mode's reconstruction of every pair with the angular weights `weights` gives, timed:
     // its row, and the mean number of (light, view) images blended per sample.
     let reconstruct = |m: &Mode, weights: &dyn Fn(Dir, Dir) -> SampleWeights| -> (Row, f64) {
-        let o = options(m);
         let start = Instant::now();
         let mut taps = 0usize;
         let recon: Vec<Vec<[f32; 3]>> = pairs
@@ -437,15 +444,8 @@ pub fn evaluate(
                     .iter()
                     .map(|uv| {
                         blend(&w, |li, vi| {
-                            let slice = btf.slice(li)?;
-                            Some(match m.spatial {
-                                Spatial::Mip => {
-                                    let levels: Vec<&LightSlice> =
-                                        std::iter::once(slice).chain(mips[&li].iter()).collect();
-                                    fetch_trilinear(&levels, vi, *uv, lod)
-                                }
-                                _ => fetch(slice, vi, *uv, o.spatial),
-                            })
+                            let chain = levels[li as usize].as_ref()?;
+                            Some(fetch_at_lod(chain, vi, *uv, lod, m.spatial))
                         })
                     })
                     .collect()
@@ -487,7 +487,7 @@ pub fn evaluate(
         .collect();
     let rows = modes
         .iter()
-        .map(|m| reconstruct(m, &|l, v| sample_weights(&btf, l, v, &options(m))).0)
+        .map(|m| reconstruct(m, &|l, v| sample_weights(&btf, l, v, &m.options())).0)
         .collect();
     (rows, mapped_rows)
 }
@@ -511,7 +511,7 @@ pub struct RankRow {
 pub const RANK_MODE: Mode = Mode {
     view: AngularMode::Interpolated,
     light: AngularMode::Interpolated,
-    spatial: Spatial::Bilinear,
+    spatial: SpatialFilter::Bilinear,
 };
 
 /// Rows for factorised materials: a full UTIA 81 x 81 capture at `size`, factorised at each of
@@ -776,13 +776,6 @@ pub fn stability(samples: usize) -> Vec<Stability> {
                     let uv = Vec2::new((unit(i, 12) - 0.5) * 2e6, (unit(i, 13) - 0.5) * 2e6);
                     let mode = Mode::all()[(i % 12) as usize];
                     let o = SampleOptions {
-                        view: mode.view,
-                        light: mode.light,
-                        spatial: if mode.spatial == Spatial::Nearest {
-                            SpatialFilter::Nearest
-                        } else {
-                            SpatialFilter::Bilinear
-                        },
                         view_horizon: if i % 2 == 0 {
                             HorizonPolicy::Clamp
                         } else {
@@ -793,6 +786,7 @@ pub fn stability(samples: usize) -> Vec<Stability> {
                         } else {
                             HorizonPolicy::Fade
                         },
+                        ..mode.options()
                     };
                     let rgb = btf_core::sample(&btf, uv, lt, vt, &o).expect("all resident");
                     let scale = sample_weights(&btf, lt, vt, &o).scale;

@@ -12,8 +12,8 @@ use crate::file_dialog::{FileDialog, Pick};
 use crate::materials::{MaterialChoice, MaterialLibrary};
 use crate::panels::{self, FrameHistory, FrameSample, Inspection, LogLine};
 use crate::settings::ViewerSettings;
+use btf_core::Dir;
 use btf_core::synth::MaterialKind;
-use btf_core::{Dir, SampleOptions};
 use eframe::egui_wgpu;
 use render::demo::DemoScene;
 use render::{BtfMaterial, GpuTiming, Material, OutputMode, PixelData, RenderTarget, Renderer};
@@ -369,21 +369,17 @@ impl ViewerApp {
         ) else {
             return;
         };
-        let o = self.settings.options;
-        let options = SampleOptions {
-            view: o.view_mode,
-            light: o.light_mode,
-            spatial: btf_core::SpatialFilter::Bilinear,
-            view_horizon: o.view_horizon,
-            light_horizon: o.light_horizon,
-        };
         let (ld, vd) = (
             Dir::new(pixel.light_in_tangent),
             Dir::new(pixel.view_in_tangent),
         );
-        let weights = btf_core::sampler::with_stand_in(
-            maps.weights(ld, vd, &options),
+        // Exactly the GPU's weights: its maps, its options, its resident slices.
+        let weights = btf_core::sampler::available_weights(
+            &maps,
             btf.light_layout(),
+            ld,
+            vd,
+            &self.settings.options.sampling,
             |l| report.resident_lights.binary_search(&l).is_ok(),
         );
         let mut light_weights: Vec<(u32, f32)> = weights.light.iter().collect();

@@ -2,11 +2,10 @@
 
 use crate::materials::MaterialChoice;
 use crate::settings::{LightSettings, ViewerSettings};
-use btf_core::sampler::AngularMode;
+use btf_core::sampler::{AngularMode, SpatialFilter};
 use btf_core::synth::MaterialKind;
 use btf_core::tonemap::ToneMap;
 use clap::{Parser, ValueEnum};
-use render::Spatial;
 use render::demo::DemoScene;
 use std::path::PathBuf;
 
@@ -21,17 +20,6 @@ pub enum SceneName {
     Object,
     /// The BTF on `--mesh`.
     Custom,
-}
-
-/// Spatial filters on the command line.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum SpatialName {
-    /// Nearest texel.
-    Nearest,
-    /// Bilinear.
-    Bilinear,
-    /// Trilinear mip-mapping.
-    Trilinear,
 }
 
 /// The BTF Visualizer. With no arguments it opens a window on the synthetic fabric.
@@ -60,9 +48,9 @@ pub struct Args {
     /// Light axis (overrides --mode).
     #[arg(long)]
     pub light_interp: Option<AngularMode>,
-    /// Spatial filter.
-    #[arg(long, value_enum)]
-    pub spatial: Option<SpatialName>,
+    /// Spatial filter: nearest, bilinear or trilinear.
+    #[arg(long)]
+    pub spatial: Option<SpatialFilter>,
     /// The lookup maps' tap threshold τ in [0, 0.24]: 0 is exact; above it, taps lighter than τ
     /// drop out (fewer texture fetches, a measured error: docs/tradeoff).
     #[arg(long, value_parser = parse_tap_threshold)]
@@ -184,19 +172,14 @@ impl Args {
                 .collect();
         }
         let o = &mut s.options;
+        let sampling = &mut o.sampling;
         if let Some(m) = self.mode {
-            o.view_mode = m;
-            o.light_mode = m;
+            sampling.view = m;
+            sampling.light = m;
         }
-        o.view_mode = self.view_interp.unwrap_or(o.view_mode);
-        o.light_mode = self.light_interp.unwrap_or(o.light_mode);
-        if let Some(sp) = self.spatial {
-            o.spatial = match sp {
-                SpatialName::Nearest => Spatial::Nearest,
-                SpatialName::Bilinear => Spatial::Bilinear,
-                SpatialName::Trilinear => Spatial::Trilinear,
-            };
-        }
+        sampling.view = self.view_interp.unwrap_or(sampling.view);
+        sampling.light = self.light_interp.unwrap_or(sampling.light);
+        sampling.spatial = self.spatial.unwrap_or(sampling.spatial);
         o.tap_threshold = self.tap_threshold.unwrap_or(o.tap_threshold);
         o.simple_view_vector = self.simple_view_vector;
         o.tone_map = self.tone_map.unwrap_or(o.tone_map);

@@ -1,6 +1,6 @@
 //! `viewer ... --screenshot out.png`: render one frame without a window and exit. Problems (a
 //! mesh or material that failed and was replaced by its fallback) are printed and make the exit
-//! code 1; the image is still written (atomically: a temporary file renamed into place).
+//! code 1; the image is still written (atomically, with btf-core's `atomic::write_file`).
 
 use crate::materials::MaterialLibrary;
 use crate::settings::ViewerSettings;
@@ -20,10 +20,16 @@ pub fn screenshot(
         .render_to_image(&scene, size.0, size.1)
         .context("render failed")?;
     problems.extend(renderer.take_log().into_iter().map(|e| e.message));
-    let temp = out.with_extension("partial.png");
-    image
-        .save(&temp)
-        .with_context(|| format!("cannot write {}", temp.display()))?;
-    std::fs::rename(&temp, out).with_context(|| format!("cannot write {}", out.display()))?;
+    write_png(out, &image)?;
     Ok(problems)
+}
+
+/// Writes `image` to `path` as PNG, atomically (no half-written file on failure).
+pub fn write_png(path: &Path, image: &image::RgbaImage) -> anyhow::Result<()> {
+    btf_core::atomic::write_file(path, |file| {
+        image
+            .write_to(file, image::ImageFormat::Png)
+            .map_err(std::io::Error::other)
+    })
+    .context("cannot write the screenshot")
 }

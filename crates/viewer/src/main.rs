@@ -147,11 +147,11 @@ impl eframe::App for TimedApp {
                         let [w, h] = image.size;
                         let bytes: Vec<u8> =
                             image.pixels.iter().flat_map(|c| c.to_array()).collect();
-                        match image::RgbaImage::from_raw(w as u32, h as u32, bytes)
-                            .map(|i| i.save(&path))
-                        {
-                            Some(Ok(())) => {}
-                            _ => eprintln!("error: cannot save {}", path.display()),
+                        let written = image::RgbaImage::from_raw(w as u32, h as u32, bytes)
+                            .ok_or_else(|| anyhow::anyhow!("the window's pixels do not fit"))
+                            .and_then(|i| viewer::headless::write_png(&path, &i));
+                        if let Err(e) = written {
+                            eprintln!("error: {e:#}");
                         }
                         done.store(true, std::sync::atomic::Ordering::SeqCst);
                     });

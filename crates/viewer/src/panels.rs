@@ -2,11 +2,10 @@
 //! residency of the material's light slices, the inspector of one pixel's lookup, and the log.
 
 use crate::settings::{LightSettings, LightType, ViewerSettings};
-use btf_core::sampler::{AngularMode, HorizonPolicy};
+use btf_core::sampler::{AngularMode, HorizonPolicy, SpatialFilter};
 use btf_core::tonemap::ToneMap;
 use btf_core::{Layout, Spherical};
 use egui::{Color32, Vec2};
-use render::Spatial;
 use render::btf_gpu::ResidencyReport;
 use std::collections::VecDeque;
 
@@ -180,21 +179,21 @@ pub fn controls(ui: &mut egui::Ui, s: &mut ViewerSettings) -> bool {
     }
     ui.separator();
     ui.label("Sampling");
-    let o = &mut s.options;
+    let sampling = &mut s.options.sampling;
     let axis = [
         (AngularMode::Nearest, "nearest"),
         (AngularMode::Interpolated, "interpolated"),
     ];
-    changed |= combo(ui, "view axis", &mut o.view_mode, &axis);
-    changed |= combo(ui, "light axis", &mut o.light_mode, &axis);
+    changed |= combo(ui, "view axis", &mut sampling.view, &axis);
+    changed |= combo(ui, "light axis", &mut sampling.light, &axis);
     changed |= combo(
         ui,
         "spatial",
-        &mut o.spatial,
+        &mut sampling.spatial,
         &[
-            (Spatial::Nearest, "nearest"),
-            (Spatial::Bilinear, "bilinear"),
-            (Spatial::Trilinear, "trilinear (mip)"),
+            (SpatialFilter::Nearest, "nearest"),
+            (SpatialFilter::Bilinear, "bilinear"),
+            (SpatialFilter::Trilinear, "trilinear (mip)"),
         ],
     );
     let horizon = [
@@ -204,15 +203,16 @@ pub fn controls(ui: &mut egui::Ui, s: &mut ViewerSettings) -> bool {
     changed |= combo(
         ui,
         "lights past the last ring",
-        &mut o.light_horizon,
+        &mut sampling.light_horizon,
         &horizon,
     );
     changed |= combo(
         ui,
         "views past the last ring",
-        &mut o.view_horizon,
+        &mut sampling.view_horizon,
         &horizon,
     );
+    let o = &mut s.options;
     changed |= ui
         .add(
             egui::Slider::new(

@@ -2,11 +2,12 @@
 //! option changes reach the renderer; the panels exist (egui_kittest); the inspector's weights sum
 //! to 1; bad files end in a log entry and a fallback, not a crash.
 
+use btf_core::SpatialFilter;
 use btf_core::synth::MaterialKind;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
+use render::Material;
 use render::demo::DemoScene;
-use render::{Material, Spatial};
 use viewer::materials::{MaterialChoice, MaterialLibrary};
 use viewer::{ViewerApp, ViewerSettings};
 
@@ -63,7 +64,7 @@ fn changes_reach_the_renderer() {
     assert!(matches!(&scene.objects[0].material, Material::Btf(m) if m.name == "fabric"));
     s.scene = DemoScene::Object;
     s.material = MaterialChoice::Builtin(MaterialKind::Leather);
-    s.options.spatial = Spatial::Trilinear;
+    s.options.sampling.spatial = SpatialFilter::Trilinear;
     s.options.exposure = 2.5;
     s.lights.push(viewer::settings::LightSettings {
         polar_deg: 70.0,
@@ -72,7 +73,7 @@ fn changes_reach_the_renderer() {
     let (scene, _) = s.scene(&mut lib);
     assert_eq!(scene.objects.len(), 2);
     assert!(matches!(&scene.objects[0].material, Material::Btf(m) if m.name == "leather"));
-    assert_eq!(scene.options.spatial, Spatial::Trilinear);
+    assert_eq!(scene.options.sampling.spatial, SpatialFilter::Trilinear);
     assert_eq!(scene.options.exposure, 2.5);
     assert_eq!(scene.lights.len(), 2);
     s.scene = DemoScene::Pbr;

@@ -6,7 +6,6 @@ pub mod layout;
 pub mod pack;
 pub mod query;
 pub mod synth;
-pub mod tradeoff;
 pub mod unpack;
 
 use btf_core::{AngularWeights, Layout};

@@ -13,13 +13,12 @@
 //! `encoding` is that of the material it was made from.
 
 use super::{FACTORISED_KIND, FactorSpace, FactorisedBtf};
-use crate::atomic::AtomicDir;
 use crate::error::{BtfError, Problem};
 use crate::material::MaterialInfo;
-use crate::package::{MANIFEST_FILE, sha256_hex};
+use crate::package::{MANIFEST_FILE, verify_checksum};
 use half::f16;
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The format version of factorised packages.
 pub const FACTORISED_FORMAT_VERSION: u32 = 2;
@@ -57,15 +56,22 @@ pub struct FactorisedManifest {
     pub angular: DataFile,
 }
 
+#[cfg(feature = "checksums")]
 fn to_bytes(values: &[f16]) -> Vec<u8> {
     values.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
 
 impl FactorisedBtf {
     /// Writes the material as a factorised package at `out` (atomically; an existing `out` is
-    /// replaced only with `force`).
-    pub fn write(&self, out: impl AsRef<Path>, force: bool) -> Result<PathBuf, BtfError> {
-        let dir = AtomicDir::create(out, force)?;
+    /// replaced only with `force`). Needs the `checksums` feature.
+    #[cfg(feature = "checksums")]
+    pub fn write(
+        &self,
+        out: impl AsRef<Path>,
+        force: bool,
+    ) -> Result<std::path::PathBuf, BtfError> {
+        use crate::package::sha256_hex;
+        let dir = crate::atomic::AtomicDir::create(out, force)?;
         let write = |name: &str, values: &[f16]| {
             let bytes = to_bytes(values);
             let path = dir.path().join(name);
@@ -170,16 +176,7 @@ fn read_values(
         ));
     }
     let bytes = std::fs::read(&path).map_err(|e| BtfError::io(&path, e))?;
-    let actual = sha256_hex(&bytes);
-    if actual != entry.sha256 {
-        return Err(BtfError::bad(
-            &path,
-            Problem::Checksum {
-                expected: entry.sha256.clone(),
-                actual,
-            },
-        ));
-    }
+    verify_checksum(&path, &bytes, &entry.sha256)?;
     let values: Vec<f16> = bytes
         .chunks_exact(2)
         .map(|b| f16::from_le_bytes([b[0], b[1]]))
@@ -195,6 +192,7 @@ mod tests {
     use super::*;
     use crate::layout::LayoutSpec;
     use crate::material::Encoding;
+    use crate::package::sha256_hex;
 
     fn tiny() -> FactorisedBtf {
         let info = MaterialInfo {

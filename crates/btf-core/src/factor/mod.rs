@@ -14,21 +14,27 @@
 //! space the blend and the spatial filter act on display-encoded values, and the result is
 //! decoded to linear after them. Both factors are stored as half floats.
 
+#[cfg(feature = "compress")]
+mod compress;
 pub mod file;
+#[cfg(feature = "compress")]
 pub mod svd;
+
+#[cfg(feature = "compress")]
+pub use compress::{CompressOptions, compress, psnr_against};
 
 use crate::atlas::{bilinear_texels, nearest_texel};
 use crate::direction::Dir;
 use crate::error::{BtfError, Problem};
 use crate::layout::Layout;
-use crate::material::{Encoding, LightSlice, MaterialInfo, SliceSource};
+use crate::material::{Encoding, LightSlice, MaterialInfo};
 use crate::sampler::{SampleOptions, SampleWeights, SpatialFilter, layout_weights};
 use crate::tonemap::{srgb_decode, srgb_encode};
 use glam::Vec2;
 use half::f16;
-use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 use std::fmt;
+#[cfg(feature = "compress")]
 pub use svd::SvdOptions;
 
 /// The `kind` a factorised package's `material.json` declares.
@@ -134,19 +140,25 @@ impl FactorisedBtf {
         info.check_dimensions()
             .map_err(|p| BtfError::bad(name(), p))?;
         if !(1..=MAX_RANK).contains(&rank) {
-            return Err(BtfError::Mismatch(format!(
-                "rank {rank} is outside 1..={MAX_RANK}"
-            )));
+            return Err(BtfError::RankOutOfRange {
+                rank,
+                max: MAX_RANK,
+            });
         }
         let pixels = info.image_width as usize * info.image_height as usize;
         let pairs = light_layout.len() * view_layout.len();
         let (want_spatial, want_angular) = (rank as usize * pixels * 3, pairs * rank as usize);
         if spatial.len() != want_spatial || angular.len() != want_angular {
-            return Err(BtfError::Mismatch(format!(
-                "rank {rank} needs {want_spatial} spatial and {want_angular} angular values, got {} and {}",
-                spatial.len(),
-                angular.len()
-            )));
+            return Err(BtfError::ShapeMismatch {
+                expected: format!(
+                    "rank {rank}'s {want_spatial} spatial and {want_angular} angular values"
+                ),
+                found: format!(
+                    "{} spatial and {} angular values",
+                    spatial.len(),
+                    angular.len()
+                ),
+            });
         }
         Ok(FactorisedBtf {
             info,
@@ -189,6 +201,9 @@ impl FactorisedBtf {
     }
 
     /// The `rank` coefficients of one (light, view) pair.
+    ///
+    /// # Panics
+    /// When `light` or `view` is outside its layout.
     pub fn coefficients(&self, light: u32, view: u32) -> &[f16] {
         let pair = light as usize * self.view_layout.len() + view as usize;
         let k = self.rank as usize;
@@ -236,6 +251,9 @@ impl FactorisedBtf {
     }
 
     /// The decoded image (light, view), in linear RGB, as a one-view slice of `LinearF32`.
+    ///
+    /// # Panics
+    /// When `light` is outside the light layout.
     pub fn reconstruct_slice(&self, light: u32) -> LightSlice {
         let (w, h) = (self.info.image_width, self.info.image_height);
         let views = self.view_layout.len() as u32;
@@ -293,7 +311,8 @@ impl FactorisedBtf {
                 let (c, r) = nearest_texel(uv, w, h);
                 self.combine_texel(coefficients, c, r)
             }
-            SpatialFilter::Bilinear => {
+            // The spatial maps have no mip chain: trilinear is bilinear on them.
+            SpatialFilter::Bilinear | SpatialFilter::Trilinear => {
                 let mut acc = [0.0f32; 3];
                 for (c, r, weight) in bilinear_texels(uv, w, h) {
                     let t = self.combine_texel(coefficients, c, r);
@@ -306,164 +325,6 @@ impl FactorisedBtf {
         };
         encoded.map(|x| self.space.decode(x) * weights.scale)
     }
-}
-
-/// What [`compress`] does.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct CompressOptions {
-    /// Terms kept.
-    pub rank: u32,
-    /// The space to approximate; `None` picks [`FactorSpace::for_encoding`].
-    pub space: Option<FactorSpace>,
-    /// Randomised SVD parameters other than the rank.
-    pub oversample: u32,
-    /// Power iterations (each costs two more passes over the slices).
-    pub power_iterations: u32,
-}
-
-impl Default for CompressOptions {
-    fn default() -> Self {
-        CompressOptions {
-            rank: 16,
-            space: None,
-            oversample: 8,
-            power_iterations: 1,
-        }
-    }
-}
-
-impl CompressOptions {
-    /// Light slices read in total: one pass over every light per SVD product, and one more
-    /// for [`psnr_against`].
-    pub fn svd_passes(&self) -> usize {
-        svd::passes(&self.svd(0))
-    }
-
-    fn svd(&self, seed: u64) -> SvdOptions {
-        SvdOptions {
-            rank: self.rank as usize,
-            oversample: self.oversample as usize,
-            power_iterations: self.power_iterations as usize,
-            seed,
-        }
-    }
-}
-
-/// The light slices of a source as the column blocks of the BTF matrix, in the factor space.
-struct SliceColumns<'a> {
-    source: &'a (dyn SliceSource + Sync),
-    space: FactorSpace,
-    rows: usize,
-    blocks: Vec<usize>,
-}
-
-impl svd::ColumnBlocks for SliceColumns<'_> {
-    type Error = BtfError;
-    fn rows(&self) -> usize {
-        self.rows
-    }
-    fn block_columns(&self) -> &[usize] {
-        &self.blocks
-    }
-    fn load(&self, index: usize) -> Result<DMatrix<f32>, BtfError> {
-        let slice = self.source.load_slice(index as u32)?;
-        let data = slice.data();
-        // The slice is `[view][row][column][rgb]`: column-major with one column per view.
-        Ok(DMatrix::from_fn(self.rows, self.blocks[index], |i, v| {
-            self.space.encode(data.linear(v * self.rows + i))
-        }))
-    }
-}
-
-/// Factorises every light slice of `source` to `options.rank` terms. `on_slice` is called after
-/// each slice is processed (`options.svd_passes()` x lights calls in all).
-pub fn compress(
-    source: &(dyn SliceSource + Sync),
-    options: &CompressOptions,
-    on_slice: &(dyn Fn() + Sync),
-) -> Result<FactorisedBtf, BtfError> {
-    let info = source.info().clone();
-    if !(1..=MAX_RANK).contains(&options.rank) {
-        return Err(BtfError::Mismatch(format!(
-            "rank {} is outside 1..={MAX_RANK}",
-            options.rank
-        )));
-    }
-    let name = || std::path::PathBuf::from(&info.name);
-    let light_layout =
-        Layout::new(info.light_layout.clone()).map_err(|e| BtfError::bad(name(), e.into()))?;
-    let view_layout =
-        Layout::new(info.view_layout.clone()).map_err(|e| BtfError::bad(name(), e.into()))?;
-    let space = options
-        .space
-        .unwrap_or(FactorSpace::for_encoding(info.encoding));
-    let pixels = info.image_width as usize * info.image_height as usize;
-    let columns = SliceColumns {
-        source,
-        space,
-        rows: pixels * 3,
-        blocks: vec![view_layout.len(); light_layout.len()],
-    };
-    let svd = svd::randomized_svd(&columns, &options.svd(0x5eed), on_slice)?;
-    // Fewer columns than the rank (a tiny material) leave fewer terms: pad with zeros.
-    let rank = options.rank as usize;
-    let found = svd.left.ncols();
-    // Scale each map to a peak of 1 and its coefficients inversely: both fit half floats well.
-    let mut spatial = vec![f16::ZERO; rank * pixels * 3];
-    let mut angular = vec![f16::ZERO; light_layout.len() * view_layout.len() * rank];
-    for k in 0..found {
-        let column = svd.left.column(k);
-        let peak = column.amax();
-        let scale = if peak > 0.0 && peak.is_finite() {
-            peak
-        } else {
-            1.0
-        };
-        for (dst, &x) in spatial[k * pixels * 3..(k + 1) * pixels * 3]
-            .iter_mut()
-            .zip(column.iter())
-        {
-            *dst = f16::from_f32(x / scale);
-        }
-        for (pair, &x) in svd.right.row(k).iter().enumerate() {
-            let value = (x * scale).clamp(-65504.0, 65504.0);
-            angular[pair * rank + k] = f16::from_f32(if value.is_finite() { value } else { 0.0 });
-        }
-    }
-    FactorisedBtf::new(info, options.rank, space, spatial, angular)
-}
-
-/// PSNR (dB) of `factorised` against every image of `source`, display-encoded (sRGB in
-/// `[0, 1]`, as [`crate::metrics::psnr_db`]), over all lights, views, pixels and channels.
-pub fn psnr_against(
-    source: &(dyn SliceSource + Sync),
-    factorised: &FactorisedBtf,
-    on_slice: &(dyn Fn() + Sync),
-) -> Result<f64, BtfError> {
-    use rayon::prelude::*;
-    let lights = factorised.light_layout.len() as u32;
-    let (sum, count) = (0..lights)
-        .into_par_iter()
-        .map(|light| {
-            let original = source.load_slice(light)?;
-            let decoded = factorised.reconstruct_slice(light);
-            let (a, b) = (original.data(), decoded.data());
-            let sum: f64 = (0..a.len())
-                .map(|i| {
-                    let d = srgb_encode(a.linear(i)) as f64 - srgb_encode(b.linear(i)) as f64;
-                    d * d
-                })
-                .sum();
-            on_slice();
-            Ok::<_, BtfError>((sum, a.len()))
-        })
-        .try_reduce(|| (0.0, 0), |x, y| Ok((x.0 + y.0, x.1 + y.1)))?;
-    let mse = sum / count.max(1) as f64;
-    Ok(if mse <= 1e-12 {
-        120.0
-    } else {
-        (10.0 * (1.0 / mse).log10()).min(120.0)
-    })
 }
 
 #[cfg(test)]
@@ -600,7 +461,7 @@ mod tests {
                 },
                 &|| {},
             );
-            assert!(matches!(r, Err(BtfError::Mismatch(_))));
+            assert!(matches!(r, Err(BtfError::RankOutOfRange { .. })));
         }
     }
 

@@ -8,10 +8,9 @@
 
 mod triangulation;
 
-pub use triangulation::{
-    CELL_CERTAIN, HullEdge, INSIDE_TOLERANCE, LOCATE_GRID_SIZE, NO_TRIANGLE, Triangle,
-    Triangulation, locate_cell,
-};
+// The Delaunay tables are this module's internals: the GPU reads the lookup maps baked from them
+// (`angular_map`), never the tables.
+use triangulation::Triangulation;
 
 use crate::atlas::AtlasGrid;
 use crate::direction::{Dir, Spherical, wrap_rad};
@@ -393,11 +392,17 @@ impl Layout {
     }
 
     /// The unit vector of direction `index`.
+    ///
+    /// # Panics
+    /// When `index >= self.len()`.
     pub fn vector(&self, index: u32) -> Vec3 {
         self.vectors[index as usize]
     }
 
     /// The lowest storage index of the directions that coincide with `index`.
+    ///
+    /// # Panics
+    /// When `index >= self.len()`.
     pub fn canonical_index(&self, index: u32) -> u32 {
         self.canonical[index as usize]
     }
@@ -408,7 +413,8 @@ impl Layout {
     }
 
     /// The triangulation used for barycentric weights.
-    pub fn triangulation(&self) -> &Triangulation {
+    #[cfg(test)]
+    pub(crate) fn triangulation(&self) -> &Triangulation {
         &self.triangulation
     }
 

@@ -165,7 +165,7 @@ fn triangulations_cover_the_measured_region() {
                 .map(|&v| layout.vector(v))
                 .sum::<Vec3>()
                 .normalize();
-            let cell = locate_cell(c) as usize;
+            let cell = super::triangulation::locate_cell(c) as usize;
             let list =
                 &t.cell_triangles[t.cell_start[cell] as usize..t.cell_start[cell + 1] as usize];
             assert!(list.contains(&(k as u32)));

@@ -36,10 +36,8 @@ pub const INSIDE_TOLERANCE: f32 = 1e-5;
 
 /// Flag in [`Triangulation::cell_seed`]: the seed is the nearest direction in the whole cell.
 pub const CELL_CERTAIN: u32 = 1 << 31;
-/// [`Triangulation::cell_cover`] of a cell no single triangle covers.
-pub const NO_TRIANGLE: u32 = u32::MAX;
-/// Margin of the per-cell shortcuts: a cosine (nearest) or a barycentric coordinate (covering
-/// triangle) must beat its rival by this much on every sampled point of the cell's boundary.
+/// Margin of the per-cell nearest shortcut: a cosine must beat its rival by this much on every
+/// sampled point of the cell's boundary.
 const CELL_MARGIN: f64 = 1e-4;
 
 /// One spherical triangle with the table that turns a direction into its barycentric weights.
@@ -77,9 +75,6 @@ pub struct Triangulation {
     /// With [`CELL_CERTAIN`] set, that direction is the nearest everywhere in the cell (by a
     /// margin) and no walk is needed.
     pub cell_seed: Vec<u32>,
-    /// Per grid cell, a triangle that covers the whole cell (by a margin), or [`NO_TRIANGLE`]:
-    /// then no candidate search is needed.
-    pub cell_cover: Vec<u32>,
     /// `neighbor_start[i]..neighbor_start[i + 1]` indexes `neighbors` for layout index `i`
     /// (Delaunay neighbours; empty for duplicates of another direction).
     pub neighbor_start: Vec<u32>,
@@ -151,14 +146,12 @@ impl Triangulation {
         let (cell_start, cell_triangles) = build_grid(&triangles, points);
         let (neighbor_start, neighbors) = build_neighbors(&triangles, layout_len);
         let cell_seed = build_seeds(points, &neighbor_start, &neighbors);
-        let cell_cover = build_covers(&triangles, &cell_start, &cell_triangles);
         Triangulation {
             triangles,
             hull_edges,
             cell_start,
             cell_triangles,
             cell_seed,
-            cell_cover,
             neighbor_start,
             neighbors,
         }
@@ -369,27 +362,6 @@ fn build_seeds(points: &[(u32, Vec3)], neighbor_start: &[u32], neighbors: &[u32]
                 rivals.iter().all(|v| own - v.dot(*q) > CELL_MARGIN)
             });
             if certain { seed | CELL_CERTAIN } else { seed }
-        })
-        .collect()
-}
-
-/// Per cell, a candidate triangle whose barycentric coordinates are all above [`CELL_MARGIN`] on
-/// the whole cell boundary (so it covers the cell), or [`NO_TRIANGLE`].
-fn build_covers(triangles: &[Triangle], cell_start: &[u32], cell_triangles: &[u32]) -> Vec<u32> {
-    let n = LOCATE_GRID_SIZE as usize;
-    (0..n * n)
-        .map(|cell| {
-            let boundary = cell_boundary(cell);
-            let list = &cell_triangles[cell_start[cell] as usize..cell_start[cell + 1] as usize];
-            list.iter()
-                .copied()
-                .find(|&t| {
-                    let dual = triangles[t as usize].dual.map(|r| r.as_dvec3());
-                    boundary
-                        .iter()
-                        .all(|q| dual.iter().all(|r| r.dot(*q) > CELL_MARGIN))
-                })
-                .unwrap_or(NO_TRIANGLE)
         })
         .collect()
 }

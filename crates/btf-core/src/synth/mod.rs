@@ -399,10 +399,10 @@ impl SliceSource for SynthSource {
 
     fn load_slice(&self, light: u32) -> Result<LightSlice, BtfError> {
         if light as usize >= self.light_layout.len() {
-            return Err(BtfError::Mismatch(format!(
-                "light index {light} is outside the layout's {} directions",
-                self.light_layout.len()
-            )));
+            return Err(BtfError::LightOutOfRange {
+                light,
+                count: self.light_layout.len(),
+            });
         }
         let light_dir = self.light_layout.directions()[light as usize].to_dir();
         let res = self.info.image_width;

@@ -1,0 +1,170 @@
+//! Factorising a material ([`compress`]): the randomised SVD of [`super::svd`] over its light
+//! slices, in a [`FactorSpace`], and the PSNR of the result against the source. Needs the
+//! `compress` feature.
+
+use super::svd::{self, SvdOptions};
+use super::{FactorSpace, FactorisedBtf, MAX_RANK};
+use crate::error::BtfError;
+use crate::layout::Layout;
+use crate::material::SliceSource;
+use crate::tonemap::srgb_encode;
+use half::f16;
+use nalgebra::DMatrix;
+
+/// What [`compress`] does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CompressOptions {
+    /// Terms kept.
+    pub rank: u32,
+    /// The space to approximate; `None` picks [`FactorSpace::for_encoding`].
+    pub space: Option<FactorSpace>,
+    /// Randomised SVD parameters other than the rank.
+    pub oversample: u32,
+    /// Power iterations (each costs two more passes over the slices).
+    pub power_iterations: u32,
+}
+
+impl Default for CompressOptions {
+    fn default() -> Self {
+        CompressOptions {
+            rank: 16,
+            space: None,
+            oversample: 8,
+            power_iterations: 1,
+        }
+    }
+}
+
+impl CompressOptions {
+    /// Light slices read in total: one pass over every light per SVD product, and one more
+    /// for [`psnr_against`].
+    pub fn svd_passes(&self) -> usize {
+        svd::passes(&self.svd(0))
+    }
+
+    fn svd(&self, seed: u64) -> SvdOptions {
+        SvdOptions {
+            rank: self.rank as usize,
+            oversample: self.oversample as usize,
+            power_iterations: self.power_iterations as usize,
+            seed,
+        }
+    }
+}
+
+/// The light slices of a source as the column blocks of the BTF matrix, in the factor space.
+struct SliceColumns<'a> {
+    source: &'a (dyn SliceSource + Sync),
+    space: FactorSpace,
+    rows: usize,
+    blocks: Vec<usize>,
+}
+
+impl svd::ColumnBlocks for SliceColumns<'_> {
+    type Error = BtfError;
+    fn rows(&self) -> usize {
+        self.rows
+    }
+    fn block_columns(&self) -> &[usize] {
+        &self.blocks
+    }
+    fn load(&self, index: usize) -> Result<DMatrix<f32>, BtfError> {
+        let slice = self.source.load_slice(index as u32)?;
+        let data = slice.data();
+        // The slice is `[view][row][column][rgb]`: column-major with one column per view.
+        Ok(DMatrix::from_fn(self.rows, self.blocks[index], |i, v| {
+            self.space.encode(data.linear(v * self.rows + i))
+        }))
+    }
+}
+
+/// Factorises every light slice of `source` to `options.rank` terms. `on_slice` is called after
+/// each slice is processed (`options.svd_passes()` x lights calls in all).
+pub fn compress(
+    source: &(dyn SliceSource + Sync),
+    options: &CompressOptions,
+    on_slice: &(dyn Fn() + Sync),
+) -> Result<FactorisedBtf, BtfError> {
+    let info = source.info().clone();
+    if !(1..=MAX_RANK).contains(&options.rank) {
+        return Err(BtfError::RankOutOfRange {
+            rank: options.rank,
+            max: MAX_RANK,
+        });
+    }
+    let name = || std::path::PathBuf::from(&info.name);
+    let light_layout =
+        Layout::new(info.light_layout.clone()).map_err(|e| BtfError::bad(name(), e.into()))?;
+    let view_layout =
+        Layout::new(info.view_layout.clone()).map_err(|e| BtfError::bad(name(), e.into()))?;
+    let space = options
+        .space
+        .unwrap_or(FactorSpace::for_encoding(info.encoding));
+    let pixels = info.image_width as usize * info.image_height as usize;
+    let columns = SliceColumns {
+        source,
+        space,
+        rows: pixels * 3,
+        blocks: vec![view_layout.len(); light_layout.len()],
+    };
+    let svd = svd::randomized_svd(&columns, &options.svd(0x5eed), on_slice)?;
+    // Fewer columns than the rank (a tiny material) leave fewer terms: pad with zeros.
+    let rank = options.rank as usize;
+    let found = svd.left.ncols();
+    // Scale each map to a peak of 1 and its coefficients inversely: both fit half floats well.
+    let mut spatial = vec![f16::ZERO; rank * pixels * 3];
+    let mut angular = vec![f16::ZERO; light_layout.len() * view_layout.len() * rank];
+    for k in 0..found {
+        let column = svd.left.column(k);
+        let peak = column.amax();
+        let scale = if peak > 0.0 && peak.is_finite() {
+            peak
+        } else {
+            1.0
+        };
+        for (dst, &x) in spatial[k * pixels * 3..(k + 1) * pixels * 3]
+            .iter_mut()
+            .zip(column.iter())
+        {
+            *dst = f16::from_f32(x / scale);
+        }
+        for (pair, &x) in svd.right.row(k).iter().enumerate() {
+            let value = (x * scale).clamp(-65504.0, 65504.0);
+            angular[pair * rank + k] = f16::from_f32(if value.is_finite() { value } else { 0.0 });
+        }
+    }
+    FactorisedBtf::new(info, options.rank, space, spatial, angular)
+}
+
+/// PSNR (dB) of `factorised` against every image of `source`, display-encoded (sRGB in
+/// `[0, 1]`, as [`crate::metrics::psnr_db`]), over all lights, views, pixels and channels.
+pub fn psnr_against(
+    source: &(dyn SliceSource + Sync),
+    factorised: &FactorisedBtf,
+    on_slice: &(dyn Fn() + Sync),
+) -> Result<f64, BtfError> {
+    use rayon::prelude::*;
+    let lights = factorised.light_layout.len() as u32;
+    let (sum, count) = (0..lights)
+        .into_par_iter()
+        .map(|light| {
+            let original = source.load_slice(light)?;
+            let decoded = factorised.reconstruct_slice(light);
+            let (a, b) = (original.data(), decoded.data());
+            let sum: f64 = (0..a.len())
+                .map(|i| {
+                    let d = srgb_encode(a.linear(i)) as f64 - srgb_encode(b.linear(i)) as f64;
+                    d * d
+                })
+                .sum();
+            on_slice();
+            Ok::<_, BtfError>((sum, a.len()))
+        })
+        .try_reduce(|| (0.0, 0), |x, y| Ok((x.0 + y.0, x.1 + y.1)))?;
+    let mse = sum / count.max(1) as f64;
+    Ok(if mse <= 1e-12 {
+        120.0
+    } else {
+        (10.0 * (1.0 / mse).log10()).min(120.0)
+    })
+}

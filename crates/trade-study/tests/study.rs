@@ -1,0 +1,94 @@
+//! The trade study end to end, at its CI size (`--quick`): the report, the CSVs and the plots
+//! are written, every value is finite, and an unrelated output directory is refused.
+
+use assert_cmd::cargo::cargo_bin_cmd;
+use predicates::prelude::*;
+
+fn cli() -> assert_cmd::Command {
+    let mut c = cargo_bin_cmd!("trade-study");
+    c.arg("--quiet");
+    c
+}
+
+#[test]
+fn tradeoff_quick_writes_the_report_csv_and_plots() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("tradeoff");
+    cli().args(["--quick", "-o"]).arg(&out).assert().success();
+    let csv = std::fs::read_to_string(out.join("tradeoff.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    for column in [
+        "psnr_db",
+        "ssim",
+        "delta_e2000_mean",
+        "flip_mean",
+        "cpu_ns_per_sample",
+        "gpu_x_pbr",
+        "bytes_full",
+    ] {
+        assert!(header.contains(&column), "{column} missing from {header:?}");
+    }
+    // Two layouts x 12 modes, and ranks 2 and 4 of the factorised capture, every value finite.
+    assert_eq!(csv.lines().count(), 1 + 24 + 2);
+    let col = |name: &str| header.iter().position(|c| *c == name).unwrap();
+    let factored: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|f| !f[col("rank")].is_empty())
+        .collect();
+    assert_eq!(factored.len(), 2);
+    let num = |f: &Vec<&str>, name: &str| f[col(name)].parse::<f64>().unwrap();
+    assert!(num(&factored[0], "compression_ratio") > num(&factored[1], "compression_ratio"));
+    assert!(num(&factored[1], "psnr_vs_input_db") > num(&factored[0], "psnr_vs_input_db"));
+    let psnr = header.iter().position(|c| *c == "psnr_db").unwrap();
+    for line in csv.lines().skip(1) {
+        let v: f64 = line.split(',').nth(psnr).unwrap().parse().unwrap();
+        assert!(v.is_finite() && v > 5.0, "{line}");
+    }
+    let readme = std::fs::read_to_string(out.join("README.md")).unwrap();
+    assert!(
+        readme.contains("Recommended default sampling mode"),
+        "{readme}"
+    );
+    assert!(
+        readme.contains("| 0 |"),
+        "the stability table reports no NaN/Inf: {readme}"
+    );
+    for f in ["pareto.png", "pareto.svg"] {
+        assert!(std::fs::metadata(out.join(f)).unwrap().len() > 1000, "{f}");
+    }
+    // Lookup maps: two layouts x three configurations (64², 256², 256² with a tap threshold);
+    // a finer map is closer to the exact weights, and the threshold drops taps.
+    let maps = std::fs::read_to_string(out.join("lookup_maps.csv")).unwrap();
+    let header: Vec<&str> = maps.lines().next().unwrap().split(',').collect();
+    let rows: Vec<Vec<&str>> = maps
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 6, "{maps}");
+    let at = |r: &Vec<&str>, name: &str| -> f64 {
+        r[header.iter().position(|c| *c == name).unwrap()]
+            .parse()
+            .unwrap()
+    };
+    for pair in rows.chunks(3) {
+        assert!(at(&pair[1], "max_weight_error") < at(&pair[0], "max_weight_error"));
+        assert!(at(&pair[2], "pairs_per_sample") < at(&pair[1], "pairs_per_sample"));
+        for r in pair {
+            assert!(at(r, "delta_e2000_mean").is_finite());
+        }
+    }
+    assert!(readme.contains("Lookup maps"), "{readme}");
+    // Rerunning replaces the previous study; an unrelated directory needs --force.
+    cli().args(["--quick", "-o"]).arg(&out).assert().success();
+    let other = tmp.path().join("other");
+    std::fs::create_dir(&other).unwrap();
+    cli()
+        .args(["--quick", "-o"])
+        .arg(&other)
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("already exists"));
+}
