@@ -16,15 +16,15 @@ echo "btf-core dependency tree: $(echo "$tree" | sort -u | wc -l) crates, no wgp
 
 # The lean build: the crates an engine compiles. Anything of the optional features here is an
 # error (the synthetic rig, SVD, metrics, EXR, SHA-256, rayon).
-lean=$(cargo tree -p btf-core -e normal --no-default-features --prefix none --format '{p}' | sort -u)
-if echo "$lean" | grep -Ei '^(nalgebra|palette|exr|sha2|rayon)[ -]'; then
+lean=$(cargo tree -p btf-core -e normal --no-default-features --prefix none --format '{p}' | cut -d' ' -f1 | sort -u)
+if echo "$lean" | grep -Exi '(nalgebra|palette|exr|sha2|rayon)'; then
     echo "error: btf-core without default features still depends on the crates above" >&2
     exit 1
 fi
-echo "btf-core without default features: $(echo "$lean" | wc -l) crates:" $(echo "$lean" | cut -d' ' -f1)
+echo "btf-core without default features: $(echo "$lean" | wc -l) crates:" $lean
 cargo build -p btf-core --no-default-features --lib --examples
 example_pkg=$(mktemp -d)/fabric
-cargo run -q -p atlas-cli -- --quiet synth --material fabric --size 16 --lights 30,31,32,33,34,35,36,37,38,39,40,41,42,43,44,45,46,47,48,49,50,51,52,53,54,55,56,57,58,59,60 -o "$example_pkg"
+cargo run -q -p atlas-cli -- --quiet synth --material fabric --size 16 -o "$example_pkg"
 cargo run -q -p btf-core --no-default-features --example engine -- "$example_pkg"
 rm -rf "$(dirname "$example_pkg")"
 

@@ -60,16 +60,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         maps.light.get(sampling.light),
         btf.light_layout().len(),
     );
-    let lights: Vec<u32> = needed
+    let lights: Vec<u32> = needed.iter().map(|&(l, _)| l).collect();
+    let available = package.available_lights();
+    let missing: Vec<u32> = lights
         .iter()
-        .map(|&(l, _)| l)
-        .filter(|l| package.available_lights().contains(l))
+        .copied()
+        .filter(|l| !available.contains(l))
         .collect();
+    if !missing.is_empty() {
+        return Err(format!("{path} lacks light slices {missing:?} that the scene needs").into());
+    }
     btf.load_lights(&package, &lights)?;
     println!(
-        "the scene needs light slices {lights:?}: {} of {} MiB",
-        btf.resident_bytes() >> 20,
-        btf.full_bytes() >> 20
+        "the scene needs light slices {lights:?}: {} of {} KiB",
+        btf.resident_bytes() >> 10,
+        btf.full_bytes() >> 10
     );
 
     // 3. The GPU texture: one layer per resident slice, each slice an atlas of view cells.
@@ -111,7 +116,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         light: AngularMode::Nearest,
         ..sampling
     };
-    let exact = btf_core::sample(&btf, uv, light, view, &nearest);
-    println!("linear RGB at uv {uv}: {rgb:?} (interpolated); nearest everything: {exact:?}");
+    let nearest_rgb = btf_core::sample(&btf, uv, light, view, &nearest)?;
+    println!("linear RGB at uv {uv}: {rgb:?} (interpolated), {nearest_rgb:?} (nearest)");
     Ok(())
 }
