@@ -2,7 +2,7 @@
 //!
 //! The pure-Rust core of the BTF renderer, with no GPU dependency, so another engine can depend
 //! on it alone: direction conventions ([`direction`]), hemisphere layouts and angular
-//! interpolation ([`layout`]), lights as the shaders see them ([`light`]) and the lookup maps the GPU reads it from ([`angular_map`]), atlas indexing ([`atlas`]), tangent frames ([`frame`]), the
+//! interpolation ([`layout`]), lights as the shaders see them ([`light`]) and the lookup maps the GPU reads it from ([`angular_map`]), the GPU's packed uniforms and textures ([`gpu`]), atlas indexing ([`atlas`]), tangent frames ([`frame`]), the
 //! reference CPU sampler every GPU path is checked against ([`sampler`]), factorised materials
 //! that keep every light resident ([`factor`]), tone mapping ([`tonemap`]), and materials in
 //! memory ([`material`]) and on disk ([`package`], [`utia_dir`], [`codec`], Bonn's [`dfmf`]).
@@ -29,6 +29,7 @@ pub mod direction;
 pub mod error;
 pub mod factor;
 pub mod frame;
+pub mod gpu;
 pub mod layout;
 pub mod light;
 pub mod material;

@@ -6,7 +6,7 @@
 //! frames (a loader thread reads slices; each frame uploads at most a few).
 
 use crate::error::RenderError;
-use crate::gpu_data::{BtfParams, SLOT_TABLE_LIGHTS, SlotTable, codes};
+use crate::gpu_data::{BtfParams, SLOT_TABLE_LIGHTS, SlotTable};
 use crate::maps::GpuMaps;
 use crate::scene::BtfMaterial;
 use btf_core::SpatialFilter;
@@ -156,25 +156,14 @@ impl GpuBtf {
         use wgpu::util::DeviceExt;
         let slot_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("btf slot table"),
-            contents: bytemuck::bytes_of(&SlotTable::new(&vec![
-                codes::SLOT_NONE as u16;
-                light_layout.len()
-            ])),
+            contents: bytemuck::bytes_of(&SlotTable::empty(light_layout.len())),
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
-        let params = BtfParams {
-            inv_atlas_size: [1.0 / atlas.width() as f32, 1.0 / atlas.height() as f32],
-            uv_scale: material.uv_scale,
-            max_lod: (atlas.levels - 1) as f32,
-            map_resolution: maps.maps.light.nearest.resolution(),
-            atlas_columns: atlas.grid.columns,
-            inv_atlas_columns: 1.0 / atlas.grid.columns as f32,
-            image_width: atlas.image_width,
-            image_height: atlas.image_height,
-            cell_width: atlas.cell_width(),
-            cell_height: atlas.cell_height(),
-            gutter: atlas.gutter,
-        };
+        let params = BtfParams::new(
+            &atlas,
+            maps.maps.light.nearest.resolution(),
+            material.uv_scale,
+        );
         let params_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("btf params"),
             contents: bytemuck::bytes_of(&params),
@@ -301,27 +290,9 @@ impl GpuBtf {
         log
     }
 
-    /// The slot table for the resident set: each light's layer, or its stand-in's
-    /// (`btf_core::sampler::stand_ins`).
+    /// The slot table for the resident set: each light's layer, or its stand-in's.
     fn slot_table(&self) -> SlotTable {
-        let stand_ins = btf_core::sampler::stand_ins(&self.light_layout, |l| {
-            self.slot_of_light[l as usize].is_some()
-        });
-        let entries: Vec<u16> = stand_ins
-            .iter()
-            .enumerate()
-            .map(|(light, s)| {
-                let layer = s.and_then(|s| self.slot_of_light[s as usize]);
-                match layer {
-                    None => codes::SLOT_NONE as u16,
-                    Some(slot) if *s == Some(light as u32) => {
-                        (codes::SLOT_RESIDENT | slot as u32) as u16
-                    }
-                    Some(slot) => slot as u16,
-                }
-            })
-            .collect();
-        SlotTable::new(&entries)
+        SlotTable::for_resident(&self.light_layout, |l| self.slot_of_light[l as usize])
     }
 
     /// An empty slot, or the least recently used one holding a slice not in `wanted`.

@@ -1,20 +1,20 @@
 //! A factorised BTF material on the GPU: every light resident at once, as its spatial maps (RGB,
 //! packed four terms to three `rgba16float` layers), the angular coefficients of every (light,
 //! view) pair (half floats, eight to an `rgba32uint` texel of a 2D texture) and the lookup maps the
-//! image path uses. No storage buffers: the same bindings work where fragment shaders cannot read
+//! image path uses, all packed by btf-core (`gpu::FactorLayout`). No storage buffers: the same bindings work where fragment shaders cannot read
 //! them (WebGL2). The packing only moves the factors' half floats, so the CPU twin
 //! (`FactorisedBtf::sample_weighted`) reads the same values. Uploaded once, whole; its bytes are
 //! reported against the budget.
 
 use crate::btf_gpu::ResidencyReport;
 use crate::error::RenderError;
-use crate::gpu_data::{COEFFICIENT_WIDTH, FactorParams, codes};
+use crate::gpu_data::{COEFFICIENT_WIDTH, codes};
 use crate::maps::GpuMaps;
 use crate::scene::FactoredMaterial;
 use btf_core::SpatialFilter;
 use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::factor::FactorSpace;
-use half::f16;
+use btf_core::gpu::FactorLayout;
 use std::sync::Arc;
 use wgpu::util::DeviceExt;
 
@@ -50,12 +50,8 @@ impl GpuFactored {
         let f = &material.btf;
         let info = f.info();
         let (w, h, rank) = (info.image_width, info.image_height, f.rank());
-        let views = f.view_layout().len() as u32;
-        let pairs = f.light_layout().len() as u64 * views as u64;
-        let groups = rank.div_ceil(4);
-        let texels_per_pair = groups.div_ceil(2) as u64;
-        let coefficient_rows = (pairs * texels_per_pair).div_ceil(COEFFICIENT_WIDTH as u64);
-        let layers = 3 * groups;
+        let layout = FactorLayout::of(f);
+        let (coefficient_rows, layers) = (layout.coefficient_rows, layout.map_layers);
         let limits = device.limits();
         let max = limits.max_texture_dimension_2d as u64;
         if layers > limits.max_texture_array_layers || w as u64 > max || h as u64 > max {
@@ -69,7 +65,10 @@ impl GpuFactored {
         }
         if coefficient_rows > max {
             return Err(RenderError::TooLarge {
-                what: format!("{pairs} direction pairs x {rank} coefficients"),
+                what: format!(
+                    "{} direction pairs x {rank} coefficients",
+                    f.light_layout().len() * f.view_layout().len()
+                ),
                 limit: format!("this device's texture size limit of {max} rows"),
             });
         }
@@ -89,16 +88,6 @@ impl GpuFactored {
                 budget: budget_bytes,
             });
         }
-        // Pair p's terms in groups of four, zero-padded: eight halves to a texel, texel
-        // p * texels_per_pair + group / 2.
-        let k = rank as usize;
-        let per_pair = texels_per_pair as usize * 8;
-        let mut halves =
-            vec![f16::ZERO; (coefficient_rows * COEFFICIENT_WIDTH as u64 * 8) as usize];
-        for (pair, c) in f.angular().chunks_exact(k).enumerate() {
-            halves[pair * per_pair..pair * per_pair + k].copy_from_slice(c);
-        }
-        let bytes = |h: &[f16]| -> Vec<u8> { h.iter().flat_map(|v| v.to_le_bytes()).collect() };
         let texture = |label: String, width, height, layers, format, data: &[u8]| {
             device.create_texture_with_data(
                 queue,
@@ -126,44 +115,22 @@ impl GpuFactored {
             coefficient_rows as u32,
             1,
             wgpu::TextureFormat::Rgba32Uint,
-            &bytes(&halves),
+            &layout.coefficient_bytes(f),
         )
         .create_view(&Default::default());
-        // Term 4g + j's RGB are channels 3j..3j + 2 of layers 3g..3g + 2 (texel-interleaved).
-        let texels = (w * h) as usize;
-        let mut packed = vec![f16::ZERO; texels * 4 * layers as usize];
-        for (term, map) in f.spatial().chunks_exact(texels * 3).enumerate() {
-            let (group, j) = (term / 4, term % 4);
-            for (t, rgb) in map.chunks_exact(3).enumerate() {
-                for (c, value) in rgb.iter().enumerate() {
-                    let channel = 3 * j + c;
-                    let layer = 3 * group + channel / 4;
-                    packed[(layer * texels + t) * 4 + channel % 4] = *value;
-                }
-            }
-        }
         let spatial_maps = texture(
             format!("factored maps: {}", material.name),
             w,
             h,
             layers,
             wgpu::TextureFormat::Rgba16Float,
-            &bytes(&packed),
+            &layout.spatial_map_bytes(f),
         )
         .create_view(&wgpu::TextureViewDescriptor {
             dimension: Some(wgpu::TextureViewDimension::D2Array),
             ..Default::default()
         });
-        let params = FactorParams {
-            uv_scale: material.uv_scale,
-            groups,
-            map_resolution: maps.maps.light.nearest.resolution(),
-            views,
-            image_width: w,
-            image_height: h,
-            _pad0: 0,
-            _pad1: 0,
-        };
+        let params = layout.params(f, maps.maps.light.nearest.resolution(), material.uv_scale);
         let params_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("factored params"),
             contents: bytemuck::bytes_of(&params),

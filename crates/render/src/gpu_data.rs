@@ -1,11 +1,16 @@
 //! Everything that crosses into WGSL, with one Rust twin each: the structs (`#[repr(C)]`,
-//! `Pod`), the bind group slots, the shader codes and the pipeline-overridable constants. Keep in
+//! `Pod`; the material ones are btf-core's `gpu`, re-exported), the bind group slots, the shader
+//! codes and the pipeline-overridable constants. Keep in
 //! sync with `crates/render/shaders/*.wgsl`; `tests/layouts.rs` checks every struct's size and offsets, every
 //! binding and every code and override against naga's reflection of the shaders.
 
 use btf_core::sampler::{AngularMode, HorizonPolicy};
 use btf_core::tonemap::ToneMap;
 use bytemuck::{Pod, Zeroable};
+
+// The material uniforms and the packed textures are btf-core's (vello's shape: the CPU crate
+// emits what the GPU reads); they cross into WGSL from there.
+pub use btf_core::gpu::{BtfParams, COEFFICIENT_WIDTH, FactorParams, SLOT_TABLE_LIGHTS, SlotTable};
 
 /// Most lights a frame holds (`MAX_LIGHTS` in common.wgsl).
 pub const MAX_LIGHTS: usize = 8;
@@ -96,12 +101,7 @@ pub mod codes {
     pub const MAP_LAYER_VIEW: u32 = 2;
     /// The weight 1 in a lookup map texel.
     pub const WEIGHT_ONE: u32 = btf_core::angular_map::WEIGHT_ONE;
-    /// Slot table: the slice is resident in the layer that the low bits give.
-    pub const SLOT_RESIDENT: u32 = 0x8000;
-    /// Slot table: mask of the layer.
-    pub const SLOT_INDEX: u32 = 0x7fff;
-    /// Slot table: nothing resident to stand in.
-    pub const SLOT_NONE: u32 = 0x7fff;
+    pub use btf_core::gpu::{SLOT_INDEX, SLOT_NONE, SLOT_RESIDENT};
 }
 
 /// `OUTPUT_*` of an output mode.
@@ -252,83 +252,6 @@ pub struct Object {
     /// Inverse transpose of the model's upper 3x3.
     pub normal_matrix: [[f32; 4]; 4],
 }
-
-/// `BtfParams` (image BTF, `BTF_PARAMS`).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct BtfParams {
-    /// 1 / the atlas texture's size at level 0.
-    pub inv_atlas_size: [f32; 2],
-    /// Mesh uv times this is BTF uv (tiling).
-    pub uv_scale: f32,
-    /// The atlas's last mip level (trilinear lookups clamp to it).
-    pub max_lod: f32,
-    /// Lookup map texels per side.
-    pub map_resolution: u32,
-    /// Atlas cells per row.
-    pub atlas_columns: u32,
-    /// 1 / `atlas_columns`.
-    pub inv_atlas_columns: f32,
-    /// Image width, texels.
-    pub image_width: u32,
-    /// Image height, texels.
-    pub image_height: u32,
-    /// Cell width (image and gutters) at level 0.
-    pub cell_width: u32,
-    /// Cell height at level 0.
-    pub cell_height: u32,
-    /// Gutter at level 0.
-    pub gutter: u32,
-}
-
-/// Light slices the slot table can hold (16-bit entries in a 16 KiB uniform, WebGL2's limit).
-pub const SLOT_TABLE_LIGHTS: usize = 8192;
-
-/// `SlotTable` (image BTF, `BTF_SLOT_TABLE`): 16 bits per light slice, two to a word.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
-pub struct SlotTable {
-    /// The entries (`SLOT_*` in the codes).
-    pub entries: [[u32; 4]; SLOT_TABLE_LIGHTS / 8],
-}
-
-impl SlotTable {
-    /// The table for `entries` (one per light slice, at most [`SLOT_TABLE_LIGHTS`]).
-    pub fn new(entries: &[u16]) -> SlotTable {
-        let mut t = SlotTable {
-            entries: [[0; 4]; SLOT_TABLE_LIGHTS / 8],
-        };
-        for (light, &e) in entries.iter().enumerate().take(SLOT_TABLE_LIGHTS) {
-            t.entries[light / 8][(light / 2) % 4] |= (e as u32) << ((light % 2) * 16);
-        }
-        t
-    }
-}
-
-/// `FactorParams` (factorised BTF, `FACTOR_PARAMS`).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct FactorParams {
-    /// Mesh uv times this is BTF uv (tiling).
-    pub uv_scale: f32,
-    /// Groups of four terms (rank / 4, rounded up).
-    pub groups: u32,
-    /// Lookup map texels per side.
-    pub map_resolution: u32,
-    /// View directions.
-    pub views: u32,
-    /// Spatial map width.
-    pub image_width: u32,
-    /// Spatial map height.
-    pub image_height: u32,
-    /// Padding.
-    pub _pad0: u32,
-    /// Padding.
-    pub _pad1: u32,
-}
-
-/// Texels per row of the factorised program's coefficient texture (`COEFFICIENT_WIDTH`).
-pub const COEFFICIENT_WIDTH: u32 = 2048;
 
 /// `PbrMaterial` (group 2, binding 0 of the PBR program).
 #[repr(C)]

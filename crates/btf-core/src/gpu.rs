@@ -1,0 +1,246 @@
+//! The GPU's packed data, emitted here as vello's CPU crate emits its GPU's (so that another
+//! engine gets the same bytes without the renderer): the material uniforms as `#[repr(C)]` `Pod`
+//! twins of the WGSL structs, the slot table, and the factorised material's textures as plain
+//! bytes. The lookup maps' texels come from [`crate::angular_map::AngularMap::texels`] and the
+//! slices' layers from [`SliceAtlas::rgba_level`]. The render crate uploads them as they are; its
+//! `tests/layouts.rs` checks every struct and constant here against naga's reflection of the
+//! shaders.
+
+use crate::atlas::SliceAtlas;
+use crate::factor::FactorisedBtf;
+use crate::layout::Layout;
+use crate::sampler::stand_ins;
+use bytemuck::{Pod, Zeroable};
+use half::f16;
+
+/// `BtfParams` (image BTF, `BTF_PARAMS`): how the shader addresses the slice atlases.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct BtfParams {
+    /// 1 / the atlas texture's size at level 0.
+    pub inv_atlas_size: [f32; 2],
+    /// Mesh uv times this is BTF uv (tiling).
+    pub uv_scale: f32,
+    /// The atlas's last mip level (trilinear lookups clamp to it).
+    pub max_lod: f32,
+    /// Lookup map texels per side.
+    pub map_resolution: u32,
+    /// Atlas cells per row.
+    pub atlas_columns: u32,
+    /// 1 / `atlas_columns`.
+    pub inv_atlas_columns: f32,
+    /// Image width, texels.
+    pub image_width: u32,
+    /// Image height, texels.
+    pub image_height: u32,
+    /// Cell width (image and gutters) at level 0.
+    pub cell_width: u32,
+    /// Cell height at level 0.
+    pub cell_height: u32,
+    /// Gutter at level 0.
+    pub gutter: u32,
+}
+
+impl BtfParams {
+    /// The parameters of slices laid out as `atlas`, read through maps of `map_resolution`.
+    pub fn new(atlas: &SliceAtlas, map_resolution: u32, uv_scale: f32) -> BtfParams {
+        BtfParams {
+            inv_atlas_size: [1.0 / atlas.width() as f32, 1.0 / atlas.height() as f32],
+            uv_scale,
+            max_lod: (atlas.levels - 1) as f32,
+            map_resolution,
+            atlas_columns: atlas.grid.columns,
+            inv_atlas_columns: 1.0 / atlas.grid.columns as f32,
+            image_width: atlas.image_width,
+            image_height: atlas.image_height,
+            cell_width: atlas.cell_width(),
+            cell_height: atlas.cell_height(),
+            gutter: atlas.gutter,
+        }
+    }
+}
+
+/// Light slices the slot table can hold (16-bit entries in a 16 KiB uniform, WebGL2's limit).
+pub const SLOT_TABLE_LIGHTS: usize = 8192;
+/// Slot table entry: the slice is resident in the layer that the low bits give.
+pub const SLOT_RESIDENT: u32 = 0x8000;
+/// Slot table entry: mask of the layer.
+pub const SLOT_INDEX: u32 = 0x7fff;
+/// Slot table entry: nothing resident to stand in.
+pub const SLOT_NONE: u32 = 0x7fff;
+
+/// `SlotTable` (image BTF, `BTF_SLOT_TABLE`): 16 bits per light slice, two to a word.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct SlotTable {
+    /// The entries (`SLOT_*`).
+    pub entries: [[u32; 4]; SLOT_TABLE_LIGHTS / 8],
+}
+
+impl SlotTable {
+    /// The table for `entries` (one per light slice; those beyond [`SLOT_TABLE_LIGHTS`] are not
+    /// stored).
+    pub fn new(entries: &[u16]) -> SlotTable {
+        let mut t = SlotTable {
+            entries: [[0; 4]; SLOT_TABLE_LIGHTS / 8],
+        };
+        for (light, &e) in entries.iter().enumerate().take(SLOT_TABLE_LIGHTS) {
+            t.entries[light / 8][(light / 2) % 4] |= (e as u32) << ((light % 2) * 16);
+        }
+        t
+    }
+
+    /// No slice resident.
+    pub fn empty(light_count: usize) -> SlotTable {
+        SlotTable::new(&vec![SLOT_NONE as u16; light_count])
+    }
+
+    /// The table for a resident set: `layer_of(light)` is the layer holding a light's slice, or
+    /// `None`. A light without one reads its stand-in's layer ([`stand_ins`], the streaming rule
+    /// of the CPU twin's [`crate::sampler::with_stand_in`]).
+    pub fn for_resident(layout: &Layout, layer_of: impl Fn(u32) -> Option<usize>) -> SlotTable {
+        let entries: Vec<u16> = stand_ins(layout, |l| layer_of(l).is_some())
+            .iter()
+            .enumerate()
+            .map(|(light, s)| match s.and_then(&layer_of) {
+                None => SLOT_NONE as u16,
+                Some(layer) if *s == Some(light as u32) => (SLOT_RESIDENT | layer as u32) as u16,
+                Some(layer) => layer as u16,
+            })
+            .collect();
+        SlotTable::new(&entries)
+    }
+
+    /// Entry of `light` (`SLOT_*`).
+    pub fn entry(&self, light: usize) -> u16 {
+        if light >= SLOT_TABLE_LIGHTS {
+            return SLOT_NONE as u16;
+        }
+        (self.entries[light / 8][(light / 2) % 4] >> ((light % 2) * 16)) as u16
+    }
+}
+
+/// Texels per row of the factorised program's coefficient texture (`COEFFICIENT_WIDTH`).
+pub const COEFFICIENT_WIDTH: u32 = 2048;
+
+/// `FactorParams` (factorised BTF, `FACTOR_PARAMS`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct FactorParams {
+    /// Mesh uv times this is BTF uv (tiling).
+    pub uv_scale: f32,
+    /// Groups of four terms (rank / 4, rounded up).
+    pub groups: u32,
+    /// Lookup map texels per side.
+    pub map_resolution: u32,
+    /// View directions.
+    pub views: u32,
+    /// Spatial map width.
+    pub image_width: u32,
+    /// Spatial map height.
+    pub image_height: u32,
+    /// Padding.
+    pub _pad0: u32,
+    /// Padding.
+    pub _pad1: u32,
+}
+
+/// How a factorised material is laid out on the GPU: its terms in groups of four; the angular
+/// coefficients in an `rgba32uint` texture [`COEFFICIENT_WIDTH`] texels wide, eight halves to a
+/// texel (pair `p`'s group `g` in texel `p * texels_per_pair + g / 2`, zero-padded); the spatial
+/// maps as `rgba16float` layers, four terms to three layers (term `4g + j`'s RGB in channels
+/// `3j..3j + 2` of layers `3g..3g + 2`). Sizes first, so a device's limits can be checked before
+/// anything is packed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FactorLayout {
+    /// Groups of four terms.
+    pub groups: u32,
+    /// Coefficient texels per (light, view) pair.
+    pub texels_per_pair: u32,
+    /// Rows of the coefficient texture.
+    pub coefficient_rows: u64,
+    /// Layers of the spatial map texture.
+    pub map_layers: u32,
+}
+
+impl FactorLayout {
+    /// The layout of `f`.
+    pub fn of(f: &FactorisedBtf) -> FactorLayout {
+        let pairs = f.light_layout().len() as u64 * f.view_layout().len() as u64;
+        let groups = f.rank().div_ceil(4);
+        let texels_per_pair = groups.div_ceil(2);
+        FactorLayout {
+            groups,
+            texels_per_pair,
+            coefficient_rows: (pairs * texels_per_pair as u64).div_ceil(COEFFICIENT_WIDTH as u64),
+            map_layers: 3 * groups,
+        }
+    }
+
+    /// The uniform of `f` read through maps of `map_resolution`.
+    pub fn params(&self, f: &FactorisedBtf, map_resolution: u32, uv_scale: f32) -> FactorParams {
+        FactorParams {
+            uv_scale,
+            groups: self.groups,
+            map_resolution,
+            views: f.view_layout().len() as u32,
+            image_width: f.info().image_width,
+            image_height: f.info().image_height,
+            _pad0: 0,
+            _pad1: 0,
+        }
+    }
+
+    /// Bytes of the coefficient texture (little-endian halves, rows of [`COEFFICIENT_WIDTH`]).
+    pub fn coefficient_bytes(&self, f: &FactorisedBtf) -> Vec<u8> {
+        let k = f.rank() as usize;
+        let per_pair = self.texels_per_pair as usize * 8;
+        let mut halves =
+            vec![f16::ZERO; (self.coefficient_rows * COEFFICIENT_WIDTH as u64 * 8) as usize];
+        for (pair, c) in f.angular().chunks_exact(k).enumerate() {
+            halves[pair * per_pair..pair * per_pair + k].copy_from_slice(c);
+        }
+        le_bytes(&halves)
+    }
+
+    /// Bytes of the spatial map texture, layer after layer (little-endian halves, RGBA).
+    pub fn spatial_map_bytes(&self, f: &FactorisedBtf) -> Vec<u8> {
+        let texels = (f.info().image_width * f.info().image_height) as usize;
+        let mut packed = vec![f16::ZERO; texels * 4 * self.map_layers as usize];
+        for (term, map) in f.spatial().chunks_exact(texels * 3).enumerate() {
+            let (group, j) = (term / 4, term % 4);
+            for (t, rgb) in map.chunks_exact(3).enumerate() {
+                for (c, value) in rgb.iter().enumerate() {
+                    let channel = 3 * j + c;
+                    let layer = 3 * group + channel / 4;
+                    packed[(layer * texels + t) * 4 + channel % 4] = *value;
+                }
+            }
+        }
+        le_bytes(&packed)
+    }
+}
+
+fn le_bytes(halves: &[f16]) -> Vec<u8> {
+    halves.iter().flat_map(|h| h.to_le_bytes()).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::layout::LayoutSpec;
+
+    #[test]
+    fn slot_entries_pack_two_to_a_word_and_stand_ins_point_at_layers() {
+        let t = SlotTable::new(&[1, 2, 3, SLOT_NONE as u16]);
+        assert_eq!(t.entries[0], [1 | 2 << 16, 3 | 0x7fff << 16, 0, 0]);
+        assert_eq!((t.entry(2), t.entry(9000)), (3, SLOT_NONE as u16));
+        // UTIA: light 10 resident in layer 4, nothing else: it reads layer 4 as resident, every
+        // other light reads it as its stand-in.
+        let layout = Layout::new(LayoutSpec::Utia81).unwrap();
+        let t = SlotTable::for_resident(&layout, |l| (l == 10).then_some(4));
+        assert_eq!(t.entry(10), (SLOT_RESIDENT | 4) as u16);
+        assert_eq!(t.entry(0), 4);
+        assert_eq!(SlotTable::empty(81).entry(5), SLOT_NONE as u16);
+    }
+}
