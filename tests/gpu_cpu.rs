@@ -22,8 +22,9 @@ use btf_core::{
     fetch_at_lod,
 };
 use glam::{Vec2, Vec3};
-use render::{Light, LightKind, Material, OutputMode, RenderOptions, Renderer, Scene};
+use render::{BtfMaterial, Light, LightKind, Material, OutputMode, RenderOptions, Renderer, Scene};
 use std::collections::HashMap;
+use std::sync::Arc;
 
 const SIZE: (u32, u32) = (128, 96);
 
@@ -94,6 +95,15 @@ impl Agreement {
         self.pixels >= 1000 && self.share() >= 0.999 && self.max_diff <= 8
     }
 
+    /// Prints the line of `what` and keeps it in `failed` when it does not pass.
+    fn record(&self, what: &str, failed: &mut Vec<String>) {
+        let line = self.line(what);
+        println!("{line}");
+        if !self.passes() {
+            failed.push(line);
+        }
+    }
+
     fn line(&self, what: &str) -> String {
         format!(
             "{what}: {} px, {:.4} % within 2/255, max {}/255",
@@ -113,6 +123,29 @@ fn plane_point(uv: Vec2) -> Vec3 {
 /// For scenes under a directional light, where the position does not matter.
 fn anywhere(_: Vec2) -> Vec3 {
     Vec3::ZERO
+}
+
+/// Fabric on UTIA 81 at 32 x 32, with an empty CPU twin.
+fn fabric_utia_32() -> (Arc<BtfMaterial>, Arc<SynthSource>, Reference) {
+    let (material, source) = common::synth(
+        MaterialKind::Fabric,
+        LayoutSpec::Utia81,
+        32,
+        Encoding::Srgb8,
+    );
+    let cpu = Reference {
+        btf: Btf::new(source.info().clone()).unwrap(),
+        mips: HashMap::new(),
+    };
+    (material, source, cpu)
+}
+
+fn assert_none_failed(failed: &[String]) {
+    assert!(
+        failed.is_empty(),
+        "GPU and CPU disagree:\n{}",
+        failed.join("\n")
+    );
 }
 
 /// The image path: the CPU twin holds exactly the slices the GPU holds (and their mips), and
@@ -229,11 +262,7 @@ fn run_modes(kind: MaterialKind, layout: LayoutSpec) {
         }
     }
     println!("{}", report.join("\n"));
-    assert!(
-        failed.is_empty(),
-        "GPU and CPU disagree:\n{}",
-        failed.join("\n")
-    );
+    assert_none_failed(&failed);
 }
 
 /// The approximation and the streaming rule have the same twin: a tap threshold (the maps drop
@@ -241,17 +270,8 @@ fn run_modes(kind: MaterialKind, layout: LayoutSpec) {
 /// many (most fragments use stand-ins from the slot table; the CPU applies `with_stand_in`).
 #[test]
 fn gpu_equals_cpu_with_a_tap_threshold_and_stand_ins() {
-    let (material, source) = common::synth(
-        MaterialKind::Fabric,
-        LayoutSpec::Utia81,
-        32,
-        Encoding::Srgb8,
-    );
+    let (material, source, mut cpu) = fabric_utia_32();
     let mut renderer = common::renderer();
-    let mut cpu = Reference {
-        btf: Btf::new(source.info().clone()).unwrap(),
-        mips: HashMap::new(),
-    };
     let thresholded = RenderOptions {
         tap_threshold: 0.2,
         ..Default::default()
@@ -275,11 +295,7 @@ fn gpu_equals_cpu_with_a_tap_threshold_and_stand_ins() {
             &mut cpu,
             anywhere,
         );
-        let line = a.line(&format!("{shape}, tap threshold 0.2"));
-        println!("{line}");
-        if !a.passes() {
-            failed.push(line);
-        }
+        a.record(&format!("{shape}, tap threshold 0.2"), &mut failed);
     }
     // Two slots of this material's size.
     let slot = {
@@ -290,16 +306,7 @@ fn gpu_equals_cpu_with_a_tap_threshold_and_stand_ins() {
         slice_budget_bytes: 2 * slot,
         ..Default::default()
     };
-    let (material, source) = common::synth(
-        MaterialKind::Fabric,
-        LayoutSpec::Utia81,
-        32,
-        Encoding::Srgb8,
-    );
-    let mut cpu = Reference {
-        btf: Btf::new(source.info().clone()).unwrap(),
-        mips: HashMap::new(),
-    };
+    let (material, source, mut cpu) = fabric_utia_32();
     let scene = common::sphere_scene(Material::Btf(material.clone()), tight);
     let a = compare(
         &mut renderer,
@@ -312,16 +319,8 @@ fn gpu_equals_cpu_with_a_tap_threshold_and_stand_ins() {
     let report = renderer.residency(material.id()).unwrap();
     assert_eq!(report.resident_lights.len(), 2, "{report:?}");
     assert!(report.over_budget > 10, "{report:?}");
-    let line = a.line("sphere, 2 of many slices resident");
-    println!("{line}");
-    if !a.passes() {
-        failed.push(line);
-    }
-    assert!(
-        failed.is_empty(),
-        "GPU and CPU disagree:\n{}",
-        failed.join("\n")
-    );
+    a.record("sphere, 2 of many slices resident", &mut failed);
+    assert_none_failed(&failed);
 }
 
 /// The display transforms and the horizon rules have the same twin: both tone maps (at an
@@ -330,17 +329,8 @@ fn gpu_equals_cpu_with_a_tap_threshold_and_stand_ins() {
 /// UTIA's last ring at 75°).
 #[test]
 fn gpu_equals_cpu_with_tone_maps_and_horizon_policies() {
-    let (material, source) = common::synth(
-        MaterialKind::Fabric,
-        LayoutSpec::Utia81,
-        32,
-        Encoding::Srgb8,
-    );
+    let (material, source, mut cpu) = fabric_utia_32();
     let mut renderer = common::renderer();
-    let mut cpu = Reference {
-        btf: Btf::new(source.info().clone()).unwrap(),
-        mips: HashMap::new(),
-    };
     let mut cases = Vec::new();
     for tone_map in [ToneMap::HejlBurgessDawson, ToneMap::AcesFitted] {
         cases.push((
@@ -379,11 +369,7 @@ fn gpu_equals_cpu_with_tone_maps_and_horizon_policies() {
             &mut cpu,
             anywhere,
         );
-        let line = a.line(&format!("sphere, {what}"));
-        println!("{line}");
-        if !a.passes() {
-            failed.push(line);
-        }
+        a.record(&format!("sphere, {what}"), &mut failed);
         let image = renderer.render_pixels(&scene, SIZE.0, SIZE.1, OutputMode::Display);
         let image = image.unwrap();
         let sum: f64 = (0..SIZE.1)
@@ -401,11 +387,7 @@ fn gpu_equals_cpu_with_tone_maps_and_horizon_policies() {
             );
         }
     }
-    assert!(
-        failed.is_empty(),
-        "GPU and CPU disagree:\n{}",
-        failed.join("\n")
-    );
+    assert_none_failed(&failed);
 }
 
 /// Point and spot lights have the same twin (btf-core's `light::incoming`: inverse-square
@@ -413,17 +395,8 @@ fn gpu_equals_cpu_with_tone_maps_and_horizon_policies() {
 /// edge crosses it.
 #[test]
 fn gpu_equals_cpu_under_point_and_spot_lights() {
-    let (material, source) = common::synth(
-        MaterialKind::Fabric,
-        LayoutSpec::Utia81,
-        32,
-        Encoding::Srgb8,
-    );
+    let (material, source, mut cpu) = fabric_utia_32();
     let mut renderer = common::renderer();
-    let mut cpu = Reference {
-        btf: Btf::new(source.info().clone()).unwrap(),
-        mips: HashMap::new(),
-    };
     let point = Light {
         kind: LightKind::Point {
             position: Vec3::new(0.4, 1.1, 0.3),
@@ -454,17 +427,9 @@ fn gpu_equals_cpu_under_point_and_spot_lights() {
             &mut cpu,
             plane_point,
         );
-        let line = a.line(&format!("plane, {what}"));
-        println!("{line}");
-        if !a.passes() {
-            failed.push(line);
-        }
+        a.record(&format!("plane, {what}"), &mut failed);
     }
-    assert!(
-        failed.is_empty(),
-        "GPU and CPU disagree:\n{}",
-        failed.join("\n")
-    );
+    assert_none_failed(&failed);
 }
 
 #[test]
@@ -516,7 +481,6 @@ fn factored_gpu_equals_cpu() {
     use btf_core::factor::{CompressOptions, FactorSpace, compress};
     use btf_core::synth::capture;
     use render::FactoredMaterial;
-    use std::sync::Arc;
     let mut renderer = common::renderer();
     let lights = LayoutSpec::Uniform(UniformGrid {
         azimuth_steps: 8,
@@ -578,22 +542,14 @@ fn factored_gpu_equals_cpu() {
                                 sample.spatial,
                             )
                         });
-                        let line = a.line(&format!(
+                        a.record(&format!(
                             "factored {space} {shape} view {view_mode:?} light {light_mode:?} {spatial:?}"
-                        ));
-                        println!("{line}");
-                        if !a.passes() {
-                            failed.push(line);
-                        }
+                        ), &mut failed);
                     }
                 }
             }
         }
         assert!(renderer.factored_bytes(material.id()).is_some());
     }
-    assert!(
-        failed.is_empty(),
-        "GPU and CPU disagree:\n{}",
-        failed.join("\n")
-    );
+    assert_none_failed(&failed);
 }
