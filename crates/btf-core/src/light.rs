@@ -48,14 +48,16 @@ impl Emitter {
 /// What arrives at a point from one light.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Incoming {
-    /// Unit direction towards the light (world).
+    /// Unit direction towards the light (world); zero at a point or spot light's own position,
+    /// as in the shader.
     pub towards: Vec3,
     /// Radiance arriving, linear RGB.
     pub radiance: Vec3,
 }
 
-/// The light `emitter` of `radiance` (colour times intensity) as it arrives at `point`. Finite
-/// for finite input: the distance is floored (1e-4), and a degenerate direction gives +z.
+/// The light `emitter` of `radiance` (colour times intensity) as it arrives at `point`, with the
+/// shader's arithmetic. Finite for finite input: the distance is floored (1e-4), and a
+/// directional light with no direction comes from +z.
 pub fn incoming(emitter: &Emitter, radiance: Vec3, point: Vec3) -> Incoming {
     let unit = |v: Vec3| v.try_normalize().unwrap_or(Vec3::Z);
     let (position, cone) = match *emitter {
@@ -75,11 +77,7 @@ pub fn incoming(emitter: &Emitter, radiance: Vec3, point: Vec3) -> Incoming {
     };
     let to_light = position - point;
     let d2 = to_light.length_squared().max(1e-8);
-    let towards = if to_light.length_squared() > 0.0 {
-        to_light / d2.sqrt()
-    } else {
-        Vec3::Z
-    };
+    let towards = to_light / d2.sqrt();
     let mut falloff = 1.0 / d2;
     if let Some((axis, cos_inner, cos_outer)) = cone {
         falloff *= smoothstep(cos_outer, cos_inner, (-towards).dot(axis));

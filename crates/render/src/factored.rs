@@ -1,8 +1,8 @@
 //! A factorised BTF material on the GPU: every light resident at once, as its spatial maps (RGB,
 //! packed four terms to three `rgba16float` layers), the angular coefficients of every (light,
 //! view) pair (half floats, eight to an `rgba32uint` texel of a 2D texture) and the lookup maps the
-//! image path uses, all packed by btf-core (`gpu::FactorLayout`). No storage buffers: the same bindings work where fragment shaders cannot read
-//! them (WebGL2). The packing only moves the factors' half floats, so the CPU twin
+//! image path uses, all packed by btf-core (`gpu::FactorLayout`). No storage buffers: the same
+//! bindings work where fragment shaders cannot read them (WebGL2). The packing only moves the factors' half floats, so the CPU twin
 //! (`FactorisedBtf::sample_weighted`) reads the same values. Uploaded once, whole; its bytes are
 //! reported against the budget.
 

@@ -1,10 +1,10 @@
 //! Everything that crosses into WGSL, with one Rust twin each: the structs (`#[repr(C)]`,
 //! `Pod`; the material ones are btf-core's `gpu`, re-exported), the bind group slots, the shader
-//! codes and the pipeline-overridable constants. Keep in
-//! sync with `crates/render/shaders/*.wgsl`; `tests/layouts.rs` checks every struct's size and offsets, every
-//! binding and every code and override against naga's reflection of the shaders.
+//! codes and the pipeline-overridable constants. Keep in sync with `crates/render/shaders/`;
+//! `tests/layouts.rs` checks every struct's size and offsets, every binding and every code and
+//! override against naga's reflection of the shaders.
 
-use btf_core::sampler::{AngularMode, HorizonPolicy};
+use btf_core::sampler::{AngularMode, HorizonPolicy, SpatialFilter};
 use btf_core::tonemap::ToneMap;
 use bytemuck::{Pod, Zeroable};
 
@@ -142,8 +142,7 @@ pub fn horizon_code(policy: HorizonPolicy) -> u32 {
 }
 
 /// `SPATIAL_*` of a spatial filter.
-pub fn spatial_code(spatial: btf_core::SpatialFilter) -> u32 {
-    use btf_core::SpatialFilter;
+pub fn spatial_code(spatial: SpatialFilter) -> u32 {
     match spatial {
         SpatialFilter::Nearest => codes::SPATIAL_NEAREST,
         SpatialFilter::Bilinear => codes::SPATIAL_BILINEAR,
