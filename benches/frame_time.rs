@@ -1,10 +1,11 @@
 //! Benchmark (not a test): frame time of each BTF sampling mode against the GGX PBR shader, same
 //! mesh, camera and adapter, in one run: fabric at 128 x 128 on UTIA 81 x 81 in every mode, on
 //! the dense 32 x 16 grid in the two extreme modes, factorised fabric (all 81 light slices
-//! resident) at ranks 8, 16 and 32; and the resident BTF bytes of each demo scene.
+//! resident) at ranks 8, 16 and 32, a Bonn DFMF file at UBO2014's real size drawn from its own
+//! per-channel factors (`common/ubo2014.rs`); and the resident BTF bytes of each demo scene.
 //!
 //! `cargo bench --bench frame_time`. `BTF_BENCH_FRAMES` frames per row (default 30),
-//! `BTF_BENCH_ROWS=images|dense|factored` runs only those rows, `BTF_BENCH_SIZE=1920x1080`
+//! `BTF_BENCH_ROWS=images|dense|factored|dfmf` runs only those rows, `BTF_BENCH_SIZE=1920x1080`
 //! changes the frame (default 1280x720).
 //!
 //! Every row is timed interleaved with the GGX shader (one frame of each in turn); `ms` is the
@@ -13,6 +14,9 @@
 //! (see `FrameTimer::interleaved_ms`). The `GGX PBR` row is the median of the rows' GGX times.
 //! GPU time comes from timestamp queries when the adapter has them; otherwise it is the wall
 //! time of submitting the frame and waiting for it (on lavapipe the GPU is the CPU).
+
+#[path = "common/ubo2014.rs"]
+mod ubo2014;
 
 use btf_core::layout::{LayoutSpec, UniformGrid};
 use btf_core::synth::{MaterialKind, SynthSource};
@@ -100,6 +104,9 @@ fn main() {
     }
     if all || rows == "factored" {
         factored_rows(&mut bench);
+    }
+    if all || rows == "dfmf" {
+        dfmf_rows(&mut bench);
     }
     let mut pbr = bench.pbr.clone();
     pbr.sort_by(f64::total_cmp);
@@ -225,6 +232,26 @@ fn factored_rows(bench: &mut Bench) {
                 options(mode, mode, spatial),
             );
         }
+    }
+}
+
+fn dfmf_rows(bench: &mut Bench) {
+    let factors = Arc::new(ubo2014::factors());
+    let material = render::FactoredMaterial::new("ubo2014-shaped", factors, 1.0);
+    let label = format!(
+        "UBO2014-shaped DFMF (151 x 151, {0}x{0}, ranks {1:?} log-YUV), 151/151 lights resident",
+        ubo2014::SIZE,
+        ubo2014::RANKS
+    );
+    for (mode, spatial) in [
+        (AngularMode::Nearest, SpatialFilter::Nearest),
+        (AngularMode::Interpolated, SpatialFilter::Bilinear),
+    ] {
+        bench.row(
+            &label,
+            Material::Factored(material.clone()),
+            options(mode, mode, spatial),
+        );
     }
 }
 

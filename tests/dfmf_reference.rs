@@ -5,7 +5,7 @@
 //! writing what it read reproduces the file byte for byte, and that `pack`'s source agrees.
 
 use btf_core::Spherical;
-use btf_core::dfmf::{ColorModel, Dfmf, DfmfChannel, DfmfHeader, DfmfSource, Scalar};
+use btf_core::dfmf::{ColorModel, Dfmf, DfmfChannel, DfmfHeader, Scalar, import};
 use btf_core::factor::{CompressOptions, FactorSpace, compress};
 use btf_core::layout::LayoutSpec;
 use btf_core::material::{Encoding, SliceSource};
@@ -174,27 +174,36 @@ fn btf_core_decodes_dfmf_as_btf_extractor_does() {
         }
         let expected = read.lights.len() * read.views.len() * (read.width * read.height) as usize;
         assert_eq!(reference.texels.len(), expected, "{name}: texel count");
-        let source = DfmfSource::open(&path).unwrap();
-        let mut worst = 0.0f32;
+        // The file as imported (its factors kept, as half floats): what pack, the renderer and
+        // every command read.
+        let imported = import(&path).unwrap();
+        let (mut worst, mut worst_imported) = (0.0f32, 0.0f32);
+        let relative = |a: f32, b: f32| (a - b).abs() / b.abs().max(1e-3);
         for light in 0..read.lights.len() {
-            let slice = source.load_slice(light as u32).unwrap();
+            let slice = imported.load_slice(light as u32).unwrap();
             for &(l, v, x, y, rgb) in reference.texels.iter().filter(|t| t.0 == light) {
                 let ours = read.fetch(l, v, x, y);
-                assert_eq!(
-                    slice.texel(v as u32, x, y),
-                    ours,
-                    "pack's source decodes the same"
-                );
+                let decoded = slice.texel(v as u32, x, y);
                 for k in 0..3 {
-                    let d = (ours[k] - rgb[k]).abs() / rgb[k].abs().max(1e-3);
-                    worst = worst.max(d);
+                    worst = worst.max(relative(ours[k], rgb[k]));
+                    worst_imported = worst_imported.max(relative(decoded[k], rgb[k].max(0.0)));
                 }
             }
         }
         // Summation order (btf.hh sums half floats with AVX) differs by a few ulps.
         assert!(worst < 1e-5, "{name}: worst relative difference {worst}");
+        // A half-float file imports exactly; a single-float one is rounded to half floats.
+        let bound = if read.scalar == Scalar::F16 {
+            1e-5
+        } else {
+            5e-3
+        };
+        assert!(
+            worst_imported < bound,
+            "{name}: imported, worst relative difference {worst_imported}"
+        );
         eprintln!(
-            "{name}: {} texels, worst relative difference {worst:e}",
+            "{name}: {} texels, worst relative difference {worst:e} read, {worst_imported:e} imported",
             reference.texels.len()
         );
     }

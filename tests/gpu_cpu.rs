@@ -474,13 +474,65 @@ fn pbr_gpu_equals_cpu() {
     }
 }
 
-/// The factorised shader against `FactorisedBtf::sample`, in both factor spaces, for every
-/// angular mode and the nearest and bilinear spatial filters, same tolerance as above.
+/// Renders `factors` on the plane and the sphere in every angular mode, with the nearest and
+/// bilinear spatial filters, against `FactorisedBtf::sample_weighted` with the lookup maps'
+/// weights (the shader's CPU twin), recording each case.
+fn check_factored(
+    renderer: &mut render::Renderer,
+    label: &str,
+    factors: Arc<btf_core::factor::FactorisedBtf>,
+    failed: &mut Vec<String>,
+) {
+    use render::FactoredMaterial;
+    let material = FactoredMaterial::new(label, factors.clone(), 2.0);
+    for spatial in [SpatialFilter::Nearest, SpatialFilter::Bilinear] {
+        for view_mode in [AngularMode::Nearest, AngularMode::Interpolated] {
+            for light_mode in [AngularMode::Nearest, AngularMode::Interpolated] {
+                let sample = SampleOptions {
+                    view: view_mode,
+                    light: light_mode,
+                    spatial,
+                    ..Default::default()
+                };
+                let options = RenderOptions {
+                    sampling: sample,
+                    ..Default::default()
+                };
+                for (shape, scene) in [
+                    (
+                        "plane",
+                        common::plane_scene(Material::Factored(material.clone()), options),
+                    ),
+                    (
+                        "sphere",
+                        common::sphere_scene(Material::Factored(material.clone()), options),
+                    ),
+                ] {
+                    renderer.prepare(&scene, true);
+                    let maps = renderer.lookup_maps(material.id()).unwrap();
+                    let a = agreement(renderer, &scene, |uv, _, l, v| {
+                        factors.sample_weighted(uv, &maps.weights(l, v, &sample), sample.spatial)
+                    });
+                    a.record(
+                        &format!(
+                            "{label} {shape} view {view_mode:?} light {light_mode:?} {spatial:?}"
+                        ),
+                        failed,
+                    );
+                }
+            }
+        }
+    }
+    assert!(renderer.factored_bytes(material.id()).is_some(), "{label}");
+}
+
+/// The factorised shader against its CPU twin: shared terms in both factor spaces, and the
+/// per-channel terms of Bonn DFMF files in both colour models (the fixtures that
+/// tests/dfmf_reference.rs checks against btf-extractor), same tolerance as above.
 #[test]
 fn factored_gpu_equals_cpu() {
-    use btf_core::factor::{CompressOptions, FactorSpace, compress};
+    use btf_core::factor::{CompressOptions, FactorSpace, Terms, compress};
     use btf_core::synth::capture;
-    use render::FactoredMaterial;
     let mut renderer = common::renderer();
     let lights = LayoutSpec::Uniform(UniformGrid {
         azimuth_steps: 8,
@@ -508,48 +560,24 @@ fn factored_gpu_equals_cpu() {
             ..CompressOptions::default()
         };
         let factors = Arc::new(compress(&btf, &options, &|| {}).unwrap());
-        assert_eq!(factors.space(), space);
-        let material = FactoredMaterial::new("fabric k8", factors.clone(), 2.0);
-        for spatial in [SpatialFilter::Nearest, SpatialFilter::Bilinear] {
-            for view_mode in [AngularMode::Nearest, AngularMode::Interpolated] {
-                for light_mode in [AngularMode::Nearest, AngularMode::Interpolated] {
-                    let sample = SampleOptions {
-                        view: view_mode,
-                        light: light_mode,
-                        spatial,
-                        ..Default::default()
-                    };
-                    let options = RenderOptions {
-                        sampling: sample,
-                        ..Default::default()
-                    };
-                    for (shape, scene) in [
-                        (
-                            "plane",
-                            common::plane_scene(Material::Factored(material.clone()), options),
-                        ),
-                        (
-                            "sphere",
-                            common::sphere_scene(Material::Factored(material.clone()), options),
-                        ),
-                    ] {
-                        renderer.prepare(&scene, true);
-                        let maps = renderer.lookup_maps(material.id()).unwrap();
-                        let a = agreement(&mut renderer, &scene, |uv, _, l, v| {
-                            factors.sample_weighted(
-                                uv,
-                                &maps.weights(l, v, &sample),
-                                sample.spatial,
-                            )
-                        });
-                        a.record(&format!(
-                            "factored {space} {shape} view {view_mode:?} light {light_mode:?} {spatial:?}"
-                        ), &mut failed);
-                    }
-                }
-            }
-        }
-        assert!(renderer.factored_bytes(material.id()).is_some());
+        assert!(matches!(factors.terms(), Terms::Shared { space: s, .. } if *s == space));
+        check_factored(
+            &mut renderer,
+            &format!("factored {space}"),
+            factors,
+            &mut failed,
+        );
+    }
+    let fixtures = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/dfmf");
+    for name in ["rgb_f16", "log_yuv_f32"] {
+        let factors = btf_core::dfmf::import(fixtures.join(format!("{name}.btf"))).unwrap();
+        assert!(matches!(factors.terms(), Terms::PerChannel { .. }));
+        check_factored(
+            &mut renderer,
+            &format!("dfmf {name}"),
+            Arc::new(factors),
+            &mut failed,
+        );
     }
     assert_none_failed(&failed);
 }

@@ -491,7 +491,7 @@ fn validate_reports_every_problem() {
         .arg(tmp.path().join("nothing"))
         .assert()
         .code(1)
-        .stderr(predicate::str::contains("material.json"));
+        .stderr(predicate::str::contains("nothing: No such file"));
 }
 
 #[test]
@@ -536,7 +536,7 @@ fn compress_reports_ratio_and_psnr_and_writes_dfmf_that_packs() {
     };
     let low = run("1", &tmp.path().join("k1"));
     let high = run("12", &tmp.path().join("k12"));
-    assert_eq!(high["space"], "srgb");
+    assert_eq!(high["terms"], "rank 12 in srgb");
     let (psnr_low, psnr_high) = (
         low["psnr_db"].as_f64().unwrap(),
         high["psnr_db"].as_f64().unwrap(),
@@ -549,13 +549,13 @@ fn compress_reports_ratio_and_psnr_and_writes_dfmf_that_packs() {
     let ratio = 8.0 * 81.0 * 192.0 / ((12.0 * 192.0 + 648.0 * 12.0) * 2.0);
     assert!((high["compression_ratio"].as_f64().unwrap() - ratio).abs() < 1e-9);
     assert!(tmp.path().join("k12/spatial.f16").is_file());
-    // A factorised package is not an image package: a named error, not a panic.
+    // A factorised package inspects as one.
     cli()
         .args(["inspect"])
         .arg(tmp.path().join("k12"))
         .assert()
-        .code(1)
-        .stderr(predicate::str::contains("factorised"));
+        .success()
+        .stdout(predicate::str::contains("factorised package"));
     // Output exists: refused without --force.
     cli()
         .args(["compress", "-o"])
@@ -567,7 +567,7 @@ fn compress_reports_ratio_and_psnr_and_writes_dfmf_that_packs() {
     // A DFMF file, packed back into images.
     let btf = tmp.path().join("m.btf");
     let dfmf = run("12", &btf);
-    assert_eq!(dfmf["space"], "linear");
+    assert_eq!(dfmf["terms"], "rank 12 in linear");
     let packed = tmp.path().join("from-btf");
     let report = json_of(
         &cli()
@@ -581,6 +581,11 @@ fn compress_reports_ratio_and_psnr_and_writes_dfmf_that_packs() {
     );
     assert_eq!(report["lights"], 8);
     assert_eq!(report["views"], 81);
+    // Kept as its factors: no bigger than the file (the file also holds singular values and
+    // directions).
+    assert_eq!(report["kind"], "factorised");
+    let file_bytes = std::fs::metadata(&btf).unwrap().len() as f64;
+    assert!(report["bytes_written"].as_f64().unwrap() <= 1.2 * file_bytes);
     cli().arg("validate").arg(&packed).assert().success();
     // A truncated DFMF file: named, exit 1.
     let bytes = std::fs::read(&btf).unwrap();
@@ -601,4 +606,91 @@ fn compress_reports_ratio_and_psnr_and_writes_dfmf_that_packs() {
         .assert()
         .code(1)
         .stderr(predicate::str::contains("light 2 has no slice"));
+}
+
+/// The console session of issue 16: every command that takes a material takes each kind (image
+/// package, folder of UTIA-style images, factorised package with shared terms, Bonn `.btf`
+/// file, factorised package with a `.btf` file's own terms) and prints what a user expects.
+#[test]
+fn every_command_accepts_every_material_kind() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let images = synth(t, "images", "srgb8", "all");
+    let ok = |args: &[&str], paths: &[&Path]| {
+        let mut c = cli();
+        c.args(args);
+        for p in paths {
+            c.arg(p);
+        }
+        c.assert().success().get_output().stdout.clone()
+    };
+    let folder = t.join("folder");
+    ok(&["unpack", "-o"], &[&folder, &images]);
+    let shared = t.join("shared");
+    ok(&["compress", "--rank", "4", "-o"], &[&shared, &images]);
+    let btf = t.join("m.btf");
+    ok(&["compress", "--rank", "4", "-o"], &[&btf, &images]);
+    let per_channel = t.join("per-channel");
+    ok(&["pack", "-o"], &[&per_channel, &btf]);
+    let kinds = [
+        (&images, "image package"),
+        (&folder, "folder of UTIA-style images"),
+        (&shared, "factorised package"),
+        (&btf, "Bonn DFMF file"),
+        (&per_channel, "factorised package"),
+    ];
+    for (i, (path, kind)) in kinds.into_iter().enumerate() {
+        let inspect = json_of(&ok(&["inspect", "--json"], &[path]));
+        assert!(
+            inspect["kind"].as_str().unwrap().starts_with(kind),
+            "{inspect}"
+        );
+        assert_eq!(inspect["lights"], 8, "{kind}");
+        let valid = json_of(&ok(&["validate", "--json"], &[path]));
+        assert_eq!(valid["valid"], true, "{kind}: {valid}");
+        let sample = json_of(&ok(
+            &[
+                "sample", "--light", "30,100", "--view", "27,110", "--uv", "0.2,0.3", "--json",
+            ],
+            &[path],
+        ));
+        let rgb: Vec<f64> = sample["rgb"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert!(
+            rgb.iter().all(|c| c.is_finite() && *c >= 0.0) && rgb.iter().any(|c| *c > 0.01),
+            "{kind}: {rgb:?}"
+        );
+        ok(&["unpack", "-o"], &[&t.join(format!("unpacked{i}")), path]);
+        ok(
+            &["compress", "--rank", "2", "-o"],
+            &[&t.join(format!("k2-{i}")), path],
+        );
+        let packed = t.join(format!("packed{i}"));
+        ok(&["pack", "--decode", "-o"], &[&packed, path]);
+        ok(&["validate"], &[&packed]);
+    }
+    // --decode counts what it clamps (higher terms make these RGB factors dip below zero).
+    let utia16 = t.join("utia16");
+    ok(&["synth", "-m", "fabric", "--size", "16", "-o"], &[&utia16]);
+    let btf12 = t.join("m12.btf");
+    ok(&["compress", "--rank", "8", "-o"], &[&btf12, &utia16]);
+    let report = json_of(&ok(
+        &["pack", "--decode", "--json", "-o"],
+        &[&t.join("dec"), &btf12],
+    ));
+    assert!(report["clamped_values"].as_u64().unwrap() > 0, "{report}");
+    assert!(report["estimated_bytes"].as_u64().unwrap() >= 8 * 81 * 64 * 3 * 4);
+    // Not a material: said plainly.
+    let stray = t.join("notes.txt");
+    std::fs::write(&stray, "x").unwrap();
+    cli()
+        .arg("inspect")
+        .arg(&stray)
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("notes.txt: not a material"));
 }

@@ -37,6 +37,8 @@ use std::sync::Arc;
 
 /// The weight 1 in a texel's 16-bit weights.
 pub const WEIGHT_ONE: u32 = 0xffff;
+/// The most (light, view) pairs one direction pair blends: four taps on each axis (`MAX_PAIRS`).
+pub const MAX_PAIRS: u32 = 16;
 
 /// Texels per side of the maps the renderer bakes: the smallest resolution whose ΔE2000 against
 /// ground truth the trade study cannot tell from the exact weights (`docs/tradeoff`).

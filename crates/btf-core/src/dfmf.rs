@@ -9,16 +9,17 @@
 //! header bytes including the version-dependent fields, every view storing the full light list,
 //! pair index `view * lights + light`, pixel index `y * width + x` with `y` counted from the
 //! **bottom** (the loader flips rows to a top-left origin after reading), and nothing after the
-//! last matrix. This module reads it (every length checked against the
-//! file before anything is allocated) and writes it, and is a [`SliceSource`], so `pack` turns a
-//! `.btf` file into an ordinary package.
+//! last matrix. This module reads it (every length checked against the file before anything is
+//! allocated) and writes it; [`import`] reads a file as its own factors (a
+//! [`FactorisedBtf`] with per-channel terms) without expanding it.
 
 use crate::direction::Spherical;
 use crate::error::{BtfError, Problem};
-use crate::factor::{FactorSpace, FactorisedBtf};
+use crate::factor::{ChannelTerms, FactorSpace, FactorisedBtf, MAX_RANK, Terms};
 use crate::layout::LayoutSpec;
-use crate::material::{Encoding, LightSlice, MaterialInfo, SliceSource};
+use crate::material::{Encoding, MaterialInfo};
 use half::f16;
+use serde::{Deserialize, Serialize};
 use std::io::{BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 
@@ -27,11 +28,12 @@ const COMMON_HEADER_BYTES: u32 = 4 + 4 + 3 * 80 + 4 + 12;
 const MAX_DIRECTIONS: u32 = 100_000;
 const MAX_COMPONENTS: u32 = 65_536;
 const MAX_TEXT: u32 = 1 << 24;
-/// The loader's offset that keeps log-luminance finite at black.
-const DRR_EPS: f32 = 1e-5;
+/// The loader's offset that keeps log-luminance finite at black (`DRR_EPS` in WGSL too).
+pub const DRR_EPS: f32 = 1e-5;
 
 /// How the three channels encode colour.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ColorModel {
     /// Linear RGB.
     Rgb,
@@ -45,6 +47,53 @@ impl ColorModel {
             ColorModel::Rgb => 0,
             ColorModel::LogYuv => 11,
         }
+    }
+
+    /// Linear RGB of the three channels' values, as the reference loader decodes them: RGB as it
+    /// is (it may be negative), log-luminance YUV clamped to `[0, 1]`; non-finite values are 0.
+    #[inline]
+    pub fn to_rgb(self, c: [f32; 3]) -> [f32; 3] {
+        let rgb = match self {
+            ColorModel::Rgb => c,
+            ColorModel::LogYuv => {
+                let y = c[0].min(80.0).exp() - DRR_EPS;
+                let (u, v) = (c[1] * y + DRR_EPS, c[2] * y + DRR_EPS);
+                [
+                    y + 1.13983 * v,
+                    y - 0.39465 * u - 0.5806 * v,
+                    y + 2.03211 * u,
+                ]
+                .map(|x| x.clamp(0.0, 1.0))
+            }
+        };
+        rgb.map(|x| if x.is_finite() { x } else { 0.0 })
+    }
+}
+
+impl ColorModel {
+    /// The channel values of linear `rgb` (negative values taken as 0): the inverse of
+    /// [`Self::to_rgb`] (BT.601 YUV with U/Y and V/Y stored, luminance as `ln(Y + 1e-5)`).
+    #[inline]
+    pub fn from_rgb(self, rgb: [f32; 3]) -> [f32; 3] {
+        let [r, g, b] = rgb.map(|x| if x > 0.0 { x.min(f32::MAX) } else { 0.0 });
+        match self {
+            ColorModel::Rgb => [r, g, b],
+            ColorModel::LogYuv => {
+                let y = 0.299 * r + 0.587 * g + 0.114 * b;
+                let (u, v) = (0.492 * (b - y), 0.877 * (r - y));
+                let per_y = |x: f32| if y > 0.0 { (x - DRR_EPS) / y } else { 0.0 };
+                [(y + DRR_EPS).ln(), per_y(u), per_y(v)]
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for ColorModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ColorModel::Rgb => "RGB",
+            ColorModel::LogYuv => "log-luminance YUV",
+        })
     }
 }
 
@@ -209,217 +258,285 @@ impl Input {
 
     /// `count` scalars of `scalar` as f32, refusing non-finite values.
     fn scalars(&mut self, scalar: Scalar, count: u64, what: &str) -> Result<Vec<f32>, BtfError> {
-        let size = scalar.size() as u64;
-        let bytes = self.bytes(count.saturating_mul(size), what)?;
-        let values: Vec<f32> = match scalar {
-            Scalar::F16 => bytes
-                .chunks_exact(2)
-                .map(|b| f16::from_le_bytes([b[0], b[1]]).to_f32())
-                .collect(),
-            Scalar::F32 => bytes
-                .chunks_exact(4)
-                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                .collect(),
-            Scalar::F64 => bytes
-                .chunks_exact(8)
-                .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")) as f32)
-                .collect(),
-        };
-        if let Some(i) = values.iter().position(|v| !v.is_finite()) {
-            return Err(self.bad(format!("{what}: value {i} is not finite (or beyond f32)")));
-        }
+        let mut values = Vec::new();
+        values
+            .try_reserve_exact(count as usize)
+            .map_err(|_| self.bad(format!("{what}: {count} values do not fit in memory")))?;
+        self.scalars_each(scalar, count, what, |_, v| values.push(v))?;
         Ok(values)
+    }
+
+    /// Reads `count` scalars of `scalar` a block at a time, handing each (index, value as f32) to
+    /// `each`; refuses non-finite values. Memory: one block, whatever `count`.
+    fn scalars_each(
+        &mut self,
+        scalar: Scalar,
+        count: u64,
+        what: &str,
+        mut each: impl FnMut(usize, f32),
+    ) -> Result<(), BtfError> {
+        const BLOCK_VALUES: u64 = 1 << 16;
+        let size = scalar.size() as u64;
+        if count.saturating_mul(size) > self.left {
+            return Err(self.bad(format!(
+                "{what} needs {} bytes, only {} are left (truncated file?)",
+                count.saturating_mul(size),
+                self.left
+            )));
+        }
+        let mut done = 0u64;
+        while done < count {
+            let n = (count - done).min(BLOCK_VALUES);
+            let bytes = self.bytes(n * size, what)?;
+            for (i, b) in bytes.chunks_exact(size as usize).enumerate() {
+                let v = match scalar {
+                    Scalar::F16 => f16::from_le_bytes([b[0], b[1]]).to_f32(),
+                    Scalar::F32 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+                    Scalar::F64 => f64::from_le_bytes(b.try_into().expect("8 bytes")) as f32,
+                };
+                let index = (done as usize) + i;
+                if !v.is_finite() {
+                    return Err(self.bad(format!(
+                        "{what}: value {index} is not finite (or beyond f32)"
+                    )));
+                }
+                each(index, v);
+            }
+            done += n;
+        }
+        Ok(())
     }
 }
 
-impl Dfmf {
-    /// Reads and checks a DFMF file.
-    pub fn read(path: impl AsRef<Path>) -> Result<Dfmf, BtfError> {
-        let path = path.as_ref().to_path_buf();
-        let file = std::fs::File::open(&path).map_err(|e| BtfError::io(&path, e))?;
-        let left = file.metadata().map_err(|e| BtfError::io(&path, e))?.len();
-        let mut input = Input {
-            path: path.clone(),
-            reader: BufReader::new(file),
-            left,
-        };
-        let signature = input.bytes(SIGNATURE.len() as u64, "the signature")?;
-        if signature != SIGNATURE {
-            return Err(input.bad(format!(
-                "the file starts with {:?}, expected \"!DFMF08FC\"",
-                String::from_utf8_lossy(&signature)
-            )));
-        }
-        // An optional 'R' says rotation matrices follow the image size; the reader peeks at it.
-        let mut header_start = input.bytes(1, "the header")?;
-        let rotations_included = header_start[0] == b'R';
-        if rotations_included {
-            header_start = Vec::new();
-        }
-        let rest = input.bytes(
-            COMMON_HEADER_BYTES as u64 - header_start.len() as u64,
-            "the header",
-        )?;
-        header_start.extend(rest);
-        let h = &header_start;
-        let word = |o: usize| u32::from_le_bytes([h[o], h[o + 1], h[o + 2], h[o + 3]]);
-        let float = |o: usize| f32::from_le_bytes([h[o], h[o + 1], h[o + 2], h[o + 3]]);
-        let text = |o: usize| {
-            let b = &h[o..o + 80];
-            let end = b.iter().position(|&c| c == 0).unwrap_or(80);
-            String::from_utf8_lossy(&b[..end]).into_owned()
-        };
-        let size = word(0);
-        let mut header = DfmfHeader {
-            version: word(4),
-            measurement_setup: text(8),
-            image_sensor: text(88),
-            light_source: text(168),
-            ppmm: float(248),
-            rgb: [float(252), float(256), float(260)],
-            ..DfmfHeader::default()
-        };
-        let mut read = COMMON_HEADER_BYTES;
-        if header.version > 1 {
-            header.cosine_flag = input.u32("the cosine flag")?;
-            read += 4;
-        }
-        if header.version > 2 {
-            let len = input.counted(MAX_TEXT, "the XML length")?;
-            header.xml = input.text(len as u64, "the XML")?;
+/// Everything of a DFMF file but its matrices.
+struct Head {
+    header: DfmfHeader,
+    views: Vec<Spherical>,
+    lights: Vec<Spherical>,
+    width: u32,
+    height: u32,
+    rotations: Option<Vec<[f32; 9]>>,
+    color_model: ColorModel,
+    color_mean: [f32; 3],
+    color_transform: [f32; 9],
+}
+
+/// Reads `path`'s header, then for each channel its matrix header and `channel(input, head,
+/// channel index, scalar, components)`, which must read the channel's singular values, `U` and
+/// `S·V` (`components`, `pairs x components` and `pixels x components` scalars); checks that
+/// nothing follows.
+fn parse(
+    path: &Path,
+    mut channel: impl FnMut(&mut Input, &Head, usize, Scalar, u64) -> Result<(), BtfError>,
+) -> Result<(Head, Scalar), BtfError> {
+    let path = path.to_path_buf();
+    let file = std::fs::File::open(&path).map_err(|e| BtfError::io(&path, e))?;
+    let left = file.metadata().map_err(|e| BtfError::io(&path, e))?.len();
+    let mut input = Input {
+        path: path.clone(),
+        reader: BufReader::new(file),
+        left,
+    };
+    let signature = input.bytes(SIGNATURE.len() as u64, "the signature")?;
+    if signature != SIGNATURE {
+        return Err(input.bad(format!(
+            "the file starts with {:?}, expected \"!DFMF08FC\"",
+            String::from_utf8_lossy(&signature)
+        )));
+    }
+    // An optional 'R' says rotation matrices follow the image size; the reader peeks at it.
+    let mut header_start = input.bytes(1, "the header")?;
+    let rotations_included = header_start[0] == b'R';
+    if rotations_included {
+        header_start = Vec::new();
+    }
+    let rest = input.bytes(
+        COMMON_HEADER_BYTES as u64 - header_start.len() as u64,
+        "the header",
+    )?;
+    header_start.extend(rest);
+    let h = &header_start;
+    let word = |o: usize| u32::from_le_bytes([h[o], h[o + 1], h[o + 2], h[o + 3]]);
+    let float = |o: usize| f32::from_le_bytes([h[o], h[o + 1], h[o + 2], h[o + 3]]);
+    let text = |o: usize| {
+        let b = &h[o..o + 80];
+        let end = b.iter().position(|&c| c == 0).unwrap_or(80);
+        String::from_utf8_lossy(&b[..end]).into_owned()
+    };
+    let size = word(0);
+    let mut header = DfmfHeader {
+        version: word(4),
+        measurement_setup: text(8),
+        image_sensor: text(88),
+        light_source: text(168),
+        ppmm: float(248),
+        rgb: [float(252), float(256), float(260)],
+        ..DfmfHeader::default()
+    };
+    let mut read = COMMON_HEADER_BYTES;
+    if header.version > 1 {
+        header.cosine_flag = input.u32("the cosine flag")?;
+        read += 4;
+    }
+    if header.version > 2 {
+        let len = input.counted(MAX_TEXT, "the XML length")?;
+        header.xml = input.text(len as u64, "the XML")?;
+        read += 4 + len;
+    }
+    if header.version > 3 {
+        let count = input.counted(16, "the channel count")?;
+        for _ in 0..count {
+            let len = input.counted(MAX_TEXT, "a channel name length")?;
+            header
+                .channel_names
+                .push(input.text(len as u64, "a channel name")?);
             read += 4 + len;
         }
-        if header.version > 3 {
-            let count = input.counted(16, "the channel count")?;
-            for _ in 0..count {
-                let len = input.counted(MAX_TEXT, "a channel name length")?;
-                header
-                    .channel_names
-                    .push(input.text(len as u64, "a channel name")?);
-                read += 4 + len;
-            }
-            read += 4;
-        } else {
-            header.channel_names = vec!["R".into(), "G".into(), "B".into()];
-        }
-        if read != size {
+        read += 4;
+    } else {
+        header.channel_names = vec!["R".into(), "G".into(), "B".into()];
+    }
+    if read != size {
+        return Err(input.bad(format!(
+            "the header says it is {size} bytes, its fields take {read}"
+        )));
+    }
+    if header.channel_names.len() != 3 {
+        return Err(input.bad(format!(
+            "{} channels; only 3-channel files are supported",
+            header.channel_names.len()
+        )));
+    }
+    let view_count = input.counted(MAX_DIRECTIONS, "the view count")?;
+    let mut views = Vec::with_capacity(view_count as usize);
+    let mut lights: Vec<Spherical> = Vec::new();
+    for v in 0..view_count {
+        views.push(input.direction("a view direction")?);
+        let light_count = input.counted(MAX_DIRECTIONS, "the light count")?;
+        if v > 0 && light_count as usize != lights.len() {
             return Err(input.bad(format!(
-                "the header says it is {size} bytes, its fields take {read}"
+                "view {v} lists {light_count} lights, view 0 listed {}",
+                lights.len()
             )));
         }
-        if header.channel_names.len() != 3 {
+        for _ in 0..light_count {
+            let l = input.direction("a light direction")?;
+            if v == 0 {
+                lights.push(l);
+            }
+        }
+    }
+    let width = input.u32("the width")?;
+    let height = input.u32("the height")?;
+    let max = crate::material::MAX_IMAGE_SIZE;
+    if !(1..=max).contains(&width) || !(1..=max).contains(&height) {
+        return Err(BtfError::bad(
+            &path,
+            Problem::AbsurdDimensions { width, height },
+        ));
+    }
+    let rotations = if rotations_included {
+        let n = input.counted(MAX_DIRECTIONS, "the rotation count")?;
+        Some(
+            (0..n)
+                .map(|_| input.f32s::<9>("a rotation"))
+                .collect::<Result<Vec<_>, _>>()?,
+        )
+    } else {
+        None
+    };
+    let _components = input.u32("the component count")?;
+    let color_model = match input.u32("the colour model")? {
+        0 => ColorModel::Rgb,
+        11 => ColorModel::LogYuv,
+        other => {
             return Err(input.bad(format!(
-                "{} channels; only 3-channel files are supported",
-                header.channel_names.len()
+                "colour model {other} is not supported (0 = RGB, 11 = log-luminance YUV)"
             )));
         }
-        let view_count = input.counted(MAX_DIRECTIONS, "the view count")?;
-        let mut views = Vec::with_capacity(view_count as usize);
-        let mut lights: Vec<Spherical> = Vec::new();
-        for v in 0..view_count {
-            views.push(input.direction("a view direction")?);
-            let light_count = input.counted(MAX_DIRECTIONS, "the light count")?;
-            if v > 0 && light_count as usize != lights.len() {
-                return Err(input.bad(format!(
-                    "view {v} lists {light_count} lights, view 0 listed {}",
-                    lights.len()
-                )));
-            }
-            for _ in 0..light_count {
-                let l = input.direction("a light direction")?;
-                if v == 0 {
-                    lights.push(l);
-                }
-            }
-        }
-        let width = input.u32("the width")?;
-        let height = input.u32("the height")?;
-        let max = crate::material::MAX_IMAGE_SIZE;
-        if !(1..=max).contains(&width) || !(1..=max).contains(&height) {
-            return Err(BtfError::bad(
-                &path,
-                Problem::AbsurdDimensions { width, height },
-            ));
-        }
-        let rotations = if rotations_included {
-            let n = input.counted(MAX_DIRECTIONS, "the rotation count")?;
-            Some(
-                (0..n)
-                    .map(|_| input.f32s::<9>("a rotation"))
-                    .collect::<Result<Vec<_>, _>>()?,
-            )
-        } else {
-            None
-        };
-        let _components = input.u32("the component count")?;
-        let color_model = match input.u32("the colour model")? {
-            0 => ColorModel::Rgb,
-            11 => ColorModel::LogYuv,
+    };
+    let color_mean = input.f32s::<3>("the colour mean")?;
+    let color_transform = input.f32s::<9>("the colour transform")?;
+    let (pairs, pixels) = (
+        views.len() as u64 * lights.len() as u64,
+        width as u64 * height as u64,
+    );
+    let head = Head {
+        header,
+        views,
+        lights,
+        width,
+        height,
+        rotations,
+        color_model,
+        color_mean,
+        color_transform,
+    };
+    let mut scalar = None;
+    for c in 0..3 {
+        let this = match input.u8("a scalar size")? {
+            2 => Scalar::F16,
+            4 => Scalar::F32,
+            8 => Scalar::F64,
             other => {
                 return Err(input.bad(format!(
-                    "colour model {other} is not supported (0 = RGB, 11 = log-luminance YUV)"
+                    "channel {c}: scalar size {other} (expected 2, 4 or 8)"
                 )));
             }
         };
-        let color_mean = input.f32s::<3>("the colour mean")?;
-        let color_transform = input.f32s::<9>("the colour transform")?;
-        let (pairs, pixels) = (
-            views.len() as u64 * lights.len() as u64,
-            width as u64 * height as u64,
-        );
-        let mut scalar = None;
-        let mut channels = Vec::with_capacity(3);
-        for c in 0..3 {
-            let this = match input.u8("a scalar size")? {
-                2 => Scalar::F16,
-                4 => Scalar::F32,
-                8 => Scalar::F64,
-                other => {
-                    return Err(input.bad(format!(
-                        "channel {c}: scalar size {other} (expected 2, 4 or 8)"
-                    )));
-                }
-            };
-            if scalar.is_some_and(|s| s != this) {
-                return Err(input.bad("channels with different scalar sizes"));
-            }
-            scalar = Some(this);
-            let components = input.counted(MAX_COMPONENTS, "a component count")?.max(1) as u64;
-            let rows = input.u32("a row count")? as u64;
-            let columns = input.u32("a column count")? as u64;
-            if rows != pairs || columns != pixels {
-                return Err(input.bad(format!(
+        if scalar.is_some_and(|s| s != this) {
+            return Err(input.bad("channels with different scalar sizes"));
+        }
+        scalar = Some(this);
+        let components = input.counted(MAX_COMPONENTS, "a component count")?.max(1) as u64;
+        let rows = input.u32("a row count")? as u64;
+        let columns = input.u32("a column count")? as u64;
+        if rows != pairs || columns != pixels {
+            return Err(input.bad(format!(
                     "channel {c} is a {rows} x {columns} matrix, the header implies {pairs} (light, view) pairs x {pixels} pixels"
                 )));
-            }
+        }
+        channel(&mut input, &head, c, this, components)?;
+    }
+    if input.left != 0 {
+        return Err(input.bad(format!("{} bytes follow the last matrix", input.left)));
+    }
+    Ok((head, scalar.expect("three channels read")))
+}
+
+impl Dfmf {
+    /// Reads and checks a DFMF file (every matrix as f32).
+    pub fn read(path: impl AsRef<Path>) -> Result<Dfmf, BtfError> {
+        let mut channels = Vec::with_capacity(3);
+        let (head, scalar) = parse(path.as_ref(), |input, head, _, scalar, components| {
+            let pairs = (head.views.len() * head.lights.len()) as u64;
+            let pixels = head.width as u64 * head.height as u64;
             let singular_values = input
-                .scalars(this, components, "the singular values")?
+                .scalars(scalar, components, "the singular values")?
                 .into_iter()
                 .map(f64::from)
                 .collect();
-            let u = input.scalars(this, rows * components, "U")?;
-            let sxv = input.scalars(this, columns * components, "S·V")?;
+            let u = input.scalars(scalar, pairs * components, "U")?;
+            let sxv = input.scalars(scalar, pixels * components, "S·V")?;
             channels.push(DfmfChannel {
                 singular_values,
                 u,
                 sxv,
             });
-        }
-        if input.left != 0 {
-            return Err(input.bad(format!("{} bytes follow the last matrix", input.left)));
-        }
+            Ok(())
+        })?;
         Ok(Dfmf {
-            path,
-            header,
-            views,
-            lights,
-            width,
-            height,
-            rotations,
-            color_model,
-            color_mean,
-            color_transform,
-            scalar: scalar.expect("three channels read"),
+            path: path.as_ref().to_path_buf(),
+            header: head.header,
+            views: head.views,
+            lights: head.lights,
+            width: head.width,
+            height: head.height,
+            rotations: head.rotations,
+            color_model: head.color_model,
+            color_mean: head.color_mean,
+            color_transform: head.color_transform,
+            scalar,
             channels,
         })
     }
@@ -517,7 +634,14 @@ impl Dfmf {
             u32le(out, c.components() as u32)?;
             u32le(out, pairs)?;
             u32le(out, pixels)?;
-            let scalars = c.singular_values.iter().map(|&s| s as f32);
+            // Singular values are informational (`S·V` includes them): in half floats the
+            // largest ones are clamped to the format's range rather than written as infinity.
+            let limit = if self.scalar == Scalar::F16 {
+                65504.0
+            } else {
+                f32::MAX
+            };
+            let scalars = c.singular_values.iter().map(|&s| (s as f32).min(limit));
             for v in scalars
                 .chain(c.u.iter().copied())
                 .chain(c.sxv.iter().copied())
@@ -532,56 +656,91 @@ impl Dfmf {
         Ok(())
     }
 
-    /// A DFMF file holding a factorised material made in linear space (colour model RGB, every
-    /// channel sharing the angular coefficients, half floats).
+    /// A DFMF file holding a factorised material, half floats: per-channel terms as they are
+    /// (an imported file written back), shared terms made in linear space as colour model RGB
+    /// with every channel repeating the shared coefficients.
     pub fn from_factorised(f: &FactorisedBtf) -> Result<Dfmf, BtfError> {
-        if f.space() != FactorSpace::Linear {
-            return Err(BtfError::NotDfmf(
-                "colour model RGB needs a linear factorisation (sRGB factors are not linear)",
-            ));
-        }
         let info = f.info();
         let (lights, views) = (f.light_layout().len(), f.view_layout().len());
-        let (k, pixels) = (
-            f.rank() as usize,
-            info.image_width as usize * info.image_height as usize,
-        );
-        let mut u = vec![0.0f32; lights * views * k];
-        for light in 0..lights {
-            for view in 0..views {
-                let dst = (view * lights + light) * k;
-                for (j, c) in f.coefficients(light as u32, view as u32).iter().enumerate() {
-                    u[dst + j] = c.to_f32();
-                }
-            }
-        }
-        let channels = (0..3)
-            .map(|c| {
-                let mut sxv = vec![0.0f32; pixels * k];
-                let (w, h) = (info.image_width as usize, info.image_height as usize);
-                for j in 0..k {
-                    for p in 0..pixels {
-                        let (row_from_top, column) = (p / w, p % w);
-                        let file_pixel = (h - 1 - row_from_top) * w + column;
-                        sxv[file_pixel * k + j] = f.spatial()[(j * pixels + p) * 3 + c].to_f32();
+        let (w, h) = (info.image_width as usize, info.image_height as usize);
+        // A channel from its terms: `a(pair, j)` with pairs light-major, `s(texel, j)` with
+        // texels from the top.
+        let channel = |k: usize,
+                       a: &dyn Fn(usize, usize) -> f16,
+                       s: &dyn Fn(usize, usize) -> f16| {
+            let mut u = vec![0.0f32; lights * views * k];
+            let mut sxv = vec![0.0f32; w * h * k];
+            for light in 0..lights {
+                for view in 0..views {
+                    for j in 0..k {
+                        u[(view * lights + light) * k + j] = a(light * views + view, j).to_f32();
                     }
                 }
-                let singular_values = (0..k)
-                    .map(|j| {
-                        let norm = |it: &mut dyn Iterator<Item = f32>| {
-                            it.map(|x| (x as f64).powi(2)).sum::<f64>().sqrt()
-                        };
-                        norm(&mut u.iter().skip(j).step_by(k).copied())
-                            * norm(&mut sxv.iter().skip(j).step_by(k).copied())
+            }
+            for t in 0..w * h {
+                let (row_from_top, column) = (t / w, t % w);
+                let file_pixel = (h - 1 - row_from_top) * w + column;
+                for j in 0..k {
+                    sxv[file_pixel * k + j] = s(t, j).to_f32();
+                }
+            }
+            let norm = |m: &[f32], j: usize| {
+                m.iter()
+                    .skip(j)
+                    .step_by(k)
+                    .map(|&x| (x as f64).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            };
+            let singular_values = (0..k).map(|j| norm(&u, j) * norm(&sxv, j)).collect();
+            DfmfChannel {
+                singular_values,
+                u,
+                sxv,
+            }
+        };
+        let (color_model, channels, names) = match f.terms() {
+            Terms::Shared {
+                rank,
+                space: FactorSpace::Linear,
+                spatial,
+                angular,
+            } => {
+                let k = *rank as usize;
+                let channels = (0..3)
+                    .map(|c| {
+                        channel(k, &|pair, j| angular[pair * k + j], &|t, j| {
+                            spatial[(j * w * h + t) * 3 + c]
+                        })
                     })
                     .collect();
-                DfmfChannel {
-                    singular_values,
-                    u: u.clone(),
-                    sxv,
-                }
-            })
-            .collect();
+                (ColorModel::Rgb, channels, ["R", "G", "B"])
+            }
+            Terms::Shared { .. } => {
+                return Err(BtfError::NotDfmf(
+                    "colour model RGB needs a linear factorisation (sRGB factors are not linear)",
+                ));
+            }
+            Terms::PerChannel {
+                color_model,
+                channels,
+            } => {
+                let channels = channels
+                    .iter()
+                    .map(|ch| {
+                        let k = ch.rank as usize;
+                        channel(k, &|pair, j| ch.angular[pair * k + j], &|t, j| {
+                            ch.spatial[t * k + j]
+                        })
+                    })
+                    .collect();
+                let names = match color_model {
+                    ColorModel::Rgb => ["R", "G", "B"],
+                    ColorModel::LogYuv => ["Y", "U", "V"],
+                };
+                (*color_model, channels, names)
+            }
+        };
         Ok(Dfmf {
             path: PathBuf::from(format!("{}.btf", info.name)),
             header: DfmfHeader {
@@ -593,14 +752,14 @@ impl Dfmf {
                 rgb: [1.0; 3],
                 cosine_flag: 0,
                 xml: String::new(),
-                channel_names: vec!["R".into(), "G".into(), "B".into()],
+                channel_names: names.map(String::from).to_vec(),
             },
             views: f.view_layout().directions().to_vec(),
             lights: f.light_layout().directions().to_vec(),
             width: info.image_width,
             height: info.image_height,
             rotations: None,
-            color_model: ColorModel::Rgb,
+            color_model,
             color_mean: [0.0; 3],
             color_transform: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
             scalar: Scalar::F16,
@@ -626,97 +785,124 @@ impl Dfmf {
                 .map(|(a, b)| a * b)
                 .sum()
         });
-        let rgb = match self.color_model {
-            ColorModel::Rgb => c,
-            ColorModel::LogYuv => {
-                let y = c[0].min(80.0).exp() - DRR_EPS;
-                let (u, v) = (c[1] * y + DRR_EPS, c[2] * y + DRR_EPS);
-                [
-                    y + 1.13983 * v,
-                    y - 0.39465 * u - 0.5806 * v,
-                    y + 2.03211 * u,
-                ]
-                .map(|x| x.clamp(0.0, 1.0))
-            }
-        };
-        rgb.map(|x| if x.is_finite() { x } else { 0.0 })
+        self.color_model.to_rgb(c)
     }
 
     /// The material description of this file: measured light and view layouts, linear f32.
     pub fn info(&self) -> MaterialInfo {
-        MaterialInfo {
-            name: self
-                .path
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "dfmf".into()),
-            light_layout: LayoutSpec::Measured {
-                directions: self.lights.clone(),
-            },
-            view_layout: LayoutSpec::Measured {
-                directions: self.views.clone(),
-            },
-            image_width: self.width,
-            image_height: self.height,
-            encoding: Encoding::LinearF32,
+        material_info(
+            &self.path,
+            &self.lights,
+            &self.views,
+            self.width,
+            self.height,
+        )
+    }
+}
+
+/// A DFMF file's material: named after the file, its measured directions as the layouts, linear
+/// f32 (what its factors decode to).
+fn material_info(
+    path: &Path,
+    lights: &[Spherical],
+    views: &[Spherical],
+    width: u32,
+    height: u32,
+) -> MaterialInfo {
+    MaterialInfo {
+        name: path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "dfmf".into()),
+        light_layout: LayoutSpec::Measured {
+            directions: lights.to_vec(),
+        },
+        view_layout: LayoutSpec::Measured {
+            directions: views.to_vec(),
+        },
+        image_width: width,
+        image_height: height,
+        encoding: Encoding::LinearF32,
+    }
+}
+
+/// Reads a DFMF file as a factorised material that keeps the file's own factors: per channel, in
+/// its colour model, as half floats ([`Terms::PerChannel`]). The matrices stream from the file
+/// into their final place a block at a time (light-major coefficients, rows from the top), so
+/// memory is the factors' half floats and one block: the file's size for a half-float file.
+/// Files with more than [`MAX_RANK`] components in a channel, or values beyond half-float range,
+/// are refused (`pack --decode` still expands those to images).
+pub fn import(path: impl AsRef<Path>) -> Result<FactorisedBtf, BtfError> {
+    let path = path.as_ref();
+    let mut channels = Vec::with_capacity(3);
+    let (head, _) = parse(path, |input, head, c, scalar, components| {
+        let (lights, views) = (head.lights.len(), head.views.len());
+        let (w, h) = (head.width as usize, head.height as usize);
+        if components > MAX_RANK as u64 {
+            return Err(input.bad(format!(
+                "channel {c} has {components} components; at most {MAX_RANK} per channel are kept as factors (pack --decode expands the file to images instead)"
+            )));
         }
-    }
-}
-
-/// A DFMF file as a source of light slices (decoded on demand).
-#[derive(Debug)]
-pub struct DfmfSource {
-    dfmf: Dfmf,
-    info: MaterialInfo,
-}
-
-impl DfmfSource {
-    /// Reads `path` and checks that its directions form usable layouts.
-    pub fn open(path: impl AsRef<Path>) -> Result<DfmfSource, BtfError> {
-        let dfmf = Dfmf::read(&path)?;
-        let info = dfmf.info();
-        crate::material::Btf::new(info.clone()).map_err(|e| match e {
-            BtfError::BadInput { problem, .. } => BtfError::BadInput {
-                path: path.as_ref().to_path_buf(),
-                problem,
-            },
-            other => other,
-        })?;
-        Ok(DfmfSource { dfmf, info })
-    }
-
-    /// The file's content.
-    pub fn dfmf(&self) -> &Dfmf {
-        &self.dfmf
-    }
-}
-
-impl SliceSource for DfmfSource {
-    fn info(&self) -> &MaterialInfo {
-        &self.info
-    }
-
-    fn load_slice(&self, light: u32) -> Result<LightSlice, BtfError> {
-        let d = &self.dfmf;
-        if light as usize >= d.lights.len() {
-            return Err(BtfError::bad(
-                &d.path,
-                Problem::LightOutOfRange {
-                    light,
-                    count: d.lights.len(),
-                },
-            ));
+        if c == 0 {
+            // The layouts must be usable before megabytes of factors are read.
+            let info = material_info(path, &head.lights, &head.views, head.width, head.height);
+            crate::material::Btf::new(info).map_err(|e| with_path(e, path))?;
         }
-        let views = d.views.len() as u32;
-        let mut slice = LightSlice::zeroed(Encoding::LinearF32, views, d.width, d.height);
-        for view in 0..views {
-            for y in 0..d.height {
-                for x in 0..d.width {
-                    slice.set_texel(view, x, y, d.fetch(light as usize, view as usize, x, y));
-                }
+        let k = components as usize;
+        input.scalars_each(scalar, components, "the singular values", |_, _| {})?;
+        // The first value beyond half-float range, if any.
+        let mut too_large: Option<(&str, f32)> = None;
+        let mut half = |v: f32, what: &'static str| {
+            let x = f16::from_f32(v);
+            if !x.is_finite() && too_large.is_none() {
+                too_large = Some((what, v));
             }
+            x
+        };
+        let mut angular = vec![f16::ZERO; lights * views * k];
+        input.scalars_each(scalar, (lights * views * k) as u64, "U", |i, v| {
+            let (pair, j) = (i / k, i % k);
+            let (view, light) = (pair / lights, pair % lights);
+            angular[(light * views + view) * k + j] = half(v, "U");
+        })?;
+        let mut spatial = vec![f16::ZERO; w * h * k];
+        input.scalars_each(scalar, (w * h * k) as u64, "S·V", |i, v| {
+            let (pixel, j) = (i / k, i % k);
+            let (row_from_bottom, column) = (pixel / w, pixel % w);
+            spatial[((h - 1 - row_from_bottom) * w + column) * k + j] = half(v, "S·V");
+        })?;
+        if let Some((what, v)) = too_large {
+            return Err(input.bad(format!(
+                "channel {c}'s {what}: {v} is beyond half-float range; pack --decode expands the file to images instead"
+            )));
         }
-        Ok(slice)
+        channels.push(ChannelTerms {
+            rank: components as u32,
+            spatial,
+            angular,
+        });
+        Ok(())
+    })?;
+    let info = material_info(path, &head.lights, &head.views, head.width, head.height);
+    let channels: [ChannelTerms; 3] = channels.try_into().expect("three channels read");
+    FactorisedBtf::from_terms(
+        info,
+        Terms::PerChannel {
+            color_model: head.color_model,
+            channels,
+        },
+    )
+    .map_err(|e| with_path(e, path))
+}
+
+/// `e` naming `path` (a material built from a file is named after the file's stem).
+fn with_path(e: BtfError, path: &Path) -> BtfError {
+    match e {
+        BtfError::BadInput { problem, .. } => BtfError::BadInput {
+            path: path.to_path_buf(),
+            problem,
+        },
+        other => other,
     }
 }
 
@@ -782,6 +968,107 @@ mod tests {
                     std::fs::read(&again).unwrap(),
                     std::fs::read(&path).unwrap()
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn import_keeps_the_files_factors_and_decodes_as_fetch() {
+        let tmp = tempfile::tempdir().unwrap();
+        for model in [ColorModel::LogYuv, ColorModel::Rgb] {
+            let path = tmp.path().join(format!("{model:?}.btf"));
+            let mut d = small(Scalar::F16, false);
+            d.color_model = model;
+            d.path = path.clone();
+            d.write(&path, false).unwrap();
+            let f = import(&path).unwrap();
+            let Terms::PerChannel {
+                color_model,
+                channels,
+            } = f.terms()
+            else {
+                panic!("per-channel terms")
+            };
+            assert_eq!(*color_model, model);
+            assert_eq!(channels.each_ref().map(|c| c.rank), [2, 2, 2]);
+            assert_eq!(f.info().name, format!("{model:?}"));
+            let mut negatives = 0;
+            for light in 0..4 {
+                let (slice, clamped) = f.reconstruct_slice(light);
+                let mut count = 0;
+                for view in 0..3 {
+                    for y in 0..2 {
+                        for x in 0..5 {
+                            let want = d.fetch(light as usize, view, x, y);
+                            count += want.iter().filter(|v| **v < 0.0).count() as u64;
+                            let got = slice.texel(view as u32, x, y);
+                            for k in 0..3 {
+                                assert!(
+                                    (got[k] - want[k].max(0.0)).abs() < 1e-6,
+                                    "{model:?} {got:?} vs {want:?}"
+                                );
+                            }
+                        }
+                    }
+                }
+                assert_eq!(clamped, count);
+                negatives += count;
+            }
+            // The test values make RGB reconstructions dip below zero: the count is not vacuous.
+            assert_eq!(negatives > 0, model == ColorModel::Rgb);
+            // Written back, the factors are the file's (singular values are recomputed).
+            let back = tmp.path().join(format!("{model:?}-back.btf"));
+            Dfmf::from_factorised(&f)
+                .unwrap()
+                .write(&back, false)
+                .unwrap();
+            let again = Dfmf::read(&back).unwrap();
+            for (a, b) in again.channels.iter().zip(&d.channels) {
+                assert_eq!((&a.u, &a.sxv), (&b.u, &b.sxv));
+            }
+        }
+    }
+
+    #[test]
+    fn import_refuses_what_half_floats_or_the_gpu_cannot_hold() {
+        let tmp = tempfile::tempdir().unwrap();
+        let path = tmp.path().join("big.btf");
+        let mut d = small(Scalar::F32, false);
+        d.channels[1].sxv[3] = 1e6;
+        d.write(&path, false).unwrap();
+        let err = import(&path).unwrap_err().to_string();
+        assert!(
+            err.contains("big.btf") && err.contains("half-float range") && err.contains("--decode"),
+            "{err}"
+        );
+        let k = MAX_RANK as usize + 1;
+        d.channels[0] = DfmfChannel {
+            singular_values: vec![1.0; k],
+            u: vec![0.1; 12 * k],
+            sxv: vec![0.1; 10 * k],
+        };
+        d.channels[1].sxv[3] = 0.5;
+        d.write(&path, true).unwrap();
+        let err = import(&path).unwrap_err().to_string();
+        assert!(err.contains("257 components"), "{err}");
+    }
+
+    #[test]
+    fn from_rgb_inverts_to_rgb() {
+        for rgb in [
+            [0.5, 0.25, 0.125],
+            [0.9, 0.9, 0.9],
+            [0.01, 0.2, 0.05],
+            [0.0, 0.0, 0.0],
+        ] {
+            for model in [ColorModel::Rgb, ColorModel::LogYuv] {
+                let back = model.to_rgb(model.from_rgb(rgb));
+                for k in 0..3 {
+                    assert!(
+                        (back[k] - rgb[k]).abs() < 2e-3,
+                        "{model:?} {rgb:?} -> {back:?}"
+                    );
+                }
             }
         }
     }

@@ -138,6 +138,11 @@ pub enum Problem {
     /// A slice file name that leaves the package directory (absolute, `..`, or a link outside).
     #[error("slice file '{0}' points outside the package directory")]
     PathEscapes(String),
+    /// A path that is none of the material kinds (`crate::open::open_material`).
+    #[error(
+        "not a material: expected a package directory (with material.json), a folder of UTIA-style images (tl…_pl…_tv…_pv….png|exr) or a Bonn DFMF .btf file"
+    )]
+    NotAMaterial,
     /// Two slice entries for one light.
     #[error("light {0} is listed more than once")]
     DuplicateSlice(u32),

@@ -7,7 +7,7 @@
 //! shaders.
 
 use crate::atlas::SliceAtlas;
-use crate::factor::FactorisedBtf;
+use crate::factor::{FactorisedBtf, Terms};
 use crate::layout::Layout;
 use crate::sampler::stand_ins;
 use bytemuck::{Pod, Zeroable};
@@ -129,7 +129,7 @@ pub const COEFFICIENT_WIDTH: u32 = 2048;
 pub struct FactorParams {
     /// Mesh uv times this is BTF uv (tiling).
     pub uv_scale: f32,
-    /// Groups of four terms (rank / 4, rounded up).
+    /// Groups of four terms (rank / 4, rounded up; per channel for per-channel terms, summed).
     pub groups: u32,
     /// Lookup map texels per side.
     pub map_resolution: u32,
@@ -143,18 +143,23 @@ pub struct FactorParams {
     pub _pad0: u32,
     /// Padding.
     pub _pad1: u32,
+    /// Per-channel terms: each channel's groups (the fourth is 0); shared terms: 0.
+    pub channel_groups: [u32; 4],
 }
 
-/// How a factorised material is laid out on the GPU: its terms in groups of four; the angular
-/// coefficients in an `rgba32uint` texture [`COEFFICIENT_WIDTH`] texels wide, eight halves to a
-/// texel (pair `p`'s group `g` in texel `p * texels_per_pair + g / 2`, zero-padded); the spatial
-/// maps as `rgba16float` layers, four terms to three layers (term `4g + j`'s RGB in channels
-/// `3j..3j + 2` of layers `3g..3g + 2`). Sizes first, so a device's limits can be checked before
-/// anything is packed.
+/// How a factorised material is laid out on the GPU: its terms in groups of four (per channel
+/// for per-channel terms, channel after channel); the angular coefficients in an `rgba32uint`
+/// texture [`COEFFICIENT_WIDTH`] texels wide, eight halves to a texel (pair `p`'s group `g` in
+/// texel `p * texels_per_pair + g / 2`, zero-padded); the spatial maps as `rgba16float` layers.
+/// Shared terms: four RGB terms to three layers (term `4g + j`'s RGB in channels `3j..3j + 2` of
+/// layers `3g..3g + 2`); per-channel terms: one layer per group (its four terms in RGBA). Sizes
+/// first, so a device's limits can be checked before anything is packed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FactorLayout {
     /// Groups of four terms.
     pub groups: u32,
+    /// Per-channel terms: each channel's groups; shared terms: `[0; 3]`.
+    pub channel_groups: [u32; 3],
     /// Coefficient texels per (light, view) pair.
     pub texels_per_pair: u32,
     /// Rows of the coefficient texture.
@@ -167,18 +172,30 @@ impl FactorLayout {
     /// The layout of `f`.
     pub fn of(f: &FactorisedBtf) -> FactorLayout {
         let pairs = f.light_layout().len() as u64 * f.view_layout().len() as u64;
-        let groups = f.rank().div_ceil(4);
+        let (groups, channel_groups, map_layers) = match f.terms() {
+            Terms::Shared { rank, .. } => {
+                let g = rank.div_ceil(4);
+                (g, [0; 3], 3 * g)
+            }
+            Terms::PerChannel { channels, .. } => {
+                let each = channels.each_ref().map(|c| c.rank.div_ceil(4));
+                let g = each.iter().sum();
+                (g, each, g)
+            }
+        };
         let texels_per_pair = groups.div_ceil(2);
         FactorLayout {
             groups,
+            channel_groups,
             texels_per_pair,
             coefficient_rows: (pairs * texels_per_pair as u64).div_ceil(COEFFICIENT_WIDTH as u64),
-            map_layers: 3 * groups,
+            map_layers,
         }
     }
 
     /// The uniform of `f` read through maps of `map_resolution`.
     pub fn params(&self, f: &FactorisedBtf, map_resolution: u32, uv_scale: f32) -> FactorParams {
+        let [a, b, c] = self.channel_groups;
         FactorParams {
             uv_scale,
             groups: self.groups,
@@ -188,17 +205,31 @@ impl FactorLayout {
             image_height: f.info().image_height,
             _pad0: 0,
             _pad1: 0,
+            channel_groups: [a, b, c, 0],
         }
     }
 
     /// Bytes of the coefficient texture (little-endian halves, rows of [`COEFFICIENT_WIDTH`]).
     pub fn coefficient_bytes(&self, f: &FactorisedBtf) -> Vec<u8> {
-        let k = f.rank() as usize;
         let per_pair = self.texels_per_pair as usize * 8;
         let mut halves =
             vec![f16::ZERO; (self.coefficient_rows * COEFFICIENT_WIDTH as u64 * 8) as usize];
-        for (pair, c) in f.angular().chunks_exact(k).enumerate() {
-            halves[pair * per_pair..pair * per_pair + k].copy_from_slice(c);
+        // Each block of terms with the group it starts at.
+        let mut place = |angular: &[f16], k: usize, first_group: usize| {
+            for (pair, c) in angular.chunks_exact(k).enumerate() {
+                let at = pair * per_pair + first_group * 4;
+                halves[at..at + k].copy_from_slice(c);
+            }
+        };
+        match f.terms() {
+            Terms::Shared { rank, angular, .. } => place(angular, *rank as usize, 0),
+            Terms::PerChannel { channels, .. } => {
+                let mut first = 0;
+                for (c, g) in channels.iter().zip(self.channel_groups) {
+                    place(&c.angular, c.rank as usize, first);
+                    first += g as usize;
+                }
+            }
         }
         le_bytes(&halves)
     }
@@ -207,13 +238,30 @@ impl FactorLayout {
     pub fn spatial_map_bytes(&self, f: &FactorisedBtf) -> Vec<u8> {
         let texels = (f.info().image_width * f.info().image_height) as usize;
         let mut packed = vec![f16::ZERO; texels * 4 * self.map_layers as usize];
-        for (term, map) in f.spatial().chunks_exact(texels * 3).enumerate() {
-            let (group, j) = (term / 4, term % 4);
-            for (t, rgb) in map.chunks_exact(3).enumerate() {
-                for (c, value) in rgb.iter().enumerate() {
-                    let channel = 3 * j + c;
-                    let layer = 3 * group + channel / 4;
-                    packed[(layer * texels + t) * 4 + channel % 4] = *value;
+        match f.terms() {
+            Terms::Shared { spatial, .. } => {
+                for (term, map) in spatial.chunks_exact(texels * 3).enumerate() {
+                    let (group, j) = (term / 4, term % 4);
+                    for (t, rgb) in map.chunks_exact(3).enumerate() {
+                        for (c, value) in rgb.iter().enumerate() {
+                            let channel = 3 * j + c;
+                            let layer = 3 * group + channel / 4;
+                            packed[(layer * texels + t) * 4 + channel % 4] = *value;
+                        }
+                    }
+                }
+            }
+            Terms::PerChannel { channels, .. } => {
+                let mut first = 0;
+                for (c, g) in channels.iter().zip(self.channel_groups) {
+                    let k = c.rank as usize;
+                    for (t, terms) in c.spatial.chunks_exact(k).enumerate() {
+                        for (j, value) in terms.iter().enumerate() {
+                            let layer = first + j / 4;
+                            packed[(layer * texels + t) * 4 + j % 4] = *value;
+                        }
+                    }
+                    first += g as usize;
                 }
             }
         }

@@ -5,7 +5,8 @@
 //! interpolation ([`layout`]), lights as the shaders see them ([`light`]) and the lookup maps the GPU reads it from ([`angular_map`]), the GPU's packed uniforms and textures ([`gpu`]), atlas indexing ([`atlas`]), tangent frames ([`frame`]), the
 //! reference CPU sampler every GPU path is checked against ([`sampler`]), factorised materials
 //! that keep every light resident ([`factor`]), tone mapping ([`tonemap`]), and materials in
-//! memory ([`material`]) and on disk ([`package`], [`utia_dir`], [`codec`], Bonn's [`dfmf`]).
+//! memory ([`material`]) and on disk ([`package`], [`utia_dir`], [`codec`], Bonn's [`dfmf`]),
+//! every kind opened by one function ([`open_material`]).
 //!
 //! Cargo features (all on by default; an engine sets `default-features = false` and picks, see
 //! `examples/engine.rs`): `synth` (the synthetic capture rig), `compress` (factorising by SVD),
@@ -36,6 +37,7 @@ pub mod material;
 #[cfg(feature = "metrics")]
 pub mod metrics;
 pub mod mip;
+pub mod open;
 pub mod package;
 mod parallel;
 pub mod pbr;
@@ -50,4 +52,5 @@ pub use direction::{Dir, Spherical};
 pub use error::{BtfError, Problem};
 pub use layout::{AngularMethod, AngularWeights, Layout, LayoutSpec, UniformGrid};
 pub use material::{Btf, Encoding, LightSlice, MaterialInfo, SliceSource};
+pub use open::{AnyMaterial, open_material};
 pub use sampler::{AngularMode, HorizonPolicy, SampleOptions, SpatialFilter, fetch_at_lod, sample};

@@ -230,7 +230,7 @@ impl Package {
         {
             return Err(bad(Problem::WrongPackageKind {
                 found: "factorised".into(),
-                hint: "open it with btf_core::factor::FactorisedBtf::open".into(),
+                hint: "it holds factors, not images".into(),
             }));
         }
         let version = value

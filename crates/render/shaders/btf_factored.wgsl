@@ -1,15 +1,24 @@
 // Factorised BTF materials: the GPU twin of btf_core::factor::FactorisedBtf::sample_weighted with
-// the weights of the lookup maps (angular.wgsl). Every light is resident: `rank` RGB spatial maps
-// and `rank` angular coefficients per (light, view) pair. Terms go in groups of four: a group's
-// coefficients are four half floats (two groups to an rgba32uint texel) and its maps' twelve
-// channels fill three rgba16float layers. The coefficients of the pairs the maps choose are
-// blended first (the decoding is linear in them), then the group's three layers are fetched once.
+// the weights of the lookup maps (angular.wgsl). Every light is resident. Terms go in groups of
+// four: a group's coefficients are four half floats (two groups to an rgba32uint texel).
+// Shared terms (btf-core's factorisation): `rank` RGB spatial maps, a group's twelve channels in
+// three rgba16float layers; the coefficients of the pairs the maps choose are blended first (the
+// decoding is linear in them), then the group's three layers are fetched once.
+// Per-channel terms (a Bonn DFMF file's own factors): each channel's groups in turn, one layer per
+// group; every layer is fetched once and dotted with each pair's coefficients, then each pair's
+// three channel values are decoded by the colour model and the colours blended.
 // Keep in sync with crates/render/src/gpu_data.rs (FactorParams, the codes) and factored.rs.
 #include "shade_entry.wgsl"
 #include "angular.wgsl"
 
 const SPACE_SRGB: u32 = 0u;
 const SPACE_LINEAR: u32 = 1u;
+const SPACE_RGB_CHANNELS: u32 = 2u;
+const SPACE_LOG_YUV: u32 = 3u;
+// The most (light, view) pairs of a fragment: 4 light taps x 4 view taps.
+const MAX_PAIRS: u32 = 16u;
+// The reference loader's offset that keeps log-luminance finite at black (btf_core::dfmf).
+const DRR_EPS: f32 = 1e-5;
 // Texels per row of the coefficient texture (a power of two: addressing by shifts).
 const COEFFICIENT_WIDTH: u32 = 2048u;
 
@@ -27,6 +36,8 @@ struct FactorParams {
     image_height: u32,
     _pad0: u32,
     _pad1: u32,
+    // Per-channel terms: each channel's groups (w unused); shared terms: 0.
+    channel_groups: vec4<u32>,
 }
 
 @group(2) @binding(0) var<uniform> factors: FactorParams;
@@ -66,6 +77,67 @@ fn spatial(layer: u32, tex: vec2<f32>, texel: vec2<u32>) -> vec4<f32> {
     return textureSampleLevel(spatial_maps, map_sampler, tex, layer, 0.0);
 }
 
+// ColorModel::to_rgb followed by the clamp at zero.
+fn decode_color(c: vec3<f32>) -> vec3<f32> {
+    if FACTOR_SPACE == SPACE_LOG_YUV {
+        let y = exp(min(c.x, 80.0)) - DRR_EPS;
+        let u = c.y * y + DRR_EPS;
+        let v = c.z * y + DRR_EPS;
+        let rgb = vec3<f32>(y + 1.13983 * v, y - 0.39465 * u - 0.5806 * v, y + 2.03211 * u);
+        return vec3<f32>(
+            sanitize(min(rgb.x, 1.0)),
+            sanitize(min(rgb.y, 1.0)),
+            sanitize(min(rgb.z, 1.0))
+        );
+    }
+    return vec3<f32>(sanitize(c.x), sanitize(c.y), sanitize(c.z));
+}
+
+// The channel group `group` belongs to, as a one-hot RGB mask.
+fn channel_mask(group: u32) -> vec3<f32> {
+    let g = factors.channel_groups;
+    if group < g.x {
+        return vec3<f32>(1.0, 0.0, 0.0);
+    }
+    if group < g.x + g.y {
+        return vec3<f32>(0.0, 1.0, 0.0);
+    }
+    return vec3<f32>(0.0, 0.0, 1.0);
+}
+
+// Per-channel terms at texel `tex`: every pair's channel values, then the blend of their colours.
+// Two groups at a time, so each coefficient texel is fetched once per pair.
+fn sample_per_channel(lt: Taps, vt: Taps, light_taps: u32, view_taps: u32, tex: vec2<f32>, texel: vec2<u32>) -> vec3<f32> {
+    var values: array<vec3<f32>, MAX_PAIRS>;
+    let texels_per_pair = (factors.groups + 1u) / 2u;
+    for (var t = 0u; t < texels_per_pair; t++) {
+        let first = 2u * t;
+        let second = min(first + 1u, factors.groups - 1u);
+        let sa = spatial(first, tex, texel);
+        // A missing second group (odd group count) has zero coefficients: any layer will do.
+        let sb = spatial(second, tex, texel);
+        let ma = channel_mask(first);
+        let mb = channel_mask(second);
+        for (var i = 0u; i < light_taps; i++) {
+            for (var j = 0u; j < view_taps; j++) {
+                let pair = lt.index[i] * factors.views + vt.index[j];
+                let at = pair * texels_per_pair + t;
+                let packed = textureLoad(coefficients, vec2<u32>(at % COEFFICIENT_WIDTH, at / COEFFICIENT_WIDTH), 0);
+                let ca = vec4<f32>(unpack2x16float(packed.x), unpack2x16float(packed.y));
+                let cb = vec4<f32>(unpack2x16float(packed.z), unpack2x16float(packed.w));
+                values[i * 4u + j] += dot(ca, sa) * ma + dot(cb, sb) * mb;
+            }
+        }
+    }
+    var rgb = vec3<f32>(0.0);
+    for (var i = 0u; i < light_taps; i++) {
+        for (var j = 0u; j < view_taps; j++) {
+            rgb += (lt.weight[i] * vt.weight[j]) * decode_color(values[i * 4u + j]);
+        }
+    }
+    return rgb;
+}
+
 fn sample_factored(uv_mesh: vec2<f32>, light: vec3<f32>, view: vec3<f32>) -> vec3<f32> {
     let lt = lookup(light, MAP_LAYER_LIGHT + LIGHT_MODE, LIGHT_MODE, factors.map_resolution);
     let vt = lookup(view, MAP_LAYER_VIEW + VIEW_MODE, VIEW_MODE, factors.map_resolution);
@@ -82,6 +154,9 @@ fn sample_factored(uv_mesh: vec2<f32>, light: vec3<f32>, view: vec3<f32>) -> vec
     // In nearest modes the tap counts are the constant 1 (the loops unroll).
     let light_taps = select(lt.count, 1u, LIGHT_MODE == MODE_NEAREST);
     let view_taps = select(vt.count, 1u, VIEW_MODE == MODE_NEAREST);
+    if FACTOR_SPACE >= SPACE_RGB_CHANNELS {
+        return sample_per_channel(lt, vt, light_taps, view_taps, tex, texel) * scale;
+    }
     var encoded = vec3<f32>(0.0);
     for (var group = 0u; group < factors.groups; group++) {
         var c = vec4<f32>(0.0);

@@ -1,5 +1,6 @@
-//! A factorised BTF material on the GPU: every light resident at once, as its spatial maps (RGB,
-//! packed four terms to three `rgba16float` layers), the angular coefficients of every (light,
+//! A factorised BTF material on the GPU: every light resident at once, as its spatial maps
+//! (`rgba16float` layers: shared RGB terms four to three layers, per-channel terms four to a
+//! layer), the angular coefficients of every (light,
 //! view) pair (half floats, eight to an `rgba32uint` texel of a 2D texture) and the lookup maps the
 //! image path uses, all packed by btf-core (`gpu::FactorLayout`). No storage buffers: the same
 //! bindings work where fragment shaders cannot read them (WebGL2). The packing only moves the factors' half floats, so the CPU twin
@@ -13,7 +14,7 @@ use crate::maps::GpuMaps;
 use crate::scene::FactoredMaterial;
 use btf_core::SpatialFilter;
 use btf_core::angular_map::{LookupMaps, MapSpec};
-use btf_core::factor::FactorSpace;
+use btf_core::factor::{ColorModel, FactorSpace, Terms};
 use btf_core::gpu::FactorLayout;
 use std::sync::Arc;
 use wgpu::util::DeviceExt;
@@ -30,11 +31,25 @@ pub struct GpuFactored {
     bind_groups: [Option<wgpu::BindGroup>; 2],
 }
 
-/// `SPACE_*` of a factor space.
-pub fn space_code(space: FactorSpace) -> u32 {
-    match space {
-        FactorSpace::Srgb => codes::SPACE_SRGB,
-        FactorSpace::Linear => codes::SPACE_LINEAR,
+/// `SPACE_*` of a material's terms (how the shader decodes them).
+pub fn space_code(terms: &Terms) -> u32 {
+    match terms {
+        Terms::Shared {
+            space: FactorSpace::Srgb,
+            ..
+        } => codes::SPACE_SRGB,
+        Terms::Shared {
+            space: FactorSpace::Linear,
+            ..
+        } => codes::SPACE_LINEAR,
+        Terms::PerChannel {
+            color_model: ColorModel::Rgb,
+            ..
+        } => codes::SPACE_RGB_CHANNELS,
+        Terms::PerChannel {
+            color_model: ColorModel::LogYuv,
+            ..
+        } => codes::SPACE_LOG_YUV,
     }
 }
 
@@ -163,7 +178,7 @@ impl GpuFactored {
 
     /// `SPACE_*` of the material's factors.
     pub fn space_code(&self) -> u32 {
-        space_code(self.material.btf.space())
+        space_code(self.material.btf.terms())
     }
 
     /// Every light resident; `full_bytes_storage` is the raw 8-bit size it stands for.

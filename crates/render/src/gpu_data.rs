@@ -91,10 +91,16 @@ pub mod codes {
     pub const HORIZON_CLAMP: u32 = 0;
     /// Fade.
     pub const HORIZON_FADE: u32 = 1;
-    /// `SPACE_*`: factor spaces.
+    /// `SPACE_*`: how factors decode. Shared terms in the sRGB factor space.
     pub const SPACE_SRGB: u32 = 0;
-    /// Linear.
+    /// Shared terms in the linear factor space.
     pub const SPACE_LINEAR: u32 = 1;
+    /// Per-channel terms, colour model RGB.
+    pub const SPACE_RGB_CHANNELS: u32 = 2;
+    /// Per-channel terms, colour model log-luminance YUV.
+    pub const SPACE_LOG_YUV: u32 = 3;
+    /// The most (light, view) pairs a fragment blends.
+    pub const MAX_PAIRS: u32 = btf_core::angular_map::MAX_PAIRS;
     /// Layer of the light axis's maps in `lookup_maps` (plus the `MODE_*`).
     pub const MAP_LAYER_LIGHT: u32 = 0;
     /// Layer of the view axis's maps.

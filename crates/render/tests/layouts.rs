@@ -101,7 +101,8 @@ fn shared_structs_match_the_shaders() {
             image_width,
             image_height,
             _pad0,
-            _pad1
+            _pad1,
+            channel_groups
         ]
     );
     check!(
@@ -243,6 +244,9 @@ fn shader_codes_match_the_rust_constants() {
     let spaces: &[(&str, u32)] = &[
         ("SPACE_SRGB", SPACE_SRGB),
         ("SPACE_LINEAR", SPACE_LINEAR),
+        ("SPACE_RGB_CHANNELS", SPACE_RGB_CHANNELS),
+        ("SPACE_LOG_YUV", SPACE_LOG_YUV),
+        ("MAX_PAIRS", MAX_PAIRS),
         ("COEFFICIENT_WIDTH", COEFFICIENT_WIDTH),
     ];
     let checks: [(Program, Vec<Codes>); 4] = [
@@ -253,9 +257,16 @@ fn shader_codes_match_the_rust_constants() {
     ];
     // Constants of pure math, with no Rust twin.
     const MATH: [&str; 2] = ["PI", "TAU"];
+    // Floating-point constants with a Rust twin.
+    let floats = [("DRR_EPS", btf_core::dfmf::DRR_EPS)];
+    let factored = module(Program::Factored);
+    for (name, value) in floats {
+        assert_eq!(const_value(&factored, name), Some(value as f64), "{name}");
+    }
     for (program, tables) in checks {
         let m = module(program);
         let mut checked: Vec<&str> = MATH.to_vec();
+        checked.extend(floats.map(|(name, _)| name));
         for (name, value) in tables.into_iter().flatten() {
             assert_eq!(
                 const_value(&m, name),

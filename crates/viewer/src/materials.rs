@@ -3,12 +3,9 @@
 //! disk (a package directory, a factorised package, a UTIA-style image folder, a Bonn `.btf`).
 
 use btf_core::cache::DiskCache;
-use btf_core::dfmf::DfmfSource;
-use btf_core::factor::FactorisedBtf;
-use btf_core::package::Package;
 use btf_core::synth::{MaterialKind, SynthSource};
-use btf_core::utia_dir::{UtiaDir, UtiaReadOptions};
-use btf_core::{Encoding, SliceSource};
+use btf_core::utia_dir::UtiaReadOptions;
+use btf_core::{AnyMaterial, Encoding, open_material};
 use render::{BtfMaterial, FactoredMaterial, Material};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -125,30 +122,17 @@ impl MaterialLibrary {
     }
 }
 
-/// A package directory (with `material.json`: images, or factorised with every light
-/// resident), a UTIA-style image folder, or a Bonn DFMF `.btf` file.
+/// A material of any kind (`btf_core::open_material`): factorised packages and Bonn `.btf` files
+/// are drawn from their factors (every light resident), image packages and UTIA-style folders
+/// stream their light slices.
 pub fn open_path(path: &Path) -> Result<Material, String> {
     let name = MaterialChoice::Path(path.to_path_buf()).label();
-    let manifest = path.join(btf_core::package::MANIFEST_FILE);
-    let is_factorised = manifest.is_file()
-        && std::fs::read_to_string(&manifest)
-            .ok()
-            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-            .is_some_and(|v| v["kind"] == btf_core::factor::FACTORISED_KIND);
-    if is_factorised {
-        let btf = FactorisedBtf::open(path).map_err(|e| e.to_string())?;
-        return Ok(Material::Factored(FactoredMaterial::new(
-            name,
-            Arc::new(btf),
-            1.0,
-        )));
-    }
-    let source: Arc<dyn SliceSource + Send + Sync> = if manifest.is_file() {
-        Arc::new(Package::open(path).map_err(|e| e.to_string())?)
-    } else if path.is_file() && path.extension().is_some_and(|e| e == "btf") {
-        Arc::new(DfmfSource::open(path).map_err(|e| e.to_string())?)
-    } else {
-        Arc::new(UtiaDir::open(path, &UtiaReadOptions::default()).map_err(|e| e.to_string())?)
-    };
-    Ok(Material::Btf(BtfMaterial::new(name, source, 1.0)))
+    let material = open_material(path, &UtiaReadOptions::default()).map_err(|e| e.to_string())?;
+    Ok(match material {
+        AnyMaterial::Factorised(f) | AnyMaterial::Dfmf(f) => {
+            Material::Factored(FactoredMaterial::new(name, Arc::new(f), 1.0))
+        }
+        AnyMaterial::Package(p) => Material::Btf(BtfMaterial::new(name, Arc::new(p), 1.0)),
+        AnyMaterial::Folder(d) => Material::Btf(BtfMaterial::new(name, Arc::new(d), 1.0)),
+    })
 }

@@ -289,8 +289,9 @@ fn bad_files_end_in_a_log_entry_and_a_fallback() {
     );
 }
 
-/// A factorised package and a DFMF file open like any material: every light is resident (the
-/// residency report says so), and moving the light needs no streaming.
+/// A factorised package and a DFMF file open like any material, both drawn from their factors:
+/// every light is resident (the residency report says so), and moving the light needs no
+/// streaming.
 #[test]
 fn factorised_packages_and_dfmf_files_open_and_render() {
     use btf_core::factor::{CompressOptions, FactorSpace, compress};
@@ -326,10 +327,11 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
     let mut lib = library(tmp.path());
     let m = lib.get(&MaterialChoice::Path(package.clone()));
     assert!(matches!(m, Material::Factored(_)), "{m:?}");
-    assert!(matches!(
-        lib.get(&MaterialChoice::Path(dfmf.clone())),
-        Material::Btf(_)
-    ));
+    let m = lib.get(&MaterialChoice::Path(dfmf.clone()));
+    assert!(
+        matches!(&m, Material::Factored(f) if matches!(f.btf.terms(), btf_core::factor::Terms::PerChannel { .. })),
+        "{m:?}"
+    );
     for (path, light) in [
         (&package, (20.0, 10.0)),
         (&package, (60.0, 250.0)),

@@ -3,9 +3,7 @@
 
 use super::print_json;
 use crate::progress::Context;
-use btf_core::SliceSource;
 use btf_core::factor::{CompressOptions, FactorSpace, compress, psnr_against};
-use btf_core::package::Package;
 use serde_json::json;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -14,7 +12,8 @@ use std::time::Instant;
 /// `compress` arguments.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Input package (every light slice must be present).
+    /// The material (every light must have data): a package directory (images or factors, which
+    /// are decoded and factorised again), a Bonn `.btf` file or a folder of UTIA-style images.
     input: PathBuf,
     /// Terms kept (spatial maps and angular coefficients per (light, view) pair).
     #[arg(long, default_value_t = 16)]
@@ -54,9 +53,11 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
             a.output.display()
         );
     }
-    let package = Package::open(&a.input)?;
+    let material = super::open(&a.input)?;
+    let package = material.source();
     let lights = btf_core::Layout::new(package.info().light_layout.clone())?.len() as u32;
-    if let Some(missing) = (0..lights).find(|l| !package.available_lights().contains(l)) {
+    let available = material.available_lights();
+    if let Some(missing) = (0..lights).find(|l| !available.contains(l)) {
         anyhow::bail!(
             "{}: light {missing} has no slice; compress needs every light",
             a.input.display()
@@ -77,9 +78,9 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
         (options.svd_passes() as u64 + 1) * lights as u64,
         "compress",
     );
-    let factorised = compress(&package, &options, &|| bar.inc(1))?;
+    let factorised = compress(package, &options, &|| bar.inc(1))?;
     let compress_seconds = start.elapsed().as_secs_f64();
-    let psnr = psnr_against(&package, &factorised, &|| bar.inc(1))?;
+    let psnr = psnr_against(package, &factorised, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let out = if dfmf {
         btf_core::dfmf::Dfmf::from_factorised(&factorised)?.write(&a.output, a.force)?;
@@ -91,7 +92,7 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
     let report = json!({
         "output": out,
         "rank": factorised.rank(),
-        "space": factorised.space().to_string(),
+        "terms": factorised.terms().to_string(),
         "raw_8bit_bytes": raw,
         "compressed_bytes": factorised.compressed_bytes(),
         "compression_ratio": factorised.compression_ratio(),

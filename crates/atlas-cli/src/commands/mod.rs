@@ -8,8 +8,16 @@ pub mod query;
 pub mod synth;
 pub mod unpack;
 
-use btf_core::{AngularWeights, Layout};
+use btf_core::utia_dir::UtiaReadOptions;
+use btf_core::{AngularWeights, AnyMaterial, Layout};
 use serde_json::{Value, json};
+use std::path::Path;
+
+/// Opens a material of any kind (image or factorised package, Bonn `.btf`, UTIA-style folder).
+pub fn open(path: &Path) -> anyhow::Result<AnyMaterial> {
+    // btf-core's errors name the path and the problem.
+    Ok(btf_core::open_material(path, &UtiaReadOptions::default())?)
+}
 
 /// Prints a JSON value (pretty) to stdout.
 pub fn print_json(value: &Value) {

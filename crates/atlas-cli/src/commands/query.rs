@@ -4,7 +4,6 @@
 use super::{print_json, weights_json};
 use crate::args;
 use anyhow::Context as _;
-use btf_core::package::Package;
 use btf_core::sampler::{AngularMode, HorizonPolicy, SpatialFilter, sample_weights};
 use btf_core::synth::{Generator, MaterialKind};
 use btf_core::{Btf, Layout, LayoutSpec, SampleOptions, Spherical};
@@ -16,7 +15,8 @@ use std::process::ExitCode;
 /// `sample` arguments.
 #[derive(clap::Args, Debug)]
 pub struct SampleArgs {
-    /// The package directory.
+    /// The material: a package directory (images or factors), a Bonn `.btf` file or a folder of
+    /// UTIA-style images.
     package: PathBuf,
     /// Light direction, POLAR,AZIMUTH in degrees (tangent frame).
     #[arg(long, value_parser = args::direction, allow_hyphen_values = true)]
@@ -47,9 +47,9 @@ pub struct SampleArgs {
     json: bool,
 }
 
-/// Samples a package, loading only the light slices the query needs.
+/// Samples a material: images loading only the light slices the query needs, factors directly.
 pub fn sample(a: SampleArgs) -> anyhow::Result<ExitCode> {
-    let package = Package::open(&a.package)?;
+    let material = super::open(&a.package)?;
     let options = SampleOptions {
         view: a.view_interp,
         light: a.light_interp,
@@ -58,11 +58,16 @@ pub fn sample(a: SampleArgs) -> anyhow::Result<ExitCode> {
         light_horizon: a.light_horizon,
     };
     let (light, view) = (a.light.to_dir(), a.view.to_dir());
-    let mut btf = Btf::new(package.manifest().info.clone())?;
+    let mut btf = Btf::new(material.info().clone())?;
     let weights = sample_weights(&btf, light, view, &options);
-    let needed: Vec<u32> = weights.light.iter().map(|(l, _)| l).collect();
-    btf.load_lights(&package, &needed)?;
-    let rgb = btf_core::sample(&btf, a.uv, light, view, &options)?;
+    let rgb = match material.factorised() {
+        Some(f) => f.sample(a.uv, light, view, &options),
+        None => {
+            let needed: Vec<u32> = weights.light.iter().map(|(l, _)| l).collect();
+            btf.load_lights(material.source(), &needed)?;
+            btf_core::sample(&btf, a.uv, light, view, &options)?
+        }
+    };
     if a.json {
         print_json(&json!({
             "rgb": rgb,

@@ -1,12 +1,12 @@
-//! `unpack`: a package back out as one UTIA-style image per (light, view), written atomically.
+//! `unpack`: a material of any kind out as one UTIA-style image per (light, view), written
+//! atomically (factors are decoded, negative reconstructions clamped to zero).
 
 use crate::progress::Context;
 use anyhow::bail;
 use btf_core::atomic::AtomicDir;
 use btf_core::codec::{encode_image, file_extension};
-use btf_core::package::Package;
 use btf_core::utia_dir::utia_file_stem;
-use btf_core::{BtfError, Layout, SliceSource};
+use btf_core::{BtfError, Layout};
 use rayon::prelude::*;
 use std::collections::HashSet;
 use std::path::PathBuf;
@@ -15,7 +15,8 @@ use std::process::ExitCode;
 /// `unpack` arguments.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The package directory.
+    /// The material: a package directory (images or factors), a Bonn `.btf` file or a folder of
+    /// UTIA-style images.
     package: PathBuf,
     /// Output directory for the images.
     #[arg(long, short)]
@@ -30,12 +31,13 @@ pub struct Args {
 
 /// Runs `unpack`.
 pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
-    let package = Package::open(&a.package)?;
-    let info = package.manifest().info.clone();
+    let material = super::open(&a.package)?;
+    let package = material.source();
+    let info = package.info().clone();
     let light_layout = Layout::new(info.light_layout.clone())?;
     let view_layout = Layout::new(info.view_layout.clone())?;
     let ext = file_extension(info.encoding);
-    let lights = package.available_lights();
+    let lights = material.available_lights();
     // Names carry whole degrees: make sure no two images would share one.
     let name = |l: u32, v: u32| {
         utia_file_stem(

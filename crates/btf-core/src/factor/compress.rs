@@ -3,7 +3,7 @@
 //! `compress` feature.
 
 use super::svd::{self, SvdOptions};
-use super::{FactorSpace, FactorisedBtf, MAX_RANK};
+use super::{ChannelTerms, ColorModel, FactorSpace, FactorisedBtf, MAX_RANK, Terms};
 use crate::error::BtfError;
 use crate::layout::Layout;
 use crate::material::SliceSource;
@@ -52,10 +52,19 @@ impl CompressOptions {
     }
 }
 
-/// The light slices of a source as the column blocks of the BTF matrix, in the factor space.
+/// What the BTF matrix's entries are.
+#[derive(Clone, Copy)]
+enum Entries {
+    /// Every colour channel in a factor space: one row per (pixel, channel).
+    Space(FactorSpace),
+    /// One channel of a colour model: one row per pixel.
+    Channel(ColorModel, usize),
+}
+
+/// The light slices of a source as the column blocks of the BTF matrix (one column per view).
 struct SliceColumns<'a> {
     source: &'a (dyn SliceSource + Sync),
-    space: FactorSpace,
+    entries: Entries,
     rows: usize,
     blocks: Vec<usize>,
 }
@@ -72,10 +81,28 @@ impl svd::ColumnBlocks for SliceColumns<'_> {
         let slice = self.source.load_slice(index as u32)?;
         let data = slice.data();
         // The slice is `[view][row][column][rgb]`: column-major with one column per view.
-        Ok(DMatrix::from_fn(self.rows, self.blocks[index], |i, v| {
-            self.space.encode(data.linear(v * self.rows + i))
-        }))
+        Ok(DMatrix::from_fn(
+            self.rows,
+            self.blocks[index],
+            |i, v| match self.entries {
+                Entries::Space(space) => space.encode(data.linear(v * self.rows + i)),
+                Entries::Channel(model, channel) => {
+                    let o = (v * self.rows + i) * 3;
+                    let rgb = [data.linear(o), data.linear(o + 1), data.linear(o + 2)];
+                    model.from_rgb(rgb)[channel]
+                }
+            },
+        ))
     }
+}
+
+/// The light and view layouts of `info` (errors name the material).
+fn layouts(info: &crate::material::MaterialInfo) -> Result<(Layout, Layout), BtfError> {
+    let name = || std::path::PathBuf::from(&info.name);
+    let layout = |spec: &crate::layout::LayoutSpec| {
+        Layout::new(spec.clone()).map_err(|e| BtfError::bad(name(), e.into()))
+    };
+    Ok((layout(&info.light_layout)?, layout(&info.view_layout)?))
 }
 
 /// Factorises every light slice of `source` to `options.rank` terms. `on_slice` is called after
@@ -92,48 +119,107 @@ pub fn compress(
             max: MAX_RANK,
         });
     }
-    let name = || std::path::PathBuf::from(&info.name);
-    let light_layout =
-        Layout::new(info.light_layout.clone()).map_err(|e| BtfError::bad(name(), e.into()))?;
-    let view_layout =
-        Layout::new(info.view_layout.clone()).map_err(|e| BtfError::bad(name(), e.into()))?;
+    let (light_layout, view_layout) = layouts(&info)?;
     let space = options
         .space
         .unwrap_or(FactorSpace::for_encoding(info.encoding));
     let pixels = info.image_width as usize * info.image_height as usize;
     let columns = SliceColumns {
         source,
-        space,
+        entries: Entries::Space(space),
         rows: pixels * 3,
         blocks: vec![view_layout.len(); light_layout.len()],
     };
     let svd = svd::randomized_svd(&columns, &options.svd(0x5eed), on_slice)?;
-    // Fewer columns than the rank (a tiny material) leave fewer terms: pad with zeros.
+    // Fewer columns than the rank (a tiny material) leave fewer terms: padded with zeros.
     let rank = options.rank as usize;
-    let found = svd.left.ncols();
-    // Scale each map to a peak of 1 and its coefficients inversely: both fit half floats well.
-    let mut spatial = vec![f16::ZERO; rank * pixels * 3];
-    let mut angular = vec![f16::ZERO; light_layout.len() * view_layout.len() * rank];
-    for k in 0..found {
-        let column = svd.left.column(k);
+    let (spatial, angular) = scaled_halves(
+        &svd,
+        rank,
+        pixels * 3,
+        light_layout.len() * view_layout.len(),
+        |r, j| j * pixels * 3 + r,
+    );
+    FactorisedBtf::new(info, options.rank, space, spatial, angular)
+}
+
+/// Factorises every light slice of `source` per colour channel in `model`, `ranks[c]` terms for
+/// channel `c`: the form of Bonn's DFMF files ([`Terms::PerChannel`]), so a material made here can
+/// be written as one (`Dfmf::from_factorised`). `options.rank` and `options.space` are unused.
+/// `on_slice` is called after each slice is processed (3 x `options.svd_passes()` x lights).
+pub fn compress_per_channel(
+    source: &(dyn SliceSource + Sync),
+    model: ColorModel,
+    ranks: [u32; 3],
+    options: &CompressOptions,
+    on_slice: &(dyn Fn() + Sync),
+) -> Result<FactorisedBtf, BtfError> {
+    let info = source.info().clone();
+    if let Some(&rank) = ranks.iter().find(|r| !(1..=MAX_RANK).contains(*r)) {
+        return Err(BtfError::RankOutOfRange {
+            rank,
+            max: MAX_RANK,
+        });
+    }
+    let (light_layout, view_layout) = layouts(&info)?;
+    let pixels = info.image_width as usize * info.image_height as usize;
+    let pairs = light_layout.len() * view_layout.len();
+    let mut channels = Vec::with_capacity(3);
+    for (channel, &rank) in ranks.iter().enumerate() {
+        let columns = SliceColumns {
+            source,
+            entries: Entries::Channel(model, channel),
+            rows: pixels,
+            blocks: vec![view_layout.len(); light_layout.len()],
+        };
+        let svd_options = CompressOptions { rank, ..*options }.svd(0x5eed + channel as u64);
+        let svd = svd::randomized_svd(&columns, &svd_options, on_slice)?;
+        let k = rank as usize;
+        let (spatial, angular) = scaled_halves(&svd, k, pixels, pairs, |t, j| t * k + j);
+        channels.push(ChannelTerms {
+            rank,
+            spatial,
+            angular,
+        });
+    }
+    FactorisedBtf::from_terms(
+        info,
+        Terms::PerChannel {
+            color_model: model,
+            channels: channels.try_into().expect("three channels"),
+        },
+    )
+}
+
+/// The factors of `svd` as half floats, `k` terms (missing ones zero): each spatial column
+/// scaled to a peak of 1 and its coefficients inversely, so both fit half floats well. Spatial
+/// row `r` of term `j` goes to `spatial[at(r, j)]`; coefficients are `[pair][k]`.
+fn scaled_halves(
+    svd: &svd::TruncatedSvd,
+    k: usize,
+    rows: usize,
+    pairs: usize,
+    at: impl Fn(usize, usize) -> usize,
+) -> (Vec<f16>, Vec<f16>) {
+    let mut spatial = vec![f16::ZERO; k * rows];
+    let mut angular = vec![f16::ZERO; pairs * k];
+    for j in 0..svd.left.ncols().min(k) {
+        let column = svd.left.column(j);
         let peak = column.amax();
         let scale = if peak > 0.0 && peak.is_finite() {
             peak
         } else {
             1.0
         };
-        for (dst, &x) in spatial[k * pixels * 3..(k + 1) * pixels * 3]
-            .iter_mut()
-            .zip(column.iter())
-        {
-            *dst = f16::from_f32(x / scale);
+        for (r, &x) in column.iter().enumerate() {
+            spatial[at(r, j)] = f16::from_f32(x / scale);
         }
-        for (pair, &x) in svd.right.row(k).iter().enumerate() {
+        for (pair, &x) in svd.right.row(j).iter().enumerate() {
             let value = (x * scale).clamp(-65504.0, 65504.0);
-            angular[pair * rank + k] = f16::from_f32(if value.is_finite() { value } else { 0.0 });
+            angular[pair * k + j] = f16::from_f32(if value.is_finite() { value } else { 0.0 });
         }
     }
-    FactorisedBtf::new(info, options.rank, space, spatial, angular)
+    (spatial, angular)
 }
 
 /// PSNR (dB) of `factorised` against every image of `source`, display-encoded (sRGB in
@@ -149,7 +235,7 @@ pub fn psnr_against(
         .into_par_iter()
         .map(|light| {
             let original = source.load_slice(light)?;
-            let decoded = factorised.reconstruct_slice(light);
+            let (decoded, _) = factorised.reconstruct_slice(light);
             let (a, b) = (original.data(), decoded.data());
             let sum: f64 = (0..a.len())
                 .map(|i| {

@@ -1,5 +1,6 @@
-//! Factorised packages on disk, format version 2: a directory holding `material.json` and two
-//! little-endian half-float files, written atomically like image packages.
+//! Factorised packages on disk: a directory holding `material.json` and little-endian
+//! half-float files, written atomically like image packages. Format version 2 holds shared terms
+//! (btf-core's factorisation), version 3 per-channel terms (a Bonn DFMF file's own factors):
 //!
 //! ```json
 //! { "format_version": 2, "kind": "factorised", "name": "fabric",
@@ -8,11 +9,17 @@
 //!   "rank": 16, "space": "srgb",
 //!   "spatial": {"file": "spatial.f16", "sha256": "…", "bytes": 1572864},
 //!   "angular": {"file": "angular.f16", "sha256": "…", "bytes": 209952} }
+//!
+//! { "format_version": 3, "kind": "factorised", "name": "carpet", …,
+//!   "color_model": "log_yuv",
+//!   "channels": [{"rank": 32, "spatial": {"file": "spatial_0.f16", …},
+//!                 "angular": {"file": "angular_0.f16", …}}, …] }
 //! ```
-//! `spatial.f16` holds `[k][row_from_top][column][rgb]`, `angular.f16` `[light][view][k]`;
-//! `encoding` is that of the material it was made from.
+//! Version 2's `spatial.f16` holds `[k][row_from_top][column][rgb]`; version 3's `spatial_C.f16`
+//! `[row_from_top][column][k]`; every `angular*.f16` `[light][view][k]`; `encoding` is that of
+//! the material it was made from.
 
-use super::{FACTORISED_KIND, FactorSpace, FactorisedBtf};
+use super::{ChannelTerms, ColorModel, FACTORISED_KIND, FactorSpace, FactorisedBtf, Terms};
 use crate::error::{BtfError, Problem};
 use crate::material::MaterialInfo;
 use crate::package::{MANIFEST_FILE, verify_checksum};
@@ -20,10 +27,16 @@ use half::f16;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// The format version of factorised packages.
+/// The format version of factorised packages with shared terms.
 pub const FACTORISED_FORMAT_VERSION: u32 = 2;
+/// The format version of factorised packages with per-channel terms.
+pub const PER_CHANNEL_FORMAT_VERSION: u32 = 3;
 const SPATIAL_FILE: &str = "spatial.f16";
 const ANGULAR_FILE: &str = "angular.f16";
+
+fn channel_file(kind: &str, c: usize) -> String {
+    format!("{kind}_{c}.f16")
+}
 
 /// A data file in the manifest.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -36,60 +49,130 @@ pub struct DataFile {
     pub bytes: u64,
 }
 
+/// One channel of a version 3 manifest.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ChannelManifest {
+    /// Terms of the channel.
+    pub rank: u32,
+    /// Its spatial maps.
+    pub spatial: DataFile,
+    /// Its angular coefficients.
+    pub angular: DataFile,
+}
+
+/// The terms part of a manifest (which fields are present tells the form).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum TermsManifest {
+    /// Version 2.
+    Shared {
+        /// Terms.
+        rank: u32,
+        /// Factor space.
+        space: FactorSpace,
+        /// The spatial maps.
+        spatial: DataFile,
+        /// The angular coefficients.
+        angular: DataFile,
+    },
+    /// Version 3.
+    PerChannel {
+        /// How the channels encode colour.
+        color_model: ColorModel,
+        /// The three channels.
+        channels: Vec<ChannelManifest>,
+    },
+}
+
 /// The content of a factorised package's `material.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FactorisedManifest {
-    /// [`FACTORISED_FORMAT_VERSION`].
+    /// [`FACTORISED_FORMAT_VERSION`] or [`PER_CHANNEL_FORMAT_VERSION`].
     pub format_version: u32,
     /// [`FACTORISED_KIND`].
     pub kind: String,
     /// Name, layouts, image size, source encoding.
     #[serde(flatten)]
     pub info: MaterialInfo,
-    /// Terms.
-    pub rank: u32,
-    /// Factor space.
-    pub space: FactorSpace,
-    /// The spatial maps.
-    pub spatial: DataFile,
-    /// The angular coefficients.
-    pub angular: DataFile,
-}
-
-#[cfg(feature = "checksums")]
-fn to_bytes(values: &[f16]) -> Vec<u8> {
-    values.iter().flat_map(|v| v.to_le_bytes()).collect()
+    /// The terms' form and files.
+    #[serde(flatten)]
+    pub terms: TermsManifest,
 }
 
 impl FactorisedBtf {
     /// Writes the material as a factorised package at `out` (atomically; an existing `out` is
-    /// replaced only with `force`). Needs the `checksums` feature.
+    /// replaced only with `force`), streaming each file (memory: the factors and a buffer).
+    /// Needs the `checksums` feature.
     #[cfg(feature = "checksums")]
     pub fn write(
         &self,
         out: impl AsRef<Path>,
         force: bool,
     ) -> Result<std::path::PathBuf, BtfError> {
-        use crate::package::sha256_hex;
+        use sha2::Digest;
+        use std::io::Write;
         let dir = crate::atomic::AtomicDir::create(out, force)?;
         let write = |name: &str, values: &[f16]| {
-            let bytes = to_bytes(values);
             let path = dir.path().join(name);
-            std::fs::write(&path, &bytes).map_err(|e| BtfError::io(&path, e))?;
+            let io = |e| BtfError::io(&path, e);
+            let mut file = std::io::BufWriter::new(std::fs::File::create(&path).map_err(io)?);
+            let mut hash = sha2::Sha256::new();
+            for block in values.chunks(1 << 15) {
+                let bytes: Vec<u8> = block.iter().flat_map(|v| v.to_le_bytes()).collect();
+                hash.update(&bytes);
+                file.write_all(&bytes).map_err(io)?;
+            }
+            file.into_inner()
+                .map_err(|e| io(e.into_error()))?
+                .sync_all()
+                .map_err(io)?;
             Ok::<_, BtfError>(DataFile {
                 file: name.into(),
-                sha256: sha256_hex(&bytes),
-                bytes: bytes.len() as u64,
+                sha256: hash.finalize().iter().map(|b| format!("{b:02x}")).collect(),
+                bytes: values.len() as u64 * 2,
             })
         };
+        let (format_version, terms) = match &self.terms {
+            Terms::Shared {
+                rank,
+                space,
+                spatial,
+                angular,
+            } => (
+                FACTORISED_FORMAT_VERSION,
+                TermsManifest::Shared {
+                    rank: *rank,
+                    space: *space,
+                    spatial: write(SPATIAL_FILE, spatial)?,
+                    angular: write(ANGULAR_FILE, angular)?,
+                },
+            ),
+            Terms::PerChannel {
+                color_model,
+                channels,
+            } => (
+                PER_CHANNEL_FORMAT_VERSION,
+                TermsManifest::PerChannel {
+                    color_model: *color_model,
+                    channels: channels
+                        .iter()
+                        .enumerate()
+                        .map(|(c, ch)| {
+                            Ok(ChannelManifest {
+                                rank: ch.rank,
+                                spatial: write(&channel_file("spatial", c), &ch.spatial)?,
+                                angular: write(&channel_file("angular", c), &ch.angular)?,
+                            })
+                        })
+                        .collect::<Result<_, BtfError>>()?,
+                },
+            ),
+        };
         let manifest = FactorisedManifest {
-            format_version: FACTORISED_FORMAT_VERSION,
+            format_version,
             kind: FACTORISED_KIND.into(),
             info: self.info.clone(),
-            rank: self.rank,
-            space: self.space,
-            spatial: write(SPATIAL_FILE, &self.spatial)?,
-            angular: write(ANGULAR_FILE, &self.angular)?,
+            terms,
         };
         let json = serde_json::to_string_pretty(&manifest).expect("manifest serialises");
         let path = dir.path().join(MANIFEST_FILE);
@@ -109,43 +192,104 @@ impl FactorisedBtf {
         if value.get("kind").and_then(serde_json::Value::as_str) != Some(FACTORISED_KIND) {
             return Err(bad(Problem::WrongPackageKind {
                 found: "image".into(),
-                hint: "open it with btf_core::package::Package::open".into(),
+                hint: "it holds images, not factors".into(),
             }));
         }
         let version = value
             .get("format_version")
             .and_then(serde_json::Value::as_u64);
-        if version != Some(FACTORISED_FORMAT_VERSION as u64) {
+        let supported = [FACTORISED_FORMAT_VERSION, PER_CHANNEL_FORMAT_VERSION];
+        if !version.is_some_and(|v| supported.contains(&(v as u32))) {
             return Err(bad(Problem::Version {
                 found: version.unwrap_or(0).min(u32::MAX as u64) as u32,
-                supported: FACTORISED_FORMAT_VERSION,
+                supported: PER_CHANNEL_FORMAT_VERSION,
             }));
         }
         let m: FactorisedManifest =
             serde_json::from_str(&text).map_err(|e| bad(Problem::Manifest(e.to_string())))?;
         m.info.check_dimensions().map_err(bad)?;
-        if !(1..=super::MAX_RANK).contains(&m.rank) {
+        let per_channel = matches!(m.terms, TermsManifest::PerChannel { .. });
+        if per_channel != (version == Some(PER_CHANNEL_FORMAT_VERSION as u64)) {
+            let (expected, found) = if per_channel {
+                ("shared", "per-channel")
+            } else {
+                ("per-channel", "shared")
+            };
             return Err(bad(Problem::Manifest(format!(
-                "rank {} is outside 1..={}",
-                m.rank,
-                super::MAX_RANK
+                "format version {} holds {expected} terms, this one lists {found} terms",
+                version.unwrap_or(0)
             ))));
         }
-        let lights = crate::layout::Layout::new(m.info.light_layout.clone())
-            .map_err(|e| bad(e.into()))?
-            .len();
-        let views = crate::layout::Layout::new(m.info.view_layout.clone())
-            .map_err(|e| bad(e.into()))?
-            .len();
+        let check_rank = |rank: u32| {
+            if (1..=super::MAX_RANK).contains(&rank) {
+                Ok(())
+            } else {
+                Err(bad(Problem::Manifest(format!(
+                    "rank {rank} is outside 1..={}",
+                    super::MAX_RANK
+                ))))
+            }
+        };
+        let layout_len = |spec: &crate::layout::LayoutSpec| {
+            crate::layout::Layout::new(spec.clone())
+                .map(|l| l.len() as u64)
+                .map_err(|e| bad(e.into()))
+        };
+        let pairs = layout_len(&m.info.light_layout)? * layout_len(&m.info.view_layout)?;
         let pixels = m.info.image_width as u64 * m.info.image_height as u64;
-        let spatial = read_values(dir, &m.spatial, SPATIAL_FILE, m.rank as u64 * pixels * 3)?;
-        let angular = read_values(
-            dir,
-            &m.angular,
-            ANGULAR_FILE,
-            (lights * views) as u64 * m.rank as u64,
-        )?;
-        FactorisedBtf::new(m.info, m.rank, m.space, spatial, angular)
+        let terms = match &m.terms {
+            TermsManifest::Shared {
+                rank,
+                space,
+                spatial,
+                angular,
+            } => {
+                check_rank(*rank)?;
+                let k = *rank as u64;
+                Terms::Shared {
+                    rank: *rank,
+                    space: *space,
+                    spatial: read_values(dir, spatial, SPATIAL_FILE, k * pixels * 3)?,
+                    angular: read_values(dir, angular, ANGULAR_FILE, pairs * k)?,
+                }
+            }
+            TermsManifest::PerChannel {
+                color_model,
+                channels,
+            } => {
+                if channels.len() != 3 {
+                    return Err(bad(Problem::Manifest(format!(
+                        "{} channels listed, 3 expected",
+                        channels.len()
+                    ))));
+                }
+                let read = |c: usize| {
+                    let ch = &channels[c];
+                    check_rank(ch.rank)?;
+                    let k = ch.rank as u64;
+                    Ok::<_, BtfError>(ChannelTerms {
+                        rank: ch.rank,
+                        spatial: read_values(
+                            dir,
+                            &ch.spatial,
+                            &channel_file("spatial", c),
+                            pixels * k,
+                        )?,
+                        angular: read_values(
+                            dir,
+                            &ch.angular,
+                            &channel_file("angular", c),
+                            pairs * k,
+                        )?,
+                    })
+                };
+                Terms::PerChannel {
+                    color_model: *color_model,
+                    channels: [read(0)?, read(1)?, read(2)?],
+                }
+            }
+        };
+        FactorisedBtf::from_terms(m.info, terms)
     }
 }
 
@@ -229,6 +373,51 @@ mod tests {
     }
 
     #[test]
+    fn per_channel_terms_round_trip_as_version_3() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("p");
+        let f = tiny();
+        let pairs = 81 * 81;
+        let channel = |rank: u32, seed: usize| ChannelTerms {
+            rank,
+            spatial: (0..6 * rank as usize)
+                .map(|i| f16::from_f32(((i + seed) % 5) as f32 / 5.0))
+                .collect(),
+            angular: (0..pairs * rank as usize)
+                .map(|i| f16::from_f32(((i * 3 + seed) % 7) as f32 / 7.0 - 0.5))
+                .collect(),
+        };
+        let p = FactorisedBtf::from_terms(
+            f.info().clone(),
+            Terms::PerChannel {
+                color_model: ColorModel::LogYuv,
+                channels: [channel(3, 0), channel(1, 1), channel(2, 2)],
+            },
+        )
+        .unwrap();
+        assert_eq!(p.rank(), 6);
+        p.write(&out, false).unwrap();
+        let text = std::fs::read_to_string(out.join(MANIFEST_FILE)).unwrap();
+        assert!(
+            text.contains("\"format_version\": 3") && text.contains("log_yuv"),
+            "{text}"
+        );
+        assert_eq!(FactorisedBtf::open(&out).unwrap(), p);
+        // A version 3 manifest declaring shared terms is refused.
+        let shared = tmp.path().join("s");
+        f.write(&shared, false).unwrap();
+        let path = shared.join(MANIFEST_FILE);
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::write(
+            &path,
+            text.replace("\"format_version\": 2", "\"format_version\": 3"),
+        )
+        .unwrap();
+        let err = FactorisedBtf::open(&shared).unwrap_err().to_string();
+        assert!(err.contains("lists shared terms"), "{err}");
+    }
+
+    #[test]
     fn damaged_files_are_named_errors() {
         let tmp = tempfile::tempdir().unwrap();
         let out = tmp.path().join("f");
@@ -248,7 +437,10 @@ mod tests {
         let manifest_path = out.join(MANIFEST_FILE);
         let mut m: FactorisedManifest =
             serde_json::from_str(&std::fs::read_to_string(&manifest_path).unwrap()).unwrap();
-        m.angular.sha256 = sha256_hex(&bytes);
+        let TermsManifest::Shared { angular: entry, .. } = &mut m.terms else {
+            panic!("a shared manifest")
+        };
+        entry.sha256 = sha256_hex(&bytes);
         std::fs::write(&manifest_path, serde_json::to_string(&m).unwrap()).unwrap();
         let err = FactorisedBtf::open(&out).unwrap_err();
         assert!(matches!(
@@ -257,7 +449,10 @@ mod tests {
         ));
 
         // A path in the manifest that is not the fixed name.
-        m.angular.file = "../escape".into();
+        let TermsManifest::Shared { angular: entry, .. } = &mut m.terms else {
+            panic!("a shared manifest")
+        };
+        entry.file = "../escape".into();
         std::fs::write(&manifest_path, serde_json::to_string(&m).unwrap()).unwrap();
         assert!(FactorisedBtf::open(&out).is_err());
         // And an image package is not a factorised one.

@@ -1,18 +1,21 @@
 //! Factorised BTFs: every light and view direction of a material in bounded memory.
 //!
 //! The BTF is a matrix `X` with one row per (pixel, colour channel) and one column per (light,
-//! view) pair; it is approximated by `rank` terms, `X ≈ Σ_k s_k a_kᵀ`: `rank` RGB *spatial maps*
-//! `s_k` (images the size of the material's) and `rank` *angular coefficients* per (light, view)
-//! pair `a_k` (one shared set for all three channels, so a map's colour stays with its pixels).
-//! The factors come from a randomised SVD that streams the light slices ([`svd`]), so the full
-//! matrix is never in memory.
+//! view) pair; it is approximated by a few terms, `X ≈ Σ_k s_k a_kᵀ`: *spatial maps* `s_k`
+//! (images the size of the material's) and *angular coefficients* per (light, view) pair `a_k`.
+//! Two forms ([`Terms`]): btf-core's own, where the three channels share one set of coefficients
+//! (so a map's colour stays with its pixels), made by a randomised SVD that streams the light
+//! slices ([`svd`]) so the full matrix is never in memory; and Bonn's DFMF form, one
+//! factorisation per channel in a colour model (log-luminance YUV), read from a `.btf` file
+//! without expanding it ([`crate::dfmf::import`]).
 //!
-//! Decoding is linear in the angular coefficients, which is what makes full light x view
-//! interpolation cheap: the sampler blends the coefficients of the (up to 16) (light, view)
+//! Shared terms decode linearly in the angular coefficients, which is what makes full light x
+//! view interpolation cheap: the sampler blends the coefficients of the (up to 16) (light, view)
 //! pairs the layouts choose, with exactly the weights of [`crate::sampler`], and then evaluates
-//! one `rank`-term sum per texel. The factorisation happens in a [`FactorSpace`]; in the sRGB
-//! space the blend and the spatial filter act on display-encoded values, and the result is
-//! decoded to linear after them. Both factors are stored as half floats.
+//! one sum per texel. Per-channel terms are decoded per pair and the colours blended. The
+//! factorisation happens in a [`FactorSpace`]; in the sRGB space the blend and the spatial filter
+//! act on display-encoded values, and the result is decoded to linear after them. Both factors
+//! are stored as half floats.
 
 #[cfg(feature = "compress")]
 mod compress;
@@ -21,13 +24,14 @@ pub mod file;
 pub mod svd;
 
 #[cfg(feature = "compress")]
-pub use compress::{CompressOptions, compress, psnr_against};
+pub use compress::{CompressOptions, compress, compress_per_channel, psnr_against};
 
 use crate::atlas::{bilinear_texels, nearest_texel};
+pub use crate::dfmf::ColorModel;
 use crate::direction::Dir;
 use crate::error::{BtfError, Problem};
 use crate::layout::Layout;
-use crate::material::{Encoding, LightSlice, MaterialInfo};
+use crate::material::{Encoding, LightSlice, MaterialInfo, SliceSource};
 use crate::sampler::{SampleOptions, SampleWeights, SpatialFilter, layout_weights};
 use crate::tonemap::{srgb_decode, srgb_encode};
 use glam::Vec2;
@@ -109,22 +113,83 @@ impl std::str::FromStr for FactorSpace {
     }
 }
 
-/// A material as `rank` spatial maps and angular coefficients, every light resident.
+/// How a factorised material's terms make a colour.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Terms {
+    /// btf-core's own factorisation: `rank` angular coefficients per (light, view) pair shared by
+    /// the three channels, and `rank` RGB spatial maps, in a [`FactorSpace`].
+    Shared {
+        /// Terms kept.
+        rank: u32,
+        /// The space the factors approximate.
+        space: FactorSpace,
+        /// `[k][row_from_top][column][rgb]`.
+        spatial: Vec<f16>,
+        /// `[light][view][k]`.
+        angular: Vec<f16>,
+    },
+    /// Bonn's DFMF factorisation, kept as it is distributed: each channel its own terms, the three
+    /// channels combined in a colour model (so decoding is not linear in the coefficients).
+    PerChannel {
+        /// How the three channels encode colour.
+        color_model: ColorModel,
+        /// The channels' factors, in the colour model's order.
+        channels: [ChannelTerms; 3],
+    },
+}
+
+/// One channel's factors (of [`Terms::PerChannel`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelTerms {
+    /// Terms of this channel.
+    pub rank: u32,
+    /// `[row_from_top][column][k]` (each texel's terms together, as DFMF stores them).
+    pub spatial: Vec<f16>,
+    /// `[light][view][k]`.
+    pub angular: Vec<f16>,
+}
+
+impl ChannelTerms {
+    /// The `rank` coefficients of pair `pair` (`light * views + view`).
+    fn coefficients(&self, pair: usize) -> &[f16] {
+        let k = self.rank as usize;
+        &self.angular[pair * k..(pair + 1) * k]
+    }
+
+    /// The terms of texel `texel` (`row_from_top * width + column`).
+    fn texel(&self, texel: usize) -> &[f16] {
+        let k = self.rank as usize;
+        &self.spatial[texel * k..(texel + 1) * k]
+    }
+}
+
+impl fmt::Display for Terms {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Terms::Shared { rank, space, .. } => write!(f, "rank {rank} in {space}"),
+            Terms::PerChannel {
+                color_model,
+                channels,
+            } => write!(
+                f,
+                "ranks {}/{}/{} per channel, colour model {color_model}",
+                channels[0].rank, channels[1].rank, channels[2].rank
+            ),
+        }
+    }
+}
+
+/// A material as spatial maps and angular coefficients ([`Terms`]), every light resident.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FactorisedBtf {
     info: MaterialInfo,
     light_layout: Layout,
     view_layout: Layout,
-    rank: u32,
-    space: FactorSpace,
-    /// `[k][row_from_top][column][rgb]`.
-    spatial: Vec<f16>,
-    /// `[light][view][k]`.
-    angular: Vec<f16>,
+    terms: Terms,
 }
 
 impl FactorisedBtf {
-    /// Assembles a factorised material from its factors, checking their sizes and values.
+    /// Assembles a material from shared terms ([`Terms::Shared`]), checking their sizes.
     pub fn new(
         info: MaterialInfo,
         rank: u32,
@@ -132,6 +197,19 @@ impl FactorisedBtf {
         spatial: Vec<f16>,
         angular: Vec<f16>,
     ) -> Result<FactorisedBtf, BtfError> {
+        FactorisedBtf::from_terms(
+            info,
+            Terms::Shared {
+                rank,
+                space,
+                spatial,
+                angular,
+            },
+        )
+    }
+
+    /// Assembles a material from its terms, checking ranks and sizes.
+    pub fn from_terms(info: MaterialInfo, terms: Terms) -> Result<FactorisedBtf, BtfError> {
         let name = || std::path::PathBuf::from(&info.name);
         let light_layout = Layout::new(info.light_layout.clone())
             .map_err(|e| BtfError::bad(name(), Problem::Layout(e)))?;
@@ -139,35 +217,54 @@ impl FactorisedBtf {
             .map_err(|e| BtfError::bad(name(), Problem::Layout(e)))?;
         info.check_dimensions()
             .map_err(|p| BtfError::bad(name(), p))?;
-        if !(1..=MAX_RANK).contains(&rank) {
-            return Err(BtfError::RankOutOfRange {
-                rank,
-                max: MAX_RANK,
-            });
-        }
         let pixels = info.image_width as usize * info.image_height as usize;
         let pairs = light_layout.len() * view_layout.len();
-        let (want_spatial, want_angular) = (rank as usize * pixels * 3, pairs * rank as usize);
-        if spatial.len() != want_spatial || angular.len() != want_angular {
-            return Err(BtfError::ShapeMismatch {
-                expected: format!(
-                    "rank {rank}'s {want_spatial} spatial and {want_angular} angular values"
-                ),
-                found: format!(
-                    "{} spatial and {} angular values",
-                    spatial.len(),
-                    angular.len()
-                ),
-            });
+        let check = |rank: u32, spatial: usize, want_spatial: usize, angular: usize| {
+            if !(1..=MAX_RANK).contains(&rank) {
+                return Err(BtfError::RankOutOfRange {
+                    rank,
+                    max: MAX_RANK,
+                });
+            }
+            let want_angular = pairs * rank as usize;
+            if spatial != want_spatial || angular != want_angular {
+                return Err(BtfError::ShapeMismatch {
+                    expected: format!(
+                        "rank {rank}'s {want_spatial} spatial and {want_angular} angular values"
+                    ),
+                    found: format!("{spatial} spatial and {angular} angular values"),
+                });
+            }
+            Ok(())
+        };
+        match &terms {
+            Terms::Shared {
+                rank,
+                spatial,
+                angular,
+                ..
+            } => check(
+                *rank,
+                spatial.len(),
+                *rank as usize * pixels * 3,
+                angular.len(),
+            )?,
+            Terms::PerChannel { channels, .. } => {
+                for c in channels {
+                    check(
+                        c.rank,
+                        c.spatial.len(),
+                        c.rank as usize * pixels,
+                        c.angular.len(),
+                    )?;
+                }
+            }
         }
         Ok(FactorisedBtf {
             info,
             light_layout,
             view_layout,
-            rank,
-            space,
-            spatial,
-            angular,
+            terms,
         })
     }
 
@@ -183,36 +280,30 @@ impl FactorisedBtf {
     pub fn view_layout(&self) -> &Layout {
         &self.view_layout
     }
-    /// Terms kept.
+    /// The factors.
+    pub fn terms(&self) -> &Terms {
+        &self.terms
+    }
+    /// Terms kept (summed over the channels of per-channel terms).
     pub fn rank(&self) -> u32 {
-        self.rank
-    }
-    /// The space the factors approximate.
-    pub fn space(&self) -> FactorSpace {
-        self.space
-    }
-    /// All spatial maps, `[k][row_from_top][column][rgb]`.
-    pub fn spatial(&self) -> &[f16] {
-        &self.spatial
-    }
-    /// All angular coefficients, `[light][view][k]`.
-    pub fn angular(&self) -> &[f16] {
-        &self.angular
+        match &self.terms {
+            Terms::Shared { rank, .. } => *rank,
+            Terms::PerChannel { channels, .. } => channels.iter().map(|c| c.rank).sum(),
+        }
     }
 
-    /// The `rank` coefficients of one (light, view) pair.
-    ///
-    /// # Panics
-    /// When `light` or `view` is outside its layout.
-    pub fn coefficients(&self, light: u32, view: u32) -> &[f16] {
-        let pair = light as usize * self.view_layout.len() + view as usize;
-        let k = self.rank as usize;
-        &self.angular[pair * k..(pair + 1) * k]
-    }
-
-    /// Bytes of both factors as stored (half floats).
+    /// Bytes of the factors as stored (half floats).
     pub fn compressed_bytes(&self) -> usize {
-        (self.spatial.len() + self.angular.len()) * 2
+        let halves = match &self.terms {
+            Terms::Shared {
+                spatial, angular, ..
+            } => spatial.len() + angular.len(),
+            Terms::PerChannel { channels, .. } => channels
+                .iter()
+                .map(|c| c.spatial.len() + c.angular.len())
+                .sum(),
+        };
+        halves * 2
     }
 
     /// Bytes of the same material stored raw at 8 bits per channel, every light and view.
@@ -229,49 +320,72 @@ impl FactorisedBtf {
         self.raw_8bit_bytes() as f64 / self.compressed_bytes().max(1) as f64
     }
 
-    fn map_offset(&self, k: usize, column: u32, row_from_top: u32) -> usize {
-        let (w, h) = (
-            self.info.image_width as usize,
-            self.info.image_height as usize,
-        );
-        ((k * h + row_from_top as usize) * w + column as usize) * 3
+    fn pair(&self, light: u32, view: u32) -> usize {
+        light as usize * self.view_layout.len() + view as usize
     }
 
-    /// `Σ_k coefficients[k] s_k(texel)`, in the factor space.
-    #[inline]
-    fn combine_texel(&self, coefficients: &[f32], column: u32, row_from_top: u32) -> [f32; 3] {
-        let mut acc = [0.0f32; 3];
-        for (k, &a) in coefficients.iter().enumerate() {
-            let o = self.map_offset(k, column, row_from_top);
-            for (c, value) in acc.iter_mut().enumerate() {
-                *value += a * self.spatial[o + c].to_f32();
-            }
-        }
-        acc
-    }
-
-    /// The decoded image (light, view), in linear RGB, as a one-view slice of `LinearF32`.
+    /// The decoded images of light `light` (every view), in linear RGB, as `LinearF32`, and how
+    /// many texel channels reconstructed below zero (clamped to zero).
     ///
     /// # Panics
     /// When `light` is outside the light layout.
-    pub fn reconstruct_slice(&self, light: u32) -> LightSlice {
+    pub fn reconstruct_slice(&self, light: u32) -> (LightSlice, u64) {
         let (w, h) = (self.info.image_width, self.info.image_height);
         let views = self.view_layout.len() as u32;
         let mut slice = LightSlice::zeroed(Encoding::LinearF32, views, w, h);
+        let mut clamped = 0u64;
+        let mut count = |v: [f32; 3]| {
+            clamped += v.iter().filter(|x| **x < 0.0).count() as u64;
+        };
         for view in 0..views {
-            let a: Vec<f32> = self
-                .coefficients(light, view)
-                .iter()
-                .map(|c| c.to_f32())
-                .collect();
-            for row in 0..h {
-                for column in 0..w {
-                    let v = self.combine_texel(&a, column, row);
-                    slice.set_texel(view, column, row, v.map(|x| self.space.decode(x)));
+            let pair = self.pair(light, view);
+            match &self.terms {
+                Terms::Shared {
+                    rank,
+                    space,
+                    spatial,
+                    angular,
+                } => {
+                    let k = *rank as usize;
+                    let a: Vec<f32> = angular[pair * k..(pair + 1) * k]
+                        .iter()
+                        .map(|c| c.to_f32())
+                        .collect();
+                    for row in 0..h {
+                        for column in 0..w {
+                            let texel = (row * w + column) as usize;
+                            let v = combine_shared(spatial, (w * h) as usize, &a, texel);
+                            count(v);
+                            slice.set_texel(view, column, row, v.map(|x| space.decode(x)));
+                        }
+                    }
+                }
+                Terms::PerChannel {
+                    color_model,
+                    channels,
+                } => {
+                    let a: [Vec<f32>; 3] = std::array::from_fn(|c| {
+                        channels[c]
+                            .coefficients(pair)
+                            .iter()
+                            .map(|x| x.to_f32())
+                            .collect()
+                    });
+                    for row in 0..h {
+                        for column in 0..w {
+                            let texel = (row * w + column) as usize;
+                            let value = std::array::from_fn(|c| {
+                                dot(&a[c], channels[c].texel(texel).iter().map(|x| x.to_f32()))
+                            });
+                            let rgb = color_model.to_rgb(value);
+                            count(rgb);
+                            slice.set_texel(view, column, row, rgb.map(non_negative));
+                        }
+                    }
                 }
             }
         }
-        slice
+        (slice, clamped)
     }
 
     /// The material's linear RGB at `uv` for `light` and `view` in the tangent frame, with the
@@ -283,9 +397,12 @@ impl FactorisedBtf {
     }
 
     /// The value at `uv` for given angular weights (exact, or from the lookup maps as the GPU
-    /// reads them: then this is the CPU twin of the factorised WGSL path). The blend of
-    /// coefficients and the spatial filter act in the factor space, then the value is decoded and
-    /// the horizon scale applied.
+    /// reads them: then this is the CPU twin of the factorised WGSL path). The spatial filter
+    /// acts on the spatial maps (they have no mip chain: trilinear is bilinear). Shared terms are
+    /// linear in the coefficients: the pairs' coefficients are blended first, and the value is
+    /// decoded from the factor space after. Per-channel terms are decoded per (light, view) pair
+    /// (the colour model is not linear) and the decoded colours are blended, as the images would
+    /// be. The horizon scale comes last.
     pub fn sample_weighted(
         &self,
         uv: Vec2,
@@ -295,35 +412,212 @@ impl FactorisedBtf {
         if weights.scale == 0.0 {
             return [0.0; 3];
         }
-        let mut coefficients = [0.0f32; MAX_RANK as usize];
-        let coefficients = &mut coefficients[..self.rank as usize];
-        for (l, wl) in weights.light.iter() {
-            for (v, wv) in weights.view.iter() {
-                let w = wl * wv;
-                for (acc, c) in coefficients.iter_mut().zip(self.coefficients(l, v)) {
-                    *acc += w * c.to_f32();
-                }
-            }
-        }
         let (w, h) = (self.info.image_width, self.info.image_height);
-        let encoded = match spatial {
+        let texels: Vec<(usize, f32)> = match spatial {
             SpatialFilter::Nearest => {
                 let (c, r) = nearest_texel(uv, w, h);
-                self.combine_texel(coefficients, c, r)
+                vec![((r * w + c) as usize, 1.0)]
             }
-            // The spatial maps have no mip chain: trilinear is bilinear on them.
-            SpatialFilter::Bilinear | SpatialFilter::Trilinear => {
+            SpatialFilter::Bilinear | SpatialFilter::Trilinear => bilinear_texels(uv, w, h)
+                .into_iter()
+                .map(|(c, r, weight)| ((r * w + c) as usize, weight))
+                .collect(),
+        };
+        let pairs = || {
+            weights.light.iter().flat_map(move |(l, wl)| {
+                weights
+                    .view
+                    .iter()
+                    .map(move |(v, wv)| (self.pair(l, v), wl * wv))
+            })
+        };
+        let rgb = match &self.terms {
+            Terms::Shared {
+                rank,
+                space,
+                spatial,
+                angular,
+            } => {
+                let k = *rank as usize;
+                let mut coefficients = [0.0f32; MAX_RANK as usize];
+                let coefficients = &mut coefficients[..k];
+                for (pair, weight) in pairs() {
+                    for (acc, c) in coefficients.iter_mut().zip(&angular[pair * k..]) {
+                        *acc += weight * c.to_f32();
+                    }
+                }
                 let mut acc = [0.0f32; 3];
-                for (c, r, weight) in bilinear_texels(uv, w, h) {
-                    let t = self.combine_texel(coefficients, c, r);
-                    for k in 0..3 {
-                        acc[k] += weight * t[k];
+                for &(texel, weight) in &texels {
+                    let t = combine_shared(spatial, (w * h) as usize, coefficients, texel);
+                    for c in 0..3 {
+                        acc[c] += weight * t[c];
+                    }
+                }
+                acc.map(|x| space.decode(x))
+            }
+            Terms::PerChannel {
+                color_model,
+                channels,
+            } => {
+                // Each channel's maps filtered once; then one decode per pair.
+                let mut filtered = [[0.0f32; MAX_RANK as usize]; 3];
+                for (c, channel) in channels.iter().enumerate() {
+                    for &(texel, weight) in &texels {
+                        for (acc, s) in filtered[c].iter_mut().zip(channel.texel(texel)) {
+                            *acc += weight * s.to_f32();
+                        }
+                    }
+                }
+                let mut acc = [0.0f32; 3];
+                for (pair, weight) in pairs() {
+                    let value = std::array::from_fn(|c| {
+                        let k = channels[c].rank as usize;
+                        dot(
+                            &filtered[c][..k],
+                            channels[c].coefficients(pair).iter().map(|x| x.to_f32()),
+                        )
+                    });
+                    let rgb = color_model.to_rgb(value).map(non_negative);
+                    for c in 0..3 {
+                        acc[c] += weight * rgb[c];
                     }
                 }
                 acc
             }
         };
-        encoded.map(|x| self.space.decode(x) * weights.scale)
+        rgb.map(|x| non_negative(x) * weights.scale)
+    }
+}
+
+/// `Σ_k coefficients[k] s_k(texel)` of shared terms (`spatial` `[k][texel][rgb]`, `texels` per
+/// map), in the factor space.
+#[inline]
+fn combine_shared(spatial: &[f16], texels: usize, coefficients: &[f32], texel: usize) -> [f32; 3] {
+    let mut acc = [0.0f32; 3];
+    for (k, &a) in coefficients.iter().enumerate() {
+        let o = (k * texels + texel) * 3;
+        for (c, value) in acc.iter_mut().enumerate() {
+            *value += a * spatial[o + c].to_f32();
+        }
+    }
+    acc
+}
+
+#[inline]
+fn dot(a: &[f32], b: impl Iterator<Item = f32>) -> f32 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Negative and NaN to zero, infinity to the largest float.
+#[inline]
+fn non_negative(x: f32) -> f32 {
+    if x > 0.0 { x.min(f32::MAX) } else { 0.0 }
+}
+
+impl FactorisedBtf {
+    /// The same material with its spatial maps resampled (bilinear, wrapping: materials tile) to
+    /// `width x height`; the angular coefficients are unchanged. Makes a capture of one size
+    /// stand in for another (benchmarks at a real file's size).
+    pub fn resampled(&self, width: u32, height: u32) -> Result<FactorisedBtf, BtfError> {
+        let (w, h) = (self.info.image_width, self.info.image_height);
+        let mut info = self.info.clone();
+        (info.image_width, info.image_height) = (width, height);
+        info.check_dimensions()
+            .map_err(|p| BtfError::bad(&info.name, p))?;
+        // Every target texel's source texels and weights, rows from the top.
+        let taps: Vec<[(usize, f32); 4]> = (0..height)
+            .flat_map(|row| (0..width).map(move |column| (column, row)))
+            .map(|(column, row)| {
+                let uv = Vec2::new(
+                    (column as f32 + 0.5) / width as f32,
+                    1.0 - (row as f32 + 0.5) / height as f32,
+                );
+                bilinear_texels(uv, w, h).map(|(c, r, weight)| ((r * w + c) as usize, weight))
+            })
+            .collect();
+        // Resamples maps of `terms` values per texel, stored `at(texel, term)`.
+        let resample = |maps: &[f16], terms: usize, at: &dyn Fn(usize, usize, usize) -> usize| {
+            let (from, to) = ((w * h) as usize, taps.len());
+            let mut out = vec![f16::ZERO; terms * to];
+            for (t, tap) in taps.iter().enumerate() {
+                for j in 0..terms {
+                    let v: f32 = tap
+                        .iter()
+                        .map(|&(s, weight)| weight * maps[at(s, j, from)].to_f32())
+                        .sum();
+                    out[at(t, j, to)] = f16::from_f32(v);
+                }
+            }
+            out
+        };
+        let terms = match &self.terms {
+            Terms::Shared {
+                rank,
+                space,
+                spatial,
+                angular,
+            } => Terms::Shared {
+                rank: *rank,
+                space: *space,
+                // `[k][texel][rgb]` as `3k` values per texel.
+                spatial: resample(spatial, *rank as usize * 3, &|t, j, texels| {
+                    ((j / 3) * texels + t) * 3 + j % 3
+                }),
+                angular: angular.clone(),
+            },
+            Terms::PerChannel {
+                color_model,
+                channels,
+            } => Terms::PerChannel {
+                color_model: *color_model,
+                channels: channels.each_ref().map(|c| {
+                    let k = c.rank as usize;
+                    ChannelTerms {
+                        rank: c.rank,
+                        spatial: resample(&c.spatial, k, &|t, j, _| t * k + j),
+                        angular: c.angular.clone(),
+                    }
+                }),
+            },
+        };
+        FactorisedBtf::from_terms(info, terms)
+    }
+
+    /// Light `light`'s decoded slice in the encoding of [`Self::info`] (that of the material the
+    /// factors were made from), and how many texel channels reconstructed below zero and were
+    /// clamped to zero.
+    pub fn decode_slice(&self, light: u32) -> Result<(LightSlice, u64), BtfError> {
+        if light as usize >= self.light_layout.len() {
+            return Err(BtfError::bad(
+                &self.info.name,
+                Problem::LightOutOfRange {
+                    light,
+                    count: self.light_layout.len(),
+                },
+            ));
+        }
+        let (linear, clamped) = self.reconstruct_slice(light);
+        if self.info.encoding == Encoding::LinearF32 {
+            return Ok((linear, clamped));
+        }
+        let (views, w, h) = (linear.views(), linear.width(), linear.height());
+        let mut slice = LightSlice::zeroed(self.info.encoding, views, w, h);
+        for i in 0..linear.data().len() {
+            slice.data_mut().set_linear(i, linear.data().linear(i));
+        }
+        Ok((slice, clamped))
+    }
+}
+
+/// A factorised material is a source of its decoded light slices ([`FactorisedBtf::decode_slice`]),
+/// so every command that reads images reads it too.
+impl SliceSource for FactorisedBtf {
+    fn info(&self) -> &MaterialInfo {
+        &self.info
+    }
+
+    fn load_slice(&self, light: u32) -> Result<LightSlice, BtfError> {
+        Ok(self.decode_slice(light)?.0)
     }
 }
 
@@ -388,7 +682,13 @@ mod tests {
     #[test]
     fn a_rank_two_material_is_reproduced_at_rank_two() {
         let (src, f) = compressed(2);
-        assert_eq!(f.space(), FactorSpace::Linear);
+        assert!(matches!(
+            f.terms(),
+            Terms::Shared {
+                space: FactorSpace::Linear,
+                ..
+            }
+        ));
         let psnr = psnr_against(&src, &f, &|| {}).unwrap();
         // Half-float factors limit the precision to about 3 decimal digits.
         assert!(psnr > 55.0, "psnr {psnr}");
@@ -440,6 +740,102 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Per-channel terms decode per (light, view) pair: in nearest spatial mode that is exactly
+    /// the sampler on the decoded slices (with a spatial filter the maps are filtered before the
+    /// colour model, which is what the GPU's hardware filter does).
+    #[test]
+    fn per_channel_sampling_blends_decoded_pairs() {
+        let (src, shared) = compressed(2);
+        let info = src.info().clone();
+        let (pixels, pairs) = (6 * 4, 24 * 81);
+        let channel = |rank: u32, seed: usize, offset: f32| ChannelTerms {
+            rank,
+            spatial: (0..pixels * rank as usize)
+                .map(|i| f16::from_f32(((i * 5 + seed) % 9) as f32 / 9.0))
+                .collect(),
+            angular: (0..pairs * rank as usize)
+                .map(|i| f16::from_f32(((i * 3 + seed) % 7) as f32 / 14.0 - offset))
+                .collect(),
+        };
+        let f = FactorisedBtf::from_terms(
+            info.clone(),
+            Terms::PerChannel {
+                color_model: ColorModel::LogYuv,
+                channels: [channel(3, 0, 0.9), channel(1, 1, 0.2), channel(2, 2, 0.2)],
+            },
+        )
+        .unwrap();
+        let mut decoded = Btf::new(info).unwrap();
+        for l in 0..24 {
+            decoded.insert_slice(l, f.reconstruct_slice(l).0).unwrap();
+        }
+        let options = SampleOptions {
+            spatial: SpatialFilter::Nearest,
+            ..SampleOptions::default()
+        };
+        let mut differs_from_shared = false;
+        for (lp, la, vp, va) in [(10.0, 30.0, 20.0, 200.0), (57.0, 359.9, 80.0, 0.0)] {
+            let (l, v) = (
+                Spherical::from_deg(lp, la).to_dir(),
+                Spherical::from_deg(vp, va).to_dir(),
+            );
+            let uv = Vec2::new(0.37, 0.81);
+            let want = sample(&decoded, uv, l, v, &options).unwrap();
+            let got = f.sample(uv, l, v, &options);
+            for c in 0..3 {
+                assert!((want[c] - got[c]).abs() < 1e-5, "{got:?} vs {want:?}");
+            }
+            differs_from_shared |= got != shared.sample(uv, l, v, &options);
+        }
+        assert!(differs_from_shared);
+    }
+
+    #[test]
+    fn per_channel_compression_reproduces_a_material_and_resamples() {
+        let src = rank_two(Encoding::LinearF32);
+        let f = compress_per_channel(
+            &src,
+            ColorModel::LogYuv,
+            [4, 2, 2],
+            &CompressOptions::default(),
+            &|| {},
+        )
+        .unwrap();
+        assert_eq!(f.rank(), 8);
+        let psnr = psnr_against(&src, &f, &|| {}).unwrap();
+        assert!(psnr > 30.0, "psnr {psnr}");
+        // The same size is the identity (bilinear taps at texel centres); twice the size keeps
+        // every map value within the range of the original's (a convex blend).
+        assert_eq!(f.resampled(6, 4).unwrap(), f);
+        let big = f.resampled(12, 8).unwrap();
+        assert_eq!((big.info().image_width, big.info().image_height), (12, 8));
+        let (
+            Terms::PerChannel {
+                channels: small, ..
+            },
+            Terms::PerChannel {
+                channels: large, ..
+            },
+        ) = (f.terms(), big.terms())
+        else {
+            panic!("per-channel terms")
+        };
+        for (a, b) in small.iter().zip(large) {
+            let range = |v: &[f16]| {
+                v.iter().fold((f32::MAX, f32::MIN), |(lo, hi), x| {
+                    (lo.min(x.to_f32()), hi.max(x.to_f32()))
+                })
+            };
+            let ((lo, hi), (blo, bhi)) = (range(&a.spatial), range(&b.spatial));
+            assert!(
+                blo >= lo - 1e-3 && bhi <= hi + 1e-3 && bhi > blo,
+                "{lo} {hi} {blo} {bhi}"
+            );
+            assert_eq!(a.angular, b.angular);
+        }
+        assert!(f.resampled(0, 8).is_err());
     }
 
     #[test]

@@ -1,0 +1,101 @@
+//! One way to open a material, whatever its kind: an image package, a factorised package, a
+//! Bonn DFMF `.btf` file (kept as its own factors) or a folder of UTIA-style images. Every tool
+//! opens materials through [`open_material`], so each accepts every kind.
+
+use crate::dfmf;
+use crate::error::{BtfError, Problem};
+use crate::factor::FactorisedBtf;
+use crate::material::{MaterialInfo, SliceSource};
+use crate::package::{MANIFEST_FILE, Package};
+use crate::utia_dir::{UtiaDir, UtiaReadOptions};
+use std::path::{Path, PathBuf};
+
+/// A material opened from disk.
+#[derive(Debug)]
+pub enum AnyMaterial {
+    /// An image package: light slices read on demand.
+    Package(Package),
+    /// A folder of UTIA-style images: light slices read on demand.
+    Folder(UtiaDir),
+    /// A factorised package, every light resident.
+    Factorised(FactorisedBtf),
+    /// A Bonn DFMF file, read as its own factors (every light resident).
+    Dfmf(FactorisedBtf),
+}
+
+impl AnyMaterial {
+    /// What kind of material it is, in words.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            AnyMaterial::Package(_) => "image package",
+            AnyMaterial::Folder(_) => "folder of UTIA-style images",
+            AnyMaterial::Factorised(_) => "factorised package",
+            AnyMaterial::Dfmf(_) => "Bonn DFMF file (its factors)",
+        }
+    }
+
+    /// The factors, when the material is factorised.
+    pub fn factorised(&self) -> Option<&FactorisedBtf> {
+        match self {
+            AnyMaterial::Factorised(f) | AnyMaterial::Dfmf(f) => Some(f),
+            _ => None,
+        }
+    }
+
+    /// The material as a source of decoded light slices.
+    pub fn source(&self) -> &(dyn SliceSource + Send + Sync) {
+        match self {
+            AnyMaterial::Package(p) => p,
+            AnyMaterial::Folder(d) => d,
+            AnyMaterial::Factorised(f) | AnyMaterial::Dfmf(f) => f,
+        }
+    }
+
+    /// Name, layouts, image size, encoding.
+    pub fn info(&self) -> &MaterialInfo {
+        self.source().info()
+    }
+
+    /// The lights that have data (every light, except in a package written for a subset).
+    pub fn available_lights(&self) -> Vec<u32> {
+        match self {
+            AnyMaterial::Package(p) => p.available_lights(),
+            other => {
+                let lights = crate::layout::Layout::new(other.info().light_layout.clone())
+                    .map(|l| l.len())
+                    .unwrap_or(0);
+                (0..lights as u32).collect()
+            }
+        }
+    }
+}
+
+/// Opens `path` as whichever kind of material it is: a directory with `material.json` (an
+/// image or a factorised package, by its `kind`), a `.btf` file (Bonn DFMF), or a directory of
+/// UTIA-style images (read with `utia` options). Errors name the path and what is wrong.
+pub fn open_material(
+    path: impl AsRef<Path>,
+    utia: &UtiaReadOptions,
+) -> Result<AnyMaterial, BtfError> {
+    let path = path.as_ref();
+    let metadata = std::fs::metadata(path).map_err(|e| BtfError::io(path, e))?;
+    if metadata.is_file() {
+        if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("btf"))
+        {
+            return dfmf::import(path).map(AnyMaterial::Dfmf);
+        }
+        return Err(BtfError::bad(path, Problem::NotAMaterial));
+    }
+    let manifest: PathBuf = path.join(MANIFEST_FILE);
+    if manifest.is_file() {
+        return match Package::open(path) {
+            Err(e) if matches!(e.problem(), Some(Problem::WrongPackageKind { .. })) => {
+                FactorisedBtf::open(path).map(AnyMaterial::Factorised)
+            }
+            other => other.map(AnyMaterial::Package),
+        };
+    }
+    UtiaDir::open(path, utia).map(AnyMaterial::Folder)
+}
