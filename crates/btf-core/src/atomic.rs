@@ -57,6 +57,7 @@ pub fn write_file(
 pub struct AtomicDir {
     out: PathBuf,
     temp: PathBuf,
+    force: bool,
     committed: bool,
 }
 
@@ -72,6 +73,7 @@ impl AtomicDir {
         Ok(AtomicDir {
             out,
             temp,
+            force,
             committed: false,
         })
     }
@@ -86,9 +88,22 @@ impl AtomicDir {
         &self.out
     }
 
-    /// Moves the finished directory into place (replacing an existing one, which `create`
-    /// allowed only with `force`).
+    /// Moves the finished directory into place, replacing an existing one only with `force`.
+    /// Without it, an output that another writer finished in the meantime wins: this one fails
+    /// with [`Problem::OutputExists`] and leaves it whole.
     pub fn commit(mut self) -> Result<PathBuf, BtfError> {
+        if !self.force {
+            // A rename onto an existing (non-empty) directory fails, atomically: no check and
+            // rename with a window between them.
+            return match std::fs::rename(&self.temp, &self.out) {
+                Ok(()) => {
+                    self.committed = true;
+                    Ok(self.out.clone())
+                }
+                Err(_) if self.out.exists() => Err(BtfError::bad(&self.out, Problem::OutputExists)),
+                Err(e) => Err(BtfError::io(&self.out, e)),
+            };
+        }
         if self.out.exists() {
             let old = self.temp.with_extension("old");
             std::fs::rename(&self.out, &old).map_err(|e| BtfError::io(&self.out, e))?;

@@ -12,6 +12,9 @@ use std::path::Path;
 
 /// The largest side of an image file accepted (an atlas of many cells may be large).
 pub const MAX_FILE_SIDE: u32 = 65_536;
+/// The most bytes an image's decoded pixels may take (UBO2014's largest atlas of 151 views at
+/// 400 x 400 in f32 is 290 MB): checked from the header, before anything is allocated.
+pub const MAX_DECODED_BYTES: u64 = 2 << 30;
 
 /// One RGB image, rows top-down.
 #[derive(Clone, Debug, PartialEq)]
@@ -145,6 +148,17 @@ pub fn decode_image(
 ) -> Result<RgbImage, BtfError> {
     let bad = |p| BtfError::bad(path, p);
     let (width, height, encoding) = read_header(path, bytes)?;
+    // OpenEXR decodes through f32 whatever it stores.
+    let per_channel = if encoding == Encoding::Srgb8 { 1 } else { 4 };
+    let decoded = width as u64 * height as u64 * 3 * per_channel;
+    if decoded > MAX_DECODED_BYTES {
+        return Err(bad(Problem::TooLargeDecoded {
+            width,
+            height,
+            bytes: decoded,
+            max: MAX_DECODED_BYTES,
+        }));
+    }
     if let Some((ew, eh, ee)) = expected {
         if (width, height) != (ew, eh) {
             return Err(bad(Problem::WrongImageSize {

@@ -138,6 +138,21 @@ pub enum Problem {
     /// A slice file name that leaves the package directory (absolute, `..`, or a link outside).
     #[error("slice file '{0}' points outside the package directory")]
     PathEscapes(String),
+    /// An image whose decoded pixels would take more memory than accepted (a decompression
+    /// bomb, or an atlas far larger than any material needs).
+    #[error(
+        "image of {width}x{height} would take {bytes} bytes decoded, more than the {max} accepted"
+    )]
+    TooLargeDecoded {
+        /// Width declared.
+        width: u32,
+        /// Height declared.
+        height: u32,
+        /// Bytes its pixels would take.
+        bytes: u64,
+        /// The limit.
+        max: u64,
+    },
     /// A path that is none of the material kinds (`crate::open::open_material`).
     #[error(
         "not a material: expected a package directory (with material.json), a folder of UTIA-style images (tl…_pl…_tv…_pv….png|exr) or a Bonn DFMF .btf file"

@@ -12,7 +12,7 @@ use crate::scene::BtfMaterial;
 use btf_core::SpatialFilter;
 use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::atlas::SliceAtlas;
-use btf_core::{BtfError, Encoding, Layout, LightSlice};
+use btf_core::{Encoding, Layout, LightSlice};
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, Sender, channel};
 
@@ -73,7 +73,7 @@ pub struct GpuBtf {
     failed: Vec<u32>,
     over_budget: usize,
     requests: Sender<u32>,
-    results: Receiver<(u32, Result<LightSlice, BtfError>)>,
+    results: Receiver<(u32, Result<LightSlice, String>)>,
     slot_bytes: u64,
     slots_dirty: bool,
     bind_groups: [Option<wgpu::BindGroup>; 3],
@@ -176,7 +176,20 @@ impl GpuBtf {
             .name(format!("btf loader: {}", material.name))
             .spawn(move || {
                 for light in loader_in {
-                    if loader_out.send((light, source.load_slice(light))).is_err() {
+                    // A source that panics fails that slice, not the loader: the others still
+                    // stream, and the failure reaches the log like any bad file.
+                    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        source.load_slice(light).map_err(|e| e.to_string())
+                    }))
+                    .unwrap_or_else(|panic| {
+                        let message = panic
+                            .downcast_ref::<&str>()
+                            .map(|s| s.to_string())
+                            .or_else(|| panic.downcast_ref::<String>().cloned())
+                            .unwrap_or_default();
+                        Err(format!("the slice source panicked: {message}"))
+                    });
+                    if loader_out.send((light, result)).is_err() {
                         break;
                     }
                 }

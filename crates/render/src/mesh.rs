@@ -383,9 +383,67 @@ impl Mesh {
     }
 }
 
+/// Checks that every accessor a mesh primitive names exists. gltf-json 1.4's validation indexes
+/// a primitive's `POSITION` accessor before checking it, and panics on a file that names a
+/// missing one (found by `fuzz/`, regression input in `fuzz/regressions/gltf/`).
+fn check_accessor_references(bytes: &[u8]) -> Result<(), String> {
+    let json = match gltf::Glb::from_slice(bytes) {
+        Ok(glb) if bytes.starts_with(b"glTF") => glb.json.into_owned(),
+        _ => bytes.to_vec(),
+    };
+    let Ok(root) = serde_json::from_slice::<serde_json::Value>(&json) else {
+        return Ok(()); // Not JSON: the gltf crate says what is wrong.
+    };
+    let accessors = root["accessors"].as_array().map_or(0, Vec::len) as u64;
+    let primitives = root["meshes"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .flat_map(|m| m["primitives"].as_array().into_iter().flatten());
+    for p in primitives {
+        let attributes = p["attributes"].as_object().into_iter().flatten();
+        let targets = p["targets"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .flat_map(|t| t.as_object().into_iter().flatten());
+        for (name, index) in attributes.chain(targets) {
+            if let Some(i) = index.as_u64()
+                && i >= accessors
+            {
+                return Err(format!(
+                    "attribute {name} names accessor {i}, but the file has {accessors}"
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 fn load_gltf(path: &Path) -> Result<Mesh, RenderError> {
     let fail = |m: String| mesh_error(path, &m);
-    let gltf = gltf::Gltf::open(path).map_err(|e| fail(e.to_string()))?;
+    let bytes = std::fs::read(path).map_err(|e| fail(e.to_string()))?;
+    check_accessor_references(&bytes).map_err(fail)?;
+    let gltf = gltf::Gltf::from_slice(&bytes).map_err(|e| fail(e.to_string()))?;
+    // A buffer file must be a regular file no larger than the buffer it holds: a file from a
+    // stranger could name a device (`/dev/zero`) or something huge, which the importer would read
+    // whole before checking its length.
+    let base = path.parent().unwrap_or(Path::new("."));
+    for buffer in gltf.document.buffers() {
+        if let gltf::buffer::Source::Uri(uri) = buffer.source()
+            && !uri.starts_with("data:")
+        {
+            let file = base.join(uri.strip_prefix("file://").unwrap_or(uri));
+            let fits = std::fs::metadata(&file)
+                .is_ok_and(|m| m.is_file() && m.len() <= buffer.length() as u64 + 3);
+            if !fits {
+                return Err(fail(format!(
+                    "buffer '{uri}' is not a regular file of at most {} bytes",
+                    buffer.length() + 3
+                )));
+            }
+        }
+    }
     let buffers = gltf::import_buffers(&gltf.document, path.parent(), gltf.blob.clone())
         .map_err(|e| fail(e.to_string()))?;
     let mut mesh = Mesh {

@@ -1,0 +1,329 @@
+//! The bodies of the fuzz targets: one per parser, each reaching it through the public API as a
+//! user's file would. `fuzz/` (cargo-fuzz, nightly) wraps each in a libFuzzer target;
+//! `tests/replay.rs` runs every corpus entry and every past crash input through the same
+//! functions on stable, so a fixed crash stays fixed.
+//!
+//! A body may return an error for bad input (that is the point); it must not panic, hang or
+//! allocate without bound, and whatever it accepts must sample to finite, non-negative values.
+
+use arbitrary::{Arbitrary, Unstructured};
+use btf_core::dfmf::{self, Dfmf};
+use btf_core::factor::FactorisedBtf;
+use btf_core::utia_dir::{UtiaDir, UtiaReadOptions};
+use btf_core::{Dir, Layout, LayoutSpec, SampleOptions, SliceSource, Spherical};
+use glam::Vec2;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+/// A target's body.
+pub type Body = fn(&[u8]);
+
+/// Every target: its name (the `fuzz/` binary and corpus folder) and body.
+pub const TARGETS: &[(&str, Body)] = &[
+    ("manifest", manifest),
+    ("slice_image", slice_image),
+    ("dfmf", dfmf_file),
+    ("utia_names", utia_names),
+    ("layout_spec", layout_spec),
+    ("factorised", factorised),
+    ("obj", obj),
+    ("gltf", gltf),
+];
+
+/// A scratch directory for one input, in memory where the system has a RAM disk.
+fn scratch() -> tempfile::TempDir {
+    let shm = Path::new("/dev/shm");
+    let base = if shm.is_dir() {
+        shm.to_path_buf()
+    } else {
+        std::env::temp_dir()
+    };
+    tempfile::Builder::new()
+        .prefix("btf-fuzz-")
+        .tempdir_in(base)
+        .expect("a scratch directory")
+}
+
+/// Panics when `rgb` is not finite and non-negative: a bug the fuzzer should report.
+fn check_rgb(rgb: [f32; 3], what: &str) {
+    assert!(
+        rgb.iter().all(|c| c.is_finite() && *c >= 0.0),
+        "{what}: {rgb:?}"
+    );
+}
+
+/// Samples an opened material at a few extreme directions and texture coordinates.
+fn exercise(material: &btf_core::AnyMaterial) {
+    let directions = [(0.0, 0.0), (89.9, 359.9), (45.0, 180.0)];
+    let uvs = [Vec2::ZERO, Vec2::new(-1e6, 0.5), Vec2::new(0.999_999, 1e6)];
+    if let Some(f) = material.factorised() {
+        for (&(lp, la), &uv) in directions.iter().zip(&uvs) {
+            let (l, v) = (
+                Spherical::from_deg(lp, la).to_dir(),
+                Spherical::from_deg(90.0 - lp, la).to_dir(),
+            );
+            check_rgb(
+                f.sample(uv, l, v, &SampleOptions::default()),
+                "factorised sample",
+            );
+        }
+        return;
+    }
+    let Ok(mut btf) = btf_core::Btf::new(material.info().clone()) else {
+        return;
+    };
+    let Some(&first) = material.available_lights().first() else {
+        return;
+    };
+    if btf.load_lights(material.source(), &[first]).is_ok() {
+        let l = btf.light_layout().vector(first);
+        for &uv in &uvs {
+            if let Ok(rgb) = btf_core::sample(
+                &btf,
+                uv,
+                Dir::new(l),
+                Dir::new(glam::Vec3::Z),
+                &SampleOptions::default(),
+            ) {
+                check_rgb(rgb, "image sample");
+            }
+        }
+    }
+}
+
+/// `material.json` of an image package (version 1) or a factorised package (versions 2 and 3),
+/// opened as the tools open any material.
+pub fn manifest(data: &[u8]) {
+    let dir = scratch();
+    std::fs::write(dir.path().join("material.json"), data).expect("scratch write");
+    if let Ok(material) = btf_core::open_material(dir.path(), &UtiaReadOptions::default()) {
+        exercise(&material);
+    }
+}
+
+/// A slice image (PNG or OpenEXR, told apart by content) through btf-core's decoder, with and
+/// without an expected size and encoding.
+pub fn slice_image(data: &[u8]) {
+    let path = Path::new("slice");
+    if let Ok(image) = btf_core::codec::decode_image(path, data, None) {
+        let expected = (image.width, image.height, image.data.encoding());
+        let again = btf_core::codec::decode_image(path, data, Some(expected));
+        assert!(again.is_ok(), "decodes once, not twice: {again:?}");
+    }
+}
+
+/// A Bonn DFMF `.btf` file, read whole and imported as its factors.
+pub fn dfmf_file(data: &[u8]) {
+    let dir = scratch();
+    let path = dir.path().join("m.btf");
+    std::fs::write(&path, data).expect("scratch write");
+    let read = Dfmf::read(&path);
+    let imported = dfmf::import(&path);
+    if let Ok(d) = &read
+        && !d.lights.is_empty()
+        && !d.views.is_empty()
+    {
+        check_rgb(d.fetch(0, 0, 0, 0), "DFMF fetch");
+    }
+    if let Ok(f) = imported {
+        exercise(&btf_core::AnyMaterial::Dfmf(f));
+    }
+}
+
+/// UTIA file names (one per line; every file a valid 2 x 2 PNG) scanned as a capture folder,
+/// both azimuth orientations and a loose tolerance.
+pub fn utia_names(data: &[u8]) {
+    const PNG_2X2: &[u8] = include_bytes!("png_2x2.png");
+    let text = String::from_utf8_lossy(data);
+    let dir = scratch();
+    for line in text.lines().take(64) {
+        // Names stay inside the scratch folder: one level of folders at most, no escapes.
+        let clean: String = line
+            .chars()
+            .filter(|c| !matches!(c, '\0' | '\\'))
+            .take(100)
+            .collect();
+        let rel = PathBuf::from(clean.trim_start_matches('/'));
+        if rel.components().count() > 2
+            || rel
+                .components()
+                .any(|c| !matches!(c, std::path::Component::Normal(_)))
+        {
+            continue;
+        }
+        let path = dir.path().join(&rel);
+        if let Some(parent) = path.parent() {
+            let _ = std::fs::create_dir_all(parent);
+        }
+        let _ = std::fs::write(&path, PNG_2X2);
+    }
+    for (orientation, tolerance_deg) in [
+        (
+            btf_core::utia_dir::AzimuthOrientation::CounterClockwise,
+            1.0,
+        ),
+        (btf_core::utia_dir::AzimuthOrientation::Clockwise, 20.0),
+    ] {
+        let options = UtiaReadOptions {
+            orientation,
+            tolerance_deg,
+        };
+        if let Ok(folder) = UtiaDir::open(dir.path(), &options)
+            && let Ok(slice) = folder.load_slice(0)
+        {
+            assert_eq!(slice.width(), 2);
+        }
+    }
+}
+
+/// A layout spec (`utia`, `ubo151`, `uniform:AxE:MAX`, measured lists as JSON), its layout, and
+/// the weights of a few directions.
+pub fn layout_spec(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
+    let spec = LayoutSpec::from_str(text)
+        .ok()
+        .or_else(|| serde_json::from_str::<LayoutSpec>(text).ok());
+    let Some(spec) = spec else { return };
+    // Spec strings can ask for very many directions; the layout refuses what it cannot build.
+    let Ok(layout) = Layout::new(spec) else {
+        return;
+    };
+    for (p, a) in [(0.0, 0.0), (89.99, 359.99), (30.0, 100.0), (120.0, -5.0)] {
+        let dir = Spherical::from_deg(p, a).to_dir();
+        let w = layout.interpolated(dir);
+        let sum: f32 = w.iter().map(|(_, weight)| weight).sum();
+        assert!(
+            w.iter()
+                .all(|(i, weight)| (i as usize) < layout.len() && weight.is_finite())
+        );
+        assert!(sum.is_finite(), "weights sum to {sum}");
+        assert!((layout.nearest(dir) as usize) < layout.len());
+    }
+}
+
+/// A factorised package built from structured input: a consistent manifest (checksums right)
+/// whose fields, sizes and values the fuzzer chooses, so that mutation reaches past the checksum
+/// into the shape checks, the value checks and sampling.
+#[derive(Arbitrary, Debug)]
+struct FactorisedInput {
+    version: u8,
+    per_channel: bool,
+    log_yuv: bool,
+    srgb: bool,
+    width: u8,
+    height: u8,
+    ranks: [u8; 3],
+    /// Data files' lengths off by this many values (0 most of the time).
+    length_error: i8,
+    /// Replace the manifest with these bytes when present.
+    raw_manifest: Option<String>,
+    values: Vec<u16>,
+}
+
+/// See [`FactorisedInput`].
+pub fn factorised(data: &[u8]) {
+    let Ok(input) = FactorisedInput::arbitrary_take_rest(Unstructured::new(data)) else {
+        return;
+    };
+    let dir = scratch();
+    let (w, h) = (input.width.max(1) as u64 % 9, input.height as u64 % 9);
+    let (lights, views) = (8u64, 81u64);
+    let pairs = lights * views;
+    let file = |name: &str, count: u64| {
+        let n = (count as i64 + input.length_error as i64).clamp(0, 1 << 16) as usize;
+        let bytes: Vec<u8> = (0..n)
+            .flat_map(|i| {
+                let v = input
+                    .values
+                    .get(i % input.values.len().max(1))
+                    .copied()
+                    .unwrap_or(0x3c00);
+                v.to_le_bytes()
+            })
+            .collect();
+        std::fs::write(dir.path().join(name), &bytes).expect("scratch write");
+        use sha2::Digest;
+        let sha: String = sha2::Sha256::digest(&bytes)
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        serde_json::json!({"file": name, "sha256": sha, "bytes": bytes.len()})
+    };
+    let common = serde_json::json!({
+        "kind": "factorised", "name": "fuzz",
+        "light_layout": {"kind": "uniform", "azimuth_steps": 4, "polar_steps": 2, "max_polar_deg": 60.0},
+        "view_layout": {"kind": "utia81"},
+        "image_width": w, "image_height": h,
+        "encoding": if input.srgb { "srgb8" } else { "linear_f16" },
+    });
+    let mut manifest = common.as_object().expect("an object").clone();
+    if input.per_channel {
+        let channels: Vec<_> = (0..3)
+            .map(|c| {
+                let k = input.ranks[c] as u64 % 6;
+                serde_json::json!({
+                    "rank": k,
+                    "spatial": file(&format!("spatial_{c}.f16"), w * h * k),
+                    "angular": file(&format!("angular_{c}.f16"), pairs * k),
+                })
+            })
+            .collect();
+        manifest.insert(
+            "format_version".into(),
+            (2 + input.version as u64 % 3).into(),
+        );
+        manifest.insert(
+            "color_model".into(),
+            (if input.log_yuv { "log_yuv" } else { "rgb" }).into(),
+        );
+        manifest.insert("channels".into(), channels.into());
+    } else {
+        let k = input.ranks[0] as u64 % 6;
+        manifest.insert(
+            "format_version".into(),
+            (1 + input.version as u64 % 3).into(),
+        );
+        manifest.insert("rank".into(), k.into());
+        manifest.insert(
+            "space".into(),
+            (if input.srgb { "srgb" } else { "linear" }).into(),
+        );
+        manifest.insert("spatial".into(), file("spatial.f16", k * w * h * 3));
+        manifest.insert("angular".into(), file("angular.f16", pairs * k));
+    }
+    let text = input
+        .raw_manifest
+        .unwrap_or_else(|| serde_json::Value::Object(manifest).to_string());
+    std::fs::write(dir.path().join("material.json"), text).expect("scratch write");
+    if let Ok(f) = FactorisedBtf::open(dir.path()) {
+        exercise(&btf_core::AnyMaterial::Factorised(f));
+    }
+}
+
+/// An OBJ file through render's loader and `Mesh::validate`.
+pub fn obj(data: &[u8]) {
+    if let Ok(mesh) = render::Mesh::from_obj_bytes("fuzz.obj", data) {
+        assert!(
+            mesh.validate().is_ok(),
+            "the loader validates what it returns"
+        );
+    }
+}
+
+/// A glTF file (JSON `.gltf`, or binary `.glb` when it starts with the magic) through render's
+/// loader.
+pub fn gltf(data: &[u8]) {
+    let dir = scratch();
+    let name = if data.starts_with(b"glTF") {
+        "m.glb"
+    } else {
+        "m.gltf"
+    };
+    let path = dir.path().join(name);
+    std::fs::write(&path, data).expect("scratch write");
+    if let Ok(mesh) = render::Mesh::load(&path) {
+        assert!(mesh.validate().is_ok());
+    }
+}
