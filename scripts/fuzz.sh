@@ -4,7 +4,8 @@
 # prints executions and crashes per target. Not part of CI: `cargo test` replays each target's
 # corpus (fuzz/corpus/TARGET) and past crash inputs (fuzz/regressions/TARGET) instead.
 #
-#   scripts/fuzz.sh [SECONDS]      # FUZZ_RUNS=N changes the execution cap, FUZZ_JOBS the parallelism
+#   scripts/fuzz.sh [SECONDS]      # FUZZ_RUNS=N changes the execution cap, FUZZ_JOBS the
+#                                  # parallelism, FUZZ_TARGETS="a b" runs only those targets
 #
 # New inputs go to fuzz/target/corpus/TARGET (not committed); crashes to fuzz/artifacts/TARGET:
 # fix the bug, then copy the input to fuzz/regressions/TARGET/ so the replay test keeps it.
@@ -28,7 +29,7 @@ cd "$root/fuzz"
 flags=(-O -a -s none)
 cargo +nightly fuzz build "${flags[@]}"
 mkdir -p target/logs
-targets=$(cargo +nightly fuzz list)
+targets="${FUZZ_TARGETS:-$(cargo +nightly fuzz list)}"
 
 run() {
     local t="$1"
@@ -44,7 +45,8 @@ run() {
     execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "target/logs/$t.log" | awk '{print $2}' | tail -1 || true)
     local time
     time=$(grep -o 'Done [0-9]* runs in [0-9]* second' "target/logs/$t.log" | awk '{print $5}' | tail -1 || true)
-    echo "| $t | ${execs:-?} | ${time:-$seconds} | $((after - before)) |" >"target/logs/$t.row"
+    # No "Done" line: the run stopped at a crash.
+    echo "| $t | ${execs:-?} | ${time:-stopped} | $((after - before)) |" >"target/logs/$t.row"
 }
 
 running=0

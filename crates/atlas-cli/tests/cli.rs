@@ -694,3 +694,32 @@ fn every_command_accepts_every_material_kind() {
         .code(1)
         .stderr(predicate::str::contains("notes.txt: not a material"));
 }
+
+/// Two processes writing one output at once: one wins whole, the other fails cleanly with
+/// "already exists", and no temporary directory is left (docs/reliability.md).
+#[test]
+fn two_processes_writing_one_output_one_wins_whole() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("raced");
+    let spawn = || {
+        std::process::Command::new(env!("CARGO_BIN_EXE_atlas-cli"))
+            .args(["--quiet", "synth", "-m", "test", "--size", "16", "-o"])
+            .arg(&out)
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (a, b) = (spawn(), spawn());
+    let outputs = [a.wait_with_output().unwrap(), b.wait_with_output().unwrap()];
+    let won = outputs.iter().filter(|o| o.status.success()).count();
+    assert_eq!(won, 1, "{outputs:?}");
+    let lost = outputs.iter().find(|o| !o.status.success()).unwrap();
+    let message = String::from_utf8_lossy(&lost.stderr);
+    assert!(message.contains("already exists"), "{message}");
+    cli().arg("validate").arg(&out).assert().success();
+    let names: Vec<String> = std::fs::read_dir(tmp.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["raced"], "no temporary left");
+}

@@ -200,13 +200,19 @@ impl Input {
         BtfError::bad(&self.path, Problem::Dfmf(message.into()))
     }
 
-    fn bytes(&mut self, n: u64, what: &str) -> Result<Vec<u8>, BtfError> {
+    /// Fails unless `n` more bytes are left for `what`: checked before anything is allocated.
+    fn need(&self, n: u64, what: &str) -> Result<(), BtfError> {
         if n > self.left {
             return Err(self.bad(format!(
                 "{what} needs {n} bytes, only {} are left (truncated file?)",
                 self.left
             )));
         }
+        Ok(())
+    }
+
+    fn bytes(&mut self, n: u64, what: &str) -> Result<Vec<u8>, BtfError> {
+        self.need(n, what)?;
         let mut buf = vec![0; n as usize];
         self.reader
             .read_exact(&mut buf)
@@ -258,6 +264,7 @@ impl Input {
 
     /// `count` scalars of `scalar` as f32, refusing non-finite values.
     fn scalars(&mut self, scalar: Scalar, count: u64, what: &str) -> Result<Vec<f32>, BtfError> {
+        self.need(count.saturating_mul(scalar.size() as u64), what)?;
         let mut values = Vec::new();
         values
             .try_reserve_exact(count as usize)
@@ -277,13 +284,7 @@ impl Input {
     ) -> Result<(), BtfError> {
         const BLOCK_VALUES: u64 = 1 << 16;
         let size = scalar.size() as u64;
-        if count.saturating_mul(size) > self.left {
-            return Err(self.bad(format!(
-                "{what} needs {} bytes, only {} are left (truncated file?)",
-                count.saturating_mul(size),
-                self.left
-            )));
-        }
+        self.need(count.saturating_mul(size), what)?;
         let mut done = 0u64;
         while done < count {
             let n = (count - done).min(BLOCK_VALUES);
@@ -849,6 +850,12 @@ pub fn import(path: impl AsRef<Path>) -> Result<FactorisedBtf, BtfError> {
             crate::material::Btf::new(info).map_err(|e| with_path(e, path))?;
         }
         let k = components as usize;
+        // The whole channel must be in the file before its factors are allocated.
+        let values = components + (lights * views + w * h) as u64 * components;
+        input.need(
+            values.saturating_mul(scalar.size() as u64),
+            "a channel's factors",
+        )?;
         input.scalars_each(scalar, components, "the singular values", |_, _| {})?;
         // The first value beyond half-float range, if any.
         let mut too_large: Option<(&str, f32)> = None;

@@ -95,6 +95,26 @@ pub struct Manifest {
     pub value_range: Option<ValueRange>,
 }
 
+/// The largest `material.json` read (a measured layout of 100 000 directions takes about 5 MB).
+pub const MAX_MANIFEST_BYTES: u64 = 64 << 20;
+
+/// The text of the manifest at `path`, refusing one larger than [`MAX_MANIFEST_BYTES`] before
+/// reading it.
+pub(crate) fn read_manifest(path: &Path) -> Result<String, BtfError> {
+    let len = std::fs::metadata(path)
+        .map_err(|e| BtfError::io(path, e))?
+        .len();
+    if len > MAX_MANIFEST_BYTES {
+        return Err(BtfError::bad(
+            path,
+            Problem::Manifest(format!(
+                "{len} bytes, more than the {MAX_MANIFEST_BYTES} accepted"
+            )),
+        ));
+    }
+    std::fs::read_to_string(path).map_err(|e| BtfError::io(path, e))
+}
+
 /// The SHA-256 of `bytes`, as lowercase hex (the manifests' `sha256`).
 #[cfg(feature = "checksums")]
 pub(crate) fn sha256_hex(bytes: &[u8]) -> String {
@@ -218,8 +238,7 @@ impl Package {
     pub fn open(dir: impl AsRef<Path>) -> Result<Package, BtfError> {
         let dir = dir.as_ref().to_path_buf();
         let manifest_path = dir.join(MANIFEST_FILE);
-        let text =
-            std::fs::read_to_string(&manifest_path).map_err(|e| BtfError::io(&manifest_path, e))?;
+        let text = read_manifest(&manifest_path)?;
         let bad = |p| BtfError::bad(&manifest_path, p);
         // Check the kind and version before the rest, so a factorised or newer package says
         // so instead of giving a field error.

@@ -119,11 +119,13 @@ pub fn dfmf_file(data: &[u8]) {
     std::fs::write(&path, data).expect("scratch write");
     let read = Dfmf::read(&path);
     let imported = dfmf::import(&path);
+    // The reference loader's decode: finite (RGB files may reconstruct below zero).
     if let Ok(d) = &read
         && !d.lights.is_empty()
         && !d.views.is_empty()
     {
-        check_rgb(d.fetch(0, 0, 0, 0), "DFMF fetch");
+        let rgb = d.fetch(0, 0, 0, 0);
+        assert!(rgb.iter().all(|c| c.is_finite()), "DFMF fetch: {rgb:?}");
     }
     if let Ok(f) = imported {
         exercise(&btf_core::AnyMaterial::Dfmf(f));
@@ -222,7 +224,7 @@ struct FactorisedInput {
     values: Vec<u16>,
 }
 
-/// See [`FactorisedInput`].
+/// A factorised package made from structured input (`FactorisedInput`): see there.
 pub fn factorised(data: &[u8]) {
     let Ok(input) = FactorisedInput::arbitrary_take_rest(Unstructured::new(data)) else {
         return;

@@ -317,6 +317,46 @@ fn mesh_error(path: &Path, message: &str) -> RenderError {
     }
 }
 
+/// Checks that every face, line and point index of an OBJ file names an element that exists
+/// when it is read (negative indices count back from the last one). tobj 4.0 resolves an index
+/// before the first element to a huge number and multiplies it unchecked (an overflow panic in
+/// debug builds, a wrong element in release; found by `fuzz/`, input kept in
+/// `fuzz/regressions/obj/`).
+fn check_obj_indices(bytes: &[u8]) -> Result<(), String> {
+    let text = String::from_utf8_lossy(bytes);
+    // Positions, texture coordinates and normals read so far.
+    let mut counts = [0i64; 3];
+    const KINDS: [&str; 3] = ["position", "texture coordinate", "normal"];
+    for (line_number, line) in text.lines().enumerate() {
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("v") => counts[0] += 1,
+            Some("vt") => counts[1] += 1,
+            Some("vn") => counts[2] += 1,
+            Some("f" | "l" | "p") => {
+                for word in words {
+                    for (kind, part) in word.split('/').enumerate().take(3) {
+                        let Ok(index) = part.parse::<i64>() else {
+                            continue; // Empty, or not a number: tobj says what is wrong.
+                        };
+                        let count = counts[kind];
+                        let valid = (1..=count).contains(&index) || (-count..=-1).contains(&index);
+                        if !valid {
+                            return Err(format!(
+                                "line {}: {} index {index} names none of the {count} read so far",
+                                line_number + 1,
+                                KINDS[kind]
+                            ));
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
 fn load_obj(path: &Path) -> Result<Mesh, RenderError> {
     let bytes = std::fs::read(path).map_err(|e| mesh_error(path, &e.to_string()))?;
     let name = path
@@ -330,6 +370,7 @@ impl Mesh {
     /// Parses OBJ text (materials are ignored), generating normals when it has none and
     /// MikkTSpace tangents. Returns what is wrong on failure.
     pub fn from_obj_bytes(name: &str, bytes: &[u8]) -> Result<Mesh, String> {
+        check_obj_indices(bytes)?;
         let options = tobj::LoadOptions {
             triangulate: true,
             single_index: true,
@@ -383,18 +424,50 @@ impl Mesh {
     }
 }
 
-/// Checks that every accessor a mesh primitive names exists. gltf-json 1.4's validation indexes
-/// a primitive's `POSITION` accessor before checking it, and panics on a file that names a
-/// missing one (found by `fuzz/`, regression input in `fuzz/regressions/gltf/`).
+/// Checks what the gltf crate would trust: a binary file's declared length, and that every
+/// accessor a mesh primitive names exists (gltf-json 1.4's validation indexes a primitive's
+/// `POSITION` accessor before checking it, and panics on a file that names a missing one). Both
+/// found by `fuzz/`; the inputs are kept in `fuzz/regressions/gltf/`.
 fn check_accessor_references(bytes: &[u8]) -> Result<(), String> {
+    // gltf 1.4 subtracts the header's size from the declared length unchecked (an overflow
+    // panic in debug builds; found by `fuzz/`): a binary file must declare at least its header.
+    if bytes.starts_with(b"glTF") {
+        let declared = bytes
+            .get(8..12)
+            .map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")));
+        if !declared.is_some_and(|n| (12..=bytes.len() as u32).contains(&n)) {
+            return Err(format!(
+                "binary glTF declares {} bytes, the file has {}",
+                declared.unwrap_or(0),
+                bytes.len()
+            ));
+        }
+    }
     let json = match gltf::Glb::from_slice(bytes) {
         Ok(glb) if bytes.starts_with(b"glTF") => glb.json.into_owned(),
         _ => bytes.to_vec(),
     };
-    let Ok(root) = serde_json::from_slice::<serde_json::Value>(&json) else {
+    // Lossy: the gltf crate skips invalid UTF-8 in names it ignores, so this check must see
+    // past it too.
+    let Ok(root) = serde_json::from_str::<serde_json::Value>(&String::from_utf8_lossy(&json))
+    else {
         return Ok(()); // Not JSON: the gltf crate says what is wrong.
     };
-    let accessors = root["accessors"].as_array().map_or(0, Vec::len) as u64;
+    let accessor_list = root["accessors"].as_array();
+    let accessors = accessor_list.map_or(0, Vec::len) as u64;
+    // The types the reader asserts (gltf 1.4 panics on a POSITION accessor of VEC2, for one).
+    let expected_type = |semantic: &str| -> Option<(&[&str], &[u64])> {
+        const FLOAT: &[u64] = &[5126];
+        const TEXCOORD: &[u64] = &[5126, 5121, 5123];
+        const INDEX: &[u64] = &[5121, 5123, 5125];
+        match semantic {
+            "POSITION" | "NORMAL" => Some((&["VEC3"], FLOAT)),
+            "TANGENT" => Some((&["VEC4"], FLOAT)),
+            "indices" => Some((&["SCALAR"], INDEX)),
+            s if s.starts_with("TEXCOORD_") => Some((&["VEC2"], TEXCOORD)),
+            _ => None,
+        }
+    };
     let primitives = root["meshes"]
         .as_array()
         .into_iter()
@@ -407,13 +480,28 @@ fn check_accessor_references(bytes: &[u8]) -> Result<(), String> {
             .into_iter()
             .flatten()
             .flat_map(|t| t.as_object().into_iter().flatten());
-        for (name, index) in attributes.chain(targets) {
-            if let Some(i) = index.as_u64()
-                && i >= accessors
-            {
+        let indices = p.get("indices").map(|i| ("indices", i));
+        let named = attributes
+            .chain(targets)
+            .map(|(name, index)| (name.as_str(), index))
+            .chain(indices);
+        for (name, index) in named {
+            let Some(i) = index.as_u64() else { continue };
+            if i >= accessors {
                 return Err(format!(
                     "attribute {name} names accessor {i}, but the file has {accessors}"
                 ));
+            }
+            let accessor = &accessor_list.expect("accessors exist")[i as usize];
+            if let Some((types, components)) = expected_type(name) {
+                let ty = accessor["type"].as_str().unwrap_or("");
+                let component = accessor["componentType"].as_u64().unwrap_or(0);
+                if !types.contains(&ty) || !components.contains(&component) {
+                    return Err(format!(
+                        "attribute {name}'s accessor {i} is {ty} of component type {component}, expected {} of {components:?}",
+                        types.join(" or ")
+                    ));
+                }
             }
         }
     }

@@ -184,8 +184,7 @@ impl FactorisedBtf {
     pub fn open(dir: impl AsRef<Path>) -> Result<FactorisedBtf, BtfError> {
         let dir = dir.as_ref();
         let manifest_path = dir.join(MANIFEST_FILE);
-        let text =
-            std::fs::read_to_string(&manifest_path).map_err(|e| BtfError::io(&manifest_path, e))?;
+        let text = crate::package::read_manifest(&manifest_path)?;
         let bad = |p| BtfError::bad(&manifest_path, p);
         let value: serde_json::Value =
             serde_json::from_str(&text).map_err(|e| bad(Problem::Manifest(e.to_string())))?;
