@@ -8,8 +8,12 @@
 //! `cargo bench --bench dfmf_real_size`. Each step runs in a child process of this binary, so its
 //! peak memory (VmHWM) is its own.
 
+#[path = "common/memory.rs"]
+mod memory;
 #[path = "common/ubo2014.rs"]
 mod ubo2014;
+
+use memory::peak_mib;
 
 use btf_core::utia_dir::UtiaReadOptions;
 use btf_core::{AnyMaterial, open_material};
@@ -19,16 +23,6 @@ use render::{FactoredMaterial, Material, RenderOptions, Renderer};
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
-
-/// Peak resident memory of this process, MiB (Linux).
-fn peak_mib() -> f64 {
-    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
-    status
-        .lines()
-        .find(|l| l.starts_with("VmHWM:"))
-        .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
-        .map_or(f64::NAN, |kib| kib / 1024.0)
-}
 
 fn open(path: &Path) -> btf_core::factor::FactorisedBtf {
     match open_material(path, &UtiaReadOptions::default()).expect("open") {

@@ -4,6 +4,8 @@
 //! hang, a half-written output or an unbounded allocation.
 
 mod common;
+#[path = "../benches/common/memory.rs"]
+mod memory;
 
 use btf_core::package::{Package, write_package};
 use btf_core::synth::{MaterialKind, SynthSource, capture};
@@ -25,16 +27,6 @@ fn package(dir: &Path) -> std::path::PathBuf {
     .unwrap();
     let btf = capture(&source, &(0..81).collect::<Vec<u32>>()).unwrap();
     write_package(&btf, dir.join("pkg"), false).unwrap()
-}
-
-/// Peak resident memory of this process so far, MiB.
-fn peak_mib() -> f64 {
-    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
-    status
-        .lines()
-        .find(|l| l.starts_with("VmHWM:"))
-        .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
-        .map_or(0.0, |kib| kib / 1024.0)
 }
 
 /// A sphere needs many lights: prepares it (waiting for the loader) twice and returns the log.
@@ -233,7 +225,7 @@ fn png_bomb(width: u32, height: u32) -> Vec<u8> {
 
 #[test]
 fn decompression_bombs_are_refused_before_allocating() {
-    let before = peak_mib();
+    let before = memory::peak_mib();
     let path = Path::new("bomb.png");
     let err = btf_core::codec::decode_image(path, &png_bomb(60_000, 60_000), None).unwrap_err();
     assert!(err.to_string().contains("60000x60000"), "{err}");
@@ -287,7 +279,11 @@ fn decompression_bombs_are_refused_before_allocating() {
     ] {
         assert!(err.to_string().contains("2147483648"), "{err}");
     }
-    let grown = peak_mib() - before;
+    let grown = memory::peak_mib() - before;
     eprintln!("peak memory grew by {grown:.1} MiB refusing the three bombs");
-    assert!(grown < 64.0, "peak memory grew by {grown:.1} MiB");
+    // NaN where the platform does not report peak memory.
+    assert!(
+        grown.is_nan() || grown < 64.0,
+        "peak memory grew by {grown:.1} MiB"
+    );
 }
