@@ -53,6 +53,23 @@ impl Bench {
     }
 }
 
+impl Bench {
+    /// A factorised material's two extreme rows: nearest everywhere, and full interpolation
+    /// with bilinear texels.
+    fn extreme_rows(&mut self, label: &str, material: &Arc<render::FactoredMaterial>) {
+        for (mode, spatial) in [
+            (AngularMode::Nearest, SpatialFilter::Nearest),
+            (AngularMode::Interpolated, SpatialFilter::Bilinear),
+        ] {
+            self.row(
+                label,
+                Material::Factored(material.clone()),
+                options(mode, mode, spatial),
+            );
+        }
+    }
+}
+
 fn options(view: AngularMode, light: AngularMode, spatial: SpatialFilter) -> RenderOptions {
     RenderOptions {
         sampling: SampleOptions {
@@ -222,16 +239,7 @@ fn factored_rows(bench: &mut Bench) {
             / 1048576.0;
         let label =
             format!("factorised fabric 128, rank {rank}, 81/81 lights resident ({mib:.1} MiB)");
-        for (mode, spatial) in [
-            (AngularMode::Nearest, SpatialFilter::Nearest),
-            (AngularMode::Interpolated, SpatialFilter::Bilinear),
-        ] {
-            bench.row(
-                &label,
-                Material::Factored(material.clone()),
-                options(mode, mode, spatial),
-            );
-        }
+        bench.extreme_rows(&label, &material);
     }
 }
 
@@ -243,16 +251,7 @@ fn dfmf_rows(bench: &mut Bench) {
         ubo2014::SIZE,
         ubo2014::RANKS
     );
-    for (mode, spatial) in [
-        (AngularMode::Nearest, SpatialFilter::Nearest),
-        (AngularMode::Interpolated, SpatialFilter::Bilinear),
-    ] {
-        bench.row(
-            &label,
-            Material::Factored(material.clone()),
-            options(mode, mode, spatial),
-        );
-    }
+    bench.extreme_rows(&label, &material);
 }
 
 fn residency_rows(renderer: &mut Renderer) {

@@ -81,7 +81,14 @@ impl ColorModel {
             ColorModel::LogYuv => {
                 let y = 0.299 * r + 0.587 * g + 0.114 * b;
                 let (u, v) = (0.492 * (b - y), 0.877 * (r - y));
-                let per_y = |x: f32| if y > 0.0 { (x - DRR_EPS) / y } else { 0.0 };
+                // Bounded, so that a near-black texel's chroma stays finite (and fits halves).
+                let per_y = |x: f32| {
+                    if y > 0.0 {
+                        ((x - DRR_EPS) / y).clamp(-65504.0, 65504.0)
+                    } else {
+                        0.0
+                    }
+                };
                 [(y + DRR_EPS).ln(), per_y(u), per_y(v)]
             }
         }
@@ -1058,6 +1065,23 @@ mod tests {
         d.write(&path, true).unwrap();
         let err = import(&path).unwrap_err().to_string();
         assert!(err.contains("257 components"), "{err}");
+    }
+
+    #[test]
+    fn from_rgb_is_finite_at_the_extremes() {
+        for rgb in [
+            [1e-44, 0.0, 0.0],
+            [f32::MAX, 0.0, f32::MAX],
+            [-1.0, f32::NAN, 1e-30],
+        ] {
+            for model in [ColorModel::Rgb, ColorModel::LogYuv] {
+                let c = model.from_rgb(rgb);
+                assert!(
+                    c.iter().all(|x| x.is_finite()),
+                    "{model:?} {rgb:?} -> {c:?}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -58,15 +58,15 @@ impl AnyMaterial {
 
     /// The lights that have data (every light, except in a package written for a subset).
     pub fn available_lights(&self) -> Vec<u32> {
-        match self {
-            AnyMaterial::Package(p) => p.available_lights(),
-            other => {
-                let lights = crate::layout::Layout::new(other.info().light_layout.clone())
-                    .map(|l| l.len())
-                    .unwrap_or(0);
-                (0..lights as u32).collect()
+        let lights = match self {
+            AnyMaterial::Package(p) => return p.available_lights(),
+            AnyMaterial::Factorised(f) | AnyMaterial::Dfmf(f) => f.light_layout().len(),
+            // The folder's layout was built (and checked) when it was opened.
+            AnyMaterial::Folder(d) => {
+                crate::layout::Layout::new(d.info().light_layout.clone()).map_or(0, |l| l.len())
             }
-        }
+        };
+        (0..lights as u32).collect()
     }
 }
 
