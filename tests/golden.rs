@@ -24,20 +24,6 @@ fn golden_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden")
 }
 
-fn mean_flip(reference: &image::RgbImage, test: &image::RgbImage) -> (f32, image::RgbImage) {
-    let (w, h) = reference.dimensions();
-    let a = nv_flip::FlipImageRgb8::with_data(w, h, reference.as_raw());
-    let b = nv_flip::FlipImageRgb8::with_data(w, h, test.as_raw());
-    let error = nv_flip::flip(a, b, nv_flip::DEFAULT_PIXELS_PER_DEGREE);
-    let values = error.to_vec();
-    let mean = values.iter().sum::<f32>() / values.len() as f32;
-    let map = error.apply_color_lut(&nv_flip::magma_lut());
-    (
-        mean,
-        image::RgbImage::from_raw(w, h, map.to_vec()).expect("same size"),
-    )
-}
-
 fn check(name: &str, actual: &image::RgbImage) {
     let reference_path = golden_dir().join(format!("{name}.png"));
     if std::env::var_os("UPDATE_GOLDEN").is_some() {
@@ -57,7 +43,7 @@ fn check(name: &str, actual: &image::RgbImage) {
         actual.dimensions(),
         "{name}: size changed"
     );
-    let (mean, diff) = mean_flip(&reference, actual);
+    let (mean, diff) = common::mean_flip(&reference, actual);
     println!("{name}: mean FLIP {mean:.5}");
     if mean > MEAN_FLIP_THRESHOLD {
         actual
@@ -125,7 +111,7 @@ fn flip_catches_a_wrong_light() {
     let b =
         image::DynamicImage::ImageRgba8(renderer.render_to_image(&scene, SIZE.0, SIZE.1).unwrap())
             .to_rgb8();
-    let (mean, _) = mean_flip(&a, &b);
+    let (mean, _) = common::mean_flip(&a, &b);
     println!("wrong light: mean FLIP {mean:.4}");
     assert!(mean > 2.5 * MEAN_FLIP_THRESHOLD, "{mean}");
 }

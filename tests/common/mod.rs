@@ -2,6 +2,8 @@
 //! synthetic materials, the demo scenes, and image comparison helpers.
 #![allow(dead_code)]
 
+pub mod browser;
+
 use btf_core::synth::{MaterialKind, SynthSource};
 use btf_core::{Encoding, LayoutSpec};
 use glam::{Mat4, Vec3};
@@ -62,4 +64,20 @@ pub fn sphere_scene(material: Material, options: RenderOptions) -> Scene {
         },
         options,
     }
+}
+
+/// Mean FLIP error of `test` against `reference` (NVIDIA's FLIP, default viewing distance), and
+/// the error map (magma).
+pub fn mean_flip(reference: &image::RgbImage, test: &image::RgbImage) -> (f32, image::RgbImage) {
+    let (w, h) = reference.dimensions();
+    let a = nv_flip::FlipImageRgb8::with_data(w, h, reference.as_raw());
+    let b = nv_flip::FlipImageRgb8::with_data(w, h, test.as_raw());
+    let error = nv_flip::flip(a, b, nv_flip::DEFAULT_PIXELS_PER_DEGREE);
+    let values = error.to_vec();
+    let mean = values.iter().sum::<f32>() / values.len() as f32;
+    let map = error.apply_color_lut(&nv_flip::magma_lut());
+    (
+        mean,
+        image::RgbImage::from_raw(w, h, map.to_vec()).expect("same size"),
+    )
 }

@@ -195,14 +195,33 @@ pub struct Dfmf {
     pub channels: Vec<DfmfChannel>,
 }
 
-/// A reader that knows its file and how many bytes are left.
-struct Input {
+/// A reader that knows its file (named in errors) and how many bytes are left.
+struct Input<'a> {
     path: PathBuf,
-    reader: BufReader<std::fs::File>,
+    reader: Box<dyn Read + 'a>,
     left: u64,
 }
 
-impl Input {
+impl<'a> Input<'a> {
+    fn file(path: &Path) -> Result<Input<'static>, BtfError> {
+        let file = std::fs::File::open(path).map_err(|e| BtfError::io(path, e))?;
+        let left = file.metadata().map_err(|e| BtfError::io(path, e))?.len();
+        Ok(Input {
+            path: path.to_path_buf(),
+            reader: Box::new(BufReader::new(file)),
+            left,
+        })
+    }
+
+    /// A file's bytes already in memory (a browser's download or drop), named `path`.
+    fn memory(path: &Path, bytes: &'a [u8]) -> Input<'a> {
+        Input {
+            path: path.to_path_buf(),
+            reader: Box::new(bytes),
+            left: bytes.len() as u64,
+        }
+    }
+
     fn bad(&self, message: impl Into<String>) -> BtfError {
         BtfError::bad(&self.path, Problem::Dfmf(message.into()))
     }
@@ -333,18 +352,11 @@ struct Head {
 /// channel index, scalar, components)`, which must read the channel's singular values, `U` and
 /// `S·V` (`components`, `pairs x components` and `pixels x components` scalars); checks that
 /// nothing follows.
-fn parse(
-    path: &Path,
-    mut channel: impl FnMut(&mut Input, &Head, usize, Scalar, u64) -> Result<(), BtfError>,
+fn parse<'a>(
+    mut input: Input<'a>,
+    mut channel: impl FnMut(&mut Input<'a>, &Head, usize, Scalar, u64) -> Result<(), BtfError>,
 ) -> Result<(Head, Scalar), BtfError> {
-    let path = path.to_path_buf();
-    let file = std::fs::File::open(&path).map_err(|e| BtfError::io(&path, e))?;
-    let left = file.metadata().map_err(|e| BtfError::io(&path, e))?.len();
-    let mut input = Input {
-        path: path.clone(),
-        reader: BufReader::new(file),
-        left,
-    };
+    let path = input.path.clone();
     let signature = input.bytes(SIGNATURE.len() as u64, "the signature")?;
     if signature != SIGNATURE {
         return Err(input.bad(format!(
@@ -516,7 +528,8 @@ impl Dfmf {
     /// Reads and checks a DFMF file (every matrix as f32).
     pub fn read(path: impl AsRef<Path>) -> Result<Dfmf, BtfError> {
         let mut channels = Vec::with_capacity(3);
-        let (head, scalar) = parse(path.as_ref(), |input, head, _, scalar, components| {
+        let input = Input::file(path.as_ref())?;
+        let (head, scalar) = parse(input, |input, head, _, scalar, components| {
             let pairs = (head.views.len() * head.lights.len()) as u64;
             let pixels = head.width as u64 * head.height as u64;
             let singular_values = input
@@ -841,9 +854,19 @@ fn material_info(
 /// Files with more than [`MAX_RANK`] components in a channel, or values beyond half-float range,
 /// are refused (`pack --decode` still expands those to images).
 pub fn import(path: impl AsRef<Path>) -> Result<FactorisedBtf, BtfError> {
-    let path = path.as_ref();
+    import_input(Input::file(path.as_ref())?)
+}
+
+/// [`import`] of a file's bytes already in memory (a browser has no files), named `name` in
+/// errors and in the material.
+pub fn import_bytes(name: &Path, bytes: &[u8]) -> Result<FactorisedBtf, BtfError> {
+    import_input(Input::memory(name, bytes))
+}
+
+fn import_input(input: Input<'_>) -> Result<FactorisedBtf, BtfError> {
+    let path = &input.path.clone();
     let mut channels = Vec::with_capacity(3);
-    let (head, _) = parse(path, |input, head, c, scalar, components| {
+    let (head, _) = parse(input, |input, head, c, scalar, components| {
         let (lights, views) = (head.lights.len(), head.views.len());
         let (w, h) = (head.width as usize, head.height as usize);
         if components > MAX_RANK as u64 {
@@ -1041,6 +1064,24 @@ mod tests {
                 assert_eq!((&a.u, &a.sxv), (&b.u, &b.sxv));
             }
         }
+    }
+
+    #[test]
+    fn import_bytes_is_import_of_the_file() {
+        let tmp = tempfile::tempdir().unwrap();
+        let path = tmp.path().join("small.btf");
+        small(Scalar::F32, true).write(&path, false).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let (a, b) = (import(&path).unwrap(), import_bytes(&path, &bytes).unwrap());
+        assert_eq!(a.terms(), b.terms());
+        assert_eq!(a.info(), b.info());
+        // A truncated download is the same named error as a truncated file.
+        let e = import_bytes(Path::new("cut.btf"), &bytes[..bytes.len() - 3]).unwrap_err();
+        let text = e.to_string();
+        assert!(
+            text.starts_with("cut.btf") && text.contains("truncated"),
+            "{text}"
+        );
     }
 
     #[test]

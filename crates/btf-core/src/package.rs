@@ -13,6 +13,9 @@
 //!   "value_range": {"min": 0.0, "max": 0.93} }
 //! ```
 //! `slices` may list a subset of the lights (a capture of only the lights a scene needs).
+//!
+//! A package's files may also be bytes in memory ([`Package::from_files`]: a browser, which has
+//! no file system, downloads them), checked exactly as files are.
 
 use crate::atlas::AtlasGrid;
 #[cfg(feature = "checksums")]
@@ -24,6 +27,7 @@ use crate::error::{BtfError, Problem};
 use crate::layout::Layout;
 use crate::material::{Btf, LightSlice, MaterialInfo, SliceData, SliceSource};
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
 use std::path::{Component, Path, PathBuf};
 #[cfg(feature = "checksums")]
 use std::sync::Mutex;
@@ -104,6 +108,11 @@ pub(crate) fn read_manifest(path: &Path) -> Result<String, BtfError> {
     let len = std::fs::metadata(path)
         .map_err(|e| BtfError::io(path, e))?
         .len();
+    check_manifest_size(path, len)?;
+    std::fs::read_to_string(path).map_err(|e| BtfError::io(path, e))
+}
+
+fn check_manifest_size(path: &Path, len: u64) -> Result<(), BtfError> {
     if len > MAX_MANIFEST_BYTES {
         return Err(BtfError::bad(
             path,
@@ -112,7 +121,7 @@ pub(crate) fn read_manifest(path: &Path) -> Result<String, BtfError> {
             )),
         ));
     }
-    std::fs::read_to_string(path).map_err(|e| BtfError::io(path, e))
+    Ok(())
 }
 
 /// The SHA-256 of `bytes`, as lowercase hex (the manifests' `sha256`).
@@ -228,6 +237,8 @@ fn is_contained(file: &str) -> bool {
 #[derive(Debug)]
 pub struct Package {
     dir: PathBuf,
+    /// The files' bytes by name, when they are in memory rather than in `dir`.
+    files: Option<HashMap<String, Vec<u8>>>,
     manifest: Manifest,
     grid: AtlasGrid,
     views: u32,
@@ -237,12 +248,38 @@ impl Package {
     /// Reads and checks `material.json` (layouts, sizes, atlas, slice list); no image is read.
     pub fn open(dir: impl AsRef<Path>) -> Result<Package, BtfError> {
         let dir = dir.as_ref().to_path_buf();
+        let text = read_manifest(&dir.join(MANIFEST_FILE))?;
+        Package::parse(dir, None, &text)
+    }
+
+    /// A package whose files are bytes in memory, by their names in the package (`material.json`
+    /// and the slice files it lists; a browser's download), named `dir` in errors. Checked as
+    /// [`Package::open`] checks a directory; a listed file that is missing fails when read.
+    pub fn from_files(
+        dir: &Path,
+        mut files: HashMap<String, Vec<u8>>,
+    ) -> Result<Package, BtfError> {
         let manifest_path = dir.join(MANIFEST_FILE);
-        let text = read_manifest(&manifest_path)?;
+        let bytes = files
+            .remove(MANIFEST_FILE)
+            .ok_or_else(|| BtfError::io(&manifest_path, std::io::ErrorKind::NotFound.into()))?;
+        check_manifest_size(&manifest_path, bytes.len() as u64)?;
+        let text = String::from_utf8(bytes).map_err(|_| {
+            BtfError::bad(&manifest_path, Problem::Manifest("not UTF-8 text".into()))
+        })?;
+        Package::parse(dir.to_path_buf(), Some(files), &text)
+    }
+
+    fn parse(
+        dir: PathBuf,
+        files: Option<HashMap<String, Vec<u8>>>,
+        text: &str,
+    ) -> Result<Package, BtfError> {
+        let manifest_path = dir.join(MANIFEST_FILE);
         let bad = |p| BtfError::bad(&manifest_path, p);
         // Check the kind and version before the rest, so a factorised or newer package says
         // so instead of giving a field error.
-        let value = serde_json::from_str::<serde_json::Value>(&text)
+        let value = serde_json::from_str::<serde_json::Value>(text)
             .map_err(|e| bad(Problem::Manifest(e.to_string())))?;
         if value.get("kind").and_then(serde_json::Value::as_str)
             == Some(crate::factor::FACTORISED_KIND)
@@ -266,7 +303,7 @@ impl Package {
             None => return Err(bad(Problem::Manifest("missing format_version".into()))),
         }
         let manifest: Manifest =
-            serde_json::from_str(&text).map_err(|e| bad(Problem::Manifest(e.to_string())))?;
+            serde_json::from_str(text).map_err(|e| bad(Problem::Manifest(e.to_string())))?;
         manifest.info.check_dimensions().map_err(bad)?;
         let light_layout =
             Layout::new(manifest.info.light_layout.clone()).map_err(|e| bad(Problem::Layout(e)))?;
@@ -303,6 +340,7 @@ impl Package {
         }
         Ok(Package {
             dir,
+            files,
             views: view_layout.len() as u32,
             manifest,
             grid,
@@ -346,6 +384,13 @@ impl Package {
             .find(|s| s.light == light)
             .ok_or_else(|| BtfError::bad(&manifest_path, Problem::MissingSlice(light)))?;
         let path = self.dir.join(&entry.file);
+        if let Some(files) = &self.files {
+            let bytes = files
+                .get(&entry.file)
+                .ok_or_else(|| BtfError::io(&path, std::io::ErrorKind::NotFound.into()))?;
+            verify_checksum(&path, bytes, &entry.sha256)?;
+            return Ok((path, bytes.clone()));
+        }
         // A symbolic link may still lead outside the package.
         let real = path.canonicalize().map_err(|e| BtfError::io(&path, e))?;
         let root = self

@@ -120,6 +120,43 @@ fn only_the_requested_slices_are_read() {
 }
 
 #[test]
+fn a_package_in_memory_reads_and_checks_as_on_disk() {
+    let tmp = tempfile::tempdir().unwrap();
+    let info = info(Encoding::Srgb8, SMALL_GRID, SMALL_GRID);
+    let btf = full_btf(&info);
+    let out = tmp.path().join("pkg");
+    write_package(&btf, &out, false).unwrap();
+    let files = || -> std::collections::HashMap<String, Vec<u8>> {
+        entries(&out)
+            .into_iter()
+            .map(|name| (name.clone(), std::fs::read(out.join(&name)).unwrap()))
+            .collect()
+    };
+    let name = Path::new("https://example.invalid/pkg");
+    let pkg = Package::from_files(name, files()).unwrap();
+    assert_eq!(pkg.manifest(), Package::open(&out).unwrap().manifest());
+    for l in 0..8 {
+        assert_eq!(pkg.load_slice(l).unwrap(), *btf.slice(l).unwrap());
+    }
+    // A damaged download fails its checksum, a missing one names its file, a missing manifest
+    // names the manifest.
+    let mut damaged = files();
+    damaged.get_mut("light_002.png").unwrap()[40] ^= 1;
+    damaged.remove("light_006.png");
+    let pkg = Package::from_files(name, damaged).unwrap();
+    let e = pkg.load_slice(2).unwrap_err().to_string();
+    assert!(e.contains("light_002.png") && e.contains("checksum"), "{e}");
+    let e = pkg.load_slice(6).unwrap_err().to_string();
+    assert!(e.contains("light_006.png"), "{e}");
+    let mut no_manifest = files();
+    no_manifest.remove(MANIFEST_FILE);
+    let e = Package::from_files(name, no_manifest)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("material.json"), "{e}");
+}
+
+#[test]
 fn a_subset_capture_is_a_valid_package() {
     let tmp = tempfile::tempdir().unwrap();
     let info = info(Encoding::Srgb8, LayoutSpec::Utia81, SMALL_GRID);

@@ -3,7 +3,8 @@
 //! atlas with gutters, btf-core's `SliceAtlas`, each level of the mip chain packed the same way),
 //! the slot table that tells the shader where each light slice is (or which resident slice stands
 //! in for it), and the streaming of slices in and out under a memory budget without stalling
-//! frames (a loader thread reads slices; each frame uploads at most a few).
+//! frames (a loader thread reads slices, or in a browser, which has none, the render thread one
+//! per frame; each frame uploads at most a few).
 
 use crate::error::RenderError;
 use crate::gpu_data::{BtfParams, SLOT_TABLE_LIGHTS, SlotTable};
@@ -12,7 +13,8 @@ use crate::scene::BtfMaterial;
 use btf_core::SpatialFilter;
 use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::atlas::SliceAtlas;
-use btf_core::{Encoding, Layout, LightSlice};
+use btf_core::{Encoding, Layout, LightSlice, SliceSource};
+use std::collections::VecDeque;
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, Sender, channel};
 
@@ -26,6 +28,95 @@ pub fn texture_format(encoding: Encoding) -> wgpu::TextureFormat {
         Encoding::Srgb8 => wgpu::TextureFormat::Rgba8UnormSrgb,
         Encoding::LinearF16 | Encoding::LinearF32 => wgpu::TextureFormat::Rgba16Float,
     }
+}
+
+/// A finished load: the light and its slice, or why it failed.
+type Loaded = (u32, Result<LightSlice, String>);
+
+/// Reads requested light slices: on a thread of its own where the platform has threads, else (a
+/// browser) on the render thread, one slice per frame, so that frames keep coming.
+enum Loader {
+    Thread {
+        requests: Sender<u32>,
+        results: Receiver<Loaded>,
+    },
+    Inline {
+        source: Arc<dyn SliceSource + Send + Sync>,
+        queue: VecDeque<u32>,
+    },
+}
+
+impl Loader {
+    fn new(material: &BtfMaterial) -> Result<Loader, RenderError> {
+        let (requests, loader_in) = channel::<u32>();
+        let (loader_out, results) = channel();
+        let source = material.source.clone();
+        let spawned = std::thread::Builder::new()
+            .name(format!("btf loader: {}", material.name))
+            .spawn(move || {
+                for light in loader_in {
+                    if loader_out.send((light, load(&*source, light))).is_err() {
+                        break;
+                    }
+                }
+            });
+        match spawned {
+            Ok(_) => Ok(Loader::Thread { requests, results }),
+            Err(e) if e.kind() == std::io::ErrorKind::Unsupported => Ok(Loader::Inline {
+                source: material.source.clone(),
+                queue: VecDeque::new(),
+            }),
+            Err(e) => Err(RenderError::Loader(e)),
+        }
+    }
+
+    /// Asks for `light`; false if the loader thread has stopped.
+    fn request(&mut self, light: u32) -> bool {
+        match self {
+            Loader::Thread { requests, .. } => requests.send(light).is_ok(),
+            Loader::Inline { queue, .. } => {
+                queue.push_back(light);
+                true
+            }
+        }
+    }
+
+    /// Slices taken per frame when not blocking.
+    fn per_frame(&self) -> usize {
+        match self {
+            Loader::Thread { .. } => UPLOADS_PER_FRAME,
+            Loader::Inline { .. } => 1,
+        }
+    }
+
+    /// The next finished slice: waiting for one if `blocking`, else only one that is ready (the
+    /// inline loader reads it now).
+    fn next(&mut self, blocking: bool) -> Option<Loaded> {
+        match self {
+            Loader::Thread { results, .. } if blocking => results.recv().ok(),
+            Loader::Thread { results, .. } => results.try_recv().ok(),
+            Loader::Inline { source, queue } => {
+                let light = queue.pop_front()?;
+                Some((light, load(&**source, light)))
+            }
+        }
+    }
+}
+
+/// Reads one slice. A source that panics fails that slice, not the loader: the others still
+/// stream, and the failure reaches the log like any bad file.
+fn load(source: &(dyn SliceSource + Send + Sync), light: u32) -> Result<LightSlice, String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        source.load_slice(light).map_err(|e| e.to_string())
+    }))
+    .unwrap_or_else(|panic| {
+        let message = panic
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| panic.downcast_ref::<String>().cloned())
+            .unwrap_or_default();
+        Err(format!("the slice source panicked: {message}"))
+    })
 }
 
 /// What the residency of one material looks like now.
@@ -72,8 +163,7 @@ pub struct GpuBtf {
     pending: Vec<u32>,
     failed: Vec<u32>,
     over_budget: usize,
-    requests: Sender<u32>,
-    results: Receiver<(u32, Result<LightSlice, String>)>,
+    loader: Loader,
     slot_bytes: u64,
     slots_dirty: bool,
     bind_groups: [Option<wgpu::BindGroup>; 3],
@@ -169,32 +259,7 @@ impl GpuBtf {
             contents: bytemuck::bytes_of(&params),
             usage: wgpu::BufferUsages::UNIFORM,
         });
-        let (requests, loader_in) = channel::<u32>();
-        let (loader_out, results) = channel();
-        let source = material.source.clone();
-        std::thread::Builder::new()
-            .name(format!("btf loader: {}", material.name))
-            .spawn(move || {
-                for light in loader_in {
-                    // A source that panics fails that slice, not the loader: the others still
-                    // stream, and the failure reaches the log like any bad file.
-                    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        source.load_slice(light).map_err(|e| e.to_string())
-                    }))
-                    .unwrap_or_else(|panic| {
-                        let message = panic
-                            .downcast_ref::<&str>()
-                            .map(|s| s.to_string())
-                            .or_else(|| panic.downcast_ref::<String>().cloned())
-                            .unwrap_or_default();
-                        Err(format!("the slice source panicked: {message}"))
-                    });
-                    if loader_out.send((light, result)).is_err() {
-                        break;
-                    }
-                }
-            })
-            .map_err(RenderError::Loader)?;
+        let loader = Loader::new(&material)?;
         Ok(GpuBtf {
             material,
             slot_of_light: vec![None; light_layout.len()],
@@ -215,8 +280,7 @@ impl GpuBtf {
             pending: Vec::new(),
             failed: Vec::new(),
             over_budget: 0,
-            requests,
-            results,
+            loader,
             slot_bytes,
             slots_dirty: false,
             bind_groups: [None, None, None],
@@ -265,19 +329,17 @@ impl GpuBtf {
                 self.last_used[slot] = frame;
             } else if !self.pending.contains(&l) && !self.failed.contains(&l) {
                 self.pending.push(l);
-                if self.requests.send(l).is_err() {
+                if !self.loader.request(l) {
                     log.push(format!("{}: the slice loader stopped", self.material.name));
                 }
             }
         }
         let mut uploaded = 0;
-        while !self.pending.is_empty() && (blocking || uploaded < UPLOADS_PER_FRAME) {
-            let next = if blocking {
-                self.results.recv().ok()
-            } else {
-                self.results.try_recv().ok()
+        let per_frame = self.loader.per_frame();
+        while !self.pending.is_empty() && (blocking || uploaded < per_frame) {
+            let Some((light, result)) = self.loader.next(blocking) else {
+                break;
             };
-            let Some((light, result)) = next else { break };
             self.pending.retain(|&p| p != light);
             match result {
                 Ok(slice) => {

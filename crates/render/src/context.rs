@@ -74,6 +74,12 @@ impl GpuContext {
             required_features |= wgpu::Features::TIMESTAMP_QUERY;
         }
         let limits = adapter.limits();
+        // WebGL2 has no compute or storage at all; the renderer uses neither.
+        let base = if adapter.get_info().backend == wgpu::Backend::Gl {
+            wgpu::Limits::downlevel_webgl2_defaults()
+        } else {
+            wgpu::Limits::downlevel_defaults()
+        };
         wgpu::DeviceDescriptor {
             label: Some("btf renderer"),
             required_features,
@@ -83,7 +89,7 @@ impl GpuContext {
                 max_buffer_size: limits.max_buffer_size,
                 // The inspector's pass writes four f32 targets where the adapter allows it.
                 max_color_attachment_bytes_per_sample: limits.max_color_attachment_bytes_per_sample,
-                ..wgpu::Limits::downlevel_defaults()
+                ..base
             },
             ..Default::default()
         }

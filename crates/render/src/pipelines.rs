@@ -327,9 +327,14 @@ impl Pipelines {
             multiview_mask: None,
             cache: None,
         });
+        // A browser answers the scope asynchronously and cannot be waited for: there the error
+        // reaches the device's uncaptured-error log instead.
+        #[cfg(not(target_arch = "wasm32"))]
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(format!("{}: pipeline creation failed: {e}", program.file()));
         }
+        #[cfg(target_arch = "wasm32")]
+        drop(scope);
         Ok(pipeline)
     }
 }

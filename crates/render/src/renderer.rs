@@ -31,7 +31,8 @@ use btf_core::residency::{LightSample, SurfaceSample, required_lights};
 use glam::{Mat3, Vec3, Vec4};
 use std::collections::HashMap;
 use std::sync::Arc;
-use std::time::Instant;
+// std's Instant panics in a browser; web-time is std's own on native targets.
+use web_time::Instant;
 
 /// Colour of an object whose material failed to load.
 pub const MISSING_MATERIAL_COLOUR: [f32; 4] = [1.0, 0.0, 1.0, 1.0];

@@ -8,7 +8,8 @@ use crate::renderer::{DISPLAY_FORMAT, OutputMode, RenderTarget, Renderer};
 use crate::scene::{Camera, Light, Material, Object, RenderOptions, Scene};
 use glam::{Mat4, Vec3};
 use std::sync::{Arc, OnceLock};
-use std::time::Instant;
+// std's Instant panics in a browser; web-time is std's own on native targets.
+use web_time::Instant;
 
 /// The benchmark scene: `material` on a sphere covering most of a 16:9 frame.
 pub fn sphere_scene(material: Material, options: RenderOptions) -> Scene {

@@ -8,7 +8,9 @@
 //! with what is resident, and the image fills in as the loader finishes slices. The pixel
 //! inspector reads back only the pixel it shows, from one single-pixel pass.
 
-use crate::file_dialog::{FileDialog, Pick};
+use crate::file_dialog::FileDialog;
+#[cfg(not(target_arch = "wasm32"))]
+use crate::file_dialog::Pick;
 use crate::materials::{MaterialChoice, MaterialLibrary};
 use crate::panels::{self, FrameHistory, FrameSample, Inspection, LogLine};
 use crate::settings::ViewerSettings;
@@ -20,7 +22,8 @@ use render::{BtfMaterial, GpuTiming, Material, OutputMode, PixelData, RenderTarg
 use std::collections::HashSet;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::time::Instant;
+// std's Instant panics in a browser; web-time is std's own on native targets.
+use web_time::Instant;
 
 /// Which panels are open.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -106,6 +109,13 @@ pub struct ViewerApp {
     pub quit: bool,
     /// Render every frame (for FPS measurements) instead of only on change.
     pub continuous: bool,
+    /// Only the rendered image, filling the window: no menus or panels (the web page's `?bare`,
+    /// which the browser test compares with the native renderer's image).
+    pub bare: bool,
+    /// Files dropped on the web page, whose bytes the page reads asynchronously and hands to
+    /// [`ViewerApp::open_bytes`].
+    #[cfg(target_arch = "wasm32")]
+    pub dropped: Vec<egui::DroppedFileHandle>,
     material: Option<Arc<BtfMaterial>>,
     /// The shown material's id (image or factorised), for the residency panel.
     material_id: Option<u64>,
@@ -178,6 +188,9 @@ impl ViewerApp {
             panels: Panels::default(),
             quit: false,
             continuous: false,
+            bare: false,
+            #[cfg(target_arch = "wasm32")]
+            dropped: Vec::new(),
             material: None,
             material_id: None,
             started: Instant::now(),
@@ -223,6 +236,14 @@ impl ViewerApp {
         self.dirty = true;
         self.inspection = None;
         self.atlas = None;
+    }
+
+    /// The adapter the renderer draws with, in words.
+    pub fn adapter_description(&self) -> String {
+        self.renderer
+            .as_ref()
+            .map(|r| r.context().describe())
+            .unwrap_or_else(|| "no adapter".into())
     }
 
     /// Size of the rendered image, pixels.
@@ -337,6 +358,15 @@ impl ViewerApp {
     /// and weights its lookup used (the CPU twin of the shader's, from the same maps and the
     /// resident slices).
     pub fn inspect(&mut self, x: u32, y: u32) {
+        if cfg!(target_arch = "wasm32") {
+            self.note(
+                log::Level::Info,
+                "the pixel inspector reads a pixel back from the GPU, which a browser cannot wait \
+                 for: it works in the native viewer"
+                    .into(),
+            );
+            return;
+        }
         let [w, h] = self.image_size;
         let (Some(_), Some(material)) = (self.renderer.as_ref(), self.material.clone()) else {
             self.inspection = None;
@@ -451,8 +481,33 @@ impl ViewerApp {
         }
     }
 
+    /// A material from a file's bytes (a `.btf` dropped on the web page or fetched from a URL);
+    /// anything else is refused in the log.
+    pub fn open_bytes(&mut self, name: &str, bytes: &[u8]) {
+        let opened = self.library.insert_bytes(name, bytes);
+        self.show_opened(name, opened);
+    }
+
+    /// An image package from its files' bytes (fetched by the web page from a URL).
+    pub fn open_package(&mut self, name: &str, files: std::collections::HashMap<String, Vec<u8>>) {
+        let opened = self.library.insert_package(name, files);
+        self.show_opened(name, opened);
+    }
+
+    fn show_opened(&mut self, name: &str, opened: Result<MaterialChoice, String>) {
+        match opened {
+            Ok(choice) => {
+                self.note(log::Level::Info, format!("opened {name}"));
+                self.set_material(choice);
+            }
+            Err(e) => self.note(log::Level::Error, e),
+        }
+    }
+
     fn menus(&mut self, ui: &mut egui::Ui) {
         egui::MenuBar::new().ui(ui, |ui| {
+            // A browser has no file system to browse: materials are dropped on the page.
+            #[cfg(not(target_arch = "wasm32"))]
             ui.menu_button("File", |ui| {
                 if ui.button("Open mesh...").clicked() {
                     self.dialog = Some(FileDialog::new(Pick::Mesh));
@@ -474,6 +529,7 @@ impl ViewerApp {
                         self.set_scene(scene);
                     }
                 }
+                #[cfg(not(target_arch = "wasm32"))]
                 if ui.button("Custom...").clicked() {
                     self.dialog = Some(FileDialog::new(Pick::Mesh));
                 }
@@ -484,9 +540,12 @@ impl ViewerApp {
                         self.set_material(MaterialChoice::Builtin(kind));
                     }
                 }
+                #[cfg(not(target_arch = "wasm32"))]
                 if ui.button("Open material...").clicked() {
                     self.dialog = Some(FileDialog::new(Pick::Material));
                 }
+                #[cfg(target_arch = "wasm32")]
+                ui.label("Drop a Bonn .btf file on the page to open it");
             });
             ui.menu_button("View", |ui| {
                 let p = &mut self.panels;
@@ -531,17 +590,14 @@ impl ViewerApp {
             self.dirty = true;
             ctx.request_repaint();
         }
-        let dropped: Vec<PathBuf> = ctx.input(|i| {
-            i.raw
-                .dropped_files
-                .iter()
-                .map(|f| f.path().to_path_buf())
-                .filter(|p| !p.as_os_str().is_empty())
-                .collect()
-        });
-        for path in dropped {
-            self.open_path(path);
+        let dropped: Vec<egui::DroppedFileHandle> = ctx.input(|i| i.raw.dropped_files.clone());
+        #[cfg(not(target_arch = "wasm32"))]
+        for file in dropped {
+            self.open_path(file.path().to_path_buf());
         }
+        // A browser hands over a dropped file's name and, later, its bytes, never a path.
+        #[cfg(target_arch = "wasm32")]
+        self.dropped.extend(dropped);
     }
 
     fn central(&mut self, ui: &mut egui::Ui) {
@@ -610,6 +666,12 @@ impl ViewerApp {
             if let Some(path) = result {
                 self.open_path(path);
             }
+        }
+        if self.bare {
+            egui::CentralPanel::default()
+                .frame(egui::Frame::NONE)
+                .show(ui, |ui| self.central(ui));
+            return;
         }
         egui::Panel::top("menu").show(ui, |ui| self.menus(ui));
         if self.panels.log {

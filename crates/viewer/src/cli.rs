@@ -67,6 +67,10 @@ pub struct Args {
     /// 4x MSAA.
     #[arg(long)]
     pub msaa: bool,
+    /// Image size of the built-in materials, pixels (default 128 here, 64 in the web page, where
+    /// they are generated on one thread).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(8..=512))]
+    pub builtin_size: Option<u32>,
     /// Image size WIDTHxHEIGHT (headless) or window size.
     #[arg(long, value_parser = parse_size, default_value = "1280x720")]
     pub size: (u32, u32),

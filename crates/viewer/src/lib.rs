@@ -2,7 +2,8 @@
 //! scenes with the built-in synthetic materials (generated on demand, only the light slices the
 //! scene needs, cached on disk) or materials and meshes from files, with controls for the lights
 //! and every sampling option, and panels for frame statistics, slice residency, a pixel inspector
-//! and the log. `viewer --screenshot` renders the same scenes without a window.
+//! and the log. `viewer --screenshot` renders the same scenes without a window; `web` runs the
+//! viewer in a browser.
 
 pub mod app;
 pub mod camera;
@@ -13,6 +14,7 @@ pub mod hemisphere;
 pub mod materials;
 pub mod panels;
 pub mod settings;
+pub mod web;
 
 pub use app::ViewerApp;
 pub use settings::ViewerSettings;

@@ -1,15 +1,27 @@
 //! `viewer`: opens the BTF Visualizer window, or renders one frame headless with `--screenshot`.
+//! Built for `wasm32-unknown-unknown` (`scripts/web.sh`), it starts the viewer in the web page.
 
+#[cfg(not(target_arch = "wasm32"))]
 use clap::Parser;
+#[cfg(not(target_arch = "wasm32"))]
 use eframe::egui_wgpu;
+#[cfg(not(target_arch = "wasm32"))]
 use viewer::cli::Args;
+#[cfg(not(target_arch = "wasm32"))]
 use viewer::materials::{MaterialLibrary, cache_root};
 
+#[cfg(target_arch = "wasm32")]
+fn main() {
+    viewer::web::start();
+}
+
+#[cfg(not(target_arch = "wasm32"))]
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
     let settings = args.settings();
+    let builtin_size = args.builtin_size.unwrap_or(viewer::materials::BUILTIN_SIZE);
     if let Some(out) = &args.screenshot {
-        let mut library = MaterialLibrary::new(cache_root());
+        let mut library = MaterialLibrary::with_builtin_size(cache_root(), builtin_size);
         return match viewer::headless::screenshot(&settings, args.size, out, &mut library) {
             Ok(problems) if problems.is_empty() => std::process::ExitCode::SUCCESS,
             Ok(problems) => {
@@ -54,7 +66,7 @@ fn main() -> std::process::ExitCode {
         Box::new(move |cc| {
             let mut app = viewer::ViewerApp::in_window(
                 settings,
-                MaterialLibrary::new(cache_root()),
+                MaterialLibrary::with_builtin_size(cache_root(), builtin_size),
                 cc.wgpu_render_state.clone(),
             );
             app.continuous = continuous;
@@ -82,6 +94,7 @@ fn main() -> std::process::ExitCode {
 
 /// The app with an optional time or frame limit that prints the frame statistics when it ends
 /// (and can save a screenshot of the window first).
+#[cfg(not(target_arch = "wasm32"))]
 struct TimedApp {
     app: viewer::ViewerApp,
     quit_after: Option<f64>,
@@ -96,6 +109,7 @@ struct TimedApp {
     saved: std::sync::Arc<std::sync::atomic::AtomicBool>,
 }
 
+#[cfg(not(target_arch = "wasm32"))]
 impl eframe::App for TimedApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         eframe::App::ui(&mut self.app, ui, frame);

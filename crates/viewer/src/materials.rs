@@ -1,11 +1,12 @@
 //! The materials the viewer offers: the built-in synthetic ones (generated on demand, only the
 //! slices a scene needs, cached on disk in the user's cache directory) and materials opened from
-//! disk (a package directory, a factorised package, a UTIA-style image folder, a Bonn `.btf`).
+//! disk (a package directory, a factorised package, a UTIA-style image folder, a Bonn `.btf`) or
+//! from a file's bytes (a `.btf` dropped on the web page or fetched from a URL).
 
 use btf_core::cache::DiskCache;
 use btf_core::synth::{MaterialKind, SynthSource};
 use btf_core::utia_dir::UtiaReadOptions;
-use btf_core::{AnyMaterial, Encoding, open_material};
+use btf_core::{AnyMaterial, Encoding, SliceSource, open_material};
 use render::{BtfMaterial, FactoredMaterial, Material};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -26,6 +27,9 @@ pub enum MaterialChoice {
     Builtin(MaterialKind),
     /// A package directory, a factorised package, a UTIA-style image folder or a DFMF `.btf`.
     Path(PathBuf),
+    /// A material read from bytes in memory ([`MaterialLibrary::insert_bytes`],
+    /// [`MaterialLibrary::insert_package`]), by its name.
+    Memory(String),
 }
 
 impl MaterialChoice {
@@ -37,6 +41,7 @@ impl MaterialChoice {
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_else(|| p.display().to_string()),
+            MaterialChoice::Memory(name) => MaterialChoice::Path(PathBuf::from(name)).label(),
         }
     }
 }
@@ -54,7 +59,8 @@ pub fn cache_root() -> PathBuf {
 
 /// Opens materials once and keeps them (so their GPU residency survives switching back).
 pub struct MaterialLibrary {
-    cache_root: PathBuf,
+    /// Where built-ins are cached; `None` generates them in memory (a browser has no disk).
+    cache_root: Option<PathBuf>,
     builtin_size: u32,
     opened: HashMap<String, Material>,
 }
@@ -68,7 +74,16 @@ impl MaterialLibrary {
     /// A library whose built-ins are `size` x `size` (tests use small ones).
     pub fn with_builtin_size(cache_root: PathBuf, size: u32) -> MaterialLibrary {
         MaterialLibrary {
-            cache_root,
+            cache_root: Some(cache_root),
+            builtin_size: size,
+            opened: HashMap::new(),
+        }
+    }
+
+    /// A library that generates its `size` x `size` built-ins in memory and caches nothing.
+    pub fn in_memory(size: u32) -> MaterialLibrary {
+        MaterialLibrary {
+            cache_root: None,
             builtin_size: size,
             opened: HashMap::new(),
         }
@@ -91,6 +106,44 @@ impl MaterialLibrary {
         material
     }
 
+    /// Reads a material from a file's bytes (a Bonn `.btf`, the one single-file kind), keeps it
+    /// under the file's name and returns its choice.
+    pub fn insert_bytes(&mut self, name: &str, bytes: &[u8]) -> Result<MaterialChoice, String> {
+        let is_btf = Path::new(name)
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("btf"));
+        if !is_btf {
+            return Err(format!(
+                "{name}: not a material: from a file's bytes only a Bonn DFMF .btf file can be \
+                 read (packages and image folders are directories)"
+            ));
+        }
+        let factors =
+            btf_core::dfmf::import_bytes(Path::new(name), bytes).map_err(|e| e.to_string())?;
+        let material = FactoredMaterial::new(name.to_string(), Arc::new(factors), 1.0);
+        Ok(self.keep(name, Material::Factored(material)))
+    }
+
+    /// Opens an image package from its files' bytes by their names in the package (a package
+    /// downloaded by the web page), keeps it under `name` and returns its choice.
+    pub fn insert_package(
+        &mut self,
+        name: &str,
+        files: HashMap<String, Vec<u8>>,
+    ) -> Result<MaterialChoice, String> {
+        let package = btf_core::package::Package::from_files(Path::new(name), files)
+            .map_err(|e| e.to_string())?;
+        let label = MaterialChoice::Path(PathBuf::from(name)).label();
+        let material = BtfMaterial::new(label, Arc::new(package), 1.0);
+        Ok(self.keep(name, Material::Btf(material)))
+    }
+
+    fn keep(&mut self, name: &str, material: Material) -> MaterialChoice {
+        let choice = MaterialChoice::Memory(name.to_string());
+        self.opened.insert(format!("{choice:?}"), material);
+        choice
+    }
+
     fn open(&self, choice: &MaterialChoice) -> Result<Material, String> {
         match choice {
             MaterialChoice::Builtin(kind) => {
@@ -106,18 +159,24 @@ impl MaterialLibrary {
                 )
                 .map_err(|e| e.to_string())?
                 .with_rays_per_pixel_side(BUILTIN_RAYS_PER_PIXEL_SIDE);
-                let dir = self.cache_root.join(format!(
-                    "{kind}-{}-{size}-r{BUILTIN_RAYS_PER_PIXEL_SIDE}-v{GENERATOR_VERSION}",
-                    layout.to_string().replace(':', "_")
-                ));
-                let cached = DiskCache::new(Arc::new(synth), dir).map_err(|e| e.to_string())?;
+                let source: Arc<dyn SliceSource + Send + Sync> = match &self.cache_root {
+                    Some(root) => {
+                        let dir = root.join(format!(
+                            "{kind}-{}-{size}-r{BUILTIN_RAYS_PER_PIXEL_SIDE}-v{GENERATOR_VERSION}",
+                            layout.to_string().replace(':', "_")
+                        ));
+                        Arc::new(DiskCache::new(Arc::new(synth), dir).map_err(|e| e.to_string())?)
+                    }
+                    None => Arc::new(synth),
+                };
                 Ok(Material::Btf(BtfMaterial::new(
                     kind.to_string(),
-                    Arc::new(cached),
+                    source,
                     2.0,
                 )))
             }
             MaterialChoice::Path(path) => open_path(path),
+            MaterialChoice::Memory(name) => Err(format!("{name}: no longer in memory")),
         }
     }
 }

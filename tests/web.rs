@@ -1,0 +1,193 @@
+//! The web viewer in headless Chromium (`scripts/web.sh build`, served on localhost, driven over
+//! the DevTools protocol). Each page must show its first complete frame with nothing logged as an
+//! error in its console, and look like the native renderer's image of the same scene, size and
+//! settings: mean FLIP at most [`MEAN_FLIP_LIMIT`]. Both images and the FLIP map are written to
+//! `target/web-test/`.
+
+mod common;
+
+use clap::Parser;
+use common::browser::{Browser, build_site, serve};
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, OnceLock};
+use std::time::Duration;
+use viewer::cli::Args;
+use viewer::materials::MaterialLibrary;
+use viewer::web::{FIRST_FRAME_SIGNAL, WEB_BUILTIN_SIZE};
+
+/// The page's viewport and the native image, pixels.
+const SIZE: (u32, u32) = (640, 360);
+
+/// Mean FLIP above which the browser's image fails. Where it comes from: both images come from
+/// the same WGSL on different rasterisers (SwiftShader against lavapipe), so only rounding and
+/// edge coverage differ (0.005 measured), while the same scene under another light measures 0.16
+/// (checked in the WebGPU test).
+const MEAN_FLIP_LIMIT: f32 = 0.05;
+
+/// Generous: CI machines are slower than this one (the measured figure is `cargo bench --bench
+/// web`'s, not this bound).
+const FIRST_FRAME_TIMEOUT: Duration = Duration::from_secs(240);
+
+/// The site, built once for every test of this file.
+fn site() -> PathBuf {
+    static SITE: OnceLock<PathBuf> = OnceLock::new();
+    SITE.get_or_init(build_site).clone()
+}
+
+/// The page at `query` against the native renderer given the same options. One browser at a
+/// time: two software rasterisers at once on two cores would only slow each other down.
+fn compare(
+    name: &str,
+    query: &str,
+    shows: &str,
+    native_options: &[&str],
+    roots: Vec<PathBuf>,
+) -> image::RgbImage {
+    static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let port = serve(roots);
+    let mut browser = Browser::launch(SIZE.0, SIZE.1);
+    browser.open(&format!("http://127.0.0.1:{port}/?bare&{query}"));
+    let line = browser.wait_for_console(FIRST_FRAME_SIGNAL, FIRST_FRAME_TIMEOUT);
+    println!("{name}: {line}");
+    assert!(
+        line.contains(shows),
+        "{name}: expected {shows} on screen: {line}"
+    );
+    let web = browser.screenshot();
+    // Errors logged just after the frame count too.
+    browser.idle(Duration::from_secs(1));
+    assert!(
+        browser.errors().is_empty(),
+        "{name}: the page logged errors:\n{}",
+        browser.transcript()
+    );
+
+    let native = native_image(name, native_options);
+    assert_eq!(
+        web.dimensions(),
+        native.dimensions(),
+        "{name}: screenshot size"
+    );
+
+    let (mean, map) = common::mean_flip(&native, &web);
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/web-test");
+    std::fs::create_dir_all(&dir).unwrap();
+    web.save(dir.join(format!("{name}-web.png"))).unwrap();
+    native.save(dir.join(format!("{name}-native.png"))).unwrap();
+    map.save(dir.join(format!("{name}-flip.png"))).unwrap();
+    println!("{name}: mean FLIP against native {mean:.4} (limit {MEAN_FLIP_LIMIT})");
+    assert!(
+        mean <= MEAN_FLIP_LIMIT,
+        "{name}: mean FLIP {mean:.4} > {MEAN_FLIP_LIMIT}; images in {}",
+        dir.display()
+    );
+    // Two blank images would match too: the material must cover part of the picture.
+    let lit = web.pixels().filter(|p| p.0.iter().any(|&c| c > 24)).count();
+    let share = lit as f64 / (SIZE.0 * SIZE.1) as f64;
+    assert!(
+        share > 0.1,
+        "{name}: only {:.1} % of the page is lit",
+        share * 100.0
+    );
+    web
+}
+
+/// The native renderer's image of the viewer's scene for `options` (the web page's built-in
+/// size), on a headless device.
+fn native_image(name: &str, options: &[&str]) -> image::RgbImage {
+    let cache = tempfile::tempdir().unwrap();
+    let size = WEB_BUILTIN_SIZE.to_string();
+    let mut argv = vec!["viewer", "--builtin-size", &size];
+    argv.extend_from_slice(options);
+    let args = Args::parse_from(argv);
+    let mut library = MaterialLibrary::with_builtin_size(cache.path().into(), WEB_BUILTIN_SIZE);
+    let (scene, problems) = args.settings().scene(&mut library);
+    assert!(problems.is_empty(), "{name}: native scene: {problems:?}");
+    let mut renderer = common::renderer();
+    let native = renderer.render_to_image(&scene, SIZE.0, SIZE.1).unwrap();
+    image::DynamicImage::ImageRgba8(native).to_rgb8()
+}
+
+#[test]
+fn the_default_scene_on_webgpu_matches_the_native_renderer() {
+    let web = compare(
+        "default-webgpu",
+        "backend=webgpu",
+        "plane · fabric, 640x360,  (BrowserWebGpu",
+        &[],
+        vec![site()],
+    );
+    // The limit tells a wrong picture: the same scene under another light fails it.
+    let other_light = native_image("other light", &["--light", "60,200"]);
+    let (mean, _) = common::mean_flip(&other_light, &web);
+    println!("default-webgpu against another light: mean FLIP {mean:.4}");
+    assert!(mean > MEAN_FLIP_LIMIT, "another light measures {mean:.4}");
+}
+
+#[test]
+fn the_default_scene_on_webgl2_matches_the_native_renderer() {
+    compare(
+        "default-webgl2",
+        "backend=webgl",
+        "(Gl, ",
+        &[],
+        vec![site()],
+    );
+}
+
+#[test]
+fn a_btf_file_from_a_url_matches_the_native_renderer() {
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/dfmf");
+    let file = fixtures.join("rgb_f16.btf");
+    assert!(file.is_file(), "{} is missing", file.display());
+    compare(
+        "btf-url",
+        "backend=webgpu&material=rgb_f16.btf",
+        "plane · rgb_f16.btf",
+        &["--material", file.to_str().unwrap()],
+        vec![site(), fixtures],
+    );
+}
+
+#[test]
+fn an_image_package_from_a_url_matches_the_native_renderer() {
+    use btf_core::synth::{MaterialKind, SynthSource};
+    let served = tempfile::tempdir().unwrap();
+    let layout = MaterialKind::Fabric.default_layout();
+    let source = SynthSource::new(
+        MaterialKind::Fabric,
+        1,
+        layout.clone(),
+        layout,
+        16,
+        btf_core::Encoding::Srgb8,
+    )
+    .unwrap()
+    .with_rays_per_pixel_side(1);
+    let lights: Vec<u32> = (0..81).collect();
+    let package = served.path().join("fabric16");
+    btf_core::package::write_from_source(&source, &lights, &package, false, &|| {}).unwrap();
+    compare(
+        "package-url",
+        "backend=webgpu&material=fabric16/",
+        "plane · fabric16",
+        &["--material", package.to_str().unwrap()],
+        vec![site(), served.path().into()],
+    );
+}
+
+#[test]
+fn bad_page_options_are_shown_in_the_page_and_the_console() {
+    let port = serve(vec![site()]);
+    let mut browser = Browser::launch(SIZE.0, SIZE.1);
+    browser.open(&format!("http://127.0.0.1:{port}/?scene=nosuch"));
+    let error = browser.wait_for_error("the page's options", Duration::from_secs(120));
+    assert!(error.contains("nosuch"), "{error}");
+    let status = browser.evaluate("document.getElementById('status').textContent");
+    let status = status.as_str().unwrap_or_default();
+    assert!(
+        status.contains("the page's options") && status.contains("nosuch"),
+        "the page says: {status}"
+    );
+}
