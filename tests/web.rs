@@ -13,7 +13,7 @@ use std::sync::{Mutex, OnceLock};
 use std::time::Duration;
 use viewer::cli::Args;
 use viewer::materials::MaterialLibrary;
-use viewer::web::{FIRST_FRAME_SIGNAL, WEB_BUILTIN_SIZE};
+use viewer::web::{FIRST_FRAME_SIGNAL, INSPECT_SIGNAL, WEB_BUILTIN_SIZE};
 
 /// The page's viewport and the native image, pixels.
 const SIZE: (u32, u32) = (640, 360);
@@ -190,4 +190,64 @@ fn bad_page_options_are_shown_in_the_page_and_the_console() {
         status.contains("the page's options") && status.contains("nosuch"),
         "the page says: {status}"
     );
+}
+
+#[test]
+fn the_pixel_inspector_in_chromium_reads_what_the_native_one_reads() {
+    let (x, y) = (320, 250);
+    let port = serve(vec![site()]);
+    let mut browser = Browser::launch(SIZE.0, SIZE.1);
+    browser.open(&format!(
+        "http://127.0.0.1:{port}/?bare&backend=webgpu&inspect={x},{y}"
+    ));
+    let line = browser.wait_for_console(INSPECT_SIGNAL, FIRST_FRAME_TIMEOUT);
+    println!("{line}");
+    let numbers = |after: &str| -> Vec<f32> {
+        let rest = &line[line.find(after).expect(after) + after.len()..];
+        rest.split([' ', ','])
+            .filter(|w| !w.is_empty())
+            .take(3)
+            .map(|w| w.parse().unwrap_or(f32::NAN))
+            .collect()
+    };
+    let web_radiance = numbers("radiance ");
+    let web_light = numbers("light ");
+
+    let cache = tempfile::tempdir().unwrap();
+    let size = WEB_BUILTIN_SIZE.to_string();
+    let args = Args::parse_from(["viewer", "--builtin-size", &size]);
+    let mut library = MaterialLibrary::with_builtin_size(cache.path().into(), WEB_BUILTIN_SIZE);
+    let (scene, _) = args.settings().scene(&mut library);
+    let mut renderer = common::renderer();
+    renderer.render_to_image(&scene, SIZE.0, SIZE.1).unwrap();
+    let native = renderer
+        .inspect_pixel(&scene, SIZE.0, SIZE.1, x, y)
+        .unwrap()
+        .expect("the plane covers the pixel");
+    let light = btf_core::Dir::new(native.light_in_tangent).spherical();
+    println!("native: radiance {:?}, light {light:?}", native.radiance);
+    // The same pass on two rasterisers over a material generated on each side (wasm's maths
+    // library against the native one): the radiance agrees within 2 % (1.1 % measured), the
+    // directions within a twentieth of a degree.
+    for (w, n) in web_radiance.iter().zip(native.radiance.to_array()) {
+        assert!(
+            (w - n).abs() <= 0.02 * n.abs() + 1e-3,
+            "radiance {web_radiance:?} vs {:?}",
+            native.radiance
+        );
+    }
+    let web_view = numbers("view ");
+    let view = btf_core::Dir::new(native.view_in_tangent).spherical();
+    for (w, n) in [
+        (web_light[0], light.polar_deg()),
+        (web_light[1], light.azimuth_deg()),
+        (web_view[0], view.polar_deg()),
+        (web_view[1], view.azimuth_deg()),
+    ] {
+        assert!(
+            (w - n).abs() < 0.05,
+            "light {web_light:?} view {web_view:?} vs {light:?} {view:?}"
+        );
+    }
+    assert!(browser.errors().is_empty(), "{}", browser.transcript());
 }

@@ -33,7 +33,8 @@ pub use error::RenderError;
 pub use gpu_timer::GpuTiming;
 pub use mesh::Mesh;
 pub use renderer::{
-    FrameStats, LogEntry, OutputMode, PixelData, PixelInspection, Pixels, RenderTarget, Renderer,
+    FrameStats, LogEntry, OutputMode, PendingInspection, PixelData, PixelInspection, Pixels,
+    RenderTarget, Renderer,
 };
 pub use scene::{
     BtfMaterial, Camera, FactoredMaterial, Light, LightKind, Material, Object, RenderOptions, Scene,

@@ -105,6 +105,41 @@ pub struct PixelInspection {
     pub view_in_tangent: Vec3,
 }
 
+/// A pixel inspection on its way ([`Renderer::start_inspect_pixel`]).
+pub struct PendingInspection {
+    read: crate::readback::PendingRead,
+    format: wgpu::TextureFormat,
+}
+
+impl PendingInspection {
+    /// The inspection once the GPU's answer is back (`Ok(None)`: no object covers the pixel),
+    /// `None` before: call again on a later frame (natively, once the device was polled).
+    pub fn try_finish(&self) -> Option<Result<Option<PixelInspection>, RenderError>> {
+        let data = match self.read.try_finish()? {
+            Ok(d) => d,
+            Err(e) => return Some(Err(e)),
+        };
+        let values: Vec<[f32; 4]> = data
+            .iter()
+            .map(|bytes| match self.format {
+                wgpu::TextureFormat::Rgba32Float => bytemuck::pod_read_unaligned(&bytes[..16]),
+                _ => [0, 2, 4, 6]
+                    .map(|i| half::f16::from_le_bytes([bytes[i], bytes[i + 1]]).to_f32()),
+            })
+            .collect();
+        if values[1][3] < 0.5 {
+            return Some(Ok(None));
+        }
+        let v3 = |v: [f32; 4]| Vec3::new(v[0], v[1], v[2]);
+        Some(Ok(Some(PixelInspection {
+            radiance: v3(values[0]),
+            uv_lod: v3(values[1]),
+            light_in_tangent: v3(values[2]),
+            view_in_tangent: v3(values[3]),
+        })))
+    }
+}
+
 struct GpuMesh {
     /// The mesh these buffers were made from: the cache is keyed by address, and an address can
     /// be reused once a mesh is dropped, so a hit must still point at the same mesh.
@@ -821,6 +856,25 @@ impl Renderer {
         x: u32,
         y: u32,
     ) -> Result<Option<PixelInspection>, RenderError> {
+        let pending = self.start_inspect_pixel(scene, width, height, x, y)?;
+        self.ctx.wait()?;
+        pending.try_finish().unwrap_or_else(|| {
+            Err(RenderError::Readback(
+                "the pixel's mapping did not finish".into(),
+            ))
+        })
+    }
+
+    /// [`Renderer::inspect_pixel`] without waiting: the pass is submitted, and the result is
+    /// collected from the returned handle on a later frame (a browser cannot be waited for).
+    pub fn start_inspect_pixel(
+        &mut self,
+        scene: &Scene,
+        width: u32,
+        height: u32,
+        x: u32,
+        y: u32,
+    ) -> Result<PendingInspection, RenderError> {
         self.prepare(scene, false);
         let format = inspect_format(&self.ctx.device);
         let textures: Vec<wgpu::Texture> = (0..INSPECT_TARGETS)
@@ -846,25 +900,10 @@ impl Renderer {
         )?;
         let refs: Vec<&wgpu::Texture> = textures.iter().collect();
         let texel = format.block_copy_size(None).unwrap_or(16);
-        let data = crate::readback::read_textures(&self.ctx, &refs, 1, 1, texel)?;
-        let values: Vec<[f32; 4]> = data
-            .iter()
-            .map(|bytes| match format {
-                wgpu::TextureFormat::Rgba32Float => bytemuck::pod_read_unaligned(&bytes[..16]),
-                _ => [0, 2, 4, 6]
-                    .map(|i| half::f16::from_le_bytes([bytes[i], bytes[i + 1]]).to_f32()),
-            })
-            .collect();
-        if values[1][3] < 0.5 {
-            return Ok(None);
-        }
-        let v3 = |v: [f32; 4]| Vec3::new(v[0], v[1], v[2]);
-        Ok(Some(PixelInspection {
-            radiance: v3(values[0]),
-            uv_lod: v3(values[1]),
-            light_in_tangent: v3(values[2]),
-            view_in_tangent: v3(values[3]),
-        }))
+        Ok(PendingInspection {
+            read: crate::readback::PendingRead::start(&self.ctx, &refs, 1, 1, texel),
+            format,
+        })
     }
 
     /// Renders headless and reads the pixels back as RGBA: 8-bit display values for

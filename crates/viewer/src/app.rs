@@ -6,7 +6,8 @@
 //! (no second device, no readback); without one (UI tests) it renders on a headless device and
 //! each frame is read back into an egui texture. Slices stream in: the first frame shows at once
 //! with what is resident, and the image fills in as the loader finishes slices. The pixel
-//! inspector reads back only the pixel it shows, from one single-pixel pass.
+//! inspector reads back only the pixel it shows, from one single-pixel pass (collected on a later
+//! frame in a browser, which cannot wait for the GPU).
 
 use crate::file_dialog::FileDialog;
 #[cfg(not(target_arch = "wasm32"))]
@@ -101,6 +102,8 @@ pub struct ViewerApp {
     logged: HashSet<String>,
     /// The last inspected pixel.
     pub inspection: Option<Inspection>,
+    /// The pixel being inspected, while the GPU's answer is on its way.
+    pending_inspection: Option<((u32, u32), render::PendingInspection)>,
     atlas: Option<(u32, egui::TextureHandle)>,
     dialog: Option<FileDialog>,
     /// Open panels.
@@ -183,6 +186,7 @@ impl ViewerApp {
             log: Vec::new(),
             logged: HashSet::new(),
             inspection: None,
+            pending_inspection: None,
             atlas: None,
             dialog: None,
             panels: Panels::default(),
@@ -356,28 +360,53 @@ impl ViewerApp {
     /// Inspects pixel `(x, y)` of the current image: what the GPU computed there (one
     /// single-pixel pass: its tangent-frame directions and radiance) and the measured directions
     /// and weights its lookup used (the CPU twin of the shader's, from the same maps and the
-    /// resident slices).
+    /// resident slices). Natively the result is there when this returns; in a browser it comes
+    /// on a later frame ([`ViewerApp::poll_inspection`]).
     pub fn inspect(&mut self, x: u32, y: u32) {
-        if cfg!(target_arch = "wasm32") {
-            self.note(
-                log::Level::Info,
-                "the pixel inspector reads a pixel back from the GPU, which a browser cannot wait \
-                 for: it works in the native viewer"
-                    .into(),
-            );
-            return;
-        }
         let [w, h] = self.image_size;
-        let (Some(_), Some(material)) = (self.renderer.as_ref(), self.material.clone()) else {
+        if self.renderer.is_none() || self.material.is_none() {
             self.inspection = None;
             return;
-        };
+        }
         if x >= w || y >= h {
             return;
         }
         let (scene, _) = self.settings.scene(&mut self.library);
         let renderer = self.renderer.as_mut().expect("checked above");
-        let pixel = match renderer.inspect_pixel(&scene, w, h, x, y) {
+        match renderer.start_inspect_pixel(&scene, w, h, x, y) {
+            Ok(pending) => self.pending_inspection = Some(((x, y), pending)),
+            Err(e) => {
+                self.note(log::Level::Error, format!("inspection failed: {e}"));
+                return;
+            }
+        }
+        // Natively the answer is waited for now; a browser gives it on a later frame.
+        #[cfg(not(target_arch = "wasm32"))]
+        if let Err(e) = renderer.context().wait() {
+            self.note(log::Level::Error, format!("inspection failed: {e}"));
+        }
+        self.poll_inspection();
+    }
+
+    /// Completes the pending inspection if the GPU's answer is back; true while it is not.
+    pub fn poll_inspection(&mut self) -> bool {
+        let (Some(renderer), Some(((x, y), pending))) =
+            (self.renderer.as_ref(), self.pending_inspection.as_ref())
+        else {
+            return false;
+        };
+        // WebGL maps buffers when polled; WebGPU and native backends answer regardless.
+        let _ = renderer.context().device.poll(wgpu::PollType::Poll);
+        let Some(result) = pending.try_finish() else {
+            return true;
+        };
+        let (x, y) = (*x, *y);
+        self.pending_inspection = None;
+        let Some(material) = self.material.clone() else {
+            return false;
+        };
+        let renderer = self.renderer.as_ref().expect("checked above");
+        let pixel = match result {
             Ok(Some(p)) => p,
             Ok(None) => {
                 self.inspection = None;
@@ -385,11 +414,11 @@ impl ViewerApp {
                     log::Level::Info,
                     format!("pixel ({x}, {y}) shows no object"),
                 );
-                return;
+                return false;
             }
             Err(e) => {
                 self.note(log::Level::Error, format!("inspection failed: {e}"));
-                return;
+                return false;
             }
         };
         let (Some(maps), Some(report), Ok(btf)) = (
@@ -397,7 +426,7 @@ impl ViewerApp {
             renderer.residency(material.id()),
             btf_core::Btf::new(material.info().clone()),
         ) else {
-            return;
+            return false;
         };
         let (ld, vd) = (
             Dir::new(pixel.light_in_tangent),
@@ -430,6 +459,7 @@ impl ViewerApp {
             layouts: (btf.light_layout().clone(), btf.view_layout().clone()),
         });
         self.atlas = None;
+        false
     }
 
     fn atlas_texture(&mut self, ctx: &egui::Context) -> Option<egui::TextureHandle> {
@@ -658,6 +688,9 @@ impl ViewerApp {
     /// Draws the whole window into `ui`.
     pub fn ui(&mut self, ui: &mut egui::Ui) {
         let ctx = ui.ctx().clone();
+        if self.poll_inspection() {
+            ctx.request_repaint();
+        }
         self.keyboard(&ctx);
         if let Some(dialog) = &mut self.dialog
             && let Some(result) = dialog.show(&ctx)

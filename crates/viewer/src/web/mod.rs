@@ -5,7 +5,8 @@
 //! file fetched over HTTP). Built-in materials are generated in the page, in memory, at
 //! [`WEB_BUILTIN_SIZE`] unless `builtin-size=N` says otherwise; a `.btf` file dropped on the page
 //! opens too. The log reaches the browser console, and the console says when the first complete
-//! frame is on screen (what the browser test waits for), and with `frames=N` the frame rate.
+//! frame is on screen (what the browser test waits for), with `frames=N` the frame rate, and with
+//! `inspect=X,Y` what the pixel inspector found there.
 
 #[cfg(target_arch = "wasm32")]
 mod page;
@@ -22,3 +23,7 @@ pub const FIRST_FRAME_SIGNAL: &str = "btf-viewer: first complete frame";
 
 /// Starts the console line with the frame rate of `frames=N`: `btf-viewer: frame rate F fps ...`.
 pub const FPS_SIGNAL: &str = "btf-viewer: frame rate";
+
+/// Starts the console line with the result of `inspect=X,Y`: `btf-viewer: inspected pixel (X, Y):
+/// radiance R G B, light POLAR AZIMUTH, view POLAR AZIMUTH` (degrees).
+pub const INSPECT_SIGNAL: &str = "btf-viewer: inspected pixel";

@@ -1,7 +1,7 @@
 //! The page's side: eframe's web runner, the page's options, fetched and dropped files, and the
 //! console announcements.
 
-use super::{FIRST_FRAME_SIGNAL, FPS_SIGNAL, WEB_BUILTIN_SIZE};
+use super::{FIRST_FRAME_SIGNAL, FPS_SIGNAL, INSPECT_SIGNAL, WEB_BUILTIN_SIZE};
 use crate::ViewerApp;
 use crate::cli::Args;
 use crate::materials::MaterialLibrary;
@@ -112,6 +112,7 @@ async fn run() -> Result<(), String> {
     };
     let inbox: Inbox = Rc::default();
     let frames = page.args.frames;
+    let inspect = page.args.inspect;
     let settings = page.args.settings();
     let started = Instant::now();
     eframe::WebRunner::new()
@@ -144,7 +145,9 @@ async fn run() -> Result<(), String> {
                     complete_at_frame: None,
                     announced: false,
                     frames,
+                    inspect,
                     counted: None,
+                    inspection_logged: false,
                     frame: 0,
                 }))
             }),
@@ -172,7 +175,11 @@ struct WebApp {
     announced: bool,
     /// `frames=N`: frames to time once the first complete frame is shown.
     frames: Option<usize>,
+    /// `inspect=X,Y`: the pixel to inspect once the first complete frame is shown; its result
+    /// goes to the console.
+    inspect: Option<(u32, u32)>,
     counted: Option<(Instant, usize)>,
+    inspection_logged: bool,
     frame: u64,
 }
 
@@ -238,6 +245,25 @@ impl WebApp {
                 self.app.settings.scene.name(),
                 self.app.settings.material.label(),
                 self.app.adapter_description()
+            );
+        }
+        if let Some((x, y)) = self.inspect.take() {
+            self.app.inspect(x, y);
+            ctx.request_repaint();
+        }
+        if let Some(i) = self.app.inspection.as_ref()
+            && !self.inspection_logged
+        {
+            self.inspection_logged = true;
+            let [r, g, b] = i.radiance;
+            log::info!(
+                "{INSPECT_SIGNAL} ({}, {}): radiance {r:.6} {g:.6} {b:.6}, light {:.2} {:.2}, view {:.2} {:.2}",
+                i.pixel.0,
+                i.pixel.1,
+                i.light.polar_deg(),
+                i.light.azimuth_deg(),
+                i.view.polar_deg(),
+                i.view.azimuth_deg()
             );
         }
         if let Some(n) = self.frames {
