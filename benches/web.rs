@@ -55,8 +55,10 @@ fn main() {
         b.open(&format!("http://127.0.0.1:{port}/?{query}&frames={FRAMES}"));
         let fps = b.wait_for_console(FPS_SIGNAL, Duration::from_secs(600));
         println!(
-            "{backend}: {fps} ({}x{} page, every panel open)",
-            SIZE.0, SIZE.1
+            "{backend}: {} ({}x{} page, every panel open)",
+            from_signal(&fps, FPS_SIGNAL),
+            SIZE.0,
+            SIZE.1
         );
     }
 }

@@ -392,7 +392,8 @@ fn gpu_equals_cpu_with_tone_maps_and_horizon_policies() {
 
 /// Point and spot lights have the same twin (btf-core's `light::incoming`: inverse-square
 /// falloff, the cone's smooth edge), on the plane: a point light near it, and a spot whose cone
-/// edge crosses it.
+/// edge crosses it. Degenerate lights too: a spot and a directional light given no direction
+/// (zero vectors) both read it as +z, on the GPU as on the CPU, and stay finite.
 #[test]
 fn gpu_equals_cpu_under_point_and_spot_lights() {
     let (material, source, mut cpu) = fabric_utia_32();
@@ -414,8 +415,30 @@ fn gpu_equals_cpu_under_point_and_spot_lights() {
         color: Vec3::ONE,
         intensity: 2.5,
     };
+    let axisless_spot = Light {
+        kind: LightKind::Spot {
+            // Read as +z, the cone crosses the plane (normal +y) from behind it.
+            position: Vec3::new(0.0, 0.6, -1.5),
+            direction: Vec3::ZERO,
+            inner_deg: 25.0,
+            outer_deg: 35.0,
+        },
+        ..spot
+    };
+    let directionless = Light {
+        kind: LightKind::Directional {
+            direction: Vec3::ZERO,
+        },
+        color: Vec3::ONE,
+        intensity: 1.0,
+    };
     let mut failed = Vec::new();
-    for (what, light) in [("point light", point), ("spot light", spot)] {
+    for (what, light) in [
+        ("point light", point),
+        ("spot light", spot),
+        ("spot light with a zero axis", axisless_spot),
+        ("directional light with a zero direction", directionless),
+    ] {
         let mut scene =
             common::plane_scene(Material::Btf(material.clone()), RenderOptions::default());
         scene.lights = vec![light];

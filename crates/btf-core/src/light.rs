@@ -59,7 +59,7 @@ pub struct Incoming {
 /// shader's arithmetic. Finite for finite input: the distance is floored (1e-4), and a
 /// directional light with no direction comes from +z.
 pub fn incoming(emitter: &Emitter, radiance: Vec3, point: Vec3) -> Incoming {
-    let unit = |v: Vec3| v.try_normalize().unwrap_or(Vec3::Z);
+    let unit = unit_or_up;
     let (position, cone) = match *emitter {
         Emitter::Directional { direction } => {
             return Incoming {
@@ -86,6 +86,13 @@ pub fn incoming(emitter: &Emitter, radiance: Vec3, point: Vec3) -> Incoming {
         towards,
         radiance: radiance * falloff,
     }
+}
+
+/// `v` normalised, or +z for a zero or non-finite `v`: how a light reads a direction it was not
+/// really given. The renderer hands the shader directions made unit here, so that the GPU (whose
+/// `normalize` of zero is NaN) agrees.
+pub fn unit_or_up(v: Vec3) -> Vec3 {
+    v.try_normalize().unwrap_or(Vec3::Z)
 }
 
 /// WGSL's `smoothstep(low, high, x)`.

@@ -119,6 +119,17 @@ pub fn dfmf_file(data: &[u8]) {
     std::fs::write(&path, data).expect("scratch write");
     let read = Dfmf::read(&path);
     let imported = dfmf::import(&path);
+    // The web page's reader of the same bytes in memory agrees, error or not.
+    let in_memory = dfmf::import_bytes(&path, data);
+    match (&imported, &in_memory) {
+        (Ok(a), Ok(b)) => assert!(a.terms() == b.terms(), "import_bytes differs"),
+        (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string()),
+        (a, b) => panic!(
+            "import and import_bytes disagree: {:?} vs {:?}",
+            a.is_ok(),
+            b.is_ok()
+        ),
+    }
     // The reference loader's decode: finite (RGB files may reconstruct below zero).
     if let Ok(d) = &read
         && !d.lights.is_empty()

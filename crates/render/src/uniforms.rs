@@ -3,7 +3,7 @@
 
 use crate::gpu_data::{self, Frame, Lights, MAX_LIGHTS, Object, codes};
 use crate::scene::Scene;
-use btf_core::light::Emitter;
+use btf_core::light::{Emitter, unit_or_up};
 use glam::{Mat3, Mat4, Vec3};
 
 /// One pixel of a `width x height` image: a crop makes a 1 x 1 target show exactly what that
@@ -63,8 +63,9 @@ pub fn lights(scene: &Scene) -> Lights {
     for (slot, l) in out.items.iter_mut().zip(&scene.lights) {
         let radiance = (l.color * l.intensity).extend(1.0).to_array();
         *slot = match l.kind.emitter() {
+            // Unit directions, with the CPU twin's fallback for degenerate ones.
             Emitter::Directional { direction } => gpu_data::Light {
-                position_or_direction: direction.extend(0.0).to_array(),
+                position_or_direction: (-unit_or_up(-direction)).extend(0.0).to_array(),
                 radiance,
                 kind: codes::LIGHT_DIRECTIONAL,
                 ..Default::default()
@@ -82,7 +83,7 @@ pub fn lights(scene: &Scene) -> Lights {
                 cos_outer,
             } => gpu_data::Light {
                 position_or_direction: position.extend(1.0).to_array(),
-                spot_direction: direction.extend(0.0).to_array(),
+                spot_direction: unit_or_up(direction).extend(0.0).to_array(),
                 radiance,
                 kind: codes::LIGHT_SPOT,
                 cos_inner,
