@@ -6,12 +6,14 @@
 //! reference CPU sampler every GPU path is checked against ([`sampler`]), factorised materials
 //! that keep every light resident ([`factor`]), tone mapping ([`tonemap`]), and materials in
 //! memory ([`material`]) and on disk ([`package`], [`utia_dir`], [`codec`], Bonn's [`dfmf`]),
-//! every kind opened by one function ([`open_material`]).
+//! every kind opened by one function ([`open_material`]), and block compression of slices
+//! (`bc`).
 //!
 //! Cargo features (all on by default; an engine sets `default-features = false` and picks, see
 //! `examples/engine.rs`): `synth` (the synthetic capture rig), `compress` (factorising by SVD),
 //! `metrics` (PSNR, SSIM, ΔE2000), `exr` (OpenEXR slices), `checksums` (SHA-256 of slice files,
-//! and the package writers), `parallel` (rayon). Without any, btf-core is layouts, weights, lookup
+//! and the package writers), `parallel` (rayon), `bc` (decoding BC1/BC7/BC6H). Not on by default:
+//! `bc-encode` (encoding them). Without any, btf-core is layouts, weights, lookup
 //! maps, atlases, frames, the sampler, tone maps and reading PNG packages, factorised packages
 //! and DFMF files.
 //!
@@ -23,6 +25,8 @@
 pub mod angular_map;
 pub mod atlas;
 pub mod atomic;
+#[cfg(feature = "bc")]
+pub mod bc;
 pub mod cache;
 pub mod codec;
 pub mod dfmf;
