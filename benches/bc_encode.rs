@@ -94,7 +94,7 @@ fn main() {
         let hdr_views: Vec<_> = (0..81)
             .map(|v| bc::view_texels(&hdr, v, BlockFormat::Bc6h))
             .collect();
-        let intel = |format: BlockFormat, effort: Effort| {
+        let coder = |format: BlockFormat, effort: Effort| {
             move |image: &bc::TexelImage| {
                 let blocks = bc::encode(format, image, effort).unwrap();
                 bc::decode(format, image.width, image.height, &blocks).unwrap()
@@ -117,53 +117,31 @@ fn main() {
             }
         };
         type Encoder<'a> = Box<dyn Fn(&bc::TexelImage) -> bc::TexelImage + Sync + 'a>;
-        let rows: Vec<(&str, BlockFormat, Encoder)> = vec![
-            (
-                "block_compression BC1",
-                BlockFormat::Bc1,
-                Box::new(intel(BlockFormat::Bc1, Effort::Fast)),
-            ),
-            (
-                "texpresso BC1, range fit",
-                BlockFormat::Bc1,
-                Box::new(texpresso(texpresso::Algorithm::RangeFit)),
-            ),
-            (
-                "texpresso BC1, cluster fit",
-                BlockFormat::Bc1,
-                Box::new(texpresso(texpresso::Algorithm::ClusterFit)),
-            ),
-            (
-                "block_compression BC7 very fast",
-                BlockFormat::Bc7,
-                Box::new(intel(BlockFormat::Bc7, Effort::VeryFast)),
-            ),
-            (
-                "block_compression BC7 fast",
-                BlockFormat::Bc7,
-                Box::new(intel(BlockFormat::Bc7, Effort::Fast)),
-            ),
-            (
-                "block_compression BC7 basic",
-                BlockFormat::Bc7,
-                Box::new(intel(BlockFormat::Bc7, Effort::Basic)),
-            ),
-            (
-                "block_compression BC6H very fast",
-                BlockFormat::Bc6h,
-                Box::new(intel(BlockFormat::Bc6h, Effort::VeryFast)),
-            ),
-            (
-                "block_compression BC6H fast",
-                BlockFormat::Bc6h,
-                Box::new(intel(BlockFormat::Bc6h, Effort::Fast)),
-            ),
-            (
-                "block_compression BC6H basic",
-                BlockFormat::Bc6h,
-                Box::new(intel(BlockFormat::Bc6h, Effort::Basic)),
-            ),
-        ];
+        let mut rows: Vec<(String, BlockFormat, Encoder)> = vec![(
+            "block_compression BC1".into(),
+            BlockFormat::Bc1,
+            Box::new(coder(BlockFormat::Bc1, Effort::Fast)),
+        )];
+        for (algorithm, name) in [
+            (texpresso::Algorithm::RangeFit, "range fit"),
+            (texpresso::Algorithm::ClusterFit, "cluster fit"),
+        ] {
+            let label = format!("texpresso BC1, {name}");
+            rows.push((label, BlockFormat::Bc1, Box::new(texpresso(algorithm))));
+        }
+        for format in [BlockFormat::Bc7, BlockFormat::Bc6h] {
+            for (effort, name) in [
+                (Effort::VeryFast, "very fast"),
+                (Effort::Fast, "fast"),
+                (Effort::Basic, "basic"),
+            ] {
+                let label = format!(
+                    "block_compression {} {name}",
+                    format.to_string().to_uppercase()
+                );
+                rows.push((label, format, Box::new(coder(format, effort))));
+            }
+        }
         for (name, format, encode) in rows {
             let views = if format == BlockFormat::Bc6h {
                 &hdr_views

@@ -6,7 +6,7 @@
 //! goes through an independent implementation, so that a round trip checks the encoder.
 //!
 //! Images are RGBA, rows top-down, with sides that are multiples of 4 (what a block-compressed
-//! texture's level 0 must be). [`roundtrip_slice`] pads view images of other sizes by repeating
+//! texture's level 0 must be). `roundtrip_slice` pads view images of other sizes by repeating
 //! their edges, as they are wrapped in the atlas's gutters anyway.
 
 use crate::error::BtfError;
@@ -169,7 +169,7 @@ pub fn encode(
     Ok(blocks)
 }
 
-/// The `width x height` image that `blocks` hold (as [`encode`] lays them out).
+/// The `width x height` image that `blocks` hold (as `encode` lays them out).
 pub fn decode(
     format: BlockFormat,
     width: u32,
