@@ -395,7 +395,8 @@ impl ViewerApp {
         else {
             return false;
         };
-        // WebGL maps buffers when polled; WebGPU and native backends answer regardless.
+        // Mapping callbacks fire when the device is polled (natively and on WebGL); a browser's
+        // WebGPU answers on its own.
         let _ = renderer.context().device.poll(wgpu::PollType::Poll);
         let Some(result) = pending.try_finish() else {
             return true;
