@@ -93,9 +93,9 @@ fn compare(
     web
 }
 
-/// The native renderer's image of the viewer's scene for `options` (the web page's built-in
-/// size), on a headless device.
-fn native_image(name: &str, options: &[&str]) -> image::RgbImage {
+/// The viewer's scene for the command-line `options`, with the web page's built-in size; the
+/// built-ins' cache lives as long as the returned directory.
+fn native_scene(name: &str, options: &[&str]) -> (render::Scene, tempfile::TempDir) {
     let cache = tempfile::tempdir().unwrap();
     let size = WEB_BUILTIN_SIZE.to_string();
     let mut argv = vec!["viewer", "--builtin-size", &size];
@@ -104,6 +104,12 @@ fn native_image(name: &str, options: &[&str]) -> image::RgbImage {
     let mut library = MaterialLibrary::with_builtin_size(cache.path().into(), WEB_BUILTIN_SIZE);
     let (scene, problems) = args.settings().scene(&mut library);
     assert!(problems.is_empty(), "{name}: native scene: {problems:?}");
+    (scene, cache)
+}
+
+/// The native renderer's image of [`native_scene`], on a headless device.
+fn native_image(name: &str, options: &[&str]) -> image::RgbImage {
+    let (scene, _cache) = native_scene(name, options);
     let mut renderer = common::renderer();
     let native = renderer.render_to_image(&scene, SIZE.0, SIZE.1).unwrap();
     image::DynamicImage::ImageRgba8(native).to_rgb8()
@@ -213,11 +219,7 @@ fn the_pixel_inspector_in_chromium_reads_what_the_native_one_reads() {
     let web_radiance = numbers("radiance ");
     let web_light = numbers("light ");
 
-    let cache = tempfile::tempdir().unwrap();
-    let size = WEB_BUILTIN_SIZE.to_string();
-    let args = Args::parse_from(["viewer", "--builtin-size", &size]);
-    let mut library = MaterialLibrary::with_builtin_size(cache.path().into(), WEB_BUILTIN_SIZE);
-    let (scene, _) = args.settings().scene(&mut library);
+    let (scene, _cache) = native_scene("native inspection", &[]);
     let mut renderer = common::renderer();
     renderer.render_to_image(&scene, SIZE.0, SIZE.1).unwrap();
     let native = renderer

@@ -109,16 +109,22 @@ fn mismatch(expected: impl Into<String>, found: impl Into<String>) -> BtfError {
     }
 }
 
-/// Checks that `image` has sides that are multiples of 4, the texels its size implies, and the
-/// texel type `format` takes.
-fn check(format: BlockFormat, image: &TexelImage) -> Result<(), BtfError> {
-    let (w, h) = (image.width, image.height);
-    if w % 4 != 0 || h % 4 != 0 || w == 0 || h == 0 {
+/// Checks that a `w x h` image has sides that are multiples of 4 (and not 0).
+fn check_sides(format: BlockFormat, w: u32, h: u32) -> Result<(), BtfError> {
+    if !w.is_multiple_of(4) || !h.is_multiple_of(4) || w == 0 || h == 0 {
         return Err(mismatch(
             format!("{format} blocks (sides that are multiples of 4)"),
             format!("a {w}x{h} image"),
         ));
     }
+    Ok(())
+}
+
+/// Checks `image`'s sides, the texels its size implies, and the texel type `format` takes.
+#[cfg(feature = "bc-encode")]
+fn check(format: BlockFormat, image: &TexelImage) -> Result<(), BtfError> {
+    let (w, h) = (image.width, image.height);
+    check_sides(format, w, h)?;
     let len = match &image.texels {
         Texels::Rgba8(t) if format != BlockFormat::Bc6h => t.len(),
         Texels::RgbaF16(t) if format == BlockFormat::Bc6h => t.len(),
@@ -129,9 +135,10 @@ fn check(format: BlockFormat, image: &TexelImage) -> Result<(), BtfError> {
             ));
         }
     };
-    if len != w as usize * h as usize * 4 {
+    let expected = w as usize * h as usize * 4;
+    if len != expected {
         return Err(mismatch(
-            format!("{} RGBA values of a {w}x{h} image", w * h * 4),
+            format!("{expected} RGBA values of a {w}x{h} image"),
             format!("{len} values"),
         ));
     }
@@ -169,23 +176,16 @@ pub fn encode(
     Ok(blocks)
 }
 
-/// The `width x height` image that `blocks` hold (as `encode` lays them out).
+/// The `width x height` image that `blocks` hold (as `encode` lays them out). The size is
+/// checked against the blocks before anything is allocated, so the image is at most 8 times the
+/// blocks' bytes.
 pub fn decode(
     format: BlockFormat,
     width: u32,
     height: u32,
     blocks: &[u8],
 ) -> Result<TexelImage, BtfError> {
-    let probe = TexelImage {
-        width,
-        height,
-        texels: if format == BlockFormat::Bc6h {
-            Texels::RgbaF16(vec![f16::ZERO; width as usize * height as usize * 4])
-        } else {
-            Texels::Rgba8(vec![0; width as usize * height as usize * 4])
-        },
-    };
-    check(format, &probe)?;
+    check_sides(format, width, height)?;
     let expected = format.encoded_bytes(width, height);
     if blocks.len() != expected {
         return Err(mismatch(
@@ -193,7 +193,16 @@ pub fn decode(
             format!("{} bytes", blocks.len()),
         ));
     }
-    let mut image = probe;
+    let texels = width as usize * height as usize * 4;
+    let mut image = TexelImage {
+        width,
+        height,
+        texels: if format == BlockFormat::Bc6h {
+            Texels::RgbaF16(vec![f16::ZERO; texels])
+        } else {
+            Texels::Rgba8(vec![0; texels])
+        },
+    };
     let (bw, bh) = (width as usize / 4, height as usize / 4);
     let size = format.block_bytes();
     for by in 0..bh {
@@ -438,6 +447,8 @@ mod tests {
         };
         assert!(encode(BlockFormat::Bc1, &odd, Effort::Fast).is_err());
         assert!(decode(BlockFormat::Bc7, 8, 4, &[0; 31]).is_err());
+        // A size the blocks cannot hold is refused before the image is allocated.
+        assert!(decode(BlockFormat::Bc1, 60000, 60000, &[0; 8]).is_err());
         let hdr = test_slice(Encoding::LinearF32);
         assert!(roundtrip_slice(&hdr, BlockFormat::Bc1, Effort::Fast).is_err());
         assert!(

@@ -12,7 +12,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// Image size of the built-in materials.
+/// Image size of the built-in materials in the native viewer (`--builtin-size` changes it).
 pub const BUILTIN_SIZE: u32 = 128;
 /// Bump when the generator changes, so old caches are not reused.
 const GENERATOR_VERSION: u32 = 1;
@@ -66,11 +66,6 @@ pub struct MaterialLibrary {
 }
 
 impl MaterialLibrary {
-    /// A library caching built-ins (at [`BUILTIN_SIZE`]) under `cache_root`.
-    pub fn new(cache_root: PathBuf) -> MaterialLibrary {
-        MaterialLibrary::with_builtin_size(cache_root, BUILTIN_SIZE)
-    }
-
     /// A library whose built-ins are `size` x `size` (tests use small ones).
     pub fn with_builtin_size(cache_root: PathBuf, size: u32) -> MaterialLibrary {
         MaterialLibrary {
