@@ -1,7 +1,8 @@
 //! The materials the viewer offers: the built-in synthetic ones (generated on demand, only the
 //! slices a scene needs, cached on disk in the user's cache directory) and materials opened from
 //! disk (a package directory, a factorised package, a UTIA-style image folder, a Bonn `.btf`) or
-//! from a file's bytes (a `.btf` dropped on the web page or fetched from a URL).
+//! from bytes in memory (a `.btf` dropped on the web page or fetched from a URL, an image
+//! package fetched from a URL).
 
 use btf_core::cache::DiskCache;
 use btf_core::synth::{MaterialKind, SynthSource};
@@ -66,7 +67,7 @@ pub struct MaterialLibrary {
 }
 
 impl MaterialLibrary {
-    /// A library whose built-ins are `size` x `size` (tests use small ones).
+    /// A library whose built-ins are `size` x `size` (`--builtin-size`; tests use small ones).
     pub fn with_builtin_size(cache_root: PathBuf, size: u32) -> MaterialLibrary {
         MaterialLibrary {
             cache_root: Some(cache_root),
@@ -115,8 +116,9 @@ impl MaterialLibrary {
         }
         let factors =
             btf_core::dfmf::import_bytes(Path::new(name), bytes).map_err(|e| e.to_string())?;
-        let material = FactoredMaterial::new(name.to_string(), Arc::new(factors), 1.0);
-        Ok(self.keep(name, Material::Factored(material)))
+        let choice = MaterialChoice::Memory(name.to_string());
+        let material = FactoredMaterial::new(choice.label(), Arc::new(factors), 1.0);
+        Ok(self.keep(choice, Material::Factored(material)))
     }
 
     /// Opens an image package from its files' bytes by their names in the package (a package
@@ -128,13 +130,12 @@ impl MaterialLibrary {
     ) -> Result<MaterialChoice, String> {
         let package = btf_core::package::Package::from_files(Path::new(name), files)
             .map_err(|e| e.to_string())?;
-        let label = MaterialChoice::Path(PathBuf::from(name)).label();
-        let material = BtfMaterial::new(label, Arc::new(package), 1.0);
-        Ok(self.keep(name, Material::Btf(material)))
+        let choice = MaterialChoice::Memory(name.to_string());
+        let material = BtfMaterial::new(choice.label(), Arc::new(package), 1.0);
+        Ok(self.keep(choice, Material::Btf(material)))
     }
 
-    fn keep(&mut self, name: &str, material: Material) -> MaterialChoice {
-        let choice = MaterialChoice::Memory(name.to_string());
+    fn keep(&mut self, choice: MaterialChoice, material: Material) -> MaterialChoice {
         self.opened.insert(format!("{choice:?}"), material);
         choice
     }
