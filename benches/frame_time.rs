@@ -2,10 +2,11 @@
 //! mesh, camera and adapter, in one run: fabric at 128 x 128 on UTIA 81 x 81 in every mode, on
 //! the dense 32 x 16 grid in the two extreme modes, factorised fabric (all 81 light slices
 //! resident) at ranks 8, 16 and 32, a Bonn DFMF file at UBO2014's real size drawn from its own
-//! per-channel factors (`common/ubo2014.rs`); and the resident BTF bytes of each demo scene.
+//! per-channel factors (`common/ubo2014.rs`); BC1 and BC7 slices against RGBA8 ones; and the
+//! resident BTF bytes of each demo scene.
 //!
 //! `cargo bench --bench frame_time`. `BTF_BENCH_FRAMES` frames per row (default 30),
-//! `BTF_BENCH_ROWS=images|dense|factored|dfmf` runs only those rows, `BTF_BENCH_SIZE=1920x1080`
+//! `BTF_BENCH_ROWS=images|dense|blocks|factored|dfmf` runs only those rows, `BTF_BENCH_SIZE=1920x1080`
 //! changes the frame (default 1280x720).
 //!
 //! Every row is timed interleaved with the GGX shader (one frame of each in turn); `ms` is the
@@ -119,6 +120,9 @@ fn main() {
     if all || rows == "dense" || rows == "images" {
         dense_rows(&mut bench);
     }
+    if all || rows == "blocks" {
+        block_rows(&mut bench);
+    }
     if all || rows == "factored" {
         factored_rows(&mut bench);
     }
@@ -171,6 +175,48 @@ fn image_rows(bench: &mut Bench) {
             o,
         );
     }
+}
+
+/// Block-compressed slices against RGBA8 ones: each block format's frame timed interleaved with
+/// the same frame on RGBA8 slices (the ratio is the one the target names), in the two
+/// filtered modes of full interpolation.
+fn block_rows(bench: &mut Bench) {
+    use btf_core::bc::BlockFormat;
+    let fabric = builtin_material(MaterialKind::Fabric, 128).expect("built-in");
+    let mut lines = Vec::new();
+    for format in [BlockFormat::Bc1, BlockFormat::Bc7] {
+        let encoded = BtfMaterial::encoded(
+            "fabric",
+            fabric.source.clone(),
+            fabric.uv_scale,
+            Some(format),
+        );
+        for spatial in [SpatialFilter::Bilinear, SpatialFilter::Trilinear] {
+            let o = options(
+                AngularMode::Interpolated,
+                AngularMode::Interpolated,
+                spatial,
+            );
+            let scene = sphere_scene(Material::Btf(encoded.clone()), o);
+            let rgba = sphere_scene(Material::Btf(fabric.clone()), o);
+            let (ms, rgba_ms) = bench
+                .timer
+                .interleaved_ms(&mut bench.renderer, &scene, &rgba, bench.frames)
+                .expect("frame");
+            let report = bench.renderer.residency(encoded.id()).expect("drawn");
+            assert_eq!(
+                report.gpu_encoding,
+                format.to_string(),
+                "not a silent fallback"
+            );
+            lines.push(format!(
+                "| fabric 128, {format} | {spatial:?} | {ms:.2} | {rgba_ms:.2} | {:.2} |",
+                ms / rgba_ms
+            ));
+        }
+    }
+    println!("\n| slices | spatial (ii) | ms | RGBA8 ms | x RGBA8 |\n|---|---|---:|---:|---:|");
+    println!("{}\n", lines.join("\n"));
 }
 
 /// The 512-direction grid of the trade study: the lookup's cost must not grow with the layout.

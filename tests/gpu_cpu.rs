@@ -12,6 +12,8 @@
 
 mod common;
 
+use btf_core::atlas::wrap_unit;
+use btf_core::bc::{BlockFormat, decode_cells, encode_layer};
 use btf_core::light::incoming;
 use btf_core::mip::build_mips;
 use btf_core::sampler::{AngularMode, HorizonPolicy, SpatialFilter, available_weights, blend};
@@ -34,10 +36,23 @@ struct Agreement {
     max_diff: u32,
 }
 
-/// The CPU twin's copy of the material: the slices (and their mips) the GPU has held so far.
+/// The CPU twin's copy of the material: the slices the GPU has held so far, each as the levels
+/// the GPU holds (the slice and its mips; for block-compressed layers, every level's cells
+/// decoded from the same blocks, gutters included).
 struct Reference {
     btf: Btf,
-    mips: HashMap<u32, Vec<LightSlice>>,
+    levels: HashMap<u32, Vec<LightSlice>>,
+    blocks: Option<BlockFormat>,
+}
+
+impl Reference {
+    fn new(source: &SynthSource, blocks: Option<BlockFormat>) -> Reference {
+        Reference {
+            btf: Btf::new(source.info().clone()).unwrap(),
+            levels: HashMap::new(),
+            blocks,
+        }
+    }
 }
 
 /// Renders `scene` and, per covered pixel, compares the display value with `cpu(uv, lod, light,
@@ -133,10 +148,7 @@ fn fabric_utia_32() -> (Arc<BtfMaterial>, Arc<SynthSource>, Reference) {
         32,
         Encoding::Srgb8,
     );
-    let cpu = Reference {
-        btf: Btf::new(source.info().clone()).unwrap(),
-        mips: HashMap::new(),
-    };
+    let cpu = Reference::new(&source, None);
     (material, source, cpu)
 }
 
@@ -170,15 +182,25 @@ fn compare(
     cpu.btf
         .load_lights(source, &report.resident_lights)
         .unwrap();
+    let atlas = renderer.gpu_btf(material_id).unwrap().atlas();
     for &l in &report.resident_lights {
-        if !cpu.mips.contains_key(&l) {
-            let mips = build_mips(cpu.btf.slice(l).unwrap());
-            cpu.mips.insert(l, mips);
+        if !cpu.levels.contains_key(&l) {
+            let slice = cpu.btf.slice(l).unwrap();
+            let levels = match cpu.blocks {
+                Some(f) => {
+                    let layer = encode_layer(&atlas, slice, f, f.upload_effort()).unwrap();
+                    decode_cells(&atlas, f, slice.views(), &layer).unwrap()
+                }
+                None => std::iter::once(slice.clone())
+                    .chain(build_mips(slice))
+                    .take(atlas.levels as usize)
+                    .collect(),
+            };
+            cpu.levels.insert(l, levels);
         }
     }
-    let (btf, mips) = (&cpu.btf, &cpu.mips);
+    let (btf, levels, blocks) = (&cpu.btf, &cpu.levels, cpu.blocks);
     let maps = renderer.lookup_maps(material_id).unwrap();
-    let gpu_levels = renderer.gpu_btf(material_id).unwrap().atlas().levels as usize;
     let options = scene.options.sampling;
     let light_layout = btf.light_layout();
     assert_eq!(
@@ -193,12 +215,15 @@ fn compare(
         let weights = available_weights(&maps, light_layout, l, v, &options, |l| {
             btf.slice(l).is_some()
         });
+        // Cells are sampled where the GPU samples the atlas (the same point at every level).
+        let at = match blocks {
+            Some(_) => atlas.cell_uv(Vec2::new(wrap_unit(uv.x), wrap_unit(uv.y))),
+            None => uv,
+        };
         let rgb = blend(&weights, |li, vi| {
-            let levels: Vec<&LightSlice> = std::iter::once(btf.slice(li)?)
-                .chain(mips[&li].iter())
-                .take(gpu_levels)
-                .collect();
-            Some(fetch_at_lod(&levels, vi, uv, lod, options.spatial))
+            btf.slice(li)?;
+            let levels: Vec<&LightSlice> = levels[&li].iter().collect();
+            Some(fetch_at_lod(&levels, vi, at, lod, options.spatial))
         });
         [0, 1, 2].map(|k| rgb[k] * arriving[k])
     })
@@ -207,10 +232,7 @@ fn compare(
 fn run_modes(kind: MaterialKind, layout: LayoutSpec) {
     let mut renderer = common::renderer();
     let (material, source) = common::synth(kind, layout.clone(), 32, Encoding::Srgb8);
-    let mut cpu = Reference {
-        btf: Btf::new(source.info().clone()).unwrap(),
-        mips: HashMap::new(),
-    };
+    let mut cpu = Reference::new(&source, None);
     let mut report = Vec::new();
     let mut failed = Vec::new();
     // Geometry does not depend on the sampling mode: every mode covers the same pixels.
@@ -466,6 +488,153 @@ fn gpu_equals_cpu_on_a_uniform_grid() {
         MaterialKind::Test,
         LayoutSpec::Uniform(UniformGrid::THESIS_GRASS),
     );
+}
+
+/// Block-compressed slices: the GPU samples BC1 and BC7 layers (sRGB fabric) and BC6H ones
+/// (half-float fabric); the CPU twin decodes the same blocks with `bcdec_rs`, not the GPU's
+/// decoder, and samples each level's cells where the GPU samples the atlas, gutters included.
+/// Same tolerance as above, for every spatial filter, on a plane and a sphere, interpolated in
+/// both axes.
+#[test]
+fn gpu_equals_cpu_for_block_compressed_slices() {
+    let mut renderer = common::renderer();
+    let mut failed = Vec::new();
+    for (format, encoding) in [
+        (BlockFormat::Bc1, Encoding::Srgb8),
+        (BlockFormat::Bc7, Encoding::Srgb8),
+        (BlockFormat::Bc6h, Encoding::LinearF16),
+    ] {
+        // A coarse grid: the layers are encoded on both sides, and BC7's encoder is slow.
+        let grid = LayoutSpec::Uniform(UniformGrid {
+            azimuth_steps: 8,
+            polar_steps: 4,
+            max_polar_deg: 80.0,
+        });
+        let (_, source) = common::synth(MaterialKind::Fabric, grid, 32, encoding);
+        let material = BtfMaterial::encoded("fabric", source.clone(), 2.0, Some(format));
+        let mut cpu = Reference::new(&source, Some(format));
+        for spatial in [
+            SpatialFilter::Nearest,
+            SpatialFilter::Bilinear,
+            SpatialFilter::Trilinear,
+        ] {
+            let options = RenderOptions {
+                sampling: SampleOptions {
+                    spatial,
+                    ..Default::default()
+                },
+                ..Default::default()
+            };
+            for (shape, scene) in [
+                (
+                    "plane",
+                    common::plane_scene(Material::Btf(material.clone()), options),
+                ),
+                (
+                    "sphere",
+                    common::sphere_scene(Material::Btf(material.clone()), options),
+                ),
+            ] {
+                let a = compare(
+                    &mut renderer,
+                    &scene,
+                    &source,
+                    material.id(),
+                    &mut cpu,
+                    anywhere,
+                );
+                a.record(&format!("{format} {shape} {spatial:?}"), &mut failed);
+            }
+        }
+        // Not a silent fallback: the layers are blocks, and cost what blocks cost.
+        let gpu = renderer.gpu_btf(material.id()).unwrap();
+        assert_eq!(gpu.block_format(), Some(format), "{:?}", gpu.fallback());
+        let report = renderer.residency(material.id()).unwrap();
+        assert_eq!(report.gpu_encoding, format.to_string());
+        let texels: u64 = (0..gpu.atlas().levels)
+            .map(|k| {
+                let (w, h) = btf_core::bc::layer_level_size(&gpu.atlas(), k);
+                w as u64 * h as u64
+            })
+            .sum();
+        let per_texel = if format == BlockFormat::Bc1 { 2 } else { 1 };
+        assert_eq!(
+            report.resident_bytes,
+            report.resident_lights.len() as u64 * texels / per_texel
+        );
+    }
+    assert_none_failed(&failed);
+}
+
+/// Where the block format cannot be used, the material is stored as RGBA, and the log says why
+/// once: a device without BC compression, a format that does not hold the encoding, and images
+/// that are not whole blocks.
+#[test]
+fn block_formats_fall_back_to_rgba_with_a_warning() {
+    let plain = {
+        let ctx = render::GpuContext::headless().unwrap();
+        let descriptor = render::GpuContext::device_descriptor(&ctx.adapter);
+        let (device, queue) =
+            pollster::block_on(ctx.adapter.request_device(&wgpu::DeviceDescriptor {
+                required_features: wgpu::Features::empty(),
+                ..descriptor
+            }))
+            .unwrap();
+        assert!(
+            !device
+                .features()
+                .contains(wgpu::Features::TEXTURE_COMPRESSION_BC)
+        );
+        Renderer::new(render::GpuContext::wrap(ctx.adapter.clone(), device, queue))
+    };
+    let synth =
+        |size, encoding| common::synth(MaterialKind::Fabric, LayoutSpec::Utia81, size, encoding).1;
+    let cases = [
+        (
+            plain,
+            synth(32, Encoding::Srgb8),
+            BlockFormat::Bc1,
+            "rgba8",
+            "no BC texture compression",
+        ),
+        (
+            common::renderer(),
+            synth(32, Encoding::LinearF16),
+            BlockFormat::Bc7,
+            "rgba16f",
+            "bc7 does not hold",
+        ),
+        (
+            common::renderer(),
+            synth(18, Encoding::Srgb8),
+            BlockFormat::Bc1,
+            "rgba8",
+            "18x18 images are not whole 4x4 blocks",
+        ),
+    ];
+    for (mut renderer, source, format, stored, why) in cases {
+        let material = BtfMaterial::encoded("fabric", source, 2.0, Some(format));
+        let scene = common::plane_scene(Material::Btf(material.clone()), RenderOptions::default());
+        let image = renderer
+            .render_pixels(&scene, 64, 48, OutputMode::Display)
+            .unwrap();
+        let _ = renderer
+            .render_pixels(&scene, 64, 48, OutputMode::Display)
+            .unwrap();
+        let report = renderer.residency(material.id()).unwrap();
+        assert_eq!(report.gpu_encoding, stored, "{why}");
+        assert!(!report.resident_lights.is_empty());
+        let log = renderer.take_log();
+        let warnings: Vec<_> = log.iter().filter(|e| e.message.contains(why)).collect();
+        assert_eq!(warnings.len(), 1, "{why}: {log:?}");
+        assert_eq!(warnings[0].level, log::Level::Warn);
+        assert!(log.iter().all(|e| e.level != log::Level::Error), "{log:?}");
+        let lit = (0..48)
+            .flat_map(|y| (0..64).map(move |x| (x, y)))
+            .filter(|&(x, y)| image.get(x, y)[0] > 0.05)
+            .count();
+        assert!(lit > 64 * 48 / 10, "{why}: only {lit} pixels lit");
+    }
 }
 
 /// The GGX reference shader against btf-core's `pbr::ggx`, same inputs and tolerance as above.

@@ -142,6 +142,43 @@ impl SliceAtlas {
         }
     }
 
+    /// The atlas of a block-compressed layer ([`crate::bc`]): as [`SliceAtlas::new`], with a
+    /// gutter of at least 4 texels, so that with image sides that are multiples of 4 every
+    /// level-0 image and gutter is whole 4 x 4 blocks (the gutter's blocks are copies of the
+    /// image's edge blocks, and no block mixes opposite edges). `None` for other image sides.
+    pub fn block_aligned(views: u32, image_width: u32, image_height: u32) -> Option<SliceAtlas> {
+        if image_width == 0
+            || image_height == 0
+            || !image_width.is_multiple_of(4)
+            || !image_height.is_multiple_of(4)
+        {
+            return None;
+        }
+        let mut atlas = SliceAtlas::new(views, image_width, image_height);
+        // Still a multiple of 2^(levels - 1): levels below 3 have gutters of 1 or 2.
+        atlas.gutter = atlas.gutter.max(4);
+        Some(atlas)
+    }
+
+    /// Where wrapped image uv `uv` (bottom-left origin, in `[0, 1)`) falls in its cell, as a uv
+    /// of the whole cell (image and gutters, same origin). The layout scales with the level, so
+    /// this is the same at every level: sampling a cell at this uv reads what the GPU reads.
+    pub fn cell_uv(&self, uv: Vec2) -> Vec2 {
+        let g = self.gutter as f32;
+        Vec2::new(
+            (g + uv.x * self.image_width as f32) / self.cell_width() as f32,
+            (g + uv.y * self.image_height as f32) / self.cell_height() as f32,
+        )
+    }
+
+    /// Bytes of one RGBA layer ([`SliceAtlas::rgba_level`] of every level) at `texel_bytes`
+    /// per texel (4 for sRGB bytes, 8 for half floats).
+    pub fn rgba_layer_bytes(&self, texel_bytes: u64) -> u64 {
+        (0..self.levels)
+            .map(|k| (self.width() >> k) as u64 * (self.height() >> k) as u64 * texel_bytes)
+            .sum()
+    }
+
     /// Width of one cell (image and gutters) at level 0.
     pub fn cell_width(&self) -> u32 {
         self.image_width + 2 * self.gutter

@@ -9,6 +9,7 @@
 //! texture's level 0 must be). `roundtrip_slice` pads view images of other sizes by repeating
 //! their edges, as they are wrapped in the atlas's gutters anyway.
 
+use crate::atlas::SliceAtlas;
 use crate::error::BtfError;
 use crate::material::{Encoding, LightSlice, SliceData};
 use half::f16;
@@ -39,6 +40,16 @@ impl BlockFormat {
     /// Bytes of a `width x height` image's blocks.
     pub fn encoded_bytes(self, width: u32, height: u32) -> usize {
         width.div_ceil(4) as usize * height.div_ceil(4) as usize * self.block_bytes()
+    }
+
+    /// The effort a renderer encodes slices with as it loads them (docs/compression.md: the
+    /// slower efforts gain at most 0.7 dB in BC7 for 2 to 4 times the time; BC6H's "fast" gains
+    /// 3 dB over "very fast").
+    pub const fn upload_effort(self) -> Effort {
+        match self {
+            BlockFormat::Bc1 | BlockFormat::Bc7 => Effort::VeryFast,
+            BlockFormat::Bc6h => Effort::Fast,
+        }
     }
 
     /// Whether this format holds a material stored in `encoding`: BC1 and BC7 hold sRGB bytes,
@@ -109,6 +120,19 @@ fn mismatch(expected: impl Into<String>, found: impl Into<String>) -> BtfError {
     }
 }
 
+/// The error for a slice that `format` cannot hold.
+fn refused(format: BlockFormat, encoding: Encoding) -> BtfError {
+    let holds = if format == BlockFormat::Bc6h {
+        "linear floats"
+    } else {
+        "sRGB bytes"
+    };
+    mismatch(
+        format!("{format} (which holds {holds})"),
+        format!("a {encoding} slice"),
+    )
+}
+
 /// Checks that a `w x h` image has sides that are multiples of 4 (and not 0).
 fn check_sides(format: BlockFormat, w: u32, h: u32) -> Result<(), BtfError> {
     if !w.is_multiple_of(4) || !h.is_multiple_of(4) || w == 0 || h == 0 {
@@ -167,13 +191,26 @@ pub fn encode(
         (BlockFormat::Bc6h, Effort::Fast) => CompressionVariant::BC6H(BC6HSettings::fast()),
         (BlockFormat::Bc6h, Effort::Basic) => CompressionVariant::BC6H(BC6HSettings::basic()),
     };
+    // Bands of block rows are encoded in parallel; blocks are row-major, so the bands' blocks
+    // concatenate to the image's.
+    const BAND_ROWS: u32 = 16;
     let (w, h) = (image.width, image.height);
-    let mut blocks = vec![0; format.encoded_bytes(w, h)];
-    match &image.texels {
-        Texels::Rgba8(t) => encode::compress_rgba8(variant, t, &mut blocks, w, h, w * 4),
-        Texels::RgbaF16(t) => encode::compress_rgba16(variant, t, &mut blocks, w, h, w * 4),
-    }
-    Ok(blocks)
+    let bands: Vec<u32> = (0..h.div_ceil(4 * BAND_ROWS)).collect();
+    let blocks = crate::parallel::try_map(&bands, |&band| {
+        let (y0, y1) = (band * 4 * BAND_ROWS, ((band + 1) * 4 * BAND_ROWS).min(h));
+        let texels = (y0 * w * 4) as usize..(y1 * w * 4) as usize;
+        let mut blocks = vec![0; format.encoded_bytes(w, y1 - y0)];
+        match &image.texels {
+            Texels::Rgba8(t) => {
+                encode::compress_rgba8(variant, &t[texels], &mut blocks, w, y1 - y0, w * 4)
+            }
+            Texels::RgbaF16(t) => {
+                encode::compress_rgba16(variant, &t[texels], &mut blocks, w, y1 - y0, w * 4)
+            }
+        }
+        Ok::<_, BtfError>(blocks)
+    })?;
+    Ok(blocks.concat())
 }
 
 /// The `width x height` image that `blocks` hold (as `encode` lays them out). The size is
@@ -283,17 +320,7 @@ pub fn roundtrip_slice(
 ) -> Result<LightSlice, BtfError> {
     let encoding = slice.data().encoding();
     if !format.holds(encoding) {
-        return Err(mismatch(
-            format!(
-                "{format} (which holds {})",
-                if format == BlockFormat::Bc6h {
-                    "linear floats"
-                } else {
-                    "sRGB bytes"
-                }
-            ),
-            format!("a {encoding} slice"),
-        ));
+        return Err(refused(format, encoding));
     }
     let (w, h) = (slice.width(), slice.height());
     let views: Vec<u32> = (0..slice.views()).collect();
@@ -317,6 +344,140 @@ pub fn roundtrip_slice(
         }
     }
     Ok(out)
+}
+
+/// The texels of level `level` of a block-compressed layer: the level's texture size
+/// (`atlas.width() >> level`, as the GPU sizes mips) rounded up to whole blocks.
+pub fn layer_level_size(atlas: &SliceAtlas, level: u32) -> (u32, u32) {
+    let side = |s: u32| (s >> level).max(1).div_ceil(4) * 4;
+    (side(atlas.width()), side(atlas.height()))
+}
+
+/// Bytes of one block-compressed layer of `atlas` in `format`, every level.
+pub fn layer_bytes(atlas: &SliceAtlas, format: BlockFormat) -> u64 {
+    (0..atlas.levels)
+        .map(|k| {
+            let (w, h) = layer_level_size(atlas, k);
+            format.encoded_bytes(w, h) as u64
+        })
+        .sum()
+}
+
+/// The GPU's layer for `slice` in `format`: level `k` of the chain is [`SliceAtlas::rgba_level`]
+/// of the slice's `k`-th mip ([`crate::mip::build_mips`]), gutters included, padded to
+/// [`layer_level_size`] by repeating the last column and row, and encoded. On a
+/// [`SliceAtlas::block_aligned`] atlas the level-0 blocks of an image are those of the image
+/// alone; smaller levels' blocks may straddle an image and its gutter, which
+/// [`decode_cells`] reproduces.
+#[cfg(feature = "bc-encode")]
+pub fn encode_layer(
+    atlas: &SliceAtlas,
+    slice: &LightSlice,
+    format: BlockFormat,
+    effort: Effort,
+) -> Result<Vec<Vec<u8>>, BtfError> {
+    if !format.holds(slice.data().encoding()) {
+        return Err(refused(format, slice.data().encoding()));
+    }
+    let mips = crate::mip::build_mips(slice);
+    let levels: Vec<(u32, &LightSlice)> = std::iter::once(slice)
+        .chain(mips.iter())
+        .take(atlas.levels as usize)
+        .enumerate()
+        .map(|(k, s)| (k as u32, s))
+        .collect();
+    crate::parallel::try_map(&levels, |&(level, data)| {
+        let (w, h) = (atlas.width() >> level, atlas.height() >> level);
+        let (pw, ph) = layer_level_size(atlas, level);
+        let packed = atlas.rgba_level(data, level);
+        // The padded texel at (x, y) repeats the level's texel at (min(x, w-1), min(y, h-1)).
+        let source = move |i: usize| {
+            let (x, y) = ((i as u32 % pw).min(w - 1), (i as u32 / pw).min(h - 1));
+            (y * w + x) as usize
+        };
+        let count = pw as usize * ph as usize;
+        let texels = if format == BlockFormat::Bc6h {
+            let halves: Vec<f16> = packed
+                .chunks_exact(2)
+                .map(|b| f16::from_le_bytes([b[0], b[1]]))
+                .collect();
+            // Unsigned BC6H holds no negative values (they read as 0).
+            Texels::RgbaF16(
+                (0..count)
+                    .flat_map(|i| {
+                        let t = &halves[source(i) * 4..][..4];
+                        [0, 1, 2, 3].map(|c| {
+                            if t[c].is_sign_negative() {
+                                f16::ZERO
+                            } else {
+                                t[c]
+                            }
+                        })
+                    })
+                    .collect(),
+            )
+        } else {
+            Texels::Rgba8(
+                (0..count)
+                    .flat_map(|i| <[u8; 4]>::try_from(&packed[source(i) * 4..][..4]).unwrap())
+                    .collect(),
+            )
+        };
+        let image = TexelImage {
+            width: pw,
+            height: ph,
+            texels,
+        };
+        encode(format, &image, effort)
+    })
+}
+
+/// The CPU twin of a block-compressed layer: per level, every view's whole cell (image and
+/// gutters, `atlas.cell_width() >> level` wide) decoded from `layer` as the GPU decodes it, in
+/// an sRGB slice for BC1 and BC7 and a half-float one for BC6H. Sample a cell at
+/// [`SliceAtlas::cell_uv`] of the image uv to read what the GPU reads, gutters included.
+pub fn decode_cells(
+    atlas: &SliceAtlas,
+    format: BlockFormat,
+    views: u32,
+    layer: &[Vec<u8>],
+) -> Result<Vec<LightSlice>, BtfError> {
+    if layer.len() != atlas.levels as usize {
+        return Err(mismatch(
+            format!("a layer of {} levels", atlas.levels),
+            format!("{} levels", layer.len()),
+        ));
+    }
+    let views = views.min(atlas.grid.capacity());
+    let mut cells = Vec::with_capacity(layer.len());
+    for (level, blocks) in layer.iter().enumerate() {
+        let level = level as u32;
+        let (pw, ph) = layer_level_size(atlas, level);
+        let image = decode(format, pw, ph, blocks)?;
+        let (cw, ch) = (atlas.cell_width() >> level, atlas.cell_height() >> level);
+        let len = views as usize * cw as usize * ch as usize * 3;
+        let texel = |view: u32, i: usize| {
+            let (x, y) = (i as u32 % cw, i as u32 / cw);
+            let (x0, y0) = (
+                (view % atlas.grid.columns) * cw,
+                (view / atlas.grid.columns) * ch,
+            );
+            ((y0 + y) * pw + x0 + x) as usize * 4
+        };
+        let per_view = cw as usize * ch as usize;
+        let offsets = (0..views).flat_map(|v| (0..per_view).map(move |i| texel(v, i)));
+        let data = match &image.texels {
+            Texels::Rgba8(t) => {
+                SliceData::Srgb8(offsets.flat_map(|o| [t[o], t[o + 1], t[o + 2]]).collect())
+            }
+            Texels::RgbaF16(t) => {
+                SliceData::LinearF16(offsets.flat_map(|o| [t[o], t[o + 1], t[o + 2]]).collect())
+            }
+        };
+        debug_assert_eq!(data.len(), len);
+        cells.push(LightSlice::from_data(data, views, cw, ch)?);
+    }
+    Ok(cells)
 }
 
 #[cfg(all(test, feature = "bc-encode"))]
@@ -438,6 +599,91 @@ mod tests {
         }
     }
 
+    /// A 32 x 32 slice of three views: two thread colours in stripes, shaded across.
+    fn striped_slice(encoding: Encoding) -> LightSlice {
+        let mut s = LightSlice::zeroed(encoding, 3, 32, 32);
+        let scale = if encoding == Encoding::Srgb8 {
+            1.0
+        } else {
+            40.0
+        };
+        for view in 0..3 {
+            for y in 0..32 {
+                for x in 0..32 {
+                    let shade = 0.1 + 0.6 * x as f32 / 32.0 + 0.1 * view as f32;
+                    let colour = if (x / 3 + y / 5) % 2 == 0 {
+                        [0.8, 0.3, 0.2]
+                    } else {
+                        [0.2, 0.4, 0.9]
+                    };
+                    s.set_texel(view, x, y, colour.map(|c| c * shade * scale));
+                }
+            }
+        }
+        s
+    }
+
+    #[test]
+    fn aligned_layers_hold_each_image_alone_at_level_0_and_its_wrapped_edges_in_the_gutters() {
+        for (format, encoding) in [
+            (BlockFormat::Bc1, Encoding::Srgb8),
+            (BlockFormat::Bc7, Encoding::Srgb8),
+            (BlockFormat::Bc6h, Encoding::LinearF16),
+        ] {
+            let slice = striped_slice(encoding);
+            let atlas = SliceAtlas::block_aligned(3, 32, 32).unwrap();
+            assert_eq!((atlas.levels, atlas.gutter), (2, 4));
+            assert_eq!((atlas.width() % 4, atlas.height() % 4), (0, 0));
+            let layer = encode_layer(&atlas, &slice, format, Effort::Fast).unwrap();
+            assert_eq!(layer.len(), 2);
+            for (level, blocks) in layer.iter().enumerate() {
+                let (w, h) = layer_level_size(&atlas, level as u32);
+                assert_eq!(blocks.len(), format.encoded_bytes(w, h));
+            }
+            let cells = decode_cells(&atlas, format, 3, &layer).unwrap();
+            assert_eq!((cells[0].width(), cells[1].width()), (40, 20));
+            // Level 0: the image is its own blocks, so it decodes as the image encoded alone.
+            let alone = roundtrip_slice(&slice, format, Effort::Fast).unwrap();
+            let g = atlas.gutter;
+            for view in 0..3 {
+                for y in 0..40 {
+                    for x in 0..40 {
+                        // The gutter wraps: cell texel (x, y) shows image texel (x - g, y - g) mod 32.
+                        let (ix, iy) = ((x + 32 - g) % 32, (y + 32 - g) % 32);
+                        assert_eq!(
+                            cells[0].texel(view, x, y),
+                            alone.texel(view, ix, iy),
+                            "{format}: view {view} cell texel ({x}, {y})"
+                        );
+                    }
+                }
+            }
+            // Level 1 straddles blocks at the gutters; it is still close to the mip (the mean
+            // error relative to the mean value).
+            let mip = crate::mip::build_mips(&slice).remove(0);
+            let g1 = g / 2;
+            let (mut error, mut total) = (0.0f32, 0.0f32);
+            for y in 0..16 {
+                for x in 0..16 {
+                    let (a, b) = (mip.texel(1, x, y), cells[1].texel(1, x + g1, y + g1));
+                    for c in 0..3 {
+                        error += (a[c] - b[c]).abs();
+                        total += a[c].abs();
+                    }
+                }
+            }
+            // Measured: 0.167, 0.042, 0.064 (the 1.5-texel stripes blend into more colours than
+            // a block's line holds in BC1).
+            let bound = match format {
+                BlockFormat::Bc1 => 0.25,
+                BlockFormat::Bc7 => 0.08,
+                BlockFormat::Bc6h => 0.1,
+            };
+            let off = error / total;
+            assert!(off < bound, "{format}: level 1 is {off} off");
+        }
+    }
+
     #[test]
     fn wrong_shapes_and_formats_are_refused() {
         let odd = TexelImage {
@@ -459,6 +705,11 @@ mod tests {
             )
             .is_err()
         );
+        let atlas = SliceAtlas::block_aligned(2, 16, 16).unwrap();
+        assert!(encode_layer(&atlas, &hdr, BlockFormat::Bc7, Effort::Fast).is_err());
+        assert!(decode_cells(&atlas, BlockFormat::Bc1, 2, &[]).is_err());
+        assert!(decode_cells(&atlas, BlockFormat::Bc1, 2, &[vec![0; 8]]).is_err());
+        assert_eq!(SliceAtlas::block_aligned(2, 18, 16), None);
         assert_eq!("BC7".parse::<BlockFormat>(), Ok(BlockFormat::Bc7));
         assert!("bc2".parse::<BlockFormat>().is_err());
     }

@@ -209,6 +209,13 @@ impl FactorLayout {
         }
     }
 
+    /// Bytes on the GPU of the coefficient texture and the spatial map layers (`rgba32uint`
+    /// and `rgba16float`).
+    pub fn gpu_bytes(&self, f: &FactorisedBtf) -> u64 {
+        let (w, h) = (f.info().image_width as u64, f.info().image_height as u64);
+        w * h * self.map_layers as u64 * 8 + self.coefficient_rows * COEFFICIENT_WIDTH as u64 * 16
+    }
+
     /// Bytes of the coefficient texture (little-endian halves, rows of [`COEFFICIENT_WIDTH`]).
     pub fn coefficient_bytes(&self, f: &FactorisedBtf) -> Vec<u8> {
         let per_pair = self.texels_per_pair as usize * 8;

@@ -3,7 +3,8 @@
 //! atlas with gutters, btf-core's `SliceAtlas`, each level of the mip chain packed the same way),
 //! the slot table that tells the shader where each light slice is (or which resident slice stands
 //! in for it), and the streaming of slices in and out under a memory budget without stalling
-//! frames (a loader thread reads slices, or in a browser, which has none, the render thread one
+//! frames (a loader thread reads slices and packs them as the texture stores them, RGBA or
+//! block-compressed; in a browser, which has no threads, the render thread does it, one slice
 //! per frame; each frame uploads at most a few).
 
 use crate::error::RenderError;
@@ -13,6 +14,7 @@ use crate::scene::BtfMaterial;
 use btf_core::SpatialFilter;
 use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::atlas::SliceAtlas;
+use btf_core::bc::BlockFormat;
 use btf_core::{Encoding, Layout, LightSlice, SliceSource};
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -30,8 +32,128 @@ pub fn texture_format(encoding: Encoding) -> wgpu::TextureFormat {
     }
 }
 
-/// A finished load: the light and its slice, or why it failed.
-type Loaded = (u32, Result<LightSlice, String>);
+/// The texture format of a block format (the sRGB variants for the 8-bit ones, as for RGBA8).
+pub fn block_texture_format(format: BlockFormat) -> wgpu::TextureFormat {
+    match format {
+        BlockFormat::Bc1 => wgpu::TextureFormat::Bc1RgbaUnormSrgb,
+        BlockFormat::Bc7 => wgpu::TextureFormat::Bc7RgbaUnormSrgb,
+        BlockFormat::Bc6h => wgpu::TextureFormat::Bc6hRgbUfloat,
+    }
+}
+
+/// How one light slice is laid out and stored in its texture layer.
+#[derive(Clone, Copy, Debug)]
+struct LayerFormat {
+    atlas: SliceAtlas,
+    /// Block-compressed in this format, or RGBA.
+    block: Option<BlockFormat>,
+    texture: wgpu::TextureFormat,
+}
+
+impl LayerFormat {
+    /// The layer format of `material` on `device`: its block format where the device, the
+    /// encoding and the image sides allow it, else RGBA and the reason.
+    fn choose(
+        device: &wgpu::Device,
+        material: &BtfMaterial,
+        views: u32,
+    ) -> (LayerFormat, Option<String>) {
+        let info = material.info();
+        let (w, h) = (info.image_width, info.image_height);
+        let rgba = LayerFormat {
+            atlas: SliceAtlas::new(views, w, h),
+            block: None,
+            texture: texture_format(info.encoding),
+        };
+        let Some(format) = material.block_format else {
+            return (rgba, None);
+        };
+        let refusal = if !device
+            .features()
+            .contains(wgpu::Features::TEXTURE_COMPRESSION_BC)
+        {
+            "this device has no BC texture compression".to_string()
+        } else if !format.holds(info.encoding) {
+            format!("{format} does not hold {} slices", info.encoding)
+        } else if let Some(atlas) = SliceAtlas::block_aligned(views, w, h) {
+            let block = LayerFormat {
+                atlas,
+                block: Some(format),
+                texture: block_texture_format(format),
+            };
+            return (block, None);
+        } else {
+            format!("its {w}x{h} images are not whole 4x4 blocks")
+        };
+        (
+            rgba,
+            Some(format!(
+                "{}: slices stored as RGBA, not {format}: {refusal}",
+                material.name
+            )),
+        )
+    }
+
+    /// The texels of level `level` as uploaded (whole blocks for block formats).
+    fn level_size(&self, level: u32) -> (u32, u32) {
+        match self.block {
+            Some(_) => btf_core::bc::layer_level_size(&self.atlas, level),
+            None => (self.atlas.width() >> level, self.atlas.height() >> level),
+        }
+    }
+
+    /// Bytes of one row of texels (of blocks, for block formats) of level `level`, and rows.
+    fn level_rows(&self, level: u32) -> (u32, u32) {
+        let (w, h) = self.level_size(level);
+        match self.block {
+            Some(f) => ((w / 4) * f.block_bytes() as u32, h / 4),
+            None => (w * self.texture.block_copy_size(None).unwrap_or(4), h),
+        }
+    }
+
+    /// Bytes of one layer, every level.
+    fn layer_bytes(&self) -> u64 {
+        match self.block {
+            Some(f) => btf_core::bc::layer_bytes(&self.atlas, f),
+            None => {
+                let texel_bytes = self.texture.block_copy_size(None).unwrap_or(4);
+                self.atlas.rgba_layer_bytes(texel_bytes as u64)
+            }
+        }
+    }
+
+    /// `slice` packed as the layer stores it, level by level.
+    fn pack(&self, slice: &LightSlice) -> Result<Layer, String> {
+        match self.block {
+            Some(f) => btf_core::bc::encode_layer(&self.atlas, slice, f, f.upload_effort())
+                .map_err(|e| e.to_string()),
+            None => {
+                let mips = btf_core::mip::build_mips(slice);
+                Ok(std::iter::once(slice)
+                    .chain(mips.iter())
+                    .take(self.atlas.levels as usize)
+                    .enumerate()
+                    .map(|(level, data)| self.atlas.rgba_level(data, level as u32))
+                    .collect())
+            }
+        }
+    }
+
+    /// What the stats call it: the block format, or the RGBA texel type.
+    fn name(&self) -> String {
+        match self.block {
+            Some(f) => f.to_string(),
+            None if self.texture == wgpu::TextureFormat::Rgba8UnormSrgb => "rgba8".into(),
+            None => "rgba16f".into(),
+        }
+    }
+}
+
+/// One light slice's texture layer, level by level, as uploaded.
+type Layer = Vec<Vec<u8>>;
+
+/// A finished load: the light and its packed layer, or why it failed.
+type Loaded = (u32, Result<Layer, String>);
 
 /// Reads requested light slices: on a thread of its own where the platform has threads, else (a
 /// browser) on the render thread, one slice per frame, so that frames keep coming.
@@ -42,12 +164,13 @@ enum Loader {
     },
     Inline {
         source: Arc<dyn SliceSource + Send + Sync>,
+        format: LayerFormat,
         queue: VecDeque<u32>,
     },
 }
 
 impl Loader {
-    fn new(material: &BtfMaterial) -> Result<Loader, RenderError> {
+    fn new(material: &BtfMaterial, format: LayerFormat) -> Result<Loader, RenderError> {
         let (requests, loader_in) = channel::<u32>();
         let (loader_out, results) = channel();
         let source = material.source.clone();
@@ -55,7 +178,10 @@ impl Loader {
             .name(format!("btf loader: {}", material.name))
             .spawn(move || {
                 for light in loader_in {
-                    if loader_out.send((light, load(&*source, light))).is_err() {
+                    if loader_out
+                        .send((light, load(&*source, light, &format)))
+                        .is_err()
+                    {
                         break;
                     }
                 }
@@ -64,6 +190,7 @@ impl Loader {
             Ok(_) => Ok(Loader::Thread { requests, results }),
             Err(e) if e.kind() == std::io::ErrorKind::Unsupported => Ok(Loader::Inline {
                 source: material.source.clone(),
+                format,
                 queue: VecDeque::new(),
             }),
             Err(e) => Err(RenderError::Loader(e)),
@@ -95,19 +222,27 @@ impl Loader {
         match self {
             Loader::Thread { results, .. } if blocking => results.recv().ok(),
             Loader::Thread { results, .. } => results.try_recv().ok(),
-            Loader::Inline { source, queue } => {
+            Loader::Inline {
+                source,
+                format,
+                queue,
+            } => {
                 let light = queue.pop_front()?;
-                Some((light, load(&**source, light)))
+                Some((light, load(&**source, light, format)))
             }
         }
     }
 }
 
-/// Reads one slice. A source that panics fails that slice, not the loader: the others still
-/// stream, and the failure reaches the log like any bad file.
-fn load(source: &(dyn SliceSource + Send + Sync), light: u32) -> Result<LightSlice, String> {
+/// Reads one slice and packs it as `format`. A source that panics fails that slice, not the
+/// loader: the others still stream, and the failure reaches the log like any bad file.
+fn load(
+    source: &(dyn SliceSource + Send + Sync),
+    light: u32,
+    format: &LayerFormat,
+) -> Result<Layer, String> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        source.load_slice(light).map_err(|e| e.to_string())
+        format.pack(&source.load_slice(light).map_err(|e| e.to_string())?)
     }))
     .unwrap_or_else(|panic| {
         let message = panic
@@ -128,9 +263,12 @@ pub struct ResidencyReport {
     pub pending: usize,
     /// Slices the scene needs beyond the budget (dropped by priority).
     pub over_budget: usize,
-    /// Bytes of the resident slices on the GPU (RGBA atlases with gutters and mips).
+    /// How the GPU stores the material: `rgba8`, `rgba16f`, a block format (`bc1`, `bc7`,
+    /// `bc6h`), or the factorised form.
+    pub gpu_encoding: String,
+    /// Bytes of the resident slices on the GPU (atlases with gutters and mips, as stored).
     pub resident_bytes: u64,
-    /// Bytes of the whole material if every slice were resident (RGBA, gutters and mips).
+    /// Bytes of the whole material if every slice were resident (as stored, gutters and mips).
     pub full_bytes: u64,
     /// Bytes of the whole material at its storage encoding (RGB, no mips).
     pub full_bytes_storage: u64,
@@ -147,7 +285,9 @@ pub struct GpuBtf {
     view_layout: Layout,
     maps: GpuMaps,
     views: u32,
-    atlas: SliceAtlas,
+    format: LayerFormat,
+    /// Why the material's block format was not used, if it was not.
+    fallback: Option<String>,
     slices: wgpu::Texture,
     /// Level 0 only (nearest and bilinear: llvmpipe samples a single-level view much faster).
     base_view: wgpu::TextureView,
@@ -164,7 +304,6 @@ pub struct GpuBtf {
     failed: Vec<u32>,
     over_budget: usize,
     loader: Loader,
-    slot_bytes: u64,
     slots_dirty: bool,
     bind_groups: [Option<wgpu::BindGroup>; 3],
 }
@@ -189,7 +328,8 @@ impl GpuBtf {
             });
         }
         let views = view_layout.len() as u32;
-        let atlas = SliceAtlas::new(views, info.image_width, info.image_height);
+        let (format, fallback) = LayerFormat::choose(device, &material, views);
+        let atlas = format.atlas;
         let limits = device.limits();
         if atlas.width().max(atlas.height()) > limits.max_texture_dimension_2d {
             return Err(RenderError::TooLarge {
@@ -206,10 +346,7 @@ impl GpuBtf {
                 ),
             });
         }
-        let format = texture_format(info.encoding);
-        let texel_bytes = format.block_copy_size(None).unwrap_or(4) as u64;
-        let base = atlas.width() as u64 * atlas.height() as u64 * texel_bytes;
-        let slot_bytes: u64 = (0..atlas.levels).map(|k| base >> (2 * k)).sum();
+        let slot_bytes = format.layer_bytes();
         let capacity = ((budget_bytes / slot_bytes.max(1)) as usize)
             .min(limits.max_texture_array_layers as usize)
             .min(light_layout.len())
@@ -224,7 +361,7 @@ impl GpuBtf {
             mip_level_count: atlas.levels,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
-            format,
+            format: format.texture,
             usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
             view_formats: &[],
         });
@@ -259,7 +396,7 @@ impl GpuBtf {
             contents: bytemuck::bytes_of(&params),
             usage: wgpu::BufferUsages::UNIFORM,
         });
-        let loader = Loader::new(&material)?;
+        let loader = Loader::new(&material, format)?;
         Ok(GpuBtf {
             material,
             slot_of_light: vec![None; light_layout.len()],
@@ -267,7 +404,8 @@ impl GpuBtf {
             view_layout,
             maps,
             views,
-            atlas,
+            format,
+            fallback,
             slices,
             base_view,
             mip_view,
@@ -281,7 +419,6 @@ impl GpuBtf {
             failed: Vec::new(),
             over_budget: 0,
             loader,
-            slot_bytes,
             slots_dirty: false,
             bind_groups: [None, None, None],
         })
@@ -302,7 +439,17 @@ impl GpuBtf {
 
     /// How each light slice sits in its texture layer.
     pub fn atlas(&self) -> SliceAtlas {
-        self.atlas
+        self.format.atlas
+    }
+
+    /// The block format the layers are stored in (`None`: RGBA).
+    pub fn block_format(&self) -> Option<BlockFormat> {
+        self.format.block
+    }
+
+    /// Why the material's block format is not used on this device, if it is not.
+    pub fn fallback(&self) -> Option<&str> {
+        self.fallback.as_deref()
     }
 
     /// The shader parameters.
@@ -342,9 +489,9 @@ impl GpuBtf {
             };
             self.pending.retain(|&p| p != light);
             match result {
-                Ok(slice) => {
+                Ok(layer) => {
                     if let Some(slot) = self.free_slot(&wanted) {
-                        self.upload(queue, slot, light, &slice);
+                        self.upload(queue, slot, light, &layer);
                         self.last_used[slot] = frame;
                         uploaded += 1;
                     }
@@ -384,20 +531,15 @@ impl GpuBtf {
         Some(victim)
     }
 
-    fn upload(&mut self, queue: &wgpu::Queue, slot: usize, light: u32, slice: &LightSlice) {
-        let levels = self.atlas.levels as usize;
-        let mips = btf_core::mip::build_mips(slice);
-        let texel_bytes = self.slices.format().block_copy_size(None).unwrap_or(4);
-        for (level, data) in std::iter::once(slice)
-            .chain(mips.iter())
-            .take(levels)
-            .enumerate()
-        {
-            let (w, h) = (self.atlas.width() >> level, self.atlas.height() >> level);
+    fn upload(&mut self, queue: &wgpu::Queue, slot: usize, light: u32, layer: &Layer) {
+        for (level, data) in layer.iter().enumerate() {
+            let level = level as u32;
+            let (w, h) = self.format.level_size(level);
+            let (bytes_per_row, rows) = self.format.level_rows(level);
             queue.write_texture(
                 wgpu::TexelCopyTextureInfo {
                     texture: &self.slices,
-                    mip_level: level as u32,
+                    mip_level: level,
                     origin: wgpu::Origin3d {
                         x: 0,
                         y: 0,
@@ -405,11 +547,11 @@ impl GpuBtf {
                     },
                     aspect: wgpu::TextureAspect::All,
                 },
-                &self.atlas.rgba_level(data, level as u32),
+                data,
                 wgpu::TexelCopyBufferLayout {
                     offset: 0,
-                    bytes_per_row: Some(w * texel_bytes),
-                    rows_per_image: Some(h),
+                    bytes_per_row: Some(bytes_per_row),
+                    rows_per_image: Some(rows),
                 },
                 wgpu::Extent3d {
                     width: w,
@@ -475,9 +617,11 @@ impl GpuBtf {
             * info.image_height as u64
             * 3
             * info.encoding.bytes_per_channel() as u64;
+        let slot_bytes = self.format.layer_bytes();
         ResidencyReport {
-            resident_bytes: resident.len() as u64 * self.slot_bytes,
-            full_bytes: self.light_layout.len() as u64 * self.slot_bytes,
+            gpu_encoding: self.format.name(),
+            resident_bytes: resident.len() as u64 * slot_bytes,
+            full_bytes: self.light_layout.len() as u64 * slot_bytes,
             full_bytes_storage: storage * views * self.light_layout.len() as u64,
             resident_lights: resident,
             pending: self.pending.len(),

@@ -65,13 +65,20 @@ impl GpuContext {
             .ok_or_else(|| RenderError::NoAdapter("no Vulkan, Metal or DX12 adapter".into()))
     }
 
-    /// What the renderer asks of a device on `adapter`: timestamp queries where there are any,
+    /// What the renderer asks of a device on `adapter`: timestamp queries and BC texture compression
+    /// where there are any,
     /// and the adapter's own texture limits over WebGL2-level defaults. The viewer asks eframe
     /// for the same, so that it draws into eframe's device.
     pub fn device_descriptor(adapter: &wgpu::Adapter) -> wgpu::DeviceDescriptor<'static> {
         let mut required_features = wgpu::Features::empty();
-        if adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY) {
-            required_features |= wgpu::Features::TIMESTAMP_QUERY;
+        for optional in [
+            wgpu::Features::TIMESTAMP_QUERY,
+            // Block-compressed slices (BC1, BC7, BC6H); materials fall back to RGBA without it.
+            wgpu::Features::TEXTURE_COMPRESSION_BC,
+        ] {
+            if adapter.features().contains(optional) {
+                required_features |= optional;
+            }
         }
         let limits = adapter.limits();
         // WebGL2 has no compute or storage at all; the renderer uses neither.

@@ -94,9 +94,7 @@ impl GpuFactored {
             f.view_layout(),
             MapSpec::default(),
         );
-        let maps_bytes = w as u64 * h as u64 * layers as u64 * 8;
-        let coefficient_bytes = coefficient_rows * COEFFICIENT_WIDTH as u64 * 16;
-        let gpu_bytes = maps_bytes + coefficient_bytes + maps.gpu_bytes();
+        let gpu_bytes = layout.gpu_bytes(f) + maps.gpu_bytes();
         if gpu_bytes > budget_bytes {
             return Err(RenderError::OverBudget {
                 needed: gpu_bytes,
@@ -186,6 +184,7 @@ impl GpuFactored {
         let f = &self.material.btf;
         let lights = f.light_layout().len() as u32;
         ResidencyReport {
+            gpu_encoding: format!("factorised, rank {}", f.rank()),
             resident_lights: (0..lights).collect(),
             resident_bytes: self.gpu_bytes,
             full_bytes: self.gpu_bytes,

@@ -270,13 +270,14 @@ impl Renderer {
     }
 
     fn error(&mut self, message: String) {
-        // Each distinct problem once, not every frame.
+        self.note(log::Level::Error, message);
+    }
+
+    /// Logs `message` at `level`, each distinct message once, not every frame.
+    fn note(&mut self, level: log::Level, message: String) {
         if self.logged.insert(message.clone()) {
-            log::error!("{message}");
-            self.log.push(LogEntry {
-                level: log::Level::Error,
-                message,
-            });
+            log::log!(level, "{message}");
+            self.log.push(LogEntry { level, message });
         }
     }
 
@@ -421,6 +422,9 @@ impl Renderer {
             if !self.btfs.contains_key(&id) {
                 match GpuBtf::new(&self.ctx.device, &self.ctx.queue, material.clone(), budget) {
                     Ok(g) => {
+                        if let Some(why) = g.fallback() {
+                            self.note(log::Level::Warn, why.to_string());
+                        }
                         self.btfs.insert(id, g);
                     }
                     Err(e) => {

@@ -2,6 +2,7 @@
 //! camera, and the render options (sampling modes, tone mapping, exposure, MSAA).
 
 use crate::mesh::Mesh;
+use btf_core::bc::BlockFormat;
 use btf_core::factor::FactorisedBtf;
 use btf_core::light::Emitter;
 use btf_core::sampler::SampleOptions;
@@ -155,6 +156,9 @@ pub struct BtfMaterial {
     pub source: Arc<dyn SliceSource + Send + Sync>,
     /// Mesh uv times this is BTF uv (tiling).
     pub uv_scale: f32,
+    /// Slices uploaded block-compressed in this format (encoded on the loader thread), or RGBA
+    /// (`None`, and the fallback where the device or the material cannot take the format).
+    pub block_format: Option<BlockFormat>,
 }
 
 impl std::fmt::Debug for BtfMaterial {
@@ -162,6 +166,7 @@ impl std::fmt::Debug for BtfMaterial {
         f.debug_struct("BtfMaterial")
             .field("id", &self.id)
             .field("name", &self.name)
+            .field("block_format", &self.block_format)
             .finish()
     }
 }
@@ -173,11 +178,23 @@ impl BtfMaterial {
         source: Arc<dyn SliceSource + Send + Sync>,
         uv_scale: f32,
     ) -> Arc<BtfMaterial> {
+        Self::encoded(name, source, uv_scale, None)
+    }
+
+    /// A material over `source` whose slices the GPU holds block-compressed in `block_format`
+    /// (RGBA for `None`).
+    pub fn encoded(
+        name: impl Into<String>,
+        source: Arc<dyn SliceSource + Send + Sync>,
+        uv_scale: f32,
+        block_format: Option<BlockFormat>,
+    ) -> Arc<BtfMaterial> {
         Arc::new(BtfMaterial {
             id: NEXT_MATERIAL_ID.fetch_add(1, Ordering::Relaxed),
             name: name.into(),
             source,
             uv_scale,
+            block_format,
         })
     }
 

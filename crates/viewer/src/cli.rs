@@ -2,6 +2,7 @@
 
 use crate::materials::MaterialChoice;
 use crate::settings::{LightSettings, ViewerSettings};
+use btf_core::bc::BlockFormat;
 use btf_core::sampler::{AngularMode, SpatialFilter};
 use btf_core::synth::MaterialKind;
 use btf_core::tonemap::ToneMap;
@@ -67,6 +68,10 @@ pub struct Args {
     /// 4x MSAA.
     #[arg(long)]
     pub msaa: bool,
+    /// Block-compress image materials' slices on the GPU: bc1 or bc7 (8-bit), bc6h (HDR).
+    /// Encoded as they load; RGBA, with a warning, where the device or material cannot.
+    #[arg(long)]
+    pub block_format: Option<BlockFormat>,
     /// Image size of the built-in materials, pixels (default 128 here, 64 in the web page, where
     /// they are generated on one thread).
     #[arg(long, value_parser = clap::value_parser!(u32).range(8..=512))]
@@ -156,6 +161,7 @@ impl Args {
         };
         let mut s = ViewerSettings {
             scene,
+            block_format: self.block_format,
             ..Default::default()
         };
         if let Some(m) = &self.material {

@@ -4,6 +4,7 @@
 //! from bytes in memory (a `.btf` dropped on the web page or fetched from a URL, an image
 //! package fetched from a URL).
 
+use btf_core::bc::BlockFormat;
 use btf_core::cache::DiskCache;
 use btf_core::synth::{MaterialKind, SynthSource};
 use btf_core::utia_dir::UtiaReadOptions;
@@ -64,6 +65,8 @@ pub struct MaterialLibrary {
     cache_root: Option<PathBuf>,
     builtin_size: u32,
     opened: HashMap<String, Material>,
+    /// Image materials again, block-compressed (a material of its own on the GPU).
+    encoded: HashMap<(String, BlockFormat), Material>,
 }
 
 impl MaterialLibrary {
@@ -73,6 +76,7 @@ impl MaterialLibrary {
             cache_root: Some(cache_root),
             builtin_size: size,
             opened: HashMap::new(),
+            encoded: HashMap::new(),
         }
     }
 
@@ -82,11 +86,33 @@ impl MaterialLibrary {
             cache_root: None,
             builtin_size: size,
             opened: HashMap::new(),
+            encoded: HashMap::new(),
         }
     }
 
-    /// The material for `choice`: a BTF, or [`Material::Missing`] with the reason it failed.
-    pub fn get(&mut self, choice: &MaterialChoice) -> Material {
+    /// The material for `choice`, an image material's slices block-compressed in
+    /// `block_format` on the GPU (factorised ones are drawn from their factors either way); or
+    /// [`Material::Missing`] with the reason it failed.
+    pub fn get(&mut self, choice: &MaterialChoice, block_format: Option<BlockFormat>) -> Material {
+        let material = self.get_raw(choice);
+        let (Material::Btf(btf), Some(format)) = (&material, block_format) else {
+            return material;
+        };
+        self.encoded
+            .entry((format!("{choice:?}"), format))
+            .or_insert_with(|| {
+                Material::Btf(BtfMaterial::encoded(
+                    btf.name.clone(),
+                    btf.source.clone(),
+                    btf.uv_scale,
+                    Some(format),
+                ))
+            })
+            .clone()
+    }
+
+    /// The material for `choice` as opened.
+    fn get_raw(&mut self, choice: &MaterialChoice) -> Material {
         let key = format!("{choice:?}");
         if let Some(m) = self.opened.get(&key) {
             return m.clone();

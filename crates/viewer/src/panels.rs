@@ -2,6 +2,7 @@
 //! residency of the material's light slices, the inspector of one pixel's lookup, and the log.
 
 use crate::settings::{LightSettings, LightType, ViewerSettings};
+use btf_core::bc::BlockFormat;
 use btf_core::sampler::{AngularMode, HorizonPolicy, SpatialFilter};
 use btf_core::tonemap::ToneMap;
 use btf_core::{Layout, Spherical};
@@ -246,6 +247,18 @@ pub fn controls(ui: &mut egui::Ui, s: &mut ViewerSettings) -> bool {
                 .text("exposure"),
         )
         .changed();
+    changed |= combo(
+        ui,
+        "slices on the GPU",
+        &mut s.block_format,
+        &[
+            (None, "RGBA"),
+            (Some(BlockFormat::Bc1), "BC1 (8-bit)"),
+            (Some(BlockFormat::Bc7), "BC7 (8-bit)"),
+            (Some(BlockFormat::Bc6h), "BC6H (HDR)"),
+        ],
+    );
+    let o = &mut s.options;
     let mut msaa = o.msaa_samples > 1;
     if ui.checkbox(&mut msaa, "MSAA 4x").changed() {
         o.msaa_samples = if msaa { 4 } else { 1 };
@@ -311,9 +324,10 @@ pub fn residency(ui: &mut egui::Ui, report: Option<&ResidencyReport>, lights: us
         r.resident_lights.len()
     ));
     ui.label(format!(
-        "{:.1} MiB of {:.1} MiB on the GPU ({:.1} %)",
+        "{:.1} MiB of {:.1} MiB on the GPU as {} ({:.1} %)",
         mib(r.resident_bytes),
         mib(r.full_bytes),
+        r.gpu_encoding,
         100.0 * r.resident_bytes as f64 / r.full_bytes.max(1) as f64
     ));
     ui.label(format!(

@@ -4,6 +4,7 @@
 
 use crate::camera::OrbitCamera;
 use crate::materials::{MaterialChoice, MaterialLibrary};
+use btf_core::bc::BlockFormat;
 use glam::Vec3;
 use render::demo::DemoScene;
 use render::{Light, LightKind, Material, RenderOptions, Scene};
@@ -97,6 +98,8 @@ pub struct ViewerSettings {
     pub options: RenderOptions,
     /// The camera.
     pub camera: OrbitCamera,
+    /// Image materials' slices block-compressed on the GPU in this format (`None`: RGBA).
+    pub block_format: Option<BlockFormat>,
 }
 
 impl Default for ViewerSettings {
@@ -108,6 +111,7 @@ impl Default for ViewerSettings {
             lights: vec![LightSettings::default()],
             options: RenderOptions::default(),
             camera: OrbitCamera::default(),
+            block_format: None,
         }
     }
 }
@@ -116,7 +120,7 @@ impl ViewerSettings {
     /// The renderer's scene, and the problems met building it (a mesh or material that failed,
     /// replaced by a fallback).
     pub fn scene(&self, library: &mut MaterialLibrary) -> (Scene, Vec<String>) {
-        let material = library.get(&self.material);
+        let material = library.get(&self.material, self.block_format);
         let mut problems = Vec::new();
         if let Material::Missing(why) = &material {
             problems.push(format!("material {}: {why}", self.material.label()));

@@ -3,6 +3,7 @@
 //! to 1; bad files end in a log entry and a fallback, not a crash.
 
 use btf_core::SpatialFilter;
+use btf_core::bc::BlockFormat;
 use btf_core::synth::MaterialKind;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
@@ -325,9 +326,13 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
         .write(&dfmf, false)
         .unwrap();
     let mut lib = library(tmp.path());
-    let m = lib.get(&MaterialChoice::Path(package.clone()));
+    // Factorised materials are drawn from their factors whatever the block format.
+    let m = lib.get(
+        &MaterialChoice::Path(package.clone()),
+        Some(BlockFormat::Bc7),
+    );
     assert!(matches!(m, Material::Factored(_)), "{m:?}");
-    let m = lib.get(&MaterialChoice::Path(dfmf.clone()));
+    let m = lib.get(&MaterialChoice::Path(dfmf.clone()), None);
     assert!(
         matches!(&m, Material::Factored(f) if matches!(f.btf.terms(), btf_core::factor::Terms::PerChannel { .. })),
         "{m:?}"
@@ -366,4 +371,28 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
         .expect("the factorised material's residency");
     assert_eq!(report.resident_lights.len(), 81);
     assert_eq!(report.pending, 0);
+}
+
+/// The block format is part of the material: each format is a material of its own (its own GPU
+/// layers), opened once, over the same slice source.
+#[test]
+fn image_materials_are_block_compressed_as_asked_and_kept() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut lib = library(tmp.path());
+    let fabric = MaterialChoice::Builtin(MaterialKind::Fabric);
+    let btf = |m: Material| match m {
+        Material::Btf(b) => b,
+        other => panic!("{other:?}"),
+    };
+    let rgba = btf(lib.get(&fabric, None));
+    let bc1 = btf(lib.get(&fabric, Some(BlockFormat::Bc1)));
+    let bc7 = btf(lib.get(&fabric, Some(BlockFormat::Bc7)));
+    assert_eq!(
+        (rgba.block_format, bc1.block_format, bc7.block_format),
+        (None, Some(BlockFormat::Bc1), Some(BlockFormat::Bc7))
+    );
+    assert!(std::sync::Arc::ptr_eq(&rgba.source, &bc1.source));
+    assert_ne!(rgba.id(), bc1.id());
+    assert_eq!(btf(lib.get(&fabric, Some(BlockFormat::Bc1))).id(), bc1.id());
+    assert_eq!(btf(lib.get(&fabric, None)).id(), rgba.id());
 }
