@@ -566,6 +566,81 @@ fn gpu_equals_cpu_for_block_compressed_slices() {
     assert_none_failed(&failed);
 }
 
+/// A block-compressed package (`atlas-cli compress --method bc7`) is drawn from its stored
+/// layers, exactly as its source encoded on load; its slices read on the CPU are the blocks
+/// decoded.
+#[test]
+fn block_compressed_packages_draw_as_their_source_encoded_on_load() {
+    use btf_core::package::{Package, PackageWriter};
+    let (_, source) = common::synth(
+        MaterialKind::Fabric,
+        LayoutSpec::Utia81,
+        16,
+        Encoding::Srgb8,
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let format = BlockFormat::Bc7;
+    let writer = PackageWriter::create_block_compressed(
+        tmp.path().join("bc7"),
+        source.info().clone(),
+        format,
+        false,
+    )
+    .unwrap();
+    for light in 0..81 {
+        writer
+            .write_layer(
+                light,
+                &source.load_slice(light).unwrap(),
+                format.upload_effort(),
+            )
+            .unwrap();
+    }
+    let package = Arc::new(Package::open(writer.finish().unwrap()).unwrap());
+    let stored = BtfMaterial::encoded("stored", package.clone(), 2.0, package.block_format());
+    let on_load = BtfMaterial::encoded("on load", source.clone(), 2.0, Some(format));
+    let mut renderer = common::renderer();
+    let draw = |renderer: &mut Renderer, m: &Arc<BtfMaterial>| {
+        let mut scene = common::sphere_scene(Material::Btf(m.clone()), RenderOptions::default());
+        // From the camera's side, so that most of the sphere is lit.
+        scene.lights = vec![Light::directional_from(40.0, 290.0, 1.0)];
+        renderer.prepare(&scene, true);
+        let image = renderer
+            .render_pixels(&scene, 96, 72, OutputMode::Display)
+            .unwrap();
+        let report = renderer.residency(m.id()).unwrap();
+        assert_eq!(report.gpu_encoding, "bc7");
+        (image, report)
+    };
+    let ((a, ra), (b, rb)) = (draw(&mut renderer, &stored), draw(&mut renderer, &on_load));
+    assert_eq!(ra.resident_lights, rb.resident_lights);
+    assert!(ra.resident_lights.len() > 4);
+    assert_eq!(ra.resident_bytes, rb.resident_bytes);
+    let (mut lit, mut differ) = (0, 0);
+    for y in 0..72 {
+        for x in 0..96 {
+            lit += a.get(x, y)[..3].iter().any(|&c| c > 0.02) as usize;
+            differ += (a.get(x, y) != b.get(x, y)) as usize;
+        }
+    }
+    assert_eq!(differ, 0, "the stored layers are not the encoded ones");
+    // The sphere covers about a third of the frame, most of it lit.
+    assert!(lit > 1000, "only {lit} pixels lit");
+    let atlas = renderer.gpu_btf(stored.id()).unwrap().atlas();
+    let slice = package.load_slice(40).unwrap();
+    let cells = decode_cells(
+        &atlas,
+        format,
+        slice.views(),
+        &package.encoded_layer(40, &atlas, format).unwrap().unwrap(),
+    )
+    .unwrap();
+    assert_eq!(
+        slice.texel(7, 3, 5),
+        cells[0].texel(7, 3 + atlas.gutter, 5 + atlas.gutter)
+    );
+}
+
 /// Where the block format cannot be used, the material is stored as RGBA, and the log says why
 /// once: a device without BC compression, a format that does not hold the encoding, and images
 /// that are not whole blocks.

@@ -723,3 +723,81 @@ fn two_processes_writing_one_output_one_wins_whole() {
         .collect();
     assert_eq!(names, ["raced"], "no temporary left");
 }
+
+#[test]
+fn compress_block_formats_write_packages_of_gpu_layers() {
+    let tmp = tempfile::tempdir().unwrap();
+    let srgb = synth(tmp.path(), "srgb", "srgb8", "all");
+    let hdr = synth(tmp.path(), "hdr", "linear_f16", "all");
+    let run = |method: &str, input: &Path| {
+        let out = tmp.path().join(method);
+        let report = json_of(
+            &cli()
+                .args(["compress", "--method", method, "--json", "-o"])
+                .arg(&out)
+                .arg(input)
+                .assert()
+                .success()
+                .get_output()
+                .stdout,
+        );
+        (out, report)
+    };
+    let (bc1, r1) = run("bc1", &srgb);
+    let (_, r7) = run("bc7", &srgb);
+    let (bc6h, r6) = run("bc6h", &hdr);
+    // 8 lights x 81 views of 8 x 8: BC1 is 6:1 against 8-bit RGB, BC7 3:1.
+    assert_eq!(r1["compression_ratio"].as_f64(), Some(6.0));
+    assert_eq!(r7["compression_ratio"].as_f64(), Some(3.0));
+    assert_eq!(r1["raw_8bit_bytes"].as_u64(), Some(8 * 81 * 8 * 8 * 3));
+    // The GPU holds more than the blocks (gutters), and BC7 beats BC1.
+    let gpu = r1["gpu_bytes"].as_u64().unwrap();
+    assert!(gpu > r1["compressed_bytes"].as_u64().unwrap());
+    assert_eq!(r7["gpu_bytes"].as_u64(), Some(2 * gpu));
+    let (p1, p7) = (
+        r1["psnr_db"].as_f64().unwrap(),
+        r7["psnr_db"].as_f64().unwrap(),
+    );
+    assert!(p7 > p1 && p1 > 20.0, "bc1 {p1} dB, bc7 {p7} dB");
+    assert!(r6["psnr_db"].as_f64().unwrap() > 20.0, "{r6}");
+    assert!(r1["peak_memory_mib"].as_f64().unwrap() > 0.0);
+    // Format version 2, inspected and validated as such.
+    let m = manifest(&bc1);
+    assert_eq!(
+        (m["format_version"].as_u64(), m["block_format"].as_str()),
+        (Some(2), Some("bc1"))
+    );
+    assert!(bc6h.join("light_000.bc6h").is_file());
+    cli()
+        .args(["inspect"])
+        .arg(&bc1)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains(
+            "version 2, slices stored as bc1 GPU layers",
+        ));
+    cli().args(["validate"]).arg(&bc1).assert().success();
+    // A format that cannot hold the material, and a .btf output, are refused before writing.
+    cli()
+        .args(["compress", "--method", "bc6h", "-o"])
+        .arg(tmp.path().join("no"))
+        .arg(&srgb)
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("bc6h"));
+    cli()
+        .args(["compress", "--method", "bc1", "-o"])
+        .arg(tmp.path().join("no.btf"))
+        .arg(&srgb)
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("holds factors"));
+    cli()
+        .args(["compress", "--method", "bc2", "-o"])
+        .arg(tmp.path().join("no"))
+        .arg(&srgb)
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("not a method"));
+    assert!(!tmp.path().join("no").exists());
+}

@@ -1,7 +1,8 @@
 //! Block compression of slice images: BC1 and BC7 for 8-bit sRGB materials, BC6H (unsigned) for
 //! HDR ones. Each 4 x 4 texel block becomes 8 (BC1) or 16 bytes, which GPUs with
-//! `TEXTURE_COMPRESSION_BC` sample directly. Decoding (`bcdec_rs`) is here so that the reference
-//! sampler can read what the GPU reads. Encoding (`block_compression`'s CPU port of Intel's ISPC
+//! `TEXTURE_COMPRESSION_BC` sample directly. The GPU's layers of blocks are laid out here
+//! ([`encode_layer`], [`layer_level_size`]). Decoding (`bcdec_rs`, the `bc` feature) is here so
+//! that the reference sampler can read what the GPU reads. Encoding (`block_compression`'s CPU port of Intel's ISPC
 //! texture compressor, pure Rust) is the `bc-encode` feature. Its decoder is not used: decoding
 //! goes through an independent implementation, so that a round trip checks the encoder.
 //!
@@ -10,12 +11,14 @@
 //! their edges, as they are wrapped in the atlas's gutters anyway.
 
 use crate::atlas::SliceAtlas;
+#[cfg(feature = "bc")]
 use crate::error::BtfError;
 use crate::material::{Encoding, LightSlice, SliceData};
 use half::f16;
 
-/// A block-compressed format.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+/// A block-compressed format (`bc1`, `bc7`, `bc6h` in files and on the command line).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum BlockFormat {
     /// 8 bytes per block: two RGB565 endpoints and 2-bit indices (6:1 against RGB8).
     Bc1,
@@ -113,6 +116,7 @@ pub enum Effort {
     Basic,
 }
 
+#[cfg(feature = "bc")]
 fn mismatch(expected: impl Into<String>, found: impl Into<String>) -> BtfError {
     BtfError::ShapeMismatch {
         expected: expected.into(),
@@ -121,6 +125,7 @@ fn mismatch(expected: impl Into<String>, found: impl Into<String>) -> BtfError {
 }
 
 /// The error for a slice that `format` cannot hold.
+#[cfg(feature = "bc-encode")]
 fn refused(format: BlockFormat, encoding: Encoding) -> BtfError {
     let holds = if format == BlockFormat::Bc6h {
         "linear floats"
@@ -133,6 +138,7 @@ fn refused(format: BlockFormat, encoding: Encoding) -> BtfError {
     )
 }
 
+#[cfg(feature = "bc")]
 /// Checks that a `w x h` image has sides that are multiples of 4 (and not 0).
 fn check_sides(format: BlockFormat, w: u32, h: u32) -> Result<(), BtfError> {
     if !w.is_multiple_of(4) || !h.is_multiple_of(4) || w == 0 || h == 0 {
@@ -213,6 +219,7 @@ pub fn encode(
     Ok(blocks.concat())
 }
 
+#[cfg(feature = "bc")]
 /// The `width x height` image that `blocks` hold (as `encode` lays them out). The size is
 /// checked against the blocks before anything is allocated, so the image is at most 8 times the
 /// blocks' bytes.
@@ -432,6 +439,7 @@ pub fn encode_layer(
     })
 }
 
+#[cfg(feature = "bc")]
 /// The CPU twin of a block-compressed layer: per level, every view's whole cell (image and
 /// gutters, `atlas.cell_width() >> level` wide) decoded from `layer` as the GPU decodes it, in
 /// an sRGB slice for BC1 and BC7 and a half-float one for BC6H. Sample a cell at
@@ -448,36 +456,87 @@ pub fn decode_cells(
             format!("{} levels", layer.len()),
         ));
     }
+    (0..atlas.levels)
+        .zip(layer)
+        .map(|(level, blocks)| decode_level(atlas, format, views, level, blocks, 0))
+        .collect()
+}
+
+#[cfg(feature = "bc")]
+/// The images of the light slice that a layer's level 0 holds (its cells without their
+/// gutters), as the GPU reads them, stored in `encoding`: a block-compressed package's slice.
+pub fn decode_images(
+    atlas: &SliceAtlas,
+    format: BlockFormat,
+    views: u32,
+    encoding: Encoding,
+    level0: &[u8],
+) -> Result<LightSlice, BtfError> {
+    let images = decode_level(atlas, format, views, 0, level0, atlas.gutter)?;
+    Ok(match (images.data(), encoding) {
+        (SliceData::LinearF16(h), Encoding::LinearF32) => LightSlice::from_data(
+            SliceData::LinearF32(h.iter().map(|v| v.to_f32()).collect()),
+            images.views(),
+            images.width(),
+            images.height(),
+        )?,
+        _ => images,
+    })
+}
+
+#[cfg(feature = "bc")]
+/// Level `level` of a layer decoded, every view's cell less `crop` texels on each side.
+fn decode_level(
+    atlas: &SliceAtlas,
+    format: BlockFormat,
+    views: u32,
+    level: u32,
+    blocks: &[u8],
+    crop: u32,
+) -> Result<LightSlice, BtfError> {
+    let (pw, ph) = layer_level_size(atlas, level);
+    let image = decode(format, pw, ph, blocks)?;
     let views = views.min(atlas.grid.capacity());
-    let mut cells = Vec::with_capacity(layer.len());
-    for (level, blocks) in layer.iter().enumerate() {
-        let level = level as u32;
-        let (pw, ph) = layer_level_size(atlas, level);
-        let image = decode(format, pw, ph, blocks)?;
-        let (cw, ch) = (atlas.cell_width() >> level, atlas.cell_height() >> level);
-        let len = views as usize * cw as usize * ch as usize * 3;
-        let texel = |view: u32, i: usize| {
-            let (x, y) = (i as u32 % cw, i as u32 / cw);
-            let (x0, y0) = (
-                (view % atlas.grid.columns) * cw,
-                (view / atlas.grid.columns) * ch,
-            );
-            ((y0 + y) * pw + x0 + x) as usize * 4
-        };
-        let per_view = cw as usize * ch as usize;
-        let offsets = (0..views).flat_map(|v| (0..per_view).map(move |i| texel(v, i)));
-        let data = match &image.texels {
-            Texels::Rgba8(t) => {
-                SliceData::Srgb8(offsets.flat_map(|o| [t[o], t[o + 1], t[o + 2]]).collect())
-            }
-            Texels::RgbaF16(t) => {
-                SliceData::LinearF16(offsets.flat_map(|o| [t[o], t[o + 1], t[o + 2]]).collect())
-            }
-        };
-        debug_assert_eq!(data.len(), len);
-        cells.push(LightSlice::from_data(data, views, cw, ch)?);
+    let (cw, ch) = (atlas.cell_width() >> level, atlas.cell_height() >> level);
+    let (w, h) = (cw - 2 * crop, ch - 2 * crop);
+    let texel = move |view: u32, i: usize| {
+        let (x, y) = (crop + i as u32 % w, crop + i as u32 / w);
+        let (x0, y0) = (
+            (view % atlas.grid.columns) * cw,
+            (view / atlas.grid.columns) * ch,
+        );
+        ((y0 + y) * pw + x0 + x) as usize * 4
+    };
+    let per_view = w as usize * h as usize;
+    let offsets = (0..views).flat_map(|v| (0..per_view).map(move |i| texel(v, i)));
+    let data = match &image.texels {
+        Texels::Rgba8(t) => {
+            SliceData::Srgb8(offsets.flat_map(|o| [t[o], t[o + 1], t[o + 2]]).collect())
+        }
+        Texels::RgbaF16(t) => {
+            SliceData::LinearF16(offsets.flat_map(|o| [t[o], t[o + 1], t[o + 2]]).collect())
+        }
+    };
+    LightSlice::from_data(data, views, w, h)
+}
+
+/// A layer stored as one byte string (its levels in order) split into its levels; `None` when
+/// the length is not the layer's.
+pub fn split_layer(atlas: &SliceAtlas, format: BlockFormat, bytes: &[u8]) -> Option<Vec<Vec<u8>>> {
+    if bytes.len() as u64 != layer_bytes(atlas, format) {
+        return None;
     }
-    Ok(cells)
+    let mut rest = bytes;
+    Some(
+        (0..atlas.levels)
+            .map(|k| {
+                let (w, h) = layer_level_size(atlas, k);
+                let (level, tail) = rest.split_at(format.encoded_bytes(w, h));
+                rest = tail;
+                level.to_vec()
+            })
+            .collect(),
+    )
 }
 
 #[cfg(all(test, feature = "bc-encode"))]

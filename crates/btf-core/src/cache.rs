@@ -1,5 +1,6 @@
 //! A disk cache in front of any slice source: each slice is read (or synthesised) once, then
-//! served from an atlas file in a cache directory. Used for the built-in synthetic materials,
+//! served from an atlas file in a cache directory; block-compressed layers are encoded once and
+//! kept there too. Used for the built-in synthetic materials,
 //! which are generated on demand, one light slice at a time. Files are written to a temporary
 //! name and renamed ([`crate::atomic::write_file`]), so an interrupted run never leaves a
 //! half-written slice, and two writers of one entry (the loader thread and another process) leave
@@ -55,6 +56,37 @@ impl DiskCache {
 impl SliceSource for DiskCache {
     fn info(&self) -> &MaterialInfo {
         self.inner.info()
+    }
+
+    /// The inner source's stored layer; else, with the `bc-encode` feature, the layer encoded
+    /// once (at the format's [`crate::bc::BlockFormat::upload_effort`]) and kept beside the
+    /// slices as `light_NNN.bc1` (a wrong-sized entry is encoded again).
+    fn encoded_layer(
+        &self,
+        light: u32,
+        atlas: &crate::atlas::SliceAtlas,
+        format: crate::bc::BlockFormat,
+    ) -> Option<Result<Vec<Vec<u8>>, BtfError>> {
+        if let Some(stored) = self.inner.encoded_layer(light, atlas, format) {
+            return Some(stored);
+        }
+        #[cfg(feature = "bc-encode")]
+        return Some((|| {
+            let path = self.dir.join(format!("light_{light:03}.{format}"));
+            if let Ok(bytes) = std::fs::read(&path)
+                && let Some(layer) = crate::bc::split_layer(atlas, format, &bytes)
+            {
+                return Ok(layer);
+            }
+            let slice = self.load_slice(light)?;
+            let layer = crate::bc::encode_layer(atlas, &slice, format, format.upload_effort())?;
+            crate::atomic::write_file(&path, |out| {
+                layer.iter().try_for_each(|level| out.write_all(level))
+            })?;
+            Ok(layer)
+        })());
+        #[cfg(not(feature = "bc-encode"))]
+        None
     }
 
     fn load_slice(&self, light: u32) -> Result<LightSlice, BtfError> {

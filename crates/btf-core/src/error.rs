@@ -180,6 +180,16 @@ pub enum Problem {
         /// Of the file.
         actual: String,
     },
+    /// A block-compressed package's slice file of the wrong length.
+    #[error("{format} layer of {found} bytes, expected {expected}")]
+    BlockLayerSize {
+        /// The package's block format.
+        format: String,
+        /// The layer's length.
+        expected: u64,
+        /// The file's.
+        found: u64,
+    },
     /// The image decoder failed.
     #[error("corrupt or unreadable image: {0}")]
     CorruptImage(String),

@@ -25,7 +25,6 @@
 pub mod angular_map;
 pub mod atlas;
 pub mod atomic;
-#[cfg(feature = "bc")]
 pub mod bc;
 pub mod cache;
 pub mod codec;

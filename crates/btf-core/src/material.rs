@@ -356,6 +356,18 @@ pub trait SliceSource {
     fn info(&self) -> &MaterialInfo;
     /// Reads (or computes) the slice of light `light`.
     fn load_slice(&self, light: u32) -> Result<LightSlice, BtfError>;
+
+    /// Light `light`'s GPU layer already block-compressed in `format` on `atlas` (the levels
+    /// of [`crate::bc::encode_layer`]), where this source stores it so (a block-compressed
+    /// package); `None`, the default, when the slice is to be encoded.
+    fn encoded_layer(
+        &self,
+        _light: u32,
+        _atlas: &crate::atlas::SliceAtlas,
+        _format: crate::bc::BlockFormat,
+    ) -> Option<Result<Vec<Vec<u8>>, BtfError>> {
+        None
+    }
 }
 
 /// A material in memory is a source of its resident slices (a copy each; others are

@@ -14,12 +14,19 @@
 //! ```
 //! `slices` may list a subset of the lights (a capture of only the lights a scene needs).
 //!
+//! Format version 2 is the block-compressed variant: `"block_format": "bc1" | "bc7" | "bc6h"`,
+//! and each slice file (`light_000.bc1`) is the GPU's layer of that light as
+//! [`crate::bc::encode_layer`] makes it on [`SliceAtlas::block_aligned`] (its levels in order),
+//! which a renderer uploads as it is ([`SliceSource::encoded_layer`]). Its slices read as the GPU
+//! reads them (the blocks decoded). Version 1 readers refuse it, as they should.
+//!
 //! A package's files may also be bytes in memory ([`Package::from_files`]: a browser, which has
 //! no file system, downloads them), checked exactly as files are.
 
-use crate::atlas::AtlasGrid;
+use crate::atlas::{AtlasGrid, SliceAtlas};
 #[cfg(feature = "checksums")]
 use crate::atomic::AtomicDir;
+use crate::bc::BlockFormat;
 use crate::codec::{RgbImage, decode_image};
 #[cfg(feature = "checksums")]
 use crate::codec::{encode_image, file_extension};
@@ -32,8 +39,10 @@ use std::path::{Component, Path, PathBuf};
 #[cfg(feature = "checksums")]
 use std::sync::Mutex;
 
-/// The format version this code reads and writes.
+/// The format version of packages of images (read and written).
 pub const FORMAT_VERSION: u32 = 1;
+/// The format version of block-compressed packages (read and written).
+pub const BLOCK_FORMAT_VERSION: u32 = 2;
 /// The description file inside a package directory.
 pub const MANIFEST_FILE: &str = "material.json";
 /// The most cells per atlas side accepted.
@@ -97,6 +106,19 @@ pub struct Manifest {
     /// Value range over all slices written.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub value_range: Option<ValueRange>,
+    /// The slice files are the GPU's layers in this block format (format version 2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub block_format: Option<BlockFormat>,
+}
+
+impl Manifest {
+    /// The format version a manifest with these contents has.
+    pub fn version_for(block_format: Option<BlockFormat>) -> u32 {
+        match block_format {
+            Some(_) => BLOCK_FORMAT_VERSION,
+            None => FORMAT_VERSION,
+        }
+    }
 }
 
 /// The largest `material.json` read (a measured layout of 100 000 directions takes about 5 MB).
@@ -242,6 +264,8 @@ pub struct Package {
     manifest: Manifest,
     grid: AtlasGrid,
     views: u32,
+    /// The layers' atlas, for a block-compressed package.
+    layer_atlas: Option<SliceAtlas>,
 }
 
 impl Package {
@@ -293,17 +317,28 @@ impl Package {
             .get("format_version")
             .and_then(serde_json::Value::as_u64);
         match version {
-            Some(v) if v == FORMAT_VERSION as u64 => {}
+            Some(v) if v == FORMAT_VERSION as u64 || v == BLOCK_FORMAT_VERSION as u64 => {}
             Some(v) => {
                 return Err(bad(Problem::Version {
                     found: v.min(u32::MAX as u64) as u32,
-                    supported: FORMAT_VERSION,
+                    supported: BLOCK_FORMAT_VERSION,
                 }));
             }
             None => return Err(bad(Problem::Manifest("missing format_version".into()))),
         }
         let manifest: Manifest =
             serde_json::from_str(text).map_err(|e| bad(Problem::Manifest(e.to_string())))?;
+        if manifest.format_version != Manifest::version_for(manifest.block_format) {
+            return Err(bad(Problem::Manifest(format!(
+                "format version {} {} a block_format",
+                manifest.format_version,
+                if manifest.block_format.is_some() {
+                    "has no"
+                } else {
+                    "needs"
+                }
+            ))));
+        }
         manifest.info.check_dimensions().map_err(bad)?;
         let light_layout =
             Layout::new(manifest.info.light_layout.clone()).map_err(|e| bad(Problem::Layout(e)))?;
@@ -323,6 +358,29 @@ impl Package {
                 views: view_layout.len(),
             }));
         }
+        let views = view_layout.len() as u32;
+        let (width, height) = (manifest.info.image_width, manifest.info.image_height);
+        let layer_atlas = match manifest.block_format {
+            None => None,
+            Some(f) if !cfg!(feature = "bc") => {
+                return Err(bad(Problem::Manifest(format!(
+                    "{f} slices need btf-core's `bc` feature to be read"
+                ))));
+            }
+            Some(f) if !f.holds(manifest.info.encoding) => {
+                return Err(bad(Problem::Manifest(format!(
+                    "{f} cannot hold {} slices",
+                    manifest.info.encoding
+                ))));
+            }
+            Some(f) => Some(
+                SliceAtlas::block_aligned(views, width, height).ok_or_else(|| {
+                    bad(Problem::Manifest(format!(
+                        "{f} slices of {width}x{height} images: sides must be multiples of 4"
+                    )))
+                })?,
+            ),
+        };
         let mut seen = vec![false; light_layout.len()];
         for entry in &manifest.slices {
             let Some(slot) = seen.get_mut(entry.light as usize) else {
@@ -341,9 +399,10 @@ impl Package {
         Ok(Package {
             dir,
             files,
-            views: view_layout.len() as u32,
+            views,
             manifest,
             grid,
+            layer_atlas,
         })
     }
 
@@ -408,6 +467,31 @@ impl Package {
         Ok((path, bytes))
     }
 
+    /// The stored layer of `light` (a block-compressed package), split into its levels.
+    fn read_layer(
+        &self,
+        light: u32,
+        atlas: &SliceAtlas,
+        format: BlockFormat,
+    ) -> Result<Vec<Vec<u8>>, BtfError> {
+        let (path, bytes) = self.read_slice_file(light)?;
+        crate::bc::split_layer(atlas, format, &bytes).ok_or_else(|| {
+            BtfError::bad(
+                &path,
+                Problem::BlockLayerSize {
+                    format: format.to_string(),
+                    expected: crate::bc::layer_bytes(atlas, format),
+                    found: bytes.len() as u64,
+                },
+            )
+        })
+    }
+
+    /// The block format of the slice files (a version 2 package), if any.
+    pub fn block_format(&self) -> Option<BlockFormat> {
+        self.manifest.block_format
+    }
+
     /// Loads the given slices into a new [`Btf`].
     pub fn load(&self, lights: &[u32]) -> Result<Btf, BtfError> {
         Btf::from_source(self, lights)
@@ -427,9 +511,24 @@ impl SliceSource for Package {
         &self.manifest.info
     }
 
+    fn encoded_layer(
+        &self,
+        light: u32,
+        atlas: &SliceAtlas,
+        format: BlockFormat,
+    ) -> Option<Result<Vec<Vec<u8>>, BtfError>> {
+        let stored = self.manifest.block_format == Some(format) && self.layer_atlas == Some(*atlas);
+        stored.then(|| self.read_layer(light, atlas, format))
+    }
+
     fn load_slice(&self, light: u32) -> Result<LightSlice, BtfError> {
-        let (path, bytes) = self.read_slice_file(light)?;
         let info = &self.manifest.info;
+        #[cfg(feature = "bc")]
+        if let (Some(atlas), Some(format)) = (self.layer_atlas, self.manifest.block_format) {
+            let layer = self.read_layer(light, &atlas, format)?;
+            return crate::bc::decode_images(&atlas, format, self.views, info.encoding, &layer[0]);
+        }
+        let (path, bytes) = self.read_slice_file(light)?;
         let expected = (
             self.grid.columns * info.image_width,
             self.grid.rows * info.image_height,
@@ -455,6 +554,7 @@ pub struct PackageWriter {
     info: MaterialInfo,
     grid: AtlasGrid,
     views: u32,
+    block_format: Option<BlockFormat>,
     state: Mutex<WriterState>,
 }
 
@@ -482,8 +582,61 @@ impl PackageWriter {
             info,
             grid,
             views,
+            block_format: None,
             state: Mutex::new(WriterState::default()),
         })
+    }
+
+    /// Starts a block-compressed package (format version 2) at `out`: its slice files are
+    /// written by [`PackageWriter::write_layer`].
+    pub fn create_block_compressed(
+        out: impl AsRef<Path>,
+        info: MaterialInfo,
+        format: BlockFormat,
+        force: bool,
+    ) -> Result<PackageWriter, BtfError> {
+        let (w, h) = (info.image_width, info.image_height);
+        if !format.holds(info.encoding) || !w.is_multiple_of(4) || !h.is_multiple_of(4) {
+            return Err(BtfError::ShapeMismatch {
+                expected: format!("{format} slices (whole 4x4 blocks of the encoding it holds)"),
+                found: format!("{w}x{h} {} images", info.encoding),
+            });
+        }
+        let mut writer = PackageWriter::create(out, info, force)?;
+        writer.block_format = Some(format);
+        Ok(writer)
+    }
+
+    /// The atlas of the layers a block-compressed package stores.
+    pub fn layer_atlas(&self) -> Option<SliceAtlas> {
+        self.block_format?;
+        SliceAtlas::block_aligned(self.views, self.info.image_width, self.info.image_height)
+    }
+
+    /// Encodes `slice` as the GPU's layer in the package's block format and writes it.
+    #[cfg(feature = "bc-encode")]
+    pub fn write_layer(
+        &self,
+        light: u32,
+        slice: &LightSlice,
+        effort: crate::bc::Effort,
+    ) -> Result<(), BtfError> {
+        let (Some(format), Some(atlas)) = (self.block_format, self.layer_atlas()) else {
+            return Err(BtfError::ShapeMismatch {
+                expected: "a block-compressed package".into(),
+                found: "a package of images".into(),
+            });
+        };
+        self.check_shape(light, slice)?;
+        let layer = crate::bc::encode_layer(&atlas, slice, format, effort)?;
+        let (lo, hi) = slice.value_range();
+        let file = format!("light_{light:03}.{format}");
+        self.write_file(
+            light,
+            file,
+            &layer.concat(),
+            ValueRange { min: lo, max: hi },
+        )
     }
 
     /// The atlas grid slice files are written with.
@@ -491,8 +644,24 @@ impl PackageWriter {
         self.grid
     }
 
-    /// Encodes and writes the slice of `light`.
+    /// Encodes and writes the slice of `light` (a package of images).
     pub fn write_slice(&self, light: u32, slice: &LightSlice) -> Result<(), BtfError> {
+        if let Some(format) = self.block_format {
+            return Err(BtfError::ShapeMismatch {
+                expected: "a package of images".into(),
+                found: format!("a {format} package (written by write_layer)"),
+            });
+        }
+        self.check_shape(light, slice)?;
+        let file = format!("light_{light:03}.{}", file_extension(self.info.encoding));
+        let path = self.dir.path().join(&file);
+        let bytes = encode_image(&path, &slice_to_atlas(slice, self.grid))?;
+        let (lo, hi) = slice.value_range();
+        self.write_file(light, file, &bytes, ValueRange { min: lo, max: hi })
+    }
+
+    /// Checks that `slice` has the package's views, size and encoding.
+    fn check_shape(&self, light: u32, slice: &LightSlice) -> Result<(), BtfError> {
         let shape_ok = slice.views() == self.views
             && slice.width() == self.info.image_width
             && slice.height() == self.info.image_height
@@ -512,15 +681,12 @@ impl PackageWriter {
                 ),
             });
         }
-        let file = format!("light_{light:03}.{}", file_extension(self.info.encoding));
-        let path = self.dir.path().join(&file);
-        let bytes = encode_image(&path, &slice_to_atlas(slice, self.grid))?;
-        let (lo, hi) = slice.value_range();
-        self.write_file(light, file, &bytes, ValueRange { min: lo, max: hi })
+        Ok(())
     }
 
     /// Writes an already encoded atlas file for `light` (its bytes must decode to the package's
-    /// atlas size and encoding; `range` is its value range).
+    /// atlas size and encoding, or be its layer in a block-compressed package; `range` is its
+    /// value range).
     pub fn write_file(
         &self,
         light: u32,
@@ -557,7 +723,8 @@ impl PackageWriter {
         let mut slices = state.entries;
         slices.sort_by_key(|e| e.light);
         let manifest = Manifest {
-            format_version: FORMAT_VERSION,
+            format_version: Manifest::version_for(self.block_format),
+            block_format: self.block_format,
             info: self.info,
             atlas: AtlasSpec {
                 columns: self.grid.columns,

@@ -533,3 +533,136 @@ fn bad_utia_directories_are_named_and_explained() {
         "{e}"
     );
 }
+
+/// A block-compressed package (format version 2) stores each light's GPU layer: it reads back as
+/// the blocks decoded, hands the layer over as stored, and refuses a manifest or file that does
+/// not fit.
+#[cfg(feature = "bc-encode")]
+#[test]
+fn block_compressed_packages_store_the_gpu_layers() {
+    use btf_core::atlas::SliceAtlas;
+    use btf_core::bc::{self, BlockFormat, Effort};
+    let tmp = tempfile::tempdir().unwrap();
+    let info = MaterialInfo {
+        image_width: 8,
+        image_height: 4,
+        ..info(Encoding::Srgb8, SMALL_GRID, SMALL_GRID)
+    };
+    let out = tmp.path().join("bc1");
+    let writer =
+        PackageWriter::create_block_compressed(&out, info.clone(), BlockFormat::Bc1, false)
+            .unwrap();
+    let btf = full_btf(&info);
+    for l in btf.resident_lights() {
+        writer
+            .write_layer(l, btf.slice(l).unwrap(), Effort::Fast)
+            .unwrap();
+    }
+    // Images go through write_layer in such a package, and layers need one.
+    assert!(writer.write_slice(0, btf.slice(0).unwrap()).is_err());
+    writer.finish().unwrap();
+    assert!(entries(&out).contains(&"light_000.bc1".to_string()));
+    let package = Package::open(&out).unwrap();
+    assert_eq!(package.manifest().format_version, 2);
+    assert_eq!(package.block_format(), Some(BlockFormat::Bc1));
+    let views = btf.view_layout().len() as u32;
+    let atlas = SliceAtlas::block_aligned(views, 8, 4).unwrap();
+    let slice = btf.slice(3).unwrap();
+    let layer = bc::encode_layer(&atlas, slice, BlockFormat::Bc1, Effort::Fast).unwrap();
+    assert_eq!(
+        package
+            .encoded_layer(3, &atlas, BlockFormat::Bc1)
+            .unwrap()
+            .unwrap(),
+        layer
+    );
+    // Another format or atlas is not what the package stores.
+    assert!(package.encoded_layer(3, &atlas, BlockFormat::Bc7).is_none());
+    let other = SliceAtlas::new(views, 8, 4);
+    assert!(package.encoded_layer(3, &other, BlockFormat::Bc1).is_none());
+    // The slice is what the GPU reads: the images of the decoded level 0, and the round trip.
+    let read = package.load_slice(3).unwrap();
+    assert_eq!(
+        read,
+        bc::roundtrip_slice(slice, BlockFormat::Bc1, Effort::Fast).unwrap()
+    );
+    assert_ne!(&read, slice, "lossless BC1?");
+    assert!(package.validate().is_empty());
+
+    // A truncated layer names its file and both sizes.
+    let file = out.join("light_003.bc1");
+    let bytes = std::fs::read(&file).unwrap();
+    let damaged = tmp.path().join("damaged");
+    let writer =
+        PackageWriter::create_block_compressed(&damaged, info.clone(), BlockFormat::Bc1, false)
+            .unwrap();
+    let range = btf_core::package::ValueRange { min: 0.0, max: 1.0 };
+    let short = &bytes[..bytes.len() - 8];
+    writer
+        .write_file(3, "light_003.bc1".into(), short, range)
+        .unwrap();
+    writer.finish().unwrap();
+    let e = Package::open(&damaged).unwrap().load_slice(3).unwrap_err();
+    assert_eq!(
+        e.problem(),
+        Some(&Problem::BlockLayerSize {
+            format: "bc1".into(),
+            expected: bytes.len() as u64,
+            found: bytes.len() as u64 - 8,
+        }),
+        "{e}"
+    );
+    assert!(e.to_string().contains("light_003.bc1"), "{e}");
+    let manifest = std::fs::read_to_string(out.join(MANIFEST_FILE)).unwrap();
+
+    // Manifests that do not fit are refused when opened.
+    for (from, to, says) in [
+        (
+            "\"format_version\": 2",
+            "\"format_version\": 1",
+            "has no a block_format",
+        ),
+        (
+            "\"block_format\": \"bc1\"",
+            "\"block_format\": \"bc6h\"",
+            "cannot hold srgb8",
+        ),
+        (
+            "\"block_format\": \"bc1\"",
+            "\"block_format\": \"bc9\"",
+            "unknown variant",
+        ),
+    ] {
+        let dir = tmp.path().join(format!("bad-{}", says.len()));
+        copy_dir(&out, &dir);
+        assert!(manifest.contains(from), "{manifest}");
+        std::fs::write(dir.join(MANIFEST_FILE), manifest.replace(from, to)).unwrap();
+        let e = Package::open(&dir).unwrap_err();
+        assert!(e.to_string().contains(says), "{says}: {e}");
+        assert!(e.to_string().contains(MANIFEST_FILE), "{e}");
+    }
+    // Images whose sides are not whole blocks cannot be written as blocks.
+    let odd = info.clone();
+    let odd = MaterialInfo {
+        image_width: 5,
+        ..odd
+    };
+    assert!(
+        PackageWriter::create_block_compressed(
+            tmp.path().join("odd"),
+            odd,
+            BlockFormat::Bc1,
+            false
+        )
+        .is_err()
+    );
+}
+
+#[cfg(feature = "bc-encode")]
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+    }
+}

@@ -26,6 +26,7 @@ pub const TARGETS: &[(&str, Body)] = &[
     ("utia_names", utia_names),
     ("layout_spec", layout_spec),
     ("factorised", factorised),
+    ("block_layer", block_layer),
     ("obj", obj),
     ("gltf", gltf),
 ];
@@ -339,4 +340,53 @@ pub fn gltf(data: &[u8]) {
     if let Ok(mesh) = render::Mesh::load(&path) {
         assert!(mesh.validate().is_ok());
     }
+}
+
+/// A block-compressed package's slice file (format version 2): the first byte picks the format
+/// (BC1 or BC7 of sRGB bytes, BC6H of half floats), the second the image size (4 to 16 a side),
+/// the third's low bit pads or cuts the rest to the layer's exact length (so that the decoder is
+/// reached, not only the length check); the rest is the file, listed with its true checksum.
+pub fn block_layer(data: &[u8]) {
+    use btf_core::atlas::SliceAtlas;
+    use btf_core::bc::{self, BlockFormat};
+    let [format, side, exact, rest @ ..] = data else {
+        return;
+    };
+    let (format, encoding) = match format % 3 {
+        0 => (BlockFormat::Bc1, "srgb8"),
+        1 => (BlockFormat::Bc7, "srgb8"),
+        _ => (BlockFormat::Bc6h, "linear_f16"),
+    };
+    let side = 4 * (1 + *side as u32 % 4);
+    let grid = serde_json::json!({"kind": "uniform", "azimuth_steps": 4, "polar_steps": 2, "max_polar_deg": 60.0});
+    let layout = Layout::new(serde_json::from_value(grid.clone()).expect("a layout spec"))
+        .expect("a layout");
+    let (views, cells) = (layout.len() as u32, layout.atlas_grid());
+    let atlas = SliceAtlas::block_aligned(views, side, side).expect("whole blocks");
+    let mut bytes = rest.to_vec();
+    if exact & 1 == 1 {
+        bytes.resize(bc::layer_bytes(&atlas, format) as usize, 0);
+    }
+    let dir = scratch();
+    std::fs::write(dir.path().join("light_000.layer"), &bytes).expect("scratch write");
+    use sha2::Digest;
+    let sha: String = sha2::Sha256::digest(&bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    let manifest = serde_json::json!({
+        "format_version": 2, "name": "fuzz", "block_format": format,
+        "light_layout": grid, "view_layout": grid,
+        "image_width": side, "image_height": side, "encoding": encoding,
+        "atlas": {"columns": cells.columns, "rows": cells.rows},
+        "slices": [{"light": 0, "file": "light_000.layer", "sha256": sha, "bytes": bytes.len()}],
+    });
+    std::fs::write(dir.path().join("material.json"), manifest.to_string()).expect("scratch write");
+    let Ok(material) = btf_core::open_material(dir.path(), &UtiaReadOptions::default()) else {
+        return;
+    };
+    if let Some(Ok(layer)) = material.source().encoded_layer(0, &atlas, format) {
+        assert_eq!(layer.len(), atlas.levels as usize, "a layer of every level");
+    }
+    exercise(&material);
 }

@@ -234,7 +234,8 @@ impl Loader {
     }
 }
 
-/// Reads one slice and packs it as `format`. A source that panics fails that slice, not the
+/// Reads one slice and packs it as `format` (or reads the layer where the source stores it in
+/// that format). A source that panics fails that slice, not the
 /// loader: the others still stream, and the failure reaches the log like any bad file.
 fn load(
     source: &(dyn SliceSource + Send + Sync),
@@ -242,7 +243,14 @@ fn load(
     format: &LayerFormat,
 ) -> Result<Layer, String> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        format.pack(&source.load_slice(light).map_err(|e| e.to_string())?)
+        // A block-compressed package holds the layer as it is uploaded.
+        let stored = format
+            .block
+            .and_then(|f| source.encoded_layer(light, &format.atlas, f));
+        match stored {
+            Some(layer) => layer.map_err(|e| e.to_string()),
+            None => format.pack(&source.load_slice(light).map_err(|e| e.to_string())?),
+        }
     }))
     .unwrap_or_else(|panic| {
         let message = panic

@@ -28,6 +28,10 @@ struct Args {
     /// (under two minutes).
     #[arg(long)]
     quick: bool,
+    /// Only the encoded rows (raw, BC1, BC7, factorised) of fabric and grass at 128 and 256,
+    /// with their Pareto plot of ΔE2000 against GPU bytes (with --quick: the CI-sized ones).
+    #[arg(long)]
+    encodings: bool,
     /// Output directory (e.g. docs/tradeoff).
     #[arg(long, short)]
     output: PathBuf,
@@ -77,23 +81,34 @@ fn machine() -> String {
 }
 
 fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let previous = a.output.join("tradeoff.csv").is_file();
+    let previous = ["tradeoff.csv", "encodings.csv"]
+        .iter()
+        .any(|f| a.output.join(f).is_file());
     let out = AtomicDir::create(&a.output, a.force || previous)?;
-    let plan = if a.quick {
-        study::Plan::quick()
-    } else {
-        study::Plan::full()
+    let plan = match (a.quick, a.encodings) {
+        (true, encodings_only) => study::Plan {
+            encodings_only,
+            ..study::Plan::quick()
+        },
+        (false, true) => study::Plan::encodings(),
+        (false, false) => study::Plan::full(),
     };
     let pairs = study::pairs(plan.random_pairs, plan.grazing_pairs);
-    let steps = plan.materials.len() * plan.sizes.len() * (1 + plan.layouts.len())
-        + plan.materials.len() * (1 + plan.ranks.len())
-        + plan.layouts.len() * plan.map_specs.len()
-        + 1
-        + if plan.gpu {
-            plan.layouts.len() * (12 + plan.map_specs.len())
-        } else {
-            0
-        };
+    let encoded_steps =
+        plan.materials.len() * plan.encoding_sizes.len() * (1 + plan.encodings.len());
+    let steps = if plan.encodings_only {
+        encoded_steps
+    } else {
+        encoded_steps
+            + plan.materials.len() * plan.sizes.len() * (1 + plan.layouts.len())
+            + plan.layouts.len() * plan.map_specs.len()
+            + 1
+            + if plan.gpu {
+                plan.layouts.len() * (12 + plan.map_specs.len())
+            } else {
+                0
+            }
+    };
     let bar = if a.quiet {
         ProgressBar::hidden()
     } else {
@@ -103,10 +118,25 @@ fn run(a: Args) -> anyhow::Result<ExitCode> {
         )
     };
     let mut rows = Vec::new();
-    let mut rank_rows = Vec::new();
+    let mut encoded_rows = Vec::new();
     let mut mapped = Vec::new();
     for &material in &plan.materials {
         let generator = Generator::new(material, 1);
+        for &size in &plan.encoding_sizes {
+            let truth = study::truths(&generator, &pairs, size);
+            bar.inc(1);
+            encoded_rows.extend(study::evaluate_encodings(
+                &truth,
+                &pairs,
+                size,
+                material,
+                &plan.encodings,
+                &|| bar.inc(1),
+            ));
+        }
+        if plan.encodings_only {
+            continue;
+        }
         for &size in &plan.sizes {
             let truth = study::truths(&generator, &pairs, size);
             bar.inc(1);
@@ -123,16 +153,10 @@ fn run(a: Args) -> anyhow::Result<ExitCode> {
                 bar.inc(1);
             }
         }
-        let truth = study::truths(&generator, &pairs, plan.rank_size);
-        bar.inc(1);
-        rank_rows.extend(study::evaluate_factored(
-            &truth,
-            &pairs,
-            plan.rank_size,
-            material,
-            &plan.ranks,
-            &|| bar.inc(1),
-        ));
+    }
+    if plan.encodings_only {
+        bar.finish_and_clear();
+        return write_encodings(&a, out, &encoded_rows);
     }
     let stability = study::stability(plan.stability_samples);
     bar.inc(1);
@@ -182,14 +206,10 @@ fn run(a: Args) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    let command = format!(
-        "cargo run --release -p trade-study --{} -o {}",
-        if a.quick { " --quick" } else { "" },
-        a.output.display()
-    );
+    let command = command(&a);
     let mut readme = report::readme(
         &rows,
-        &rank_rows,
+        &encoded_rows,
         &stability,
         &command,
         &machine(),
@@ -202,11 +222,11 @@ fn run(a: Args) -> anyhow::Result<ExitCode> {
         std::fs::write(&path, text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
     };
     write("README.md", &readme)?;
-    write("tradeoff.csv", &report::csv(&rows, &rank_rows))?;
+    write("tradeoff.csv", &report::csv(&rows, &encoded_rows))?;
     write("lookup_maps.csv", &maps::csv(&map_rows))?;
     plot::write(
         &rows,
-        &rank_rows,
+        &encoded_rows,
         &out.path().join("pareto.png"),
         &out.path().join("pareto.svg"),
     )?;
@@ -226,6 +246,48 @@ fn run(a: Args) -> anyhow::Result<ExitCode> {
             "{bad} non-finite samples in the stability check (see {}/README.md)",
             dir.display()
         );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The command that reproduces `a`'s study.
+fn command(a: &Args) -> String {
+    let flag = match (a.quick, a.encodings) {
+        (true, true) => " --quick --encodings",
+        (true, false) => " --quick",
+        (false, true) => " --encodings",
+        (false, false) => "",
+    };
+    format!(
+        "cargo run --release -p trade-study --{flag} -o {}",
+        a.output.display()
+    )
+}
+
+/// The `--encodings` study's outputs: its README (the table and the targets), `encodings.csv`
+/// and the plot of ΔE2000 against GPU bytes.
+fn write_encodings(
+    a: &Args,
+    out: AtomicDir,
+    encoded: &[study::EncodedRow],
+) -> anyhow::Result<ExitCode> {
+    let write = |name: &str, text: &str| -> anyhow::Result<()> {
+        let path = out.path().join(name);
+        std::fs::write(&path, text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    };
+    write(
+        "README.md",
+        &report::encodings_readme(encoded, &command(a), &machine()),
+    )?;
+    write("encodings.csv", &report::csv(&[], encoded))?;
+    plot::write_encodings(
+        encoded,
+        &out.path().join("gpu_bytes.png"),
+        &out.path().join("gpu_bytes.svg"),
+    )?;
+    let dir = out.commit()?;
+    if !a.quiet {
+        eprintln!("wrote {} ({} rows)", dir.display(), encoded.len());
     }
     Ok(ExitCode::SUCCESS)
 }

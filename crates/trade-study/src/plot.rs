@@ -1,9 +1,10 @@
-//! The Pareto plot: error (mean ΔE2000) against cost (CPU ns per sample), one point per
-//! configuration (factorised materials as their own series, labelled by rank), one panel per
-//! material, the Pareto-optimal points labelled. Drawn with
-//! plotters to PNG and SVG (text in egui's bundled Ubuntu font, so no system fonts are needed).
+//! The Pareto plots: error (mean ΔE2000) against cost, one point per configuration, one panel per
+//! material, the Pareto-optimal points labelled. The trade study's cost is CPU ns per sample
+//! (encoded materials as their own series, labelled by encoding); the encodings' is GPU bytes.
+//! Drawn with plotters to PNG and SVG (text in egui's bundled Ubuntu font, so no system fonts are
+//! needed).
 
-use super::study::{RankRow, Row};
+use super::study::{EncodedRow, Row};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -33,7 +34,7 @@ fn label(r: &Row) -> String {
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     rows: &[Row],
-    rank_rows: &[RankRow],
+    encoded: &[EncodedRow],
 ) -> Result<(), String>
 where
     DB::ErrorType: 'static,
@@ -53,7 +54,7 @@ where
             .iter()
             .filter(|r| &r.material.to_string() == material)
             .collect();
-        let ranks: Vec<&RankRow> = rank_rows
+        let ranks: Vec<&EncodedRow> = encoded
             .iter()
             .filter(|k| &k.row.material.to_string() == material)
             .collect();
@@ -104,10 +105,10 @@ where
                     let p = (k.row.cpu_ns_per_sample, k.row.delta_e_mean);
                     EmptyElement::at(p)
                         + TriangleMarker::new((0, 0), 5, BLACK.filled())
-                        + Text::new(format!("k={}", k.rank), (6, -4), ("sans-serif", 11))
+                        + Text::new(k.encoding.to_string(), (6, -4), ("sans-serif", 11))
                 }))
                 .map_err(|e| e.to_string())?
-                .label(format!("utia {size} factorised (rank k)"))
+                .label(format!("utia {size} encoded"))
                 .legend(|(x, y)| TriangleMarker::new((x, y), 5, BLACK.filled()));
         }
         for i in pareto_front(&subset) {
@@ -132,31 +133,149 @@ where
     root.present().map_err(|e| e.to_string())
 }
 
-/// Writes the plot as PNG and SVG.
-pub fn write(rows: &[Row], rank_rows: &[RankRow], png: &Path, svg: &Path) -> anyhow::Result<()> {
-    // Registering twice fails harmlessly.
+/// Mean ΔE2000 against GPU MiB (log), one panel per material, one series per image size, each
+/// point labelled with its encoding, the Pareto front joined by a line.
+fn draw_encodings<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    encoded: &[EncodedRow],
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let mut materials: Vec<String> = encoded.iter().map(|k| k.row.material.to_string()).collect();
+    materials.dedup();
+    let panels = root.split_evenly((1, materials.len().max(1)));
+    let mib = |k: &EncodedRow| k.gpu_bytes as f64 / 1048576.0;
+    for (panel, material) in panels.iter().zip(&materials) {
+        let subset: Vec<&EncodedRow> = encoded
+            .iter()
+            .filter(|k| &k.row.material.to_string() == material)
+            .collect();
+        let (xmin, xmax) = subset.iter().fold((f64::MAX, f64::MIN), |(a, b), k| {
+            (a.min(mib(k)), b.max(mib(k)))
+        });
+        let ymax = subset
+            .iter()
+            .map(|k| k.row.delta_e_mean)
+            .fold(0.0, f64::max)
+            * 1.15
+            + 1e-3;
+        let mut chart = ChartBuilder::on(panel)
+            .caption(
+                format!("{material}: error against GPU memory"),
+                ("sans-serif", 20),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d((xmin * 0.7..xmax * 1.5).log_scale(), 0.0..ymax)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_labels(8)
+            .y_labels(8)
+            .light_line_style(WHITE)
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.1}"))
+            .x_desc("GPU MiB, every light resident (log)")
+            .y_desc("mean ΔE2000 against ground truth")
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let mut sizes: Vec<u32> = subset.iter().map(|k| k.row.size).collect();
+        sizes.sort_unstable();
+        sizes.dedup();
+        for (c, size) in sizes.iter().enumerate() {
+            let colour = Palette99::pick(c).to_rgba();
+            let these: Vec<&EncodedRow> = subset
+                .iter()
+                .copied()
+                .filter(|k| k.row.size == *size)
+                .collect();
+            chart
+                .draw_series(these.iter().map(|k| {
+                    EmptyElement::at((mib(k), k.row.delta_e_mean))
+                        + Circle::new((0, 0), 4, colour.filled())
+                        + Text::new(k.encoding.to_string(), (6, -4), ("sans-serif", 11))
+                }))
+                .map_err(|e| e.to_string())?
+                .label(format!("utia {size}"))
+                .legend(move |(x, y)| Circle::new((x, y), 4, colour.filled()));
+            // The front: the least error at each cost or below.
+            let mut order = these.clone();
+            order.sort_by_key(|k| k.gpu_bytes);
+            let mut best = f64::MAX;
+            let front: Vec<(f64, f64)> = order
+                .iter()
+                .filter(|k| {
+                    let better = k.row.delta_e_mean < best;
+                    best = best.min(k.row.delta_e_mean);
+                    better
+                })
+                .map(|k| (mib(k), k.row.delta_e_mean))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(front, colour.stroke_width(1)))
+                .map_err(|e| e.to_string())?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 12))
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    root.present().map_err(|e| e.to_string())
+}
+
+/// Registers the plots' font (registering twice fails harmlessly) and gives the width of a plot
+/// of `panels` panels.
+fn setup(panels: usize) -> u32 {
     let _ = plotters::style::register_font(
         "sans-serif",
         FontStyle::Normal,
         epaint_default_fonts::UBUNTU_LIGHT,
     );
-    let width = 720
-        * rows
-            .iter()
-            .map(|r| r.material.to_string())
-            .collect::<std::collections::BTreeSet<_>>()
-            .len()
-            .max(1) as u32;
+    720 * panels.max(1) as u32
+}
+
+/// Number of distinct materials among `materials`.
+fn count(materials: impl Iterator<Item = String>) -> usize {
+    materials.collect::<std::collections::BTreeSet<_>>().len()
+}
+
+/// Writes the trade study's plot as PNG and SVG.
+pub fn write(rows: &[Row], encoded: &[EncodedRow], png: &Path, svg: &Path) -> anyhow::Result<()> {
+    let width = setup(count(rows.iter().map(|r| r.material.to_string())));
     draw(
         BitMapBackend::new(png, (width, 520)).into_drawing_area(),
         rows,
-        rank_rows,
+        encoded,
     )
     .map_err(|e| anyhow::anyhow!("{}: {e}", png.display()))?;
     draw(
         SVGBackend::new(svg, (width, 520)).into_drawing_area(),
         rows,
-        rank_rows,
+        encoded,
+    )
+    .map_err(|e| anyhow::anyhow!("{}: {e}", svg.display()))?;
+    Ok(())
+}
+
+/// Writes the encodings' plot as PNG and SVG.
+pub fn write_encodings(encoded: &[EncodedRow], png: &Path, svg: &Path) -> anyhow::Result<()> {
+    let width = setup(count(encoded.iter().map(|k| k.row.material.to_string())));
+    draw_encodings(
+        BitMapBackend::new(png, (width, 520)).into_drawing_area(),
+        encoded,
+    )
+    .map_err(|e| anyhow::anyhow!("{}: {e}", png.display()))?;
+    draw_encodings(
+        SVGBackend::new(svg, (width, 520)).into_drawing_area(),
+        encoded,
     )
     .map_err(|e| anyhow::anyhow!("{}: {e}", svg.display()))?;
     Ok(())

@@ -2,7 +2,7 @@
 //! adapter, the command, the recommended default and the stability table.
 
 use super::plot::pareto_front;
-use super::study::{Mode, RANK_MODE, RankRow, Row, Stability, spatial_label};
+use super::study::{EncodedRow, GpuEncoding, Mode, RANK_MODE, Row, Stability, spatial_label};
 use btf_core::SpatialFilter;
 use btf_core::sampler::AngularMode;
 use std::fmt::Write as _;
@@ -11,18 +11,22 @@ fn opt(v: Option<f64>, digits: usize) -> String {
     v.map(|x| format!("{x:.digits$}")).unwrap_or_default()
 }
 
-/// Every row as CSV (header first); the factorised rows have a rank, a compression ratio and
-/// their PSNR against the uncompressed capture, the others leave those empty.
-pub fn csv(rows: &[Row], rank_rows: &[RankRow]) -> String {
+/// Every row as CSV (header first); the encoded rows have an encoding, a compression ratio,
+/// their GPU bytes and their PSNR against the uncompressed capture, the others leave those
+/// empty.
+pub fn csv(rows: &[Row], encoded: &[EncodedRow]) -> String {
     let mut s = String::from(
-        "material,layout,size,view,light,spatial,rank,compression_ratio,psnr_vs_input_db,psnr_db,psnr_grazing_db,ssim,delta_e2000_mean,delta_e2000_p95,flip_mean,cpu_ns_per_sample,gpu_ms_1280x720,gpu_x_pbr,bytes_per_slice,bytes_full\n",
+        "material,layout,size,view,light,spatial,encoding,compression_ratio,gpu_bytes,psnr_vs_input_db,psnr_db,psnr_grazing_db,ssim,delta_e2000_mean,delta_e2000_p95,flip_mean,cpu_ns_per_sample,gpu_ms_1280x720,gpu_x_pbr,bytes_per_slice,bytes_full\n",
     );
-    let factored = rank_rows.iter().map(|k| {
+    let encoded = encoded.iter().map(|k| {
         (
             &k.row,
             format!(
-                "{},{:.2},{:.3}",
-                k.rank, k.compression_ratio, k.psnr_vs_input_db
+                "{},{:.2},{},{}",
+                k.encoding,
+                k.compression_ratio,
+                k.gpu_bytes,
+                opt(k.psnr_vs_input_db, 3)
             ),
         )
     });
@@ -33,11 +37,11 @@ pub fn csv(rows: &[Row], rank_rows: &[RankRow]) -> String {
             "interpolated"
         }
     };
-    for (r, rank) in rows.iter().map(|r| (r, ",,".to_string())).chain(factored) {
+    for (r, encoding) in rows.iter().map(|r| (r, ",,,".to_string())).chain(encoded) {
         let spatial = spatial_label(r.mode.spatial);
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{rank},{:.3},{:.3},{:.5},{:.4},{:.4},{:.5},{:.1},{},{},{},{}",
+            "{},{},{},{},{},{},{encoding},{:.3},{:.3},{:.5},{:.4},{:.4},{:.5},{:.1},{},{},{},{}",
             r.material,
             r.layout,
             r.size,
@@ -122,7 +126,7 @@ pub fn recommendation(rows: &[Row]) -> (Mode, String) {
 /// The README of the study.
 pub fn readme(
     rows: &[Row],
-    rank_rows: &[RankRow],
+    encoded: &[EncodedRow],
     stability: &[Stability],
     command: &str,
     machine: &str,
@@ -236,42 +240,7 @@ pub fn readme(
         }
         let _ = writeln!(s);
     }
-    let _ = writeln!(s, "## Factorised materials: the rank axis\n");
-    let _ = writeln!(
-        s,
-        "A full capture on UTIA 81 x 81, factorised by `atlas-cli compress` (a randomised SVD of the (pixel, colour) x (light, view) matrix in display-encoded space, half-float factors) and sampled with `{}` at the same test pairs. \
-         Ratio: raw 8-bit bytes over factor bytes. `PSNR vs input`: every image of the factorised material against the uncompressed capture. \
-         The other columns compare with ground truth, as above, and are directly comparable with the `utia` rows of the same size.\n",
-        RANK_MODE.label()
-    );
-    let _ = writeln!(
-        s,
-        "| material | size | rank | ratio | PSNR vs input dB | ΔE2000 mean | PSNR dB | SSIM | FLIP | CPU ns/sample | MiB | compress s |"
-    );
-    let _ = writeln!(
-        s,
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
-    );
-    for k in rank_rows {
-        let r = &k.row;
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {:.0}:1 | {:.1} | {:.2} | {:.1} | {:.3} | {:.3} | {:.0} | {:.2} | {:.1} |",
-            r.material,
-            r.size,
-            k.rank,
-            k.compression_ratio,
-            k.psnr_vs_input_db,
-            r.delta_e_mean,
-            r.psnr_db,
-            r.ssim,
-            r.flip_mean,
-            r.cpu_ns_per_sample,
-            r.bytes_full as f64 / 1048576.0,
-            k.compress_seconds
-        );
-    }
-    let _ = writeln!(s);
+    s.push_str(&encodings_section(encoded));
     let _ = writeln!(s, "## Numerical stability at the extremes\n");
     let _ = writeln!(
         s,
@@ -290,5 +259,64 @@ pub fn readme(
             t.encoding, t.value, t.stored, t.samples, t.non_finite, t.max_relative_error
         );
     }
+    s
+}
+
+/// The encoded rows' section: every encoding of each full capture, against ground truth and
+/// against the same capture uncompressed.
+pub fn encodings_section(encoded: &[EncodedRow]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "## Encodings: what the GPU holds\n");
+    let _ = writeln!(
+        s,
+        "A full capture on UTIA 81 x 81, held on the GPU as `raw` RGBA8 layers, block-compressed layers (`bc1`, `bc7`: `btf_core::bc`, the renderer's encoder and effort), or factorised (`svd k=`: `atlas-cli compress`, a randomised SVD in display-encoded space, half-float factors), sampled with `{}` at the same test pairs as every row above. \
+         Ratio: raw 8-bit RGB bytes over the encoded bytes (blocks or factors). GPU MiB: every light resident, as the renderer stores it (layers with gutters and mips, or the factorised textures; the lookup maps, the same for all, are left out). \
+         `PSNR vs input`: every image against the uncompressed capture, 8-bit. `ΔE vs raw`: the mean ΔE2000 against ground truth minus the raw row's.\n",
+        RANK_MODE.label()
+    );
+    let _ = writeln!(
+        s,
+        "| material | size | encoding | ratio | GPU MiB | PSNR vs input dB | ΔE2000 mean | ΔE vs raw | PSNR dB | SSIM | FLIP | CPU ns/sample | encode s |"
+    );
+    let _ = writeln!(
+        s,
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+    );
+    for k in encoded {
+        let r = &k.row;
+        let raw = encoded.iter().find(|x| {
+            x.encoding == GpuEncoding::Raw && x.row.material == r.material && x.row.size == r.size
+        });
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.0}:1 | {:.1} | {} | {:.2} | {} | {:.1} | {:.3} | {:.3} | {:.0} | {:.1} |",
+            r.material,
+            r.size,
+            k.encoding,
+            k.compression_ratio,
+            k.gpu_bytes as f64 / 1048576.0,
+            opt(k.psnr_vs_input_db, 1),
+            r.delta_e_mean,
+            opt(raw.map(|x| r.delta_e_mean - x.row.delta_e_mean), 2),
+            r.psnr_db,
+            r.ssim,
+            r.flip_mean,
+            r.cpu_ns_per_sample,
+            k.encode_seconds
+        );
+    }
+    let _ = writeln!(s);
+    s
+}
+
+/// The README of the `--encodings` study.
+pub fn encodings_readme(encoded: &[EncodedRow], command: &str, machine: &str) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# GPU memory against error: the encodings, measured\n");
+    let _ = writeln!(
+        s,
+        "Produced by `{command}` on {machine}. Every figure below is in `encodings.csv`; `gpu_bytes.png` plots mean ΔE2000 against GPU bytes. The test pairs and ground truth are the trade study's (docs/tradeoff): unmeasured directions, compared with the generator's value over the same footprint.\n"
+    );
+    s.push_str(&encodings_section(encoded));
     s
 }

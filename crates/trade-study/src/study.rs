@@ -8,8 +8,10 @@
 //! compared with the generator's value over the same footprint.
 
 use btf_core::angular_map::{LookupMaps, MapSpec};
+use btf_core::bc::BlockFormat;
 use btf_core::direction::Dir;
 use btf_core::layout::{Layout, LayoutSpec, UniformGrid};
+use btf_core::material::SliceData;
 use btf_core::metrics::{ImageRef, delta_e2000_stats, psnr_db, ssim};
 use btf_core::mip::build_mips_for_views;
 use btf_core::sampler::{
@@ -108,10 +110,12 @@ pub struct Plan {
     pub stability_samples: usize,
     /// Measure GPU frame times too.
     pub gpu: bool,
-    /// Ranks of the factorised rows (UTIA 81 x 81, full capture, `ii/bilinear`).
-    pub ranks: Vec<u32>,
-    /// Image size of the factorised rows.
-    pub rank_size: u32,
+    /// Encodings of the encoded rows (UTIA 81 x 81, full capture, `ii/bilinear`).
+    pub encodings: Vec<GpuEncoding>,
+    /// Image sizes of the encoded rows.
+    pub encoding_sizes: Vec<u32>,
+    /// Only the encoded rows (`--encodings`): no sampling-mode rows, maps, stability or GPU.
+    pub encodings_only: bool,
     /// Lookup-map configurations studied (`ii/bilinear` through the maps).
     pub map_specs: Vec<MapSpec>,
     /// Image size of the lookup-map rows.
@@ -142,6 +146,18 @@ fn map_specs(resolutions: &[u32], eight_bit: bool, thresholds: &[f32]) -> Vec<Ma
     v
 }
 
+/// Raw, BC1, BC7 and the factorised material at `ranks`.
+fn encodings(ranks: &[u32]) -> Vec<GpuEncoding> {
+    [
+        GpuEncoding::Raw,
+        GpuEncoding::Block(BlockFormat::Bc1),
+        GpuEncoding::Block(BlockFormat::Bc7),
+    ]
+    .into_iter()
+    .chain(ranks.iter().map(|&k| GpuEncoding::Svd(k)))
+    .collect()
+}
+
 impl Plan {
     /// The full study.
     pub fn full() -> Plan {
@@ -162,11 +178,24 @@ impl Plan {
             grazing_pairs: 4,
             stability_samples: 10_000_000,
             gpu: true,
-            ranks: vec![4, 8, 16, 32, 64],
-            rank_size: 128,
+            encodings: encodings(&[4, 8, 16, 32, 64]),
+            encoding_sizes: vec![128],
+            encodings_only: false,
             map_specs: map_specs(&[64, 128, 256, 512], true, &[0.1, 0.2]),
             map_size: 128,
             map_samples: 200_000,
+        }
+    }
+
+    /// The encoded rows alone, at the sizes the memory issue's targets name: fabric and grass
+    /// at 128 and 256, raw, BC1, BC7 and ranks 16 and 32 (`--encodings`).
+    pub fn encodings() -> Plan {
+        Plan {
+            encodings: encodings(&[16, 32]),
+            encoding_sizes: vec![128, 256],
+            encodings_only: true,
+            gpu: false,
+            ..Plan::full()
         }
     }
 
@@ -183,8 +212,9 @@ impl Plan {
             grazing_pairs: 1,
             stability_samples: 100_000,
             gpu: false,
-            ranks: vec![2, 4],
-            rank_size: 16,
+            encodings: encodings(&[2, 4]),
+            encoding_sizes: vec![16],
+            encodings_only: false,
             map_specs: map_specs(&[64, 256], false, &[0.2]),
             map_size: 32,
             map_samples: 5_000,
@@ -492,39 +522,99 @@ pub fn evaluate(
     (rows, mapped_rows)
 }
 
-/// A factorised configuration: its rank, its compression, and its row against ground truth.
+/// How the GPU holds a material: its light slices as RGBA8 layers, as block-compressed ones, or
+/// the material factorised to `rank` terms (`svd`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GpuEncoding {
+    /// RGBA8 layers (the uncompressed material).
+    Raw,
+    /// Block-compressed layers.
+    Block(BlockFormat),
+    /// Factorised to this many terms.
+    Svd(u32),
+}
+
+impl std::fmt::Display for GpuEncoding {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            GpuEncoding::Raw => write!(f, "raw"),
+            GpuEncoding::Block(b) => write!(f, "{b}"),
+            GpuEncoding::Svd(rank) => write!(f, "svd k={rank}"),
+        }
+    }
+}
+
+/// One encoding of a full capture: its compression, its GPU bytes, and its row against ground
+/// truth.
 #[derive(Clone, Debug)]
-pub struct RankRow {
-    /// Terms kept.
-    pub rank: u32,
-    /// Raw 8-bit bytes over factor bytes.
+pub struct EncodedRow {
+    /// The encoding.
+    pub encoding: GpuEncoding,
+    /// Raw 8-bit RGB bytes of every image over the encoded bytes (blocks or factors, without
+    /// the GPU's gutters and mips).
     pub compression_ratio: f64,
-    /// PSNR of the factorised material against the uncompressed capture, every image, dB.
-    pub psnr_vs_input_db: f64,
-    /// Seconds the factorisation took.
-    pub compress_seconds: f64,
-    /// Errors against ground truth and cost, like every other row (`bytes_*` are the factors').
+    /// Bytes on the GPU with every light resident (layers with gutters and mips, or the
+    /// factorised textures).
+    pub gpu_bytes: u64,
+    /// PSNR of every image against the uncompressed capture, 8-bit, dB (`None` for raw).
+    pub psnr_vs_input_db: Option<f64>,
+    /// Seconds encoding took (both cores).
+    pub encode_seconds: f64,
+    /// Errors against ground truth and cost, like every other row (`bytes_*` are the encoded
+    /// bytes).
     pub row: Row,
 }
 
-/// The sampling mode of the factorised rows.
+/// The sampling mode of the encoded rows (bilinear: level 0, which block-compressed layers
+/// decode exactly as `bc::roundtrip_slice` does).
 pub const RANK_MODE: Mode = Mode {
     view: AngularMode::Interpolated,
     light: AngularMode::Interpolated,
     spatial: SpatialFilter::Bilinear,
 };
 
-/// Rows for factorised materials: a full UTIA 81 x 81 capture at `size`, factorised at each of
-/// `ranks`, sampled with [`RANK_MODE`] at the same test pairs as every other row.
-pub fn evaluate_factored(
+/// PSNR of every image of `b` against `a` (both sRGB), dB.
+fn psnr_8bit(a: &Btf, b: &Btf) -> f64 {
+    let lights: Vec<u32> = a.resident_lights();
+    let (sum, count) = lights
+        .par_iter()
+        .map(|&l| {
+            match (
+                a.slice(l).map(LightSlice::data),
+                b.slice(l).map(LightSlice::data),
+            ) {
+                (Some(SliceData::Srgb8(x)), Some(SliceData::Srgb8(y))) => (
+                    x.iter()
+                        .zip(y)
+                        .map(|(p, q)| (*p as f64 - *q as f64).powi(2))
+                        .sum::<f64>(),
+                    x.len(),
+                ),
+                _ => (0.0, 0),
+            }
+        })
+        .reduce(|| (0.0, 0), |x, y| (x.0 + y.0, x.1 + y.1));
+    let mse = sum / count.max(1) as f64;
+    if mse <= 1e-12 {
+        120.0
+    } else {
+        (10.0 * (255.0 * 255.0 / mse).log10()).min(120.0)
+    }
+}
+
+/// Rows for encoded materials: a full UTIA 81 x 81 capture at `size`, held in each of
+/// `encodings` and sampled with [`RANK_MODE`] at the same test pairs as every other row.
+pub fn evaluate_encodings(
     truth: &[Vec<[f32; 3]>],
     pairs: &[Pair],
     size: u32,
     material: MaterialKind,
-    ranks: &[u32],
-    on_rank: &dyn Fn(),
-) -> Vec<RankRow> {
+    encodings: &[GpuEncoding],
+    on_encoding: &dyn Fn(),
+) -> Vec<EncodedRow> {
+    use btf_core::atlas::SliceAtlas;
     use btf_core::factor::{CompressOptions, compress, psnr_against};
+    use btf_core::gpu::FactorLayout;
     use btf_core::synth::{SynthSource, capture};
     let spec = LayoutSpec::Utia81;
     let source = SynthSource::new(
@@ -538,6 +628,7 @@ pub fn evaluate_factored(
     .expect("valid study configuration");
     let all: Vec<u32> = (0..81).collect();
     let btf = capture(&source, &all).expect("synthetic capture");
+    let raw_bytes = 81 * 81 * size as u64 * size as u64 * 3;
     let (e, points) = eval_points(size);
     let options = SampleOptions {
         view: RANK_MODE.view,
@@ -546,41 +637,86 @@ pub fn evaluate_factored(
         view_horizon: HorizonPolicy::Clamp,
         light_horizon: HorizonPolicy::Fade,
     };
-    ranks
+    // Every pair's reconstruction, display-encoded, and the CPU time per sample.
+    let reconstruct = |sample: &(dyn Fn(Vec2, Dir, Dir) -> [f32; 3] + Sync)| {
+        let start = Instant::now();
+        let recon: Vec<Vec<[f32; 3]>> = pairs
+            .iter()
+            .map(|p| {
+                let (l, v) = (p.light.to_dir(), p.view.to_dir());
+                points.iter().map(|uv| display(sample(*uv, l, v))).collect()
+            })
+            .collect();
+        let samples = (pairs.len() * points.len()).max(1);
+        (recon, start.elapsed().as_secs_f64() * 1e9 / samples as f64)
+    };
+    let sample_images = |b: &Btf| {
+        reconstruct(&|uv, l, v| {
+            btf_core::sampler::sample(b, uv, l, v, &options).expect("every light resident")
+        })
+    };
+    encodings
         .iter()
-        .map(|&rank| {
+        .map(|&encoding| {
             let start = Instant::now();
-            let compress_options = CompressOptions {
-                rank,
-                ..CompressOptions::default()
+            let (encoded_bytes, gpu_bytes, psnr_vs_input_db, (recon, ns)) = match encoding {
+                GpuEncoding::Raw => {
+                    let atlas = SliceAtlas::new(81, size, size);
+                    let result = sample_images(&btf);
+                    (raw_bytes, 81 * atlas.rgba_layer_bytes(4), None, result)
+                }
+                GpuEncoding::Block(format) => {
+                    let mut encoded = Btf::new(btf.info().clone()).expect("same info");
+                    let slices: Vec<(u32, LightSlice)> = all
+                        .par_iter()
+                        .map(|&l| {
+                            let slice = btf.slice(l).expect("captured");
+                            let back = btf_core::bc::roundtrip_slice(
+                                slice,
+                                format,
+                                format.upload_effort(),
+                            )
+                            .expect("an sRGB slice");
+                            (l, back)
+                        })
+                        .collect();
+                    for (l, slice) in slices {
+                        encoded.insert_slice(l, slice).expect("same shape");
+                    }
+                    let atlas = SliceAtlas::block_aligned(81, size, size).expect("whole blocks");
+                    let blocks = 81 * 81 * format.encoded_bytes(size, size) as u64;
+                    let psnr = psnr_8bit(&btf, &encoded);
+                    let result = sample_images(&encoded);
+                    (
+                        blocks,
+                        81 * btf_core::bc::layer_bytes(&atlas, format),
+                        Some(psnr),
+                        result,
+                    )
+                }
+                GpuEncoding::Svd(rank) => {
+                    let compress_options = CompressOptions {
+                        rank,
+                        ..CompressOptions::default()
+                    };
+                    let f = compress(&btf, &compress_options, &|| {}).expect("in-memory source");
+                    let psnr = psnr_against(&btf, &f, &|| {}).expect("in-memory source");
+                    let result = reconstruct(&|uv, l, v| f.sample(uv, l, v, &options));
+                    let gpu = FactorLayout::of(&f).gpu_bytes(&f);
+                    (f.compressed_bytes() as u64, gpu, Some(psnr), result)
+                }
             };
-            let f = compress(&btf, &compress_options, &|| {}).expect("in-memory source");
-            let compress_seconds = start.elapsed().as_secs_f64();
-            let psnr_vs_input_db = psnr_against(&btf, &f, &|| {}).expect("in-memory source");
-            let start = Instant::now();
-            let recon: Vec<Vec<[f32; 3]>> = pairs
-                .iter()
-                .map(|p| {
-                    let (l, v) = (p.light.to_dir(), p.view.to_dir());
-                    points
-                        .iter()
-                        .map(|uv| f.sample(*uv, l, v, &options))
-                        .collect()
-                })
-                .collect();
-            let samples = (pairs.len() * points.len()).max(1);
-            let cpu_ns_per_sample = start.elapsed().as_secs_f64() * 1e9 / samples as f64;
-            let recon: Vec<Vec<[f32; 3]>> = recon
-                .into_iter()
-                .map(|img| img.into_iter().map(display).collect())
-                .collect();
-            let bytes = f.compressed_bytes() as u64;
-            on_rank();
-            RankRow {
-                rank,
-                compression_ratio: f.compression_ratio(),
+            // The time to encode, not to sample (sampling is timed per sample above).
+            let encode_seconds = (start.elapsed().as_secs_f64()
+                - ns * 1e-9 * (pairs.len() * points.len()) as f64)
+                .max(0.0);
+            on_encoding();
+            EncodedRow {
+                encoding,
+                compression_ratio: raw_bytes as f64 / encoded_bytes.max(1) as f64,
+                gpu_bytes,
                 psnr_vs_input_db,
-                compress_seconds,
+                encode_seconds,
                 row: score(
                     material,
                     &spec,
@@ -590,9 +726,9 @@ pub fn evaluate_factored(
                     &recon,
                     pairs,
                     e,
-                    cpu_ns_per_sample,
-                    bytes,
-                    bytes,
+                    ns,
+                    encoded_bytes / 81,
+                    encoded_bytes,
                 ),
             }
         })

@@ -10,6 +10,56 @@ fn cli() -> assert_cmd::Command {
     c
 }
 
+/// The encoded rows of `csv`: raw, bc1, bc7, svd k=2 and k=4, in that order, each costing and
+/// keeping what its encoding should.
+fn check_encodings(csv: &str) {
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|c| *c == name).unwrap();
+    let encoded: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|f| !f[col("encoding")].is_empty())
+        .collect();
+    let names: Vec<&str> = encoded.iter().map(|f| f[col("encoding")]).collect();
+    assert_eq!(names, ["raw", "bc1", "bc7", "svd k=2", "svd k=4"]);
+    let num = |i: usize, name: &str| encoded[i][col(name)].parse::<f64>().unwrap();
+    let (raw, bc1, bc7, k2, k4) = (0, 1, 2, 3, 4);
+    assert_eq!(num(raw, "compression_ratio"), 1.0);
+    assert_eq!(num(bc1, "compression_ratio"), 6.0);
+    assert_eq!(num(bc7, "compression_ratio"), 3.0);
+    assert!(num(k2, "compression_ratio") > num(k4, "compression_ratio"));
+    assert!(num(bc1, "gpu_bytes") < num(bc7, "gpu_bytes"));
+    assert!(num(bc7, "gpu_bytes") < num(raw, "gpu_bytes"));
+    assert!(encoded[raw][col("psnr_vs_input_db")].is_empty());
+    assert!(num(bc7, "psnr_vs_input_db") > num(bc1, "psnr_vs_input_db"));
+    assert!(num(k4, "psnr_vs_input_db") > num(k2, "psnr_vs_input_db"));
+    for (i, row) in encoded.iter().enumerate() {
+        assert!(num(i, "delta_e2000_mean").is_finite(), "{row:?}");
+    }
+}
+
+#[test]
+fn encodings_alone_write_their_report_csv_and_plot() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("encodings");
+    cli()
+        .args(["--quick", "--encodings", "-o"])
+        .arg(&out)
+        .assert()
+        .success();
+    let csv = std::fs::read_to_string(out.join("encodings.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 5, "{csv}");
+    check_encodings(&csv);
+    let readme = std::fs::read_to_string(out.join("README.md")).unwrap();
+    assert!(readme.contains("| fabric | 16 | bc7 |"), "{readme}");
+    assert!(readme.contains("--quick --encodings"), "{readme}");
+    for f in ["gpu_bytes.png", "gpu_bytes.svg"] {
+        assert!(std::fs::metadata(out.join(f)).unwrap().len() > 1000, "{f}");
+    }
+    assert!(!out.join("tradeoff.csv").exists());
+}
+
 #[test]
 fn tradeoff_quick_writes_the_report_csv_and_plots() {
     let tmp = tempfile::tempdir().unwrap();
@@ -28,19 +78,10 @@ fn tradeoff_quick_writes_the_report_csv_and_plots() {
     ] {
         assert!(header.contains(&column), "{column} missing from {header:?}");
     }
-    // Two layouts x 12 modes, and ranks 2 and 4 of the factorised capture, every value finite.
-    assert_eq!(csv.lines().count(), 1 + 24 + 2);
-    let col = |name: &str| header.iter().position(|c| *c == name).unwrap();
-    let factored: Vec<Vec<&str>> = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').collect::<Vec<_>>())
-        .filter(|f| !f[col("rank")].is_empty())
-        .collect();
-    assert_eq!(factored.len(), 2);
-    let num = |f: &Vec<&str>, name: &str| f[col(name)].parse::<f64>().unwrap();
-    assert!(num(&factored[0], "compression_ratio") > num(&factored[1], "compression_ratio"));
-    assert!(num(&factored[1], "psnr_vs_input_db") > num(&factored[0], "psnr_vs_input_db"));
+    // Two layouts x 12 modes, and the encodings of the full capture (raw, BC1, BC7, ranks 2
+    // and 4), every value finite.
+    assert_eq!(csv.lines().count(), 1 + 24 + 5);
+    check_encodings(&csv);
     let psnr = header.iter().position(|c| *c == "psnr_db").unwrap();
     for line in csv.lines().skip(1) {
         let v: f64 = line.split(',').nth(psnr).unwrap().parse().unwrap();

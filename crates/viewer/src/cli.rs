@@ -69,7 +69,9 @@ pub struct Args {
     #[arg(long)]
     pub msaa: bool,
     /// Block-compress image materials' slices on the GPU: bc1 or bc7 (8-bit), bc6h (HDR).
-    /// Encoded as they load; RGBA, with a warning, where the device or material cannot.
+    /// Encoded as they load (built-ins: once, into their cache); RGBA, with a warning, where the
+    /// device or material cannot. Without it, materials are drawn as stored (a package from
+    /// `atlas-cli compress --method bc1` in its own format).
     #[arg(long)]
     pub block_format: Option<BlockFormat>,
     /// Image size of the built-in materials, pixels (default 128 here, 64 in the web page, where

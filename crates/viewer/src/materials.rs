@@ -91,7 +91,8 @@ impl MaterialLibrary {
     }
 
     /// The material for `choice`, an image material's slices block-compressed in
-    /// `block_format` on the GPU (factorised ones are drawn from their factors either way); or
+    /// `block_format` on the GPU (`None`: as stored, RGBA or a block-compressed package's
+    /// format; factorised ones are drawn from their factors either way); or
     /// [`Material::Missing`] with the reason it failed.
     pub fn get(&mut self, choice: &MaterialChoice, block_format: Option<BlockFormat>) -> Material {
         let material = self.get_raw(choice);
@@ -213,7 +214,11 @@ pub fn open_path(path: &Path) -> Result<Material, String> {
         AnyMaterial::Factorised(f) | AnyMaterial::Dfmf(f) => {
             Material::Factored(FactoredMaterial::new(name, Arc::new(f), 1.0))
         }
-        AnyMaterial::Package(p) => Material::Btf(BtfMaterial::new(name, Arc::new(p), 1.0)),
+        AnyMaterial::Package(p) => {
+            // A block-compressed package is drawn from its stored layers.
+            let block_format = p.block_format();
+            Material::Btf(BtfMaterial::encoded(name, Arc::new(p), 1.0, block_format))
+        }
         AnyMaterial::Folder(d) => Material::Btf(BtfMaterial::new(name, Arc::new(d), 1.0)),
     })
 }

@@ -252,7 +252,7 @@ pub fn controls(ui: &mut egui::Ui, s: &mut ViewerSettings) -> bool {
         "slices on the GPU",
         &mut s.block_format,
         &[
-            (None, "RGBA"),
+            (None, "as stored"),
             (Some(BlockFormat::Bc1), "BC1 (8-bit)"),
             (Some(BlockFormat::Bc7), "BC7 (8-bit)"),
             (Some(BlockFormat::Bc6h), "BC6H (HDR)"),

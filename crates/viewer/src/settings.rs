@@ -98,7 +98,8 @@ pub struct ViewerSettings {
     pub options: RenderOptions,
     /// The camera.
     pub camera: OrbitCamera,
-    /// Image materials' slices block-compressed on the GPU in this format (`None`: RGBA).
+    /// Image materials' slices block-compressed on the GPU in this format (`None`: as stored,
+    /// RGBA or a block-compressed package's format).
     pub block_format: Option<BlockFormat>,
 }
 

@@ -1,13 +1,37 @@
-//! `compress`: factorise a package (every light) to `--rank` terms, streaming its slices, and
-//! report the compression ratio, the PSNR against the input, throughput and peak memory.
+//! `compress`: factorise a material (every light) to `--rank` terms, streaming its slices, or
+//! block-compress its slices into a package of GPU layers (`--method bc1|bc7|bc6h`); report the
+//! compression ratio, the GPU bytes, the PSNR against the input, throughput and peak memory.
 
 use super::print_json;
 use crate::progress::Context;
+use btf_core::SliceSource;
+use btf_core::bc::BlockFormat;
 use btf_core::factor::{CompressOptions, FactorSpace, compress, psnr_against};
 use serde_json::json;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
+
+/// How `compress` encodes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// The factorisation (randomised SVD).
+    Svd,
+    /// Block compression of every slice, as the GPU holds it.
+    Block(BlockFormat),
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Method, String> {
+        if s.eq_ignore_ascii_case("svd") {
+            return Ok(Method::Svd);
+        }
+        s.parse()
+            .map(Method::Block)
+            .map_err(|_| format!("'{s}' is not a method (svd, bc1, bc7, bc6h)"))
+    }
+}
 
 /// `compress` arguments.
 #[derive(clap::Args, Debug)]
@@ -15,10 +39,15 @@ pub struct Args {
     /// The material (every light must have data): a package directory (images or factors, which
     /// are decoded and factorised again), a Bonn `.btf` file or a folder of UTIA-style images.
     input: PathBuf,
+    /// svd (factorise), or bc1 / bc7 (8-bit materials) / bc6h (HDR): a block-compressed package
+    /// (format version 2) of the GPU's layers, which the renderer uploads as they are.
+    #[arg(long, default_value = "svd")]
+    method: Method,
     /// Terms kept (spatial maps and angular coefficients per (light, view) pair).
     #[arg(long, default_value_t = 16)]
     rank: u32,
-    /// Output: a factorised package directory, or a Bonn DFMF file when it ends in `.btf`.
+    /// Output: a factorised package directory, or a Bonn DFMF file when it ends in `.btf`; a
+    /// block-compressed package for the bc methods.
     #[arg(long, short)]
     output: PathBuf,
     /// Value space of the factorisation (default: srgb for 8-bit input, linear for HDR; a
@@ -62,6 +91,15 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
             "{}: light {missing} has no slice; compress needs every light",
             a.input.display()
         );
+    }
+    if let Method::Block(format) = a.method {
+        if dfmf {
+            anyhow::bail!(
+                "{}: a .btf output holds factors; {format} writes a package directory",
+                a.output.display()
+            );
+        }
+        return block_compress(&a, ctx, package, lights, format);
     }
     let options = CompressOptions {
         rank: a.rank,
@@ -110,6 +148,82 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
             out.display(),
             factorised.rank(),
             factorised.compression_ratio()
+        ));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `compress --method bc1|bc7|bc6h`: every slice encoded as the GPU's layer into a
+/// block-compressed package, several at a time; the PSNR is taken on the decoded images.
+fn block_compress(
+    a: &Args,
+    ctx: &Context,
+    source: &(dyn SliceSource + Sync),
+    lights: u32,
+    format: BlockFormat,
+) -> anyhow::Result<ExitCode> {
+    use btf_core::package::{Package, PackageWriter};
+    use rayon::prelude::*;
+    let info = source.info().clone();
+    let writer = PackageWriter::create_block_compressed(&a.output, info.clone(), format, a.force)?;
+    let bar = ctx.bar(2 * lights as u64, &format!("compress {format}"));
+    let all: Vec<u32> = (0..lights).collect();
+    let start = Instant::now();
+    all.par_iter().try_for_each(|&light| {
+        writer.write_layer(light, &source.load_slice(light)?, format.upload_effort())?;
+        bar.inc(1);
+        Ok::<_, btf_core::BtfError>(())
+    })?;
+    let out = writer.finish()?;
+    let compress_seconds = start.elapsed().as_secs_f64();
+    // The PSNR of what the package now reads as (the blocks decoded) against the input.
+    let package = Package::open(&out)?;
+    let (sum, count) = all
+        .par_iter()
+        .map(|&light| {
+            let (x, y) = (source.load_slice(light)?, package.load_slice(light)?);
+            let (x, y) = (x.data(), y.data());
+            let level = |v: f32| btf_core::tonemap::linear_to_srgb8(v) as f64;
+            let sum: f64 = (0..x.len())
+                .map(|i| (level(x.linear(i)) - level(y.linear(i))).powi(2))
+                .sum();
+            bar.inc(1);
+            Ok::<_, btf_core::BtfError>((sum, x.len()))
+        })
+        .try_reduce(|| (0.0, 0), |p, q| Ok((p.0 + q.0, p.1 + q.1)))?;
+    bar.finish_and_clear();
+    let mse = sum / count.max(1) as f64;
+    let psnr = if mse <= 1e-12 {
+        120.0
+    } else {
+        (10.0 * (255.0 * 255.0 / mse).log10()).min(120.0)
+    };
+    let views = btf_core::Layout::new(info.view_layout.clone())?.len() as u64;
+    let images = lights as u64 * views;
+    let (w, h) = (info.image_width, info.image_height);
+    let raw = images * w as u64 * h as u64 * 3;
+    let blocks = images * format.encoded_bytes(w, h) as u64;
+    let gpu = package.bytes_on_disk();
+    let report = json!({
+        "output": out,
+        "method": format.to_string(),
+        "raw_8bit_bytes": raw,
+        "compressed_bytes": blocks,
+        "compression_ratio": raw as f64 / blocks.max(1) as f64,
+        "gpu_bytes": gpu,
+        "psnr_db": psnr,
+        "compress_seconds": compress_seconds,
+        "throughput_mib_per_s": raw as f64 / (1 << 20) as f64 / compress_seconds.max(1e-9),
+        "peak_memory_mib": peak_memory_mib(),
+    });
+    if a.json {
+        print_json(&report);
+    } else {
+        ctx.info(format!(
+            "wrote {}: {format}, {:.1}:1 against raw 8-bit, {:.1} MiB on the GPU, PSNR {psnr:.2} dB, {compress_seconds:.1} s",
+            out.display(),
+            raw as f64 / blocks.max(1) as f64,
+            gpu as f64 / (1 << 20) as f64
         ));
     }
     Ok(ExitCode::SUCCESS)

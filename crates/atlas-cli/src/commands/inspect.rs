@@ -67,16 +67,17 @@ pub fn inspect(a: InspectArgs) -> anyhow::Result<ExitCode> {
     let (lights, views) = (btf.light_layout().len(), btf.view_layout().len());
     let present = material.available_lights().len();
     let on_disk = bytes_on_disk(&a.package);
-    let (range, atlas, format_version) = match &material {
+    let (range, atlas, format_version, block_format) = match &material {
         AnyMaterial::Package(p) => {
             let m = p.manifest();
             (
                 m.value_range.map(|r| (r.min, r.max)),
                 Some((m.atlas.columns, m.atlas.rows)),
                 Some(m.format_version),
+                m.block_format,
             )
         }
-        _ => (None, None, None),
+        _ => (None, None, None, None),
     };
     let factors = material.factorised();
     if a.json {
@@ -84,6 +85,7 @@ pub fn inspect(a: InspectArgs) -> anyhow::Result<ExitCode> {
             "name": info.name,
             "kind": material.kind(),
             "format_version": format_version,
+            "block_format": block_format,
             "light_layout": info.light_layout.to_string(), "lights": lights, "lights_present": present,
             "view_layout": info.view_layout.to_string(), "views": views,
             "image_width": info.image_width, "image_height": info.image_height,
@@ -102,7 +104,8 @@ pub fn inspect(a: InspectArgs) -> anyhow::Result<ExitCode> {
     println!("name            {}", info.name);
     println!("kind            {}", material.kind());
     if let Some(v) = format_version {
-        println!("format          version {v}");
+        let blocks = block_format.map(|f| format!(", slices stored as {f} GPU layers"));
+        println!("format          version {v}{}", blocks.unwrap_or_default());
     }
     println!(
         "light layout    {} ({lights} directions, {present} with data)",
