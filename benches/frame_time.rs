@@ -6,7 +6,7 @@
 //! resident BTF bytes of each demo scene.
 //!
 //! `cargo bench --bench frame_time`. `BTF_BENCH_FRAMES` frames per row (default 30),
-//! `BTF_BENCH_ROWS=images|dense|blocks|factored|dfmf` runs only those rows, `BTF_BENCH_SIZE=1920x1080`
+//! `BTF_BENCH_ROWS=images|dense|blocks|factored|dfmf|residency` runs only those rows, `BTF_BENCH_SIZE=1920x1080`
 //! changes the frame (default 1280x720).
 //!
 //! Every row is timed interleaved with the GGX shader (one frame of each in turn); `ms` is the
@@ -134,7 +134,7 @@ fn main() {
     if let Some(m) = pbr.get(pbr.len() / 2) {
         println!("| GGX PBR | - | - | - | {m:.2} | 1.00 |");
     }
-    if all {
+    if all || rows == "residency" {
         residency_rows(&mut bench.renderer);
     }
 }
@@ -325,6 +325,39 @@ fn residency_rows(renderer: &mut Renderer) {
             r.resident_lights.len() + r.over_budget,
             mib(r.resident_bytes),
             mib(r.full_bytes),
+            100.0 * r.resident_bytes as f64 / r.full_bytes as f64
+        );
+    }
+    // Resolution residency: trilinear filtering reads only the levels the footprint needs.
+    println!();
+    println!(
+        "the plane scene with trilinear filtering, camera at two distances from the plane's \
+         centre (1280 x 720, fov 45°): only the mip levels the view can sample are resident"
+    );
+    println!("| camera distance | images resident at | slices | resident MiB | share of full |");
+    println!("|---:|---|---:|---:|---:|");
+    let material = builtin_material(MaterialKind::Fabric, 128).expect("built-in");
+    let trilinear = options(
+        AngularMode::Interpolated,
+        AngularMode::Interpolated,
+        SpatialFilter::Trilinear,
+    );
+    for scale in [1.0f32, 8.0] {
+        let (mut s, _) = scene(
+            &DemoScene::Plane,
+            Material::Btf(material.clone()),
+            trilinear,
+        );
+        s.camera.position = s.camera.target + (s.camera.position - s.camera.target) * scale;
+        renderer.prepare(&s, true);
+        let r = renderer.residency(material.id()).expect("seen");
+        let (w, h) = r.resident_image_size;
+        println!(
+            "| {:.1} | {w}x{h} (mip {}) | {} | {:.1} | {:.1} % |",
+            s.camera.position.distance(s.camera.target),
+            r.base_level,
+            r.resident_lights.len(),
+            r.resident_bytes as f64 / 1048576.0,
             100.0 * r.resident_bytes as f64 / r.full_bytes as f64
         );
     }

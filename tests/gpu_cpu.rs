@@ -37,11 +37,13 @@ struct Agreement {
 }
 
 /// The CPU twin's copy of the material: the slices the GPU has held so far, each as the levels
-/// the GPU holds (the slice and its mips; for block-compressed layers, every level's cells
-/// decoded from the same blocks, gutters included).
+/// the GPU holds (the slice and its mips from the resident base level; for block-compressed
+/// layers, every level's cells decoded from the same blocks, gutters included).
 struct Reference {
     btf: Btf,
     levels: HashMap<u32, Vec<LightSlice>>,
+    /// The resident base level `levels` start at.
+    base: u32,
     blocks: Option<BlockFormat>,
 }
 
@@ -50,6 +52,7 @@ impl Reference {
         Reference {
             btf: Btf::new(source.info().clone()).unwrap(),
             levels: HashMap::new(),
+            base: 0,
             blocks,
         }
     }
@@ -182,19 +185,27 @@ fn compare(
     cpu.btf
         .load_lights(source, &report.resident_lights)
         .unwrap();
-    let atlas = renderer.gpu_btf(material_id).unwrap().atlas();
+    let gpu = renderer.gpu_btf(material_id).unwrap();
+    let (atlas, base) = (gpu.atlas(), gpu.base_level());
+    if cpu.base != base {
+        cpu.levels.clear();
+        cpu.base = base;
+    }
     for &l in &report.resident_lights {
         if !cpu.levels.contains_key(&l) {
+            // The slice's levels from the resident base level.
             let slice = cpu.btf.slice(l).unwrap();
+            let from_base: Vec<LightSlice> = std::iter::once(slice.clone())
+                .chain(build_mips(slice))
+                .skip(base as usize)
+                .take(atlas.levels as usize)
+                .collect();
             let levels = match cpu.blocks {
                 Some(f) => {
-                    let layer = encode_layer(&atlas, slice, f, f.upload_effort()).unwrap();
+                    let layer = encode_layer(&atlas, &from_base[0], f, f.upload_effort()).unwrap();
                     decode_cells(&atlas, f, slice.views(), &layer).unwrap()
                 }
-                None => std::iter::once(slice.clone())
-                    .chain(build_mips(slice))
-                    .take(atlas.levels as usize)
-                    .collect(),
+                None => from_base,
             };
             cpu.levels.insert(l, levels);
         }
@@ -561,6 +572,112 @@ fn gpu_equals_cpu_for_block_compressed_slices() {
         assert_eq!(
             report.resident_bytes,
             report.resident_lights.len() as u64 * texels / per_texel
+        );
+    }
+    assert_none_failed(&failed);
+}
+
+/// Resolution residency: a plane seen from afar with trilinear filtering holds only the mip
+/// levels its footprint can sample. The GPU = CPU twin holds from that base level, and the image
+/// is the full material's too (the CPU sampling every level at the GPU's level of detail plus
+/// the base): no pixel needed a level that was not resident. RGBA and BC1 layers alike.
+#[test]
+fn a_far_plane_holds_only_the_levels_it_samples() {
+    let (material, source) = common::synth(
+        MaterialKind::Fabric,
+        LayoutSpec::Utia81,
+        128,
+        Encoding::Srgb8,
+    );
+    let bc1 = BtfMaterial::encoded("fabric bc1", source.clone(), 2.0, Some(BlockFormat::Bc1));
+    let mut renderer = common::renderer();
+    let trilinear = RenderOptions {
+        sampling: SampleOptions {
+            spatial: SpatialFilter::Trilinear,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let mut failed = Vec::new();
+    for (m, blocks) in [(&material, None), (&bc1, Some(BlockFormat::Bc1))] {
+        let mut cpu = Reference::new(&source, blocks);
+        let mut bytes = Vec::new();
+        // At 2.5 times the distance, 128 x 128 images need one level less (and the plane still
+        // covers over 1000 pixels of the 128 x 96 frame).
+        for scale in [1.0f32, 2.5] {
+            let mut scene = common::plane_scene(Material::Btf(m.clone()), trilinear);
+            let camera = &mut scene.camera;
+            camera.position = camera.target + (camera.position - camera.target) * scale;
+            // The viewport the resident resolution is chosen for is the last frame's.
+            renderer
+                .render_pixels(&scene, SIZE.0, SIZE.1, OutputMode::Display)
+                .unwrap();
+            let a = compare(&mut renderer, &scene, &source, m.id(), &mut cpu, anywhere);
+            let report = renderer.residency(m.id()).unwrap();
+            a.record(
+                &format!("{} at x{scale}, base {}", m.name, report.base_level),
+                &mut failed,
+            );
+            bytes.push((
+                report.base_level,
+                report.resident_bytes,
+                report.resident_lights.len(),
+            ));
+            // Against the full material: every level the GPU has (its chain stops at 16 texels),
+            // at the GPU's level of detail plus the base.
+            let levels = renderer.gpu_btf(m.id()).unwrap().levels() as usize;
+            let full: HashMap<u32, Vec<LightSlice>> = report
+                .resident_lights
+                .iter()
+                .map(|&l| {
+                    let slice = cpu.btf.slice(l).unwrap();
+                    let chain = std::iter::once(slice.clone()).chain(build_mips(slice));
+                    let chain = chain.take(levels);
+                    let levels = match blocks {
+                        // The twin of blocks at full resolution: each level encoded alone.
+                        Some(f) => chain
+                            .map(|s| {
+                                btf_core::bc::roundtrip_slice(&s, f, f.upload_effort()).unwrap()
+                            })
+                            .collect(),
+                        None => chain.collect(),
+                    };
+                    (l, levels)
+                })
+                .collect();
+            let base = report.base_level as f32;
+            let maps = renderer.lookup_maps(m.id()).unwrap();
+            let light = scene.lights[0];
+            let radiance = light.color * light.intensity;
+            let btf = &cpu.btf;
+            let options = scene.options.sampling;
+            let whole = agreement(&mut renderer, &scene, |uv, lod, l, v| {
+                let weights = available_weights(&maps, btf.light_layout(), l, v, &options, |l| {
+                    btf.slice(l).is_some()
+                });
+                let rgb = blend(&weights, |li, vi| {
+                    let levels: Vec<&LightSlice> = full.get(&li)?.iter().collect();
+                    Some(fetch_at_lod(&levels, vi, uv, lod + base, options.spatial))
+                });
+                [0, 1, 2].map(|k| rgb[k] * radiance[k])
+            });
+            // BC1's levels decode differently encoded alone than in the layer (blocks straddle
+            // the gutters below level 0), so only RGBA layers must match the full material.
+            if blocks.is_none() {
+                whole.record(
+                    &format!("{} at x{scale} against every level", m.name),
+                    &mut failed,
+                );
+            }
+        }
+        let ((near_base, near_bytes, _), (far_base, far_bytes, lights)) = (bytes[0], bytes[1]);
+        assert_eq!(near_base, 0, "{}", m.name);
+        assert!(far_base >= 1, "{}: base {far_base} from afar", m.name);
+        assert!(lights > 0);
+        assert!(
+            (far_bytes as f64) < near_bytes as f64 / 3.0,
+            "{}: {far_bytes} bytes from afar, {near_bytes} near",
+            m.name
         );
     }
     assert_none_failed(&failed);

@@ -160,6 +160,20 @@ impl SliceAtlas {
         Some(atlas)
     }
 
+    /// The atlas from level `level` down: the images' `level`-th mips as its level 0, the same
+    /// layout scaled by `2^-level` (what a layer holds when its finer levels are not resident).
+    /// `level` is clamped to the last level.
+    pub fn starting_at(&self, level: u32) -> SliceAtlas {
+        let level = level.min(self.levels - 1);
+        SliceAtlas {
+            grid: self.grid,
+            image_width: self.image_width >> level,
+            image_height: self.image_height >> level,
+            gutter: self.gutter >> level,
+            levels: self.levels - level,
+        }
+    }
+
     /// Where wrapped image uv `uv` (bottom-left origin, in `[0, 1)`) falls in its cell, as a uv
     /// of the whole cell (image and gutters, same origin). The layout scales with the level, so
     /// this is the same at every level: sampling a cell at this uv reads what the GPU reads.
@@ -356,6 +370,29 @@ mod tests {
             rows += 1;
         }
         assert_eq!(rows, 81);
+    }
+
+    #[test]
+    fn an_atlas_from_a_level_is_that_level_of_the_whole() {
+        let whole = SliceAtlas::new(81, 128, 64);
+        assert_eq!((whole.levels, whole.gutter), (3, 4));
+        let from = whole.starting_at(2);
+        assert_eq!(
+            (
+                from.image_width,
+                from.image_height,
+                from.gutter,
+                from.levels
+            ),
+            (32, 16, 1, 1)
+        );
+        assert_eq!(from.width(), whole.width() >> 2);
+        assert_eq!(
+            from.cell_uv(Vec2::new(0.3, 0.7)),
+            whole.cell_uv(Vec2::new(0.3, 0.7))
+        );
+        assert_eq!(whole.starting_at(9), from);
+        assert_eq!(whole.starting_at(0), whole);
     }
 
     #[test]

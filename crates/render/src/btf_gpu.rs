@@ -42,9 +42,12 @@ pub fn block_texture_format(format: BlockFormat) -> wgpu::TextureFormat {
 }
 
 /// How one light slice is laid out and stored in its texture layer.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 struct LayerFormat {
+    /// The layer's atlas: the whole material's from `base` down.
     atlas: SliceAtlas,
+    /// The mip level of the slices that is the layer's level 0 (finer ones are not resident).
+    base: u32,
     /// Block-compressed in this format, or RGBA.
     block: Option<BlockFormat>,
     texture: wgpu::TextureFormat,
@@ -62,6 +65,7 @@ impl LayerFormat {
         let (w, h) = (info.image_width, info.image_height);
         let rgba = LayerFormat {
             atlas: SliceAtlas::new(views, w, h),
+            base: 0,
             block: None,
             texture: texture_format(info.encoding),
         };
@@ -78,6 +82,7 @@ impl LayerFormat {
         } else if let Some(atlas) = SliceAtlas::block_aligned(views, w, h) {
             let block = LayerFormat {
                 atlas,
+                base: 0,
                 block: Some(format),
                 texture: block_texture_format(format),
             };
@@ -92,6 +97,26 @@ impl LayerFormat {
                 material.name
             )),
         )
+    }
+
+    /// This format (of the whole material) from mip level `base` down, or the finest coarser
+    /// level a block format can start at (its level 0 must be whole blocks).
+    fn starting_at(&self, base: u32) -> LayerFormat {
+        let mut base = base.min(self.atlas.levels - 1);
+        if self.block.is_some() {
+            let whole = |b: u32| {
+                let a = self.atlas.starting_at(b);
+                a.width().is_multiple_of(4) && a.height().is_multiple_of(4)
+            };
+            while base > 0 && !whole(base) {
+                base -= 1;
+            }
+        }
+        LayerFormat {
+            atlas: self.atlas.starting_at(base),
+            base,
+            ..*self
+        }
     }
 
     /// The texels of level `level` as uploaded (whole blocks for block formats).
@@ -122,8 +147,13 @@ impl LayerFormat {
         }
     }
 
-    /// `slice` packed as the layer stores it, level by level.
+    /// `slice` packed as the layer stores it, level by level (from its mip `base`).
     fn pack(&self, slice: &LightSlice) -> Result<Layer, String> {
+        let mut mips = btf_core::mip::build_mips(slice);
+        let slice = match self.base {
+            0 => slice,
+            b => &mips.swap_remove(b as usize - 1),
+        };
         match self.block {
             Some(f) => btf_core::bc::encode_layer(&self.atlas, slice, f, f.upload_effort())
                 .map_err(|e| e.to_string()),
@@ -152,36 +182,35 @@ impl LayerFormat {
 /// One light slice's texture layer, level by level, as uploaded.
 type Layer = Vec<Vec<u8>>;
 
-/// A finished load: the light and its packed layer, or why it failed.
-type Loaded = (u32, Result<Layer, String>);
+/// A finished load: the light, the base level it was packed from, and its layer, or why it
+/// failed.
+type Loaded = (u32, u32, Result<Layer, String>);
 
 /// Reads requested light slices: on a thread of its own where the platform has threads, else (a
 /// browser) on the render thread, one slice per frame, so that frames keep coming.
 enum Loader {
     Thread {
-        requests: Sender<u32>,
+        requests: Sender<(u32, LayerFormat)>,
         results: Receiver<Loaded>,
     },
     Inline {
         source: Arc<dyn SliceSource + Send + Sync>,
-        format: LayerFormat,
-        queue: VecDeque<u32>,
+        whole: LayerFormat,
+        queue: VecDeque<(u32, LayerFormat)>,
     },
 }
 
 impl Loader {
-    fn new(material: &BtfMaterial, format: LayerFormat) -> Result<Loader, RenderError> {
-        let (requests, loader_in) = channel::<u32>();
+    fn new(material: &BtfMaterial, whole: LayerFormat) -> Result<Loader, RenderError> {
+        let (requests, loader_in) = channel::<(u32, LayerFormat)>();
         let (loader_out, results) = channel();
         let source = material.source.clone();
         let spawned = std::thread::Builder::new()
             .name(format!("btf loader: {}", material.name))
             .spawn(move || {
-                for light in loader_in {
-                    if loader_out
-                        .send((light, load(&*source, light, &format)))
-                        .is_err()
-                    {
+                for (light, format) in loader_in {
+                    let layer = load(&*source, light, &whole, &format);
+                    if loader_out.send((light, format.base, layer)).is_err() {
                         break;
                     }
                 }
@@ -190,19 +219,19 @@ impl Loader {
             Ok(_) => Ok(Loader::Thread { requests, results }),
             Err(e) if e.kind() == std::io::ErrorKind::Unsupported => Ok(Loader::Inline {
                 source: material.source.clone(),
-                format,
+                whole,
                 queue: VecDeque::new(),
             }),
             Err(e) => Err(RenderError::Loader(e)),
         }
     }
 
-    /// Asks for `light`; false if the loader thread has stopped.
-    fn request(&mut self, light: u32) -> bool {
+    /// Asks for `light` packed as `format`; false if the loader thread has stopped.
+    fn request(&mut self, light: u32, format: LayerFormat) -> bool {
         match self {
-            Loader::Thread { requests, .. } => requests.send(light).is_ok(),
+            Loader::Thread { requests, .. } => requests.send((light, format)).is_ok(),
             Loader::Inline { queue, .. } => {
-                queue.push_back(light);
+                queue.push_back((light, format));
                 true
             }
         }
@@ -224,31 +253,36 @@ impl Loader {
             Loader::Thread { results, .. } => results.try_recv().ok(),
             Loader::Inline {
                 source,
-                format,
+                whole,
                 queue,
             } => {
-                let light = queue.pop_front()?;
-                Some((light, load(&**source, light, format)))
+                let (light, format) = queue.pop_front()?;
+                Some((light, format.base, load(&**source, light, whole, &format)))
             }
         }
     }
 }
 
-/// Reads one slice and packs it as `format` (or reads the layer where the source stores it in
-/// that format). A source that panics fails that slice, not the
+/// Reads one slice and packs it as `format`, a layer of `whole` from a base level (or reads the
+/// layer where the source stores it in that block format). A source that panics fails that slice, not the
 /// loader: the others still stream, and the failure reaches the log like any bad file.
 fn load(
     source: &(dyn SliceSource + Send + Sync),
     light: u32,
+    whole: &LayerFormat,
     format: &LayerFormat,
 ) -> Result<Layer, String> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        // A block-compressed package holds the layer as it is uploaded.
+        // A block-compressed package holds the whole layer as it is uploaded; a layer from a
+        // coarser base is its levels from there (the layout scales with the level).
         let stored = format
             .block
-            .and_then(|f| source.encoded_layer(light, &format.atlas, f));
+            .and_then(|f| source.encoded_layer(light, &whole.atlas, f));
         match stored {
-            Some(layer) => layer.map_err(|e| e.to_string()),
+            Some(layer) => {
+                let mut layer = layer.map_err(|e| e.to_string())?;
+                Ok(layer.split_off(format.base as usize))
+            }
             None => format.pack(&source.load_slice(light).map_err(|e| e.to_string())?),
         }
     }))
@@ -274,9 +308,15 @@ pub struct ResidencyReport {
     /// How the GPU stores the material: `rgba8`, `rgba16f`, a block format (`bc1`, `bc7`,
     /// `bc6h`), or the factorised form.
     pub gpu_encoding: String,
+    /// The slices' mip level resident as the layers' level 0 (0: full resolution; coarser when
+    /// the view needs no finer level).
+    pub base_level: u32,
+    /// The images' size at that level.
+    pub resident_image_size: (u32, u32),
     /// Bytes of the resident slices on the GPU (atlases with gutters and mips, as stored).
     pub resident_bytes: u64,
-    /// Bytes of the whole material if every slice were resident (as stored, gutters and mips).
+    /// Bytes of the whole material if every slice were resident at full resolution (as stored,
+    /// gutters and mips).
     pub full_bytes: u64,
     /// Bytes of the whole material at its storage encoding (RGB, no mips).
     pub full_bytes_storage: u64,
@@ -293,7 +333,11 @@ pub struct GpuBtf {
     view_layout: Layout,
     maps: GpuMaps,
     views: u32,
+    /// The layers of the whole material (every level).
+    whole: LayerFormat,
+    /// The layers as resident now: `whole` from the base level the view needs.
     format: LayerFormat,
+    budget_bytes: u64,
     /// Why the material's block format was not used, if it was not.
     fallback: Option<String>,
     slices: wgpu::Texture,
@@ -354,33 +398,13 @@ impl GpuBtf {
                 ),
             });
         }
-        let slot_bytes = format.layer_bytes();
-        let capacity = ((budget_bytes / slot_bytes.max(1)) as usize)
-            .min(limits.max_texture_array_layers as usize)
-            .min(light_layout.len())
-            .max(1);
-        let slices = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some(&format!("btf slices: {}", material.name)),
-            size: wgpu::Extent3d {
-                width: atlas.width(),
-                height: atlas.height(),
-                depth_or_array_layers: capacity as u32,
-            },
-            mip_level_count: atlas.levels,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: format.texture,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        });
-        let view = |levels| {
-            slices.create_view(&wgpu::TextureViewDescriptor {
-                dimension: Some(wgpu::TextureViewDimension::D2Array),
-                mip_level_count: levels,
-                ..Default::default()
-            })
-        };
-        let (base_view, mip_view) = (view(Some(1)), view(None));
+        let (slices, base_view, mip_view, capacity) = allocate(
+            device,
+            &material.name,
+            &format,
+            budget_bytes,
+            light_layout.len(),
+        );
         let maps = GpuMaps::new(
             device,
             queue,
@@ -402,7 +426,7 @@ impl GpuBtf {
         let params_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("btf params"),
             contents: bytemuck::bytes_of(&params),
-            usage: wgpu::BufferUsages::UNIFORM,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
         let loader = Loader::new(&material, format)?;
         Ok(GpuBtf {
@@ -412,7 +436,9 @@ impl GpuBtf {
             view_layout,
             maps,
             views,
+            whole: format,
             format,
+            budget_bytes,
             fallback,
             slices,
             base_view,
@@ -445,9 +471,60 @@ impl GpuBtf {
         }
     }
 
-    /// How each light slice sits in its texture layer.
+    /// How each light slice sits in its texture layer (from the resident base level).
     pub fn atlas(&self) -> SliceAtlas {
         self.format.atlas
+    }
+
+    /// The mip level of the slices that the layers hold as their level 0 (0: full resolution).
+    pub fn base_level(&self) -> u32 {
+        self.format.base
+    }
+
+    /// The levels of the whole material (the coarsest base level is `levels - 1`).
+    pub fn levels(&self) -> u32 {
+        self.whole.atlas.levels
+    }
+
+    /// Makes mip level `base` of the slices the layers' level 0 (or the nearest finer level a
+    /// block format can start at): the layers are made again at that size, as many as the
+    /// budget allows, and every slice streams in again. Nothing happens when it is the base
+    /// already; true when it changed.
+    pub fn set_base_level(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        base: u32,
+    ) -> bool {
+        let format = self.whole.starting_at(base);
+        if format == self.format {
+            return false;
+        }
+        let lights = self.light_layout.len();
+        let (slices, base_view, mip_view, capacity) = allocate(
+            device,
+            &self.material.name,
+            &format,
+            self.budget_bytes,
+            lights,
+        );
+        (self.slices, self.base_view, self.mip_view) = (slices, base_view, mip_view);
+        self.format = format;
+        self.capacity = capacity;
+        self.params = BtfParams::new(
+            &format.atlas,
+            self.maps.maps.light.nearest.resolution(),
+            self.material.uv_scale,
+        );
+        queue.write_buffer(&self.params_buffer, 0, bytemuck::bytes_of(&self.params));
+        self.light_in_slot = vec![None; capacity];
+        self.last_used = vec![0; capacity];
+        self.slot_of_light = vec![None; lights];
+        // Layers in flight at the old size are dropped as they arrive.
+        self.pending.clear();
+        self.slots_dirty = true;
+        self.bind_groups = [None, None, None];
+        true
     }
 
     /// The block format the layers are stored in (`None`: RGBA).
@@ -484,7 +561,7 @@ impl GpuBtf {
                 self.last_used[slot] = frame;
             } else if !self.pending.contains(&l) && !self.failed.contains(&l) {
                 self.pending.push(l);
-                if !self.loader.request(l) {
+                if !self.loader.request(l, self.format) {
                     log.push(format!("{}: the slice loader stopped", self.material.name));
                 }
             }
@@ -492,9 +569,12 @@ impl GpuBtf {
         let mut uploaded = 0;
         let per_frame = self.loader.per_frame();
         while !self.pending.is_empty() && (blocking || uploaded < per_frame) {
-            let Some((light, result)) = self.loader.next(blocking) else {
+            let Some((light, base, result)) = self.loader.next(blocking) else {
                 break;
             };
+            if base != self.format.base {
+                continue; // packed for layers of another size
+            }
             self.pending.retain(|&p| p != light);
             match result {
                 Ok(layer) => {
@@ -626,10 +706,13 @@ impl GpuBtf {
             * 3
             * info.encoding.bytes_per_channel() as u64;
         let slot_bytes = self.format.layer_bytes();
+        let atlas = self.format.atlas;
         ResidencyReport {
             gpu_encoding: self.format.name(),
+            base_level: self.format.base,
+            resident_image_size: (atlas.image_width, atlas.image_height),
             resident_bytes: resident.len() as u64 * slot_bytes,
-            full_bytes: self.light_layout.len() as u64 * slot_bytes,
+            full_bytes: self.light_layout.len() as u64 * self.whole.layer_bytes(),
             full_bytes_storage: storage * views * self.light_layout.len() as u64,
             resident_lights: resident,
             pending: self.pending.len(),
@@ -638,4 +721,43 @@ impl GpuBtf {
             failed: self.failed.clone(),
         }
     }
+}
+
+/// The texture array for layers of `format`: as many layers as `budget_bytes` and the device
+/// allow (at most `lights`), its single-level and every-level views, and the layer count.
+fn allocate(
+    device: &wgpu::Device,
+    name: &str,
+    format: &LayerFormat,
+    budget_bytes: u64,
+    lights: usize,
+) -> (wgpu::Texture, wgpu::TextureView, wgpu::TextureView, usize) {
+    let atlas = format.atlas;
+    let capacity = ((budget_bytes / format.layer_bytes().max(1)) as usize)
+        .min(device.limits().max_texture_array_layers as usize)
+        .min(lights)
+        .max(1);
+    let slices = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(&format!("btf slices: {name}")),
+        size: wgpu::Extent3d {
+            width: atlas.width(),
+            height: atlas.height(),
+            depth_or_array_layers: capacity as u32,
+        },
+        mip_level_count: atlas.levels,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: format.texture,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    let view = |levels| {
+        slices.create_view(&wgpu::TextureViewDescriptor {
+            dimension: Some(wgpu::TextureViewDimension::D2Array),
+            mip_level_count: levels,
+            ..Default::default()
+        })
+    };
+    let (base_view, mip_view) = (view(Some(1)), view(None));
+    (slices, base_view, mip_view, capacity)
 }

@@ -298,6 +298,52 @@ impl Mesh {
         }
     }
 
+    /// A sphere holding the mesh under `transform`: its centre and radius.
+    pub fn bounding_sphere(&self, transform: &Mat4) -> (Vec3, f32) {
+        let (lo, hi) = self.bounds();
+        let centre = (lo + hi) * 0.5;
+        let radius = self
+            .vertices
+            .iter()
+            .map(|v| transform.transform_point3(Vec3::from(v.position)))
+            .map(|p| p.distance(transform.transform_point3(centre)))
+            .fold(0.0, f32::max);
+        (transform.transform_point3(centre), radius)
+    }
+
+    /// The most world units that one unit of uv spans anywhere on the mesh under `transform`,
+    /// in any direction (the largest singular value of each triangle's uv-to-world map), so
+    /// that texels are nowhere sparser than the texture's texels per uv over this. Triangles
+    /// with no uv area are skipped; 0 when none has any.
+    pub fn max_world_per_uv(&self, transform: &Mat4) -> f32 {
+        let at = |i: u32| {
+            let v = &self.vertices[i as usize];
+            (
+                transform.transform_point3(Vec3::from(v.position)),
+                Vec2::from(v.uv),
+            )
+        };
+        let mut most = 0.0f32;
+        for t in self.indices.chunks_exact(3) {
+            let ((p0, t0), (p1, t1), (p2, t2)) = (at(t[0]), at(t[1]), at(t[2]));
+            let (e1, e2, d1, d2) = (p1 - p0, p2 - p0, t1 - t0, t2 - t0);
+            let det = d1.x * d2.y - d2.x * d1.y;
+            if det.abs() < 1e-12 {
+                continue;
+            }
+            // World per uv: the columns d(position)/du and d(position)/dv.
+            let du = (e1 * d2.y - e2 * d1.y) / det;
+            let dv = (e2 * d1.x - e1 * d2.x) / det;
+            // The larger singular value of [du dv], from the 2 x 2 Gram matrix.
+            let (a, b, c) = (du.dot(du), du.dot(dv), dv.dot(dv));
+            let sigma = (0.5 * (a + c + ((a - c) * (a - c) + 4.0 * b * b).sqrt())).sqrt();
+            if sigma.is_finite() {
+                most = most.max(sigma);
+            }
+        }
+        most
+    }
+
     /// The axis-aligned bounds (min, max).
     pub fn bounds(&self) -> (Vec3, Vec3) {
         self.vertices.iter().fold(

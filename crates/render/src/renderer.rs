@@ -192,6 +192,9 @@ pub struct Renderer {
     frame_index: u64,
     log: Vec<LogEntry>,
     logged: std::collections::HashSet<String>,
+    /// The size of the last frame drawn: what [`Renderer::prepare`] decides the resident
+    /// resolution for.
+    viewport: (u32, u32),
     timer: Option<GpuTimer>,
     /// Whether and how frames measure their GPU time (timestamp queries, where the adapter has
     /// them).
@@ -242,6 +245,7 @@ impl Renderer {
             factored: HashMap::new(),
             targets: Targets::default(),
             frame_index: 0,
+            viewport: (1280, 720),
             log: Vec::new(),
             logged: Default::default(),
             timer,
@@ -373,8 +377,9 @@ impl Renderer {
                 }
             })
             .collect();
-        let mut per_material: HashMap<u64, (Arc<crate::scene::BtfMaterial>, Vec<SurfaceSample>)> =
-            HashMap::new();
+        // Per material: the surface samples, and the finest mip level any of its objects needs.
+        type Needs = (Arc<crate::scene::BtfMaterial>, Vec<SurfaceSample>, u32);
+        let mut per_material: HashMap<u64, Needs> = HashMap::new();
         let tau = scene.options.tap_threshold;
         for object in &scene.objects {
             if let Material::Factored(m) = &object.material {
@@ -396,12 +401,19 @@ impl Renderer {
             };
             let entry = per_material
                 .entry(material.id())
-                .or_insert_with(|| (material.clone(), Vec::new()));
+                .or_insert_with(|| (material.clone(), Vec::new(), u32::MAX));
             let mesh = if object.mesh.validate().is_ok() {
                 &object.mesh
             } else {
                 &self.default_mesh
             };
+            entry.2 = entry.2.min(finest_level_needed(
+                scene,
+                mesh,
+                object,
+                material,
+                self.viewport,
+            ));
             let normal_matrix = Mat3::from_mat4(object.transform).inverse().transpose();
             let stride = (mesh.vertices.len() / RESIDENCY_SAMPLES).max(1);
             for v in mesh.vertices.iter().step_by(stride) {
@@ -418,7 +430,7 @@ impl Renderer {
         }
         let budget = scene.options.slice_budget_bytes;
         let light_mode = scene.options.sampling.light;
-        for (id, (material, samples)) in per_material {
+        for (id, (material, samples, base_level)) in per_material {
             if !self.btfs.contains_key(&id) {
                 match GpuBtf::new(&self.ctx.device, &self.ctx.queue, material.clone(), budget) {
                     Ok(g) => {
@@ -435,6 +447,7 @@ impl Renderer {
             }
             let gpu = self.btfs.get_mut(&id).expect("inserted above");
             gpu.set_tap_threshold(&self.ctx.device, &self.ctx.queue, tau);
+            gpu.set_base_level(&self.ctx.device, &self.ctx.queue, base_level);
             let light_map = gpu.maps().light.get(light_mode);
             let needed = required_lights(&samples, &lights, light_map, gpu.light_layout.len());
             let messages = gpu.update(&self.ctx.queue, &needed, self.frame_index, blocking);
@@ -647,6 +660,7 @@ impl Renderer {
         target: &RenderTarget,
         output: OutputMode,
     ) -> Result<FrameStats, RenderError> {
+        self.viewport = (target.width, target.height);
         self.prepare(scene, false);
         self.draw(scene, Colour::Target(target), output, None)
     }
@@ -879,6 +893,7 @@ impl Renderer {
         x: u32,
         y: u32,
     ) -> Result<PendingInspection, RenderError> {
+        self.viewport = (width, height);
         self.prepare(scene, false);
         let format = inspect_format(&self.ctx.device);
         let textures: Vec<wgpu::Texture> = (0..INSPECT_TARGETS)
@@ -933,6 +948,7 @@ impl Renderer {
         output: OutputMode,
         blocking: bool,
     ) -> Result<Pixels, RenderError> {
+        self.viewport = (width, height);
         self.prepare(scene, blocking);
         let format = if output == OutputMode::Display {
             DISPLAY_FORMAT
@@ -1025,4 +1041,27 @@ impl Pixels {
             PixelData::RgbaF32(f) => [f[i], f[i + 1], f[i + 2], f[i + 3]],
         }
     }
+}
+
+/// The finest mip level that `object` (drawn with `material`) can need in `scene`'s view over
+/// `viewport`: only trilinear filtering reads levels by the footprint (nearest and bilinear read
+/// level 0); the bound is btf-core's `mip::finest_level_needed`, from the object's bounding
+/// sphere (its nearest point to the camera) and the mesh's sparsest texels.
+fn finest_level_needed(
+    scene: &Scene,
+    mesh: &Mesh,
+    object: &crate::scene::Object,
+    material: &crate::scene::BtfMaterial,
+    viewport: (u32, u32),
+) -> u32 {
+    if scene.options.sampling.spatial != SpatialFilter::Trilinear {
+        return 0;
+    }
+    let camera = &scene.camera;
+    let (centre, radius) = mesh.bounding_sphere(&object.transform);
+    let distance = (camera.position.distance(centre) - radius).max(camera.near);
+    let info = material.info();
+    let texels_per_uv = info.image_width.min(info.image_height) as f32 * material.uv_scale;
+    let density = texels_per_uv / mesh.max_world_per_uv(&object.transform);
+    btf_core::mip::finest_level_needed(distance, camera.fov_y_deg, viewport, density, 16)
 }
