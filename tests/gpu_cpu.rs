@@ -670,6 +670,31 @@ fn a_far_plane_holds_only_the_levels_it_samples() {
                 );
             }
         }
+        // Streaming frames: nearer is taken at once, farther only after it has lasted.
+        let near = common::plane_scene(Material::Btf(m.clone()), trilinear);
+        let mut far = near.clone();
+        far.camera.position = far.camera.target + (far.camera.position - far.camera.target) * 2.5;
+        let mut frame = |scene: &render::Scene| {
+            renderer
+                .render_image(scene, SIZE.0, SIZE.1, OutputMode::Display, false)
+                .unwrap();
+            renderer.gpu_btf(m.id()).unwrap().base_level()
+        };
+        assert_eq!(frame(&near), 0, "finer at once");
+        let waited: Vec<u32> = (0..render::btf_gpu::COARSER_AFTER_FRAMES)
+            .map(|_| frame(&far))
+            .collect();
+        assert!(
+            waited[..waited.len() - 1].iter().all(|&b| b == 0),
+            "{waited:?}"
+        );
+        assert_eq!(
+            waited.last(),
+            Some(&1),
+            "coarser once it lasted: {waited:?}"
+        );
+        far.options.sampling.spatial = SpatialFilter::Bilinear;
+        assert_eq!(frame(&far), 0, "bilinear reads level 0, even from afar");
         let ((near_base, near_bytes, _), (far_base, far_bytes, lights)) = (bytes[0], bytes[1]);
         assert_eq!(near_base, 0, "{}", m.name);
         assert!(far_base >= 1, "{}: base {far_base} from afar", m.name);

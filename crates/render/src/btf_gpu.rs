@@ -23,6 +23,9 @@ use std::sync::mpsc::{Receiver, Sender, channel};
 /// Slices uploaded per frame at most while streaming (keeps frames smooth).
 pub const UPLOADS_PER_FRAME: usize = 4;
 
+/// Frames a view must want a coarser resident resolution before it is taken.
+pub const COARSER_AFTER_FRAMES: u32 = 30;
+
 /// The texture format of an encoding (HDR data is stored as half floats; f32 materials saturate
 /// at 65504 on upload, the CPU twin reads them the same way).
 pub fn texture_format(encoding: Encoding) -> wgpu::TextureFormat {
@@ -338,6 +341,8 @@ pub struct GpuBtf {
     /// The layers as resident now: `whole` from the base level the view needs.
     format: LayerFormat,
     budget_bytes: u64,
+    /// Frames running that the view has wanted a coarser base level.
+    coarser_frames: u32,
     /// Why the material's block format was not used, if it was not.
     fallback: Option<String>,
     slices: wgpu::Texture,
@@ -439,6 +444,7 @@ impl GpuBtf {
             whole: format,
             format,
             budget_bytes,
+            coarser_frames: 0,
             fallback,
             slices,
             base_view,
@@ -488,18 +494,29 @@ impl GpuBtf {
 
     /// Makes mip level `base` of the slices the layers' level 0 (or the nearest finer level a
     /// block format can start at): the layers are made again at that size, as many as the
-    /// budget allows, and every slice streams in again. Nothing happens when it is the base
-    /// already; true when it changed.
+    /// budget allows, and every slice streams in again. A finer level is taken at once (the
+    /// view needs it); a coarser one only once the view has wanted it for
+    /// [`COARSER_AFTER_FRAMES`] frames running, or when `blocking`, so that a moving camera
+    /// does not reload the slices back and forth. True when the base changed.
     pub fn set_base_level(
         &mut self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         base: u32,
+        blocking: bool,
     ) -> bool {
         let format = self.whole.starting_at(base);
         if format == self.format {
+            self.coarser_frames = 0;
             return false;
         }
+        if format.base > self.format.base && !blocking {
+            self.coarser_frames += 1;
+            if self.coarser_frames < COARSER_AFTER_FRAMES {
+                return false;
+            }
+        }
+        self.coarser_frames = 0;
         let lights = self.light_layout.len();
         let (slices, base_view, mip_view, capacity) = allocate(
             device,

@@ -447,7 +447,7 @@ impl Renderer {
             }
             let gpu = self.btfs.get_mut(&id).expect("inserted above");
             gpu.set_tap_threshold(&self.ctx.device, &self.ctx.queue, tau);
-            gpu.set_base_level(&self.ctx.device, &self.ctx.queue, base_level);
+            gpu.set_base_level(&self.ctx.device, &self.ctx.queue, base_level, blocking);
             let light_map = gpu.maps().light.get(light_mode);
             let needed = required_lights(&samples, &lights, light_map, gpu.light_layout.len());
             let messages = gpu.update(&self.ctx.queue, &needed, self.frame_index, blocking);
