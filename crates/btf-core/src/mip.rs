@@ -46,22 +46,30 @@ pub fn downsample_views(slice: &LightSlice, views: &[u32]) -> LightSlice {
 /// The finest mip level that any pixel of a view can sample, from below: the coarsest level
 /// the view needs resident. A surface with at least `texels_per_world_unit` texels per world
 /// unit in every direction, nowhere nearer than `distance` to a perspective camera of vertical
-/// field of view `fov_y_deg` over a `viewport` of (width, height) pixels, is seen with at least
-/// `distance * 2 tan(fov / 2) / height * cos²(half-diagonal angle)` world units per pixel
-/// however it is turned (foreshortening only widens a pixel's footprint; the corners' rays are
-/// the most closely spaced), so no pixel's level of detail (log2 of texels per pixel) is below
-/// log2 of that times the density. Clamped to `0..levels`; 0 for degenerate or non-finite input.
+/// field of view `fov_y_deg` over a `viewport` of (width, height) pixels, and seen no farther
+/// than `off_axis_deg` from the view axis (the frame's corners at most), is seen with at least
+/// `distance * 2 tan(fov / 2) / height * cos²(off-axis angle)` world units per pixel however it
+/// is turned (foreshortening only widens a pixel's footprint; rays off the axis are more closely
+/// spaced), so no pixel's level of detail (log2 of texels per pixel) is below log2 of that
+/// times the density. Clamped to `0..levels`; 0 for degenerate or non-finite input.
 pub fn finest_level_needed(
     distance: f32,
     fov_y_deg: f32,
     viewport: (u32, u32),
+    off_axis_deg: f32,
     texels_per_world_unit: f32,
     levels: u32,
 ) -> u32 {
     let (w, h) = (viewport.0.max(1) as f64, viewport.1.max(1) as f64);
     let tan_half = ((fov_y_deg as f64).to_radians() * 0.5).tan();
-    let tan_corner_sq = tan_half * tan_half * (1.0 + (w / h) * (w / h));
-    let per_pixel = distance as f64 * 2.0 * tan_half / h / (1.0 + tan_corner_sq);
+    let tan_corner = tan_half * (1.0 + (w / h) * (w / h)).sqrt();
+    let tan_off = (off_axis_deg as f64).to_radians().tan();
+    let tan_off = if (0.0..=tan_corner).contains(&tan_off) {
+        tan_off
+    } else {
+        tan_corner
+    };
+    let per_pixel = distance as f64 * 2.0 * tan_half / h / (1.0 + tan_off * tan_off);
     let lod = (per_pixel * texels_per_world_unit as f64).log2();
     if !lod.is_finite() || lod < 0.0 || !(0.0..180.0).contains(&(fov_y_deg as f64)) {
         return 0;
@@ -125,7 +133,7 @@ mod tests {
 
     #[test]
     fn the_level_a_view_needs_grows_by_one_per_doubling_of_distance() {
-        let level = |d: f32| finest_level_needed(d, 45.0, (1280, 720), 256.0, 8);
+        let level = |d: f32| finest_level_needed(d, 45.0, (1280, 720), 90.0, 256.0, 8);
         // 1 world unit per 256 texels; at distance 1 a pixel spans ~1/1300 units: level 0.
         assert_eq!(level(1.0), 0);
         let far = level(64.0);
@@ -133,7 +141,9 @@ mod tests {
         assert_eq!(level(128.0), far + 1);
         assert_eq!(level(1e9), 7, "clamped to the last level");
         // A wider window or field of view changes it the way pixels do.
-        assert!(finest_level_needed(64.0, 45.0, (1280, 1440), 256.0, 8) < far);
+        assert!(finest_level_needed(64.0, 45.0, (1280, 1440), 90.0, 256.0, 8) < far);
+        // An object near the view axis is seen through rays spaced wider than the corners'.
+        assert!(finest_level_needed(64.0, 45.0, (1280, 720), 1.0, 256.0, 8) > far);
         for (d, fov, density) in [
             (f32::NAN, 45.0, 1.0),
             (1.0, f32::INFINITY, 1.0),
@@ -142,10 +152,10 @@ mod tests {
             (1.0, 45.0, 0.0),
             (f32::MAX, 179.0, f32::MAX),
         ] {
-            let l = finest_level_needed(d, fov, (0, 0), density, 8);
+            let l = finest_level_needed(d, fov, (0, 0), f32::NAN, density, 8);
             assert!(l < 8, "{d} {fov} {density}: {l}");
         }
-        assert_eq!(finest_level_needed(-5.0, 45.0, (10, 10), 1.0, 8), 0);
+        assert_eq!(finest_level_needed(-5.0, 45.0, (10, 10), 0.0, 1.0, 8), 0);
     }
     use crate::material::Encoding;
 

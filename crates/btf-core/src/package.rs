@@ -329,15 +329,16 @@ impl Package {
         let manifest: Manifest =
             serde_json::from_str(text).map_err(|e| bad(Problem::Manifest(e.to_string())))?;
         if manifest.format_version != Manifest::version_for(manifest.block_format) {
-            return Err(bad(Problem::Manifest(format!(
-                "format version {} {} a block_format",
-                manifest.format_version,
-                if manifest.block_format.is_some() {
-                    "has no"
-                } else {
-                    "needs"
-                }
-            ))));
+            return Err(bad(Problem::Manifest(match manifest.block_format {
+                Some(f) => format!(
+                    "format version {} has no block_format (a {f} package is version {})",
+                    manifest.format_version, BLOCK_FORMAT_VERSION
+                ),
+                None => format!(
+                    "format version {} needs a block_format",
+                    manifest.format_version
+                ),
+            })));
         }
         manifest.info.check_dimensions().map_err(bad)?;
         let light_layout =

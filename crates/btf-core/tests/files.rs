@@ -620,7 +620,7 @@ fn block_compressed_packages_store_the_gpu_layers() {
         (
             "\"format_version\": 2",
             "\"format_version\": 1",
-            "has no a block_format",
+            "has no block_format (a bc1 package is version 2)",
         ),
         (
             "\"block_format\": \"bc1\"",

@@ -1046,7 +1046,8 @@ impl Pixels {
 /// The finest mip level that `object` (drawn with `material`) can need in `scene`'s view over
 /// `viewport`: only trilinear filtering reads levels by the footprint (nearest and bilinear read
 /// level 0); the bound is btf-core's `mip::finest_level_needed`, from the object's bounding
-/// sphere (its nearest point to the camera) and the mesh's sparsest texels.
+/// sphere (its nearest point to the camera, its farthest angle from the view axis) and the
+/// mesh's sparsest texels.
 fn finest_level_needed(
     scene: &Scene,
     mesh: &Mesh,
@@ -1059,9 +1060,26 @@ fn finest_level_needed(
     }
     let camera = &scene.camera;
     let (centre, radius) = mesh.bounding_sphere(&object.transform);
-    let distance = (camera.position.distance(centre) - radius).max(camera.near);
+    let to_centre = centre - camera.position;
+    let distance = (to_centre.length() - radius).max(camera.near);
+    // The farthest from the view axis the object can be seen (past 90°: anywhere in the frame).
+    let forward = (camera.target - camera.position).normalize_or_zero();
+    let angular_radius = (radius / to_centre.length()).min(1.0).asin();
+    let off_axis = forward.angle_between(to_centre) + angular_radius;
+    let off_axis_deg = if off_axis.is_finite() {
+        off_axis.to_degrees()
+    } else {
+        90.0
+    };
     let info = material.info();
     let texels_per_uv = info.image_width.min(info.image_height) as f32 * material.uv_scale;
     let density = texels_per_uv / mesh.max_world_per_uv(&object.transform);
-    btf_core::mip::finest_level_needed(distance, camera.fov_y_deg, viewport, density, 16)
+    btf_core::mip::finest_level_needed(
+        distance,
+        camera.fov_y_deg,
+        viewport,
+        off_axis_deg,
+        density,
+        16,
+    )
 }
