@@ -240,6 +240,26 @@ fn compare(
     })
 }
 
+/// The plane and the sphere of `common` in `material` under `options`, by name.
+fn shapes(material: &Arc<BtfMaterial>, options: RenderOptions) -> [(&'static str, Scene); 2] {
+    let m = || Material::Btf(material.clone());
+    [
+        ("plane", common::plane_scene(m(), options)),
+        ("sphere", common::sphere_scene(m(), options)),
+    ]
+}
+
+/// The default options with `spatial` filtering.
+fn filtered(spatial: SpatialFilter) -> RenderOptions {
+    RenderOptions {
+        sampling: SampleOptions {
+            spatial,
+            ..Default::default()
+        },
+        ..Default::default()
+    }
+}
+
 fn run_modes(kind: MaterialKind, layout: LayoutSpec) {
     let mut renderer = common::renderer();
     let (material, source) = common::synth(kind, layout.clone(), 32, Encoding::Srgb8);
@@ -264,16 +284,7 @@ fn run_modes(kind: MaterialKind, layout: LayoutSpec) {
                     },
                     ..Default::default()
                 };
-                for (shape, scene) in [
-                    (
-                        "plane",
-                        common::plane_scene(Material::Btf(material.clone()), options),
-                    ),
-                    (
-                        "sphere",
-                        common::sphere_scene(Material::Btf(material.clone()), options),
-                    ),
-                ] {
+                for (shape, scene) in shapes(&material, options) {
                     let a = compare(
                         &mut renderer,
                         &scene,
@@ -529,23 +540,7 @@ fn gpu_equals_cpu_for_block_compressed_slices() {
             SpatialFilter::Bilinear,
             SpatialFilter::Trilinear,
         ] {
-            let options = RenderOptions {
-                sampling: SampleOptions {
-                    spatial,
-                    ..Default::default()
-                },
-                ..Default::default()
-            };
-            for (shape, scene) in [
-                (
-                    "plane",
-                    common::plane_scene(Material::Btf(material.clone()), options),
-                ),
-                (
-                    "sphere",
-                    common::sphere_scene(Material::Btf(material.clone()), options),
-                ),
-            ] {
+            for (shape, scene) in shapes(&material, filtered(spatial)) {
                 let a = compare(
                     &mut renderer,
                     &scene,
@@ -591,13 +586,7 @@ fn a_far_plane_holds_only_the_levels_it_samples() {
     );
     let bc1 = BtfMaterial::encoded("fabric bc1", source.clone(), 2.0, Some(BlockFormat::Bc1));
     let mut renderer = common::renderer();
-    let trilinear = RenderOptions {
-        sampling: SampleOptions {
-            spatial: SpatialFilter::Trilinear,
-            ..Default::default()
-        },
-        ..Default::default()
-    };
+    let trilinear = filtered(SpatialFilter::Trilinear);
     let mut failed = Vec::new();
     for (m, blocks) in [(&material, None), (&bc1, Some(BlockFormat::Bc1))] {
         let mut cpu = Reference::new(&source, blocks);

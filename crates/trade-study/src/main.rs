@@ -32,6 +32,12 @@ struct Args {
     /// with their Pareto plot of ΔE2000 against GPU bytes (with --quick: the CI-sized ones).
     #[arg(long)]
     encodings: bool,
+    /// With --encodings: only these image sizes (repeatable; default 128 and 256).
+    #[arg(long, requires = "encodings")]
+    size: Vec<u32>,
+    /// With --encodings: only these materials (repeatable; default fabric and grass).
+    #[arg(long, requires = "encodings")]
+    material: Vec<btf_core::synth::MaterialKind>,
     /// Output directory (e.g. docs/tradeoff).
     #[arg(long, short)]
     output: PathBuf,
@@ -92,6 +98,19 @@ fn run(a: Args) -> anyhow::Result<ExitCode> {
         },
         (false, true) => study::Plan::encodings(),
         (false, false) => study::Plan::full(),
+    };
+    let plan = study::Plan {
+        encoding_sizes: if a.size.is_empty() {
+            plan.encoding_sizes
+        } else {
+            a.size.clone()
+        },
+        materials: if a.material.is_empty() {
+            plan.materials
+        } else {
+            a.material.clone()
+        },
+        ..plan
     };
     let pairs = study::pairs(plan.random_pairs, plan.grazing_pairs);
     let encoded_steps =
@@ -258,8 +277,14 @@ fn command(a: &Args) -> String {
         (false, true) => " --encodings",
         (false, false) => "",
     };
+    let only: String = a
+        .material
+        .iter()
+        .map(|m| format!(" --material {m}"))
+        .chain(a.size.iter().map(|s| format!(" --size {s}")))
+        .collect();
     format!(
-        "cargo run --release -p trade-study --{flag} -o {}",
+        "cargo run --release -p trade-study --{flag}{only} -o {}",
         a.output.display()
     )
 }

@@ -31,6 +31,50 @@ fn label(r: &Row) -> String {
     format!("{} {} {}", r.layout, r.size, r.mode.label())
 }
 
+/// A panel's chart: mean ΔE2000 (linear, from 0 to `ymax`) against a cost over `x` (log), its
+/// axes drawn.
+fn error_chart<'a, DB: DrawingBackend>(
+    panel: &'a DrawingArea<DB, plotters::coord::Shift>,
+    caption: String,
+    x: std::ops::Range<f64>,
+    ymax: f64,
+    x_desc: &str,
+) -> Result<ErrorChart<'a, DB>, String>
+where
+    DB::ErrorType: 'static,
+{
+    let mut chart = ChartBuilder::on(panel)
+        .caption(caption, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(x.log_scale(), 0.0..ymax)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_labels(8)
+        .y_labels(8)
+        .light_line_style(WHITE)
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_label_formatter(&|v| format!("{v:.1}"))
+        .x_desc(x_desc)
+        .y_desc("mean ΔE2000 against ground truth")
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    Ok(chart)
+}
+
+/// The charts' coordinates: log cost, linear error.
+type ErrorChart<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<
+        plotters::coord::combinators::LogCoord<f64>,
+        plotters::coord::types::RangedCoordf64,
+    >,
+>;
+
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     rows: &[Row],
@@ -63,28 +107,13 @@ where
             (a.min(r.cpu_ns_per_sample), b.max(r.cpu_ns_per_sample))
         });
         let ymax = all.map(|r| r.delta_e_mean).fold(0.0, f64::max) * 1.1 + 1e-3;
-        let mut chart = ChartBuilder::on(panel)
-            .caption(
-                format!("{material}: error against cost"),
-                ("sans-serif", 20),
-            )
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d((xmin * 0.8..xmax * 1.25).log_scale(), 0.0..ymax)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_labels(8)
-            .y_labels(8)
-            .light_line_style(WHITE)
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .y_label_formatter(&|v| format!("{v:.1}"))
-            .x_desc("CPU reference sampler, ns per sample (log)")
-            .y_desc("mean ΔE2000 against ground truth")
-            .label_style(("sans-serif", 12))
-            .draw()
-            .map_err(|e| e.to_string())?;
+        let mut chart = error_chart(
+            panel,
+            format!("{material}: error against cost"),
+            xmin * 0.8..xmax * 1.25,
+            ymax,
+            "CPU reference sampler, ns per sample (log)",
+        )?;
         for (k, layout) in layouts.iter().enumerate() {
             let colour = Palette99::pick(k).to_rgba();
             let points: Vec<(f64, f64)> = subset
@@ -161,28 +190,13 @@ where
             .fold(0.0, f64::max)
             * 1.15
             + 1e-3;
-        let mut chart = ChartBuilder::on(panel)
-            .caption(
-                format!("{material}: error against GPU memory"),
-                ("sans-serif", 20),
-            )
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d((xmin * 0.7..xmax * 1.5).log_scale(), 0.0..ymax)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_labels(8)
-            .y_labels(8)
-            .light_line_style(WHITE)
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .y_label_formatter(&|v| format!("{v:.1}"))
-            .x_desc("GPU MiB, every light resident (log)")
-            .y_desc("mean ΔE2000 against ground truth")
-            .label_style(("sans-serif", 12))
-            .draw()
-            .map_err(|e| e.to_string())?;
+        let mut chart = error_chart(
+            panel,
+            format!("{material}: error against GPU memory"),
+            xmin * 0.7..xmax * 1.5,
+            ymax,
+            "GPU MiB, every light resident (log)",
+        )?;
         let mut sizes: Vec<u32> = subset.iter().map(|k| k.row.size).collect();
         sizes.sort_unstable();
         sizes.dedup();

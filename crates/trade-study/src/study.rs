@@ -11,7 +11,6 @@ use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::bc::BlockFormat;
 use btf_core::direction::Dir;
 use btf_core::layout::{Layout, LayoutSpec, UniformGrid};
-use btf_core::material::SliceData;
 use btf_core::metrics::{ImageRef, delta_e2000_stats, psnr_db, ssim};
 use btf_core::mip::build_mips_for_views;
 use btf_core::sampler::{
@@ -573,35 +572,6 @@ pub const RANK_MODE: Mode = Mode {
     spatial: SpatialFilter::Bilinear,
 };
 
-/// PSNR of every image of `b` against `a` (both sRGB), dB.
-fn psnr_8bit(a: &Btf, b: &Btf) -> f64 {
-    let lights: Vec<u32> = a.resident_lights();
-    let (sum, count) = lights
-        .par_iter()
-        .map(|&l| {
-            match (
-                a.slice(l).map(LightSlice::data),
-                b.slice(l).map(LightSlice::data),
-            ) {
-                (Some(SliceData::Srgb8(x)), Some(SliceData::Srgb8(y))) => (
-                    x.iter()
-                        .zip(y)
-                        .map(|(p, q)| (*p as f64 - *q as f64).powi(2))
-                        .sum::<f64>(),
-                    x.len(),
-                ),
-                _ => (0.0, 0),
-            }
-        })
-        .reduce(|| (0.0, 0), |x, y| (x.0 + y.0, x.1 + y.1));
-    let mse = sum / count.max(1) as f64;
-    if mse <= 1e-12 {
-        120.0
-    } else {
-        (10.0 * (255.0 * 255.0 / mse).log10()).min(120.0)
-    }
-}
-
 /// Rows for encoded materials: a full UTIA 81 x 81 capture at `size`, held in each of
 /// `encodings` and sampled with [`RANK_MODE`] at the same test pairs as every other row.
 pub fn evaluate_encodings(
@@ -685,7 +655,7 @@ pub fn evaluate_encodings(
                     }
                     let atlas = SliceAtlas::block_aligned(81, size, size).expect("whole blocks");
                     let blocks = 81 * 81 * format.encoded_bytes(size, size) as u64;
-                    let psnr = psnr_8bit(&btf, &encoded);
+                    let psnr = psnr_against(&btf, &encoded, &|| {}).expect("in memory");
                     let result = sample_images(&encoded);
                     (
                         blocks,

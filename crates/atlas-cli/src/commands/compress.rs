@@ -178,26 +178,8 @@ fn block_compress(
     let compress_seconds = start.elapsed().as_secs_f64();
     // The PSNR of what the package now reads as (the blocks decoded) against the input.
     let package = Package::open(&out)?;
-    let (sum, count) = all
-        .par_iter()
-        .map(|&light| {
-            let (x, y) = (source.load_slice(light)?, package.load_slice(light)?);
-            let (x, y) = (x.data(), y.data());
-            let level = |v: f32| btf_core::tonemap::linear_to_srgb8(v) as f64;
-            let sum: f64 = (0..x.len())
-                .map(|i| (level(x.linear(i)) - level(y.linear(i))).powi(2))
-                .sum();
-            bar.inc(1);
-            Ok::<_, btf_core::BtfError>((sum, x.len()))
-        })
-        .try_reduce(|| (0.0, 0), |p, q| Ok((p.0 + q.0, p.1 + q.1)))?;
+    let psnr = psnr_against(source, &package, &|| bar.inc(1))?;
     bar.finish_and_clear();
-    let mse = sum / count.max(1) as f64;
-    let psnr = if mse <= 1e-12 {
-        120.0
-    } else {
-        (10.0 * (255.0 * 255.0 / mse).log10()).min(120.0)
-    };
     let views = btf_core::Layout::new(info.view_layout.clone())?.len() as u64;
     let images = lights as u64 * views;
     let (w, h) = (info.image_width, info.image_height);

@@ -222,20 +222,22 @@ fn scaled_halves(
     (spatial, angular)
 }
 
-/// PSNR (dB) of `factorised` against every image of `source`, display-encoded (sRGB in
-/// `[0, 1]`, as [`crate::metrics::psnr_db`]), over all lights, views, pixels and channels.
+/// PSNR (dB) of `decoded` (a factorised material, a block-compressed package, any encoding read
+/// back) against every image of `source`, display-encoded (sRGB in `[0, 1]`, as
+/// [`crate::metrics::psnr_db`]), over all lights of `decoded`'s layout, views, pixels and
+/// channels.
 pub fn psnr_against(
     source: &(dyn SliceSource + Sync),
-    factorised: &FactorisedBtf,
+    decoded: &(dyn SliceSource + Sync),
     on_slice: &(dyn Fn() + Sync),
 ) -> Result<f64, BtfError> {
     use rayon::prelude::*;
-    let lights = factorised.light_layout.len() as u32;
+    let lights = crate::Layout::new(decoded.info().light_layout.clone())?.len() as u32;
     let (sum, count) = (0..lights)
         .into_par_iter()
         .map(|light| {
             let original = source.load_slice(light)?;
-            let (decoded, _) = factorised.reconstruct_slice(light);
+            let decoded = decoded.load_slice(light)?;
             let (a, b) = (original.data(), decoded.data());
             let sum: f64 = (0..a.len())
                 .map(|i| {
