@@ -92,8 +92,8 @@ fn exercise(material: &btf_core::AnyMaterial) {
     }
 }
 
-/// `material.json` of an image package (version 1) or a factorised package (versions 2 and 3),
-/// opened as the tools open any material.
+/// `material.json` of an image package (version 1, or 2 block-compressed) or a factorised
+/// package (versions 2 and 3), opened as the tools open any material.
 pub fn manifest(data: &[u8]) {
     let dir = scratch();
     std::fs::write(dir.path().join("material.json"), data).expect("scratch write");

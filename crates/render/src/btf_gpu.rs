@@ -102,7 +102,7 @@ impl LayerFormat {
         )
     }
 
-    /// This format (of the whole material) from mip level `base` down, or the finest coarser
+    /// This format (of the whole material) from mip level `base` down, or from the nearest finer
     /// level a block format can start at (its level 0 must be whole blocks).
     fn starting_at(&self, base: u32) -> LayerFormat {
         let mut base = base.min(self.atlas.levels - 1);
@@ -152,10 +152,13 @@ impl LayerFormat {
 
     /// `slice` packed as the layer stores it, level by level (from its mip `base`).
     fn pack(&self, slice: &LightSlice) -> Result<Layer, String> {
-        let mut mips = btf_core::mip::build_mips(slice);
+        let base;
         let slice = match self.base {
             0 => slice,
-            b => &mips.swap_remove(b as usize - 1),
+            b => {
+                base = btf_core::mip::build_mips(slice).swap_remove(b as usize - 1);
+                &base
+            }
         };
         match self.block {
             Some(f) => btf_core::bc::encode_layer(&self.atlas, slice, f, f.upload_effort())
@@ -267,8 +270,9 @@ impl Loader {
 }
 
 /// Reads one slice and packs it as `format`, a layer of `whole` from a base level (or reads the
-/// layer where the source stores it in that block format). A source that panics fails that slice, not the
-/// loader: the others still stream, and the failure reaches the log like any bad file.
+/// layer where the source stores it in that block format). A source that panics fails that
+/// slice, not the loader: the others still stream, and the failure reaches the log like any bad
+/// file.
 fn load(
     source: &(dyn SliceSource + Send + Sync),
     light: u32,
