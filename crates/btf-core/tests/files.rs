@@ -217,9 +217,16 @@ fn open_after(edit: impl FnOnce(&mut serde_json::Value, &Path)) -> btf_core::Btf
 
 #[test]
 fn bad_manifests_are_named_and_explained() {
+    let e = open_after(|j, _| j["format_version"] = 3.into());
+    assert!(
+        matches!(e.problem(), Some(Problem::Version { found: 3, .. })),
+        "{e}"
+    );
+    // Version 2 is the block-compressed variant: it needs its block format.
     let e = open_after(|j, _| j["format_version"] = 2.into());
     assert!(
-        matches!(e.problem(), Some(Problem::Version { found: 2, .. })),
+        e.to_string()
+            .contains("format version 2 needs a block_format"),
         "{e}"
     );
     let e = open_after(|j, _| {
