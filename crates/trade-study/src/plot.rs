@@ -65,6 +65,24 @@ where
     Ok(chart)
 }
 
+/// Draws `chart`'s legend at `position`.
+fn legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ErrorChart<'a, DB>,
+    position: SeriesLabelPosition,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .draw()
+        .map_err(|e| e.to_string())
+}
+
 /// The charts' coordinates: log cost, linear error.
 type ErrorChart<'a, DB> = ChartContext<
     'a,
@@ -150,14 +168,7 @@ where
                 )))
                 .map_err(|e| e.to_string())?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerLeft)
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 12))
-            .draw()
-            .map_err(|e| e.to_string())?;
+        legend(&mut chart, SeriesLabelPosition::LowerLeft)?;
     }
     root.present().map_err(|e| e.to_string())
 }
@@ -233,14 +244,7 @@ where
                 .draw_series(LineSeries::new(front, colour.stroke_width(1)))
                 .map_err(|e| e.to_string())?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 12))
-            .draw()
-            .map_err(|e| e.to_string())?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     }
     root.present().map_err(|e| e.to_string())
 }
