@@ -1,7 +1,7 @@
 //! Block compression of slice images: BC1 and BC7 for 8-bit sRGB materials, BC6H (unsigned) for
 //! HDR ones. Each 4 x 4 texel block becomes 8 (BC1) or 16 bytes, which GPUs with
 //! `TEXTURE_COMPRESSION_BC` sample directly. The GPU's layers of blocks are laid out here
-//! ([`encode_layer`], [`layer_level_size`]). Decoding (`bcdec_rs`, the `bc` feature) is here so
+//! (`encode_layer`, with the `bc-encode` feature, and [`layer_level_size`]). Decoding (`bcdec_rs`, the `bc` feature) is here so
 //! that the reference sampler can read what the GPU reads. Encoding (`block_compression`'s CPU port of Intel's ISPC
 //! texture compressor, pure Rust) is the `bc-encode` feature. Its decoder is not used: decoding
 //! goes through an independent implementation, so that a round trip checks the encoder.

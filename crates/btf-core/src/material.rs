@@ -358,7 +358,7 @@ pub trait SliceSource {
     fn load_slice(&self, light: u32) -> Result<LightSlice, BtfError>;
 
     /// Light `light`'s GPU layer already block-compressed in `format` on `atlas` (the levels
-    /// of [`crate::bc::encode_layer`]), where this source stores it so (a block-compressed
+    /// of `bc::encode_layer`), where this source stores it so (a block-compressed
     /// package); `None`, the default, when the slice is to be encoded.
     fn encoded_layer(
         &self,

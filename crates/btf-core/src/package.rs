@@ -16,7 +16,7 @@
 //!
 //! Format version 2 is the block-compressed variant: `"block_format": "bc1" | "bc7" | "bc6h"`,
 //! and each slice file (`light_000.bc1`) is the GPU's layer of that light as
-//! [`crate::bc::encode_layer`] makes it on [`SliceAtlas::block_aligned`] (its levels in order),
+//! `bc::encode_layer` (the `bc-encode` feature) makes it on [`SliceAtlas::block_aligned`] (its levels in order),
 //! which a renderer uploads as it is ([`SliceSource::encoded_layer`]). Its slices read as the GPU
 //! reads them (the blocks decoded). Version 1 readers refuse it, as they should.
 //!
@@ -589,7 +589,7 @@ impl PackageWriter {
     }
 
     /// Starts a block-compressed package (format version 2) at `out`: its slice files are
-    /// written by [`PackageWriter::write_layer`].
+    /// written by `PackageWriter::write_layer` (the `bc-encode` feature).
     pub fn create_block_compressed(
         out: impl AsRef<Path>,
         info: MaterialInfo,
