@@ -302,8 +302,16 @@ pub fn view_texels(slice: &LightSlice, view: u32, format: BlockFormat) -> TexelI
                 .flat_map(|y| (0..pw).map(move |x| (x, y)))
                 .flat_map(|(x, y)| {
                     let o = texel(x, y);
-                    // Unsigned BC6H: negative and beyond-half values are clamped, as on upload.
-                    let c = |k| f16::from_f32(data.linear(o + k).clamp(0.0, 65504.0));
+                    // Unsigned BC6H: negative and beyond-half values are clamped, as on upload,
+                    // and a NaN is 0.
+                    let c = |k| {
+                        let v = data.linear(o + k);
+                        f16::from_f32(if v.is_nan() {
+                            0.0
+                        } else {
+                            v.clamp(0.0, 65504.0)
+                        })
+                    };
                     [c(0), c(1), c(2), f16::ONE]
                 })
                 .collect(),
@@ -408,13 +416,14 @@ pub fn encode_layer(
                 .chunks_exact(2)
                 .map(|b| f16::from_le_bytes([b[0], b[1]]))
                 .collect();
-            // Unsigned BC6H holds no negative values (they read as 0).
+            // Unsigned BC6H holds no negative values (they read as 0); a NaN is stored as 0 too,
+            // so no block decodes to one.
             Texels::RgbaF16(
                 (0..count)
                     .flat_map(|i| {
                         let t = &halves[source(i) * 4..][..4];
                         [0, 1, 2, 3].map(|c| {
-                            if t[c].is_sign_negative() {
+                            if t[c].is_sign_negative() || t[c].is_nan() {
                                 f16::ZERO
                             } else {
                                 t[c]
@@ -741,6 +750,34 @@ mod tests {
             let off = error / total;
             assert!(off < bound, "{format}: level 1 is {off} off");
         }
+    }
+
+    #[test]
+    fn non_finite_and_negative_hdr_values_encode_to_finite_blocks() {
+        let mut slice = striped_slice(Encoding::LinearF32);
+        if let SliceData::LinearF32(v) = slice.data_mut() {
+            for (i, bad) in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -3.0, 1e30]
+                .into_iter()
+                .enumerate()
+            {
+                v[i * 97] = bad;
+            }
+        }
+        // Every value, not a range: a NaN would pass a min/max fold.
+        let check = |s: &LightSlice, what: &str| {
+            let d = s.data();
+            let bad = (0..d.len()).find(|&i| !(0.0..=65504.0).contains(&d.linear(i)));
+            assert_eq!(bad.map(|i| d.linear(i)), None, "{what}");
+        };
+        let atlas = SliceAtlas::block_aligned(3, 32, 32).unwrap();
+        let layer = encode_layer(&atlas, &slice, BlockFormat::Bc6h, Effort::Fast).unwrap();
+        for cells in decode_cells(&atlas, BlockFormat::Bc6h, 3, &layer).unwrap() {
+            check(&cells, "a layer's cells");
+        }
+        check(
+            &roundtrip_slice(&slice, BlockFormat::Bc6h, Effort::Fast).unwrap(),
+            "the round trip",
+        );
     }
 
     #[test]

@@ -314,18 +314,22 @@ impl Mesh {
     /// The most world units that one unit of uv spans anywhere on the mesh under `transform`,
     /// in any direction (the largest singular value of each triangle's uv-to-world map), so
     /// that texels are nowhere sparser than the texture's texels per uv over this. Triangles
-    /// with no uv area are skipped; 0 when none has any.
+    /// with no uv area or an index out of range are skipped; 0 when none is left.
     pub fn max_world_per_uv(&self, transform: &Mat4) -> f32 {
         let at = |i: u32| {
-            let v = &self.vertices[i as usize];
-            (
+            let v = self.vertices.get(i as usize)?;
+            Some((
                 transform.transform_point3(Vec3::from(v.position)),
                 Vec2::from(v.uv),
-            )
+            ))
         };
         let mut most = 0.0f32;
         for t in self.indices.chunks_exact(3) {
-            let ((p0, t0), (p1, t1), (p2, t2)) = (at(t[0]), at(t[1]), at(t[2]));
+            // An index out of range (a mesh that failed `validate`) has no triangle.
+            let (Some((p0, t0)), Some((p1, t1)), Some((p2, t2))) = (at(t[0]), at(t[1]), at(t[2]))
+            else {
+                continue;
+            };
             let (e1, e2, d1, d2) = (p1 - p0, p2 - p0, t1 - t0, t2 - t0);
             let det = d1.x * d2.y - d2.x * d1.y;
             if det.abs() < 1e-12 {
