@@ -248,6 +248,9 @@ fn dense_rows(bench: &mut Bench) {
     }
 }
 
+/// The local PCA row: (rank, clusters), the trade study's Pareto point.
+const LPCA_ROW: (u32, u32) = (8, 16);
+
 /// Fabric at 128 x 128 on UTIA 81 x 81, captured whole and factorised: every light resident.
 fn factored_rows(bench: &mut Bench) {
     use btf_core::factor::{CompressOptions, compress};
@@ -263,13 +266,16 @@ fn factored_rows(bench: &mut Bench) {
     .expect("synthetic fabric");
     let all: Vec<u32> = (0..81).collect();
     let btf = capture(&source, &all).expect("capture");
-    for rank in [8, 16, 32] {
+    // One global basis at three ranks, and local PCA (clusters of texels, a basis each).
+    for (rank, clusters) in [(8, 1), (16, 1), (32, 1), LPCA_ROW] {
         let compress_options = CompressOptions {
             rank,
+            clusters,
             ..CompressOptions::default()
         };
         let factors = Arc::new(compress(&btf, &compress_options, &|| {}).expect("compress"));
-        let material = render::FactoredMaterial::new(format!("fabric k{rank}"), factors, 2.0);
+        let material =
+            render::FactoredMaterial::new(format!("fabric k{rank} c{clusters}"), factors, 2.0);
         // Upload first, so that the label can say how much it takes.
         bench.renderer.prepare(
             &sphere_scene(
@@ -283,8 +289,11 @@ fn factored_rows(bench: &mut Bench) {
             .factored_bytes(material.id())
             .expect("uploaded") as f64
             / 1048576.0;
-        let label =
-            format!("factorised fabric 128, rank {rank}, 81/81 lights resident ({mib:.1} MiB)");
+        let form = match clusters {
+            1 => format!("rank {rank}"),
+            c => format!("local PCA {c} clusters x rank {rank}"),
+        };
+        let label = format!("factorised fabric 128, {form}, 81/81 lights resident ({mib:.1} MiB)");
         bench.extreme_rows(&label, &material);
     }
 }

@@ -924,7 +924,8 @@ fn check_factored(
     assert!(renderer.factored_bytes(material.id()).is_some(), "{label}");
 }
 
-/// The factorised shader against its CPU twin: shared terms in both factor spaces, and the
+/// The factorised shader against its CPU twin: shared terms in both factor spaces, global and
+/// clustered (local PCA), and the
 /// per-channel terms of Bonn DFMF files in both colour models (the fixtures that
 /// tests/dfmf_reference.rs checks against btf-extractor), same tolerance as above.
 #[test]
@@ -953,18 +954,24 @@ fn factored_gpu_equals_cpu() {
         .unwrap();
         let all: Vec<u32> = (0..24).collect();
         let btf = capture(&source, &all).unwrap();
-        let options = CompressOptions {
-            rank: 8,
-            ..CompressOptions::default()
-        };
-        let factors = Arc::new(compress(&btf, &options, &|| {}).unwrap());
-        assert!(matches!(factors.terms(), Terms::Shared { space: s, .. } if *s == space));
-        check_factored(
-            &mut renderer,
-            &format!("factored {space}"),
-            factors,
-            &mut failed,
-        );
+        // One global basis of 8 terms, and local PCA: 4 clusters of 6 terms (two groups, the
+        // second half empty), whose bilinear taps cross clusters' borders.
+        for (rank, clusters) in [(8, 1), (6, 4)] {
+            let options = CompressOptions {
+                rank,
+                clusters,
+                ..CompressOptions::default()
+            };
+            let factors = Arc::new(compress(&btf, &options, &|| {}).unwrap());
+            assert!(matches!(factors.terms(), Terms::Shared { space: s, .. } if *s == space));
+            assert_eq!(factors.clusters(), clusters);
+            check_factored(
+                &mut renderer,
+                &format!("factored {space}, {clusters} clusters"),
+                factors,
+                &mut failed,
+            );
+        }
     }
     let fixtures = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/dfmf");
     for name in ["rgb_f16", "log_yuv_f32"] {

@@ -725,6 +725,65 @@ fn two_processes_writing_one_output_one_wins_whole() {
 }
 
 #[test]
+fn compress_lpca_clusters_texels_and_reports_gpu_bytes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let pkg = synth(tmp.path(), "full", "srgb8", "all");
+    let run = |args: &[&str], out: &Path| {
+        json_of(
+            &cli()
+                .args(["compress", "--json", "-o"])
+                .arg(out)
+                .args(args)
+                .arg(&pkg)
+                .assert()
+                .success()
+                .get_output()
+                .stdout,
+        )
+    };
+    let svd = run(&["--rank", "2"], &tmp.path().join("svd"));
+    let lpca = run(
+        &["--method", "lpca", "--clusters", "4", "--rank", "2"],
+        &tmp.path().join("lpca"),
+    );
+    assert_eq!(
+        (svd["method"].as_str(), svd["clusters"].as_u64()),
+        (Some("svd"), Some(1))
+    );
+    assert_eq!(lpca["method"], "lpca");
+    assert_eq!(lpca["terms"], "4 clusters of rank 2 in srgb");
+    // Four bases fit the material better than one, for four times the coefficients.
+    let (p_svd, p_lpca) = (
+        svd["psnr_db"].as_f64().unwrap(),
+        lpca["psnr_db"].as_f64().unwrap(),
+    );
+    assert!(p_lpca > p_svd + 1.0, "lpca {p_lpca} dB vs svd {p_svd} dB");
+    // 8 lights x 81 views of 8 x 8 x 3 bytes against (2 maps of 8 x 8 x 3 + 4 x 648 x 2) halves
+    // and a byte per texel.
+    let ratio = 8.0 * 81.0 * 192.0 / ((2.0 * 192.0 + 4.0 * 648.0 * 2.0) * 2.0 + 64.0);
+    assert!((lpca["compression_ratio"].as_f64().unwrap() - ratio).abs() < 1e-9);
+    assert!(lpca["gpu_bytes"].as_u64().unwrap() > svd["gpu_bytes"].as_u64().unwrap());
+    // Version 4, inspected as clustered; no DFMF form.
+    assert_eq!(
+        manifest(&tmp.path().join("lpca"))["format_version"].as_u64(),
+        Some(4)
+    );
+    cli()
+        .args(["inspect"])
+        .arg(tmp.path().join("lpca"))
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("4 clusters of rank 2"));
+    cli()
+        .args(["compress", "--method", "lpca", "-o"])
+        .arg(tmp.path().join("no.btf"))
+        .arg(&pkg)
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("no DFMF form"));
+}
+
+#[test]
 fn compress_block_formats_write_packages_of_gpu_layers() {
     let tmp = tempfile::tempdir().unwrap();
     let srgb = synth(tmp.path(), "srgb", "srgb8", "all");

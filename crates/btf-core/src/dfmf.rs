@@ -721,11 +721,17 @@ impl Dfmf {
             }
         };
         let (color_model, channels, names) = match f.terms() {
+            Terms::Shared { clusters, .. } if *clusters > 1 => {
+                return Err(BtfError::NotDfmf(
+                    "clustered factors (local PCA) have no DFMF form: DFMF has one basis per channel",
+                ));
+            }
             Terms::Shared {
                 rank,
                 space: FactorSpace::Linear,
                 spatial,
                 angular,
+                ..
             } => {
                 let k = *rank as usize;
                 let channels = (0..3)

@@ -139,10 +139,11 @@ pub struct FactorParams {
     pub image_width: u32,
     /// Spatial map height.
     pub image_height: u32,
-    /// Padding.
-    pub _pad0: u32,
-    /// Padding.
-    pub _pad1: u32,
+    /// Clusters of texels with their own coefficients (1: one global basis); pair `p` of
+    /// cluster `c` is coefficient pair `c * pairs + p`.
+    pub clusters: u32,
+    /// Light x view pairs of one cluster.
+    pub pairs: u32,
     /// Per-channel terms: each channel's groups (the fourth is 0); shared terms: 0.
     pub channel_groups: [u32; 4],
 }
@@ -171,7 +172,8 @@ pub struct FactorLayout {
 impl FactorLayout {
     /// The layout of `f`.
     pub fn of(f: &FactorisedBtf) -> FactorLayout {
-        let pairs = f.light_layout().len() as u64 * f.view_layout().len() as u64;
+        let pairs =
+            f.light_layout().len() as u64 * f.view_layout().len() as u64 * f.clusters() as u64;
         let (groups, channel_groups, map_layers) = match f.terms() {
             Terms::Shared { rank, .. } => {
                 let g = rank.div_ceil(4);
@@ -203,17 +205,38 @@ impl FactorLayout {
             views: f.view_layout().len() as u32,
             image_width: f.info().image_width,
             image_height: f.info().image_height,
-            _pad0: 0,
-            _pad1: 0,
+            clusters: f.clusters(),
+            pairs: (f.light_layout().len() * f.view_layout().len()) as u32,
             channel_groups: [a, b, c, 0],
         }
     }
 
-    /// Bytes on the GPU of the coefficient texture and the spatial map layers (`rgba32uint`
-    /// and `rgba16float`).
+    /// Bytes on the GPU of the coefficient texture, the spatial map layers and the cluster map
+    /// (`rgba32uint`, `rgba16float` and `r8uint`; the cluster map is one texel without
+    /// clusters).
     pub fn gpu_bytes(&self, f: &FactorisedBtf) -> u64 {
         let (w, h) = (f.info().image_width as u64, f.info().image_height as u64);
-        w * h * self.map_layers as u64 * 8 + self.coefficient_rows * COEFFICIENT_WIDTH as u64 * 16
+        let (cw, ch) = Self::cluster_map_size(f);
+        w * h * self.map_layers as u64 * 8
+            + self.coefficient_rows * COEFFICIENT_WIDTH as u64 * 16
+            + cw as u64 * ch as u64
+    }
+
+    /// The size of the cluster map texture: the spatial maps', or one texel without clusters.
+    pub fn cluster_map_size(f: &FactorisedBtf) -> (u32, u32) {
+        if f.clusters() > 1 {
+            (f.info().image_width, f.info().image_height)
+        } else {
+            (1, 1)
+        }
+    }
+
+    /// Bytes of the cluster map texture (`r8uint`, rows from the top; `[0]` without clusters).
+    pub fn cluster_map_bytes(f: &FactorisedBtf) -> Vec<u8> {
+        match f.terms() {
+            Terms::Shared { cluster_of, .. } if !cluster_of.is_empty() => cluster_of.clone(),
+            _ => vec![0],
+        }
     }
 
     /// Bytes of the coefficient texture (little-endian halves, rows of [`COEFFICIENT_WIDTH`]).

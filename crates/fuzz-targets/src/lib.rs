@@ -233,6 +233,8 @@ struct FactorisedInput {
     length_error: i8,
     /// Replace the manifest with these bytes when present.
     raw_manifest: Option<String>,
+    /// Shared terms: clusters of texels (version 4) when this is 2 or 3 (mod 4).
+    clusters: u8,
     values: Vec<u16>,
 }
 
@@ -295,17 +297,42 @@ pub fn factorised(data: &[u8]) {
         manifest.insert("channels".into(), channels.into());
     } else {
         let k = input.ranks[0] as u64 % 6;
+        let clusters = input.clusters as u64 % 4;
         manifest.insert(
             "format_version".into(),
-            (1 + input.version as u64 % 3).into(),
+            (1 + input.version as u64 % 4).into(),
         );
+        if clusters >= 2 {
+            // Each texel's cluster from the values' low bytes: now and then one that is not there.
+            let n = (w * h) as usize;
+            let map: Vec<u8> = (0..n)
+                .map(|i| {
+                    let v = input.values.get(i).copied().unwrap_or(0);
+                    (v as u64 % (clusters + 1)) as u8
+                })
+                .collect();
+            std::fs::write(dir.path().join("clusters.u8"), &map).expect("scratch write");
+            use sha2::Digest;
+            let sha: String = sha2::Sha256::digest(&map)
+                .iter()
+                .map(|b| format!("{b:02x}"))
+                .collect();
+            manifest.insert(
+                "clusters".into(),
+                serde_json::json!({"count": clusters,
+                    "map": {"file": "clusters.u8", "sha256": sha, "bytes": n}}),
+            );
+        }
         manifest.insert("rank".into(), k.into());
         manifest.insert(
             "space".into(),
             (if input.srgb { "srgb" } else { "linear" }).into(),
         );
         manifest.insert("spatial".into(), file("spatial.f16", k * w * h * 3));
-        manifest.insert("angular".into(), file("angular.f16", pairs * k));
+        manifest.insert(
+            "angular".into(),
+            file("angular.f16", pairs * k * clusters.max(1)),
+        );
     }
     let text = input
         .raw_manifest

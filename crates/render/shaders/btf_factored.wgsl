@@ -4,6 +4,9 @@
 // Shared terms (btf-core's factorisation): `rank` RGB spatial maps, a group's twelve channels in
 // three rgba16float layers; the coefficients of the pairs the maps choose are blended first (the
 // decoding is linear in them), then the group's three layers are fetched once.
+// Clustered shared terms (local PCA): each texel's cluster has its own coefficients, so the
+// spatial filter blends decoded texels (the CPU's bilinear taps, in its order), each with its
+// cluster's blend of coefficients, made again only when the cluster changes from the last tap.
 // Per-channel terms (a Bonn DFMF file's own factors): each channel's groups in turn, one layer per
 // group; every layer is fetched once and dotted with each pair's coefficients, then each pair's
 // three channel values are decoded by the colour model and the colours blended.
@@ -34,8 +37,9 @@ struct FactorParams {
     views: u32,
     image_width: u32,
     image_height: u32,
-    _pad0: u32,
-    _pad1: u32,
+    // Clusters of texels (1: one global basis); pair p of cluster c is c * pairs + p.
+    clusters: u32,
+    pairs: u32,
     // Per-channel terms: each channel's groups (w unused); shared terms: 0.
     channel_groups: vec4<u32>,
 }
@@ -48,6 +52,8 @@ struct FactorParams {
 // Group g's maps in layers 3g .. 3g + 2: term 4g + j's RGB are channels 3j .. 3j + 2.
 @group(2) @binding(3) var spatial_maps: texture_2d_array<f32>;
 @group(2) @binding(4) var map_sampler: sampler;
+// Each texel's cluster (rows from the top); one texel without clusters.
+@group(2) @binding(5) var cluster_map: texture_2d<u32>;
 
 // FactorSpace::decode: the factor space to linear, never negative or NaN.
 fn decode_space(x: f32) -> f32 {
@@ -138,6 +144,62 @@ fn sample_per_channel(lt: Taps, vt: Taps, light_taps: u32, view_taps: u32, tex: 
     return rgb;
 }
 
+// Clustered shared terms at the fragment, in the factor space: btf_core's bilinear_texels (or
+// the nearest texel), each tap decoded with its cluster's coefficients.
+fn sample_clustered(lt: Taps, vt: Taps, light_taps: u32, view_taps: u32, wrapped: vec2<f32>, texel: vec2<u32>) -> vec3<f32> {
+    var taps: array<vec2<u32>, 4>;
+    var weights = vec4<f32>(1.0, 0.0, 0.0, 0.0);
+    var count = 1u;
+    taps[0] = texel;
+    if SPATIAL != SPATIAL_NEAREST {
+        let size = vec2<i32>(i32(factors.image_width), i32(factors.image_height));
+        let p = wrapped * vec2<f32>(size) - 0.5;
+        let p0 = floor(p);
+        let f = p - p0;
+        let c0 = ((i32(p0.x) % size.x) + size.x) % size.x;
+        let c1 = (c0 + 1) % size.x;
+        let r0 = ((i32(p0.y) % size.y) + size.y) % size.y;
+        let r1 = (r0 + 1) % size.y;
+        // Rows from the bottom to rows from the top.
+        let t0 = u32(size.y - 1 - r0);
+        let t1 = u32(size.y - 1 - r1);
+        taps[0] = vec2<u32>(u32(c0), t0);
+        taps[1] = vec2<u32>(u32(c1), t0);
+        taps[2] = vec2<u32>(u32(c0), t1);
+        taps[3] = vec2<u32>(u32(c1), t1);
+        weights = vec4<f32>((1.0 - f.x) * (1.0 - f.y), f.x * (1.0 - f.y), (1.0 - f.x) * f.y, f.x * f.y);
+        count = 4u;
+    }
+    var clusters: array<u32, 4>;
+    for (var i = 0u; i < count; i++) {
+        clusters[i] = textureLoad(cluster_map, taps[i], 0).x;
+    }
+    var encoded = vec3<f32>(0.0);
+    for (var group = 0u; group < factors.groups; group++) {
+        var blended_for = 0xffffffffu;
+        var c = vec4<f32>(0.0);
+        for (var t = 0u; t < count; t++) {
+            let cluster = clusters[t];
+            if cluster != blended_for {
+                c = vec4<f32>(0.0);
+                for (var i = 0u; i < light_taps; i++) {
+                    for (var j = 0u; j < view_taps; j++) {
+                        let pair = cluster * factors.pairs + lt.index[i] * factors.views + vt.index[j];
+                        c += (lt.weight[i] * vt.weight[j]) * coefficient_group(pair, group);
+                    }
+                }
+                blended_for = cluster;
+            }
+            let a = textureLoad(spatial_maps, taps[t], 3u * group, 0);
+            let b = textureLoad(spatial_maps, taps[t], 3u * group + 1u, 0);
+            let d = textureLoad(spatial_maps, taps[t], 3u * group + 2u, 0);
+            encoded += weights[t] * (c.x * a.xyz + c.y * vec3<f32>(a.w, b.xy) + c.z * vec3<f32>(b.zw, d.x)
+                + c.w * d.yzw);
+        }
+    }
+    return encoded;
+}
+
 fn sample_factored(uv_mesh: vec2<f32>, light: vec3<f32>, view: vec3<f32>) -> vec3<f32> {
     let lt = lookup(light, MAP_LAYER_LIGHT + LIGHT_MODE, LIGHT_MODE, factors.map_resolution);
     let vt = lookup(view, MAP_LAYER_VIEW + VIEW_MODE, VIEW_MODE, factors.map_resolution);
@@ -158,7 +220,10 @@ fn sample_factored(uv_mesh: vec2<f32>, light: vec3<f32>, view: vec3<f32>) -> vec
         return sample_per_channel(lt, vt, light_taps, view_taps, tex, texel) * scale;
     }
     var encoded = vec3<f32>(0.0);
-    for (var group = 0u; group < factors.groups; group++) {
+    if factors.clusters > 1u {
+        encoded = sample_clustered(lt, vt, light_taps, view_taps, wrapped, texel);
+    }
+    for (var group = 0u; group < factors.groups && factors.clusters == 1u; group++) {
         var c = vec4<f32>(0.0);
         for (var i = 0u; i < light_taps; i++) {
             for (var j = 0u; j < view_taps; j++) {

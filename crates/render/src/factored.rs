@@ -26,6 +26,7 @@ pub struct GpuFactored {
     params_buffer: wgpu::Buffer,
     coefficients: wgpu::TextureView,
     spatial_maps: wgpu::TextureView,
+    cluster_map: wgpu::TextureView,
     /// Bytes on the GPU (maps as RGBA halves, coefficients as halves, lookup maps).
     pub gpu_bytes: u64,
     bind_groups: [Option<wgpu::BindGroup>; 2],
@@ -143,6 +144,16 @@ impl GpuFactored {
             dimension: Some(wgpu::TextureViewDimension::D2Array),
             ..Default::default()
         });
+        let (cluster_width, cluster_height) = FactorLayout::cluster_map_size(f);
+        let cluster_map = texture(
+            format!("factored clusters: {}", material.name),
+            cluster_width,
+            cluster_height,
+            1,
+            wgpu::TextureFormat::R8Uint,
+            &FactorLayout::cluster_map_bytes(f),
+        )
+        .create_view(&Default::default());
         let params = layout.params(f, maps.maps.light.nearest.resolution(), material.uv_scale);
         let params_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("factored params"),
@@ -155,6 +166,7 @@ impl GpuFactored {
             params_buffer,
             coefficients,
             spatial_maps,
+            cluster_map,
             gpu_bytes,
             bind_groups: [None, None],
         })
@@ -184,7 +196,10 @@ impl GpuFactored {
         let f = &self.material.btf;
         let lights = f.light_layout().len() as u32;
         ResidencyReport {
-            gpu_encoding: format!("factorised, rank {}", f.rank()),
+            gpu_encoding: match f.clusters() {
+                1 => format!("factorised, rank {}", f.rank()),
+                c => format!("local PCA, {c} clusters of rank {}", f.rank()),
+            },
             resident_lights: (0..lights).collect(),
             resident_bytes: self.gpu_bytes,
             full_bytes: self.gpu_bytes,
@@ -226,6 +241,10 @@ impl GpuFactored {
                     wgpu::BindingResource::TextureView(&self.spatial_maps),
                 ),
                 (b::FACTOR_SAMPLER, wgpu::BindingResource::Sampler(sampler)),
+                (
+                    b::FACTOR_CLUSTER_MAP,
+                    wgpu::BindingResource::TextureView(&self.cluster_map),
+                ),
             ],
         );
         self.bind_groups[index] = Some(group.clone());

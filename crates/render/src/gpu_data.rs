@@ -49,6 +49,8 @@ pub mod bindings {
     pub const FACTOR_SPATIAL_MAPS: u32 = 3;
     /// `map_sampler` (factorised BTF).
     pub const FACTOR_SAMPLER: u32 = 4;
+    /// `cluster_map` (factorised BTF).
+    pub const FACTOR_CLUSTER_MAP: u32 = 5;
     /// `material: PbrMaterial` or `fallback: Fallback`.
     pub const UNIFORM_MATERIAL: u32 = 0;
 }

@@ -143,6 +143,11 @@ impl Layouts {
                     ),
                     texture_array(b::FACTOR_SPATIAL_MAPS, filterable),
                     sampler(b::FACTOR_SAMPLER),
+                    texture(
+                        b::FACTOR_CLUSTER_MAP,
+                        wgpu::TextureSampleType::Uint,
+                        wgpu::TextureViewDimension::D2,
+                    ),
                 ],
             ),
             uniform_material: layout(

@@ -100,8 +100,8 @@ fn shared_structs_match_the_shaders() {
             views,
             image_width,
             image_height,
-            _pad0,
-            _pad1,
+            clusters,
+            pairs,
             channel_groups
         ]
     );
@@ -159,6 +159,7 @@ fn bindings_match_the_shaders() {
                 ("coefficients", (material, b::FACTOR_COEFFICIENTS)),
                 ("spatial_maps", (material, b::FACTOR_SPATIAL_MAPS)),
                 ("map_sampler", (material, b::FACTOR_SAMPLER)),
+                ("cluster_map", (material, b::FACTOR_CLUSTER_MAP)),
             ],
         ),
         (

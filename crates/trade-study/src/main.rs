@@ -38,6 +38,10 @@ struct Args {
     /// With --encodings: only these materials (repeatable; default fabric and grass).
     #[arg(long, requires = "encodings")]
     material: Vec<btf_core::synth::MaterialKind>,
+    /// With --encodings: only these encodings (repeatable: raw, bc1, bc7, bc6h, svd:K,
+    /// lpca:CxK; default raw, BC1, BC7, and the factorisations the study lists).
+    #[arg(long, requires = "encodings")]
+    encoding: Vec<study::GpuEncoding>,
     /// Output directory (e.g. docs/tradeoff).
     #[arg(long, short)]
     output: PathBuf,
@@ -109,6 +113,11 @@ fn run(a: Args) -> anyhow::Result<ExitCode> {
             plan.materials
         } else {
             a.material.clone()
+        },
+        encodings: if a.encoding.is_empty() {
+            plan.encodings
+        } else {
+            a.encoding.clone()
         },
         ..plan
     };
@@ -282,6 +291,11 @@ fn command(a: &Args) -> String {
         .iter()
         .map(|m| format!(" --material {m}"))
         .chain(a.size.iter().map(|s| format!(" --size {s}")))
+        .chain(
+            a.encoding
+                .iter()
+                .map(|e| format!(" --encoding {}", e.to_arg())),
+        )
         .collect();
     format!(
         "cargo run --release -p trade-study --{flag}{only} -o {}",

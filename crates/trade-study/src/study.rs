@@ -145,8 +145,8 @@ fn map_specs(resolutions: &[u32], eight_bit: bool, thresholds: &[f32]) -> Vec<Ma
     v
 }
 
-/// Raw, BC1, BC7 and the factorised material at `ranks`.
-fn encodings(ranks: &[u32]) -> Vec<GpuEncoding> {
+/// Raw, BC1, BC7, the factorised material at `ranks`, and local PCA at `(clusters, rank)`.
+fn encodings(ranks: &[u32], lpca: &[(u32, u32)]) -> Vec<GpuEncoding> {
     [
         GpuEncoding::Raw,
         GpuEncoding::Block(BlockFormat::Bc1),
@@ -154,8 +154,16 @@ fn encodings(ranks: &[u32]) -> Vec<GpuEncoding> {
     ]
     .into_iter()
     .chain(ranks.iter().map(|&k| GpuEncoding::Svd(k)))
+    .chain(
+        lpca.iter()
+            .map(|&(clusters, rank)| GpuEncoding::Lpca { clusters, rank }),
+    )
     .collect()
 }
+
+/// The local PCA configurations of the encodings study: 8 terms in 16, 32 and 64 clusters
+/// (at 256 x 256, about 270:1, 200:1 and 130:1).
+const LPCA: [(u32, u32); 3] = [(16, 8), (32, 8), (64, 8)];
 
 impl Plan {
     /// The full study.
@@ -177,7 +185,7 @@ impl Plan {
             grazing_pairs: 4,
             stability_samples: 10_000_000,
             gpu: true,
-            encodings: encodings(&[4, 8, 16, 32, 64]),
+            encodings: encodings(&[4, 8, 16, 32, 64], &LPCA),
             encoding_sizes: vec![128],
             encodings_only: false,
             map_specs: map_specs(&[64, 128, 256, 512], true, &[0.1, 0.2]),
@@ -187,10 +195,10 @@ impl Plan {
     }
 
     /// The encoded rows alone, at the sizes the memory issue's targets name: fabric and grass
-    /// at 128 and 256, raw, BC1, BC7 and ranks 16 and 32 (`--encodings`).
+    /// at 128 and 256, raw, BC1, BC7, ranks 16 and 32, and local PCA (`--encodings`).
     pub fn encodings() -> Plan {
         Plan {
-            encodings: encodings(&[16, 32]),
+            encodings: encodings(&[16, 32], &LPCA),
             encoding_sizes: vec![128, 256],
             encodings_only: true,
             gpu: false,
@@ -211,7 +219,7 @@ impl Plan {
             grazing_pairs: 1,
             stability_samples: 100_000,
             gpu: false,
-            encodings: encodings(&[2, 4]),
+            encodings: encodings(&[2, 4], &[(4, 2)]),
             encoding_sizes: vec![16],
             encodings_only: false,
             map_specs: map_specs(&[64, 256], false, &[0.2]),
@@ -522,7 +530,8 @@ pub fn evaluate(
 }
 
 /// How the GPU holds a material: its light slices as RGBA8 layers, as block-compressed ones, or
-/// the material factorised to `rank` terms (`svd`).
+/// the material factorised to `rank` terms (`svd`), or clusters of its texels factorised to
+/// `rank` terms each (`lpca`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum GpuEncoding {
     /// RGBA8 layers (the uncompressed material).
@@ -531,6 +540,13 @@ pub enum GpuEncoding {
     Block(BlockFormat),
     /// Factorised to this many terms.
     Svd(u32),
+    /// Local PCA: `clusters` clusters of texels, `rank` terms each.
+    Lpca {
+        /// Clusters of texels.
+        clusters: u32,
+        /// Terms per cluster.
+        rank: u32,
+    },
 }
 
 impl std::fmt::Display for GpuEncoding {
@@ -539,6 +555,44 @@ impl std::fmt::Display for GpuEncoding {
             GpuEncoding::Raw => write!(f, "raw"),
             GpuEncoding::Block(b) => write!(f, "{b}"),
             GpuEncoding::Svd(rank) => write!(f, "svd k={rank}"),
+            GpuEncoding::Lpca { clusters, rank } => write!(f, "lpca c={clusters} k={rank}"),
+        }
+    }
+}
+
+impl GpuEncoding {
+    /// The `--encoding` argument that names this encoding.
+    pub fn to_arg(self) -> String {
+        match self {
+            GpuEncoding::Svd(rank) => format!("svd:{rank}"),
+            GpuEncoding::Lpca { clusters, rank } => format!("lpca:{clusters}x{rank}"),
+            other => other.to_string(),
+        }
+    }
+}
+
+/// `raw`, `bc1`, `bc7`, `bc6h`, `svd:K` or `lpca:CxK` (the `--encoding` option).
+impl std::str::FromStr for GpuEncoding {
+    type Err = String;
+    fn from_str(s: &str) -> Result<GpuEncoding, String> {
+        let bad = || {
+            format!(
+                "'{s}' is not an encoding: raw, bc1, bc7, bc6h, svd:K or lpca:CxK (e.g. svd:16, lpca:32x8)"
+            )
+        };
+        let number = |t: &str| t.parse::<u32>().map_err(|_| bad());
+        if s == "raw" {
+            Ok(GpuEncoding::Raw)
+        } else if let Some(rank) = s.strip_prefix("svd:") {
+            Ok(GpuEncoding::Svd(number(rank)?))
+        } else if let Some(rest) = s.strip_prefix("lpca:") {
+            let (clusters, rank) = rest.split_once('x').ok_or_else(bad)?;
+            Ok(GpuEncoding::Lpca {
+                clusters: number(clusters)?,
+                rank: number(rank)?,
+            })
+        } else {
+            s.parse().map(GpuEncoding::Block).map_err(|_| bad())
         }
     }
 }
@@ -664,9 +718,14 @@ pub fn evaluate_encodings(
                         result,
                     )
                 }
-                GpuEncoding::Svd(rank) => {
+                GpuEncoding::Svd(rank) | GpuEncoding::Lpca { rank, .. } => {
+                    let clusters = match encoding {
+                        GpuEncoding::Lpca { clusters, .. } => clusters,
+                        _ => 1,
+                    };
                     let compress_options = CompressOptions {
                         rank,
+                        clusters,
                         ..CompressOptions::default()
                     };
                     let f = compress(&btf, &compress_options, &|| {}).expect("in-memory source");

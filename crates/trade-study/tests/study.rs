@@ -10,8 +10,8 @@ fn cli() -> assert_cmd::Command {
     c
 }
 
-/// The encoded rows of `csv`: raw, bc1, bc7, svd k=2 and k=4, in that order, each costing and
-/// keeping what its encoding should.
+/// The encoded rows of `csv`: raw, bc1, bc7, svd k=2 and k=4, and local PCA (4 clusters of
+/// 2 terms), in that order, each costing and keeping what its encoding should.
 fn check_encodings(csv: &str) {
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     let col = |name: &str| header.iter().position(|c| *c == name).unwrap();
@@ -22,9 +22,15 @@ fn check_encodings(csv: &str) {
         .filter(|f| !f[col("encoding")].is_empty())
         .collect();
     let names: Vec<&str> = encoded.iter().map(|f| f[col("encoding")]).collect();
-    assert_eq!(names, ["raw", "bc1", "bc7", "svd k=2", "svd k=4"]);
+    assert_eq!(
+        names,
+        ["raw", "bc1", "bc7", "svd k=2", "svd k=4", "lpca c=4 k=2"]
+    );
     let num = |i: usize, name: &str| encoded[i][col(name)].parse::<f64>().unwrap();
-    let (raw, bc1, bc7, k2, k4) = (0, 1, 2, 3, 4);
+    let (raw, bc1, bc7, k2, k4, lpca) = (0, 1, 2, 3, 4, 5);
+    // Four bases of two terms fit better than one of two, and cost more coefficients.
+    assert!(num(lpca, "psnr_vs_input_db") > num(k2, "psnr_vs_input_db"));
+    assert!(num(lpca, "compression_ratio") < num(k2, "compression_ratio"));
     assert_eq!(num(raw, "compression_ratio"), 1.0);
     assert_eq!(num(bc1, "compression_ratio"), 6.0);
     assert_eq!(num(bc7, "compression_ratio"), 3.0);
@@ -49,7 +55,7 @@ fn encodings_alone_write_their_report_csv_and_plot() {
         .assert()
         .success();
     let csv = std::fs::read_to_string(out.join("encodings.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 5, "{csv}");
+    assert_eq!(csv.lines().count(), 1 + 6, "{csv}");
     check_encodings(&csv);
     let readme = std::fs::read_to_string(out.join("README.md")).unwrap();
     assert!(readme.contains("| fabric | 16 | bc7 |"), "{readme}");
@@ -80,7 +86,7 @@ fn tradeoff_quick_writes_the_report_csv_and_plots() {
     }
     // Two layouts x 12 modes, and the encodings of the full capture (raw, BC1, BC7, ranks 2
     // and 4), every value finite.
-    assert_eq!(csv.lines().count(), 1 + 24 + 5);
+    assert_eq!(csv.lines().count(), 1 + 24 + 6);
     check_encodings(&csv);
     let psnr = header.iter().position(|c| *c == "psnr_db").unwrap();
     for line in csv.lines().skip(1) {

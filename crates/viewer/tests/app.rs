@@ -320,6 +320,19 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
         space: Some(FactorSpace::Linear),
         ..options
     };
+    // Local PCA: 4 clusters of texels, 4 terms each (format version 4).
+    let clustered = tmp.path().join("fabric-lpca");
+    compress(
+        &btf,
+        &CompressOptions {
+            clusters: 4,
+            ..options
+        },
+        &|| {},
+    )
+    .unwrap()
+    .write(&clustered, false)
+    .unwrap();
     let dfmf = tmp.path().join("fabric.btf");
     btf_core::dfmf::Dfmf::from_factorised(&compress(&btf, &linear, &|| {}).unwrap())
         .unwrap()
@@ -340,6 +353,7 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
     for (path, light) in [
         (&package, (20.0, 10.0)),
         (&package, (60.0, 250.0)),
+        (&clustered, (40.0, 120.0)),
         (&dfmf, (30.0, 45.0)),
     ] {
         let mut settings = ViewerSettings {
@@ -371,6 +385,23 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
         .expect("the factorised material's residency");
     assert_eq!(report.resident_lights.len(), 81);
     assert_eq!(report.pending, 0);
+    assert_eq!(report.gpu_encoding, "factorised, rank 4");
+    // The stats name a clustered material's encoding and count its GPU bytes.
+    let settings = ViewerSettings {
+        material: MaterialChoice::Path(clustered),
+        ..Default::default()
+    };
+    let mut h = harness(ViewerApp::with_library(settings, library(tmp.path())));
+    h.run_steps(2);
+    let clustered_report = h
+        .state()
+        .residency()
+        .expect("the clustered material's residency");
+    assert_eq!(
+        clustered_report.gpu_encoding,
+        "local PCA, 4 clusters of rank 4"
+    );
+    assert!(clustered_report.resident_bytes > report.resident_bytes);
 }
 
 /// The block format is part of the material: each format is a material of its own (its own GPU

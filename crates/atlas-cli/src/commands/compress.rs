@@ -17,6 +17,9 @@ use std::time::Instant;
 pub enum Method {
     /// The factorisation (randomised SVD).
     Svd,
+    /// Clustered factorisation (local PCA): texels clustered by reflectance, `--rank` terms
+    /// each.
+    Lpca,
     /// Block compression of every slice, as the GPU holds it.
     Block(BlockFormat),
 }
@@ -27,9 +30,12 @@ impl std::str::FromStr for Method {
         if s.eq_ignore_ascii_case("svd") {
             return Ok(Method::Svd);
         }
+        if s.eq_ignore_ascii_case("lpca") {
+            return Ok(Method::Lpca);
+        }
         s.parse()
             .map(Method::Block)
-            .map_err(|_| format!("'{s}' is not a method (svd, bc1, bc7, bc6h)"))
+            .map_err(|_| format!("'{s}' is not a method (svd, lpca, bc1, bc7, bc6h)"))
     }
 }
 
@@ -39,13 +45,18 @@ pub struct Args {
     /// The material (every light must have data): a package directory (images or factors, which
     /// are decoded and factorised again), a Bonn `.btf` file or a folder of UTIA-style images.
     input: PathBuf,
-    /// svd (factorise), or bc1 / bc7 (8-bit materials) / bc6h (HDR): a block-compressed package
-    /// (format version 2) of the GPU's layers, which the renderer uploads as they are.
+    /// svd (factorise), lpca (factorise clusters of texels, each its own basis), or bc1 / bc7
+    /// (8-bit materials) / bc6h (HDR): a block-compressed package (format version 2) of the
+    /// GPU's layers, which the renderer uploads as they are.
     #[arg(long, default_value = "svd")]
     method: Method,
-    /// Terms kept (spatial maps and angular coefficients per (light, view) pair).
+    /// Terms kept (spatial maps and angular coefficients per (light, view) pair; per cluster
+    /// for lpca).
     #[arg(long, default_value_t = 16)]
     rank: u32,
+    /// Clusters of texels (lpca), at most 256.
+    #[arg(long, default_value_t = 16)]
+    clusters: u32,
     /// Output: a factorised package directory, or a Bonn DFMF file when it ends in `.btf`; a
     /// block-compressed package for the bc methods.
     #[arg(long, short)]
@@ -101,6 +112,12 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
         }
         return block_compress(&a, ctx, package, lights, format);
     }
+    if dfmf && a.method == Method::Lpca {
+        anyhow::bail!(
+            "{}: clustered factors (lpca) have no DFMF form; write a package directory",
+            a.output.display()
+        );
+    }
     let options = CompressOptions {
         rank: a.rank,
         space: if dfmf {
@@ -109,6 +126,11 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
             a.space
         },
         power_iterations: a.power_iterations,
+        clusters: if a.method == Method::Lpca {
+            a.clusters
+        } else {
+            1
+        },
         ..CompressOptions::default()
     };
     let start = Instant::now();
@@ -127,13 +149,17 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
         factorised.write(&a.output, a.force)?
     };
     let raw = factorised.raw_8bit_bytes();
+    let gpu = btf_core::gpu::FactorLayout::of(&factorised).gpu_bytes(&factorised);
     let report = json!({
         "output": out,
+        "method": if options.clusters > 1 { "lpca" } else { "svd" },
         "rank": factorised.rank(),
+        "clusters": factorised.clusters(),
         "terms": factorised.terms().to_string(),
         "raw_8bit_bytes": raw,
         "compressed_bytes": factorised.compressed_bytes(),
         "compression_ratio": factorised.compression_ratio(),
+        "gpu_bytes": gpu,
         "psnr_db": psnr,
         "compress_seconds": compress_seconds,
         "throughput_mib_per_s": raw as f64 / (1 << 20) as f64 / compress_seconds.max(1e-9),

@@ -46,8 +46,13 @@ fn bytes_on_disk(path: &std::path::Path) -> u64 {
 /// The terms of factorised material, as JSON.
 fn terms_json(f: &FactorisedBtf) -> Value {
     match f.terms() {
-        Terms::Shared { rank, space, .. } => {
-            json!({"form": "shared", "rank": rank, "space": space})
+        Terms::Shared {
+            rank,
+            space,
+            clusters,
+            ..
+        } => {
+            json!({"form": "shared", "rank": rank, "space": space, "clusters": clusters})
         }
         Terms::PerChannel {
             color_model,

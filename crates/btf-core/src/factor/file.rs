@@ -17,7 +17,9 @@
 //! ```
 //! Version 2's `spatial.f16` holds `[k][row_from_top][column][rgb]`; version 3's `spatial_C.f16`
 //! `[row_from_top][column][k]`; every `angular*.f16` `[light][view][k]`; `encoding` is that of
-//! the material it was made from.
+//! the material it was made from. Version 4 is version 2 with clustered terms (local PCA):
+//! `"clusters": {"count": 32, "map": {"file": "clusters.u8", …}}` gives each texel's cluster, a
+//! byte `[row_from_top][column]`, and `angular.f16` holds `[cluster][light][view][k]`.
 
 use super::{ChannelTerms, ColorModel, FACTORISED_KIND, FactorSpace, FactorisedBtf, Terms};
 use crate::error::{BtfError, Problem};
@@ -31,7 +33,10 @@ use std::path::Path;
 pub const FACTORISED_FORMAT_VERSION: u32 = 2;
 /// The format version of factorised packages with per-channel terms.
 pub const PER_CHANNEL_FORMAT_VERSION: u32 = 3;
+/// The format version of factorised packages with clustered shared terms.
+pub const CLUSTERED_FORMAT_VERSION: u32 = 4;
 const SPATIAL_FILE: &str = "spatial.f16";
+const CLUSTER_FILE: &str = "clusters.u8";
 const ANGULAR_FILE: &str = "angular.f16";
 
 fn channel_file(kind: &str, c: usize) -> String {
@@ -60,6 +65,15 @@ pub struct ChannelManifest {
     pub angular: DataFile,
 }
 
+/// The clusters of a version 4 manifest.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ClusterManifest {
+    /// Clusters.
+    pub count: u32,
+    /// Each texel's cluster, a byte.
+    pub map: DataFile,
+}
+
 /// The terms part of a manifest (which fields are present tells the form).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
@@ -74,6 +88,9 @@ pub enum TermsManifest {
         spatial: DataFile,
         /// The angular coefficients.
         angular: DataFile,
+        /// Version 4: the clusters of texels.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        clusters: Option<ClusterManifest>,
     },
     /// Version 3.
     PerChannel {
@@ -112,15 +129,16 @@ impl FactorisedBtf {
         use sha2::Digest;
         use std::io::Write;
         let dir = crate::atomic::AtomicDir::create(out, force)?;
-        let write = |name: &str, values: &[f16]| {
+        let write_bytes = |name: &str, blocks: &mut dyn Iterator<Item = Vec<u8>>| {
             let path = dir.path().join(name);
             let io = |e| BtfError::io(&path, e);
             let mut file = std::io::BufWriter::new(std::fs::File::create(&path).map_err(io)?);
             let mut hash = sha2::Sha256::new();
-            for block in values.chunks(1 << 15) {
-                let bytes: Vec<u8> = block.iter().flat_map(|v| v.to_le_bytes()).collect();
-                hash.update(&bytes);
-                file.write_all(&bytes).map_err(io)?;
+            let mut bytes = 0u64;
+            for block in blocks {
+                hash.update(&block);
+                file.write_all(&block).map_err(io)?;
+                bytes += block.len() as u64;
             }
             file.into_inner()
                 .map_err(|e| io(e.into_error()))?
@@ -129,8 +147,16 @@ impl FactorisedBtf {
             Ok::<_, BtfError>(DataFile {
                 file: name.into(),
                 sha256: hash.finalize().iter().map(|b| format!("{b:02x}")).collect(),
-                bytes: values.len() as u64 * 2,
+                bytes,
             })
+        };
+        let write = |name: &str, values: &[f16]| {
+            write_bytes(
+                name,
+                &mut values
+                    .chunks(1 << 15)
+                    .map(|block| block.iter().flat_map(|v| v.to_le_bytes()).collect()),
+            )
         };
         let (format_version, terms) = match &self.terms {
             Terms::Shared {
@@ -138,13 +164,30 @@ impl FactorisedBtf {
                 space,
                 spatial,
                 angular,
+                clusters,
+                cluster_of,
             } => (
-                FACTORISED_FORMAT_VERSION,
+                if *clusters > 1 {
+                    CLUSTERED_FORMAT_VERSION
+                } else {
+                    FACTORISED_FORMAT_VERSION
+                },
                 TermsManifest::Shared {
                     rank: *rank,
                     space: *space,
                     spatial: write(SPATIAL_FILE, spatial)?,
                     angular: write(ANGULAR_FILE, angular)?,
+                    clusters: if *clusters > 1 {
+                        Some(ClusterManifest {
+                            count: *clusters,
+                            map: write_bytes(
+                                CLUSTER_FILE,
+                                &mut std::iter::once(cluster_of.clone()),
+                            )?,
+                        })
+                    } else {
+                        None
+                    },
                 },
             ),
             Terms::PerChannel {
@@ -197,26 +240,35 @@ impl FactorisedBtf {
         let version = value
             .get("format_version")
             .and_then(serde_json::Value::as_u64);
-        let supported = [FACTORISED_FORMAT_VERSION, PER_CHANNEL_FORMAT_VERSION];
+        let supported = [
+            FACTORISED_FORMAT_VERSION,
+            PER_CHANNEL_FORMAT_VERSION,
+            CLUSTERED_FORMAT_VERSION,
+        ];
         if !version.is_some_and(|v| supported.contains(&(v as u32))) {
             return Err(bad(Problem::Version {
                 found: version.unwrap_or(0).min(u32::MAX as u64) as u32,
-                supported: PER_CHANNEL_FORMAT_VERSION,
+                supported: CLUSTERED_FORMAT_VERSION,
             }));
         }
         let m: FactorisedManifest =
             serde_json::from_str(&text).map_err(|e| bad(Problem::Manifest(e.to_string())))?;
         m.info.check_dimensions().map_err(bad)?;
-        let per_channel = matches!(m.terms, TermsManifest::PerChannel { .. });
-        if per_channel != (version == Some(PER_CHANNEL_FORMAT_VERSION as u64)) {
-            let (expected, found) = if per_channel {
-                ("shared", "per-channel")
-            } else {
-                ("per-channel", "shared")
+        let listed = match &m.terms {
+            TermsManifest::PerChannel { .. } => (PER_CHANNEL_FORMAT_VERSION, "per-channel"),
+            TermsManifest::Shared { clusters: None, .. } => (FACTORISED_FORMAT_VERSION, "shared"),
+            TermsManifest::Shared { .. } => (CLUSTERED_FORMAT_VERSION, "clustered"),
+        };
+        if Some(listed.0 as u64) != version {
+            let expected = match version.map(|v| v as u32) {
+                Some(PER_CHANNEL_FORMAT_VERSION) => "per-channel",
+                Some(CLUSTERED_FORMAT_VERSION) => "clustered",
+                _ => "shared",
             };
             return Err(bad(Problem::Manifest(format!(
-                "format version {} holds {expected} terms, this one lists {found} terms",
-                version.unwrap_or(0)
+                "format version {} holds {expected} terms, this one lists {} terms",
+                version.unwrap_or(0),
+                listed.1
             ))));
         }
         let check_rank = |rank: u32| {
@@ -242,14 +294,40 @@ impl FactorisedBtf {
                 space,
                 spatial,
                 angular,
+                clusters,
             } => {
                 check_rank(*rank)?;
                 let k = *rank as u64;
+                let (count, cluster_of) = match clusters {
+                    None => (1, Vec::new()),
+                    Some(c) => {
+                        if !(2..=super::MAX_CLUSTERS).contains(&c.count) {
+                            return Err(bad(Problem::Manifest(format!(
+                                "{} clusters is outside 2..={}",
+                                c.count,
+                                super::MAX_CLUSTERS
+                            ))));
+                        }
+                        let bytes = read_file(dir, &c.map, CLUSTER_FILE, pixels)?;
+                        if let Some(index) = bytes.iter().position(|&b| b as u32 >= c.count) {
+                            return Err(BtfError::bad(
+                                dir.join(CLUSTER_FILE),
+                                Problem::Manifest(format!(
+                                    "texel {index} is in cluster {}, of {} clusters",
+                                    bytes[index], c.count
+                                )),
+                            ));
+                        }
+                        (c.count, bytes)
+                    }
+                };
                 Terms::Shared {
                     rank: *rank,
                     space: *space,
                     spatial: read_values(dir, spatial, SPATIAL_FILE, k * pixels * 3)?,
-                    angular: read_values(dir, angular, ANGULAR_FILE, pairs * k)?,
+                    angular: read_values(dir, angular, ANGULAR_FILE, count as u64 * pairs * k)?,
+                    clusters: count,
+                    cluster_of,
                 }
             }
             TermsManifest::PerChannel {
@@ -299,6 +377,20 @@ fn read_values(
     name: &str,
     expected: u64,
 ) -> Result<Vec<f16>, BtfError> {
+    let path = dir.join(name);
+    let bytes = read_file(dir, entry, name, expected * 2)?;
+    let values: Vec<f16> = bytes
+        .chunks_exact(2)
+        .map(|b| f16::from_le_bytes([b[0], b[1]]))
+        .collect();
+    if let Some(index) = values.iter().position(|v| !v.is_finite()) {
+        return Err(BtfError::bad(&path, Problem::NonFiniteValue { index }));
+    }
+    Ok(values)
+}
+
+/// Reads the `expected` bytes of `entry`, whose name must be `name`, checking its checksum.
+fn read_file(dir: &Path, entry: &DataFile, name: &str, expected: u64) -> Result<Vec<u8>, BtfError> {
     if entry.file != name {
         return Err(BtfError::bad(
             dir.join(MANIFEST_FILE),
@@ -309,25 +401,18 @@ fn read_values(
     let len = std::fs::metadata(&path)
         .map_err(|e| BtfError::io(&path, e))?
         .len();
-    if len != expected * 2 {
+    if len != expected {
         return Err(BtfError::bad(
             &path,
             Problem::WrongLength {
-                expected: expected * 2,
+                expected,
                 found: len,
             },
         ));
     }
     let bytes = std::fs::read(&path).map_err(|e| BtfError::io(&path, e))?;
     verify_checksum(&path, &bytes, &entry.sha256)?;
-    let values: Vec<f16> = bytes
-        .chunks_exact(2)
-        .map(|b| f16::from_le_bytes([b[0], b[1]]))
-        .collect();
-    if let Some(index) = values.iter().position(|v| !v.is_finite()) {
-        return Err(BtfError::bad(&path, Problem::NonFiniteValue { index }));
-    }
-    Ok(values)
+    Ok(bytes)
 }
 
 #[cfg(test)]
@@ -414,6 +499,68 @@ mod tests {
         .unwrap();
         let err = FactorisedBtf::open(&shared).unwrap_err().to_string();
         assert!(err.contains("lists shared terms"), "{err}");
+    }
+
+    #[test]
+    fn clustered_terms_round_trip_as_version_4() {
+        let tmp = tempfile::tempdir().unwrap();
+        let f = tiny();
+        let Terms::Shared {
+            spatial, angular, ..
+        } = f.terms().clone()
+        else {
+            panic!("shared terms")
+        };
+        let angular = [angular.clone(), angular.iter().map(|a| -*a).collect()].concat();
+        let c = FactorisedBtf::from_terms(
+            f.info().clone(),
+            Terms::Shared {
+                rank: 2,
+                space: FactorSpace::Srgb,
+                spatial,
+                angular,
+                clusters: 2,
+                cluster_of: vec![0, 1, 1, 0, 1, 0],
+            },
+        )
+        .unwrap();
+        let out = tmp.path().join("c");
+        c.write(&out, false).unwrap();
+        let path = out.join(MANIFEST_FILE);
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(
+            text.contains("\"format_version\": 4") && text.contains("clusters.u8"),
+            "{text}"
+        );
+        assert_eq!(FactorisedBtf::open(&out).unwrap(), c);
+        // Declared as version 2, it is refused by name.
+        std::fs::write(
+            &path,
+            text.replace("\"format_version\": 4", "\"format_version\": 2"),
+        )
+        .unwrap();
+        let err = FactorisedBtf::open(&out).unwrap_err().to_string();
+        assert!(err.contains("lists clustered terms"), "{err}");
+        // A texel in a cluster that is not there (with a matching checksum) is named.
+        std::fs::write(&path, &text).unwrap();
+        let map = out.join(CLUSTER_FILE);
+        let bad = vec![0u8, 1, 2, 0, 1, 0];
+        std::fs::write(&map, &bad).unwrap();
+        let mut m: FactorisedManifest = serde_json::from_str(&text).unwrap();
+        let TermsManifest::Shared {
+            clusters: Some(clusters),
+            ..
+        } = &mut m.terms
+        else {
+            panic!("a clustered manifest")
+        };
+        clusters.map.sha256 = sha256_hex(&bad);
+        std::fs::write(&path, serde_json::to_string(&m).unwrap()).unwrap();
+        let err = FactorisedBtf::open(&out).unwrap_err().to_string();
+        assert!(
+            err.contains("clusters.u8") && err.contains("texel 2 is in cluster 2"),
+            "{err}"
+        );
     }
 
     #[test]

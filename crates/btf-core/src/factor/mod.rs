@@ -16,6 +16,12 @@
 //! factorisation happens in a [`FactorSpace`]; in the sRGB space the blend and the spatial filter
 //! act on display-encoded values, and the result is decoded to linear after them. Both factors
 //! are stored as half floats.
+//!
+//! Shared terms may be *clustered* (local PCA, Müller et al. 2003): texels are grouped by their
+//! apparent BRDF and each cluster has its own angular coefficients, so `rank` terms fit each
+//! cluster's few kinds of reflectance instead of the whole material's. A texel's value is
+//! `Σ_k s_k(x) a_{c(x),k}`; the spatial filter blends decoded texels (neighbours may be in
+//! different clusters), not map values.
 
 #[cfg(feature = "compress")]
 mod compress;
@@ -45,6 +51,8 @@ pub use svd::SvdOptions;
 pub const FACTORISED_KIND: &str = "factorised";
 /// The largest rank accepted.
 pub const MAX_RANK: u32 = 256;
+/// The most clusters of clustered terms (a texel's cluster is one byte).
+pub const MAX_CLUSTERS: u32 = 256;
 
 /// The value space the factorisation approximates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -117,7 +125,8 @@ impl std::str::FromStr for FactorSpace {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Terms {
     /// btf-core's own factorisation: `rank` angular coefficients per (light, view) pair shared by
-    /// the three channels, and `rank` RGB spatial maps, in a [`FactorSpace`].
+    /// the three channels (one set per cluster of texels), and `rank` RGB spatial maps, in a
+    /// [`FactorSpace`].
     Shared {
         /// Terms kept.
         rank: u32,
@@ -125,8 +134,12 @@ pub enum Terms {
         space: FactorSpace,
         /// `[k][row_from_top][column][rgb]`.
         spatial: Vec<f16>,
-        /// `[light][view][k]`.
+        /// `[cluster][light][view][k]`.
         angular: Vec<f16>,
+        /// Clusters of texels, each with its own angular coefficients (1: one global basis).
+        clusters: u32,
+        /// Each texel's cluster, `[row_from_top][column]`; empty when `clusters` is 1.
+        cluster_of: Vec<u8>,
     },
     /// Bonn's DFMF factorisation, kept as it is distributed: each channel its own terms, the three
     /// channels combined in a colour model (so decoding is not linear in the coefficients).
@@ -166,7 +179,18 @@ impl ChannelTerms {
 impl fmt::Display for Terms {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Terms::Shared { rank, space, .. } => write!(f, "rank {rank} in {space}"),
+            Terms::Shared {
+                rank,
+                space,
+                clusters: 1,
+                ..
+            } => write!(f, "rank {rank} in {space}"),
+            Terms::Shared {
+                rank,
+                space,
+                clusters,
+                ..
+            } => write!(f, "{clusters} clusters of rank {rank} in {space}"),
             Terms::PerChannel {
                 color_model,
                 channels,
@@ -204,6 +228,8 @@ impl FactorisedBtf {
                 space,
                 spatial,
                 angular,
+                clusters: 1,
+                cluster_of: Vec::new(),
             },
         )
     }
@@ -219,36 +245,43 @@ impl FactorisedBtf {
             .map_err(|p| BtfError::bad(name(), p))?;
         let pixels = info.image_width as usize * info.image_height as usize;
         let pairs = light_layout.len() * view_layout.len();
-        let check = |rank: u32, spatial: usize, want_spatial: usize, angular: usize| {
-            if !(1..=MAX_RANK).contains(&rank) {
-                return Err(BtfError::RankOutOfRange {
-                    rank,
-                    max: MAX_RANK,
-                });
-            }
-            let want_angular = pairs * rank as usize;
-            if spatial != want_spatial || angular != want_angular {
-                return Err(BtfError::ShapeMismatch {
-                    expected: format!(
-                        "rank {rank}'s {want_spatial} spatial and {want_angular} angular values"
-                    ),
-                    found: format!("{spatial} spatial and {angular} angular values"),
-                });
-            }
-            Ok(())
-        };
+        let check =
+            |rank: u32, spatial: usize, want_spatial: usize, angular: usize, sets: usize| {
+                if !(1..=MAX_RANK).contains(&rank) {
+                    return Err(BtfError::RankOutOfRange {
+                        rank,
+                        max: MAX_RANK,
+                    });
+                }
+                let want_angular = sets * pairs * rank as usize;
+                if spatial != want_spatial || angular != want_angular {
+                    return Err(BtfError::ShapeMismatch {
+                        expected: format!(
+                            "rank {rank}'s {want_spatial} spatial and {want_angular} angular values"
+                        ),
+                        found: format!("{spatial} spatial and {angular} angular values"),
+                    });
+                }
+                Ok(())
+            };
         match &terms {
             Terms::Shared {
                 rank,
                 spatial,
                 angular,
+                clusters,
+                cluster_of,
                 ..
-            } => check(
-                *rank,
-                spatial.len(),
-                *rank as usize * pixels * 3,
-                angular.len(),
-            )?,
+            } => {
+                check_clusters(*clusters, cluster_of, pixels)?;
+                check(
+                    *rank,
+                    spatial.len(),
+                    *rank as usize * pixels * 3,
+                    angular.len(),
+                    *clusters as usize,
+                )?
+            }
             Terms::PerChannel { channels, .. } => {
                 for c in channels {
                     check(
@@ -256,6 +289,7 @@ impl FactorisedBtf {
                         c.spatial.len(),
                         c.rank as usize * pixels,
                         c.angular.len(),
+                        1,
                     )?;
                 }
             }
@@ -292,18 +326,32 @@ impl FactorisedBtf {
         }
     }
 
-    /// Bytes of the factors as stored (half floats).
+    /// Bytes of the factors as stored (half floats, and a byte per texel for its cluster).
     pub fn compressed_bytes(&self) -> usize {
-        let halves = match &self.terms {
+        match &self.terms {
             Terms::Shared {
-                spatial, angular, ..
-            } => spatial.len() + angular.len(),
-            Terms::PerChannel { channels, .. } => channels
-                .iter()
-                .map(|c| c.spatial.len() + c.angular.len())
-                .sum(),
-        };
-        halves * 2
+                spatial,
+                angular,
+                cluster_of,
+                ..
+            } => (spatial.len() + angular.len()) * 2 + cluster_of.len(),
+            Terms::PerChannel { channels, .. } => {
+                channels
+                    .iter()
+                    .map(|c| c.spatial.len() + c.angular.len())
+                    .sum::<usize>()
+                    * 2
+            }
+        }
+    }
+
+    /// Clusters of texels with their own angular coefficients (1 for a global basis and for
+    /// per-channel terms).
+    pub fn clusters(&self) -> u32 {
+        match &self.terms {
+            Terms::Shared { clusters, .. } => *clusters,
+            Terms::PerChannel { .. } => 1,
+        }
     }
 
     /// Bytes of the same material stored raw at 8 bits per channel, every light and view.
@@ -345,16 +393,23 @@ impl FactorisedBtf {
                     space,
                     spatial,
                     angular,
+                    clusters,
+                    cluster_of,
                 } => {
                     let k = *rank as usize;
-                    let a: Vec<f32> = angular[pair * k..(pair + 1) * k]
-                        .iter()
-                        .map(|c| c.to_f32())
+                    let sets = *clusters as usize;
+                    let pairs = angular.len() / (k * sets);
+                    let a: Vec<Vec<f32>> = (0..sets)
+                        .map(|c| {
+                            let at = (c * pairs + pair) * k;
+                            angular[at..at + k].iter().map(|x| x.to_f32()).collect()
+                        })
                         .collect();
                     for row in 0..h {
                         for column in 0..w {
                             let texel = (row * w + column) as usize;
-                            let v = combine_shared(spatial, (w * h) as usize, &a, texel);
+                            let a = &a[cluster_at(cluster_of, texel)];
+                            let v = combine_shared(spatial, (w * h) as usize, a, texel);
                             count(v);
                             slice.set_texel(view, column, row, v.map(|x| space.decode(x)));
                         }
@@ -437,17 +492,29 @@ impl FactorisedBtf {
                 space,
                 spatial,
                 angular,
+                cluster_of,
+                ..
             } => {
                 let k = *rank as usize;
+                let set = self.light_layout.len() * self.view_layout.len() * k;
                 let mut coefficients = [0.0f32; MAX_RANK as usize];
                 let coefficients = &mut coefficients[..k];
-                for (pair, weight) in pairs() {
-                    for (acc, c) in coefficients.iter_mut().zip(&angular[pair * k..]) {
-                        *acc += weight * c.to_f32();
-                    }
-                }
+                // The blend of the texel's cluster's coefficients, made again only when the
+                // cluster changes (the GPU visits the texels in the same order).
+                let mut blended_for = None;
                 let mut acc = [0.0f32; 3];
                 for &(texel, weight) in &texels {
+                    let cluster = cluster_at(cluster_of, texel);
+                    if blended_for != Some(cluster) {
+                        coefficients.fill(0.0);
+                        let angular = &angular[cluster * set..];
+                        for (pair, weight) in pairs() {
+                            for (acc, c) in coefficients.iter_mut().zip(&angular[pair * k..]) {
+                                *acc += weight * c.to_f32();
+                            }
+                        }
+                        blended_for = Some(cluster);
+                    }
                     let t = combine_shared(spatial, (w * h) as usize, coefficients, texel);
                     for c in 0..3 {
                         acc[c] += weight * t[c];
@@ -489,6 +556,39 @@ impl FactorisedBtf {
     }
 }
 
+/// The cluster of `texel` (0 without clusters).
+#[inline]
+fn cluster_at(cluster_of: &[u8], texel: usize) -> usize {
+    cluster_of.get(texel).map_or(0, |&c| c as usize)
+}
+
+/// Checks a cluster count and map: `1..=MAX_CLUSTERS` clusters, a map of every texel (none for
+/// one cluster), each entry a cluster.
+fn check_clusters(clusters: u32, cluster_of: &[u8], pixels: usize) -> Result<(), BtfError> {
+    let mismatch =
+        |expected: String, found: String| Err(BtfError::ShapeMismatch { expected, found });
+    if !(1..=MAX_CLUSTERS).contains(&clusters) {
+        return mismatch(
+            format!("1 to {MAX_CLUSTERS} clusters"),
+            format!("{clusters} clusters"),
+        );
+    }
+    let want = if clusters == 1 { 0 } else { pixels };
+    if cluster_of.len() != want {
+        return mismatch(
+            format!("a cluster for each of {want} texels"),
+            format!("{} texels' clusters", cluster_of.len()),
+        );
+    }
+    if let Some(c) = cluster_of.iter().find(|&&c| c as u32 >= clusters) {
+        return mismatch(
+            format!("clusters below {clusters}"),
+            format!("a texel in cluster {c}"),
+        );
+    }
+    Ok(())
+}
+
 /// `Σ_k coefficients[k] s_k(texel)` of shared terms (`spatial` `[k][texel][rgb]`, `texels` per
 /// map), in the factor space.
 #[inline]
@@ -515,7 +615,8 @@ fn non_negative(x: f32) -> f32 {
 }
 
 impl FactorisedBtf {
-    /// The same material with its spatial maps resampled (bilinear, wrapping: materials tile) to
+    /// The same material with its spatial maps resampled (bilinear, wrapping: materials tile;
+    /// nearest for clustered terms, whose neighbours' maps may belong to different clusters) to
     /// `width x height`; the angular coefficients are unchanged. Makes a capture of one size
     /// stand in for another (benchmarks at a real file's size).
     pub fn resampled(&self, width: u32, height: u32) -> Result<FactorisedBtf, BtfError> {
@@ -524,6 +625,7 @@ impl FactorisedBtf {
         (info.image_width, info.image_height) = (width, height);
         info.check_dimensions()
             .map_err(|p| BtfError::bad(&info.name, p))?;
+        let nearest = self.clusters() > 1;
         // Every target texel's source texels and weights, rows from the top.
         let taps: Vec<[(usize, f32); 4]> = (0..height)
             .flat_map(|row| (0..width).map(move |column| (column, row)))
@@ -532,7 +634,12 @@ impl FactorisedBtf {
                     (column as f32 + 0.5) / width as f32,
                     1.0 - (row as f32 + 0.5) / height as f32,
                 );
-                bilinear_texels(uv, w, h).map(|(c, r, weight)| ((r * w + c) as usize, weight))
+                if nearest {
+                    let (c, r) = nearest_texel(uv, w, h);
+                    [((r * w + c) as usize, 1.0), (0, 0.0), (0, 0.0), (0, 0.0)]
+                } else {
+                    bilinear_texels(uv, w, h).map(|(c, r, weight)| ((r * w + c) as usize, weight))
+                }
             })
             .collect();
         // Resamples maps of `terms` values per texel, stored `at(texel, term)`.
@@ -556,6 +663,8 @@ impl FactorisedBtf {
                 space,
                 spatial,
                 angular,
+                clusters,
+                cluster_of,
             } => Terms::Shared {
                 rank: *rank,
                 space: *space,
@@ -564,6 +673,12 @@ impl FactorisedBtf {
                     ((j / 3) * texels + t) * 3 + j % 3
                 }),
                 angular: angular.clone(),
+                clusters: *clusters,
+                cluster_of: if cluster_of.is_empty() {
+                    Vec::new()
+                } else {
+                    taps.iter().map(|tap| cluster_of[tap[0].0]).collect()
+                },
             },
             Terms::PerChannel {
                 color_model,
@@ -836,6 +951,138 @@ mod tests {
             assert_eq!(a.angular, b.angular);
         }
         assert!(f.resampled(0, 8).is_err());
+    }
+
+    /// Two regions of different reflectance, each exactly rank 1 (a diffuse albedo; a grey
+    /// gloss): rank 2 globally.
+    fn two_regions() -> Btf {
+        let mut btf = rank_two(Encoding::LinearF32);
+        let views = btf.view_layout().len() as u32;
+        for l in 0..btf.light_layout().len() as u32 {
+            let mut s = LightSlice::zeroed(Encoding::LinearF32, views, 6, 4);
+            for v in 0..views {
+                let diffuse = 0.2 + 0.05 * (l % 5) as f32;
+                let spec = 0.1 * ((l * 7 + v * 3) % 11) as f32 / 11.0;
+                for r in 0..4 {
+                    for c in 0..6 {
+                        let value = if c < 3 {
+                            [0.2 + 0.1 * c as f32, 0.3, 0.1 + 0.15 * r as f32].map(|a| a * diffuse)
+                        } else {
+                            [1.0 + 0.2 * r as f32; 3].map(|g| g * spec)
+                        };
+                        s.set_texel(v, c, r, value);
+                    }
+                }
+            }
+            btf.insert_slice(l, s).unwrap();
+        }
+        btf
+    }
+
+    #[test]
+    fn clustered_terms_fit_each_region_its_own_basis() {
+        let src = two_regions();
+        let options = |clusters| CompressOptions {
+            rank: 1,
+            clusters,
+            ..CompressOptions::default()
+        };
+        let clustered = compress(&src, &options(2), &|| {}).unwrap();
+        let Terms::Shared {
+            clusters,
+            cluster_of,
+            ..
+        } = clustered.terms()
+        else {
+            panic!("shared terms")
+        };
+        assert_eq!(*clusters, 2);
+        // The regions are the clusters (columns 0..3 and 3..6 of every row).
+        for (t, &c) in cluster_of.iter().enumerate() {
+            assert_eq!(c == cluster_of[0], t % 6 < 3, "texel {t}: {cluster_of:?}");
+        }
+        let psnr = psnr_against(&src, &clustered, &|| {}).unwrap();
+        assert!(psnr > 55.0, "psnr {psnr}");
+        let global = compress(&src, &options(1), &|| {}).unwrap();
+        let psnr_global = psnr_against(&src, &global, &|| {}).unwrap();
+        assert!(psnr_global < psnr - 15.0, "{psnr_global} vs {psnr}");
+        // The sampler agrees with the uncompressed one, bilinear taps across the regions' border
+        // included (u = 0.5 is there).
+        let options = SampleOptions::default();
+        for u in [0.5, 0.02, 0.37, 0.93] {
+            let (l, v) = (
+                Spherical::from_deg(30.0, 100.0).to_dir(),
+                Spherical::from_deg(45.0, 10.0).to_dir(),
+            );
+            let uv = Vec2::new(u, 0.6);
+            let want = sample(&src, uv, l, v, &options).unwrap();
+            let got = clustered.sample(uv, l, v, &options);
+            for c in 0..3 {
+                assert!(
+                    (want[c] - got[c]).abs() < 2e-3,
+                    "u {u}: {got:?} vs {want:?}"
+                );
+            }
+        }
+        // Bytes: both halves' coefficients, and a byte per texel.
+        assert_eq!(
+            clustered.compressed_bytes(),
+            (6 * 4 * 3 + 2 * 24 * 81) * 2 + 6 * 4
+        );
+        assert_eq!(clustered.resampled(6, 4).unwrap(), clustered);
+        assert!(
+            clustered
+                .terms()
+                .to_string()
+                .contains("2 clusters of rank 1")
+        );
+    }
+
+    #[test]
+    fn bad_clusters_are_refused() {
+        let (_, f) = compressed(2);
+        let Terms::Shared {
+            spatial, angular, ..
+        } = f.terms().clone()
+        else {
+            panic!("shared terms")
+        };
+        let with = |clusters: u32, cluster_of: Vec<u8>, sets: usize| {
+            FactorisedBtf::from_terms(
+                f.info().clone(),
+                Terms::Shared {
+                    rank: 2,
+                    space: FactorSpace::Linear,
+                    spatial: spatial.clone(),
+                    angular: angular.repeat(sets),
+                    clusters,
+                    cluster_of,
+                },
+            )
+        };
+        assert!(with(2, vec![0; 24], 2).is_ok());
+        assert!(
+            with(2, vec![0; 23], 2).is_err(),
+            "a texel without a cluster"
+        );
+        assert!(
+            with(2, vec![2; 24], 2).is_err(),
+            "a cluster that is not there"
+        );
+        assert!(
+            with(2, vec![0; 24], 1).is_err(),
+            "coefficients of one cluster"
+        );
+        assert!(with(0, Vec::new(), 0).is_err());
+        assert!(with(300, vec![0; 24], 300).is_err());
+        let src = rank_two(Encoding::Srgb8);
+        for clusters in [0, MAX_CLUSTERS + 1] {
+            let options = CompressOptions {
+                clusters,
+                ..CompressOptions::default()
+            };
+            assert!(compress(&src, &options, &|| {}).is_err());
+        }
     }
 
     #[test]

@@ -68,7 +68,7 @@ fn rademacher(column: usize, j: usize, seed: u64) -> f32 {
 
 /// An orthonormal basis of the columns of `m` (thin Householder QR).
 fn orthonormalize(m: DMatrix<f32>) -> DMatrix<f32> {
-    m.qr().q()
+    if m.is_empty() { m } else { m.qr().q() }
 }
 
 fn offsets(src: &impl ColumnBlocks) -> Vec<usize> {
@@ -82,50 +82,80 @@ fn offsets(src: &impl ColumnBlocks) -> Vec<usize> {
     out
 }
 
-/// `Σ_b X_b · right[rows of block b]`: one pass.
-fn times<S: ColumnBlocks>(
-    src: &S,
-    right: &DMatrix<f32>,
-    offsets: &[usize],
-    on_block: &(dyn Fn() + Sync),
-) -> Result<DMatrix<f32>, S::Error> {
-    let (rows, r) = (src.rows(), right.ncols());
-    (0..src.block_columns().len())
-        .into_par_iter()
-        .try_fold(
-            || DMatrix::<f32>::zeros(rows, r),
-            |mut acc, b| {
-                let block = src.load(b)?;
-                let part = right.rows(offsets[b], offsets[b + 1] - offsets[b]);
-                acc.gemm(1.0, &block, &part, 1.0);
-                on_block();
-                Ok(acc)
-            },
-        )
-        .try_reduce(|| DMatrix::<f32>::zeros(rows, r), |a, b| Ok(a + b))
+/// The first row of each group of consecutive rows, and the end.
+fn group_starts(groups: &[usize]) -> Vec<usize> {
+    let mut starts = vec![0];
+    for g in groups {
+        starts.push(starts.last().unwrap_or(&0) + g);
+    }
+    starts
 }
 
-/// `Xᵀ · left`, block by block: one pass.
+/// Per row group `g`: `Σ_b X_b[rows of g] · right[g][columns of block b]`: one pass.
+fn times<S: ColumnBlocks>(
+    src: &S,
+    right: &[DMatrix<f32>],
+    offsets: &[usize],
+    starts: &[usize],
+    on_block: &(dyn Fn() + Sync),
+) -> Result<Vec<DMatrix<f32>>, S::Error> {
+    let zeros = || {
+        right
+            .iter()
+            .enumerate()
+            .map(|(g, r)| DMatrix::<f32>::zeros(starts[g + 1] - starts[g], r.ncols()))
+            .collect::<Vec<_>>()
+    };
+    (0..src.block_columns().len())
+        .into_par_iter()
+        .try_fold(zeros, |mut acc, b| {
+            let block = src.load(b)?;
+            for (g, (acc, right)) in acc.iter_mut().zip(right).enumerate() {
+                let rows = block.rows(starts[g], starts[g + 1] - starts[g]);
+                let part = right.rows(offsets[b], offsets[b + 1] - offsets[b]);
+                acc.gemm(1.0, &rows, &part, 1.0);
+            }
+            on_block();
+            Ok(acc)
+        })
+        .try_reduce(zeros, |a, b| {
+            Ok(a.into_iter().zip(b).map(|(a, b)| a + b).collect())
+        })
+}
+
+/// Per row group `g`: `X[rows of g]ᵀ · left[g]`, block by block: one pass.
 fn transpose_times<S: ColumnBlocks>(
     src: &S,
-    left: &DMatrix<f32>,
+    left: &[DMatrix<f32>],
     offsets: &[usize],
+    starts: &[usize],
     on_block: &(dyn Fn() + Sync),
-) -> Result<DMatrix<f32>, S::Error> {
-    let parts: Vec<DMatrix<f32>> = (0..src.block_columns().len())
+) -> Result<Vec<DMatrix<f32>>, S::Error> {
+    let parts: Vec<Vec<DMatrix<f32>>> = (0..src.block_columns().len())
         .into_par_iter()
         .map(|b| {
             let block = src.load(b)?;
             on_block();
-            Ok(block.transpose() * left)
+            Ok(left
+                .iter()
+                .enumerate()
+                .map(|(g, l)| block.rows(starts[g], starts[g + 1] - starts[g]).tr_mul(l))
+                .collect())
         })
         .collect::<Result<_, _>>()?;
     let columns = *offsets.last().unwrap_or(&0);
-    let mut out = DMatrix::<f32>::zeros(columns, left.ncols());
-    for (b, part) in parts.iter().enumerate() {
-        out.rows_mut(offsets[b], part.nrows()).copy_from(part);
-    }
-    Ok(out)
+    Ok(left
+        .iter()
+        .enumerate()
+        .map(|(g, l)| {
+            let mut out = DMatrix::<f32>::zeros(columns, l.ncols());
+            for (b, part) in parts.iter().enumerate() {
+                out.rows_mut(offsets[b], part[g].nrows())
+                    .copy_from(&part[g]);
+            }
+            out
+        })
+        .collect())
 }
 
 /// Passes over the blocks [`randomized_svd`] makes with these options.
@@ -140,38 +170,67 @@ pub fn randomized_svd<S: ColumnBlocks>(
     options: &SvdOptions,
     on_block: &(dyn Fn() + Sync),
 ) -> Result<TruncatedSvd, S::Error> {
+    let mut one = randomized_svd_grouped(src, &[src.rows()], options, on_block)?;
+    Ok(one.remove(0))
+}
+
+/// The rank-`options.rank` truncated SVD of each group of consecutive rows of `src`
+/// (`groups[g]` rows each, summing to `src.rows()`), in the same [`passes`] over the blocks as
+/// one SVD: the local factorisations of clustered terms. A group with fewer rows or columns
+/// than the rank has fewer triplets (as many as it has rows, at least one; none when empty).
+pub fn randomized_svd_grouped<S: ColumnBlocks>(
+    src: &S,
+    groups: &[usize],
+    options: &SvdOptions,
+    on_block: &(dyn Fn() + Sync),
+) -> Result<Vec<TruncatedSvd>, S::Error> {
     let offsets = offsets(src);
+    let starts = group_starts(groups);
+    debug_assert_eq!(starts.last(), Some(&src.rows()));
     let columns = *offsets.last().unwrap_or(&0);
-    let rows = src.rows();
-    let width = (options.rank + options.oversample)
-        .min(columns)
-        .min(rows)
-        .max(1);
-    let omega = DMatrix::<f32>::from_fn(columns, width, |c, j| rademacher(c, j, options.seed));
-    let mut q = orthonormalize(times(src, &omega, &offsets, on_block)?);
+    let width = |rows: usize| (options.rank + options.oversample).min(columns).min(rows);
+    let omega: Vec<DMatrix<f32>> = groups
+        .iter()
+        .map(|&rows| {
+            DMatrix::<f32>::from_fn(columns, width(rows), |c, j| rademacher(c, j, options.seed))
+        })
+        .collect();
+    let orthonormal = |m: Vec<DMatrix<f32>>| m.into_iter().map(orthonormalize).collect::<Vec<_>>();
+    let mut q = orthonormal(times(src, &omega, &offsets, &starts, on_block)?);
     for _ in 0..options.power_iterations {
-        let z = orthonormalize(transpose_times(src, &q, &offsets, on_block)?);
-        q = orthonormalize(times(src, &z, &offsets, on_block)?);
+        let z = orthonormal(transpose_times(src, &q, &offsets, &starts, on_block)?);
+        q = orthonormal(times(src, &z, &offsets, &starts, on_block)?);
     }
     // Bᵀ = Xᵀ Q (columns x width); B Bᵀ = W Λ Wᵀ gives X ≈ (Q W)(Wᵀ B).
-    let bt = transpose_times(src, &q, &offsets, on_block)?.cast::<f64>();
-    let gram = bt.transpose() * &bt;
-    let eigen = SymmetricEigen::new(gram);
-    let mut order: Vec<usize> = (0..width).collect();
-    order.sort_by(|&a, &b| eigen.eigenvalues[b].total_cmp(&eigen.eigenvalues[a]));
-    let rank = options.rank.min(width);
-    let w = DMatrix::<f64>::from_fn(width, rank, |i, k| eigen.eigenvectors[(i, order[k])]);
-    let left = (q.cast::<f64>() * &w).cast::<f32>();
-    let right = (bt * &w).transpose().cast::<f32>();
-    let singular_values = order[..rank]
-        .iter()
-        .map(|&i| eigen.eigenvalues[i].max(0.0).sqrt())
-        .collect();
-    Ok(TruncatedSvd {
-        left,
-        right,
-        singular_values,
-    })
+    let bts = transpose_times(src, &q, &offsets, &starts, on_block)?;
+    Ok(q.into_iter()
+        .zip(bts)
+        .map(|(q, bt)| {
+            let width = q.ncols();
+            if width == 0 {
+                return TruncatedSvd {
+                    left: DMatrix::zeros(q.nrows(), 0),
+                    right: DMatrix::zeros(0, columns),
+                    singular_values: Vec::new(),
+                };
+            }
+            let bt = bt.cast::<f64>();
+            let gram = bt.transpose() * &bt;
+            let eigen = SymmetricEigen::new(gram);
+            let mut order: Vec<usize> = (0..width).collect();
+            order.sort_by(|&a, &b| eigen.eigenvalues[b].total_cmp(&eigen.eigenvalues[a]));
+            let rank = options.rank.min(width);
+            let w = DMatrix::<f64>::from_fn(width, rank, |i, k| eigen.eigenvectors[(i, order[k])]);
+            TruncatedSvd {
+                left: (q.cast::<f64>() * &w).cast::<f32>(),
+                right: (bt * &w).transpose().cast::<f32>(),
+                singular_values: order[..rank]
+                    .iter()
+                    .map(|&i| eigen.eigenvalues[i].max(0.0).sqrt())
+                    .collect(),
+            }
+        })
+        .collect())
 }
 
 #[cfg(test)]
@@ -227,6 +286,40 @@ mod tests {
         assert!(err < 1e-5, "relative error {err}");
         let gram = svd.left.transpose() * &svd.left;
         assert!((gram - DMatrix::identity(5, 5)).amax() < 1e-4);
+    }
+
+    /// Two groups of rows, each exactly rank 3 in its own basis: grouped at rank 3 each is
+    /// recovered, while one SVD of the whole at rank 3 cannot be (the whole is rank 6).
+    #[test]
+    fn each_group_of_rows_gets_its_own_basis() {
+        let top = pseudo_random(120, 3, 5) * pseudo_random(3, 60, 6);
+        let bottom = pseudo_random(80, 3, 7) * pseudo_random(60, 3, 8).transpose();
+        let mut matrix = DMatrix::<f32>::zeros(200, 60);
+        matrix.rows_mut(0, 120).copy_from(&top);
+        matrix.rows_mut(120, 80).copy_from(&bottom);
+        let src = InMemory {
+            matrix,
+            blocks: vec![20, 20, 20],
+        };
+        let options = SvdOptions {
+            rank: 3,
+            ..SvdOptions::default()
+        };
+        let grouped = randomized_svd_grouped(&src, &[120, 80, 0], &options, &|| {}).unwrap();
+        assert_eq!(grouped.len(), 3);
+        for (g, (start, rows)) in [(0, 120), (120, 80)].into_iter().enumerate() {
+            let want = src.matrix.rows(start, rows);
+            let got = &grouped[g].left * &grouped[g].right;
+            let err = (got - want).norm() / want.norm();
+            assert!(err < 1e-4, "group {g}: relative error {err}");
+        }
+        assert_eq!(grouped[2].left.shape(), (0, 0));
+        let whole = randomized_svd(&src, &options, &|| {}).unwrap();
+        let err = (&whole.left * &whole.right - &src.matrix).norm() / src.matrix.norm();
+        assert!(
+            err > 0.01,
+            "one basis of rank 3 fits a rank-6 matrix: {err}"
+        );
     }
 
     #[test]
