@@ -151,7 +151,8 @@ pub struct FactorParams {
 /// How a factorised material is laid out on the GPU: its terms in groups of four (per channel
 /// for per-channel terms, channel after channel); the angular coefficients in an `rgba32uint`
 /// texture [`COEFFICIENT_WIDTH`] texels wide, eight halves to a texel (pair `p`'s group `g` in
-/// texel `p * texels_per_pair + g / 2`, zero-padded); the spatial maps as `rgba16float` layers.
+/// texel `p * texels_per_pair + g / 2`, zero-padded; clustered terms' pairs cluster after
+/// cluster); the spatial maps as `rgba16float` layers; each texel's cluster as `r8uint`.
 /// Shared terms: four RGB terms to three layers (term `4g + j`'s RGB in channels `3j..3j + 2` of
 /// layers `3g..3g + 2`); per-channel terms: one layer per group (its four terms in RGBA). Sizes
 /// first, so a device's limits can be checked before anything is packed.

@@ -1,7 +1,8 @@
 //! A factorised BTF material on the GPU: every light resident at once, as its spatial maps
 //! (`rgba16float` layers: shared RGB terms four to three layers, per-channel terms four to a
 //! layer), the angular coefficients of every (light,
-//! view) pair (half floats, eight to an `rgba32uint` texel of a 2D texture) and the lookup maps the
+//! view) pair (half floats, eight to an `rgba32uint` texel of a 2D texture; one set per cluster
+//! of texels for local PCA, with each texel's cluster in an `r8uint` map) and the lookup maps the
 //! image path uses, all packed by btf-core (`gpu::FactorLayout`). No storage buffers: the same
 //! bindings work where fragment shaders cannot read them (WebGL2). The packing only moves the factors' half floats, so the CPU twin
 //! (`FactorisedBtf::sample_weighted`) reads the same values. Uploaded once, whole; its bytes are
@@ -82,8 +83,9 @@ impl GpuFactored {
         if coefficient_rows > max {
             return Err(RenderError::TooLarge {
                 what: format!(
-                    "{} direction pairs x {rank} coefficients",
-                    f.light_layout().len() * f.view_layout().len()
+                    "{} direction pairs x {rank} coefficients x {} clusters",
+                    f.light_layout().len() * f.view_layout().len(),
+                    f.clusters()
                 ),
                 limit: format!("this device's texture size limit of {max} rows"),
             });

@@ -153,26 +153,7 @@ pub fn compress(
         });
         return FactorisedBtf::new(info, options.rank, space, spatial, angular);
     }
-    // Texels clustered by their apparent BRDFs, compared through a global factorisation: the
-    // distance between two texels' rows is that between their scaled left singular vectors.
-    let features = CompressOptions {
-        rank: CLUSTER_FEATURE_RANK,
-        ..*options
-    };
-    let global = svd::randomized_svd(&columns, &features.svd(0x5eed), on_slice)?;
-    let dims = 3 * global.left.ncols();
-    let points: Vec<f32> = (0..pixels)
-        .flat_map(|t| {
-            let global = &global;
-            (0..3).flat_map(move |c| {
-                (0..global.left.ncols())
-                    .map(move |j| global.left[(t * 3 + c, j)] * global.singular_values[j] as f32)
-            })
-        })
-        .collect();
-    let mut assignment = kmeans(&points, dims, options.clusters as usize, KMEANS_ITERATIONS);
-    refine_by_subspace(&points, dims / 3, rank, &mut assignment, REFINE_ITERATIONS);
-    let cluster_of = numbered(&assignment);
+    let cluster_of = cluster_texels(&columns, options, on_slice)?;
     let clusters = cluster_of
         .iter()
         .map(|&c| c as usize + 1)
@@ -216,6 +197,43 @@ pub fn compress(
             cluster_of: if clusters > 1 { cluster_of } else { Vec::new() },
         },
     )
+}
+
+/// Each texel's cluster (numbered without gaps): texels clustered by their apparent BRDFs,
+/// compared through a global factorisation of `columns` (the distance between two texels' rows
+/// is that between their left singular vectors scaled by the singular values), by k-means, then
+/// reassigned by subspace to suit `options.rank` terms per cluster.
+fn cluster_texels(
+    columns: &SliceColumns<'_>,
+    options: &CompressOptions,
+    on_slice: &(dyn Fn() + Sync),
+) -> Result<Vec<u8>, BtfError> {
+    let features = CompressOptions {
+        rank: CLUSTER_FEATURE_RANK,
+        ..*options
+    };
+    let global = svd::randomized_svd(columns, &features.svd(0x5eed), on_slice)?;
+    let (pixels, terms) = (columns.rows / 3, global.left.ncols());
+    let points: Vec<f32> = (0..pixels * 3)
+        .flat_map(|row| {
+            let global = &global;
+            (0..terms).map(move |j| global.left[(row, j)] * global.singular_values[j] as f32)
+        })
+        .collect();
+    let mut assignment = kmeans(
+        &points,
+        3 * terms,
+        options.clusters as usize,
+        KMEANS_ITERATIONS,
+    );
+    refine_by_subspace(
+        &points,
+        terms,
+        options.rank as usize,
+        &mut assignment,
+        REFINE_ITERATIONS,
+    );
+    Ok(numbered(&assignment))
 }
 
 /// Terms of the global factorisation whose coefficients clustered terms cluster texels by.
