@@ -139,7 +139,7 @@ fn transpose_times<S: ColumnBlocks>(
             Ok(left
                 .iter()
                 .enumerate()
-                .map(|(g, l)| block.rows(starts[g], starts[g + 1] - starts[g]).tr_mul(l))
+                .map(|(g, l)| block.rows(starts[g], starts[g + 1] - starts[g]).transpose() * l)
                 .collect())
         })
         .collect::<Result<_, _>>()?;
