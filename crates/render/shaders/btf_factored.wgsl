@@ -26,6 +26,9 @@ const DRR_EPS: f32 = 1e-5;
 const COEFFICIENT_WIDTH: u32 = 2048u;
 
 override FACTOR_SPACE: u32 = SPACE_SRGB;
+// Clustered shared terms (factors.clusters > 1): a pipeline of their own, so that the global
+// path compiles without the clustered one (llvmpipe pays for the code it carries).
+override CLUSTERED: bool = false;
 
 struct FactorParams {
     // Mesh uv times this is BTF uv (tiling).
@@ -220,10 +223,10 @@ fn sample_factored(uv_mesh: vec2<f32>, light: vec3<f32>, view: vec3<f32>) -> vec
         return sample_per_channel(lt, vt, light_taps, view_taps, tex, texel) * scale;
     }
     var encoded = vec3<f32>(0.0);
-    if factors.clusters > 1u {
+    if CLUSTERED {
         encoded = sample_clustered(lt, vt, light_taps, view_taps, wrapped, texel);
     }
-    for (var group = 0u; group < factors.groups && factors.clusters == 1u; group++) {
+    for (var group = 0u; group < factors.groups && !CLUSTERED; group++) {
         var c = vec4<f32>(0.0);
         for (var i = 0u; i < light_taps; i++) {
             for (var j = 0u; j < view_taps; j++) {

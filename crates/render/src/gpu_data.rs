@@ -168,8 +168,8 @@ pub struct Specialisation {
     pub tone_map: u32,
     /// `LIGHT_MODE`, `VIEW_MODE`, `SPATIAL`, `LIGHT_HORIZON`, `VIEW_HORIZON` (BTF programs).
     pub sampling: Option<[u32; 5]>,
-    /// `FACTOR_SPACE` (factorised program).
-    pub factor_space: Option<u32>,
+    /// `FACTOR_SPACE` and `CLUSTERED` (factorised program), in [`Self::FACTORS`] order.
+    pub factors: Option<[u32; 2]>,
 }
 
 impl Specialisation {
@@ -183,8 +183,8 @@ impl Specialisation {
         "LIGHT_HORIZON",
         "VIEW_HORIZON",
     ];
-    /// Override name of the factorised program.
-    pub const FACTOR_SPACE: &'static str = "FACTOR_SPACE";
+    /// Override names of the factorised program, in `factors` order.
+    pub const FACTORS: [&'static str; 2] = ["FACTOR_SPACE", "CLUSTERED"];
 
     /// As wgpu takes them.
     pub fn constants(&self) -> Vec<(&'static str, f64)> {
@@ -195,8 +195,8 @@ impl Specialisation {
         if let Some(s) = self.sampling {
             c.extend(Self::SAMPLING.iter().zip(s).map(|(n, v)| (*n, v as f64)));
         }
-        if let Some(space) = self.factor_space {
-            c.push((Self::FACTOR_SPACE, space as f64));
+        if let Some(f) = self.factors {
+            c.extend(Self::FACTORS.iter().zip(f).map(|(n, v)| (*n, v as f64)));
         }
         c
     }

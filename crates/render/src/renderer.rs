@@ -584,7 +584,7 @@ impl Renderer {
                     );
                     let spec = Specialisation {
                         sampling: sampling(spatial),
-                        factor_space: Some(gpu.space_code()),
+                        factors: Some([gpu.space_code(), u32::from(m.btf.clusters() > 1)]),
                         ..common
                     };
                     return (Program::Factored, spec, group);

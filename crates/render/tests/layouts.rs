@@ -321,7 +321,7 @@ fn each_program_declares_the_overrides_the_renderer_sets() {
     assert_eq!(
         names(Program::Factored),
         expected(Specialisation {
-            factor_space: Some(0),
+            factors: Some([0, 0]),
             ..sampling
         })
     );

@@ -373,30 +373,24 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
             path.display()
         );
     }
-    let settings = ViewerSettings {
-        material: MaterialChoice::Path(package),
-        ..Default::default()
+    // The residency the viewer's stats show for a material.
+    let residency_of = |path: std::path::PathBuf| {
+        let settings = ViewerSettings {
+            material: MaterialChoice::Path(path),
+            ..Default::default()
+        };
+        let mut h = harness(ViewerApp::with_library(settings, library(tmp.path())));
+        h.run_steps(2);
+        h.state()
+            .residency()
+            .expect("the factorised material's residency")
     };
-    let mut h = harness(ViewerApp::with_library(settings, library(tmp.path())));
-    h.run_steps(2);
-    let report = h
-        .state()
-        .residency()
-        .expect("the factorised material's residency");
+    let report = residency_of(package);
     assert_eq!(report.resident_lights.len(), 81);
     assert_eq!(report.pending, 0);
     assert_eq!(report.gpu_encoding, "factorised, rank 4");
     // The stats name a clustered material's encoding and count its GPU bytes.
-    let settings = ViewerSettings {
-        material: MaterialChoice::Path(clustered),
-        ..Default::default()
-    };
-    let mut h = harness(ViewerApp::with_library(settings, library(tmp.path())));
-    h.run_steps(2);
-    let clustered_report = h
-        .state()
-        .residency()
-        .expect("the clustered material's residency");
+    let clustered_report = residency_of(clustered);
     assert_eq!(
         clustered_report.gpu_encoding,
         "local PCA, 4 clusters of rank 4"

@@ -5,7 +5,7 @@
 //! (images the size of the material's) and *angular coefficients* per (light, view) pair `a_k`.
 //! Two forms ([`Terms`]): btf-core's own, where the three channels share one set of coefficients
 //! (so a map's colour stays with its pixels), made by a randomised SVD that streams the light
-//! slices ([`svd`]) so the full matrix is never in memory; and Bonn's DFMF form, one
+//! slices (`svd`) so the full matrix is never in memory; and Bonn's DFMF form, one
 //! factorisation per channel in a colour model (log-luminance YUV), read from a `.btf` file
 //! without expanding it ([`crate::dfmf::import`]).
 //!
