@@ -269,7 +269,7 @@ pub fn encodings_section(encoded: &[EncodedRow]) -> String {
     let _ = writeln!(s, "## Encodings: what the GPU holds\n");
     let _ = writeln!(
         s,
-        "A full capture on UTIA 81 x 81, held on the GPU as `raw` RGBA8 layers, block-compressed layers (`bc1`, `bc7`: `btf_core::bc`, the renderer's encoder and effort), or factorised (`svd k=`: `atlas-cli compress`, a randomised SVD in display-encoded space, half-float factors), sampled with `{}` at the same test pairs as the trade study's sampling-mode rows. \
+        "A full capture on UTIA 81 x 81, held on the GPU as `raw` RGBA8 layers, block-compressed layers (`bc1`, `bc7`; `bc6h` of the same capture in half floats: `btf_core::bc`, the renderer's encoder and effort), factorised (`svd k=`: `atlas-cli compress`, a randomised SVD in display-encoded space, half-float factors) or clustered and factorised per cluster (`lpca c= k=`: local PCA, `atlas-cli compress --method lpca`), sampled with `{}` at the same test pairs as the trade study's sampling-mode rows. \
          Ratio: raw 8-bit RGB bytes over the encoded bytes (blocks or factors). GPU MiB: every light resident, as the renderer stores it (layers with gutters and mips, or the factorised textures; the lookup maps, the same for all, are left out). \
          `PSNR vs input`: every image against the uncompressed capture, 8-bit. `ΔE vs raw`: the mean ΔE2000 against ground truth minus the raw row's.\n",
         RANK_MODE.label()

@@ -690,17 +690,34 @@ pub fn evaluate_encodings(
                     (raw_bytes, 81 * atlas.rgba_layer_bytes(4), None, result)
                 }
                 GpuEncoding::Block(format) => {
-                    let mut encoded = Btf::new(btf.info().clone()).expect("same info");
+                    // BC6H holds HDR materials: the same capture in half floats.
+                    let hdr;
+                    let input = if format.holds(Encoding::Srgb8) {
+                        &btf
+                    } else {
+                        let source = SynthSource::new(
+                            material,
+                            1,
+                            spec.clone(),
+                            spec.clone(),
+                            size,
+                            Encoding::LinearF16,
+                        )
+                        .expect("valid study configuration");
+                        hdr = capture(&source, &all).expect("synthetic capture");
+                        &hdr
+                    };
+                    let mut encoded = Btf::new(input.info().clone()).expect("same info");
                     let slices: Vec<(u32, LightSlice)> = all
                         .par_iter()
                         .map(|&l| {
-                            let slice = btf.slice(l).expect("captured");
+                            let slice = input.slice(l).expect("captured");
                             let back = btf_core::bc::roundtrip_slice(
                                 slice,
                                 format,
                                 format.upload_effort(),
                             )
-                            .expect("an sRGB slice");
+                            .expect("a slice the format holds");
                             (l, back)
                         })
                         .collect();
@@ -709,7 +726,7 @@ pub fn evaluate_encodings(
                     }
                     let atlas = SliceAtlas::block_aligned(81, size, size).expect("whole blocks");
                     let blocks = 81 * 81 * format.encoded_bytes(size, size) as u64;
-                    let psnr = psnr_against(&btf, &encoded, &|| {}).expect("in memory");
+                    let psnr = psnr_against(input, &encoded, &|| {}).expect("in memory");
                     let result = sample_images(&encoded);
                     (
                         blocks,

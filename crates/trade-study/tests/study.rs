@@ -66,6 +66,60 @@ fn encodings_alone_write_their_report_csv_and_plot() {
     assert!(!out.join("tradeoff.csv").exists());
 }
 
+/// `--encoding` picks rows; BC6H holds the same capture in half floats, at BC7's bytes.
+#[test]
+fn chosen_encodings_alone_and_bc6h_of_an_hdr_capture() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("bc6h");
+    cli()
+        .args([
+            "--quick",
+            "--encodings",
+            "--encoding",
+            "raw",
+            "--encoding",
+            "bc6h",
+            "-o",
+        ])
+        .arg(&out)
+        .assert()
+        .success();
+    let csv = std::fs::read_to_string(out.join("encodings.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|c| *c == name).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    let names: Vec<&str> = rows.iter().map(|r| r[col("encoding")]).collect();
+    assert_eq!(names, ["raw", "bc6h"], "{csv}");
+    let bc6h = &rows[1];
+    assert_eq!(bc6h[col("compression_ratio")], "3.00");
+    assert!(
+        bc6h[col("psnr_vs_input_db")].parse::<f64>().unwrap() > 30.0,
+        "{csv}"
+    );
+    assert!(
+        bc6h[col("delta_e2000_mean")]
+            .parse::<f64>()
+            .unwrap()
+            .is_finite()
+    );
+    let readme = std::fs::read_to_string(out.join("README.md")).unwrap();
+    assert!(
+        readme.contains("--encoding raw --encoding bc6h"),
+        "{readme}"
+    );
+    // A name that is not an encoding is refused by clap, with the list.
+    cli()
+        .args(["--quick", "--encodings", "--encoding", "lpca:8", "-o"])
+        .arg(tmp.path().join("no"))
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("lpca:CxK"));
+}
+
 #[test]
 fn tradeoff_quick_writes_the_report_csv_and_plots() {
     let tmp = tempfile::tempdir().unwrap();
