@@ -193,7 +193,7 @@ pub fn compress(
             space,
             spatial,
             angular,
-            clusters: if clusters > 1 { clusters as u32 } else { 1 },
+            clusters: clusters as u32,
             cluster_of: if clusters > 1 { cluster_of } else { Vec::new() },
         },
     )

@@ -397,9 +397,8 @@ impl FactorisedBtf {
                     cluster_of,
                 } => {
                     let k = *rank as usize;
-                    let sets = *clusters as usize;
-                    let pairs = angular.len() / (k * sets);
-                    let a: Vec<Vec<f32>> = (0..sets)
+                    let pairs = self.light_layout.len() * self.view_layout.len();
+                    let a: Vec<Vec<f32>> = (0..*clusters as usize)
                         .map(|c| {
                             let at = (c * pairs + pair) * k;
                             angular[at..at + k].iter().map(|x| x.to_f32()).collect()

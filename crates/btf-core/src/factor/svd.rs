@@ -177,7 +177,10 @@ pub fn randomized_svd<S: ColumnBlocks>(
 /// The rank-`options.rank` truncated SVD of each group of consecutive rows of `src`
 /// (`groups[g]` rows each, summing to `src.rows()`), in the same [`passes`] over the blocks as
 /// one SVD: the local factorisations of clustered terms. A group with fewer rows or columns
-/// than the rank has fewer triplets (as many as it has rows, at least one; none when empty).
+/// than the rank has fewer triplets (as many as it has rows; none when empty).
+///
+/// # Panics
+/// When `groups` does not sum to `src.rows()`.
 pub fn randomized_svd_grouped<S: ColumnBlocks>(
     src: &S,
     groups: &[usize],
@@ -186,7 +189,11 @@ pub fn randomized_svd_grouped<S: ColumnBlocks>(
 ) -> Result<Vec<TruncatedSvd>, S::Error> {
     let offsets = offsets(src);
     let starts = group_starts(groups);
-    debug_assert_eq!(starts.last(), Some(&src.rows()));
+    assert_eq!(
+        starts.last(),
+        Some(&src.rows()),
+        "row groups must cover the matrix's rows"
+    );
     let columns = *offsets.last().unwrap_or(&0);
     let width = |rows: usize| (options.rank + options.oversample).min(columns).min(rows);
     let omega: Vec<DMatrix<f32>> = groups
