@@ -86,17 +86,20 @@ impl svd::ColumnBlocks for SliceColumns<'_> {
     fn load(&self, index: usize) -> Result<DMatrix<f32>, BtfError> {
         let slice = self.source.load_slice(index as u32)?;
         let data = slice.data();
-        // The slice is `[view][row][column][rgb]`: column-major with one column per view.
+        // The slice is `[view][row][column][rgb]`: column-major with one column per view. A
+        // non-finite value (an HDR file may hold one) is 0: one NaN would make every factor NaN,
+        // and the eigensolver never converge.
         Ok(DMatrix::from_fn(self.rows, self.blocks[index], |i, v| {
             let i = self.order.as_ref().map_or(i, |order| order[i]);
-            match self.entries {
+            let value = match self.entries {
                 Entries::Space(space) => space.encode(data.linear(v * self.rows + i)),
                 Entries::Channel(model, channel) => {
                     let o = (v * self.rows + i) * 3;
                     let rgb = [data.linear(o), data.linear(o + 1), data.linear(o + 2)];
                     model.from_rgb(rgb)[channel]
                 }
-            }
+            };
+            if value.is_finite() { value } else { 0.0 }
         }))
     }
 }

@@ -1037,6 +1037,33 @@ mod tests {
         );
     }
 
+    /// A NaN or an infinity in an HDR slice is read as 0: the factors stay finite, globally and
+    /// per cluster, and the rest of the material is still reproduced.
+    #[test]
+    fn non_finite_input_values_factorise_to_finite_terms() {
+        let mut src = two_regions();
+        let mut s = src.slice(3).unwrap().clone();
+        s.set_texel(5, 1, 2, [f32::NAN, f32::INFINITY, f32::NEG_INFINITY]);
+        src.insert_slice(3, s).unwrap();
+        for clusters in [1, 2] {
+            let options = CompressOptions {
+                rank: 2,
+                clusters,
+                ..CompressOptions::default()
+            };
+            let f = compress(&src, &options, &|| {}).unwrap();
+            let Terms::Shared {
+                spatial, angular, ..
+            } = f.terms()
+            else {
+                panic!("shared terms")
+            };
+            assert!(spatial.iter().chain(angular).all(|v| v.is_finite()));
+            let (slice, _) = f.reconstruct_slice(0);
+            assert!((0..slice.data().len()).all(|i| slice.data().linear(i).is_finite()));
+        }
+    }
+
     #[test]
     fn bad_clusters_are_refused() {
         let (_, f) = compressed(2);
