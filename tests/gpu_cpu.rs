@@ -986,3 +986,243 @@ fn factored_gpu_equals_cpu() {
     }
     assert_none_failed(&failed);
 }
+
+/// Per pixel of `scene`: the GPU's display value, and the inputs the CPU twin needs for the
+/// environment sum: uv, the first light's and the view direction, and the tangent frame (from
+/// three probe renders whose single directional light comes from world +x, +y and +z: the
+/// light-in-tangent output of each is a column of the world-to-tangent matrix).
+struct Inputs {
+    uv_lod: render::Pixels,
+    light: render::Pixels,
+    view: render::Pixels,
+    axes: [render::Pixels; 3],
+}
+
+impl Inputs {
+    fn of(renderer: &mut Renderer, scene: &Scene) -> Inputs {
+        let (w, h) = SIZE;
+        let mut render = |scene: &Scene, mode| renderer.render_pixels(scene, w, h, mode).unwrap();
+        let probe = |axis: Vec3| Scene {
+            lights: vec![Light {
+                kind: LightKind::Directional { direction: -axis },
+                color: Vec3::ONE,
+                intensity: 1.0,
+            }],
+            ..scene.clone()
+        };
+        Inputs {
+            uv_lod: render(scene, OutputMode::UvLod),
+            light: render(scene, OutputMode::LightInTangent),
+            view: render(scene, OutputMode::ViewInTangent),
+            axes: [Vec3::X, Vec3::Y, Vec3::Z]
+                .map(|a| render(&probe(a), OutputMode::LightInTangent)),
+        }
+    }
+
+    /// (uv times the material's uv scale 2, light, view, frame), or `None` for the background.
+    fn at(&self, x: u32, y: u32) -> Option<(Vec2, Dir, Dir, btf_core::frame::TangentFrame)> {
+        let g = self.uv_lod.get(x, y);
+        if g[3] < 0.5 {
+            return None;
+        }
+        let v3 = |p: &render::Pixels| Vec3::from_slice(&p.get(x, y)[..3]);
+        let [ax, ay, az] = self.axes.each_ref().map(v3);
+        let frame = btf_core::frame::TangentFrame {
+            tangent: Vec3::new(ax.x, ay.x, az.x),
+            bitangent: Vec3::new(ax.y, ay.y, az.y),
+            normal: Vec3::new(ax.z, ay.z, az.z),
+        };
+        Some((
+            Vec2::new(g[0], g[1]) * 2.0,
+            Dir::new(v3(&self.light)),
+            Dir::new(v3(&self.view)),
+            frame,
+        ))
+    }
+}
+
+/// The factorised shader under an environment against btf-core's twin
+/// (`FactorisedBtf::sample_environment` with `environment::energy`), with the scene's
+/// directional light too: exact mode every frame, and progressive mode (4 directions per pixel
+/// per frame) frame by frame, whose mean after n / 4 frames is exact mode's image. Shared terms
+/// in both factor spaces, nearest and bilinear maps, both view modes, plane and sphere; same
+/// tolerance as above.
+#[test]
+fn environment_gpu_equals_cpu() {
+    use btf_core::environment::{
+        Environment, EnvironmentLight, EnvironmentMode, Quadrature, energy,
+    };
+    use btf_core::factor::{CompressOptions, compress};
+    use btf_core::synth::capture;
+    use render::{FactoredMaterial, SceneEnvironment};
+    let mut renderer = common::renderer();
+    let sky = Arc::new(Environment::sky());
+    let lights = LayoutSpec::Uniform(UniformGrid {
+        azimuth_steps: 8,
+        polar_steps: 3,
+        max_polar_deg: 70.0,
+    });
+    let (w, h) = SIZE;
+    let mut failed = Vec::new();
+    for encoding in [Encoding::Srgb8, Encoding::LinearF16] {
+        let source = SynthSource::new(
+            MaterialKind::Fabric,
+            1,
+            lights.clone(),
+            LayoutSpec::Utia81,
+            32,
+            encoding,
+        )
+        .unwrap();
+        let all: Vec<u32> = (0..24).collect();
+        let btf = capture(&source, &all).unwrap();
+        let options = CompressOptions {
+            rank: 8,
+            ..CompressOptions::default()
+        };
+        let factors = Arc::new(compress(&btf, &options, &|| {}).unwrap());
+        let quadrature = Quadrature::voronoi(factors.light_layout());
+        let order = quadrature.progressive_order();
+        let n = order.len() as u32;
+        let material = FactoredMaterial::new("environment", factors.clone(), 2.0);
+        for (spatial, view_mode) in [
+            (SpatialFilter::Nearest, AngularMode::Nearest),
+            (SpatialFilter::Bilinear, AngularMode::Interpolated),
+        ] {
+            let sample = SampleOptions {
+                view: view_mode,
+                spatial,
+                ..Default::default()
+            };
+            let options = RenderOptions {
+                sampling: sample,
+                ..Default::default()
+            };
+            let environment = |mode| SceneEnvironment {
+                light: EnvironmentLight {
+                    rotation_deg: 40.0,
+                    intensity: 0.5,
+                    mode,
+                },
+                ..SceneEnvironment::new(sky.clone())
+            };
+            for (shape, scene) in [
+                (
+                    "plane",
+                    common::plane_scene(Material::Factored(material.clone()), options),
+                ),
+                (
+                    "sphere",
+                    common::sphere_scene(Material::Factored(material.clone()), options),
+                ),
+            ] {
+                let exact = Scene {
+                    environment: Some(environment(EnvironmentMode::Exact)),
+                    ..scene.clone()
+                };
+                renderer.prepare(&exact, true);
+                let maps = renderer.lookup_maps(material.id()).unwrap();
+                let inputs = Inputs::of(&mut renderer, &exact);
+                let light = exact.environment.as_ref().unwrap().light;
+                let texel_sr = sky.texel_solid_angle_sr();
+                // The twin of one frame at pixel (x, y): the directional light's term and the
+                // environment's over `slots` of the order, times `scale`.
+                let cpu = |x: u32, y: u32, mode: EnvironmentMode, frame_index: u32| {
+                    let (uv, l, v, frame) = inputs.at(x, y)?;
+                    let weights = maps.weights(l, v, &sample);
+                    let punctual = factors.sample_weighted(uv, &weights, spatial);
+                    let directional = maps.weights(Dir::NORMAL, v, &sample);
+                    let (slots, scale) = mode.slots(n, frame_index, (x, y));
+                    let lit: Vec<(u32, Vec3)> = slots
+                        .iter()
+                        .map(|&k| {
+                            let i = order[k as usize];
+                            let e = energy(&sky, &light, &quadrature, &frame, i as usize, texel_sr);
+                            (i, e)
+                        })
+                        .collect();
+                    let env = factors.sample_environment(
+                        uv,
+                        &directional.view,
+                        directional.scale,
+                        &lit,
+                        spatial,
+                    );
+                    // The scene's light has intensity 1 and colour white.
+                    Some(Vec3::from(punctual) + Vec3::from(env) * scale)
+                };
+                let to_display = |rgb: Vec3| {
+                    ToneMap::None
+                        .apply(rgb.to_array(), 1.0)
+                        .map(|c| (c * 255.0).round() as i32)
+                };
+                let compare = |label: String,
+                               gpu: &render::Pixels,
+                               cpu: &dyn Fn(u32, u32) -> Option<Vec3>,
+                               failed: &mut Vec<String>| {
+                    let mut a = Agreement {
+                        pixels: 0,
+                        within_2: 0,
+                        max_diff: 0,
+                    };
+                    for y in 0..h {
+                        for x in 0..w {
+                            let Some(rgb) = cpu(x, y) else { continue };
+                            let g = gpu.get(x, y);
+                            let gpu = to_display(Vec3::new(g[0], g[1], g[2]));
+                            let cpu = to_display(rgb);
+                            let diff = (0..3)
+                                .map(|k| (cpu[k] - gpu[k]).unsigned_abs())
+                                .max()
+                                .unwrap();
+                            a.pixels += 1;
+                            a.within_2 += (diff <= 2) as usize;
+                            a.max_diff = a.max_diff.max(diff);
+                        }
+                    }
+                    a.record(&label, failed);
+                };
+                let label = format!("{encoding} {shape} {spatial:?} view {view_mode:?}");
+                let gpu = renderer
+                    .render_pixels(&exact, w, h, OutputMode::Linear)
+                    .unwrap();
+                compare(
+                    format!("{label} exact"),
+                    &gpu,
+                    &|x, y| cpu(x, y, EnvironmentMode::Exact, 0),
+                    &mut failed,
+                );
+                // Progressive: frame 0 alone, then the mean of a whole cycle of the order.
+                let mode = EnvironmentMode::Progressive { per_frame: 4 };
+                let progressive = Scene {
+                    environment: Some(environment(mode)),
+                    ..scene.clone()
+                };
+                let cycle = n / 4;
+                for frame in 0..cycle {
+                    let gpu = renderer
+                        .render_pixels(&progressive, w, h, OutputMode::Linear)
+                        .unwrap();
+                    assert_eq!(renderer.progressive_frames(), frame + 1);
+                    if frame == 0 {
+                        compare(
+                            format!("{label} progressive frame 0"),
+                            &gpu,
+                            &|x, y| cpu(x, y, mode, 0),
+                            &mut failed,
+                        );
+                    }
+                    if frame + 1 == cycle {
+                        compare(
+                            format!("{label} progressive mean of {cycle} frames against exact"),
+                            &gpu,
+                            &|x, y| cpu(x, y, EnvironmentMode::Exact, 0),
+                            &mut failed,
+                        );
+                    }
+                }
+            }
+        }
+    }
+    assert_none_failed(&failed);
+}

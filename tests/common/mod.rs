@@ -40,6 +40,7 @@ pub fn plane_scene(material: Material, options: RenderOptions) -> Scene {
             material,
         }],
         lights: vec![Light::directional_from(35.0, 50.0, 1.0)],
+        environment: None,
         camera: Camera {
             position: Vec3::new(0.3, 1.4, 1.5),
             target: Vec3::new(0.0, 0.0, -0.1),
@@ -58,6 +59,7 @@ pub fn sphere_scene(material: Material, options: RenderOptions) -> Scene {
             material,
         }],
         lights: vec![Light::directional_from(40.0, 70.0, 1.0)],
+        environment: None,
         camera: Camera {
             position: Vec3::new(0.0, 0.6, 2.6),
             ..Default::default()

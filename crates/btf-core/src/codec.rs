@@ -239,6 +239,38 @@ fn decode_exr(bytes: &[u8]) -> Result<Vec<f32>, Problem> {
     Ok(image.layer_data.channel_data.pixels.values)
 }
 
+const HDR_MAGICS: [&[u8]; 2] = [b"#?RADIANCE", b"#?RGBE"];
+
+/// Decodes an environment map held in `bytes`: a Radiance `.hdr` file (RGBE, read as linear
+/// f32) or any image [`decode_image`] reads, with the same size limit and value checks.
+pub fn decode_environment(path: &Path, bytes: &[u8]) -> Result<RgbImage, BtfError> {
+    if !HDR_MAGICS.iter().any(|m| bytes.starts_with(m)) {
+        return decode_image(path, bytes, None);
+    }
+    let bad = |p| BtfError::bad(path, p);
+    let corrupt = |e: image::ImageError| bad(Problem::CorruptImage(e.to_string()));
+    let decoder = image::codecs::hdr::HdrDecoder::new(Cursor::new(bytes)).map_err(corrupt)?;
+    let (width, height) = decoder.dimensions();
+    let decoded = decoder.total_bytes();
+    if decoded > MAX_DECODED_BYTES || width == 0 || height == 0 {
+        return Err(bad(Problem::TooLargeDecoded {
+            width,
+            height,
+            bytes: decoded,
+            max: MAX_DECODED_BYTES,
+        }));
+    }
+    let mut buf = vec![0u8; decoded as usize];
+    decoder.read_image(&mut buf).map_err(corrupt)?;
+    let image = RgbImage {
+        width,
+        height,
+        data: SliceData::LinearF32(bytemuck::pod_collect_to_vec(&buf)),
+    };
+    check_values(&image).map_err(bad)?;
+    Ok(image)
+}
+
 /// Every value finite and non-negative (only float data can fail).
 pub fn check_values(image: &RgbImage) -> Result<(), Problem> {
     let check = |i: usize, v: f32| {

@@ -2,11 +2,13 @@
 //! engine gets the same bytes without the renderer): the material uniforms as `#[repr(C)]` `Pod`
 //! twins of the WGSL structs, the slot table, and the factorised material's textures as plain
 //! bytes. The lookup maps' texels come from [`crate::angular_map::AngularMap::texels`] and the
-//! slices' layers from [`SliceAtlas::rgba_level`]. The render crate uploads them as they are; its
+//! slices' layers from [`SliceAtlas::rgba_level`]; the environment's levels and the quadrature
+//! table of the environment sum come from here too. The render crate uploads them as they are; its
 //! `tests/layouts.rs` checks every struct and constant here against naga's reflection of the
 //! shaders.
 
 use crate::atlas::SliceAtlas;
+use crate::environment::{Level, Quadrature};
 use crate::factor::{FactorisedBtf, Terms};
 use crate::layout::Layout;
 use crate::sampler::stand_ins;
@@ -298,6 +300,31 @@ impl FactorLayout {
         }
         le_bytes(&packed)
     }
+}
+
+/// The quadrature table of the environment sum (`quadrature`, `rgba32float`, `n x 2` texels):
+/// column `k` is entry `k` of [`Quadrature::progressive_order`], row 0 its direction in the
+/// tangent frame and its weight, row 1 its light index and its cell's solid angle (sr).
+pub fn quadrature_texels(q: &Quadrature) -> Vec<[f32; 4]> {
+    let order = q.progressive_order();
+    let row0 = order.iter().map(|&i| {
+        let d = q.directions[i as usize];
+        [d.x, d.y, d.z, q.weights[i as usize]]
+    });
+    let row1 = order
+        .iter()
+        .map(|&i| [i as f32, q.solid_angles_sr[i as usize], 0.0, 0.0]);
+    row0.chain(row1).collect()
+}
+
+/// Bytes of an environment level (`rgba16float`, little-endian halves, rows from the top).
+pub fn environment_level_bytes(level: &Level) -> Vec<u8> {
+    level
+        .texels
+        .iter()
+        .flatten()
+        .flat_map(|h| h.to_le_bytes())
+        .collect()
 }
 
 fn le_bytes(halves: &[f16]) -> Vec<u8> {

@@ -30,6 +30,7 @@ pub mod cache;
 pub mod codec;
 pub mod dfmf;
 pub mod direction;
+pub mod environment;
 pub mod error;
 pub mod factor;
 pub mod frame;

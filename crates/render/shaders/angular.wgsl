@@ -83,8 +83,3 @@ fn horizon_scale(light: vec3<f32>, light_taps: Taps, view_taps: Taps) -> f32 {
     }
     return scale;
 }
-
-fn wrap_unit(x: f32) -> f32 {
-    let f = x - floor(x);
-    return select(f, 0.0, f >= 1.0);
-}

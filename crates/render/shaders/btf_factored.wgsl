@@ -10,6 +10,8 @@
 // Per-channel terms (a Bonn DFMF file's own factors): each channel's groups in turn, one layer per
 // group; every layer is fetched once and dotted with each pair's coefficients, then each pair's
 // three channel values are decoded by the colour model and the colours blended.
+// Under an environment (ENVIRONMENT, global shared terms of rank up to 4 MAX_ENV_GROUPS): the
+// sum over the quadrature's directions of E_i B(x, l_i, v) (sample_environment below).
 // Keep in sync with crates/render/src/gpu_data.rs (FactorParams, the codes) and factored.rs.
 #include "shade_entry.wgsl"
 #include "angular.wgsl"
@@ -24,6 +26,8 @@ const MAX_PAIRS: u32 = 16u;
 const DRR_EPS: f32 = 1e-5;
 // Texels per row of the coefficient texture (a power of two: addressing by shifts).
 const COEFFICIENT_WIDTH: u32 = 2048u;
+// The environment sum holds the filtered maps of this many groups (rank 32) in registers.
+const MAX_ENV_GROUPS: u32 = 8u;
 
 override FACTOR_SPACE: u32 = SPACE_SRGB;
 // Clustered shared terms (factors.clusters > 1): a pipeline of their own, so that the global
@@ -57,6 +61,9 @@ struct FactorParams {
 @group(2) @binding(4) var map_sampler: sampler;
 // Each texel's cluster (rows from the top); one texel without clusters.
 @group(2) @binding(5) var cluster_map: texture_2d<u32>;
+// The environment sum's directions in progressive order (btf_core::gpu::quadrature_texels):
+// column k, row 0: direction in the tangent frame and weight; row 1: light index, cell (sr).
+@group(2) @binding(6) var quadrature: texture_2d<f32>;
 
 // FactorSpace::decode: the factor space to linear, never negative or NaN.
 fn decode_space(x: f32) -> f32 {
@@ -210,12 +217,10 @@ fn sample_factored(uv_mesh: vec2<f32>, light: vec3<f32>, view: vec3<f32>) -> vec
     if scale == 0.0 {
         return vec3<f32>(0.0);
     }
-    let uv = uv_mesh * factors.uv_scale;
-    let wrapped = vec2<f32>(wrap_unit(uv.x), wrap_unit(uv.y));
-    let tex = vec2<f32>(wrapped.x, 1.0 - wrapped.y);
-    let column = min(u32(wrapped.x * f32(factors.image_width)), factors.image_width - 1u);
-    let row_from_bottom = min(u32(wrapped.y * f32(factors.image_height)), factors.image_height - 1u);
-    let texel = vec2<u32>(column, factors.image_height - 1u - row_from_bottom);
+    let p = map_point(uv_mesh);
+    let wrapped = p.wrapped;
+    let tex = p.tex;
+    let texel = p.texel;
     // In nearest modes the tap counts are the constant 1 (the loops unroll).
     let light_taps = select(lt.count, 1u, LIGHT_MODE == MODE_NEAREST);
     let view_taps = select(vt.count, 1u, VIEW_MODE == MODE_NEAREST);
@@ -244,6 +249,86 @@ fn sample_factored(uv_mesh: vec2<f32>, light: vec3<f32>, view: vec3<f32>) -> vec
     return rgb * scale;
 }
 
+// The texel and the sampler coordinate of BTF uv `uv` (wrapped).
+struct MapPoint {
+    wrapped: vec2<f32>,
+    tex: vec2<f32>,
+    texel: vec2<u32>,
+}
+
+fn map_point(uv_mesh: vec2<f32>) -> MapPoint {
+    let uv = uv_mesh * factors.uv_scale;
+    var p: MapPoint;
+    p.wrapped = vec2<f32>(wrap_unit(uv.x), wrap_unit(uv.y));
+    p.tex = vec2<f32>(p.wrapped.x, 1.0 - p.wrapped.y);
+    let column = min(u32(p.wrapped.x * f32(factors.image_width)), factors.image_width - 1u);
+    let row_from_bottom = min(u32(p.wrapped.y * f32(factors.image_height)), factors.image_height - 1u);
+    p.texel = vec2<u32>(column, factors.image_height - 1u - row_from_bottom);
+    return p;
+}
+
+// FactorisedBtf::sample_environment with the energies of btf_core::environment::energy, for
+// the quadrature slots this frame takes (all of them in exact mode; in progressive mode
+// `progressive_per_frame` consecutive slots from a per-pixel start, scaled by n / count).
+// The maps are filtered once; the loop over directions runs on the angular coefficients (the
+// view taps' blend dotted with the filtered terms), each direction's value decoded and clamped
+// by itself (why: FactorisedBtf::sample_environment).
+fn sample_environment(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, pixel: vec2<u32>) -> vec3<f32> {
+    let vt = lookup(view, MAP_LAYER_VIEW + VIEW_MODE, VIEW_MODE, factors.map_resolution);
+    var view_scale = 1.0;
+    if VIEW_HORIZON == HORIZON_FADE {
+        view_scale = vt.fade;
+    }
+    let intensity = frame.environment.y;
+    if view_scale == 0.0 || !(intensity > 0.0) {
+        return vec3<f32>(0.0);
+    }
+    let view_taps = select(vt.count, 1u, VIEW_MODE == MODE_NEAREST);
+    let p = map_point(uv_mesh);
+    let groups = min(factors.groups, MAX_ENV_GROUPS);
+    var maps: array<vec4<f32>, 24>;
+    for (var g = 0u; g < groups; g++) {
+        maps[3u * g] = spatial(3u * g, p.tex, p.texel);
+        maps[3u * g + 1u] = spatial(3u * g + 1u, p.tex, p.texel);
+        maps[3u * g + 2u] = spatial(3u * g + 2u, p.tex, p.texel);
+    }
+    let n = textureDimensions(quadrature).x;
+    var count = n;
+    var first = 0u;
+    var scale = 1.0;
+    if ENVIRONMENT == ENV_PROGRESSIVE {
+        count = clamp(frame.progressive_per_frame, 1u, n);
+        first = ((frame.progressive_frame % n) * count + pixel_offset(pixel) % n) % n;
+        scale = f32(n) / f32(count);
+    }
+    var acc = vec3<f32>(0.0);
+    for (var j = 0u; j < count; j++) {
+        let k = (first + j) % n;
+        let q = textureLoad(quadrature, vec2<u32>(k, 0u), 0);
+        if !(q.w > 0.0) {
+            continue;
+        }
+        let cell = textureLoad(quadrature, vec2<u32>(k, 1u), 0);
+        let world = f.t * q.x + f.b * q.y + f.n * q.z;
+        let energy = environment_radiance(world, environment_lod(cell.y)) * (q.w * intensity);
+        let light = u32(cell.x);
+        var encoded = vec3<f32>(0.0);
+        for (var g = 0u; g < groups; g++) {
+            var c = vec4<f32>(0.0);
+            for (var t = 0u; t < view_taps; t++) {
+                c += vt.weight[t] * coefficient_group(light * factors.views + vt.index[t], g);
+            }
+            let a = maps[3u * g];
+            let b = maps[3u * g + 1u];
+            let d = maps[3u * g + 2u];
+            encoded += c.x * a.xyz + c.y * vec3<f32>(a.w, b.xy) + c.z * vec3<f32>(b.zw, d.x)
+                + c.w * d.yzw;
+        }
+        acc += energy * vec3<f32>(decode_space(encoded.r), decode_space(encoded.g), decode_space(encoded.b));
+    }
+    return acc * (scale * view_scale);
+}
+
 fn shade(in: VertexOut) -> Shaded {
     let f = tangent_frame(in.world_normal, in.world_tangent.xyz, in.world_tangent.w);
     var s: Shaded;
@@ -256,6 +341,10 @@ fn shade(in: VertexOut) -> Shaded {
             s.light0 = local;
         }
         s.radiance += sample_factored(in.uv, local, s.view) * inc.radiance;
+    }
+    // The renderer sets ENVIRONMENT only for global shared terms of rank <= 4 MAX_ENV_GROUPS.
+    if ENVIRONMENT != ENV_NONE {
+        s.radiance += sample_environment(in.uv, s.view, f, vec2<u32>(in.clip.xy));
     }
     return s;
 }

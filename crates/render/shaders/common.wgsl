@@ -1,8 +1,9 @@
-// Shared by every pipeline: frame and light uniforms, the vertex stage, tangent frames, tone
-// mapping and the sRGB encoding, and the fragment entry points of the programs that define
-// `fn shade(in: VertexOut) -> Shaded`.
+// Shared by every pipeline: frame and light uniforms, the environment's lookup, the vertex
+// stage, tangent frames, tone mapping and the sRGB encoding, and the fragment entry points of
+// the programs that define `fn shade(in: VertexOut) -> Shaded`.
 // Keep in sync with crates/render/src/gpu_data.rs (structs, codes, bindings), btf-core frame.rs
-// (tangent frame) and btf-core tonemap.rs (curves).
+// (tangent frame), btf-core environment.rs (the lookup, the pixel hash) and btf-core
+// tonemap.rs (curves).
 
 const PI: f32 = 3.14159265358979;
 const TAU: f32 = 6.28318530717959;
@@ -18,9 +19,15 @@ const TONE_NONE: u32 = 0u;
 const TONE_HEJL: u32 = 1u;
 const TONE_ACES: u32 = 2u;
 
-// What fs_main writes and how it tone-maps: pipeline-overridable, so only one path is compiled.
+const ENV_NONE: u32 = 0u;        // no environment light
+const ENV_EXACT: u32 = 1u;       // every quadrature direction, every frame
+const ENV_PROGRESSIVE: u32 = 2u; // a few per pixel per frame, accumulated by the resolve pass
+
+// What fs_main writes, how it tone-maps and how materials take the environment's light:
+// pipeline-overridable, so only one path is compiled.
 override OUTPUT: u32 = OUTPUT_DISPLAY;
 override TONE_MAP: u32 = TONE_NONE;
+override ENVIRONMENT: u32 = ENV_NONE;
 
 const LIGHT_DIRECTIONAL: u32 = 0u;
 const LIGHT_POINT: u32 = 1u;
@@ -28,13 +35,19 @@ const LIGHT_SPOT: u32 = 2u;
 
 struct Frame {
     view_proj: mat4x4<f32>,
+    // World from clip (the background's rays).
+    inverse_view_proj: mat4x4<f32>,
     camera_position: vec4<f32>,
     // Origin of the thesis's "simple view vector" (scene origin); w = 1 when it is on.
     simple_view_origin: vec4<f32>,
+    // Rotation (turns), intensity (0 without an environment), a base texel's solid angle at the
+    // equator (sr), the background's mip level.
+    environment: vec4<f32>,
     exposure: f32,
     light_count: u32,
-    _pad0: u32,
-    _pad1: u32,
+    // Progressive mode: frames accumulated before this one, and directions per pixel per frame.
+    progressive_frame: u32,
+    progressive_per_frame: u32,
 }
 
 struct Light {
@@ -63,6 +76,9 @@ struct Object {
 
 @group(0) @binding(0) var<uniform> frame: Frame;
 @group(0) @binding(1) var<uniform> lights: Lights;
+// Equirectangular, rows from the zenith, with its mip chain (repeat in u, clamp in v, trilinear).
+@group(0) @binding(2) var environment_map: texture_2d<f32>;
+@group(0) @binding(3) var environment_sampler: sampler;
 @group(1) @binding(0) var<uniform> object: Object;
 
 struct VertexIn {
@@ -179,6 +195,39 @@ fn view_direction(world_position: vec3<f32>) -> vec3<f32> {
         origin = frame.simple_view_origin.xyz;
     }
     return normalize(frame.camera_position.xyz - origin);
+}
+
+// ---- the environment (btf-core environment.rs) ----
+
+// Environment::radiance: the map towards world direction `world` at `lod`, without intensity.
+fn environment_radiance(world: vec3<f32>, lod: f32) -> vec3<f32> {
+    let nd = try_normalize(world);
+    let d = select(vec3<f32>(0.0, 1.0, 0.0), nd.xyz, nd.w > 0.5);
+    let azimuth = atan2(-d.z, d.x);
+    let u = wrap_unit(azimuth / TAU + frame.environment.x);
+    let v = acos(clamp(d.y, -1.0, 1.0)) / PI;
+    return textureSampleLevel(environment_map, environment_sampler, vec2<f32>(u, v), max(lod, 0.0)).rgb;
+}
+
+// Into [0, 1) (btf-core's wrap of texture coordinates).
+fn wrap_unit(x: f32) -> f32 {
+    let f = x - floor(x);
+    return select(f, 0.0, f >= 1.0);
+}
+
+// environment::lod_for: the level whose texels cover a cell of `solid_angle_sr`.
+fn environment_lod(solid_angle_sr: f32) -> f32 {
+    let ratio = solid_angle_sr / frame.environment.z;
+    return select(0.0, 0.5 * log2(ratio), ratio > 0.0);
+}
+
+// environment::pixel_offset.
+fn pixel_offset(pixel: vec2<u32>) -> u32 {
+    var h = (pixel.x * 0x8da6b343u) ^ (pixel.y * 0xd8163841u);
+    h ^= h >> 15u;
+    h *= 0x2c1b3c6du;
+    h ^= h >> 12u;
+    return h;
 }
 
 // ---- tone mapping (btf-core tonemap.rs) ----

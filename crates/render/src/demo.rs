@@ -147,6 +147,7 @@ pub fn scene(
         Scene {
             objects,
             lights: vec![light],
+            environment: None,
             camera,
             options,
         },

@@ -2,8 +2,9 @@
 //! (`rgba16float` layers: shared RGB terms four to three layers, per-channel terms four to a
 //! layer), the angular coefficients of every (light,
 //! view) pair (half floats, eight to an `rgba32uint` texel of a 2D texture; one set per cluster
-//! of texels for local PCA, with each texel's cluster in an `r8uint` map) and the lookup maps the
-//! image path uses, all packed by btf-core (`gpu::FactorLayout`). No storage buffers: the same
+//! of texels for local PCA, with each texel's cluster in an `r8uint` map), the lookup maps the
+//! image path uses and the quadrature table of the environment sum, all packed by btf-core
+//! (`gpu::FactorLayout`, `gpu::quadrature_texels`). No storage buffers: the same
 //! bindings work where fragment shaders cannot read them (WebGL2). The packing only moves the factors' half floats, so the CPU twin
 //! (`FactorisedBtf::sample_weighted`) reads the same values. Uploaded once, whole; its bytes are
 //! reported against the budget.
@@ -15,6 +16,7 @@ use crate::maps::GpuMaps;
 use crate::scene::FactoredMaterial;
 use btf_core::SpatialFilter;
 use btf_core::angular_map::{LookupMaps, MapSpec};
+use btf_core::environment::Quadrature;
 use btf_core::factor::{ColorModel, FactorSpace, Terms};
 use btf_core::gpu::FactorLayout;
 use std::sync::Arc;
@@ -28,6 +30,7 @@ pub struct GpuFactored {
     coefficients: wgpu::TextureView,
     spatial_maps: wgpu::TextureView,
     cluster_map: wgpu::TextureView,
+    quadrature: wgpu::TextureView,
     /// Bytes on the GPU (maps as RGBA halves, coefficients as halves, lookup maps).
     pub gpu_bytes: u64,
     bind_groups: [Option<wgpu::BindGroup>; 2],
@@ -97,7 +100,9 @@ impl GpuFactored {
             f.view_layout(),
             MapSpec::default(),
         );
-        let gpu_bytes = layout.gpu_bytes(f) + maps.gpu_bytes();
+        // The quadrature table: two rgba32float texels per light direction.
+        let quadrature_bytes = f.light_layout().len() as u64 * 32;
+        let gpu_bytes = layout.gpu_bytes(f) + maps.gpu_bytes() + quadrature_bytes;
         if gpu_bytes > budget_bytes {
             return Err(RenderError::OverBudget {
                 needed: gpu_bytes,
@@ -156,6 +161,16 @@ impl GpuFactored {
             &FactorLayout::cluster_map_bytes(f),
         )
         .create_view(&Default::default());
+        let table = btf_core::gpu::quadrature_texels(&Quadrature::voronoi(f.light_layout()));
+        let quadrature = texture(
+            format!("factored quadrature: {}", material.name),
+            f.light_layout().len() as u32,
+            2,
+            1,
+            wgpu::TextureFormat::Rgba32Float,
+            bytemuck::cast_slice(&table),
+        )
+        .create_view(&Default::default());
         let params = layout.params(f, maps.maps.light.nearest.resolution(), material.uv_scale);
         let params_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("factored params"),
@@ -169,6 +184,7 @@ impl GpuFactored {
             coefficients,
             spatial_maps,
             cluster_map,
+            quadrature,
             gpu_bytes,
             bind_groups: [None, None],
         })
@@ -185,6 +201,23 @@ impl GpuFactored {
         let (light, view) = (f.light_layout(), f.view_layout());
         if self.maps.set_tap_threshold(device, queue, light, view, tau) {
             self.bind_groups = [None, None];
+        }
+    }
+
+    /// Why the GPU cannot light this material by an environment, if it cannot: the shader's
+    /// environment sum takes one global basis of shared terms up to rank 4 `MAX_ENV_GROUPS`.
+    pub fn environment_unsupported(&self) -> Option<String> {
+        let f = &self.material.btf;
+        let max_rank = 4 * codes::MAX_ENV_GROUPS;
+        match f.terms() {
+            Terms::PerChannel { .. } => Some("per-channel (DFMF) factors".into()),
+            Terms::Shared { clusters, .. } if *clusters > 1 => {
+                Some(format!("local PCA ({clusters} clusters)"))
+            }
+            Terms::Shared { rank, .. } if *rank > max_rank => {
+                Some(format!("rank {rank} (the sum takes up to {max_rank})"))
+            }
+            Terms::Shared { .. } => None,
         }
     }
 
@@ -246,6 +279,10 @@ impl GpuFactored {
                 (
                     b::FACTOR_CLUSTER_MAP,
                     wgpu::BindingResource::TextureView(&self.cluster_map),
+                ),
+                (
+                    b::FACTOR_QUADRATURE,
+                    wgpu::BindingResource::TextureView(&self.quadrature),
                 ),
             ],
         );

@@ -23,6 +23,10 @@ pub mod bindings {
     pub const FRAME: u32 = 0;
     /// `lights: Lights`.
     pub const LIGHTS: u32 = 1;
+    /// `environment_map` (the environment's mip chain; a black texel without one).
+    pub const ENVIRONMENT_MAP: u32 = 2;
+    /// `environment_sampler`.
+    pub const ENVIRONMENT_SAMPLER: u32 = 3;
     /// Per-object uniforms.
     pub const OBJECT_GROUP: u32 = 1;
     /// `object: Object`.
@@ -51,6 +55,14 @@ pub mod bindings {
     pub const FACTOR_SAMPLER: u32 = 4;
     /// `cluster_map` (factorised BTF).
     pub const FACTOR_CLUSTER_MAP: u32 = 5;
+    /// `quadrature` (factorised BTF): the environment sum's directions.
+    pub const FACTOR_QUADRATURE: u32 = 6;
+    /// The progressive resolve's textures (group 2 of the resolve program; it has no group 1).
+    pub const RESOLVE_GROUP: u32 = 2;
+    /// `frame_sample`: this frame's linear radiance.
+    pub const RESOLVE_SAMPLE: u32 = 0;
+    /// `accumulated`: the mean of the frames before it.
+    pub const RESOLVE_ACCUMULATED: u32 = 1;
     /// `material: PbrMaterial` or `fallback: Fallback`.
     pub const UNIFORM_MATERIAL: u32 = 0;
 }
@@ -79,6 +91,15 @@ pub mod codes {
     pub const LIGHT_POINT: u32 = 1;
     /// Spot light.
     pub const LIGHT_SPOT: u32 = 2;
+    /// `ENV_*`: how programs take the environment's light. None.
+    pub const ENV_NONE: u32 = 0;
+    /// Every quadrature direction each frame.
+    pub const ENV_EXACT: u32 = 1;
+    /// A few directions per pixel per frame, accumulated.
+    pub const ENV_PROGRESSIVE: u32 = 2;
+    /// The largest rank the environment sum of the factorised program takes (groups of four
+    /// held in registers: `MAX_ENV_GROUPS`).
+    pub const MAX_ENV_GROUPS: u32 = 8;
     /// `MODE_*`: angular modes.
     pub const MODE_NEAREST: u32 = 0;
     /// Interpolated.
@@ -133,6 +154,16 @@ pub fn tone_code(tone: ToneMap) -> u32 {
     }
 }
 
+/// `ENV_*` of an environment's mode (`ENV_NONE` without one).
+pub fn environment_code(mode: Option<btf_core::environment::EnvironmentMode>) -> u32 {
+    use btf_core::environment::EnvironmentMode;
+    match mode {
+        None => codes::ENV_NONE,
+        Some(EnvironmentMode::Exact) => codes::ENV_EXACT,
+        Some(EnvironmentMode::Progressive { .. }) => codes::ENV_PROGRESSIVE,
+    }
+}
+
 /// `MODE_*` of an angular mode.
 pub fn mode_code(mode: AngularMode) -> u32 {
     match mode {
@@ -166,6 +197,8 @@ pub struct Specialisation {
     pub output: u32,
     /// `TONE_MAP`.
     pub tone_map: u32,
+    /// `ENVIRONMENT`.
+    pub environment: u32,
     /// `LIGHT_MODE`, `VIEW_MODE`, `SPATIAL`, `LIGHT_HORIZON`, `VIEW_HORIZON` (BTF programs).
     pub sampling: Option<[u32; 5]>,
     /// `FACTOR_SPACE` and `CLUSTERED` (factorised program), in [`Self::FACTORS`] order.
@@ -174,7 +207,7 @@ pub struct Specialisation {
 
 impl Specialisation {
     /// Override names of every program (common.wgsl).
-    pub const COMMON: [&'static str; 2] = ["OUTPUT", "TONE_MAP"];
+    pub const COMMON: [&'static str; 3] = ["OUTPUT", "TONE_MAP", "ENVIRONMENT"];
     /// Override names of the BTF programs (angular.wgsl), in `sampling` order.
     pub const SAMPLING: [&'static str; 5] = [
         "LIGHT_MODE",
@@ -191,6 +224,7 @@ impl Specialisation {
         let mut c = vec![
             (Self::COMMON[0], self.output as f64),
             (Self::COMMON[1], self.tone_map as f64),
+            (Self::COMMON[2], self.environment as f64),
         ];
         if let Some(s) = self.sampling {
             c.extend(Self::SAMPLING.iter().zip(s).map(|(n, v)| (*n, v as f64)));
@@ -208,18 +242,23 @@ impl Specialisation {
 pub struct Frame {
     /// Clip from world.
     pub view_proj: [[f32; 4]; 4],
+    /// World from clip (the background's rays).
+    pub inverse_view_proj: [[f32; 4]; 4],
     /// Camera position (w = 1).
     pub camera_position: [f32; 4],
     /// Origin of the "simple view vector"; w = 1 when it is on.
     pub simple_view_origin: [f32; 4],
+    /// The environment: rotation in turns, intensity (0 without one), the solid angle of a
+    /// base texel at the equator (sr), and the background's mip level.
+    pub environment: [f32; 4],
     /// Exposure multiplier.
     pub exposure: f32,
     /// Lights in use.
     pub light_count: u32,
-    /// Padding.
-    pub _pad0: u32,
-    /// Padding.
-    pub _pad1: u32,
+    /// Progressive mode: frames accumulated before this one (0 after a reset).
+    pub progressive_frame: u32,
+    /// Progressive mode: quadrature directions per pixel per frame.
+    pub progressive_per_frame: u32,
 }
 
 /// `Light`.

@@ -8,11 +8,13 @@
 //! Only the light slices a scene needs are on the GPU ([`btf_gpu`]): the renderer works them out
 //! from the lights and each mesh's tangent frames (btf-core's `residency`), streams them in under
 //! a memory budget, and reports resident bytes against the full material. Factorised materials
-//! ([`factored`]) keep every light resident at once.
+//! ([`factored`]) keep every light resident at once. An environment ([`environment`]) lights
+//! factorised and PBR materials and is drawn behind the scene.
 
 pub mod btf_gpu;
 pub mod context;
 pub mod demo;
+pub mod environment;
 pub mod error;
 pub mod factored;
 pub mod gpu_data;
@@ -37,5 +39,6 @@ pub use renderer::{
     RenderTarget, Renderer,
 };
 pub use scene::{
-    BtfMaterial, Camera, FactoredMaterial, Light, LightKind, Material, Object, RenderOptions, Scene,
+    BtfMaterial, Camera, FactoredMaterial, Light, LightKind, Material, Object, RenderOptions,
+    Scene, SceneEnvironment,
 };

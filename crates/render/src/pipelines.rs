@@ -3,6 +3,7 @@
 //! group layouts, with the slots of [`crate::gpu_data::bindings`]. A program that fails to
 //! compile is reported once and replaced by the fallback program by the caller.
 
+use crate::environment::ACCUMULATION_FORMAT;
 use crate::gpu_data::{Specialisation, Vertex, bindings as b};
 use crate::shaders::{self, Program};
 use std::collections::HashMap;
@@ -34,6 +35,11 @@ pub enum Pass {
     },
     /// `fs_inspect` into [`INSPECT_TARGETS`] targets of [`inspect_format`].
     Inspect,
+    /// The progressive resolve: the new mean ([`ACCUMULATION_FORMAT`]) and the output.
+    Resolve {
+        /// The output's colour format.
+        format: wgpu::TextureFormat,
+    },
 }
 
 /// Which pipeline.
@@ -59,6 +65,8 @@ pub struct Layouts {
     pub factored: wgpu::BindGroupLayout,
     /// Group 2 of the PBR and fallback programs: one uniform.
     pub uniform_material: wgpu::BindGroupLayout,
+    /// Group 2 of the resolve program: this frame and the mean before it.
+    pub resolve: wgpu::BindGroupLayout,
 }
 
 fn uniform(binding: u32, visibility: wgpu::ShaderStages) -> wgpu::BindGroupLayoutEntry {
@@ -118,7 +126,16 @@ impl Layouts {
         Layouts {
             frame: layout(
                 "frame",
-                &[uniform(b::FRAME, both), uniform(b::LIGHTS, both)],
+                &[
+                    uniform(b::FRAME, both),
+                    uniform(b::LIGHTS, both),
+                    texture(
+                        b::ENVIRONMENT_MAP,
+                        filterable,
+                        wgpu::TextureViewDimension::D2,
+                    ),
+                    sampler(b::ENVIRONMENT_SAMPLER),
+                ],
             ),
             object: layout("object", &[uniform(b::OBJECT, both)]),
             btf: layout(
@@ -148,21 +165,45 @@ impl Layouts {
                         wgpu::TextureSampleType::Uint,
                         wgpu::TextureViewDimension::D2,
                     ),
+                    texture(
+                        b::FACTOR_QUADRATURE,
+                        wgpu::TextureSampleType::Float { filterable: false },
+                        wgpu::TextureViewDimension::D2,
+                    ),
                 ],
             ),
             uniform_material: layout(
                 "uniform material",
                 &[uniform(b::UNIFORM_MATERIAL, fragment)],
             ),
+            resolve: layout(
+                "progressive resolve",
+                &[
+                    texture(
+                        b::RESOLVE_SAMPLE,
+                        wgpu::TextureSampleType::Float { filterable: false },
+                        wgpu::TextureViewDimension::D2,
+                    ),
+                    texture(
+                        b::RESOLVE_ACCUMULATED,
+                        wgpu::TextureSampleType::Float { filterable: false },
+                        wgpu::TextureViewDimension::D2,
+                    ),
+                ],
+            ),
         }
     }
 
-    fn material(&self, program: Program) -> &wgpu::BindGroupLayout {
-        match program {
+    /// The bind group layouts of `program`'s pipelines, by group.
+    fn of(&self, program: Program) -> Vec<Option<&wgpu::BindGroupLayout>> {
+        let material = match program {
             Program::Btf => &self.btf,
             Program::Factored => &self.factored,
             Program::Pbr | Program::Fallback => &self.uniform_material,
-        }
+            Program::Background => return vec![Some(&self.frame)],
+            Program::Resolve => return vec![Some(&self.frame), None, Some(&self.resolve)],
+        };
+        vec![Some(&self.frame), Some(&self.object), Some(material)]
     }
 }
 
@@ -277,11 +318,7 @@ impl Pipelines {
         };
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some(program.file()),
-            bind_group_layouts: &[
-                Some(&self.layouts.frame),
-                Some(&self.layouts.object),
-                Some(self.layouts.material(program)),
-            ],
+            bind_group_layouts: &self.layouts.of(program),
             immediate_size: 0,
         });
         let constants = key.specialisation.constants();
@@ -296,6 +333,33 @@ impl Pipelines {
                 vec![Some(inspect_format(device).into()); INSPECT_TARGETS],
                 1,
             ),
+            Pass::Resolve { format } => (
+                "fs_main",
+                vec![Some(ACCUMULATION_FORMAT.into()), Some(format.into())],
+                1,
+            ),
+        };
+        // Meshes write and test depth; the background sits behind everything and writes none;
+        // the resolve pass has no depth buffer.
+        let depth_stencil = match program {
+            Program::Resolve => None,
+            _ => Some(wgpu::DepthStencilState {
+                format: DEPTH_FORMAT,
+                depth_write_enabled: Some(!program.is_screen()),
+                depth_compare: Some(if program.is_screen() {
+                    wgpu::CompareFunction::Always
+                } else {
+                    wgpu::CompareFunction::Less
+                }),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+        };
+        let vertex_layout = [Some(Vertex::layout())];
+        let (vertex_entry, buffers): (_, &[_]) = if program.is_screen() {
+            ("vs_screen", &[])
+        } else {
+            ("vs_main", &vertex_layout)
         };
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
@@ -303,22 +367,16 @@ impl Pipelines {
             layout: Some(&layout),
             vertex: wgpu::VertexState {
                 module,
-                entry_point: Some("vs_main"),
+                entry_point: Some(vertex_entry),
                 compilation_options: options.clone(),
-                buffers: &[Some(Vertex::layout())],
+                buffers,
             },
             primitive: wgpu::PrimitiveState {
                 topology: wgpu::PrimitiveTopology::TriangleList,
                 cull_mode: None,
                 ..Default::default()
             },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: DEPTH_FORMAT,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
+            depth_stencil,
             multisample: wgpu::MultisampleState {
                 count: samples,
                 ..Default::default()

@@ -11,11 +11,12 @@
 
 use crate::btf_gpu::{GpuBtf, ResidencyReport};
 use crate::context::GpuContext;
+use crate::environment::{Accumulation, GpuEnvironment, SAMPLE_FORMAT, progressive_key};
 use crate::error::RenderError;
 use crate::factored::GpuFactored;
 use crate::gpu_data::{
-    self, Fallback, Lights, Object, PbrMaterial, Specialisation, bindings, horizon_code, mode_code,
-    output_code, spatial_code, tone_code,
+    self, Fallback, Lights, Object, PbrMaterial, Specialisation, bindings, environment_code,
+    horizon_code, mode_code, output_code, spatial_code, tone_code,
 };
 use crate::gpu_timer::{GpuTimer, GpuTiming};
 use crate::mesh::Mesh;
@@ -26,6 +27,7 @@ use crate::targets::Targets;
 use crate::uniforms::{self, PixelCrop};
 use btf_core::SpatialFilter;
 use btf_core::angular_map::LookupMaps;
+use btf_core::environment::EnvironmentMode;
 use btf_core::frame::TangentFrame;
 use btf_core::residency::{LightSample, SurfaceSample, required_lights};
 use glam::{Mat3, Vec3, Vec4};
@@ -183,6 +185,8 @@ pub struct Renderer {
     frame_buffer: wgpu::Buffer,
     lights_buffer: wgpu::Buffer,
     frame_bind_group: wgpu::BindGroup,
+    environment: GpuEnvironment,
+    accumulation: Option<Accumulation>,
     meshes: HashMap<usize, GpuMesh>,
     default_mesh: Arc<Mesh>,
     objects: Vec<ObjectSlot>,
@@ -221,14 +225,13 @@ impl Renderer {
         };
         let frame_buffer = uniform("frame", std::mem::size_of::<gpu_data::Frame>());
         let lights_buffer = uniform("lights", std::mem::size_of::<Lights>());
-        let frame_bind_group = crate::pipelines::bind_group(
+        let environment = GpuEnvironment::new(device, &ctx.queue, None);
+        let frame_bind_group = frame_bind_group(
             device,
-            "frame",
             &pipelines.layouts.frame,
-            &[
-                (bindings::FRAME, frame_buffer.as_entire_binding()),
-                (bindings::LIGHTS, lights_buffer.as_entire_binding()),
-            ],
+            &frame_buffer,
+            &lights_buffer,
+            &environment,
         );
         let timer = GpuTimer::new(&ctx);
         let mut renderer = Renderer {
@@ -238,6 +241,8 @@ impl Renderer {
             frame_buffer,
             lights_buffer,
             frame_bind_group,
+            environment,
+            accumulation: None,
             meshes: HashMap::new(),
             default_mesh: Arc::new(Mesh::cube(1.0)),
             objects: Vec::new(),
@@ -364,6 +369,18 @@ impl Renderer {
             return;
         }
         self.frame_index += 1;
+        let map = scene.environment.as_ref().map(|e| &e.map);
+        if !self.environment.is(map) {
+            let device = &self.ctx.device;
+            self.environment = GpuEnvironment::new(device, &self.ctx.queue, map.cloned());
+            self.frame_bind_group = frame_bind_group(
+                device,
+                &self.pipelines.layouts.frame,
+                &self.frame_buffer,
+                &self.lights_buffer,
+                &self.environment,
+            );
+        }
         let lights: Vec<LightSample> = scene
             .lights
             .iter()
@@ -536,6 +553,7 @@ impl Renderer {
         material: &Material,
         index: usize,
         options: &RenderOptions,
+        environment: Option<EnvironmentMode>,
         common: Specialisation,
     ) -> Binding {
         let sampling = |spatial| {
@@ -557,6 +575,18 @@ impl Renderer {
                         &sampler,
                         options.sampling.spatial,
                     );
+                    if environment.is_some() {
+                        self.note(
+                            log::Level::Warn,
+                            format!(
+                                "'{}' takes no light from the environment: an image BTF would \
+                                 need every light slice resident (the sum runs over every \
+                                 light direction); factorise it (atlas-cli compress --method \
+                                 svd) to light it by the environment",
+                                m.name
+                            ),
+                        );
+                    }
                     let spec = Specialisation {
                         sampling: sampling(options.sampling.spatial),
                         ..common
@@ -582,11 +612,26 @@ impl Renderer {
                         &sampler,
                         spatial,
                     );
+                    let unsupported = environment.and(gpu.environment_unsupported());
                     let spec = Specialisation {
                         sampling: sampling(spatial),
                         factors: Some([gpu.space_code(), u32::from(m.btf.clusters() > 1)]),
+                        environment: match unsupported {
+                            None => environment_code(environment),
+                            Some(_) => environment_code(None),
+                        },
                         ..common
                     };
+                    if let Some(why) = unsupported {
+                        self.note(
+                            log::Level::Warn,
+                            format!(
+                                "'{}' takes no light from the environment: the GPU's \
+                                 environment sum is not built for {why}",
+                                m.name
+                            ),
+                        );
+                    }
                     return (Program::Factored, spec, group);
                 }
                 self.error(format!(
@@ -696,7 +741,9 @@ impl Renderer {
             self.ctx
                 .queue
                 .write_buffer(&slot, 0, bytemuck::bytes_of(&uniforms));
-            let mut binding = self.material_binding(&object.material, index, &options, common);
+            let environment = scene.environment.as_ref().map(|e| e.light.mode);
+            let mut binding =
+                self.material_binding(&object.material, index, &options, environment, common);
             // A program that failed to compile, or a pipeline that could not be made, is
             // replaced by the fallback; the fallback failing is an error.
             if !self.pipelines.usable(binding.0) {
@@ -735,12 +782,142 @@ impl Renderer {
         Ok(draws)
     }
 
+    /// One frame: in progressive mode (a target showing radiance), a linear frame folded into
+    /// the running mean, which is what the target shows; otherwise the scene pass itself.
     fn draw(
         &mut self,
         scene: &Scene,
         colour: Colour,
         output: OutputMode,
         crop: Option<PixelCrop>,
+    ) -> Result<FrameStats, RenderError> {
+        let progressive = scene
+            .environment
+            .as_ref()
+            .is_some_and(|e| matches!(e.light.mode, EnvironmentMode::Progressive { .. }));
+        match colour {
+            Colour::Target(target)
+                if progressive && matches!(output, OutputMode::Display | OutputMode::Linear) =>
+            {
+                self.draw_progressive(scene, target, output)
+            }
+            colour => self.draw_scene(scene, colour, output, crop, 0),
+        }
+    }
+
+    /// A progressive frame: the scene's linear radiance into the sample target, then the
+    /// resolve pass (the new mean, and `output` of it into `target`).
+    fn draw_progressive(
+        &mut self,
+        scene: &Scene,
+        target: &RenderTarget,
+        output: OutputMode,
+    ) -> Result<FrameStats, RenderError> {
+        self.ctx.check_lost()?;
+        let (width, height) = (target.width, target.height);
+        let device = self.ctx.device.clone();
+        if self
+            .accumulation
+            .as_ref()
+            .is_none_or(|a| a.size() != (width, height))
+        {
+            self.accumulation = Some(Accumulation::new(&device, width, height));
+        }
+        let accumulation = self.accumulation.as_mut().expect("made above");
+        let frames = accumulation.begin(progressive_key(scene, width, height));
+        let sample = accumulation.sample.clone();
+        let (before, after) = accumulation.swap();
+        let (before, after) = (before.clone(), after.clone());
+        let sample_target = RenderTarget {
+            view: &sample,
+            format: SAMPLE_FORMAT,
+            width,
+            height,
+        };
+        let stats = self.draw_scene(
+            scene,
+            Colour::Target(&sample_target),
+            OutputMode::Linear,
+            None,
+            frames,
+        )?;
+        let key = PipelineKey {
+            program: Program::Resolve,
+            pass: Pass::Resolve {
+                format: target.format,
+            },
+            specialisation: Specialisation {
+                output: output_code(output),
+                tone_map: tone_code(scene.options.tone_map),
+                ..Default::default()
+            },
+        };
+        let group = crate::pipelines::bind_group(
+            &device,
+            "progressive resolve",
+            &self.pipelines.layouts.resolve,
+            &[
+                (
+                    bindings::RESOLVE_SAMPLE,
+                    wgpu::BindingResource::TextureView(&sample),
+                ),
+                (
+                    bindings::RESOLVE_ACCUMULATED,
+                    wgpu::BindingResource::TextureView(&before),
+                ),
+            ],
+        );
+        let pipeline = self
+            .pipelines
+            .get(&device, key)
+            .map_err(|message| RenderError::Shader {
+                name: Program::Resolve.file().into(),
+                message,
+            })?;
+        let clear = |view| {
+            Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                    store: wgpu::StoreOp::Store,
+                },
+            })
+        };
+        let mut encoder = device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("progressive resolve"),
+                color_attachments: &[clear(&after), clear(target.view)],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(bindings::FRAME_GROUP, &self.frame_bind_group, &[]);
+            pass.set_bind_group(bindings::RESOLVE_GROUP, &group, &[]);
+            pass.draw(0..3, 0..1);
+        }
+        self.ctx.queue.submit([encoder.finish()]);
+        Ok(stats)
+    }
+
+    /// Frames in the progressive mode's mean, counting the last one drawn (0 before any).
+    pub fn progressive_frames(&self) -> u32 {
+        self.accumulation.as_ref().map_or(0, |a| a.frames + 1)
+    }
+
+    /// The scene pass: the background (where the scene has one and `colour` shows radiance) and
+    /// every object, `progressive_frame` frames into a progressive mean.
+    fn draw_scene(
+        &mut self,
+        scene: &Scene,
+        colour: Colour,
+        output: OutputMode,
+        crop: Option<PixelCrop>,
+        progressive_frame: u32,
     ) -> Result<FrameStats, RenderError> {
         self.ctx.check_lost()?;
         let start = Instant::now();
@@ -764,14 +941,37 @@ impl Renderer {
             None => width as f32 / height.max(1) as f32,
         };
         let queue = &self.ctx.queue;
-        let frame = uniforms::frame(scene, aspect, crop);
+        let frame = uniforms::frame(scene, aspect, crop, progressive_frame);
         queue.write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(&frame));
         let lights = uniforms::lights(scene);
         queue.write_buffer(&self.lights_buffer, 0, bytemuck::bytes_of(&lights));
         let draws = self.draws(scene, pass, output)?;
+        let background = match (&colour, &scene.environment) {
+            (Colour::Target(_), Some(e))
+                if e.background && matches!(output, OutputMode::Display | OutputMode::Linear) =>
+            {
+                let key = PipelineKey {
+                    program: Program::Background,
+                    pass,
+                    specialisation: Specialisation {
+                        output: output_code(output),
+                        tone_map: tone_code(scene.options.tone_map),
+                        ..Default::default()
+                    },
+                };
+                match self.pipelines.get(&self.ctx.device, key) {
+                    Ok(_) => Some(key),
+                    Err(problem) => {
+                        self.error(problem);
+                        None
+                    }
+                }
+            }
+            _ => None,
+        };
         let samples = match pass {
             Pass::Main { samples, .. } => samples,
-            Pass::Inspect => 1,
+            Pass::Inspect | Pass::Resolve { .. } => 1,
         };
         let device = &self.ctx.device;
         let depth = self.targets.depth(device, width, height, samples).clone();
@@ -831,6 +1031,11 @@ impl Renderer {
                 multiview_mask: None,
             });
             pass.set_bind_group(bindings::FRAME_GROUP, &self.frame_bind_group, &[]);
+            if let Some(key) = background {
+                let pipeline = self.pipelines.get(device, key).expect("made above");
+                pass.set_pipeline(pipeline);
+                pass.draw(0..3, 0..1);
+            }
             for d in &draws {
                 let pipeline = self.pipelines.get(device, d.key).expect("made in draws()");
                 let mesh = &self.meshes[&d.mesh];
@@ -1048,6 +1253,33 @@ impl Pixels {
 /// level 0); the bound is btf-core's `mip::finest_level_needed`, from the object's bounding
 /// sphere (its nearest point to the camera, its farthest angle from the view axis) and the
 /// mesh's sparsest texels.
+/// Group 0: the frame and light uniforms and the environment.
+fn frame_bind_group(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    frame: &wgpu::Buffer,
+    lights: &wgpu::Buffer,
+    environment: &GpuEnvironment,
+) -> wgpu::BindGroup {
+    crate::pipelines::bind_group(
+        device,
+        "frame",
+        layout,
+        &[
+            (bindings::FRAME, frame.as_entire_binding()),
+            (bindings::LIGHTS, lights.as_entire_binding()),
+            (
+                bindings::ENVIRONMENT_MAP,
+                wgpu::BindingResource::TextureView(&environment.view),
+            ),
+            (
+                bindings::ENVIRONMENT_SAMPLER,
+                wgpu::BindingResource::Sampler(&environment.sampler),
+            ),
+        ],
+    )
+}
+
 fn finest_level_needed(
     scene: &Scene,
     mesh: &Mesh,

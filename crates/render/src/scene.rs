@@ -1,8 +1,9 @@
-//! What the renderer draws: objects (a mesh, a transform, a material), lights, a perspective
-//! camera, and the render options (sampling modes, tone mapping, exposure, MSAA).
+//! What the renderer draws: objects (a mesh, a transform, a material), lights, an environment,
+//! a perspective camera, and the render options (sampling modes, tone mapping, exposure, MSAA).
 
 use crate::mesh::Mesh;
 use btf_core::bc::BlockFormat;
+use btf_core::environment::{Environment, EnvironmentLight};
 use btf_core::factor::FactorisedBtf;
 use btf_core::light::Emitter;
 use btf_core::sampler::SampleOptions;
@@ -319,6 +320,43 @@ impl Default for RenderOptions {
     }
 }
 
+/// Image-based light: an environment around the scene, lighting it and (optionally) drawn
+/// behind it.
+#[derive(Clone)]
+pub struct SceneEnvironment {
+    /// The environment (uploaded once per `Arc`).
+    pub map: Arc<Environment>,
+    /// Rotation, intensity and the BTF sum's mode (btf-core's, which the CPU twin takes too).
+    pub light: EnvironmentLight,
+    /// Drawn as the background (black otherwise).
+    pub background: bool,
+    /// The background's mip level (0 sharp; higher blurs it).
+    pub background_lod: f32,
+}
+
+impl SceneEnvironment {
+    /// `map` lighting the scene in exact mode, drawn sharp as the background.
+    pub fn new(map: Arc<Environment>) -> SceneEnvironment {
+        SceneEnvironment {
+            map,
+            light: EnvironmentLight::default(),
+            background: true,
+            background_lod: 0.0,
+        }
+    }
+}
+
+impl std::fmt::Debug for SceneEnvironment {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SceneEnvironment")
+            .field("map", &self.map.name)
+            .field("light", &self.light)
+            .field("background", &self.background)
+            .field("background_lod", &self.background_lod)
+            .finish()
+    }
+}
+
 /// A scene.
 #[derive(Clone, Debug, Default)]
 pub struct Scene {
@@ -326,6 +364,8 @@ pub struct Scene {
     pub objects: Vec<Object>,
     /// Lights (the first eight are used).
     pub lights: Vec<Light>,
+    /// The environment, if any (lighting every material that takes it, with the lights).
+    pub environment: Option<SceneEnvironment>,
     /// Camera.
     pub camera: Camera,
     /// Options.

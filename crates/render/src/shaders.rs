@@ -23,9 +23,16 @@ pub const FILES: &[(&str, &str)] = &[
     ),
     ("pbr.wgsl", include_str!("../shaders/pbr.wgsl")),
     ("fallback.wgsl", include_str!("../shaders/fallback.wgsl")),
+    ("screen.wgsl", include_str!("../shaders/screen.wgsl")),
+    (
+        "background.wgsl",
+        include_str!("../shaders/background.wgsl"),
+    ),
+    ("resolve.wgsl", include_str!("../shaders/resolve.wgsl")),
 ];
 
-/// The shader programs (one WGSL entry file each, with `vs_main` and `fs_main`).
+/// The shader programs (one WGSL entry file each, with `fs_main` and `vs_main`, or `vs_screen`
+/// for the screen programs).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Program {
     /// BTF materials stored as images (resident light slices).
@@ -36,16 +43,27 @@ pub enum Program {
     Pbr,
     /// One loud colour.
     Fallback,
+    /// The environment behind the scene (a screen program).
+    Background,
+    /// The progressive mode's running mean and output (a screen program).
+    Resolve,
 }
 
 impl Program {
     /// All programs.
-    pub const ALL: [Program; 4] = [
+    pub const ALL: [Program; 6] = [
         Program::Btf,
         Program::Factored,
         Program::Pbr,
         Program::Fallback,
+        Program::Background,
+        Program::Resolve,
     ];
+
+    /// Programs that draw a full-screen triangle (`vs_screen`) instead of a mesh.
+    pub fn is_screen(self) -> bool {
+        matches!(self, Program::Background | Program::Resolve)
+    }
 
     /// The entry file.
     pub fn file(self) -> &'static str {
@@ -54,6 +72,8 @@ impl Program {
             Program::Factored => "btf_factored.wgsl",
             Program::Pbr => "pbr.wgsl",
             Program::Fallback => "fallback.wgsl",
+            Program::Background => "background.wgsl",
+            Program::Resolve => "resolve.wgsl",
         }
     }
 }

@@ -24,6 +24,7 @@ pub fn sphere_scene(material: Material, options: RenderOptions) -> Scene {
             material,
         }],
         lights: vec![Light::directional_from(35.0, 50.0, 1.0)],
+        environment: None,
         camera: Camera {
             position: Vec3::new(0.0, 0.0, 2.6),
             ..Default::default()

@@ -3,6 +3,7 @@
 
 use crate::gpu_data::{self, Frame, Lights, MAX_LIGHTS, Object, codes};
 use crate::scene::Scene;
+use btf_core::environment::EnvironmentMode;
 use btf_core::light::{Emitter, unit_or_up};
 use glam::{Mat3, Mat4, Vec3};
 
@@ -32,15 +33,45 @@ impl PixelCrop {
     }
 }
 
-/// `Frame` for `scene` drawn at `aspect` (width / height), optionally cropped to one pixel.
-pub fn frame(scene: &Scene, aspect: f32, crop: Option<PixelCrop>) -> Frame {
+/// `Frame` for `scene` drawn at `aspect` (width / height), optionally cropped to one pixel,
+/// `progressive_frame` frames into the progressive mode's accumulation.
+pub fn frame(scene: &Scene, aspect: f32, crop: Option<PixelCrop>, progressive_frame: u32) -> Frame {
     let mut view_proj = scene.camera.view_proj(aspect);
     if let Some(c) = crop {
         view_proj = c.matrix() * view_proj;
     }
     let options = &scene.options;
+    let (environment, per_frame) = match &scene.environment {
+        Some(e) => {
+            let intensity = if e.light.intensity.is_finite() {
+                e.light.intensity.max(0.0)
+            } else {
+                0.0
+            };
+            let turns = if e.light.rotation_deg.is_finite() {
+                e.light.rotation_deg / 360.0
+            } else {
+                0.0
+            };
+            let lod = if e.background_lod.is_finite() {
+                e.background_lod.max(0.0)
+            } else {
+                0.0
+            };
+            let per_frame = match e.light.mode {
+                EnvironmentMode::Exact => 0,
+                EnvironmentMode::Progressive { per_frame } => per_frame.max(1),
+            };
+            (
+                [turns, intensity, e.map.texel_solid_angle_sr(), lod],
+                per_frame,
+            )
+        }
+        None => ([0.0, 0.0, 1.0, 0.0], 0),
+    };
     Frame {
         view_proj: view_proj.to_cols_array_2d(),
+        inverse_view_proj: view_proj.inverse().to_cols_array_2d(),
         camera_position: scene.camera.position.extend(1.0).to_array(),
         simple_view_origin: [
             0.0,
@@ -48,10 +79,11 @@ pub fn frame(scene: &Scene, aspect: f32, crop: Option<PixelCrop>) -> Frame {
             0.0,
             f32::from(u8::from(options.simple_view_vector)),
         ],
+        environment,
         exposure: options.exposure,
         light_count: scene.lights.len().min(MAX_LIGHTS) as u32,
-        _pad0: 0,
-        _pad1: 0,
+        progressive_frame,
+        progressive_per_frame: per_frame,
     }
 }
 
@@ -149,21 +181,21 @@ mod tests {
         assert_eq!(l.items[1].radiance, [4.0, 2.0, 1.0, 1.0]);
         assert!(l.items[1].cos_outer < l.items[1].cos_inner);
         assert_eq!(l.items[2], gpu_data::Light::default());
-        let f = frame(&scene(), 1.5, None);
+        let f = frame(&scene(), 1.5, None, 0);
         assert_eq!((f.light_count, f.exposure), (2, 1.5));
     }
 
     #[test]
     fn a_crop_shows_its_pixel_centre_at_the_centre() {
         let s = scene();
-        let full = Mat4::from_cols_array_2d(&frame(&s, 2.0, None).view_proj);
+        let full = Mat4::from_cols_array_2d(&frame(&s, 2.0, None, 0).view_proj);
         let crop = PixelCrop {
             x: 150,
             y: 20,
             width: 200,
             height: 100,
         };
-        let cropped = Mat4::from_cols_array_2d(&frame(&s, 2.0, Some(crop)).view_proj);
+        let cropped = Mat4::from_cols_array_2d(&frame(&s, 2.0, Some(crop), 0).view_proj);
         let p = Vec4::new(0.2, -0.1, 0.3, 1.0);
         let (a, b) = (full * p, cropped * p);
         let ndc = |c: Vec4| c.truncate().truncate() / c.w;

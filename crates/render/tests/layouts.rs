@@ -49,12 +49,14 @@ fn shared_structs_match_the_shaders() {
         Frame,
         [
             view_proj,
+            inverse_view_proj,
             camera_position,
             simple_view_origin,
+            environment,
             exposure,
             light_count,
-            _pad0,
-            _pad1
+            progressive_frame,
+            progressive_per_frame
         ]
     );
     check!(
@@ -137,10 +139,15 @@ fn bindings_match_the_shaders() {
     let common = [
         ("frame", (b::FRAME_GROUP, b::FRAME)),
         ("lights", (b::FRAME_GROUP, b::LIGHTS)),
+        ("environment_map", (b::FRAME_GROUP, b::ENVIRONMENT_MAP)),
+        (
+            "environment_sampler",
+            (b::FRAME_GROUP, b::ENVIRONMENT_SAMPLER),
+        ),
         ("object", (b::OBJECT_GROUP, b::OBJECT)),
     ];
     let material = b::MATERIAL_GROUP;
-    let per_program: [(Program, Vec<Slot>); 4] = [
+    let per_program: [(Program, Vec<Slot>); 6] = [
         (
             Program::Btf,
             vec![
@@ -160,6 +167,7 @@ fn bindings_match_the_shaders() {
                 ("spatial_maps", (material, b::FACTOR_SPATIAL_MAPS)),
                 ("map_sampler", (material, b::FACTOR_SAMPLER)),
                 ("cluster_map", (material, b::FACTOR_CLUSTER_MAP)),
+                ("quadrature", (material, b::FACTOR_QUADRATURE)),
             ],
         ),
         (
@@ -169,6 +177,14 @@ fn bindings_match_the_shaders() {
         (
             Program::Fallback,
             vec![("fallback", (material, b::UNIFORM_MATERIAL))],
+        ),
+        (Program::Background, vec![]),
+        (
+            Program::Resolve,
+            vec![
+                ("frame_sample", (b::RESOLVE_GROUP, b::RESOLVE_SAMPLE)),
+                ("accumulated", (b::RESOLVE_GROUP, b::RESOLVE_ACCUMULATED)),
+            ],
         ),
     ];
     for (program, own) in per_program {
@@ -224,6 +240,9 @@ fn shader_codes_match_the_rust_constants() {
         ("LIGHT_POINT", LIGHT_POINT),
         ("LIGHT_SPOT", LIGHT_SPOT),
         ("MAX_LIGHTS", MAX_LIGHTS as u32),
+        ("ENV_NONE", ENV_NONE),
+        ("ENV_EXACT", ENV_EXACT),
+        ("ENV_PROGRESSIVE", ENV_PROGRESSIVE),
     ];
     let angular: &[(&str, u32)] = &[
         ("MODE_NEAREST", MODE_NEAREST),
@@ -249,12 +268,15 @@ fn shader_codes_match_the_rust_constants() {
         ("SPACE_LOG_YUV", SPACE_LOG_YUV),
         ("MAX_PAIRS", MAX_PAIRS),
         ("COEFFICIENT_WIDTH", COEFFICIENT_WIDTH),
+        ("MAX_ENV_GROUPS", MAX_ENV_GROUPS),
     ];
-    let checks: [(Program, Vec<Codes>); 4] = [
+    let checks: [(Program, Vec<Codes>); 6] = [
         (Program::Btf, vec![shared, angular, slots]),
         (Program::Factored, vec![shared, angular, spaces]),
         (Program::Pbr, vec![shared]),
         (Program::Fallback, vec![shared]),
+        (Program::Background, vec![shared]),
+        (Program::Resolve, vec![shared]),
     ];
     // Constants of pure math, with no Rust twin.
     const MATH: [&str; 2] = ["PI", "TAU"];
@@ -326,8 +348,7 @@ fn each_program_declares_the_overrides_the_renderer_sets() {
         })
     );
     assert_eq!(names(Program::Pbr), expected(Specialisation::default()));
-    assert_eq!(
-        names(Program::Fallback),
-        expected(Specialisation::default())
-    );
+    for program in [Program::Fallback, Program::Background, Program::Resolve] {
+        assert_eq!(names(program), expected(Specialisation::default()));
+    }
 }

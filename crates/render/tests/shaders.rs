@@ -8,7 +8,7 @@ use render::shaders::{Program, program_source, resolve_source, validate};
 
 /// The specialisations to compile: the defaults, and each constant at each of its values.
 fn specialisations(program: Program) -> Vec<naga::back::PipelineConstants> {
-    let mut names: Vec<(&str, u32)> = vec![("OUTPUT", 5), ("TONE_MAP", 3)];
+    let mut names: Vec<(&str, u32)> = vec![("OUTPUT", 5), ("TONE_MAP", 3), ("ENVIRONMENT", 3)];
     if matches!(program, Program::Btf | Program::Factored) {
         names.extend(
             Specialisation::SAMPLING
@@ -49,9 +49,14 @@ fn every_program_validates_and_compiles_to_spirv() {
         )
         .validate(&module)
         .expect("validated above");
-        for entry in ["vs_main", "fs_main", "fs_inspect"] {
+        let entries: &[&str] = if program.is_screen() {
+            &["vs_screen", "fs_main"]
+        } else {
+            &["vs_main", "fs_main", "fs_inspect"]
+        };
+        for entry in entries {
             assert!(
-                module.entry_points.iter().any(|e| e.name == entry),
+                module.entry_points.iter().any(|e| e.name == *entry),
                 "{} lacks {entry}",
                 program.file()
             );

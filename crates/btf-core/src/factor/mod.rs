@@ -36,11 +36,11 @@ use crate::atlas::{bilinear_texels, nearest_texel};
 pub use crate::dfmf::ColorModel;
 use crate::direction::Dir;
 use crate::error::{BtfError, Problem};
-use crate::layout::Layout;
+use crate::layout::{AngularWeights, Layout};
 use crate::material::{Encoding, LightSlice, MaterialInfo, SliceSource};
 use crate::sampler::{SampleOptions, SampleWeights, SpatialFilter, layout_weights};
 use crate::tonemap::{srgb_decode, srgb_encode};
-use glam::Vec2;
+use glam::{Vec2, Vec3};
 use half::f16;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -467,16 +467,7 @@ impl FactorisedBtf {
             return [0.0; 3];
         }
         let (w, h) = (self.info.image_width, self.info.image_height);
-        let texels: Vec<(usize, f32)> = match spatial {
-            SpatialFilter::Nearest => {
-                let (c, r) = nearest_texel(uv, w, h);
-                vec![((r * w + c) as usize, 1.0)]
-            }
-            SpatialFilter::Bilinear | SpatialFilter::Trilinear => bilinear_texels(uv, w, h)
-                .into_iter()
-                .map(|(c, r, weight)| ((r * w + c) as usize, weight))
-                .collect(),
-        };
+        let texels = spatial_texels(uv, w, h, spatial);
         let pairs = || {
             weights.light.iter().flat_map(move |(l, wl)| {
                 weights
@@ -552,6 +543,94 @@ impl FactorisedBtf {
             }
         };
         rgb.map(|x| non_negative(x) * weights.scale)
+    }
+}
+
+impl FactorisedBtf {
+    /// The material at `uv` under an environment: `view_scale · Σ E · B(uv, l, view)` over
+    /// `lights` (light index and the energy its quadrature cell receives, in the order given),
+    /// with view weights `view` (the environment's radiance convention is in
+    /// [`crate::environment`]). The CPU twin of the factorised shader's environment sum: the
+    /// spatial terms are filtered once, and the loop over lights runs on the angular
+    /// coefficients alone (the view taps' blend, dotted with the filtered terms). Each light's
+    /// value is decoded and clamped at zero by itself, as [`Self::sample_weighted`] does: summing
+    /// the energy-weighted coefficients first costs the same, but lets a partial sum go negative,
+    /// and a progressive frame's clamp of it then biases the mean (by up to 25/255 in
+    /// tests/gpu_cpu.rs's linear-space case). Clustered and per-channel terms (no GPU path yet)
+    /// sum [`Self::sample_weighted`] light by light.
+    pub fn sample_environment(
+        &self,
+        uv: Vec2,
+        view: &AngularWeights,
+        view_scale: f32,
+        lights: &[(u32, Vec3)],
+        spatial: SpatialFilter,
+    ) -> [f32; 3] {
+        let (w, h) = (self.info.image_width, self.info.image_height);
+        let Terms::Shared {
+            rank,
+            space,
+            spatial: maps,
+            angular,
+            clusters: 1,
+            ..
+        } = &self.terms
+        else {
+            let mut acc = Vec3::ZERO;
+            for &(light, energy) in lights {
+                let weights = SampleWeights {
+                    light: AngularWeights::single(light),
+                    view: *view,
+                    scale: view_scale,
+                };
+                acc += energy * Vec3::from(self.sample_weighted(uv, &weights, spatial));
+            }
+            return acc.to_array().map(non_negative);
+        };
+        let k = *rank as usize;
+        let mut filtered = vec![Vec3::ZERO; k];
+        for (texel, weight) in spatial_texels(uv, w, h, spatial) {
+            for (kk, f) in filtered.iter_mut().enumerate() {
+                let o = (kk * (w * h) as usize + texel) * 3;
+                *f += weight
+                    * Vec3::new(maps[o].to_f32(), maps[o + 1].to_f32(), maps[o + 2].to_f32());
+            }
+        }
+        // The view taps' blend of light `light`'s coefficients.
+        let mut blended = vec![0.0f32; k];
+        let blend = |light: u32, blended: &mut [f32]| {
+            blended.fill(0.0);
+            for (v, wv) in view.iter() {
+                let pair = self.pair(light, v);
+                for (b, c) in blended.iter_mut().zip(&angular[pair * k..(pair + 1) * k]) {
+                    *b += wv * c.to_f32();
+                }
+            }
+        };
+        let mut acc = Vec3::ZERO;
+        for &(light, energy) in lights {
+            blend(light, &mut blended);
+            let encoded: Vec3 = blended.iter().zip(&filtered).map(|(b, f)| *b * *f).sum();
+            let value = encoded.to_array().map(|x| non_negative(space.decode(x)));
+            acc += energy * Vec3::from(value);
+        }
+        let rgb = acc.to_array();
+        rgb.map(|x| non_negative(x * view_scale))
+    }
+}
+
+/// The texels a spatial filter reads at `uv` (`row_from_top * width + column`) and their
+/// weights: the nearest, or btf-core's four bilinear taps (the maps have no mips).
+fn spatial_texels(uv: Vec2, w: u32, h: u32, spatial: SpatialFilter) -> Vec<(usize, f32)> {
+    match spatial {
+        SpatialFilter::Nearest => {
+            let (c, r) = nearest_texel(uv, w, h);
+            vec![((r * w + c) as usize, 1.0)]
+        }
+        SpatialFilter::Bilinear | SpatialFilter::Trilinear => bilinear_texels(uv, w, h)
+            .into_iter()
+            .map(|(c, r, weight)| ((r * w + c) as usize, weight))
+            .collect(),
     }
 }
 

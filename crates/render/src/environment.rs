@@ -1,0 +1,193 @@
+//! The environment on the GPU: its mip chain (`rgba16float`, btf-core's `Environment` levels as
+//! they are), the sampler that reads it as btf-core's lookup does (repeat in azimuth, clamp at
+//! the poles, trilinear), and the progressive mode's accumulation: the running mean of linear
+//! frames, reset whenever what the frame shows changes.
+
+use crate::scene::{Material, Scene};
+use btf_core::environment::Environment;
+use std::hash::{Hash, Hasher};
+use std::sync::Arc;
+use wgpu::util::DeviceExt;
+
+/// Linear radiance of one progressive frame (multisampled where the scene asks for it).
+pub const SAMPLE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+/// The running mean (f32: a mean of many frames keeps its low bits).
+pub const ACCUMULATION_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
+
+/// The environment map as bound in the frame's bind group.
+pub struct GpuEnvironment {
+    /// The environment uploaded (`None`: one black texel).
+    source: Option<Arc<Environment>>,
+    /// Its mip chain.
+    pub view: wgpu::TextureView,
+    /// Repeat / clamp, trilinear.
+    pub sampler: wgpu::Sampler,
+    /// Bytes on the GPU.
+    pub gpu_bytes: u64,
+}
+
+impl GpuEnvironment {
+    /// Uploads `source` (a black texel for `None`).
+    pub fn new(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        source: Option<Arc<Environment>>,
+    ) -> GpuEnvironment {
+        let black = [btf_core::environment::Level {
+            width: 1,
+            height: 1,
+            texels: vec![[half::f16::ZERO; 4]],
+        }];
+        let levels = source.as_ref().map_or(&black[..], |e| e.levels());
+        let data: Vec<u8> = levels
+            .iter()
+            .flat_map(btf_core::gpu::environment_level_bytes)
+            .collect();
+        let texture = device.create_texture_with_data(
+            queue,
+            &wgpu::TextureDescriptor {
+                label: Some("environment"),
+                size: wgpu::Extent3d {
+                    width: levels[0].width,
+                    height: levels[0].height,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: levels.len() as u32,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::Rgba16Float,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                view_formats: &[],
+            },
+            wgpu::util::TextureDataOrder::LayerMajor,
+            &data,
+        );
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("environment"),
+            address_mode_u: wgpu::AddressMode::Repeat,
+            address_mode_v: wgpu::AddressMode::ClampToEdge,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Linear,
+            ..Default::default()
+        });
+        GpuEnvironment {
+            gpu_bytes: data.len() as u64,
+            source,
+            view: texture.create_view(&Default::default()),
+            sampler,
+        }
+    }
+
+    /// Whether this is the upload of `source`.
+    pub fn is(&self, source: Option<&Arc<Environment>>) -> bool {
+        match (&self.source, source) {
+            (None, None) => true,
+            (Some(a), Some(b)) => Arc::ptr_eq(a, b),
+            _ => false,
+        }
+    }
+}
+
+/// What a progressive frame shows: equal keys, and the frames average.
+pub fn progressive_key(scene: &Scene, width: u32, height: u32) -> u64 {
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    let mut floats = |values: &[f32]| values.iter().for_each(|v| v.to_bits().hash(&mut h));
+    let c = &scene.camera;
+    floats(&c.position.to_array());
+    floats(&c.target.to_array());
+    floats(&c.up.to_array());
+    floats(&[c.fov_y_deg, c.near, c.far]);
+    // The rest through their Debug forms: small values, none of them hashable as they are.
+    let mut text = format!("{width}x{height} {:?} {:?}", scene.lights, scene.options);
+    if let Some(e) = &scene.environment {
+        text += &format!("{:p} {e:?}", Arc::as_ptr(&e.map));
+    }
+    for o in &scene.objects {
+        let material = match &o.material {
+            Material::Btf(m) => format!("btf {}", m.id()),
+            Material::Factored(m) => format!("factored {}", m.id()),
+            other => format!("{other:?}"),
+        };
+        text += &format!(
+            "{:p} {:?} {material}",
+            Arc::as_ptr(&o.mesh),
+            o.transform.to_cols_array()
+        );
+    }
+    text.hash(&mut h);
+    h.finish()
+}
+
+/// The progressive mode's targets and count.
+pub struct Accumulation {
+    size: (u32, u32),
+    key: Option<u64>,
+    /// Frames in the mean so far.
+    pub frames: u32,
+    /// This frame's linear radiance.
+    pub sample: wgpu::TextureView,
+    /// The mean before this frame and after it, swapped each frame.
+    means: [wgpu::TextureView; 2],
+    current: usize,
+}
+
+impl Accumulation {
+    /// Targets for `width x height`.
+    pub fn new(device: &wgpu::Device, width: u32, height: u32) -> Accumulation {
+        let target = |label, format| {
+            device
+                .create_texture(&wgpu::TextureDescriptor {
+                    label: Some(label),
+                    size: wgpu::Extent3d {
+                        width,
+                        height,
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format,
+                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                        | wgpu::TextureUsages::TEXTURE_BINDING,
+                    view_formats: &[],
+                })
+                .create_view(&Default::default())
+        };
+        Accumulation {
+            size: (width, height),
+            key: None,
+            frames: 0,
+            sample: target("progressive sample", SAMPLE_FORMAT),
+            means: [
+                target("progressive mean", ACCUMULATION_FORMAT),
+                target("progressive mean", ACCUMULATION_FORMAT),
+            ],
+            current: 0,
+        }
+    }
+
+    /// The size of the targets.
+    pub fn size(&self) -> (u32, u32) {
+        self.size
+    }
+
+    /// Starts a frame showing `key`: the frames before it count when it shows what they did,
+    /// else the mean starts again. Returns the frames already in the mean.
+    pub fn begin(&mut self, key: u64) -> u32 {
+        if self.key == Some(key) {
+            self.frames = self.frames.saturating_add(1);
+        } else {
+            self.key = Some(key);
+            self.frames = 0;
+        }
+        self.frames
+    }
+
+    /// The mean so far (read) and the target of the new mean (written); swaps them.
+    pub fn swap(&mut self) -> (&wgpu::TextureView, &wgpu::TextureView) {
+        let before = self.current;
+        self.current = 1 - self.current;
+        (&self.means[before], &self.means[self.current])
+    }
+}
