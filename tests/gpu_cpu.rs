@@ -987,6 +987,118 @@ fn factored_gpu_equals_cpu() {
     assert_none_failed(&failed);
 }
 
+/// A linear render against `cpu(x, y)` (`None`: background), both through the display
+/// encoding, as [`agreement`] compares.
+fn linear_agreement(gpu: &render::Pixels, cpu: impl Fn(u32, u32) -> Option<Vec3>) -> Agreement {
+    let to_display = |rgb: Vec3| {
+        ToneMap::None
+            .apply(rgb.to_array(), 1.0)
+            .map(|c| (c * 255.0).round() as i32)
+    };
+    let mut a = Agreement {
+        pixels: 0,
+        within_2: 0,
+        max_diff: 0,
+    };
+    for y in 0..gpu.height {
+        for x in 0..gpu.width {
+            let Some(rgb) = cpu(x, y) else { continue };
+            let g = gpu.get(x, y);
+            let (gpu, cpu) = (to_display(Vec3::new(g[0], g[1], g[2])), to_display(rgb));
+            let diff = (0..3)
+                .map(|k| (cpu[k] - gpu[k]).unsigned_abs())
+                .max()
+                .unwrap();
+            a.pixels += 1;
+            a.within_2 += (diff <= 2) as usize;
+            a.max_diff = a.max_diff.max(diff);
+        }
+    }
+    a
+}
+
+/// The mean difference of two linear renders' red channel: how much the environment adds (a
+/// test of the environment's light must not pass on images it leaves black).
+fn mean_added(with: &render::Pixels, without: &render::Pixels) -> f32 {
+    let (w, h) = (with.width, with.height);
+    let mut sum = 0.0;
+    for y in 0..h {
+        for x in 0..w {
+            sum += with.get(x, y)[0] - without.get(x, y)[0];
+        }
+    }
+    sum / (w * h) as f32
+}
+
+/// The GGX shader under the built-in sky (the split sum) and its light against btf-core's
+/// `pbr::ggx_environment` plus `pbr::ggx`, same tolerance as above.
+#[test]
+fn pbr_environment_gpu_equals_cpu() {
+    use btf_core::environment::{Environment, EnvironmentLight};
+    use btf_core::pbr::{PbrParams, SplitSum, ggx, ggx_environment};
+    use render::SceneEnvironment;
+    let mut renderer = common::renderer();
+    let sky = Arc::new(Environment::sky());
+    let split = SplitSum::new(&sky);
+    let mut failed = Vec::new();
+    for p in [
+        PbrParams {
+            base_color: [0.6, 0.08, 0.05],
+            metallic: 0.0,
+            roughness: 0.35,
+        },
+        PbrParams {
+            base_color: [0.95, 0.7, 0.3],
+            metallic: 1.0,
+            roughness: 0.2,
+        },
+        PbrParams {
+            base_color: [0.5, 0.5, 0.5],
+            metallic: 0.0,
+            roughness: 0.9,
+        },
+    ] {
+        let material = Material::Pbr {
+            base_color: Vec3::from(p.base_color),
+            metallic: p.metallic,
+            roughness: p.roughness,
+        };
+        let light = EnvironmentLight {
+            rotation_deg: -70.0,
+            intensity: 0.4,
+            ..Default::default()
+        };
+        let scene = Scene {
+            environment: Some(SceneEnvironment {
+                light,
+                ..SceneEnvironment::new(sky.clone())
+            }),
+            ..common::sphere_scene(material, RenderOptions::default())
+        };
+        let inputs = Inputs::of(&mut renderer, &scene);
+        let (w, h) = SIZE;
+        let gpu = renderer
+            .render_pixels(&scene, w, h, OutputMode::Linear)
+            .unwrap();
+        linear_agreement(&gpu, |x, y| {
+            let (_, l, v, frame) = inputs.at(x, y)?;
+            let env = ggx_environment(&p, &split, light.rotation_deg, light.intensity, &frame, v);
+            Some(Vec3::from(ggx(&p, l, v)) + Vec3::from(env))
+        })
+        .record(&format!("pbr under the sky {p:?}"), &mut failed);
+        let unlit = Scene {
+            environment: None,
+            ..scene.clone()
+        };
+        let without = renderer
+            .render_pixels(&unlit, w, h, OutputMode::Linear)
+            .unwrap();
+        let added = mean_added(&gpu, &without);
+        assert!(added > 0.02, "the sky adds only {added} to {p:?}");
+    }
+    assert_none_failed(&failed);
+}
+
 /// Per pixel of `scene`: the GPU's display value, and the inputs the CPU twin needs for the
 /// environment sum: uv, the first light's and the view direction, and the tangent frame (from
 /// three probe renders whose single directional light comes from world +x, +y and +z: the
@@ -1151,47 +1263,17 @@ fn environment_gpu_equals_cpu() {
                     // The scene's light has intensity 1 and colour white.
                     Some(Vec3::from(punctual) + Vec3::from(env) * scale)
                 };
-                let to_display = |rgb: Vec3| {
-                    ToneMap::None
-                        .apply(rgb.to_array(), 1.0)
-                        .map(|c| (c * 255.0).round() as i32)
-                };
-                let compare = |label: String,
-                               gpu: &render::Pixels,
-                               cpu: &dyn Fn(u32, u32) -> Option<Vec3>,
-                               failed: &mut Vec<String>| {
-                    let mut a = Agreement {
-                        pixels: 0,
-                        within_2: 0,
-                        max_diff: 0,
-                    };
-                    for y in 0..h {
-                        for x in 0..w {
-                            let Some(rgb) = cpu(x, y) else { continue };
-                            let g = gpu.get(x, y);
-                            let gpu = to_display(Vec3::new(g[0], g[1], g[2]));
-                            let cpu = to_display(rgb);
-                            let diff = (0..3)
-                                .map(|k| (cpu[k] - gpu[k]).unsigned_abs())
-                                .max()
-                                .unwrap();
-                            a.pixels += 1;
-                            a.within_2 += (diff <= 2) as usize;
-                            a.max_diff = a.max_diff.max(diff);
-                        }
-                    }
-                    a.record(&label, failed);
-                };
                 let label = format!("{encoding} {shape} {spatial:?} view {view_mode:?}");
                 let gpu = renderer
                     .render_pixels(&exact, w, h, OutputMode::Linear)
                     .unwrap();
-                compare(
-                    format!("{label} exact"),
-                    &gpu,
-                    &|x, y| cpu(x, y, EnvironmentMode::Exact, 0),
-                    &mut failed,
-                );
+                linear_agreement(&gpu, |x, y| cpu(x, y, EnvironmentMode::Exact, 0))
+                    .record(&format!("{label} exact"), &mut failed);
+                let without = renderer
+                    .render_pixels(&scene, w, h, OutputMode::Linear)
+                    .unwrap();
+                let added = mean_added(&gpu, &without);
+                assert!(added > 0.02, "{label}: the sky adds only {added}");
                 // Progressive: frame 0 alone, then the mean of a whole cycle of the order.
                 let mode = EnvironmentMode::Progressive { per_frame: 4 };
                 let progressive = Scene {
@@ -1205,18 +1287,12 @@ fn environment_gpu_equals_cpu() {
                         .unwrap();
                     assert_eq!(renderer.progressive_frames(), frame + 1);
                     if frame == 0 {
-                        compare(
-                            format!("{label} progressive frame 0"),
-                            &gpu,
-                            &|x, y| cpu(x, y, mode, 0),
-                            &mut failed,
-                        );
+                        linear_agreement(&gpu, |x, y| cpu(x, y, mode, 0))
+                            .record(&format!("{label} progressive frame 0"), &mut failed);
                     }
                     if frame + 1 == cycle {
-                        compare(
-                            format!("{label} progressive mean of {cycle} frames against exact"),
-                            &gpu,
-                            &|x, y| cpu(x, y, EnvironmentMode::Exact, 0),
+                        linear_agreement(&gpu, |x, y| cpu(x, y, EnvironmentMode::Exact, 0)).record(
+                            &format!("{label} progressive mean of {cycle} frames = exact"),
                             &mut failed,
                         );
                     }

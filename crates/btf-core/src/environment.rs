@@ -57,7 +57,7 @@ impl Level {
 
     /// Bilinear at (u, v): u wraps (azimuth), v clamps at the poles, texel centres at halves
     /// (the GPU sampler's repeat / clamp-to-edge addressing).
-    fn bilinear(&self, u: f32, v: f32) -> Vec3 {
+    pub fn bilinear(&self, u: f32, v: f32) -> Vec3 {
         let (w, h) = (self.width as i64, self.height as i64);
         let x = u * w as f32 - 0.5;
         let y = v * h as f32 - 0.5;
@@ -99,7 +99,7 @@ pub fn direction_to_uv(world: Vec3, rotation_deg: f32) -> (f32, f32) {
 
 /// The world direction at the centre of texel `(column, row)` of a `width x height` map, with
 /// no rotation.
-fn texel_direction(column: u32, row: u32, width: u32, height: u32) -> Vec3 {
+pub(crate) fn texel_direction(column: u32, row: u32, width: u32, height: u32) -> Vec3 {
     let azimuth = (column as f32 + 0.5) / width as f32 * TAU;
     let polar = (row as f32 + 0.5) / height as f32 * PI;
     Vec3::new(
@@ -173,6 +173,11 @@ impl Environment {
             levels.push(downsample(l));
         }
         Ok(Environment { name, levels })
+    }
+
+    /// An environment of given levels (a prefiltered chain: [`crate::pbr::SplitSum`]).
+    pub(crate) fn from_levels(name: String, levels: Vec<Level>) -> Environment {
+        Environment { name, levels }
     }
 
     /// The built-in environment: a procedural sky (a blue gradient over a brighter horizon) with

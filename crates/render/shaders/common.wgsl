@@ -79,6 +79,20 @@ struct Object {
 // Equirectangular, rows from the zenith, with its mip chain (repeat in u, clamp in v, trilinear).
 @group(0) @binding(2) var environment_map: texture_2d<f32>;
 @group(0) @binding(3) var environment_sampler: sampler;
+// The split-sum approximation's parts (btf-core pbr.rs SplitSum): the GGX-prefiltered map
+// (roughness level / (SPECULAR_LEVELS - 1) at mip level), the directional albedo table and the
+// irradiance's SH coefficients.
+@group(0) @binding(4) var specular_map: texture_2d<f32>;
+@group(0) @binding(5) var albedo_table: texture_2d<f32>;
+@group(0) @binding(6) var<uniform> irradiance: Irradiance;
+
+const SPECULAR_LEVELS: u32 = 6u;
+const LUT_SIZE: u32 = 32u;
+
+struct Irradiance {
+    // Bands 0 to 2, convolved with the cosine lobe; RGB in xyz.
+    sh: array<vec4<f32>, 9>,
+}
 @group(1) @binding(0) var<uniform> object: Object;
 
 struct VertexIn {
@@ -199,14 +213,57 @@ fn view_direction(world_position: vec3<f32>) -> vec3<f32> {
 
 // ---- the environment (btf-core environment.rs) ----
 
-// Environment::radiance: the map towards world direction `world` at `lod`, without intensity.
-fn environment_radiance(world: vec3<f32>, lod: f32) -> vec3<f32> {
+// environment::direction_to_uv with the frame's rotation.
+fn environment_uv(world: vec3<f32>) -> vec2<f32> {
     let nd = try_normalize(world);
     let d = select(vec3<f32>(0.0, 1.0, 0.0), nd.xyz, nd.w > 0.5);
     let azimuth = atan2(-d.z, d.x);
     let u = wrap_unit(azimuth / TAU + frame.environment.x);
     let v = acos(clamp(d.y, -1.0, 1.0)) / PI;
-    return textureSampleLevel(environment_map, environment_sampler, vec2<f32>(u, v), max(lod, 0.0)).rgb;
+    return vec2<f32>(u, v);
+}
+
+// Environment::radiance: the map towards world direction `world` at `lod`, without intensity.
+fn environment_radiance(world: vec3<f32>, lod: f32) -> vec3<f32> {
+    return textureSampleLevel(environment_map, environment_sampler, environment_uv(world), max(lod, 0.0)).rgb;
+}
+
+// SplitSum::specular's radiance.
+fn specular_radiance(world: vec3<f32>, lod: f32) -> vec3<f32> {
+    return textureSampleLevel(specular_map, environment_sampler, environment_uv(world), max(lod, 0.0)).rgb;
+}
+
+// SplitSum::irradiance: at world normal `n`, for the environment as turned.
+fn environment_irradiance(n: vec3<f32>) -> vec3<f32> {
+    let nn = try_normalize(n);
+    let u = select(vec3<f32>(0.0, 1.0, 0.0), nn.xyz, nn.w > 0.5);
+    let angle = frame.environment.x * TAU;
+    let s = sin(angle);
+    let c = cos(angle);
+    let d = vec3<f32>(u.x * c + u.z * s, u.y, u.z * c - u.x * s);
+    let basis = array<f32, 9>(
+        0.282095,
+        0.488603 * d.y,
+        0.488603 * d.z,
+        0.488603 * d.x,
+        1.092548 * d.x * d.y,
+        1.092548 * d.y * d.z,
+        0.315392 * (3.0 * d.z * d.z - 1.0),
+        1.092548 * d.x * d.z,
+        0.546274 * (d.x * d.x - d.y * d.y),
+    );
+    var e = vec3<f32>(0.0);
+    for (var k = 0u; k < 9u; k++) {
+        e += basis[k] * irradiance.sh[k].xyz;
+    }
+    return max(e, vec3<f32>(0.0));
+}
+
+// SplitSum::albedo: (A, B) at (n.v, roughness), kept inside the table's texel centres.
+fn specular_albedo(n_dot_v: f32, roughness: f32) -> vec2<f32> {
+    let half = 0.5 / f32(LUT_SIZE);
+    let uv = vec2<f32>(clamp(n_dot_v, half, 1.0 - half), clamp(roughness, half, 1.0 - half));
+    return textureSampleLevel(albedo_table, environment_sampler, uv, 0.0).xy;
 }
 
 // Into [0, 1) (btf-core's wrap of texture coordinates).

@@ -1,6 +1,6 @@
 // The reference material: GGX metallic-roughness (Lambert diffuse, Smith height-correlated
 // masking-shadowing, Schlick Fresnel), lit like the BTF so the two compare. Shaded in the
-// tangent frame (normal = +z).
+// tangent frame (normal = +z). Under an environment, the split-sum approximation.
 // Keep in sync with btf-core pbr.rs.
 #include "shade_entry.wgsl"
 
@@ -40,6 +40,27 @@ fn ggx(l: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
     return (diffuse + specular) * PI * n_dot_l;
 }
 
+// btf-core pbr.rs ggx_environment: the split-sum approximation, `v` in the tangent frame `f`.
+fn ggx_environment(v: vec3<f32>, f: TangentFrame) -> vec3<f32> {
+    let n_dot_v = v.z;
+    let intensity = frame.environment.y;
+    if n_dot_v <= 0.0 || !(intensity > 0.0) {
+        return vec3<f32>(0.0);
+    }
+    let reflected = vec3<f32>(-v.x, -v.y, v.z);
+    let roughness = clamp(material.roughness, 0.0, 1.0);
+    let lod = roughness * f32(SPECULAR_LEVELS - 1u);
+    let prefiltered = specular_radiance(f.t * reflected.x + f.b * reflected.y + f.n * reflected.z, lod);
+    let e = environment_irradiance(f.n);
+    let ab = specular_albedo(n_dot_v, roughness);
+    let base = material.base_color.rgb;
+    let f0 = vec3<f32>(0.04) + (base - vec3<f32>(0.04)) * material.metallic;
+    let albedo = f0 * ab.x + vec3<f32>(ab.y);
+    let diffuse = (1.0 - material.metallic) * base * (vec3<f32>(1.0) - albedo) * e / PI;
+    let value = (diffuse + prefiltered * albedo) * intensity;
+    return vec3<f32>(sanitize(value.r), sanitize(value.g), sanitize(value.b));
+}
+
 fn shade(in: VertexOut) -> Shaded {
     // Shaded in the tangent frame like the BTF, so the debug outputs mean the same thing.
     let f = tangent_frame(in.world_normal, in.world_tangent.xyz, in.world_tangent.w);
@@ -53,6 +74,9 @@ fn shade(in: VertexOut) -> Shaded {
             s.light0 = l;
         }
         s.radiance += ggx(l, s.view) * inc.radiance;
+    }
+    if ENVIRONMENT != ENV_NONE {
+        s.radiance += ggx_environment(s.view, f);
     }
     return s;
 }

@@ -1,10 +1,14 @@
 //! The environment on the GPU: its mip chain (`rgba16float`, btf-core's `Environment` levels as
-//! they are), the sampler that reads it as btf-core's lookup does (repeat in azimuth, clamp at
-//! the poles, trilinear), and the progressive mode's accumulation: the running mean of linear
-//! frames, reset whenever what the frame shows changes.
+//! they are), the split sum's parts (btf-core's `SplitSum`: the prefiltered map, the albedo
+//! table, the irradiance's SH coefficients), the sampler that reads them as btf-core's lookups
+//! do (repeat in azimuth, clamp at the poles, trilinear), and the progressive mode's
+//! accumulation: the running mean of linear frames, reset whenever what the frame shows
+//! changes.
 
+use crate::gpu_data::Irradiance;
 use crate::scene::{Material, Scene};
-use btf_core::environment::Environment;
+use btf_core::environment::{Environment, Level};
+use btf_core::pbr::SplitSum;
 use std::hash::{Hash, Hasher};
 use std::sync::Arc;
 use wgpu::util::DeviceExt;
@@ -20,48 +24,88 @@ pub struct GpuEnvironment {
     source: Option<Arc<Environment>>,
     /// Its mip chain.
     pub view: wgpu::TextureView,
+    /// The split sum's GGX-prefiltered chain.
+    pub specular: wgpu::TextureView,
+    /// The split sum's albedo table.
+    pub albedo_table: wgpu::TextureView,
+    /// The irradiance's SH coefficients.
+    pub irradiance: wgpu::Buffer,
     /// Repeat / clamp, trilinear.
     pub sampler: wgpu::Sampler,
-    /// Bytes on the GPU.
+    /// Bytes on the GPU (the environment, and the split sum's parts).
     pub gpu_bytes: u64,
 }
 
+/// A texture of `levels` (a mip chain; rows from the top, RGBA half floats).
+fn upload(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    label: &str,
+    levels: &[Level],
+) -> (wgpu::TextureView, u64) {
+    let data: Vec<u8> = levels
+        .iter()
+        .flat_map(btf_core::gpu::environment_level_bytes)
+        .collect();
+    let texture = device.create_texture_with_data(
+        queue,
+        &wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d {
+                width: levels[0].width,
+                height: levels[0].height,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: levels.len() as u32,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba16Float,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        },
+        wgpu::util::TextureDataOrder::LayerMajor,
+        &data,
+    );
+    (texture.create_view(&Default::default()), data.len() as u64)
+}
+
 impl GpuEnvironment {
-    /// Uploads `source` (a black texel for `None`).
+    /// Uploads `source` and prefilters it for the split sum (black for `None`).
     pub fn new(
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         source: Option<Arc<Environment>>,
     ) -> GpuEnvironment {
-        let black = [btf_core::environment::Level {
+        let black = vec![Level {
             width: 1,
             height: 1,
             texels: vec![[half::f16::ZERO; 4]],
         }];
+        let split = source.as_deref().map(SplitSum::new);
         let levels = source.as_ref().map_or(&black[..], |e| e.levels());
-        let data: Vec<u8> = levels
-            .iter()
-            .flat_map(btf_core::gpu::environment_level_bytes)
-            .collect();
-        let texture = device.create_texture_with_data(
+        let (view, map_bytes) = upload(device, queue, "environment", levels);
+        let (specular, specular_bytes) = upload(
+            device,
             queue,
-            &wgpu::TextureDescriptor {
-                label: Some("environment"),
-                size: wgpu::Extent3d {
-                    width: levels[0].width,
-                    height: levels[0].height,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: levels.len() as u32,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: wgpu::TextureFormat::Rgba16Float,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-                view_formats: &[],
-            },
-            wgpu::util::TextureDataOrder::LayerMajor,
-            &data,
+            "environment, GGX prefiltered",
+            split.as_ref().map_or(&black[..], |s| s.specular.levels()),
         );
+        let (albedo_table, table_bytes) = upload(
+            device,
+            queue,
+            "GGX albedo table",
+            split
+                .as_ref()
+                .map_or(&black[..], |s| std::slice::from_ref(&s.lut)),
+        );
+        let sh = Irradiance {
+            sh: split.as_ref().map_or([[0.0; 4]; 9], |s| s.irradiance_sh),
+        };
+        let irradiance = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("irradiance"),
+            contents: bytemuck::bytes_of(&sh),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("environment"),
             address_mode_u: wgpu::AddressMode::Repeat,
@@ -72,9 +116,12 @@ impl GpuEnvironment {
             ..Default::default()
         });
         GpuEnvironment {
-            gpu_bytes: data.len() as u64,
+            gpu_bytes: map_bytes + specular_bytes + table_bytes,
             source,
-            view: texture.create_view(&Default::default()),
+            view,
+            specular,
+            albedo_table,
+            irradiance,
             sampler,
         }
     }

@@ -27,6 +27,12 @@ pub mod bindings {
     pub const ENVIRONMENT_MAP: u32 = 2;
     /// `environment_sampler`.
     pub const ENVIRONMENT_SAMPLER: u32 = 3;
+    /// `specular_map` (the split sum's prefiltered environment).
+    pub const SPECULAR_MAP: u32 = 4;
+    /// `albedo_table` (the split sum's directional albedo).
+    pub const ALBEDO_TABLE: u32 = 5;
+    /// `irradiance: Irradiance`.
+    pub const IRRADIANCE: u32 = 6;
     /// Per-object uniforms.
     pub const OBJECT_GROUP: u32 = 1;
     /// `object: Object`.
@@ -97,6 +103,10 @@ pub mod codes {
     pub const ENV_EXACT: u32 = 1;
     /// A few directions per pixel per frame, accumulated.
     pub const ENV_PROGRESSIVE: u32 = 2;
+    /// Prefiltered levels of the specular map.
+    pub const SPECULAR_LEVELS: u32 = btf_core::pbr::SPECULAR_LEVELS;
+    /// Texels per side of the albedo table.
+    pub const LUT_SIZE: u32 = btf_core::pbr::LUT_SIZE;
     /// The largest rank the environment sum of the factorised program takes (groups of four
     /// held in registers: `MAX_ENV_GROUPS`).
     pub const MAX_ENV_GROUPS: u32 = 8;
@@ -259,6 +269,14 @@ pub struct Frame {
     pub progressive_frame: u32,
     /// Progressive mode: quadrature directions per pixel per frame.
     pub progressive_per_frame: u32,
+}
+
+/// `Irradiance` (group 0, binding `IRRADIANCE`): btf-core's `SplitSum::irradiance_sh`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct Irradiance {
+    /// SH bands 0 to 2, convolved with the cosine lobe; RGB in xyz.
+    pub sh: [[f32; 4]; 9],
 }
 
 /// `Light`.

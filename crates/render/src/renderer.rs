@@ -651,11 +651,15 @@ impl Renderer {
                     _pad0: 0.0,
                     _pad1: 0.0,
                 };
+                let spec = Specialisation {
+                    environment: environment_code(environment),
+                    ..common
+                };
                 return self.uniform_binding(
                     index,
                     Program::Pbr,
                     bytemuck::bytes_of(&uniform),
-                    common,
+                    spec,
                 );
             }
             Material::Missing(why) => {
@@ -1275,6 +1279,18 @@ fn frame_bind_group(
             (
                 bindings::ENVIRONMENT_SAMPLER,
                 wgpu::BindingResource::Sampler(&environment.sampler),
+            ),
+            (
+                bindings::SPECULAR_MAP,
+                wgpu::BindingResource::TextureView(&environment.specular),
+            ),
+            (
+                bindings::ALBEDO_TABLE,
+                wgpu::BindingResource::TextureView(&environment.albedo_table),
+            ),
+            (
+                bindings::IRRADIANCE,
+                environment.irradiance.as_entire_binding(),
             ),
         ],
     )

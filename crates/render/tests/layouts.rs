@@ -73,6 +73,7 @@ fn shared_structs_match_the_shaders() {
         ]
     );
     check!(Program::Btf, Lights, [items]);
+    check!(Program::Pbr, Irradiance, [sh]);
     check!(Program::Btf, Object, [model, normal_matrix]);
     check!(
         Program::Btf,
@@ -144,6 +145,9 @@ fn bindings_match_the_shaders() {
             "environment_sampler",
             (b::FRAME_GROUP, b::ENVIRONMENT_SAMPLER),
         ),
+        ("specular_map", (b::FRAME_GROUP, b::SPECULAR_MAP)),
+        ("albedo_table", (b::FRAME_GROUP, b::ALBEDO_TABLE)),
+        ("irradiance", (b::FRAME_GROUP, b::IRRADIANCE)),
         ("object", (b::OBJECT_GROUP, b::OBJECT)),
     ];
     let material = b::MATERIAL_GROUP;
@@ -243,6 +247,8 @@ fn shader_codes_match_the_rust_constants() {
         ("ENV_NONE", ENV_NONE),
         ("ENV_EXACT", ENV_EXACT),
         ("ENV_PROGRESSIVE", ENV_PROGRESSIVE),
+        ("SPECULAR_LEVELS", SPECULAR_LEVELS),
+        ("LUT_SIZE", LUT_SIZE),
     ];
     let angular: &[(&str, u32)] = &[
         ("MODE_NEAREST", MODE_NEAREST),
