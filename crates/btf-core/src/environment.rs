@@ -183,8 +183,9 @@ impl Environment {
     /// The built-in environment: a procedural sky (a blue gradient over a brighter horizon) with
     /// a sun 35° above the horizon, over a grey-brown ground. Not a physical sky model
     /// (Preetham and Hosek-Wilkie are not built); it needs no download and has the dynamic range
-    /// that tests HDR paths: the sun's disc is 2.5° in radius at radiance 500, giving about 3
-    /// units of irradiance, the sky about 1.
+    /// that tests HDR paths: the sun's disc is 2.5° in radius at radiance 250 (fading out by 3°),
+    /// bringing about 1.8 of irradiance at normal incidence; the dome brings about 0.4 (red;
+    /// twice that in blue) to a surface facing up.
     pub fn sky() -> Environment {
         let (w, h) = SKY_SIZE;
         let sun = sun_direction();
@@ -198,7 +199,7 @@ impl Environment {
                 let cos = d.dot(sun);
                 if cos > cos_edge {
                     let t = ((cos - cos_edge) / (cos_sun - cos_edge)).clamp(0.0, 1.0);
-                    c += Vec3::new(500.0, 470.0, 420.0) * (t * t * (3.0 - 2.0 * t));
+                    c += Vec3::new(250.0, 235.0, 210.0) * (t * t * (3.0 - 2.0 * t));
                 }
                 rgb.extend_from_slice(&c.to_array());
             }
@@ -206,10 +207,17 @@ impl Environment {
         Environment::from_rgb("sky", w, h, &rgb).expect("the sky's size is right")
     }
 
-    /// Reads an equirectangular Radiance `.hdr` or OpenEXR file. Errors name the file.
+    /// Reads an equirectangular Radiance `.hdr` or OpenEXR file (or an 8-bit PNG, as sRGB).
+    /// Errors name the file.
     pub fn open(path: &Path) -> Result<Environment, BtfError> {
         let bytes = std::fs::read(path).map_err(|e| BtfError::io(path, e))?;
-        let image = codec::decode_environment(path, &bytes)?;
+        Environment::from_bytes(path, &bytes)
+    }
+
+    /// Decodes an equirectangular `.hdr` or OpenEXR file held in `bytes` (a file dropped on the
+    /// web page); errors name `path`.
+    pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Environment, BtfError> {
+        let image = codec::decode_environment(path, bytes)?;
         let name = path.file_name().map_or_else(
             || path.display().to_string(),
             |n| n.to_string_lossy().into(),
@@ -306,9 +314,9 @@ pub fn sun_direction() -> Vec3 {
 
 /// The built-in sky without its sun.
 fn sky_radiance(d: Vec3) -> Vec3 {
-    let zenith = Vec3::new(0.18, 0.36, 0.85);
-    let horizon = Vec3::new(0.85, 0.9, 1.0);
-    let ground = Vec3::new(0.32, 0.28, 0.24);
+    let zenith = Vec3::new(0.09, 0.18, 0.42);
+    let horizon = Vec3::new(0.42, 0.45, 0.5);
+    let ground = Vec3::new(0.16, 0.14, 0.12);
     if d.y >= 0.0 {
         let t = (1.0 - d.y).powi(3);
         zenith * (1.0 - t) + horizon * t
@@ -317,6 +325,12 @@ fn sky_radiance(d: Vec3) -> Vec3 {
         let t = (-d.y / 0.05).min(1.0);
         horizon * (1.0 - t) + ground * t
     }
+}
+
+/// Whether `path` names an environment file (`.hdr`, `.exr`).
+pub fn is_environment_file(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("hdr") || e.eq_ignore_ascii_case("exr"))
 }
 
 fn to_f32(image: &RgbImage) -> Vec<f32> {
@@ -634,10 +648,26 @@ mod tests {
         let sky = Environment::sky();
         let sun = sky.radiance(sun_direction(), 0.0, 0.0);
         let zenith = sky.radiance(Vec3::Y, 0.0, 0.0);
-        assert!(
-            sun.x > 100.0 && zenith.z < 1.0 && zenith.z > 0.5,
-            "{sun} {zenith}"
-        );
+        assert!(sun.x > 100.0 && zenith.z < 0.5, "{sun} {zenith}");
+        // What the docs say: the sun's disc brings about 1.8 of irradiance at normal incidence,
+        // the dome about 0.4 (red; blue about twice that) to a surface facing up.
+        let l = &sky.levels()[0];
+        let (mut sun_e, mut dome_e) = (0.0, 0.0);
+        for row in 0..l.height {
+            for column in 0..l.width {
+                let d = texel_direction(column, row, l.width, l.height);
+                let polar = (row as f32 + 0.5) / l.height as f32 * PI;
+                let sr = TAU / l.width as f32 * (PI / l.height as f32) * polar.sin();
+                let r = l.rgb(column, row).x;
+                if d.dot(sun_direction()) > 3.5f32.to_radians().cos() {
+                    sun_e += (r - sky_radiance(d).x) * sr;
+                } else if d.y > 0.0 {
+                    dome_e += r * d.y * sr;
+                }
+            }
+        }
+        assert!((1.6..2.0).contains(&sun_e), "sun {sun_e}");
+        assert!((0.3..0.5).contains(&dome_e), "dome {dome_e}");
         // Rotating by 90° moves the sun by 90° in azimuth (to φ - 90°).
         let s = sun_direction();
         let back = Vec3::new(-s.z, s.y, s.x).normalize();

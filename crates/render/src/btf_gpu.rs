@@ -331,6 +331,9 @@ pub struct ResidencyReport {
     pub capacity: usize,
     /// Slices that failed to load (the material is drawn in the fallback colour).
     pub failed: Vec<u32>,
+    /// Under an environment: whether the material takes its light, and why not (an image BTF
+    /// would need every light slice resident); `None` without an environment.
+    pub environment: Option<String>,
 }
 
 /// One BTF material's GPU objects and residency state.
@@ -740,6 +743,7 @@ impl GpuBtf {
             over_budget: self.over_budget,
             capacity: self.capacity,
             failed: self.failed.clone(),
+            environment: None,
         }
     }
 }

@@ -186,6 +186,8 @@ pub struct Renderer {
     lights_buffer: wgpu::Buffer,
     frame_bind_group: wgpu::BindGroup,
     environment: GpuEnvironment,
+    /// Per material, under the last frame's environment: how it takes the environment's light.
+    environment_light: HashMap<u64, String>,
     accumulation: Option<Accumulation>,
     meshes: HashMap<usize, GpuMesh>,
     default_mesh: Arc<Mesh>,
@@ -242,6 +244,7 @@ impl Renderer {
             lights_buffer,
             frame_bind_group,
             environment,
+            environment_light: HashMap::new(),
             accumulation: None,
             meshes: HashMap::new(),
             default_mesh: Arc::new(Mesh::cube(1.0)),
@@ -301,10 +304,12 @@ impl Renderer {
     /// The residency of a material, if the renderer has seen it (a factorised material has
     /// every light resident, its bytes being those of its factors).
     pub fn residency(&self, material_id: u64) -> Option<ResidencyReport> {
-        if let Some(Ok(f)) = self.factored.get(&material_id) {
-            return Some(f.report());
-        }
-        self.btfs.get(&material_id).map(GpuBtf::report)
+        let mut report = match self.factored.get(&material_id) {
+            Some(Ok(f)) => f.report(),
+            _ => self.btfs.get(&material_id).map(GpuBtf::report)?,
+        };
+        report.environment = self.environment_light.get(&material_id).cloned();
+        Some(report)
     }
 
     /// GPU bytes of a factorised material the renderer has uploaded, if it has.
@@ -576,6 +581,14 @@ impl Renderer {
                         options.sampling.spatial,
                     );
                     if environment.is_some() {
+                        let lights = gpu.light_layout.len();
+                        self.environment_light.insert(
+                            m.id(),
+                            format!(
+                                "not lit by the environment: its sum needs all {lights} light \
+                                 slices resident; factorise the material"
+                            ),
+                        );
                         self.note(
                             log::Level::Warn,
                             format!(
@@ -622,6 +635,19 @@ impl Renderer {
                         },
                         ..common
                     };
+                    if environment.is_some() {
+                        let lights = m.btf.light_layout().len();
+                        self.environment_light.insert(
+                            m.id(),
+                            match &unsupported {
+                                None => format!(
+                                    "lit by the environment: all {lights} light directions \
+                                     resident (factorised)"
+                                ),
+                                Some(why) => format!("not lit by the environment ({why})"),
+                            },
+                        );
+                    }
                     if let Some(why) = unsupported {
                         self.note(
                             log::Level::Warn,
@@ -728,6 +754,9 @@ impl Renderer {
             ..Default::default()
         };
         let mut draws = Vec::new();
+        if scene.environment.is_none() {
+            self.environment_light.clear();
+        }
         for (index, object) in scene.objects.iter().enumerate() {
             let mesh = match object.mesh.validate() {
                 Ok(()) => object.mesh.clone(),

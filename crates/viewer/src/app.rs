@@ -14,8 +14,9 @@ use crate::file_dialog::FileDialog;
 use crate::file_dialog::Pick;
 use crate::materials::{MaterialChoice, MaterialLibrary};
 use crate::panels::{self, FrameHistory, FrameSample, Inspection, LogLine};
-use crate::settings::ViewerSettings;
+use crate::settings::{EnvironmentChoice, ViewerSettings};
 use btf_core::Dir;
+use btf_core::environment::EnvironmentMode;
 use btf_core::synth::MaterialKind;
 use eframe::egui_wgpu;
 use render::demo::DemoScene;
@@ -75,6 +76,9 @@ struct NativeTarget {
 /// Format the renderer writes: display-encoded bytes (the shader encodes sRGB itself), which is
 /// what egui's own textures hold and its shader expects.
 const TARGET_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+/// Frames progressive mode accumulates before it stops drawing (the mean is exact once every
+/// light direction has been taken equally often: 81 frames at one a frame for UTIA's 81).
+pub const PROGRESSIVE_FRAMES: u32 = 256;
 
 impl Canvas {
     fn texture_id(&self) -> Option<egui::TextureId> {
@@ -347,7 +351,17 @@ impl ViewerApp {
         }
         self.image_size = [w, h];
         let pending = self.residency().map(|r| r.pending).unwrap_or(0);
-        if pending > 0 {
+        // Progressive mode refines while nothing changes, up to PROGRESSIVE_FRAMES frames.
+        let progressive = matches!(
+            self.settings.environment.light.mode,
+            EnvironmentMode::Progressive { .. }
+        ) && self.settings.environment.choice != EnvironmentChoice::None;
+        let refining = progressive
+            && self
+                .renderer
+                .as_ref()
+                .is_some_and(|r| r.progressive_frames() < PROGRESSIVE_FRAMES);
+        if pending > 0 || refining {
             ctx.request_repaint();
         } else {
             self.dirty = false;
@@ -499,9 +513,18 @@ impl ViewerApp {
         Some(texture)
     }
 
-    /// A folder or a `.btf` file is a material, anything else a mesh.
+    /// Lights the scene by `choice`.
+    pub fn set_environment(&mut self, choice: EnvironmentChoice) {
+        self.settings.environment.choice = choice;
+        self.changed();
+    }
+
+    /// A folder or a `.btf` file is a material, an `.hdr` or `.exr` file an environment,
+    /// anything else a mesh.
     fn open_path(&mut self, path: PathBuf) {
-        if path.is_dir()
+        if btf_core::environment::is_environment_file(&path) {
+            self.set_environment(EnvironmentChoice::Path(path));
+        } else if path.is_dir()
             || path
                 .extension()
                 .is_some_and(|e| e.eq_ignore_ascii_case("btf"))
@@ -515,6 +538,16 @@ impl ViewerApp {
     /// A material from a file's bytes (a `.btf` dropped on the web page or fetched from a URL);
     /// anything else is refused in the log.
     pub fn open_bytes(&mut self, name: &str, bytes: &[u8]) {
+        if btf_core::environment::is_environment_file(std::path::Path::new(name)) {
+            match self.library.insert_environment_bytes(name, bytes) {
+                Ok(choice) => {
+                    self.note(log::Level::Info, format!("opened {name}"));
+                    self.set_environment(choice);
+                }
+                Err(e) => self.note(log::Level::Error, e),
+            }
+            return;
+        }
         let opened = self.library.insert_bytes(name, bytes);
         self.show_opened(name, opened);
     }
@@ -578,6 +611,22 @@ impl ViewerApp {
                 #[cfg(target_arch = "wasm32")]
                 ui.label("Drop a Bonn .btf file on the page to open it");
             });
+            ui.menu_button("Environment", |ui| {
+                for (label, choice) in [
+                    ("None", EnvironmentChoice::None),
+                    ("Sky (built in)", EnvironmentChoice::Sky),
+                ] {
+                    if ui.button(label).clicked() {
+                        self.set_environment(choice);
+                    }
+                }
+                #[cfg(not(target_arch = "wasm32"))]
+                if ui.button("Open .hdr / .exr...").clicked() {
+                    self.dialog = Some(FileDialog::new(Pick::Environment));
+                }
+                #[cfg(target_arch = "wasm32")]
+                ui.label("Drop an .hdr or .exr file on the page to light the scene by it");
+            });
             ui.menu_button("View", |ui| {
                 let p = &mut self.panels;
                 ui.checkbox(&mut p.controls, "Light & sampling");
@@ -588,9 +637,10 @@ impl ViewerApp {
             });
             ui.separator();
             ui.label(format!(
-                "{} · {}",
+                "{} · {} · environment {}",
                 self.settings.scene.name(),
-                self.settings.material.label()
+                self.settings.material.label(),
+                self.settings.environment.choice.label()
             ));
         });
     }

@@ -1,8 +1,9 @@
 //! Command-line options, shared by the window and the headless `--screenshot` mode.
 
 use crate::materials::MaterialChoice;
-use crate::settings::{LightSettings, ViewerSettings};
+use crate::settings::{EnvironmentChoice, LightSettings, ViewerSettings};
 use btf_core::bc::BlockFormat;
+use btf_core::environment::EnvironmentMode;
 use btf_core::sampler::{AngularMode, SpatialFilter};
 use btf_core::synth::MaterialKind;
 use btf_core::tonemap::ToneMap;
@@ -78,6 +79,23 @@ pub struct Args {
     /// they are generated on one thread).
     #[arg(long, value_parser = clap::value_parser!(u32).range(8..=512))]
     pub builtin_size: Option<u32>,
+    /// Environment lighting the scene and drawn behind it: none, sky (the built-in one) or the
+    /// path of an equirectangular .hdr or .exr file.
+    #[arg(long)]
+    pub environment: Option<EnvironmentChoice>,
+    /// Turns the environment about the vertical, degrees.
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_finite)]
+    pub environment_rotation: Option<f32>,
+    /// The environment's radiance multiplier.
+    #[arg(long, value_parser = parse_finite)]
+    pub environment_intensity: Option<f32>,
+    /// Progressive mode: this many of the BTF's light directions per pixel per frame,
+    /// accumulated while nothing changes (without it, exact mode: all of them every frame).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub progressive: Option<u32>,
+    /// Draw the environment's light but not the environment (a black background).
+    #[arg(long)]
+    pub no_background: bool,
     /// Image size WIDTHxHEIGHT (headless) or window size.
     #[arg(long, value_parser = parse_size, default_value = "1280x720")]
     pub size: (u32, u32),
@@ -126,6 +144,14 @@ fn parse_direction(s: &str) -> Result<(f32, f32), String> {
             .ok_or_else(|| format!("'{x}' is not a finite number"))
     };
     Ok((num(p)?, num(a)?))
+}
+
+fn parse_finite(s: &str) -> Result<f32, String> {
+    s.trim()
+        .parse::<f32>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .ok_or_else(|| format!("'{s}' is not a finite number"))
 }
 
 fn parse_tap_threshold(s: &str) -> Result<f32, String> {
@@ -197,6 +223,19 @@ impl Args {
         o.tone_map = self.tone_map.unwrap_or(o.tone_map);
         o.exposure = self.exposure.unwrap_or(o.exposure);
         o.msaa_samples = if self.msaa { 4 } else { 1 };
+        let e = &mut s.environment;
+        if let Some(choice) = &self.environment {
+            e.choice = choice.clone();
+        }
+        e.light.rotation_deg = self.environment_rotation.unwrap_or(e.light.rotation_deg);
+        e.light.intensity = self
+            .environment_intensity
+            .unwrap_or(e.light.intensity)
+            .max(0.0);
+        if let Some(per_frame) = self.progressive {
+            e.light.mode = EnvironmentMode::Progressive { per_frame };
+        }
+        e.background = !self.no_background;
         s
     }
 }
@@ -217,5 +256,24 @@ mod tests {
             Args::try_parse_from(["viewer"]).unwrap().settings().options,
             ViewerSettings::default().options
         );
+        let a = Args::try_parse_from([
+            "viewer",
+            "--environment",
+            "sky",
+            "--environment-rotation",
+            "-30",
+            "--progressive",
+            "8",
+        ])
+        .unwrap()
+        .settings();
+        assert_eq!(a.environment.choice, EnvironmentChoice::Sky);
+        assert_eq!(a.environment.light.rotation_deg, -30.0);
+        assert_eq!(
+            a.environment.light.mode,
+            EnvironmentMode::Progressive { per_frame: 8 }
+        );
+        let err = Args::try_parse_from(["viewer", "--environment-intensity", "inf"]).unwrap_err();
+        assert!(err.to_string().contains("finite"), "{err}");
     }
 }

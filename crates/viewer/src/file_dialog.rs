@@ -10,6 +10,8 @@ pub enum Pick {
     Mesh,
     /// A material directory (package or UTIA-style images).
     Material,
+    /// An environment (.hdr, .exr).
+    Environment,
 }
 
 /// An open dialog.
@@ -51,6 +53,7 @@ impl FileDialog {
             Pick::Material => {
                 "Open material (package, factorised package or UTIA-style image folder)"
             }
+            Pick::Environment => "Open environment (equirectangular .hdr, .exr)",
         };
         egui::Window::new(title)
             .collapsible(false)
@@ -86,8 +89,9 @@ impl FileDialog {
                                             self.dir = p.clone();
                                             self.typed = p.display().to_string();
                                         }
-                                    } else if self.pick == Pick::Mesh
-                                        && is_mesh(p)
+                                    } else if ((self.pick == Pick::Mesh && is_mesh(p))
+                                        || (self.pick == Pick::Environment
+                                            && btf_core::environment::is_environment_file(p)))
                                         && ui.button(name).clicked()
                                     {
                                         self.typed = p.display().to_string();
@@ -109,7 +113,7 @@ impl FileDialog {
                     if ui.button("Open").clicked() {
                         let path = PathBuf::from(self.typed.trim());
                         let ok = match self.pick {
-                            Pick::Mesh => path.is_file(),
+                            Pick::Mesh | Pick::Environment => path.is_file(),
                             Pick::Material => path.is_dir(),
                         };
                         if ok {
@@ -118,10 +122,10 @@ impl FileDialog {
                             self.error = Some(format!(
                                 "{} is not a {}",
                                 path.display(),
-                                if self.pick == Pick::Mesh {
-                                    "file"
-                                } else {
+                                if self.pick == Pick::Material {
                                     "directory"
+                                } else {
+                                    "file"
                                 }
                             ));
                         }

@@ -2,10 +2,13 @@
 //! slices a scene needs, cached on disk in the user's cache directory) and materials opened from
 //! disk (a package directory, a factorised package, a UTIA-style image folder, a Bonn `.btf`) or
 //! from bytes in memory (a `.btf` dropped on the web page or fetched from a URL, an image
-//! package fetched from a URL).
+//! package fetched from a URL); and the environments (the built-in sky, `.hdr` and `.exr`
+//! files).
 
+use crate::settings::EnvironmentChoice;
 use btf_core::bc::BlockFormat;
 use btf_core::cache::DiskCache;
+use btf_core::environment::Environment;
 use btf_core::synth::{MaterialKind, SynthSource};
 use btf_core::utia_dir::UtiaReadOptions;
 use btf_core::{AnyMaterial, Encoding, SliceSource, open_material};
@@ -67,6 +70,9 @@ pub struct MaterialLibrary {
     opened: HashMap<String, Material>,
     /// Image materials again, block-compressed (a material of its own on the GPU).
     encoded: HashMap<(String, BlockFormat), Material>,
+    /// Environments read so far (files, dropped bytes), by name, and the built-in sky.
+    environments: HashMap<String, Arc<Environment>>,
+    sky: Option<Arc<Environment>>,
 }
 
 impl MaterialLibrary {
@@ -77,6 +83,8 @@ impl MaterialLibrary {
             builtin_size: size,
             opened: HashMap::new(),
             encoded: HashMap::new(),
+            environments: HashMap::new(),
+            sky: None,
         }
     }
 
@@ -87,6 +95,8 @@ impl MaterialLibrary {
             builtin_size: size,
             opened: HashMap::new(),
             encoded: HashMap::new(),
+            environments: HashMap::new(),
+            sky: None,
         }
     }
 
@@ -110,6 +120,48 @@ impl MaterialLibrary {
                 ))
             })
             .clone()
+    }
+
+    /// The built-in sky (made once).
+    pub fn sky(&mut self) -> Arc<Environment> {
+        self.sky
+            .get_or_insert_with(|| Arc::new(Environment::sky()))
+            .clone()
+    }
+
+    /// The environment for `choice` (`None` for none), read once; or why it cannot be read
+    /// (failures are not kept: fixing the file and choosing it again works).
+    pub fn environment(
+        &mut self,
+        choice: &EnvironmentChoice,
+    ) -> Result<Option<Arc<Environment>>, String> {
+        let key = match choice {
+            EnvironmentChoice::None => return Ok(None),
+            EnvironmentChoice::Sky => return Ok(Some(self.sky())),
+            EnvironmentChoice::Path(p) => p.display().to_string(),
+            EnvironmentChoice::Memory(name) => name.clone(),
+        };
+        if let Some(e) = self.environments.get(&key) {
+            return Ok(Some(e.clone()));
+        }
+        let EnvironmentChoice::Path(path) = choice else {
+            return Err("no longer in memory".into());
+        };
+        let env = Arc::new(Environment::open(path).map_err(|e| e.to_string())?);
+        self.environments.insert(key, env.clone());
+        Ok(Some(env))
+    }
+
+    /// Reads an environment from a file's bytes (an `.hdr` or `.exr` dropped on the web page),
+    /// keeps it under the file's name and returns its choice.
+    pub fn insert_environment_bytes(
+        &mut self,
+        name: &str,
+        bytes: &[u8],
+    ) -> Result<EnvironmentChoice, String> {
+        let env = Environment::from_bytes(Path::new(name), bytes).map_err(|e| e.to_string())?;
+        self.environments.insert(name.to_string(), Arc::new(env));
+        Ok(EnvironmentChoice::Memory(name.to_string()))
     }
 
     /// The material for `choice` as opened.

@@ -1,8 +1,11 @@
 //! The side panels: light and sampling controls, frame statistics with a history plot, the
 //! residency of the material's light slices, the inspector of one pixel's lookup, and the log.
 
-use crate::settings::{LightSettings, LightType, ViewerSettings};
+use crate::settings::{
+    EnvironmentChoice, EnvironmentSettings, LightSettings, LightType, ViewerSettings,
+};
 use btf_core::bc::BlockFormat;
+use btf_core::environment::EnvironmentMode;
 use btf_core::sampler::{AngularMode, HorizonPolicy, SpatialFilter};
 use btf_core::tonemap::ToneMap;
 use btf_core::{Layout, Spherical};
@@ -155,9 +158,60 @@ fn light_controls(ui: &mut egui::Ui, index: usize, light: &mut LightSettings) ->
     changed
 }
 
+/// The environment's controls (which one is chosen in the menu). Returns true when anything
+/// changed.
+fn environment_controls(ui: &mut egui::Ui, e: &mut EnvironmentSettings) -> bool {
+    ui.label(format!("Environment: {}", e.choice.label()));
+    if e.choice == EnvironmentChoice::None {
+        ui.label("(choose one in the Environment menu)");
+        return false;
+    }
+    let mut changed = false;
+    let light = &mut e.light;
+    changed |= ui
+        .add(egui::Slider::new(&mut light.rotation_deg, -180.0..=180.0).text("rotation °"))
+        .changed();
+    changed |= ui
+        .add(
+            egui::Slider::new(&mut light.intensity, 0.0..=8.0)
+                .logarithmic(true)
+                .text("intensity"),
+        )
+        .changed();
+    changed |= ui.checkbox(&mut e.background, "background").changed();
+    if e.background {
+        changed |= ui
+            .add(egui::Slider::new(&mut e.background_lod, 0.0..=8.0).text("background blur"))
+            .changed();
+    }
+    let mut progressive = match light.mode {
+        EnvironmentMode::Exact => 0,
+        EnvironmentMode::Progressive { per_frame } => per_frame,
+    };
+    let before = progressive;
+    ui.horizontal(|ui| {
+        ui.radio_value(&mut progressive, 0, "exact");
+        if ui.radio(progressive > 0, "progressive").clicked() && progressive == 0 {
+            progressive = 4;
+        }
+    });
+    if progressive > 0 {
+        ui.add(egui::Slider::new(&mut progressive, 1..=32).text("directions / frame"));
+    }
+    if progressive != before {
+        light.mode = match progressive {
+            0 => EnvironmentMode::Exact,
+            per_frame => EnvironmentMode::Progressive { per_frame },
+        };
+        changed = true;
+    }
+    changed
+}
+
 /// Light and sampling controls. Returns true when anything changed.
 pub fn controls(ui: &mut egui::Ui, s: &mut ViewerSettings) -> bool {
-    let mut changed = false;
+    let mut changed = environment_controls(ui, &mut s.environment);
+    ui.separator();
     let mut remove = None;
     for (i, light) in s.lights.iter_mut().enumerate() {
         changed |= light_controls(ui, i, light);
@@ -366,6 +420,9 @@ pub fn residency(ui: &mut egui::Ui, report: Option<&ResidencyReport>, lights: us
                 Color32::from_gray(50)
             },
         );
+    }
+    if let Some(e) = &r.environment {
+        ui.label(format!("environment: {e}"));
     }
     ui.label(format!("resident: {:?}", r.resident_lights));
 }

@@ -5,9 +5,76 @@
 use crate::camera::OrbitCamera;
 use crate::materials::{MaterialChoice, MaterialLibrary};
 use btf_core::bc::BlockFormat;
+use btf_core::environment::EnvironmentLight;
 use glam::Vec3;
 use render::demo::DemoScene;
-use render::{Light, LightKind, Material, RenderOptions, Scene};
+use render::{Light, LightKind, Material, RenderOptions, Scene, SceneEnvironment};
+use std::path::PathBuf;
+
+/// Which environment lights the scene.
+#[derive(Clone, Debug, PartialEq)]
+pub enum EnvironmentChoice {
+    /// None: the lights alone, on black.
+    None,
+    /// The built-in sky.
+    Sky,
+    /// An equirectangular `.hdr` or `.exr` file.
+    Path(PathBuf),
+    /// A file read from bytes (dropped on the web page), by its name.
+    Memory(String),
+}
+
+impl EnvironmentChoice {
+    /// A short label.
+    pub fn label(&self) -> String {
+        match self {
+            EnvironmentChoice::None => "none".into(),
+            EnvironmentChoice::Sky => "sky".into(),
+            EnvironmentChoice::Path(p) => p
+                .file_name()
+                .map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into()),
+            EnvironmentChoice::Memory(name) => name.clone(),
+        }
+    }
+}
+
+impl std::str::FromStr for EnvironmentChoice {
+    type Err = String;
+
+    /// `none`, `sky`, or a path.
+    fn from_str(s: &str) -> Result<Self, String> {
+        Ok(match s {
+            "none" => EnvironmentChoice::None,
+            "sky" => EnvironmentChoice::Sky,
+            "" => return Err("expected none, sky or the path of an .hdr or .exr file".into()),
+            path => EnvironmentChoice::Path(PathBuf::from(path)),
+        })
+    }
+}
+
+/// How the environment is set up in the UI.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvironmentSettings {
+    /// Which one.
+    pub choice: EnvironmentChoice,
+    /// Rotation, intensity, and exact or progressive sums.
+    pub light: EnvironmentLight,
+    /// Drawn behind the scene.
+    pub background: bool,
+    /// The background's blur (mip level).
+    pub background_lod: f32,
+}
+
+impl Default for EnvironmentSettings {
+    fn default() -> Self {
+        EnvironmentSettings {
+            choice: EnvironmentChoice::None,
+            light: EnvironmentLight::default(),
+            background: true,
+            background_lod: 0.0,
+        }
+    }
+}
 
 /// How one light is set up in the UI.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -101,6 +168,8 @@ pub struct ViewerSettings {
     /// Image materials' slices block-compressed on the GPU in this format (`None`: as stored,
     /// RGBA or a block-compressed package's format).
     pub block_format: Option<BlockFormat>,
+    /// The environment (every scene takes it).
+    pub environment: EnvironmentSettings,
 }
 
 impl Default for ViewerSettings {
@@ -113,6 +182,7 @@ impl Default for ViewerSettings {
             options: RenderOptions::default(),
             camera: OrbitCamera::default(),
             block_format: None,
+            environment: EnvironmentSettings::default(),
         }
     }
 }
@@ -135,6 +205,23 @@ impl ViewerSettings {
             .map(LightSettings::light)
             .collect();
         scene.camera = self.camera.camera();
+        let e = &self.environment;
+        scene.environment = match library.environment(&e.choice) {
+            Ok(map) => map,
+            Err(why) => {
+                problems.push(format!(
+                    "environment {}: {why}; showing the sky",
+                    e.choice.label()
+                ));
+                Some(library.sky())
+            }
+        }
+        .map(|map| SceneEnvironment {
+            map,
+            light: e.light,
+            background: e.background,
+            background_lod: e.background_lod,
+        });
         (scene, problems)
     }
 }
