@@ -1,5 +1,6 @@
 //! Golden images of the demo scenes (PBR reference, BTF plane, BTF on Spot and a torus, BTF on a
-//! custom glTF mesh), compared with NVIDIA's FLIP.
+//! custom glTF mesh, and Spot and the torus in factorised fabric under the built-in sky),
+//! compared with NVIDIA's FLIP.
 //!
 //! On failure `tests/golden/NAME-actual.png` and `NAME-diff.png` (the FLIP error map) are
 //! written beside the reference. `UPDATE_GOLDEN=1 cargo test --test golden` rewrites the
@@ -95,6 +96,50 @@ fn btf_custom_mesh_scene() {
     check(
         "custom-box-leather",
         &render(DemoScene::Custom(path), MaterialKind::Leather),
+    );
+}
+
+/// The object scene under the built-in sky (exact mode, with the scene's light), in factorised
+/// fabric (rank 8, on a 24-direction light layout so the capture stays quick), drawn in front of
+/// the sky.
+#[test]
+fn factored_object_scene_under_the_sky() {
+    use btf_core::environment::Environment;
+    use btf_core::factor::{CompressOptions, compress};
+    use btf_core::synth::{SynthSource, capture};
+    use btf_core::{Encoding, LayoutSpec, UniformGrid};
+    use render::{FactoredMaterial, SceneEnvironment};
+    use std::sync::Arc;
+    let lights = LayoutSpec::Uniform(UniformGrid {
+        azimuth_steps: 8,
+        polar_steps: 3,
+        max_polar_deg: 70.0,
+    });
+    let source = SynthSource::new(
+        MaterialKind::Fabric,
+        1,
+        lights,
+        LayoutSpec::Utia81,
+        32,
+        Encoding::Srgb8,
+    )
+    .unwrap();
+    let btf = capture(&source, &(0..24).collect::<Vec<u32>>()).unwrap();
+    let options = CompressOptions {
+        rank: 8,
+        ..CompressOptions::default()
+    };
+    let factors = Arc::new(compress(&btf, &options, &|| {}).unwrap());
+    let material = Material::Factored(FactoredMaterial::new("fabric", factors, 2.0));
+    let (mut scene, problem) = scene(&DemoScene::Object, material, RenderOptions::default());
+    assert_eq!(problem, None);
+    scene.environment = Some(SceneEnvironment::new(Arc::new(Environment::sky())));
+    let mut renderer = common::renderer();
+    let img = renderer.render_to_image(&scene, SIZE.0, SIZE.1).unwrap();
+    assert!(renderer.take_log().is_empty(), "the demo logged errors");
+    check(
+        "object-fabric-sky",
+        &image::DynamicImage::ImageRgba8(img).to_rgb8(),
     );
 }
 
