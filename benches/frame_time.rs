@@ -2,11 +2,14 @@
 //! mesh, camera and adapter, in one run: fabric at 128 x 128 on UTIA 81 x 81 in every mode, on
 //! the dense 32 x 16 grid in the two extreme modes, factorised fabric (all 81 light slices
 //! resident) at ranks 8, 16 and 32, a Bonn DFMF file at UBO2014's real size drawn from its own
-//! per-channel factors (`common/ubo2014.rs`); BC1 and BC7 slices against RGBA8 ones; and the
-//! resident BTF bytes of each demo scene.
+//! per-channel factors (`common/ubo2014.rs`); BC1 and BC7 slices against RGBA8 ones; the
+//! resident BTF bytes of each demo scene; and under the built-in sky (`environment`): the GGX
+//! shader's split sum, and factorised fabric at rank 16 in exact and progressive mode against
+//! it, with progressive mode's ΔE2000 against exact mode after 1, 4, 16 and 64 frames.
 //!
 //! `cargo bench --bench frame_time`. `BTF_BENCH_FRAMES` frames per row (default 30),
-//! `BTF_BENCH_ROWS=images|dense|blocks|factored|dfmf|residency` runs only those rows, `BTF_BENCH_SIZE=1920x1080`
+//! `BTF_BENCH_ROWS=images|dense|blocks|factored|dfmf|residency|environment` runs only those rows,
+//! `BTF_BENCH_SIZE=1920x1080`
 //! changes the frame (default 1280x720).
 //!
 //! Every row is timed interleaved with the GGX shader (one frame of each in turn); `ms` is the
@@ -137,6 +140,154 @@ fn main() {
     if all || rows == "residency" {
         residency_rows(&mut bench.renderer);
     }
+    if all || rows == "environment" {
+        environment_rows(&mut bench, width, height);
+    }
+}
+
+/// Synthetic fabric at 128 x 128, every UTIA light captured (once per run).
+fn fabric_128() -> &'static btf_core::Btf {
+    static FABRIC: std::sync::OnceLock<btf_core::Btf> = std::sync::OnceLock::new();
+    FABRIC.get_or_init(|| {
+        let source = SynthSource::new(
+            MaterialKind::Fabric,
+            1,
+            LayoutSpec::Utia81,
+            LayoutSpec::Utia81,
+            128,
+            btf_core::Encoding::Srgb8,
+        )
+        .expect("synthetic fabric");
+        let all: Vec<u32> = (0..81).collect();
+        btf_core::synth::capture(&source, &all).expect("capture")
+    })
+}
+
+/// Under the built-in sky (with the scene's light): GGX (the split sum) against GGX without it,
+/// then factorised fabric at rank 16 in exact and progressive mode against GGX under the sky;
+/// and progressive mode's error against exact mode after 1, 4, 16 and 64 frames.
+fn environment_rows(bench: &mut Bench, width: u32, height: u32) {
+    use btf_core::environment::{Environment, EnvironmentLight, EnvironmentMode};
+    use btf_core::factor::{CompressOptions, compress};
+    use btf_core::metrics::{ImageRef, delta_e2000_stats};
+    use render::{OutputMode, PixelData, SceneEnvironment};
+    let sky = Arc::new(Environment::sky());
+    let under = |material: Material, options: RenderOptions, mode: EnvironmentMode| {
+        let mut scene = sphere_scene(material, options);
+        scene.environment = Some(SceneEnvironment {
+            light: EnvironmentLight {
+                mode,
+                ..Default::default()
+            },
+            ..SceneEnvironment::new(sky.clone())
+        });
+        scene
+    };
+    println!();
+    println!("Under the built-in sky (exact mode unless progressive), against the first row:");
+    println!("| material | view | spatial | environment | ms | x GGX under the sky |");
+    println!("|---|---|---|---|---:|---:|");
+    let defaults = RenderOptions::default();
+    let pbr_sky = under(reference_pbr(), defaults, EnvironmentMode::Exact);
+    let pbr = sphere_scene(reference_pbr(), defaults);
+    let (sky_ms, plain_ms) = bench
+        .timer
+        .interleaved_ms(&mut bench.renderer, &pbr_sky, &pbr, bench.frames)
+        .expect("frame");
+    println!(
+        "| GGX PBR (split sum) | - | - | sky | {sky_ms:.2} | 1.00 ({:.2} x GGX without) |",
+        sky_ms / plain_ms
+    );
+    let rank_16 = CompressOptions {
+        rank: 16,
+        ..CompressOptions::default()
+    };
+    let factors = Arc::new(compress(fabric_128(), &rank_16, &|| {}).expect("compress"));
+    let material = render::FactoredMaterial::new("fabric k16", factors, 2.0);
+    let modes = [
+        ("exact (81 directions)", EnvironmentMode::Exact),
+        (
+            "progressive, 1 / frame",
+            EnvironmentMode::Progressive { per_frame: 1 },
+        ),
+        (
+            "progressive, 4 / frame",
+            EnvironmentMode::Progressive { per_frame: 4 },
+        ),
+    ];
+    for (view, spatial) in [
+        (AngularMode::Nearest, SpatialFilter::Nearest),
+        (AngularMode::Interpolated, SpatialFilter::Bilinear),
+    ] {
+        for (label, mode) in modes {
+            let sampling = options(view, AngularMode::Interpolated, spatial);
+            let scene = under(Material::Factored(material.clone()), sampling, mode);
+            let reference = under(reference_pbr(), sampling, EnvironmentMode::Exact);
+            let (ms, pbr_ms) = bench
+                .timer
+                .interleaved_ms(&mut bench.renderer, &scene, &reference, bench.frames)
+                .expect("frame");
+            println!(
+                "| factorised fabric 128, rank 16 | {view:?} | {spatial:?} | {label} | {ms:.2} | {:.2} |",
+                ms / pbr_ms
+            );
+        }
+    }
+    // Progressive against exact, full interpolation: the display images' ΔE2000.
+    let display = |renderer: &mut Renderer, scene: &render::Scene| {
+        let pixels = renderer
+            .render_pixels(scene, width, height, OutputMode::Display)
+            .expect("frame");
+        let PixelData::Rgba8(bytes) = pixels.data else {
+            panic!("display output is 8-bit")
+        };
+        bytes
+            .chunks_exact(4)
+            .map(|p| [0, 1, 2].map(|c| p[c] as f32 / 255.0))
+            .collect::<Vec<[f32; 3]>>()
+    };
+    let full = options(
+        AngularMode::Interpolated,
+        AngularMode::Interpolated,
+        SpatialFilter::Bilinear,
+    );
+    let exact = display(
+        &mut bench.renderer,
+        &under(
+            Material::Factored(material.clone()),
+            full,
+            EnvironmentMode::Exact,
+        ),
+    );
+    fn image(pixels: &[[f32; 3]], width: u32, height: u32) -> ImageRef<'_> {
+        ImageRef {
+            width: width as usize,
+            height: height as usize,
+            pixels,
+        }
+    }
+    println!();
+    println!(
+        "Progressive mode against exact mode (factorised fabric 128, rank 16, full interpolation, display images):"
+    );
+    println!("| directions / frame | frames | mean ΔE2000 | p95 ΔE2000 |");
+    println!("|---:|---:|---:|---:|");
+    for per_frame in [1, 4] {
+        let scene = under(
+            Material::Factored(material.clone()),
+            full,
+            EnvironmentMode::Progressive { per_frame },
+        );
+        for frame in 1..=64u32 {
+            let shown = display(&mut bench.renderer, &scene);
+            assert_eq!(bench.renderer.progressive_frames(), frame);
+            if [1, 4, 16, 64].contains(&frame) {
+                let (mean, p95) =
+                    delta_e2000_stats(image(&exact, width, height), image(&shown, width, height));
+                println!("| {per_frame} | {frame} | {mean:.3} | {p95:.3} |");
+            }
+        }
+    }
 }
 
 fn image_rows(bench: &mut Bench) {
@@ -254,18 +405,7 @@ const LPCA_ROW: (u32, u32) = (8, 16);
 /// Fabric at 128 x 128 on UTIA 81 x 81, captured whole and factorised: every light resident.
 fn factored_rows(bench: &mut Bench) {
     use btf_core::factor::{CompressOptions, compress};
-    use btf_core::synth::capture;
-    let source = SynthSource::new(
-        MaterialKind::Fabric,
-        1,
-        LayoutSpec::Utia81,
-        LayoutSpec::Utia81,
-        128,
-        btf_core::Encoding::Srgb8,
-    )
-    .expect("synthetic fabric");
-    let all: Vec<u32> = (0..81).collect();
-    let btf = capture(&source, &all).expect("capture");
+    let btf = fabric_128();
     // One global basis at three ranks, and local PCA (clusters of texels, a basis each).
     for (rank, clusters) in [(8, 1), (16, 1), (32, 1), LPCA_ROW] {
         let compress_options = CompressOptions {
@@ -273,7 +413,7 @@ fn factored_rows(bench: &mut Bench) {
             clusters,
             ..CompressOptions::default()
         };
-        let factors = Arc::new(compress(&btf, &compress_options, &|| {}).expect("compress"));
+        let factors = Arc::new(compress(btf, &compress_options, &|| {}).expect("compress"));
         let material =
             render::FactoredMaterial::new(format!("fabric k{rank} c{clusters}"), factors, 2.0);
         // Upload first, so that the label can say how much it takes.

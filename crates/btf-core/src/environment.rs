@@ -131,12 +131,7 @@ impl Environment {
                 found: format!("{} values", rgb.len()),
             });
         }
-        let base_width = width
-            .min(MAX_WIDTH)
-            .max(MIN_WIDTH)
-            .checked_next_power_of_two()
-            .unwrap_or(MAX_WIDTH)
-            .min(MAX_WIDTH);
+        let base_width = width.clamp(MIN_WIDTH, MAX_WIDTH).next_power_of_two();
         let base_height = base_width / 2;
         // Each base texel averages the source texels whose centres fall in it (at least the
         // nearest one): exact for integer ratios, and never a lost sun.

@@ -306,7 +306,7 @@ pub fn ggx_environment(
 ) -> [f32; 3] {
     let v = view.vec();
     let n_dot_v = v.z;
-    if n_dot_v <= 0.0 || !(intensity > 0.0) {
+    if n_dot_v <= 0.0 || intensity.is_nan() || intensity <= 0.0 {
         return [0.0; 3];
     }
     let reflected = Vec3::new(-v.x, -v.y, v.z);

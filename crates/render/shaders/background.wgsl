@@ -1,6 +1,6 @@
 // The environment behind the scene: each pixel looks the map up along its view ray, at the
-// background's mip level, times the intensity, and is tone-mapped like the scene. It writes no
-// depth, and the scene draws over it. Outputs other than the display leave alpha 0 (no object
+// background's mip level, times the intensity, and is tone-mapped like the scene. It is drawn
+// after the scene at the far plane, so only pixels no object covers are shaded. Outputs other than the display leave alpha 0 (no object
 // covers the pixel).
 #include "common.wgsl"
 #include "screen.wgsl"

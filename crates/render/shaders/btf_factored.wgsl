@@ -249,6 +249,14 @@ fn sample_factored(uv_mesh: vec2<f32>, light: vec3<f32>, view: vec3<f32>) -> vec
     return rgb * scale;
 }
 
+// Group `g`'s four terms at the fragment (its three layers in `maps`) times coefficients `c`.
+fn combine_group(c: vec4<f32>, g: u32, maps: ptr<function, array<vec4<f32>, 24>>) -> vec3<f32> {
+    let a = (*maps)[3u * g];
+    let b = (*maps)[3u * g + 1u];
+    let d = (*maps)[3u * g + 2u];
+    return c.x * a.xyz + c.y * vec3<f32>(a.w, b.xy) + c.z * vec3<f32>(b.zw, d.x) + c.w * d.yzw;
+}
+
 // The texel and the sampler coordinate of BTF uv `uv` (wrapped).
 struct MapPoint {
     wrapped: vec2<f32>,
@@ -313,16 +321,21 @@ fn sample_environment(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, pixe
         let energy = environment_radiance(world, environment_lod(cell.y)) * (q.w * intensity);
         let light = u32(cell.x);
         var encoded = vec3<f32>(0.0);
-        for (var g = 0u; g < groups; g++) {
+        // Two groups per coefficient texel: each texel fetched once per view tap.
+        for (var g = 0u; g < groups; g += 2u) {
             var c = vec4<f32>(0.0);
+            var c2 = vec4<f32>(0.0);
             for (var t = 0u; t < view_taps; t++) {
-                c += vt.weight[t] * coefficient_group(light * factors.views + vt.index[t], g);
+                let pair = light * factors.views + vt.index[t];
+                let at = pair * ((factors.groups + 1u) / 2u) + g / 2u;
+                let packed = textureLoad(coefficients, vec2<u32>(at % COEFFICIENT_WIDTH, at / COEFFICIENT_WIDTH), 0);
+                c += vt.weight[t] * vec4<f32>(unpack2x16float(packed.x), unpack2x16float(packed.y));
+                c2 += vt.weight[t] * vec4<f32>(unpack2x16float(packed.z), unpack2x16float(packed.w));
             }
-            let a = maps[3u * g];
-            let b = maps[3u * g + 1u];
-            let d = maps[3u * g + 2u];
-            encoded += c.x * a.xyz + c.y * vec3<f32>(a.w, b.xy) + c.z * vec3<f32>(b.zw, d.x)
-                + c.w * d.yzw;
+            encoded += combine_group(c, g, &maps);
+            if g + 1u < groups {
+                encoded += combine_group(c2, g + 1u, &maps);
+            }
         }
         acc += energy * vec3<f32>(decode_space(encoded.r), decode_space(encoded.g), decode_space(encoded.b));
     }

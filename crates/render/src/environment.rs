@@ -76,7 +76,7 @@ impl GpuEnvironment {
         queue: &wgpu::Queue,
         source: Option<Arc<Environment>>,
     ) -> GpuEnvironment {
-        let black = vec![Level {
+        let black = [Level {
             width: 1,
             height: 1,
             texels: vec![[half::f16::ZERO; 4]],
@@ -156,9 +156,16 @@ pub fn progressive_key(scene: &Scene, width: u32, height: u32) -> u64 {
             Material::Factored(m) => format!("factored {}", m.id()),
             other => format!("{other:?}"),
         };
+        // A mesh by its name, sizes and a few vertices, not its address: scenes are rebuilt
+        // each frame with new meshes of the same content.
+        let m = &o.mesh;
+        let probes = [0, m.vertices.len() / 2, m.vertices.len().saturating_sub(1)]
+            .map(|i| m.vertices.get(i).copied());
         text += &format!(
-            "{:p} {:?} {material}",
-            Arc::as_ptr(&o.mesh),
+            "{} {} {} {probes:?} {:?} {material}",
+            m.name,
+            m.vertices.len(),
+            m.indices.len(),
             o.transform.to_cols_array()
         );
     }
@@ -236,5 +243,35 @@ impl Accumulation {
         let before = self.current;
         self.current = 1 - self.current;
         (&self.means[before], &self.means[self.current])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::demo::{DemoScene, scene};
+    use crate::scene::RenderOptions;
+
+    #[test]
+    fn a_rebuilt_scene_keeps_its_progressive_key_and_a_change_restarts_it() {
+        let build = || {
+            let material = Material::Pbr {
+                base_color: glam::Vec3::splat(0.5),
+                metallic: 0.0,
+                roughness: 0.5,
+            };
+            scene(&DemoScene::Object, material, RenderOptions::default()).0
+        };
+        let (a, b) = (build(), build());
+        // New meshes of the same content, as the viewer makes every frame.
+        assert!(!Arc::ptr_eq(&a.objects[1].mesh, &b.objects[1].mesh));
+        assert_eq!(progressive_key(&a, 64, 48), progressive_key(&b, 64, 48));
+        let mut moved = b.clone();
+        moved.camera.position.x += 0.01;
+        assert_ne!(progressive_key(&a, 64, 48), progressive_key(&moved, 64, 48));
+        assert_ne!(progressive_key(&a, 64, 48), progressive_key(&a, 64, 49));
+        let mut lit = a.clone();
+        lit.lights[0].intensity = 2.0;
+        assert_ne!(progressive_key(&a, 64, 48), progressive_key(&lit, 64, 48));
     }
 }

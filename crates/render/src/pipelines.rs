@@ -342,15 +342,15 @@ impl Pipelines {
                 1,
             ),
         };
-        // Meshes write and test depth; the background sits behind everything and writes none;
-        // the resolve pass has no depth buffer.
+        // Meshes write and test depth; the background, at the far plane after them, tests and
+        // writes none; the resolve pass has no depth buffer.
         let depth_stencil = match program {
             Program::Resolve => None,
             _ => Some(wgpu::DepthStencilState {
                 format: DEPTH_FORMAT,
                 depth_write_enabled: Some(!program.is_screen()),
                 depth_compare: Some(if program.is_screen() {
-                    wgpu::CompareFunction::Always
+                    wgpu::CompareFunction::LessEqual
                 } else {
                     wgpu::CompareFunction::Less
                 }),

@@ -202,6 +202,8 @@ pub struct Renderer {
     /// resolution for.
     viewport: (u32, u32),
     timer: Option<GpuTimer>,
+    /// The progressive resolve pass's GPU time (added to the scene pass's).
+    resolve_timer: Option<GpuTimer>,
     /// Whether and how frames measure their GPU time (timestamp queries, where the adapter has
     /// them).
     pub gpu_timing: GpuTiming,
@@ -236,6 +238,7 @@ impl Renderer {
             &environment,
         );
         let timer = GpuTimer::new(&ctx);
+        let resolve_timer = GpuTimer::new(&ctx);
         let mut renderer = Renderer {
             ctx,
             pipelines,
@@ -257,6 +260,7 @@ impl Renderer {
             log: Vec::new(),
             logged: Default::default(),
             timer,
+            resolve_timer,
             gpu_timing: GpuTiming::Off,
         };
         for p in problems {
@@ -867,7 +871,7 @@ impl Renderer {
             width,
             height,
         };
-        let stats = self.draw_scene(
+        let mut stats = self.draw_scene(
             scene,
             Colour::Target(&sample_target),
             OutputMode::Linear,
@@ -919,12 +923,18 @@ impl Renderer {
             })
         };
         let mut encoder = device.create_command_encoder(&Default::default());
+        let timer = self
+            .resolve_timer
+            .as_mut()
+            .filter(|_| self.gpu_timing != GpuTiming::Off);
+        let timestamp_writes = timer.as_ref().and_then(|t| t.pass_writes());
+        let timed = timestamp_writes.is_some();
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("progressive resolve"),
                 color_attachments: &[clear(&after), clear(target.view)],
                 depth_stencil_attachment: None,
-                timestamp_writes: None,
+                timestamp_writes,
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
@@ -933,7 +943,14 @@ impl Renderer {
             pass.set_bind_group(bindings::RESOLVE_GROUP, &group, &[]);
             pass.draw(0..3, 0..1);
         }
+        if let Some(t) = timer.as_ref().filter(|_| timed) {
+            t.resolve(&mut encoder);
+        }
         self.ctx.queue.submit([encoder.finish()]);
+        let wait = self.gpu_timing == GpuTiming::Blocking;
+        let resolve_ms = timer.and_then(|t| t.collect(&self.ctx, timed, wait));
+        // A progressive frame costs both passes.
+        stats.gpu_ms = stats.gpu_ms.zip(resolve_ms).map(|(a, b)| a + b);
         Ok(stats)
     }
 
@@ -942,8 +959,8 @@ impl Renderer {
         self.accumulation.as_ref().map_or(0, |a| a.frames + 1)
     }
 
-    /// The scene pass: the background (where the scene has one and `colour` shows radiance) and
-    /// every object, `progressive_frame` frames into a progressive mean.
+    /// The scene pass: every object, then the background behind them (where the scene has one
+    /// and `colour` shows radiance), `progressive_frame` frames into a progressive mean.
     fn draw_scene(
         &mut self,
         scene: &Scene,
@@ -1064,11 +1081,6 @@ impl Renderer {
                 multiview_mask: None,
             });
             pass.set_bind_group(bindings::FRAME_GROUP, &self.frame_bind_group, &[]);
-            if let Some(key) = background {
-                let pipeline = self.pipelines.get(device, key).expect("made above");
-                pass.set_pipeline(pipeline);
-                pass.draw(0..3, 0..1);
-            }
             for d in &draws {
                 let pipeline = self.pipelines.get(device, d.key).expect("made in draws()");
                 let mesh = &self.meshes[&d.mesh];
@@ -1082,6 +1094,11 @@ impl Renderer {
                 pass.set_vertex_buffer(0, mesh.vertices.slice(..));
                 pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
                 pass.draw_indexed(0..mesh.count, 0, 0..1);
+            }
+            if let Some(key) = background {
+                let pipeline = self.pipelines.get(device, key).expect("made above");
+                pass.set_pipeline(pipeline);
+                pass.draw(0..3, 0..1);
             }
         }
         if let Some(t) = timer.as_ref().filter(|_| timed) {

@@ -270,6 +270,11 @@ impl ViewerApp {
         }
     }
 
+    /// Frames in the progressive mode's mean so far (0 before any).
+    pub fn progressive_frames(&self) -> u32 {
+        self.renderer.as_ref().map_or(0, |r| r.progressive_frames())
+    }
+
     /// The residency of the shown material, if any.
     pub fn residency(&self) -> Option<render::btf_gpu::ResidencyReport> {
         self.renderer.as_ref()?.residency(self.material_id?)

@@ -1,6 +1,8 @@
 //! `viewer ... --screenshot out.png`: render one frame without a window and exit. Problems (a
 //! mesh or material that failed and was replaced by its fallback) are printed and make the exit
-//! code 1; the image is still written (atomically, with btf-core's `atomic::write_file`).
+//! code 1; warnings (a material drawn in a fallback form, or taking no light from the
+//! environment) are printed and do not; the image is still written (atomically, with btf-core's
+//! `atomic::write_file`).
 
 use crate::materials::MaterialLibrary;
 use crate::settings::ViewerSettings;
@@ -19,7 +21,13 @@ pub fn screenshot(
     let image = renderer
         .render_to_image(&scene, size.0, size.1)
         .context("render failed")?;
-    problems.extend(renderer.take_log().into_iter().map(|e| e.message));
+    for entry in renderer.take_log() {
+        if entry.level == log::Level::Error {
+            problems.push(entry.message);
+        } else {
+            eprintln!("{}: {}", entry.level, entry.message);
+        }
+    }
     write_png(out, &image)?;
     Ok(problems)
 }

@@ -421,3 +421,88 @@ fn image_materials_are_block_compressed_as_asked_and_kept() {
     assert_eq!(btf(lib.get(&fabric, Some(BlockFormat::Bc1))).id(), bc1.id());
     assert_eq!(btf(lib.get(&fabric, None)).id(), rgba.id());
 }
+
+/// Environments: an `.hdr` file lights the PBR scene and shows behind it; a corrupt one is named
+/// in the problems and the sky stands in; under the sky an image BTF says (in the window's log
+/// and its residency report) that it takes no environment light, and the window keeps drawing
+/// progressive frames until the mean has settled.
+#[test]
+fn environments_light_the_scene_and_bad_ones_fall_back_to_the_sky() {
+    use viewer::settings::{EnvironmentChoice, EnvironmentSettings};
+    let tmp = tempfile::tempdir().unwrap();
+    let mut lib = library(tmp.path());
+    // A 16 x 8 map, bright above the horizon: through the image crate's Radiance encoder.
+    let hdr = tmp.path().join("bright.hdr");
+    let pixels: Vec<image::Rgb<f32>> = (0..16 * 8)
+        .map(|i| image::Rgb(if i < 64 { [4.0, 3.0, 2.0] } else { [0.1; 3] }))
+        .collect();
+    image::codecs::hdr::HdrEncoder::new(std::fs::File::create(&hdr).unwrap())
+        .encode(&pixels, 16, 8)
+        .unwrap();
+    let shot = |lib: &mut MaterialLibrary, choice: EnvironmentChoice, name: &str| {
+        let settings = ViewerSettings {
+            scene: DemoScene::Pbr,
+            environment: EnvironmentSettings {
+                choice,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let out = tmp.path().join(name);
+        let problems = viewer::headless::screenshot(&settings, (64, 48), &out, lib).unwrap();
+        (problems, image::open(&out).unwrap().to_rgb8())
+    };
+    let (problems, dark) = shot(&mut lib, EnvironmentChoice::None, "none.png");
+    assert!(problems.is_empty(), "{problems:?}");
+    let (problems, lit) = shot(&mut lib, EnvironmentChoice::Path(hdr.clone()), "hdr.png");
+    assert!(problems.is_empty(), "{problems:?}");
+    let sum = |img: &image::RgbImage| img.pixels().map(|p| p.0[0] as u64).sum::<u64>();
+    assert!(
+        sum(&lit) > sum(&dark) * 3 / 2,
+        "{} vs {}",
+        sum(&lit),
+        sum(&dark)
+    );
+    // The corner is background: the map's lower half, not black.
+    assert_ne!(lit.get_pixel(0, 47).0, [0, 0, 0]);
+    let corrupt = tmp.path().join("corrupt.hdr");
+    std::fs::write(&corrupt, b"#?RADIANCE\nthis is not a picture\n").unwrap();
+    let (problems, _) = shot(&mut lib, EnvironmentChoice::Path(corrupt), "corrupt.png");
+    assert!(
+        problems
+            .iter()
+            .any(|p| p.contains("corrupt.hdr") && p.contains("showing the sky")),
+        "{problems:?}"
+    );
+    // In the window: an image BTF under the sky, progressive mode.
+    let mut settings = ViewerSettings::default();
+    settings.environment.choice = EnvironmentChoice::Sky;
+    settings.environment.light.mode =
+        btf_core::environment::EnvironmentMode::Progressive { per_frame: 8 };
+    let mut h = harness(ViewerApp::with_library(settings, library(tmp.path())));
+    for _ in 0..40 {
+        h.run_steps(1);
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(
+        h.state()
+            .log
+            .iter()
+            .any(|l| l.message.contains("takes no light from the environment")),
+        "{:?}",
+        h.state().log
+    );
+    let report = h.state().residency().expect("a BTF material");
+    assert!(
+        report
+            .environment
+            .as_deref()
+            .is_some_and(|e| e.contains("not lit by the environment")),
+        "{:?}",
+        report.environment
+    );
+    assert!(
+        h.state().progressive_frames() > 1,
+        "progressive mode kept drawing"
+    );
+}
