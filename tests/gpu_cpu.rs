@@ -843,29 +843,40 @@ fn block_formats_fall_back_to_rgba_with_a_warning() {
     }
 }
 
+/// The GGX materials the PBR tests draw: a dielectric, a metal, a rough grey.
+const PBR_MATERIALS: [btf_core::pbr::PbrParams; 3] = [
+    btf_core::pbr::PbrParams {
+        base_color: [0.6, 0.08, 0.05],
+        metallic: 0.0,
+        roughness: 0.35,
+    },
+    btf_core::pbr::PbrParams {
+        base_color: [0.95, 0.7, 0.3],
+        metallic: 1.0,
+        roughness: 0.2,
+    },
+    btf_core::pbr::PbrParams {
+        base_color: [0.5, 0.5, 0.5],
+        metallic: 0.0,
+        roughness: 0.9,
+    },
+];
+
+fn pbr_material(p: &btf_core::pbr::PbrParams) -> Material {
+    Material::Pbr {
+        base_color: Vec3::from(p.base_color),
+        metallic: p.metallic,
+        roughness: p.roughness,
+    }
+}
+
 /// The GGX reference shader against btf-core's `pbr::ggx`, same inputs and tolerance as above.
 #[test]
 fn pbr_gpu_equals_cpu() {
-    use btf_core::pbr::{PbrParams, ggx};
+    use btf_core::pbr::ggx;
     let mut renderer = common::renderer();
-    for p in [
-        PbrParams {
-            base_color: [0.6, 0.08, 0.05],
-            metallic: 0.0,
-            roughness: 0.35,
-        },
-        PbrParams {
-            base_color: [0.95, 0.7, 0.3],
-            metallic: 1.0,
-            roughness: 0.2,
-        },
-    ] {
-        let material = Material::Pbr {
-            base_color: Vec3::from(p.base_color),
-            metallic: p.metallic,
-            roughness: p.roughness,
-        };
-        let scene = common::sphere_scene(material, RenderOptions::default());
+    for p in PBR_MATERIALS {
+        let scene = common::sphere_scene(pbr_material(&p), RenderOptions::default());
         let a = agreement(&mut renderer, &scene, |_, _, l, v| ggx(&p, l, v));
         println!("{}", a.line(&format!("pbr {p:?}")));
         assert!(a.passes(), "{}", a.line("pbr"));
@@ -1035,34 +1046,14 @@ fn mean_added(with: &render::Pixels, without: &render::Pixels) -> f32 {
 #[test]
 fn pbr_environment_gpu_equals_cpu() {
     use btf_core::environment::{Environment, EnvironmentLight};
-    use btf_core::pbr::{PbrParams, SplitSum, ggx, ggx_environment};
+    use btf_core::pbr::{SplitSum, ggx, ggx_environment};
     use render::SceneEnvironment;
     let mut renderer = common::renderer();
     let sky = Arc::new(Environment::sky());
     let split = SplitSum::new(&sky);
     let mut failed = Vec::new();
-    for p in [
-        PbrParams {
-            base_color: [0.6, 0.08, 0.05],
-            metallic: 0.0,
-            roughness: 0.35,
-        },
-        PbrParams {
-            base_color: [0.95, 0.7, 0.3],
-            metallic: 1.0,
-            roughness: 0.2,
-        },
-        PbrParams {
-            base_color: [0.5, 0.5, 0.5],
-            metallic: 0.0,
-            roughness: 0.9,
-        },
-    ] {
-        let material = Material::Pbr {
-            base_color: Vec3::from(p.base_color),
-            metallic: p.metallic,
-            roughness: p.roughness,
-        };
+    for p in PBR_MATERIALS {
+        let material = pbr_material(&p);
         let light = EnvironmentLight {
             rotation_deg: -70.0,
             intensity: 0.4,
