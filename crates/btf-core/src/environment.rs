@@ -12,11 +12,14 @@
 //! Radiance convention. A BTF value includes the cosine of the light's polar angle and reads 1
 //! for a white diffuser facing a light of irradiance 1 (UTIA's photographs, and every material
 //! here): `B = π f_r cos θ_l`. Under an environment of radiance `L` the reflected radiance is
-//! `∫ f_r L cos θ dω = (1/π) ∫ (B / cos θ) L cos θ dω`. The quadrature takes the smooth part,
-//! `B / cos θ` (the BRDF), as constant over each direction's cell:
-//! `≈ Σ_i B(l_i, v) L̄_i w_i` with `w_i = ∫_{cell i} cos θ dω / (π cos θ_i)` and `L̄_i` the
-//! environment's mean radiance over the cell. So the cosine is not applied again, and a white
-//! diffuser under a uniform environment reflects exactly what arrives.
+//! `∫ f_r L cos θ dω = (1/π) ∫ B L dω`: the cosine is in the data and is not applied again. The
+//! quadrature takes `B` as constant over each direction's cell:
+//! `≈ Σ_i B(l_i, v) L̄_i w_i` with `w_i = Ω_i / π` and `L̄_i` the environment's mean radiance
+//! over the cell. [`Quadrature::cosine_corrected`] instead takes `B / cos θ` (the BRDF) as
+//! constant, `w_i = ∫_{cell i} cos θ dω / (π cos θ_i)`: exact for a white diffuser under a
+//! uniform environment, but measured further from the ground truth for the synthetic fabric and
+//! grass, at both views (docs/environment-study: mean ΔE2000 4.1 against 3.3 for fabric seen
+//! from above), whose reflectance does not fall with the cosine towards grazing light.
 
 use crate::codec::{self, RgbImage};
 use crate::error::{BtfError, Problem};
@@ -374,16 +377,18 @@ pub struct Quadrature {
     pub directions: Vec<Vec3>,
     /// Each direction's cell, steradians (sum 2π).
     pub solid_angles_sr: Vec<f32>,
-    /// Each direction's weight `∫_cell cos θ dω / (π cos θ_i)` (`cos θ_i` at least
-    /// [`Quadrature::MIN_COS`]).
+    /// Each cell's projected solid angle `∫_cell cos θ dω`, steradians (sum π).
+    pub projected_sr: Vec<f32>,
+    /// Each direction's weight in `Σ_i B_i L̄_i w_i`: `Ω_i / π`, or with
+    /// [`Quadrature::cosine_corrected`] `∫_cell cos θ dω / (π cos θ_i)`.
     pub weights: Vec<f32>,
 }
 
 impl Quadrature {
     /// Equal-area cells the hemisphere is measured with: rings of equal `cos θ`, by sectors.
     pub const GRID: (u32, u32) = (256, 1024);
-    /// The smallest `cos θ_i` a weight divides by (87°): a direction on the horizon gets a
-    /// finite weight.
+    /// The smallest `cos θ_i` a cosine-corrected weight divides by (87°): a direction on the
+    /// horizon gets a finite weight.
     pub const MIN_COS: f32 = 0.052_335_955;
 
     /// The Voronoi quadrature of `layout`.
@@ -411,15 +416,29 @@ impl Quadrature {
                 cosines[best.0] += z as f64;
             }
         }
-        let weights = cosines
-            .iter()
-            .zip(&directions)
-            .map(|(&c, d)| (c * cell_sr as f64 / PI as f64) as f32 / d.z.max(Self::MIN_COS))
-            .collect();
+        let solid_angles_sr: Vec<f32> = counts.iter().map(|&n| n as f32 * cell_sr).collect();
         Quadrature {
-            solid_angles_sr: counts.iter().map(|&n| n as f32 * cell_sr).collect(),
+            weights: solid_angles_sr.iter().map(|s| s / PI).collect(),
+            projected_sr: cosines
+                .iter()
+                .map(|&c| (c * cell_sr as f64) as f32)
+                .collect(),
+            solid_angles_sr,
             directions,
-            weights,
+        }
+    }
+
+    /// The same cells with weights that take `B / cos θ` as constant over each:
+    /// `∫_cell cos θ dω / (π cos θ_i)` (`cos θ_i` at least [`Quadrature::MIN_COS`]).
+    pub fn cosine_corrected(&self) -> Quadrature {
+        Quadrature {
+            weights: self
+                .projected_sr
+                .iter()
+                .zip(&self.directions)
+                .map(|(c, d)| c / (PI * d.z.max(Self::MIN_COS)))
+                .collect(),
+            ..self.clone()
         }
     }
 
@@ -592,20 +611,28 @@ mod tests {
     }
 
     #[test]
-    fn a_white_diffuser_under_a_uniform_environment_reflects_it() {
-        // B = cos θ for a white diffuser (the radiance convention): Σ_i cos θ_i E_i = L.
+    fn a_white_diffuser_under_a_uniform_environment() {
+        // B = cos θ for a white diffuser (the radiance convention): Σ_i cos θ_i E_i against L.
         let layout = Layout::new(LayoutSpec::Utia81).unwrap();
         let q = Quadrature::voronoi(&layout);
         let env = uniform(0.7);
         let frame = TangentFrame::from_normal_tangent(Vec3::Y, Vec3::X, 1.0);
-        let e = light_energies(&env, &EnvironmentLight::default(), &q, &frame);
-        let reflected: f32 = e
-            .iter()
-            .zip(&q.directions)
-            .map(|(e, d)| e.x * d.z.max(0.0))
-            .sum();
-        // Exact up to the grid's measurement of the cells.
-        assert!((reflected - 0.7).abs() < 0.7 * 1e-3, "{reflected}");
+        let reflected = |q: &Quadrature| -> f32 {
+            let e = light_energies(&env, &EnvironmentLight::default(), q, &frame);
+            e.iter()
+                .zip(&q.directions)
+                .map(|(e, d)| e.x * d.z.max(0.0))
+                .sum()
+        };
+        // Cosine-corrected: exact up to the grid's measurement of the cells.
+        let corrected = reflected(&q.cosine_corrected());
+        assert!((corrected - 0.7).abs() < 0.7 * 1e-3, "{corrected}");
+        // Ω / π: UTIA's last ring (75°) stands for light down to the horizon at cos 75°, where
+        // the cell's mean cosine is 0.19: 5.7 % too bright.
+        let plain = reflected(&q);
+        assert!(plain > 0.7 * 1.02 && plain < 0.7 * 1.08, "{plain}");
+        let total: f32 = q.projected_sr.iter().sum();
+        assert!((total - PI).abs() < 1e-3, "{total}");
     }
 
     #[test]
