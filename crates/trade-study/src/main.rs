@@ -7,6 +7,7 @@
 //! Exit codes: 0 success, 1 failure (including a non-finite sample in the stability check),
 //! 2 bad usage.
 
+mod environment;
 mod gpu;
 mod maps;
 mod plot;
@@ -42,6 +43,10 @@ struct Args {
     /// lpca:CxK; default raw, BC1, BC7, and the factorisations the study lists).
     #[arg(long, requires = "encodings")]
     encoding: Vec<study::GpuEncoding>,
+    /// Only the environment rows: fabric and grass at 64 x 64 under the built-in sky against
+    /// the generator's ground truth (with --quick: fabric at 16 x 16 against a coarser truth).
+    #[arg(long, conflicts_with = "encodings")]
+    environment: bool,
     /// Output directory (e.g. docs/tradeoff).
     #[arg(long, short)]
     output: PathBuf,
@@ -91,10 +96,13 @@ fn machine() -> String {
 }
 
 fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let previous = ["tradeoff.csv", "encodings.csv"]
+    let previous = ["tradeoff.csv", "encodings.csv", "environment.csv"]
         .iter()
         .any(|f| a.output.join(f).is_file());
     let out = AtomicDir::create(&a.output, a.force || previous)?;
+    if a.environment {
+        return write_environment(&a, out);
+    }
     let plan = match (a.quick, a.encodings) {
         (true, encodings_only) => study::Plan {
             encodings_only,
@@ -278,13 +286,54 @@ fn run(a: Args) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The environment rows (`--environment`) into `out`.
+fn write_environment(a: &Args, out: AtomicDir) -> anyhow::Result<ExitCode> {
+    use btf_core::synth::MaterialKind;
+    let (materials, size, dense) = if a.quick {
+        let coarse = btf_core::layout::UniformGrid {
+            azimuth_steps: 16,
+            polar_steps: 4,
+            max_polar_deg: 85.0,
+        };
+        (vec![MaterialKind::Fabric], 16, coarse)
+    } else {
+        (
+            vec![MaterialKind::Fabric, MaterialKind::Grass],
+            64,
+            environment::DENSE,
+        )
+    };
+    let bar = if a.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(materials.len() as u64 * 4).with_style(
+            ProgressStyle::with_template("[{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}")?
+                .progress_chars("=> "),
+        )
+    };
+    let rows = environment::rows(&materials, size, dense, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let (readme, csv) = environment::report(&rows, &command(a), &machine());
+    for (name, text) in [("README.md", readme), ("environment.csv", csv)] {
+        let path = out.path().join(name);
+        std::fs::write(&path, text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    }
+    let dir = out.commit()?;
+    if !a.quiet {
+        eprintln!("wrote {} ({} rows)", dir.display(), rows.len());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 /// The command that reproduces `a`'s study.
 fn command(a: &Args) -> String {
-    let flag = match (a.quick, a.encodings) {
-        (true, true) => " --quick --encodings",
-        (true, false) => " --quick",
-        (false, true) => " --encodings",
-        (false, false) => "",
+    let flag = match (a.quick, a.encodings, a.environment) {
+        (true, true, _) => " --quick --encodings",
+        (false, true, _) => " --encodings",
+        (true, false, true) => " --quick --environment",
+        (false, false, true) => " --environment",
+        (true, false, false) => " --quick",
+        (false, false, false) => "",
     };
     let only: String = a
         .material

@@ -193,3 +193,50 @@ fn tradeoff_quick_writes_the_report_csv_and_plots() {
         .code(1)
         .stderr(predicate::str::contains("already exists"));
 }
+
+/// The environment rows at CI size: each view's seven methods against the ground truth, every
+/// figure finite, and progressive mode's error falling with frames, above exact mode's.
+#[test]
+fn environment_rows_against_the_ground_truth() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("environment");
+    cli()
+        .args(["--quick", "--environment", "-o"])
+        .arg(&out)
+        .assert()
+        .success();
+    let csv = std::fs::read_to_string(out.join("environment.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2 * 7, "{csv}");
+    let error = |view: &str, method: &str| -> f64 {
+        csv.lines()
+            .find(|l| l.starts_with(&format!("fabric,16,{view},\"{method}\"")))
+            .unwrap_or_else(|| panic!("{view} {method} in {csv}"))
+            .rsplit(',')
+            .nth(2)
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    for view in ["0", "60"] {
+        let exact = error(view, "factorised rank 16, exact");
+        let progressive = |frames: u32| {
+            error(
+                view,
+                &format!("factorised rank 16, progressive 1/frame, {frames} frames"),
+            )
+        };
+        for e in [
+            exact,
+            progressive(1),
+            progressive(64),
+            error(view, "image, 81 directions"),
+        ] {
+            assert!(e.is_finite() && e >= 0.0, "{csv}");
+        }
+        assert!(progressive(64) < progressive(16), "{csv}");
+        assert!(progressive(16) < progressive(1), "{csv}");
+        assert!(exact < progressive(64), "{csv}");
+    }
+    let readme = std::fs::read_to_string(out.join("README.md")).unwrap();
+    assert!(readme.contains("--quick --environment"), "{readme}");
+}
