@@ -235,22 +235,10 @@ impl Environment {
         (self.levels[0].width, self.levels[0].height)
     }
 
-    /// Bytes on the GPU (every level, RGBA half floats).
-    pub fn gpu_bytes(&self) -> u64 {
-        self.levels.iter().map(|l| l.texels.len() as u64 * 8).sum()
-    }
-
-    /// Solid angle of a base texel at the equator, steradians: where [`Self::lod_for`] measures
-    /// from.
+    /// Solid angle of a base texel at the equator, steradians: where [`lod_for`] measures from.
     pub fn texel_solid_angle_sr(&self) -> f32 {
         let (w, h) = self.size();
         TAU / w as f32 * (PI / h as f32)
-    }
-
-    /// The mip level whose texels cover `solid_angle_sr` (at the equator), unclamped: what a
-    /// quadrature cell of that size reads.
-    pub fn lod_for(&self, solid_angle_sr: f32) -> f32 {
-        lod_for(solid_angle_sr, self.texel_solid_angle_sr())
     }
 
     /// Radiance towards world direction `world` (the map's own units), read at `lod` with
@@ -272,21 +260,6 @@ impl Environment {
         }
         let b = self.levels[(l0 as usize + 1).min(last as usize)].bilinear(u, v);
         a * (1.0 - t) + b * t
-    }
-
-    /// Radiance integrated over the sphere, per channel (the irradiance a white sphere's
-    /// quadrature must add up to), from the base level.
-    pub fn total_power(&self) -> Vec3 {
-        let l = &self.levels[0];
-        let mut sum = Vec3::ZERO;
-        for row in 0..l.height {
-            let polar = (row as f32 + 0.5) / l.height as f32 * PI;
-            let texel_sr = TAU / l.width as f32 * (PI / l.height as f32) * polar.sin();
-            for column in 0..l.width {
-                sum += l.rgb(column, row) * texel_sr;
-            }
-        }
-        sum
     }
 }
 
