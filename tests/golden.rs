@@ -106,25 +106,9 @@ fn btf_custom_mesh_scene() {
 fn factored_object_scene_under_the_sky() {
     use btf_core::environment::Environment;
     use btf_core::factor::{CompressOptions, compress};
-    use btf_core::synth::{SynthSource, capture};
-    use btf_core::{Encoding, LayoutSpec, UniformGrid};
     use render::{FactoredMaterial, SceneEnvironment};
     use std::sync::Arc;
-    let lights = LayoutSpec::Uniform(UniformGrid {
-        azimuth_steps: 8,
-        polar_steps: 3,
-        max_polar_deg: 70.0,
-    });
-    let source = SynthSource::new(
-        MaterialKind::Fabric,
-        1,
-        lights,
-        LayoutSpec::Utia81,
-        32,
-        Encoding::Srgb8,
-    )
-    .unwrap();
-    let btf = capture(&source, &(0..24).collect::<Vec<u32>>()).unwrap();
+    let btf = common::fabric_on_24_lights(btf_core::Encoding::Srgb8);
     let options = CompressOptions {
         rank: 8,
         ..CompressOptions::default()

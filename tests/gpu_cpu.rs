@@ -942,29 +942,13 @@ fn check_factored(
 #[test]
 fn factored_gpu_equals_cpu() {
     use btf_core::factor::{CompressOptions, FactorSpace, Terms, compress};
-    use btf_core::synth::capture;
     let mut renderer = common::renderer();
-    let lights = LayoutSpec::Uniform(UniformGrid {
-        azimuth_steps: 8,
-        polar_steps: 3,
-        max_polar_deg: 70.0,
-    });
     let mut failed = Vec::new();
     for (encoding, space) in [
         (Encoding::Srgb8, FactorSpace::Srgb),
         (Encoding::LinearF16, FactorSpace::Linear),
     ] {
-        let source = SynthSource::new(
-            MaterialKind::Fabric,
-            1,
-            lights.clone(),
-            LayoutSpec::Utia81,
-            32,
-            encoding,
-        )
-        .unwrap();
-        let all: Vec<u32> = (0..24).collect();
-        let btf = capture(&source, &all).unwrap();
+        let btf = common::fabric_on_24_lights(encoding);
         // One global basis of 8 terms, and local PCA: 4 clusters of 6 terms (two groups, the
         // second half empty), whose bilinear taps cross clusters' borders.
         for (rank, clusters) in [(8, 1), (6, 4)] {
@@ -1156,29 +1140,13 @@ fn environment_gpu_equals_cpu() {
         Environment, EnvironmentLight, EnvironmentMode, Quadrature, energy,
     };
     use btf_core::factor::{CompressOptions, compress};
-    use btf_core::synth::capture;
     use render::{FactoredMaterial, SceneEnvironment};
     let mut renderer = common::renderer();
     let sky = Arc::new(Environment::sky());
-    let lights = LayoutSpec::Uniform(UniformGrid {
-        azimuth_steps: 8,
-        polar_steps: 3,
-        max_polar_deg: 70.0,
-    });
     let (w, h) = SIZE;
     let mut failed = Vec::new();
     for encoding in [Encoding::Srgb8, Encoding::LinearF16] {
-        let source = SynthSource::new(
-            MaterialKind::Fabric,
-            1,
-            lights.clone(),
-            LayoutSpec::Utia81,
-            32,
-            encoding,
-        )
-        .unwrap();
-        let all: Vec<u32> = (0..24).collect();
-        let btf = capture(&source, &all).unwrap();
+        let btf = common::fabric_on_24_lights(encoding);
         let options = CompressOptions {
             rank: 8,
             ..CompressOptions::default()

@@ -31,6 +31,26 @@ pub fn synth(
     )
 }
 
+/// Synthetic fabric at 32 x 32 captured on 24 light directions (8 azimuths x 3 rings to 70°,
+/// UTIA views): small enough to factorise in a test.
+pub fn fabric_on_24_lights(encoding: Encoding) -> btf_core::Btf {
+    let lights = LayoutSpec::Uniform(btf_core::UniformGrid {
+        azimuth_steps: 8,
+        polar_steps: 3,
+        max_polar_deg: 70.0,
+    });
+    let source = SynthSource::new(
+        MaterialKind::Fabric,
+        1,
+        lights,
+        LayoutSpec::Utia81,
+        32,
+        encoding,
+    )
+    .unwrap();
+    btf_core::synth::capture(&source, &(0..24).collect::<Vec<u32>>()).unwrap()
+}
+
 /// A 2 x 2 plane seen from the front and above, under one directional light.
 pub fn plane_scene(material: Material, options: RenderOptions) -> Scene {
     Scene {

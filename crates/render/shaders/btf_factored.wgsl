@@ -77,10 +77,15 @@ fn decode_space(x: f32) -> f32 {
     return sanitize(x);
 }
 
+// Texel `texel` of `pair` (its groups 2 texel and 2 texel + 1, eight halves).
+fn coefficient_texel(pair: u32, texel: u32) -> vec4<u32> {
+    let t = pair * ((factors.groups + 1u) / 2u) + texel;
+    return textureLoad(coefficients, vec2<u32>(t % COEFFICIENT_WIDTH, t / COEFFICIENT_WIDTH), 0);
+}
+
 // The four coefficients of group `group` of `pair`.
 fn coefficient_group(pair: u32, group: u32) -> vec4<f32> {
-    let t = pair * ((factors.groups + 1u) / 2u) + group / 2u;
-    let packed = textureLoad(coefficients, vec2<u32>(t % COEFFICIENT_WIDTH, t / COEFFICIENT_WIDTH), 0);
+    let packed = coefficient_texel(pair, group / 2u);
     let words = select(packed.xy, packed.zw, group % 2u == 1u);
     return vec4<f32>(unpack2x16float(words.x), unpack2x16float(words.y));
 }
@@ -136,9 +141,7 @@ fn sample_per_channel(lt: Taps, vt: Taps, light_taps: u32, view_taps: u32, tex: 
         let mb = channel_mask(second);
         for (var i = 0u; i < light_taps; i++) {
             for (var j = 0u; j < view_taps; j++) {
-                let pair = lt.index[i] * factors.views + vt.index[j];
-                let at = pair * texels_per_pair + t;
-                let packed = textureLoad(coefficients, vec2<u32>(at % COEFFICIENT_WIDTH, at / COEFFICIENT_WIDTH), 0);
+                let packed = coefficient_texel(lt.index[i] * factors.views + vt.index[j], t);
                 let ca = vec4<f32>(unpack2x16float(packed.x), unpack2x16float(packed.y));
                 let cb = vec4<f32>(unpack2x16float(packed.z), unpack2x16float(packed.w));
                 values[i * 4u + j] += dot(ca, sa) * ma + dot(cb, sb) * mb;
@@ -326,9 +329,7 @@ fn sample_environment(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, pixe
             var c = vec4<f32>(0.0);
             var c2 = vec4<f32>(0.0);
             for (var t = 0u; t < view_taps; t++) {
-                let pair = light * factors.views + vt.index[t];
-                let at = pair * ((factors.groups + 1u) / 2u) + g / 2u;
-                let packed = textureLoad(coefficients, vec2<u32>(at % COEFFICIENT_WIDTH, at / COEFFICIENT_WIDTH), 0);
+                let packed = coefficient_texel(light * factors.views + vt.index[t], g / 2u);
                 c += vt.weight[t] * vec4<f32>(unpack2x16float(packed.x), unpack2x16float(packed.y));
                 c2 += vt.weight[t] * vec4<f32>(unpack2x16float(packed.z), unpack2x16float(packed.w));
             }

@@ -32,8 +32,6 @@ pub struct GpuEnvironment {
     pub irradiance: wgpu::Buffer,
     /// Repeat / clamp, trilinear.
     pub sampler: wgpu::Sampler,
-    /// Bytes on the GPU (the environment, and the split sum's parts).
-    pub gpu_bytes: u64,
 }
 
 /// A texture of `levels` (a mip chain; rows from the top, RGBA half floats).
@@ -42,7 +40,7 @@ fn upload(
     queue: &wgpu::Queue,
     label: &str,
     levels: &[Level],
-) -> (wgpu::TextureView, u64) {
+) -> wgpu::TextureView {
     let data: Vec<u8> = levels
         .iter()
         .flat_map(btf_core::gpu::environment_level_bytes)
@@ -66,7 +64,7 @@ fn upload(
         wgpu::util::TextureDataOrder::LayerMajor,
         &data,
     );
-    (texture.create_view(&Default::default()), data.len() as u64)
+    texture.create_view(&Default::default())
 }
 
 impl GpuEnvironment {
@@ -83,14 +81,14 @@ impl GpuEnvironment {
         }];
         let split = source.as_deref().map(SplitSum::new);
         let levels = source.as_ref().map_or(&black[..], |e| e.levels());
-        let (view, map_bytes) = upload(device, queue, "environment", levels);
-        let (specular, specular_bytes) = upload(
+        let view = upload(device, queue, "environment", levels);
+        let specular = upload(
             device,
             queue,
             "environment, GGX prefiltered",
             split.as_ref().map_or(&black[..], |s| s.specular.levels()),
         );
-        let (albedo_table, table_bytes) = upload(
+        let albedo_table = upload(
             device,
             queue,
             "GGX albedo table",
@@ -116,7 +114,6 @@ impl GpuEnvironment {
             ..Default::default()
         });
         GpuEnvironment {
-            gpu_bytes: map_bytes + specular_bytes + table_bytes,
             source,
             view,
             specular,
