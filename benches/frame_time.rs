@@ -204,6 +204,12 @@ fn environment_rows(bench: &mut Bench, width: u32, height: u32) {
     };
     let factors = Arc::new(compress(fabric_128(), &rank_16, &|| {}).expect("compress"));
     let material = render::FactoredMaterial::new("fabric k16", factors, 2.0);
+    let linear_16 = CompressOptions {
+        space: Some(btf_core::factor::FactorSpace::Linear),
+        ..rank_16
+    };
+    let linear = Arc::new(compress(fabric_128(), &linear_16, &|| {}).expect("compress"));
+    let linear = render::FactoredMaterial::new("fabric k16 linear", linear, 2.0);
     let modes = [
         ("exact (81 directions)", EnvironmentMode::Exact),
         (
@@ -214,21 +220,33 @@ fn environment_rows(bench: &mut Bench, width: u32, height: u32) {
             "progressive, 4 / frame",
             EnvironmentMode::Progressive { per_frame: 4 },
         ),
+        ("fitted (sun + quadratic)", EnvironmentMode::Fitted),
+    ];
+    let linear_modes = [
+        ("exact (81 directions)", EnvironmentMode::Exact),
+        ("fitted (sun + quadratic)", EnvironmentMode::Fitted),
+    ];
+    let rows = [
+        ("sRGB", &material, &modes[..]),
+        ("linear", &linear, &linear_modes[..]),
     ];
     for (view, spatial) in [
         (AngularMode::Nearest, SpatialFilter::Nearest),
         (AngularMode::Interpolated, SpatialFilter::Bilinear),
     ] {
-        for (label, mode) in modes {
+        for ((space, material, _), (label, mode)) in rows
+            .iter()
+            .flat_map(|row| row.2.iter().map(move |m| (row, m)))
+        {
             let sampling = options(view, AngularMode::Interpolated, spatial);
-            let scene = under(Material::Factored(material.clone()), sampling, mode);
+            let scene = under(Material::Factored((*material).clone()), sampling, *mode);
             let reference = under(reference_pbr(), sampling, EnvironmentMode::Exact);
             let (ms, pbr_ms) = bench
                 .timer
                 .interleaved_ms(&mut bench.renderer, &scene, &reference, bench.frames)
                 .expect("frame");
             println!(
-                "| factorised fabric 128, rank 16 | {view:?} | {spatial:?} | {label} | {ms:.2} | {:.2} |",
+                "| factorised fabric 128, rank 16, {space} space | {view:?} | {spatial:?} | {label} | {ms:.2} | {:.2} |",
                 ms / pbr_ms
             );
         }
@@ -287,6 +305,18 @@ fn environment_rows(bench: &mut Bench, width: u32, height: u32) {
                 println!("| {per_frame} | {frame} | {mean:.3} | {p95:.3} |");
             }
         }
+    }
+    println!();
+    println!("Fitted mode against exact mode (rank 16, full interpolation, display images):");
+    println!("| factor space | mean ΔE2000 | p95 ΔE2000 |");
+    println!("|---|---:|---:|");
+    for (space, material) in [("sRGB", &material), ("linear", &linear)] {
+        let scene = |mode| under(Material::Factored(material.clone()), full, mode);
+        let exact = display(&mut bench.renderer, &scene(EnvironmentMode::Exact));
+        let fitted = display(&mut bench.renderer, &scene(EnvironmentMode::Fitted));
+        let (mean, p95) =
+            delta_e2000_stats(image(&exact, width, height), image(&fitted, width, height));
+        println!("| {space} | {mean:.3} | {p95:.3} |");
     }
 }
 

@@ -1137,12 +1137,13 @@ impl Inputs {
 #[test]
 fn environment_gpu_equals_cpu() {
     use btf_core::environment::{
-        Environment, EnvironmentLight, EnvironmentMode, Quadrature, energy,
+        Environment, EnvironmentFit, EnvironmentLight, EnvironmentMode, Quadrature, energy,
     };
     use btf_core::factor::{CompressOptions, compress};
     use render::{FactoredMaterial, SceneEnvironment};
     let mut renderer = common::renderer();
     let sky = Arc::new(Environment::sky());
+    let fit = EnvironmentFit::of(&sky);
     let (w, h) = SIZE;
     let mut failed = Vec::new();
     for encoding in [Encoding::Srgb8, Encoding::LinearF16] {
@@ -1153,6 +1154,7 @@ fn environment_gpu_equals_cpu() {
         };
         let factors = Arc::new(compress(&btf, &options, &|| {}).unwrap());
         let quadrature = Quadrature::voronoi(factors.light_layout());
+        let moments = factors.environment_moments(&quadrature).unwrap();
         let order = quadrature.progressive_order();
         let n = order.len() as u32;
         let material = FactoredMaterial::new("environment", factors.clone(), 2.0);
@@ -1233,6 +1235,36 @@ fn environment_gpu_equals_cpu() {
                     .unwrap();
                 let added = mean_added(&gpu, &without);
                 assert!(added > 0.02, "{label}: the sky adds only {added}");
+                // Fitted: the sun through the light taps, the quadratic against the moments.
+                let fitted = Scene {
+                    environment: Some(environment(EnvironmentMode::Fitted)),
+                    ..scene.clone()
+                };
+                let gpu = renderer
+                    .render_pixels(&fitted, w, h, OutputMode::Linear)
+                    .unwrap();
+                linear_agreement(&gpu, |x, y| {
+                    let (uv, l, v, frame) = inputs.at(x, y)?;
+                    let punctual =
+                        factors.sample_weighted(uv, &maps.weights(l, v, &sample), spatial);
+                    let seen = fit.in_frame(&frame, light.rotation_deg, light.intensity);
+                    let towards_sun = maps.weights(Dir::new(seen.sun.0), v, &sample);
+                    let sun = factors.sample_weighted(uv, &towards_sun, spatial);
+                    let directional = maps.weights(Dir::NORMAL, v, &sample);
+                    let dome = factors.sample_fitted(
+                        uv,
+                        &directional.view,
+                        directional.scale,
+                        &seen.quadratic,
+                        &quadrature,
+                        &moments,
+                        spatial,
+                    );
+                    Some(Vec3::from(punctual) + Vec3::from(sun) * seen.sun.1 + Vec3::from(dome))
+                })
+                .record(&format!("{label} fitted"), &mut failed);
+                let added = mean_added(&gpu, &without);
+                assert!(added > 0.02, "{label}: the fitted sky adds only {added}");
                 // Progressive: frame 0 alone, then the mean of a whole cycle of the order.
                 let mode = EnvironmentMode::Progressive { per_frame: 4 };
                 let progressive = Scene {

@@ -8,7 +8,7 @@
 //! shaders.
 
 use crate::atlas::SliceAtlas;
-use crate::environment::{Level, Quadrature};
+use crate::environment::{Level, MONOMIALS, Quadrature};
 use crate::factor::{FactorisedBtf, Terms};
 use crate::layout::Layout;
 use crate::sampler::stand_ins;
@@ -144,7 +144,8 @@ pub struct FactorParams {
     /// Clusters of texels with their own coefficients (1: one global basis); pair `p` of
     /// cluster `c` is coefficient pair `c * pairs + p`.
     pub clusters: u32,
-    /// Light x view pairs of one cluster.
+    /// Light x view pairs of one cluster. One global basis of shared terms has the fitted
+    /// mode's moments after them: monomial `m` at view `v` is pair `pairs + m * views + v`.
     pub pairs: u32,
     /// Per-channel terms: each channel's groups (the fourth is 0); shared terms: 0.
     pub channel_groups: [u32; 4],
@@ -154,7 +155,9 @@ pub struct FactorParams {
 /// for per-channel terms, channel after channel); the angular coefficients in an `rgba32uint`
 /// texture [`COEFFICIENT_WIDTH`] texels wide, eight halves to a texel (pair `p`'s group `g` in
 /// texel `p * texels_per_pair + g / 2`, zero-padded; clustered terms' pairs cluster after
-/// cluster); the spatial maps as `rgba16float` layers; each texel's cluster as `r8uint`.
+/// cluster; one global basis of shared terms has [`FactorisedBtf::environment_moments`] after
+/// its pairs, as [`MONOMIALS`] x views more pairs); the spatial maps as `rgba16float` layers; each
+/// texel's cluster as `r8uint`.
 /// Shared terms: four RGB terms to three layers (term `4g + j`'s RGB in channels `3j..3j + 2` of
 /// layers `3g..3g + 2`); per-channel terms: one layer per group (its four terms in RGBA). Sizes
 /// first, so a device's limits can be checked before anything is packed.
@@ -166,6 +169,9 @@ pub struct FactorLayout {
     pub channel_groups: [u32; 3],
     /// Coefficient texels per (light, view) pair.
     pub texels_per_pair: u32,
+    /// Pairs of the fitted mode's moments after the light x view pairs ([`MONOMIALS`] x views
+    /// for one global basis of shared terms, else 0).
+    pub moment_pairs: u32,
     /// Rows of the coefficient texture.
     pub coefficient_rows: u64,
     /// Layers of the spatial map texture.
@@ -177,23 +183,31 @@ impl FactorLayout {
     pub fn of(f: &FactorisedBtf) -> FactorLayout {
         let pairs =
             f.light_layout().len() as u64 * f.view_layout().len() as u64 * f.clusters() as u64;
-        let (groups, channel_groups, map_layers) = match f.terms() {
-            Terms::Shared { rank, .. } => {
+        let (groups, channel_groups, map_layers, moment_pairs) = match f.terms() {
+            Terms::Shared { rank, clusters, .. } => {
                 let g = rank.div_ceil(4);
-                (g, [0; 3], 3 * g)
+                let moments = if *clusters == 1 {
+                    (MONOMIALS * f.view_layout().len()) as u32
+                } else {
+                    0
+                };
+                (g, [0; 3], 3 * g, moments)
             }
             Terms::PerChannel { channels, .. } => {
                 let each = channels.each_ref().map(|c| c.rank.div_ceil(4));
                 let g = each.iter().sum();
-                (g, each, g)
+                (g, each, g, 0)
             }
         };
         let texels_per_pair = groups.div_ceil(2);
+        let all_pairs = pairs + moment_pairs as u64;
         FactorLayout {
             groups,
             channel_groups,
             texels_per_pair,
-            coefficient_rows: (pairs * texels_per_pair as u64).div_ceil(COEFFICIENT_WIDTH as u64),
+            moment_pairs,
+            coefficient_rows: (all_pairs * texels_per_pair as u64)
+                .div_ceil(COEFFICIENT_WIDTH as u64),
             map_layers,
         }
     }
@@ -242,8 +256,9 @@ impl FactorLayout {
         }
     }
 
-    /// Bytes of the coefficient texture (little-endian halves, rows of [`COEFFICIENT_WIDTH`]).
-    pub fn coefficient_bytes(&self, f: &FactorisedBtf) -> Vec<u8> {
+    /// Bytes of the coefficient texture (little-endian halves, rows of [`COEFFICIENT_WIDTH`]),
+    /// the moments taken over `quadrature` (the material's light layout's).
+    pub fn coefficient_bytes(&self, f: &FactorisedBtf, quadrature: &Quadrature) -> Vec<u8> {
         let per_pair = self.texels_per_pair as usize * 8;
         let mut halves =
             vec![f16::ZERO; (self.coefficient_rows * COEFFICIENT_WIDTH as u64 * 8) as usize];
@@ -255,7 +270,24 @@ impl FactorLayout {
             }
         };
         match f.terms() {
-            Terms::Shared { rank, angular, .. } => place(angular, *rank as usize, 0),
+            Terms::Shared { rank, angular, .. } => {
+                place(angular, *rank as usize, 0);
+                if self.moment_pairs > 0
+                    && let Some(moments) = f.environment_moments(quadrature)
+                {
+                    let first = angular.len() / *rank as usize;
+                    let k = *rank as usize;
+                    let views = f.view_layout().len();
+                    // Stored [view][m][k]; placed as pair `first + m * views + v`.
+                    for (i, c) in moments.chunks_exact(k).enumerate() {
+                        let (v, m) = (i / MONOMIALS, i % MONOMIALS);
+                        let at = (first + m * views + v) * per_pair;
+                        for (h, value) in halves[at..at + k].iter_mut().zip(c) {
+                            *h = f16::from_f32(*value);
+                        }
+                    }
+                }
+            }
             Terms::PerChannel { channels, .. } => {
                 let mut first = 0;
                 for (c, g) in channels.iter().zip(self.channel_groups) {
@@ -302,19 +334,26 @@ impl FactorLayout {
     }
 }
 
-/// The quadrature table of the environment sum (`quadrature`, `rgba32float`, `n x 2` texels):
-/// column `k` is entry `k` of [`Quadrature::progressive_order`], row 0 its direction in the
-/// tangent frame and its weight, row 1 its light index and its cell's solid angle (sr).
-pub fn quadrature_texels(q: &Quadrature) -> Vec<[f32; 4]> {
-    let order = q.progressive_order();
-    let row0 = order.iter().map(|&i| {
-        let d = q.directions[i as usize];
-        [d.x, d.y, d.z, q.weights[i as usize]]
-    });
-    let row1 = order
-        .iter()
-        .map(|&i| [i as f32, q.solid_angles_sr[i as usize], 0.0, 0.0]);
-    row0.chain(row1).collect()
+/// The environment table's row of [`Quadrature::moments`].
+pub const TABLE_MOMENTS_ROW: u32 = 2;
+
+/// A factorised material's environment table (`quadrature`, `rgba32float`, `max(n, 3) x 3`
+/// texels, rows from the top), its width and texels. Rows 0 and 1, the exact and progressive
+/// sums': column `k` is entry `k` of [`Quadrature::progressive_order`], row 0 its direction in
+/// the tangent frame and its weight, row 1 its light index and its cell's solid angle (sr). Row
+/// [`TABLE_MOMENTS_ROW`], the fitted mode's: [`Quadrature::moments`] in texels 0 to 2.
+pub fn environment_table_texels(q: &Quadrature) -> (u32, Vec<[f32; 4]>) {
+    let width = q.len().max(MONOMIALS.div_ceil(4));
+    let mut texels = vec![[0.0f32; 4]; width * 3];
+    for (k, &i) in q.progressive_order().iter().enumerate() {
+        let (i, d) = (i as usize, q.directions[i as usize]);
+        texels[k] = [d.x, d.y, d.z, q.weights[i]];
+        texels[width + k] = [i as f32, q.solid_angles_sr[i], 0.0, 0.0];
+    }
+    for (m, value) in q.moments().into_iter().enumerate() {
+        texels[TABLE_MOMENTS_ROW as usize * width + m / 4][m % 4] = value;
+    }
+    (width as u32, texels)
 }
 
 /// Bytes of an environment level (`rgba16float`, little-endian halves, rows from the top).

@@ -102,7 +102,7 @@ fn smith_g(a2: f32, n_dot_l: f32, n_dot_v: f32) -> f32 {
 }
 
 /// The 9 real SH basis functions at unit `d`.
-fn sh_basis(d: Vec3) -> [f32; 9] {
+pub(crate) fn sh_basis(d: Vec3) -> [f32; 9] {
     let (x, y, z) = (d.x, d.y, d.z);
     [
         0.282_095,

@@ -11,7 +11,9 @@
 // group; every layer is fetched once and dotted with each pair's coefficients, then each pair's
 // three channel values are decoded by the colour model and the colours blended.
 // Under an environment (ENVIRONMENT, global shared terms of rank up to 4 MAX_ENV_GROUPS): the
-// sum over the quadrature's directions of E_i B(x, l_i, v) (sample_environment below).
+// sum over the quadrature's directions of E_i B(x, l_i, v) (sample_environment below), or in
+// the fitted mode the sun as a light and the quadratic against the per-view moments
+// (sample_fitted).
 // Keep in sync with crates/render/src/gpu_data.rs (FactorParams, the codes) and factored.rs.
 #include "shade_entry.wgsl"
 #include "angular.wgsl"
@@ -54,16 +56,21 @@ struct FactorParams {
 @group(2) @binding(0) var<uniform> factors: FactorParams;
 @group(2) @binding(1) var lookup_maps: texture_2d_array<u32>;
 // Pair p's groups 2t and 2t + 1 at texel t' = p * ceil(groups / 2) + t, (t' % COEFFICIENT_WIDTH,
-// t' / COEFFICIENT_WIDTH): xy the first group's four halves, zw the second's.
+// t' / COEFFICIENT_WIDTH): xy the first group's four halves, zw the second's. One global basis
+// of shared terms has the fitted mode's moments after the pairs: monomial m at view v is pair
+// factors.pairs + m * views + v (FactorisedBtf::environment_moments).
 @group(2) @binding(2) var coefficients: texture_2d<u32>;
 // Group g's maps in layers 3g .. 3g + 2: term 4g + j's RGB are channels 3j .. 3j + 2.
 @group(2) @binding(3) var spatial_maps: texture_2d_array<f32>;
 @group(2) @binding(4) var map_sampler: sampler;
 // Each texel's cluster (rows from the top); one texel without clusters.
 @group(2) @binding(5) var cluster_map: texture_2d<u32>;
-// The environment sum's directions in progressive order (btf_core::gpu::quadrature_texels):
-// column k, row 0: direction in the tangent frame and weight; row 1: light index, cell (sr).
+// The environment's table (btf_core::gpu::environment_table_texels). Rows 0 and 1, the
+// quadrature's directions in progressive order: column k, row 0: direction in the tangent frame
+// and weight; row 1: light index, cell (sr). Row TABLE_MOMENTS_ROW: Quadrature::moments in
+// texels 0 to 2.
 @group(2) @binding(6) var quadrature: texture_2d<f32>;
+const TABLE_MOMENTS_ROW: u32 = 2u;
 
 // FactorSpace::decode: the factor space to linear, never negative or NaN.
 fn decode_space(x: f32) -> f32 {
@@ -252,12 +259,14 @@ fn sample_factored(uv_mesh: vec2<f32>, light: vec3<f32>, view: vec3<f32>) -> vec
     return rgb * scale;
 }
 
+// A group's four terms (its three layers `a`, `b`, `d`) times coefficients `c`.
+fn combine(c: vec4<f32>, a: vec4<f32>, b: vec4<f32>, d: vec4<f32>) -> vec3<f32> {
+    return c.x * a.xyz + c.y * vec3<f32>(a.w, b.xy) + c.z * vec3<f32>(b.zw, d.x) + c.w * d.yzw;
+}
+
 // Group `g`'s four terms at the fragment (its three layers in `maps`) times coefficients `c`.
 fn combine_group(c: vec4<f32>, g: u32, maps: ptr<function, array<vec4<f32>, 24>>) -> vec3<f32> {
-    let a = (*maps)[3u * g];
-    let b = (*maps)[3u * g + 1u];
-    let d = (*maps)[3u * g + 2u];
-    return c.x * a.xyz + c.y * vec3<f32>(a.w, b.xy) + c.z * vec3<f32>(b.zw, d.x) + c.w * d.yzw;
+    return combine(c, (*maps)[3u * g], (*maps)[3u * g + 1u], (*maps)[3u * g + 2u]);
 }
 
 // The texel and the sampler coordinate of BTF uv `uv` (wrapped).
@@ -265,6 +274,16 @@ struct MapPoint {
     wrapped: vec2<f32>,
     tex: vec2<f32>,
     texel: vec2<u32>,
+}
+
+// The first `groups` groups' maps at `p`, filtered, into `maps` (the environment sums reuse
+// them; filled in place: a returned array is copied).
+fn filter_maps(p: MapPoint, groups: u32, maps: ptr<function, array<vec4<f32>, 24>>) {
+    for (var g = 0u; g < groups; g++) {
+        (*maps)[3u * g] = spatial(3u * g, p.tex, p.texel);
+        (*maps)[3u * g + 1u] = spatial(3u * g + 1u, p.tex, p.texel);
+        (*maps)[3u * g + 2u] = spatial(3u * g + 2u, p.tex, p.texel);
+    }
 }
 
 fn map_point(uv_mesh: vec2<f32>) -> MapPoint {
@@ -295,15 +314,11 @@ fn sample_environment(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, pixe
         return vec3<f32>(0.0);
     }
     let view_taps = select(vt.count, 1u, VIEW_MODE == MODE_NEAREST);
-    let p = map_point(uv_mesh);
     let groups = min(factors.groups, MAX_ENV_GROUPS);
     var maps: array<vec4<f32>, 24>;
-    for (var g = 0u; g < groups; g++) {
-        maps[3u * g] = spatial(3u * g, p.tex, p.texel);
-        maps[3u * g + 1u] = spatial(3u * g + 1u, p.tex, p.texel);
-        maps[3u * g + 2u] = spatial(3u * g + 2u, p.tex, p.texel);
-    }
-    let n = textureDimensions(quadrature).x;
+    filter_maps(map_point(uv_mesh), groups, &maps);
+    // Light directions (one global basis: pairs are lights x views).
+    let n = factors.pairs / factors.views;
     var count = n;
     var first = 0u;
     var scale = 1.0;
@@ -343,6 +358,97 @@ fn sample_environment(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, pixe
     return acc * (scale * view_scale);
 }
 
+// Monomial `m`'s moments of coefficient texel `texel` (groups 2 texel and 2 texel + 1),
+// blended over the view taps and dotted with the groups' filtered maps (`first`, `second`:
+// three layers each; zero for a missing second group).
+fn moment_term(m: u32, texel: u32, vt: Taps, view_taps: u32, first: array<vec4<f32>, 3>, second: array<vec4<f32>, 3>) -> vec3<f32> {
+    var c = vec4<f32>(0.0);
+    var c2 = vec4<f32>(0.0);
+    for (var k = 0u; k < view_taps; k++) {
+        let packed = coefficient_texel(factors.pairs + m * factors.views + vt.index[k], texel);
+        c += vt.weight[k] * vec4<f32>(unpack2x16float(packed.x), unpack2x16float(packed.y));
+        c2 += vt.weight[k] * vec4<f32>(unpack2x16float(packed.z), unpack2x16float(packed.w));
+    }
+    return combine(c, first[0], first[1], first[2]) + combine(c2, second[0], second[1], second[2]);
+}
+
+// The fitted mode: the sun as a directional light (sample_factored) and
+// FactorisedBtf::sample_fitted for the quadratic, times the intensity.
+fn sample_fitted(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame) -> vec3<f32> {
+    let intensity = frame.environment.y;
+    if !(intensity > 0.0) {
+        return vec3<f32>(0.0);
+    }
+    // The frame in map coordinates: the fit's are.
+    let t = to_map(f.t);
+    let b = to_map(f.b);
+    let n = to_map(f.n);
+    var rgb = vec3<f32>(0.0);
+    let sun = environment_terms.sun_radiance.xyz;
+    if any(sun > vec3<f32>(0.0)) {
+        let d = environment_terms.sun_direction.xyz;
+        rgb = sample_factored(uv_mesh, vec3<f32>(dot(t, d), dot(b, d), dot(n, d)), view) * sun;
+    }
+    let vt = lookup(view, MAP_LAYER_VIEW + VIEW_MODE, VIEW_MODE, factors.map_resolution);
+    var view_scale = 1.0;
+    if VIEW_HORIZON == HORIZON_FADE {
+        view_scale = vt.fade;
+    }
+    if view_scale == 0.0 {
+        return rgb * intensity;
+    }
+    let view_taps = select(vt.count, 1u, VIEW_MODE == MODE_NEAREST);
+    let groups = min(factors.groups, MAX_ENV_GROUPS);
+    let at = map_point(uv_mesh);
+    let p = quadratic_in_frame(t, b, n);
+    var encoded = vec3<f32>(0.0);
+    // Two groups at a time, their maps fetched for this pass only, and monomial by monomial,
+    // each written out: every index is a constant, so nothing lives in an indexed array
+    // (llvmpipe keeps one in memory; with loops over monomials the frame took twice as long).
+    for (var g = 0u; g < groups; g += 2u) {
+        let first = array<vec4<f32>, 3>(
+            spatial(3u * g, at.tex, at.texel),
+            spatial(3u * g + 1u, at.tex, at.texel),
+            spatial(3u * g + 2u, at.tex, at.texel),
+        );
+        var second = array<vec4<f32>, 3>(vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0));
+        if g + 1u < groups {
+            second = array<vec4<f32>, 3>(
+                spatial(3u * g + 3u, at.tex, at.texel),
+                spatial(3u * g + 4u, at.tex, at.texel),
+                spatial(3u * g + 5u, at.tex, at.texel),
+            );
+        }
+        let texel = g / 2u;
+        encoded += p[0] * moment_term(0u, texel, vt, view_taps, first, second)
+            + p[1] * moment_term(1u, texel, vt, view_taps, first, second)
+            + p[2] * moment_term(2u, texel, vt, view_taps, first, second)
+            + p[3] * moment_term(3u, texel, vt, view_taps, first, second)
+            + p[4] * moment_term(4u, texel, vt, view_taps, first, second)
+            + p[5] * moment_term(5u, texel, vt, view_taps, first, second)
+            + p[6] * moment_term(6u, texel, vt, view_taps, first, second)
+            + p[7] * moment_term(7u, texel, vt, view_taps, first, second)
+            + p[8] * moment_term(8u, texel, vt, view_taps, first, second)
+            + p[9] * moment_term(9u, texel, vt, view_taps, first, second);
+    }
+    var dome = vec3<f32>(sanitize(encoded.r), sanitize(encoded.g), sanitize(encoded.b));
+    if FACTOR_SPACE == SPACE_SRGB {
+        // W = Σ_m P_m Q_m; the energy-weighted mean decoded once (environment::fit).
+        let q0 = textureLoad(quadrature, vec2<u32>(0u, TABLE_MOMENTS_ROW), 0);
+        let q1 = textureLoad(quadrature, vec2<u32>(1u, TABLE_MOMENTS_ROW), 0);
+        let q2 = textureLoad(quadrature, vec2<u32>(2u, TABLE_MOMENTS_ROW), 0);
+        let total = p[0] * q0.x + p[1] * q0.y + p[2] * q0.z + p[3] * q0.w + p[4] * q1.x
+            + p[5] * q1.y + p[6] * q1.z + p[7] * q1.w + p[8] * q2.x + p[9] * q2.y;
+        dome = vec3<f32>(0.0);
+        for (var c = 0u; c < 3u; c++) {
+            if total[c] > 0.0 {
+                dome[c] = total[c] * decode_space(encoded[c] / total[c]);
+            }
+        }
+    }
+    return (rgb + dome * view_scale) * intensity;
+}
+
 fn shade(in: VertexOut) -> Shaded {
     let f = tangent_frame(in.world_normal, in.world_tangent.xyz, in.world_tangent.w);
     var s: Shaded;
@@ -357,7 +463,9 @@ fn shade(in: VertexOut) -> Shaded {
         s.radiance += sample_factored(in.uv, local, s.view) * inc.radiance;
     }
     // The renderer sets ENVIRONMENT only for global shared terms of rank <= 4 MAX_ENV_GROUPS.
-    if ENVIRONMENT != ENV_NONE {
+    if ENVIRONMENT == ENV_FITTED {
+        s.radiance += sample_fitted(in.uv, s.view, f);
+    } else if ENVIRONMENT != ENV_NONE {
         s.radiance += sample_environment(in.uv, s.view, f, vec2<u32>(in.clip.xy));
     }
     return s;

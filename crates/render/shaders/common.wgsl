@@ -22,6 +22,7 @@ const TONE_ACES: u32 = 2u;
 const ENV_NONE: u32 = 0u;        // no environment light
 const ENV_EXACT: u32 = 1u;       // every quadrature direction, every frame
 const ENV_PROGRESSIVE: u32 = 2u; // a few per pixel per frame, accumulated by the resolve pass
+const ENV_FITTED: u32 = 3u;      // the sun as a light, a quadratic for the rest (environment::fit)
 
 // What fs_main writes, how it tone-maps and how materials take the environment's light:
 // pipeline-overridable, so only one path is compiled.
@@ -81,17 +82,24 @@ struct Object {
 @group(0) @binding(3) var environment_sampler: sampler;
 // The split-sum approximation's parts (btf-core pbr.rs SplitSum): the GGX-prefiltered map
 // (roughness level / (SPECULAR_LEVELS - 1) at mip level), the directional albedo table and the
-// irradiance's SH coefficients.
+// irradiance's SH coefficients; with them the fitted mode's sun and quadratic.
 @group(0) @binding(4) var specular_map: texture_2d<f32>;
 @group(0) @binding(5) var albedo_table: texture_2d<f32>;
-@group(0) @binding(6) var<uniform> irradiance: Irradiance;
+@group(0) @binding(6) var<uniform> environment_terms: EnvironmentTerms;
 
 const SPECULAR_LEVELS: u32 = 6u;
 const LUT_SIZE: u32 = 32u;
 
-struct Irradiance {
+// Map coordinates, without intensity.
+struct EnvironmentTerms {
     // Bands 0 to 2, convolved with the cosine lobe; RGB in xyz.
-    sh: array<vec4<f32>, 9>,
+    irradiance_sh: array<vec4<f32>, 9>,
+    // environment::Quadratic::coefficients of the radiance without the sun; RGB in xyz.
+    radiance_quadratic: array<vec4<f32>, 10>,
+    // Towards the sun (unit).
+    sun_direction: vec4<f32>,
+    // The sun as a directional light's radiance (zero without a sun).
+    sun_radiance: vec4<f32>,
 }
 @group(1) @binding(0) var<uniform> object: Object;
 
@@ -236,11 +244,7 @@ fn specular_radiance(world: vec3<f32>, lod: f32) -> vec3<f32> {
 // SplitSum::irradiance: at world normal `n`, for the environment as turned.
 fn environment_irradiance(n: vec3<f32>) -> vec3<f32> {
     let nn = try_normalize(n);
-    let u = select(vec3<f32>(0.0, 1.0, 0.0), nn.xyz, nn.w > 0.5);
-    let angle = frame.environment.x * TAU;
-    let s = sin(angle);
-    let c = cos(angle);
-    let d = vec3<f32>(u.x * c + u.z * s, u.y, u.z * c - u.x * s);
+    let d = to_map(select(vec3<f32>(0.0, 1.0, 0.0), nn.xyz, nn.w > 0.5));
     let basis = array<f32, 9>(
         0.282095,
         0.488603 * d.y,
@@ -254,9 +258,51 @@ fn environment_irradiance(n: vec3<f32>) -> vec3<f32> {
     );
     var e = vec3<f32>(0.0);
     for (var k = 0u; k < 9u; k++) {
-        e += basis[k] * irradiance.sh[k].xyz;
+        e += basis[k] * environment_terms.irradiance_sh[k].xyz;
     }
     return max(e, vec3<f32>(0.0));
+}
+
+// pbr::rotate_azimuth by the frame's rotation: world to the map's (unrotated) coordinates.
+fn to_map(d: vec3<f32>) -> vec3<f32> {
+    let angle = frame.environment.x * TAU;
+    let s = sin(angle);
+    let c = cos(angle);
+    return vec3<f32>(d.x * c + d.z * s, d.y, d.z * c - d.x * s);
+}
+
+// dᵀ M e for the symmetric M whose entries are `xx .. yz` (RGB each).
+fn symmetric_form(a: vec3<f32>, e: vec3<f32>, xx: vec3<f32>, yy: vec3<f32>, zz: vec3<f32>, xy: vec3<f32>, xz: vec3<f32>, yz: vec3<f32>) -> vec3<f32> {
+    return a.x * (e.x * xx + e.y * xy + e.z * xz) + a.y * (e.x * xy + e.y * yy + e.z * yz)
+        + a.z * (e.x * xz + e.y * yz + e.z * zz);
+}
+
+// environment::Quadratic::in_frame of the fitted radiance, for the frame with map-coordinate
+// columns `t, b, n` (unit), without intensity. Written out: no index is dynamic.
+fn quadratic_in_frame(t: vec3<f32>, b: vec3<f32>, n: vec3<f32>) -> array<vec3<f32>, 10> {
+    let q = environment_terms.radiance_quadratic;
+    let lx = q[1].xyz;
+    let ly = q[2].xyz;
+    let lz = q[3].xyz;
+    // M of dᵀ M d: the squares' coefficients, and half the cross terms'.
+    let xx = q[4].xyz;
+    let yy = q[5].xyz;
+    let zz = q[6].xyz;
+    let xy = q[7].xyz * 0.5;
+    let xz = q[8].xyz * 0.5;
+    let yz = q[9].xyz * 0.5;
+    return array<vec3<f32>, 10>(
+        q[0].xyz,
+        lx * t.x + ly * t.y + lz * t.z,
+        lx * b.x + ly * b.y + lz * b.z,
+        lx * n.x + ly * n.y + lz * n.z,
+        symmetric_form(t, t, xx, yy, zz, xy, xz, yz),
+        symmetric_form(b, b, xx, yy, zz, xy, xz, yz),
+        symmetric_form(n, n, xx, yy, zz, xy, xz, yz),
+        2.0 * symmetric_form(t, b, xx, yy, zz, xy, xz, yz),
+        2.0 * symmetric_form(t, n, xx, yy, zz, xy, xz, yz),
+        2.0 * symmetric_form(b, n, xx, yy, zz, xy, xz, yz),
+    );
 }
 
 // SplitSum::albedo: (A, B) at (n.v, roughness), kept inside the table's texel centres.

@@ -5,9 +5,9 @@
 //! accumulation: the running mean of linear frames, reset whenever what the frame shows
 //! changes.
 
-use crate::gpu_data::Irradiance;
+use crate::gpu_data::EnvironmentTerms;
 use crate::scene::{Material, Scene};
-use btf_core::environment::{Environment, Level};
+use btf_core::environment::{Environment, EnvironmentFit, Level};
 use btf_core::pbr::SplitSum;
 use std::hash::{Hash, Hasher};
 use std::sync::Arc;
@@ -28,8 +28,8 @@ pub struct GpuEnvironment {
     pub specular: wgpu::TextureView,
     /// The split sum's albedo table.
     pub albedo_table: wgpu::TextureView,
-    /// The irradiance's SH coefficients.
-    pub irradiance: wgpu::Buffer,
+    /// The irradiance's SH coefficients and the fitted mode's sun and quadratic.
+    pub terms: wgpu::Buffer,
     /// Repeat / clamp, trilinear.
     pub sampler: wgpu::Sampler,
 }
@@ -96,12 +96,19 @@ impl GpuEnvironment {
                 .as_ref()
                 .map_or(&black[..], |s| std::slice::from_ref(&s.lut)),
         );
-        let sh = Irradiance {
-            sh: split.as_ref().map_or([[0.0; 4]; 9], |s| s.irradiance_sh),
+        let fit = source.as_deref().map(EnvironmentFit::of);
+        let sun = fit.and_then(|f| f.sun);
+        let terms = EnvironmentTerms {
+            irradiance_sh: split.as_ref().map_or([[0.0; 4]; 9], |s| s.irradiance_sh),
+            radiance_quadratic: fit.map_or([[0.0; 4]; 10], |f| {
+                f.quadratic.coefficients.map(|c| c.extend(0.0).to_array())
+            }),
+            sun_direction: sun.map_or([0.0, 1.0, 0.0, 0.0], |s| s.direction.extend(0.0).to_array()),
+            sun_radiance: sun.map_or([0.0; 4], |s| s.radiance.extend(0.0).to_array()),
         };
-        let irradiance = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("irradiance"),
-            contents: bytemuck::bytes_of(&sh),
+        let terms = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("environment terms"),
+            contents: bytemuck::bytes_of(&terms),
             usage: wgpu::BufferUsages::UNIFORM,
         });
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
@@ -118,7 +125,7 @@ impl GpuEnvironment {
             view,
             specular,
             albedo_table,
-            irradiance,
+            terms,
             sampler,
         }
     }

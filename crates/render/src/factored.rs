@@ -3,8 +3,7 @@
 //! layer), the angular coefficients of every (light,
 //! view) pair (half floats, eight to an `rgba32uint` texel of a 2D texture; one set per cluster
 //! of texels for local PCA, with each texel's cluster in an `r8uint` map), the lookup maps the
-//! image path uses and the quadrature table of the environment sum, all packed by btf-core
-//! (`gpu::FactorLayout`, `gpu::quadrature_texels`). No storage buffers: the same
+//! image path uses and the environment table (the quadrature), all packed by btf-core (`gpu::FactorLayout`, `gpu::environment_table_texels`). No storage buffers: the same
 //! bindings work where fragment shaders cannot read them (WebGL2). The packing only moves the factors' half floats, so the CPU twin
 //! (`FactorisedBtf::sample_weighted`) reads the same values. Uploaded once, whole; its bytes are
 //! reported against the budget.
@@ -100,9 +99,11 @@ impl GpuFactored {
             f.view_layout(),
             MapSpec::default(),
         );
-        // The quadrature table: two rgba32float texels per light direction.
-        let quadrature_bytes = f.light_layout().len() as u64 * 32;
-        let gpu_bytes = layout.gpu_bytes(f) + maps.gpu_bytes() + quadrature_bytes;
+        // The environment table: the quadrature and its moments, rgba32float.
+        let quadrature = Quadrature::voronoi(f.light_layout());
+        let (table_width, table) = btf_core::gpu::environment_table_texels(&quadrature);
+        let table_bytes = table.len() as u64 * 16;
+        let gpu_bytes = layout.gpu_bytes(f) + maps.gpu_bytes() + table_bytes;
         if gpu_bytes > budget_bytes {
             return Err(RenderError::OverBudget {
                 needed: gpu_bytes,
@@ -136,7 +137,7 @@ impl GpuFactored {
             coefficient_rows as u32,
             1,
             wgpu::TextureFormat::Rgba32Uint,
-            &layout.coefficient_bytes(f),
+            &layout.coefficient_bytes(f, &quadrature),
         )
         .create_view(&Default::default());
         let spatial_maps = texture(
@@ -161,11 +162,10 @@ impl GpuFactored {
             &FactorLayout::cluster_map_bytes(f),
         )
         .create_view(&Default::default());
-        let table = btf_core::gpu::quadrature_texels(&Quadrature::voronoi(f.light_layout()));
         let quadrature = texture(
-            format!("factored quadrature: {}", material.name),
-            f.light_layout().len() as u32,
-            2,
+            format!("factored environment table: {}", material.name),
+            table_width,
+            3,
             1,
             wgpu::TextureFormat::Rgba32Float,
             bytemuck::cast_slice(&table),

@@ -10,7 +10,9 @@ use bytemuck::{Pod, Zeroable};
 
 // The material uniforms and the packed textures are btf-core's (vello's shape: the CPU crate
 // emits what the GPU reads); they cross into WGSL from there.
-pub use btf_core::gpu::{BtfParams, COEFFICIENT_WIDTH, FactorParams, SLOT_TABLE_LIGHTS, SlotTable};
+pub use btf_core::gpu::{
+    BtfParams, COEFFICIENT_WIDTH, FactorParams, SLOT_TABLE_LIGHTS, SlotTable, TABLE_MOMENTS_ROW,
+};
 
 /// Most lights a frame holds (`MAX_LIGHTS` in common.wgsl).
 pub const MAX_LIGHTS: usize = 8;
@@ -31,8 +33,8 @@ pub mod bindings {
     pub const SPECULAR_MAP: u32 = 4;
     /// `albedo_table` (the split sum's directional albedo).
     pub const ALBEDO_TABLE: u32 = 5;
-    /// `irradiance: Irradiance`.
-    pub const IRRADIANCE: u32 = 6;
+    /// `environment_terms: EnvironmentTerms`.
+    pub const ENVIRONMENT_TERMS: u32 = 6;
     /// Per-object uniforms.
     pub const OBJECT_GROUP: u32 = 1;
     /// `object: Object`.
@@ -103,6 +105,9 @@ pub mod codes {
     pub const ENV_EXACT: u32 = 1;
     /// A few directions per pixel per frame, accumulated.
     pub const ENV_PROGRESSIVE: u32 = 2;
+    /// Fitted: the environment's sun as a directional light and a quadratic for the rest,
+    /// summed against the material's per-view moments (btf-core `environment::fit`).
+    pub const ENV_FITTED: u32 = 3;
     /// Prefiltered levels of the specular map.
     pub const SPECULAR_LEVELS: u32 = btf_core::pbr::SPECULAR_LEVELS;
     /// Texels per side of the albedo table.
@@ -171,6 +176,7 @@ pub fn environment_code(mode: Option<btf_core::environment::EnvironmentMode>) ->
         None => codes::ENV_NONE,
         Some(EnvironmentMode::Exact) => codes::ENV_EXACT,
         Some(EnvironmentMode::Progressive { .. }) => codes::ENV_PROGRESSIVE,
+        Some(EnvironmentMode::Fitted) => codes::ENV_FITTED,
     }
 }
 
@@ -271,12 +277,19 @@ pub struct Frame {
     pub progressive_per_frame: u32,
 }
 
-/// `Irradiance` (group 0, binding `IRRADIANCE`): btf-core's `SplitSum::irradiance_sh`.
+/// `EnvironmentTerms` (group 0, binding `ENVIRONMENT_TERMS`): btf-core's
+/// `SplitSum::irradiance_sh` and `EnvironmentFit`, in map coordinates, without intensity.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
-pub struct Irradiance {
+pub struct EnvironmentTerms {
     /// SH bands 0 to 2, convolved with the cosine lobe; RGB in xyz.
-    pub sh: [[f32; 4]; 9],
+    pub irradiance_sh: [[f32; 4]; 9],
+    /// `Quadratic::coefficients` of the radiance without the sun; RGB in xyz.
+    pub radiance_quadratic: [[f32; 4]; 10],
+    /// Towards the sun (unit, xyz).
+    pub sun_direction: [f32; 4],
+    /// The sun as a directional light's radiance (RGB in xyz; zero without a sun).
+    pub sun_radiance: [f32; 4],
 }
 
 /// `Light`.

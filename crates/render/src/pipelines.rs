@@ -137,7 +137,7 @@ impl Layouts {
                     sampler(b::ENVIRONMENT_SAMPLER),
                     texture(b::SPECULAR_MAP, filterable, wgpu::TextureViewDimension::D2),
                     texture(b::ALBEDO_TABLE, filterable, wgpu::TextureViewDimension::D2),
-                    uniform(b::IRRADIANCE, fragment),
+                    uniform(b::ENVIRONMENT_TERMS, fragment),
                 ],
             ),
             object: layout("object", &[uniform(b::OBJECT, both)]),

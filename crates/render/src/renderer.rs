@@ -644,6 +644,13 @@ impl Renderer {
                         self.environment_light.insert(
                             m.id(),
                             match &unsupported {
+                                None if environment == Some(EnvironmentMode::Fitted) => {
+                                    format!(
+                                        "lit by the environment, fitted: its sun as a light \
+                                         and a quadratic against {lights} light directions' \
+                                         moments (factorised)"
+                                    )
+                                }
                                 None => format!(
                                     "lit by the environment: all {lights} light directions \
                                      resident (factorised)"
@@ -1335,8 +1342,8 @@ fn frame_bind_group(
                 wgpu::BindingResource::TextureView(&environment.albedo_table),
             ),
             (
-                bindings::IRRADIANCE,
-                environment.irradiance.as_entire_binding(),
+                bindings::ENVIRONMENT_TERMS,
+                environment.terms.as_entire_binding(),
             ),
         ],
     )

@@ -59,7 +59,7 @@ pub fn frame(scene: &Scene, aspect: f32, crop: Option<PixelCrop>, progressive_fr
                 0.0
             };
             let per_frame = match e.light.mode {
-                EnvironmentMode::Exact => 0,
+                EnvironmentMode::Exact | EnvironmentMode::Fitted => 0,
                 EnvironmentMode::Progressive { per_frame } => per_frame.max(1),
             };
             (

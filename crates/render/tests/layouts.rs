@@ -73,7 +73,16 @@ fn shared_structs_match_the_shaders() {
         ]
     );
     check!(Program::Btf, Lights, [items]);
-    check!(Program::Pbr, Irradiance, [sh]);
+    check!(
+        Program::Pbr,
+        EnvironmentTerms,
+        [
+            irradiance_sh,
+            radiance_quadratic,
+            sun_direction,
+            sun_radiance
+        ]
+    );
     check!(Program::Btf, Object, [model, normal_matrix]);
     check!(
         Program::Btf,
@@ -147,7 +156,7 @@ fn bindings_match_the_shaders() {
         ),
         ("specular_map", (b::FRAME_GROUP, b::SPECULAR_MAP)),
         ("albedo_table", (b::FRAME_GROUP, b::ALBEDO_TABLE)),
-        ("irradiance", (b::FRAME_GROUP, b::IRRADIANCE)),
+        ("environment_terms", (b::FRAME_GROUP, b::ENVIRONMENT_TERMS)),
         ("object", (b::OBJECT_GROUP, b::OBJECT)),
     ];
     let material = b::MATERIAL_GROUP;
@@ -247,6 +256,7 @@ fn shader_codes_match_the_rust_constants() {
         ("ENV_NONE", ENV_NONE),
         ("ENV_EXACT", ENV_EXACT),
         ("ENV_PROGRESSIVE", ENV_PROGRESSIVE),
+        ("ENV_FITTED", ENV_FITTED),
         ("SPECULAR_LEVELS", SPECULAR_LEVELS),
         ("LUT_SIZE", LUT_SIZE),
     ];
@@ -275,6 +285,7 @@ fn shader_codes_match_the_rust_constants() {
         ("MAX_PAIRS", MAX_PAIRS),
         ("COEFFICIENT_WIDTH", COEFFICIENT_WIDTH),
         ("MAX_ENV_GROUPS", MAX_ENV_GROUPS),
+        ("TABLE_MOMENTS_ROW", TABLE_MOMENTS_ROW),
     ];
     let checks: [(Program, Vec<Codes>); 6] = [
         (Program::Btf, vec![shared, angular, slots]),

@@ -3,15 +3,20 @@
 //! truth the generator renders directly: its exact images for a dense quadrature of 1 024 light
 //! directions (`DENSE`), each weighted by btf-core's environment energy. Against it: the measured
 //! BTF's own quadrature over its 81 light slices (the Voronoi cells' `Ω / π` weights the renderer
-//! uses, and the cosine-corrected ones for comparison), the factorised material (rank 16) in exact mode, and
-//! progressive mode after 1, 4, 16 and 64 frames (one direction per pixel per frame). All on the
-//! CPU twins, so the figures are the GPU's to 1/255 (tests/gpu_cpu.rs).
+//! uses, and the cosine-corrected ones for comparison), the factorised material (rank 16) in exact mode,
+//! progressive mode after 1, 4, 16 and 64 frames (one direction per pixel per frame) and fitted
+//! mode (the sun as a light, a quadratic for the rest), in the sRGB factor space and, for exact
+//! and fitted mode, the linear one. All on the CPU twins, so the figures are the GPU's to 1/255
+//! (tests/gpu_cpu.rs).
 
-use btf_core::environment::{Environment, EnvironmentLight, EnvironmentMode, Quadrature, energy};
-use btf_core::factor::{CompressOptions, FactorisedBtf, compress};
+use btf_core::environment::{
+    Environment, EnvironmentFit, EnvironmentLight, EnvironmentMode, FitInFrame, Quadrature, energy,
+};
+use btf_core::factor::{CompressOptions, FactorSpace, FactorisedBtf, compress};
 use btf_core::frame::TangentFrame;
 use btf_core::layout::{AngularWeights, Layout, LayoutSpec, UniformGrid};
 use btf_core::metrics::{ImageRef, delta_e2000_stats, psnr_db};
+use btf_core::sampler::{AngularMode, SampleOptions};
 use btf_core::synth::{MaterialKind, SynthSource, capture};
 use btf_core::tonemap::ToneMap;
 use btf_core::{Btf, Encoding, SpatialFilter, Spherical};
@@ -82,6 +87,7 @@ pub fn rows(
     let texel_sr = sky.texel_solid_angle_sr();
     let dense_layout = Layout::new(LayoutSpec::Uniform(dense))?;
     let dense_q = Quadrature::voronoi(&dense_layout);
+    let fit = EnvironmentFit::of(&sky).in_frame(&floor, light.rotation_deg, light.intensity);
     let mut out = Vec::new();
     for &material in materials {
         let source = SynthSource::new(
@@ -98,6 +104,15 @@ pub fn rows(
             &btf,
             &CompressOptions {
                 rank: 16,
+                ..CompressOptions::default()
+            },
+            &|| {},
+        )?;
+        let linear = compress(
+            &btf,
+            &CompressOptions {
+                rank: 16,
+                space: Some(FactorSpace::Linear),
                 ..CompressOptions::default()
             },
             &|| {},
@@ -152,6 +167,16 @@ pub fn rows(
                     &image,
                 );
             }
+            row(
+                "factorised rank 16, fitted".into(),
+                &fitted(&factors, &q, view, &fit, size),
+            );
+            let exact = factored(&linear, view, &e, &order, EnvironmentMode::Exact, 1, size);
+            row("factorised rank 16 linear space, exact".into(), &exact);
+            row(
+                "factorised rank 16 linear space, fitted".into(),
+                &fitted(&linear, &q, view, &fit, size),
+            );
             progress();
         }
     }
@@ -234,6 +259,48 @@ fn factored(
                 mean += Vec3::from(value) * scale;
             }
             image.push(mean / frames as f32);
+        }
+    }
+    image
+}
+
+/// The fitted mode at every texel: the sun through interpolated light taps
+/// (`FactorisedBtf::sample`) and the quadratic against the moments (`sample_fitted`).
+fn fitted(
+    factors: &FactorisedBtf,
+    q: &Quadrature,
+    view: u32,
+    fit: &FitInFrame,
+    size: u32,
+) -> Image {
+    let moments = factors.environment_moments(q).expect("one global basis");
+    let weights = AngularWeights::single(view);
+    let options = SampleOptions {
+        view: AngularMode::Nearest,
+        light: AngularMode::Interpolated,
+        spatial: SpatialFilter::Nearest,
+        ..SampleOptions::default()
+    };
+    let (sun_dir, sun) = fit.sun;
+    let (sun_dir, view_dir) = (
+        btf_core::Dir::new(sun_dir),
+        btf_core::Dir::new(factors.view_layout().vector(view)),
+    );
+    let mut image = Vec::with_capacity((size * size) as usize);
+    for row in 0..size {
+        for column in 0..size {
+            let uv = centre(column, row, size);
+            let direct = Vec3::from(factors.sample(uv, sun_dir, view_dir, &options)) * sun;
+            let dome = factors.sample_fitted(
+                uv,
+                &weights,
+                1.0,
+                &fit.quadratic,
+                q,
+                &moments,
+                SpatialFilter::Nearest,
+            );
+            image.push(direct + Vec3::from(dome));
         }
     }
     image

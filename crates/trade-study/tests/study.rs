@@ -194,8 +194,9 @@ fn tradeoff_quick_writes_the_report_csv_and_plots() {
         .stderr(predicate::str::contains("already exists"));
 }
 
-/// The environment rows at CI size: each view's seven methods against the ground truth, every
-/// figure finite, and progressive mode's error falling with frames, above exact mode's.
+/// The environment rows at CI size: each view's ten methods against the ground truth, every
+/// figure finite, progressive mode's error falling with frames, above exact mode's, and fitted
+/// mode within reach of exact mode's in the linear factor space.
 #[test]
 fn environment_rows_against_the_ground_truth() {
     let tmp = tempfile::tempdir().unwrap();
@@ -206,7 +207,7 @@ fn environment_rows_against_the_ground_truth() {
         .assert()
         .success();
     let csv = std::fs::read_to_string(out.join("environment.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 2 * 7, "{csv}");
+    assert_eq!(csv.lines().count(), 1 + 2 * 10, "{csv}");
     let error = |view: &str, method: &str| -> f64 {
         csv.lines()
             .find(|l| l.starts_with(&format!("fabric,16,{view},\"{method}\"")))
@@ -236,6 +237,10 @@ fn environment_rows_against_the_ground_truth() {
         assert!(progressive(64) < progressive(16), "{csv}");
         assert!(progressive(16) < progressive(1), "{csv}");
         assert!(exact < progressive(64), "{csv}");
+        let linear = error(view, "factorised rank 16 linear space, exact");
+        let fitted = error(view, "factorised rank 16 linear space, fitted");
+        assert!(fitted.is_finite() && error(view, "factorised rank 16, fitted").is_finite());
+        assert!(fitted < linear + 5.0, "{csv}");
     }
     let readme = std::fs::read_to_string(out.join("README.md")).unwrap();
     assert!(readme.contains("--quick --environment"), "{readme}");

@@ -90,9 +90,14 @@ pub struct Args {
     #[arg(long, value_parser = parse_finite)]
     pub environment_intensity: Option<f32>,
     /// Progressive mode: this many of the BTF's light directions per pixel per frame,
-    /// accumulated while nothing changes (without it, exact mode: all of them every frame).
+    /// accumulated while nothing changes (without it or --exact, fitted mode: the
+    /// environment's sun as a light and a quadratic for the rest; docs/environment.md).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub progressive: Option<u32>,
+    /// Exact mode: every one of the BTF's light directions every frame (each costs about a
+    /// punctual light).
+    #[arg(long, conflicts_with = "progressive")]
+    pub exact: bool,
     /// Draw the environment's light but not the environment (a black background).
     #[arg(long)]
     pub no_background: bool,
@@ -235,6 +240,9 @@ impl Args {
         if let Some(per_frame) = self.progressive {
             e.light.mode = EnvironmentMode::Progressive { per_frame };
         }
+        if self.exact {
+            e.light.mode = EnvironmentMode::Exact;
+        }
         e.background = !self.no_background;
         s
     }
@@ -273,6 +281,13 @@ mod tests {
             a.environment.light.mode,
             EnvironmentMode::Progressive { per_frame: 8 }
         );
+        let plain = Args::try_parse_from(["viewer"]).unwrap().settings();
+        assert_eq!(plain.environment.light.mode, EnvironmentMode::Fitted);
+        let exact = Args::try_parse_from(["viewer", "--exact"])
+            .unwrap()
+            .settings();
+        assert_eq!(exact.environment.light.mode, EnvironmentMode::Exact);
+        assert!(Args::try_parse_from(["viewer", "--exact", "--progressive", "2"]).is_err());
         let err = Args::try_parse_from(["viewer", "--environment-intensity", "inf"]).unwrap_err();
         assert!(err.to_string().contains("finite"), "{err}");
     }

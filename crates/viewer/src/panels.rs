@@ -184,28 +184,20 @@ fn environment_controls(ui: &mut egui::Ui, e: &mut EnvironmentSettings) -> bool 
             .add(egui::Slider::new(&mut e.background_lod, 0.0..=8.0).text("background blur"))
             .changed();
     }
-    let mut progressive = match light.mode {
-        EnvironmentMode::Exact => 0,
-        EnvironmentMode::Progressive { per_frame } => per_frame,
-    };
-    let before = progressive;
+    let before = light.mode;
     ui.horizontal(|ui| {
-        ui.radio_value(&mut progressive, 0, "exact");
-        if ui.radio(progressive > 0, "progressive").clicked() && progressive == 0 {
-            progressive = 4;
+        ui.radio_value(&mut light.mode, EnvironmentMode::Exact, "exact");
+        let progressive = matches!(light.mode, EnvironmentMode::Progressive { .. });
+        if ui.radio(progressive, "progressive").clicked() && !progressive {
+            light.mode = EnvironmentMode::Progressive { per_frame: 4 };
         }
+        ui.radio_value(&mut light.mode, EnvironmentMode::Fitted, "fitted")
+            .on_hover_text("the sun as a light and a quadratic for the rest: fast, approximate");
     });
-    if progressive > 0 {
-        ui.add(egui::Slider::new(&mut progressive, 1..=32).text("directions / frame"));
+    if let EnvironmentMode::Progressive { per_frame } = &mut light.mode {
+        ui.add(egui::Slider::new(per_frame, 1..=32).text("directions / frame"));
     }
-    if progressive != before {
-        light.mode = match progressive {
-            0 => EnvironmentMode::Exact,
-            per_frame => EnvironmentMode::Progressive { per_frame },
-        };
-        changed = true;
-    }
-    changed
+    changed | (light.mode != before)
 }
 
 /// Light and sampling controls. Returns true when anything changed.

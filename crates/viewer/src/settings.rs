@@ -5,7 +5,7 @@
 use crate::camera::OrbitCamera;
 use crate::materials::{MaterialChoice, MaterialLibrary};
 use btf_core::bc::BlockFormat;
-use btf_core::environment::EnvironmentLight;
+use btf_core::environment::{EnvironmentLight, EnvironmentMode};
 use glam::Vec3;
 use render::demo::DemoScene;
 use render::{Light, LightKind, Material, RenderOptions, Scene, SceneEnvironment};
@@ -57,7 +57,7 @@ impl std::str::FromStr for EnvironmentChoice {
 pub struct EnvironmentSettings {
     /// Which one.
     pub choice: EnvironmentChoice,
-    /// Rotation, intensity, and exact or progressive sums.
+    /// Rotation, intensity, and exact, progressive or fitted sums.
     pub light: EnvironmentLight,
     /// Drawn behind the scene.
     pub background: bool,
@@ -69,7 +69,12 @@ impl Default for EnvironmentSettings {
     fn default() -> Self {
         EnvironmentSettings {
             choice: EnvironmentChoice::None,
-            light: EnvironmentLight::default(),
+            // Fitted: about a tenth of exact mode's cost, and against the ground truth about
+            // as close (docs/environment.md).
+            light: EnvironmentLight {
+                mode: EnvironmentMode::Fitted,
+                ..EnvironmentLight::default()
+            },
             background: true,
             background_lod: 0.0,
         }

@@ -35,6 +35,7 @@ pub use compress::{CompressOptions, compress, compress_per_channel, psnr_against
 use crate::atlas::{bilinear_texels, nearest_texel};
 pub use crate::dfmf::ColorModel;
 use crate::direction::Dir;
+use crate::environment::{MONOMIALS, Quadratic, Quadrature, monomials};
 use crate::error::{BtfError, Problem};
 use crate::layout::{AngularWeights, Layout};
 use crate::material::{Encoding, LightSlice, MaterialInfo, SliceSource};
@@ -588,14 +589,7 @@ impl FactorisedBtf {
             return acc.to_array().map(non_negative);
         };
         let k = *rank as usize;
-        let mut filtered = vec![Vec3::ZERO; k];
-        for (texel, weight) in spatial_texels(uv, w, h, spatial) {
-            for (kk, f) in filtered.iter_mut().enumerate() {
-                let o = (kk * (w * h) as usize + texel) * 3;
-                *f += weight
-                    * Vec3::new(maps[o].to_f32(), maps[o + 1].to_f32(), maps[o + 2].to_f32());
-            }
-        }
+        let filtered = filtered_terms(maps, k, uv, w, h, spatial);
         // The view taps' blend of light `light`'s coefficients.
         let mut blended = vec![0.0f32; k];
         let blend = |light: u32, blended: &mut [f32]| {
@@ -617,6 +611,140 @@ impl FactorisedBtf {
         let rgb = acc.to_array();
         rgb.map(|x| non_negative(x * view_scale))
     }
+
+    /// The fitted mode's table (global shared terms only, else `None`): for view `v`, monomial
+    /// `m` of [`monomials`] and term `k`, `Σ_i w_i m(l_i) a_k(i, v)` over `quadrature`'s
+    /// directions, at `[(v * MONOMIALS + m) * rank + k]`, rounded to half floats (as the GPU
+    /// holds them, among the coefficients). Linear in the angular coefficients, so made once
+    /// per material, whatever the environment.
+    pub fn environment_moments(&self, quadrature: &Quadrature) -> Option<Vec<f32>> {
+        let Terms::Shared {
+            rank,
+            angular,
+            clusters: 1,
+            ..
+        } = &self.terms
+        else {
+            return None;
+        };
+        let k = *rank as usize;
+        let views = self.view_layout.len();
+        let mut out = vec![0.0f32; views * MONOMIALS * k];
+        for (light, (d, w)) in quadrature
+            .directions
+            .iter()
+            .zip(&quadrature.weights)
+            .enumerate()
+        {
+            let m = monomials(*d);
+            for v in 0..views {
+                let pair = self.pair(light as u32, v as u32);
+                let a = &angular[pair * k..(pair + 1) * k];
+                for (mm, mv) in m.iter().enumerate() {
+                    let row = &mut out[(v * MONOMIALS + mm) * k..][..k];
+                    for (o, c) in row.iter_mut().zip(a) {
+                        *o += w * mv * c.to_f32();
+                    }
+                }
+            }
+        }
+        Some(out.into_iter().map(|x| f16::from_f32(x).to_f32()).collect())
+    }
+
+    /// The fitted mode's sum at `uv` without the sun (a directional light of its own):
+    /// `view_scale · Σ_i E_i B(uv, l_i, view)` with `E_i = w_i P(l_i)` for the quadratic `P`
+    /// (tangent frame, intensity in it). Global shared terms take `moments`
+    /// ([`Self::environment_moments`]): `Σ_m P_m Σ_k s_k(uv) C_mk(view)`, clamped at zero in the
+    /// linear space, and in the sRGB space `W · decode(that / W)` with `W = Σ_m P_m Q_m`, `Q`
+    /// the quadrature's own [`Quadrature::moments`] (environment::fit says why). Other terms sum
+    /// the energies light by light. The CPU twin of the shader's `sample_fitted`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn sample_fitted(
+        &self,
+        uv: Vec2,
+        view: &AngularWeights,
+        view_scale: f32,
+        quadratic: &Quadratic,
+        quadrature: &Quadrature,
+        moments: &[f32],
+        spatial: SpatialFilter,
+    ) -> [f32; 3] {
+        let (w, h) = (self.info.image_width, self.info.image_height);
+        let k = self.rank() as usize;
+        let views = self.view_layout.len();
+        let global = match &self.terms {
+            Terms::Shared {
+                space,
+                spatial: maps,
+                clusters: 1,
+                ..
+            } if moments.len() == views * MONOMIALS * k => Some((*space, maps)),
+            _ => None,
+        };
+        let Some((space, maps)) = global else {
+            let lights: Vec<(u32, Vec3)> = quadrature
+                .directions
+                .iter()
+                .zip(&quadrature.weights)
+                .enumerate()
+                .map(|(i, (d, w))| (i as u32, quadratic.eval(*d) * *w))
+                .collect();
+            return self.sample_environment(uv, view, view_scale, &lights, spatial);
+        };
+        let filtered = filtered_terms(maps, k, uv, w, h, spatial);
+        let mut encoded = Vec3::ZERO;
+        let mut blended = vec![0.0f32; k];
+        for (m, p) in quadratic.coefficients.iter().enumerate() {
+            blended.fill(0.0);
+            for (v, wv) in view.iter() {
+                let row = &moments[(v as usize * MONOMIALS + m) * k..][..k];
+                for (b, c) in blended.iter_mut().zip(row) {
+                    *b += wv * c;
+                }
+            }
+            let term: Vec3 = blended.iter().zip(&filtered).map(|(b, f)| *b * *f).sum();
+            encoded += *p * term;
+        }
+        let value = match space {
+            FactorSpace::Linear => encoded,
+            FactorSpace::Srgb => {
+                let q = quadrature.moments();
+                let total: Vec3 = quadratic
+                    .coefficients
+                    .iter()
+                    .zip(q)
+                    .map(|(p, q)| *p * q)
+                    .sum();
+                Vec3::from_array(std::array::from_fn(|c| {
+                    if total[c] > 0.0 {
+                        total[c] * space.decode(encoded[c] / total[c])
+                    } else {
+                        0.0
+                    }
+                }))
+            }
+        };
+        value.to_array().map(|x| non_negative(x * view_scale))
+    }
+}
+
+/// Shared terms' spatial maps at `uv`, filtered: `s_k(uv)` for each of the `k` terms.
+fn filtered_terms(
+    maps: &[f16],
+    k: usize,
+    uv: Vec2,
+    w: u32,
+    h: u32,
+    spatial: SpatialFilter,
+) -> Vec<Vec3> {
+    let mut filtered = vec![Vec3::ZERO; k];
+    for (texel, weight) in spatial_texels(uv, w, h, spatial) {
+        for (kk, f) in filtered.iter_mut().enumerate() {
+            let o = (kk * (w * h) as usize + texel) * 3;
+            *f += weight * Vec3::new(maps[o].to_f32(), maps[o + 1].to_f32(), maps[o + 2].to_f32());
+        }
+    }
+    filtered
 }
 
 /// The texels a spatial filter reads at `uv` (`row_from_top * width + column`) and their
@@ -856,6 +984,67 @@ mod tests {
             btf.insert_slice(l, s).unwrap();
         }
         btf
+    }
+
+    #[test]
+    fn the_fitted_sum_is_the_quadrature_of_the_quadratic() {
+        // A quadratic that stays positive on the hemisphere, in a tilted frame.
+        let fit = crate::environment::EnvironmentFit {
+            sun: None,
+            quadratic: Quadratic {
+                coefficients: [
+                    Vec3::new(1.0, 0.8, 0.6),
+                    Vec3::new(0.2, 0.0, -0.1),
+                    Vec3::new(0.0, 0.3, 0.1),
+                    Vec3::new(0.4, 0.2, 0.0),
+                    Vec3::new(0.1, 0.0, 0.0),
+                    Vec3::ZERO,
+                    Vec3::new(0.0, 0.1, 0.2),
+                    Vec3::new(0.05, 0.0, 0.0),
+                    Vec3::ZERO,
+                    Vec3::new(0.0, 0.0, 0.1),
+                ],
+            },
+        };
+        let frame = crate::frame::TangentFrame::from_normal(Vec3::new(0.2, 0.9, 0.3));
+        let p = fit.in_frame(&frame, 25.0, 0.7).quadratic;
+        for encoding in [Encoding::LinearF32, Encoding::Srgb8] {
+            let f = compress(
+                &rank_two(encoding),
+                &CompressOptions {
+                    rank: 4,
+                    ..CompressOptions::default()
+                },
+                &|| {},
+            )
+            .unwrap();
+            let q = Quadrature::voronoi(f.light_layout());
+            let moments = f.environment_moments(&q).unwrap();
+            let view = AngularWeights::single(7);
+            let lights: Vec<(u32, Vec3)> = (0..q.len())
+                .map(|i| (i as u32, p.eval(q.directions[i]) * q.weights[i]))
+                .collect();
+            for uv in [Vec2::new(0.3, 0.6), Vec2::new(0.91, 0.05)] {
+                let spatial = SpatialFilter::Bilinear;
+                let exact = Vec3::from(f.sample_environment(uv, &view, 0.8, &lights, spatial));
+                let fitted = Vec3::from(f.sample_fitted(uv, &view, 0.8, &p, &q, &moments, spatial));
+                let ratio = fitted / exact;
+                if encoding == Encoding::LinearF32 {
+                    // Linear decoding: the same sum, in another order.
+                    assert!(
+                        (ratio - Vec3::ONE).abs().max_element() < 1e-3,
+                        "{fitted} / {exact}"
+                    );
+                } else {
+                    // sRGB: one decode of the mean reads darker (the decode is convex), not by
+                    // much for a material this even.
+                    assert!(
+                        ratio.max_element() <= 1.0 + 1e-4 && ratio.min_element() > 0.8,
+                        "{ratio}"
+                    );
+                }
+            }
+        }
     }
 
     fn compressed(rank: u32) -> (Btf, FactorisedBtf) {

@@ -21,6 +21,10 @@
 //! grass, at both views (docs/environment-study: mean ΔE2000 4.1 against 3.3 for fabric seen
 //! from above), whose reflectance does not fall with the cosine towards grazing light.
 
+mod fit;
+
+pub use fit::{EnvironmentFit, FitInFrame, MONOMIALS, Quadratic, Sun, monomials};
+
 use crate::codec::{self, RgbImage};
 use crate::error::{BtfError, Problem};
 use crate::frame::TangentFrame;
@@ -425,6 +429,18 @@ impl Quadrature {
         self.directions.is_empty()
     }
 
+    /// `Σ_i w_i m(l_i)` for each monomial `m` of [`monomials`]: the quadrature of the fitted
+    /// mode's quadratic alone (its `W = Σ_i E_i`).
+    pub fn moments(&self) -> [f32; MONOMIALS] {
+        let mut acc = [0.0f32; MONOMIALS];
+        for (d, w) in self.directions.iter().zip(&self.weights) {
+            for (a, m) in acc.iter_mut().zip(monomials(*d)) {
+                *a += w * m;
+            }
+        }
+        acc
+    }
+
     /// The order progressive frames visit the directions in: index `k` of the order is
     /// direction `(k * stride) mod n`, with a stride near `n / φ` and coprime to `n`, so
     /// consecutive picks fall far apart on the hemisphere and any `n` consecutive picks are
@@ -485,6 +501,11 @@ pub enum EnvironmentMode {
         /// Directions per pixel per frame.
         per_frame: u32,
     },
+    /// Every direction against the environment's [`EnvironmentFit`]: its sun as a directional
+    /// light, and the rest as a quadratic whose sum over the directions is precomputed per
+    /// view, so a fragment costs about one light plus ten monomials per view tap (the module
+    /// `fit` says what it approximates).
+    Fitted,
 }
 
 impl EnvironmentMode {
@@ -492,7 +513,7 @@ impl EnvironmentMode {
     /// sums in frame `frame` (0 after a reset), and the factor on their sum.
     pub fn slots(self, n: u32, frame: u32, pixel: (u32, u32)) -> (Vec<u32>, f32) {
         match self {
-            EnvironmentMode::Exact => ((0..n).collect(), 1.0),
+            EnvironmentMode::Exact | EnvironmentMode::Fitted => ((0..n).collect(), 1.0),
             EnvironmentMode::Progressive { per_frame } => {
                 let m = per_frame.clamp(1, n.max(1));
                 let start = pixel_offset(pixel) % n.max(1);
