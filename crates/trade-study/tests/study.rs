@@ -240,7 +240,7 @@ fn environment_rows_against_the_ground_truth() {
         let linear = error(view, "factorised rank 16 linear space, exact");
         let fitted = error(view, "factorised rank 16 linear space, fitted");
         assert!(fitted.is_finite() && error(view, "factorised rank 16, fitted").is_finite());
-        assert!(fitted < linear + 5.0, "{csv}");
+        assert!(fitted < linear + 1.5, "{csv}");
     }
     let readme = std::fs::read_to_string(out.join("README.md")).unwrap();
     assert!(readme.contains("--quick --environment"), "{readme}");

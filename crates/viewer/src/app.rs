@@ -286,6 +286,9 @@ impl ViewerApp {
         for p in problems {
             self.note(log::Level::Error, p);
         }
+        for (level, message) in self.library.take_notes() {
+            self.note(level, message);
+        }
         self.material = scene.objects.iter().find_map(|o| match &o.material {
             Material::Btf(m) => Some(m.clone()),
             _ => None,
@@ -366,6 +369,10 @@ impl ViewerApp {
                 .renderer
                 .as_ref()
                 .is_some_and(|r| r.progressive_frames() < PROGRESSIVE_FRAMES);
+        if self.library.forms_pending() {
+            // An environment form is on its way: look again for it soon.
+            ctx.request_repaint_after(std::time::Duration::from_millis(250));
+        }
         if pending > 0 || refining {
             ctx.request_repaint();
         } else {

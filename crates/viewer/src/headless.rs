@@ -2,7 +2,8 @@
 //! mesh or material that failed and was replaced by its fallback) are printed and make the exit
 //! code 1; warnings (a material drawn in a fallback form, or taking no light from the
 //! environment) are printed and do not; the image is still written (atomically, with btf-core's
-//! `atomic::write_file`).
+//! `atomic::write_file`). Under an environment an image material's factorised form is waited
+//! for, so the picture is the one the window settles on.
 
 use crate::materials::MaterialLibrary;
 use crate::settings::ViewerSettings;
@@ -17,7 +18,14 @@ pub fn screenshot(
     library: &mut MaterialLibrary,
 ) -> anyhow::Result<Vec<String>> {
     let mut renderer = render::Renderer::headless().context("cannot render headless")?;
-    let (scene, mut problems) = settings.scene(library);
+    let (mut scene, mut problems) = settings.scene(library);
+    while library.forms_pending() {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        (scene, problems) = settings.scene(library);
+    }
+    for (level, message) in library.take_notes() {
+        eprintln!("{level}: {message}");
+    }
     let image = renderer
         .render_to_image(&scene, size.0, size.1)
         .context("render failed")?;

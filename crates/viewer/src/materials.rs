@@ -2,8 +2,9 @@
 //! slices a scene needs, cached on disk in the user's cache directory) and materials opened from
 //! disk (a package directory, a factorised package, a UTIA-style image folder, a Bonn `.btf`) or
 //! from bytes in memory (a `.btf` dropped on the web page or fetched from a URL, an image
-//! package fetched from a URL); and the environments (the built-in sky, `.hdr` and `.exr`
-//! files).
+//! package fetched from a URL); the environment form of an image material (its factorisation,
+//! made in the background the first time an environment lights it); and the environments (the
+//! built-in sky, `.hdr` and `.exr` files).
 
 use crate::settings::EnvironmentChoice;
 use btf_core::bc::BlockFormat;
@@ -73,6 +74,24 @@ pub struct MaterialLibrary {
     /// Environments read so far (files, dropped bytes), by name, and the built-in sky.
     environments: HashMap<String, Arc<Environment>>,
     sky: Option<Arc<Environment>>,
+    /// Image materials' environment forms, by choice.
+    forms: HashMap<String, Form>,
+    /// What the forms' jobs did, for the app's log.
+    notes: Vec<(log::Level, String)>,
+}
+
+/// An image material's environment form: an image BTF's environment sum would need every
+/// light slice resident, so the material is factorised (rank 16, the factor space of its
+/// encoding) and the factors are drawn under the environment instead.
+enum Form {
+    /// Factorising on a thread of its own.
+    #[cfg(not(target_arch = "wasm32"))]
+    Running {
+        result: std::sync::mpsc::Receiver<Result<btf_core::factor::FactorisedBtf, String>>,
+        started: std::time::Instant,
+    },
+    /// Done: the factorised material, or none (the failure is in the notes).
+    Done(Option<Material>),
 }
 
 impl MaterialLibrary {
@@ -85,6 +104,8 @@ impl MaterialLibrary {
             encoded: HashMap::new(),
             environments: HashMap::new(),
             sky: None,
+            forms: HashMap::new(),
+            notes: Vec::new(),
         }
     }
 
@@ -97,6 +118,8 @@ impl MaterialLibrary {
             encoded: HashMap::new(),
             environments: HashMap::new(),
             sky: None,
+            forms: HashMap::new(),
+            notes: Vec::new(),
         }
     }
 
@@ -120,6 +143,80 @@ impl MaterialLibrary {
                 ))
             })
             .clone()
+    }
+
+    /// The material to draw for `choice` under an environment: an image material's factorised
+    /// form once it is made, the material itself until then. The first call starts the
+    /// factorisation on a thread of its own (not on the web, which has none: there the image
+    /// material stays unlit by the environment), so the first frame is not delayed.
+    pub fn under_environment(&mut self, choice: &MaterialChoice, material: Material) -> Material {
+        let Material::Btf(btf) = &material else {
+            return material;
+        };
+        let key = format!("{choice:?}");
+        let form = self
+            .forms
+            .entry(key)
+            .or_insert_with(|| start_form(btf, &mut self.notes));
+        #[cfg(not(target_arch = "wasm32"))]
+        if let Form::Running { result, started } = form {
+            let done = match result.try_recv() {
+                Ok(done) => done,
+                Err(std::sync::mpsc::TryRecvError::Empty) => return material,
+                Err(std::sync::mpsc::TryRecvError::Disconnected) => {
+                    Err("the factorising thread stopped".into())
+                }
+            };
+            let seconds = started.elapsed().as_secs_f64();
+            *form = Form::Done(match done {
+                Ok(f) => {
+                    self.notes.push((
+                        log::Level::Info,
+                        format!(
+                            "'{}' factorised for the environment (rank {}, {seconds:.1} s): lit by it \
+                             from now on",
+                            btf.name,
+                            f.rank()
+                        ),
+                    ));
+                    Some(Material::Factored(FactoredMaterial::new(
+                        btf.name.clone(),
+                        Arc::new(f),
+                        btf.uv_scale,
+                    )))
+                }
+                Err(why) => {
+                    self.notes.push((
+                        log::Level::Warn,
+                        format!(
+                            "'{}' could not be factorised for the environment: {why}",
+                            btf.name
+                        ),
+                    ));
+                    None
+                }
+            });
+        }
+        match form {
+            Form::Done(Some(factored)) => factored.clone(),
+            _ => material,
+        }
+    }
+
+    /// True while an environment form is being made (the app keeps drawing to show it).
+    pub fn forms_pending(&self) -> bool {
+        #[cfg(not(target_arch = "wasm32"))]
+        return self
+            .forms
+            .values()
+            .any(|f| matches!(f, Form::Running { .. }));
+        #[cfg(target_arch = "wasm32")]
+        false
+    }
+
+    /// What happened to environment forms since the last call, for the log.
+    pub fn take_notes(&mut self) -> Vec<(log::Level, String)> {
+        std::mem::take(&mut self.notes)
     }
 
     /// The built-in sky (made once).
@@ -254,6 +351,46 @@ impl MaterialLibrary {
             MaterialChoice::Memory(name) => Err(format!("{name}: no longer in memory")),
         }
     }
+}
+
+/// Starts factorising `btf` for the environment.
+#[cfg(not(target_arch = "wasm32"))]
+fn start_form(btf: &BtfMaterial, notes: &mut Vec<(log::Level, String)>) -> Form {
+    let source = btf.source.clone();
+    let (send, result) = std::sync::mpsc::channel();
+    notes.push((
+        log::Level::Info,
+        format!(
+            "factorising '{}' for the environment in the background (an image BTF's sum needs \
+             every light slice)",
+            btf.name
+        ),
+    ));
+    std::thread::spawn(move || {
+        let options = btf_core::factor::CompressOptions::default();
+        let factors =
+            btf_core::factor::compress(&*source, &options, &|| {}).map_err(|e| e.to_string());
+        // The app may be gone; nothing to tell then.
+        let _ = send.send(factors);
+    });
+    Form::Running {
+        result,
+        started: std::time::Instant::now(),
+    }
+}
+
+/// The web has no threads to factorise on: the image material stays unlit.
+#[cfg(target_arch = "wasm32")]
+fn start_form(btf: &BtfMaterial, notes: &mut Vec<(log::Level, String)>) -> Form {
+    notes.push((
+        log::Level::Warn,
+        format!(
+            "'{}' is not factorised for the environment on the web (no threads): open a \
+             factorised package to light it by the environment",
+            btf.name
+        ),
+    ));
+    Form::Done(None)
 }
 
 /// A material of any kind (`btf_core::open_material`): factorised packages and Bonn `.btf` files

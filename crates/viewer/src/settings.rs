@@ -196,7 +196,10 @@ impl ViewerSettings {
     /// The renderer's scene, and the problems met building it (a mesh or material that failed,
     /// replaced by a fallback).
     pub fn scene(&self, library: &mut MaterialLibrary) -> (Scene, Vec<String>) {
-        let material = library.get(&self.material, self.block_format);
+        let mut material = library.get(&self.material, self.block_format);
+        if self.environment.choice != EnvironmentChoice::None {
+            material = library.under_environment(&self.material, material);
+        }
         let mut problems = Vec::new();
         if let Material::Missing(why) = &material {
             problems.push(format!("material {}: {why}", self.material.label()));

@@ -480,26 +480,41 @@ fn environments_light_the_scene_and_bad_ones_fall_back_to_the_sky() {
     settings.environment.light.mode =
         btf_core::environment::EnvironmentMode::Progressive { per_frame: 8 };
     let mut h = harness(ViewerApp::with_library(settings, library(tmp.path())));
-    for _ in 0..40 {
+    // The first frame: the image BTF at once, unlit by the environment, and its factorisation
+    // started in the background.
+    h.run_steps(1);
+    let logged = |h: &Harness<'_, ViewerApp>, text: &str| {
+        h.state().log.iter().any(|l| l.message.contains(text))
+    };
+    for text in [
+        "takes no light from the environment",
+        "factorising 'fabric' for the environment",
+    ] {
+        assert!(logged(&h, text), "{text}: {:?}", h.state().log);
+    }
+    // Then the factors take the environment's light (the built-in is 16 x 16 here: seconds).
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
+    while !logged(&h, "factorised for the environment") && std::time::Instant::now() < deadline {
         h.run_steps(1);
-        std::thread::sleep(std::time::Duration::from_millis(20));
+        std::thread::sleep(std::time::Duration::from_millis(100));
     }
     assert!(
-        h.state()
-            .log
-            .iter()
-            .any(|l| l.message.contains("takes no light from the environment")),
+        logged(&h, "factorised for the environment"),
         "{:?}",
         h.state().log
     );
-    let report = h.state().residency().expect("a BTF material");
+    for _ in 0..10 {
+        h.run_steps(1);
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let report = h.state().residency().expect("the factorised material");
     assert!(
-        report
-            .environment
-            .as_deref()
-            .is_some_and(|e| e.contains("not lit by the environment")),
-        "{:?}",
-        report.environment
+        report.gpu_encoding.contains("factorised")
+            && report
+                .environment
+                .as_deref()
+                .is_some_and(|e| e.starts_with("lit by the environment")),
+        "{report:?}"
     );
     assert!(
         h.state().progressive_frames() > 1,

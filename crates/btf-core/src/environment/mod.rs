@@ -23,7 +23,9 @@
 
 mod fit;
 
-pub use fit::{EnvironmentFit, FitInFrame, MONOMIALS, Quadratic, Sun, monomials};
+pub use fit::{
+    EnvironmentFit, FitInFrame, MONOMIALS, Quadratic, SUN_CONE_DEG, SUN_CONTRAST, Sun, monomials,
+};
 
 use crate::codec::{self, RgbImage};
 use crate::error::{BtfError, Problem};
