@@ -3,8 +3,10 @@
 //! layer), the angular coefficients of every (light,
 //! view) pair (half floats, eight to an `rgba32uint` texel of a 2D texture; one set per cluster
 //! of texels for local PCA, with each texel's cluster in an `r8uint` map), the lookup maps the
-//! image path uses and the environment table (the quadrature), all packed by btf-core (`gpu::FactorLayout`, `gpu::environment_table_texels`). No storage buffers: the same
-//! bindings work where fragment shaders cannot read them (WebGL2). The packing only moves the factors' half floats, so the CPU twin
+//! image path uses and the environment table (the quadrature), all packed by btf-core
+//! (`gpu::FactorLayout`, `gpu::environment_table_texels`). No storage buffers: the same
+//! bindings work where fragment shaders cannot read them (WebGL2). The packing only moves the
+//! factors' half floats (and the fitted mode's moments, made from them), so the CPU twin
 //! (`FactorisedBtf::sample_weighted`) reads the same values. Uploaded once, whole; its bytes are
 //! reported against the budget.
 
@@ -100,8 +102,8 @@ impl GpuFactored {
             MapSpec::default(),
         );
         // The environment table: the quadrature and its moments, rgba32float.
-        let quadrature = Quadrature::voronoi(f.light_layout());
-        let (table_width, table) = btf_core::gpu::environment_table_texels(&quadrature);
+        let cells = Quadrature::voronoi(f.light_layout());
+        let (table_width, table) = btf_core::gpu::environment_table_texels(&cells);
         let table_bytes = table.len() as u64 * 16;
         let gpu_bytes = layout.gpu_bytes(f) + maps.gpu_bytes() + table_bytes;
         if gpu_bytes > budget_bytes {
@@ -137,7 +139,7 @@ impl GpuFactored {
             coefficient_rows as u32,
             1,
             wgpu::TextureFormat::Rgba32Uint,
-            &layout.coefficient_bytes(f, &quadrature),
+            &layout.coefficient_bytes(f, &cells),
         )
         .create_view(&Default::default());
         let spatial_maps = texture(

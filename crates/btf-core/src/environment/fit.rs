@@ -246,7 +246,7 @@ impl EnvironmentFit {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::environment::{Quadrature, sun_direction};
+    use crate::environment::{MAX_RADIANCE, Quadrature, sun_direction};
     use crate::layout::{Layout, LayoutSpec};
 
     use proptest::prelude::*;
@@ -338,6 +338,61 @@ mod tests {
         let (u, v) = crate::environment::direction_to_uv(sun_world, 40.0);
         let (u0, v0) = crate::environment::direction_to_uv(fit.sun.unwrap().direction, 0.0);
         assert!((u - u0).abs() < 1e-4 && (v - v0).abs() < 1e-4);
+    }
+
+    /// A uniform grey map with a small bright disc towards `sun` (radiance `bright`).
+    fn with_sun(sun: Vec3, bright: f32) -> Environment {
+        let (w, h) = (256u32, 128u32);
+        let cos_edge = 3.0f32.to_radians().cos();
+        let mut rgb = Vec::new();
+        for row in 0..h {
+            for column in 0..w {
+                let d = texel_direction(column, row, w, h);
+                let c = if d.dot(sun) > cos_edge { bright } else { 0.5 };
+                rgb.extend([c, c, c]);
+            }
+        }
+        Environment::from_rgb("disc", w, h, &rgb).unwrap()
+    }
+
+    #[test]
+    fn the_sun_is_found_at_the_zenith_the_seam_and_the_nadir() {
+        // The pole (where a texel's azimuth means nothing), the seam (u = 0 wraps to u = 1)
+        // and below the horizon.
+        for sun in [Vec3::Y, Vec3::X, Vec3::new(0.6, 0.0, 0.8), -Vec3::Y] {
+            let fit = EnvironmentFit::of(&with_sun(sun, 500.0));
+            let found = fit
+                .sun
+                .unwrap_or_else(|| panic!("no sun found towards {sun}"));
+            let off_deg = found
+                .direction
+                .dot(sun)
+                .clamp(-1.0, 1.0)
+                .acos()
+                .to_degrees();
+            assert!(off_deg < 1.0, "towards {sun}: found {off_deg}° off");
+            // What is left is the grey around it.
+            for d in [Vec3::Z, -Vec3::Z, Vec3::new(0.0, 0.6, -0.8)] {
+                let rest = fit.quadratic.eval(d);
+                assert!(
+                    (rest - Vec3::splat(0.5)).abs().max_element() < 0.05,
+                    "{sun}: {rest}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn black_and_even_maps_have_no_sun_and_stay_finite() {
+        for value in [0.0, 1.0, MAX_RADIANCE] {
+            let env = Environment::from_rgb("even", 64, 32, &vec![value; 64 * 32 * 3]).unwrap();
+            let fit = EnvironmentFit::of(&env);
+            assert!(fit.sun.is_none(), "{value}");
+            let up = fit.quadratic.eval(Vec3::Y);
+            assert!(
+                up.is_finite() && (up - Vec3::splat(value)).abs().max_element() <= value * 0.01
+            );
+        }
     }
 
     #[test]
