@@ -4,8 +4,9 @@
 //! resident) at ranks 8, 16 and 32, a Bonn DFMF file at UBO2014's real size drawn from its own
 //! per-channel factors (`common/ubo2014.rs`); BC1 and BC7 slices against RGBA8 ones; the
 //! resident BTF bytes of each demo scene; and under the built-in sky (`environment`): the GGX
-//! shader's split sum, and factorised fabric at rank 16 in exact and progressive mode against
-//! it, with progressive mode's ΔE2000 against exact mode after 1, 4, 16 and 64 frames.
+//! shader's split sum, and factorised fabric at rank 16 (sRGB and linear factors) in exact,
+//! progressive and fitted mode against it, with progressive mode's ΔE2000 against exact mode
+//! after 1, 4, 16 and 64 frames and fitted mode's.
 //!
 //! `cargo bench --bench frame_time`. `BTF_BENCH_FRAMES` frames per row (default 30),
 //! `BTF_BENCH_ROWS=images|dense|blocks|factored|dfmf|residency|environment` runs only those rows,
@@ -164,8 +165,9 @@ fn fabric_128() -> &'static btf_core::Btf {
 }
 
 /// Under the built-in sky (with the scene's light): GGX (the split sum) against GGX without it,
-/// then factorised fabric at rank 16 in exact and progressive mode against GGX under the sky;
-/// and progressive mode's error against exact mode after 1, 4, 16 and 64 frames.
+/// then factorised fabric at rank 16 in exact, progressive and fitted mode against GGX under
+/// the sky (sRGB factors; linear ones in exact and fitted mode); and the error against exact
+/// mode of progressive mode after 1, 4, 16 and 64 frames and of fitted mode.
 fn environment_rows(bench: &mut Bench, width: u32, height: u32) {
     use btf_core::environment::{Environment, EnvironmentLight, EnvironmentMode};
     use btf_core::factor::{CompressOptions, compress};
@@ -184,7 +186,7 @@ fn environment_rows(bench: &mut Bench, width: u32, height: u32) {
         scene
     };
     println!();
-    println!("Under the built-in sky (exact mode unless progressive), against the first row:");
+    println!("Under the built-in sky, against the first row:");
     println!("| material | view | spatial | environment | ms | x GGX under the sky |");
     println!("|---|---|---|---|---:|---:|");
     let defaults = RenderOptions::default();
@@ -210,36 +212,23 @@ fn environment_rows(bench: &mut Bench, width: u32, height: u32) {
     };
     let linear = Arc::new(compress(fabric_128(), &linear_16, &|| {}).expect("compress"));
     let linear = render::FactoredMaterial::new("fabric k16 linear", linear, 2.0);
-    let modes = [
-        ("exact (81 directions)", EnvironmentMode::Exact),
-        (
-            "progressive, 1 / frame",
-            EnvironmentMode::Progressive { per_frame: 1 },
-        ),
-        (
-            "progressive, 4 / frame",
-            EnvironmentMode::Progressive { per_frame: 4 },
-        ),
-        ("fitted (sun + quadratic)", EnvironmentMode::Fitted),
-    ];
-    let linear_modes = [
-        ("exact (81 directions)", EnvironmentMode::Exact),
-        ("fitted (sun + quadratic)", EnvironmentMode::Fitted),
-    ];
+    let (exact, fitted) = (EnvironmentMode::Exact, EnvironmentMode::Fitted);
+    let progressive = |per_frame| EnvironmentMode::Progressive { per_frame };
     let rows = [
-        ("sRGB", &material, &modes[..]),
-        ("linear", &linear, &linear_modes[..]),
+        ("sRGB", &material, "exact (81 directions)", exact),
+        ("sRGB", &material, "progressive, 1 / frame", progressive(1)),
+        ("sRGB", &material, "progressive, 4 / frame", progressive(4)),
+        ("sRGB", &material, "fitted (sun + quadratic)", fitted),
+        ("linear", &linear, "exact (81 directions)", exact),
+        ("linear", &linear, "fitted (sun + quadratic)", fitted),
     ];
     for (view, spatial) in [
         (AngularMode::Nearest, SpatialFilter::Nearest),
         (AngularMode::Interpolated, SpatialFilter::Bilinear),
     ] {
-        for ((space, material, _), (label, mode)) in rows
-            .iter()
-            .flat_map(|row| row.2.iter().map(move |m| (row, m)))
-        {
+        for (space, material, label, mode) in rows {
             let sampling = options(view, AngularMode::Interpolated, spatial);
-            let scene = under(Material::Factored((*material).clone()), sampling, *mode);
+            let scene = under(Material::Factored(material.clone()), sampling, mode);
             let reference = under(reference_pbr(), sampling, EnvironmentMode::Exact);
             let (ms, pbr_ms) = bench
                 .timer

@@ -220,9 +220,7 @@ fn irradiance_sh(env: &Environment) -> [[f32; 4]; 9] {
     let l = &env.levels()[0];
     let mut sh = [[0.0f64; 3]; 9];
     for row in 0..l.height {
-        let polar = (row as f32 + 0.5) / l.height as f32 * PI;
-        let texel_sr =
-            std::f32::consts::TAU / l.width as f32 * (PI / l.height as f32) * polar.sin();
+        let texel_sr = l.row_solid_angle_sr(row);
         for column in 0..l.width {
             let d = crate::environment::texel_direction(column, row, l.width, l.height);
             let t = l.texels[(row * l.width + column) as usize];

@@ -20,7 +20,7 @@ use super::{Environment, texel_direction};
 use crate::frame::TangentFrame;
 use crate::pbr::{rotate_azimuth, sh_basis};
 use glam::Vec3;
-use std::f32::consts::{PI, TAU};
+use std::f32::consts::PI;
 
 /// Monomials of a direction the quadratic is written on: `1, x, y, z, x², y², z², xy, xz, yz`.
 pub const MONOMIALS: usize = 10;
@@ -143,10 +143,7 @@ impl EnvironmentFit {
     pub fn of(env: &Environment) -> EnvironmentFit {
         let level = &env.levels()[0];
         let (w, h) = (level.width, level.height);
-        let texel_sr = |row: u32| {
-            let polar = (row as f32 + 0.5) / h as f32 * PI;
-            TAU / w as f32 * (PI / h as f32) * polar.sin()
-        };
+        let texel_sr = |row: u32| level.row_solid_angle_sr(row);
         let luminance = |c: Vec3| c.dot(Vec3::new(0.2126, 0.7152, 0.0722));
         let mut mean = 0.0f64;
         let mut brightest = (0u32, 0u32, f32::NEG_INFINITY);
@@ -250,6 +247,7 @@ mod tests {
     use crate::layout::{Layout, LayoutSpec};
 
     use proptest::prelude::*;
+    use std::f32::consts::TAU;
 
     #[test]
     fn the_skys_sun_is_found_where_and_as_bright_as_it_is() {

@@ -64,6 +64,13 @@ impl Level {
         Vec3::new(t[0].to_f32(), t[1].to_f32(), t[2].to_f32())
     }
 
+    /// The solid angle of a texel in row `row` (from the top), steradians: its polar band's
+    /// share, `2π / width · π / height · sin(polar)` at the row's centre.
+    pub fn row_solid_angle_sr(&self, row: u32) -> f32 {
+        let polar = (row as f32 + 0.5) / self.height as f32 * PI;
+        TAU / self.width as f32 * (PI / self.height as f32) * polar.sin()
+    }
+
     /// Bilinear at (u, v): u wraps (azimuth), v clamps at the poles, texel centres at halves
     /// (the GPU sampler's repeat / clamp-to-edge addressing).
     pub fn bilinear(&self, u: f32, v: f32) -> Vec3 {
@@ -674,8 +681,7 @@ mod tests {
         for row in 0..l.height {
             for column in 0..l.width {
                 let d = texel_direction(column, row, l.width, l.height);
-                let polar = (row as f32 + 0.5) / l.height as f32 * PI;
-                let sr = TAU / l.width as f32 * (PI / l.height as f32) * polar.sin();
+                let sr = l.row_solid_angle_sr(row);
                 let r = l.rgb(column, row).x;
                 if d.dot(sun_direction()) > 3.5f32.to_radians().cos() {
                     sun_e += (r - sky_radiance(d).x) * sr;
