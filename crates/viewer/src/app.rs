@@ -20,7 +20,7 @@ use btf_core::environment::EnvironmentMode;
 use btf_core::synth::MaterialKind;
 use eframe::egui_wgpu;
 use render::demo::DemoScene;
-use render::{BtfMaterial, GpuTiming, Material, OutputMode, PixelData, RenderTarget, Renderer};
+use render::{GpuTiming, Material, OutputMode, PixelData, RenderTarget, Renderer};
 use std::collections::HashSet;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -123,12 +123,39 @@ pub struct ViewerApp {
     /// [`ViewerApp::open_bytes`].
     #[cfg(target_arch = "wasm32")]
     pub dropped: Vec<egui::DroppedFileHandle>,
-    material: Option<Arc<BtfMaterial>>,
-    /// The shown material's id (image or factorised), for the residency panel.
-    material_id: Option<u64>,
+    /// The shown BTF material (image or factorised), for the residency panel and the inspector.
+    shown: Option<Shown>,
     started: Instant,
-    /// Time from start to the first frame with every needed slice resident.
+    /// Time from start to the first frame with every needed slice resident (and, under an
+    /// environment, the image material's factorised form in place).
     pub first_complete_frame: Option<f64>,
+}
+
+/// The BTF material on screen, as the inspector reads it: its GPU id, its slices (an image
+/// material's source, or a factorised one's reconstruction) and its tiling.
+#[derive(Clone)]
+struct Shown {
+    id: u64,
+    source: Arc<dyn btf_core::SliceSource + Send + Sync>,
+    uv_scale: f32,
+}
+
+impl Shown {
+    fn of(material: &Material) -> Option<Shown> {
+        match material {
+            Material::Btf(m) => Some(Shown {
+                id: m.id(),
+                source: m.source.clone(),
+                uv_scale: m.uv_scale,
+            }),
+            Material::Factored(m) => Some(Shown {
+                id: m.id(),
+                source: m.btf.clone(),
+                uv_scale: m.uv_scale,
+            }),
+            _ => None,
+        }
+    }
 }
 
 impl ViewerApp {
@@ -199,8 +226,7 @@ impl ViewerApp {
             bare: false,
             #[cfg(target_arch = "wasm32")]
             dropped: Vec::new(),
-            material: None,
-            material_id: None,
+            shown: None,
             started: Instant::now(),
             first_complete_frame: None,
         };
@@ -277,7 +303,7 @@ impl ViewerApp {
 
     /// The residency of the shown material, if any.
     pub fn residency(&self) -> Option<render::btf_gpu::ResidencyReport> {
-        self.renderer.as_ref()?.residency(self.material_id?)
+        self.renderer.as_ref()?.residency(self.shown.as_ref()?.id)
     }
 
     /// Renders the scene at `w x h` into the image texture.
@@ -289,15 +315,7 @@ impl ViewerApp {
         for (level, message) in self.library.take_notes() {
             self.note(level, message);
         }
-        self.material = scene.objects.iter().find_map(|o| match &o.material {
-            Material::Btf(m) => Some(m.clone()),
-            _ => None,
-        });
-        self.material_id = scene.objects.iter().find_map(|o| match &o.material {
-            Material::Btf(m) => Some(m.id()),
-            Material::Factored(m) => Some(m.id()),
-            _ => None,
-        });
+        self.shown = scene.objects.iter().find_map(|o| Shown::of(&o.material));
         let Some(renderer) = self.renderer.as_mut() else {
             return;
         };
@@ -369,14 +387,14 @@ impl ViewerApp {
                 .renderer
                 .as_ref()
                 .is_some_and(|r| r.progressive_frames() < PROGRESSIVE_FRAMES);
-        if self.library.forms_pending() {
-            // An environment form is on its way: look again for it soon.
-            ctx.request_repaint_after(std::time::Duration::from_millis(250));
-        }
         if pending > 0 || refining {
             ctx.request_repaint();
+        } else if self.library.forms_pending() {
+            // An environment form is on its way: stay dirty and look again for it soon.
+            ctx.request_repaint_after(std::time::Duration::from_millis(250));
         } else {
             self.dirty = false;
+            // Complete: the look the window settles on, an environment form included.
             if self.first_complete_frame.is_none() {
                 self.first_complete_frame = Some(self.started.elapsed().as_secs_f64());
             }
@@ -390,7 +408,7 @@ impl ViewerApp {
     /// on a later frame ([`ViewerApp::poll_inspection`]).
     pub fn inspect(&mut self, x: u32, y: u32) {
         let [w, h] = self.image_size;
-        if self.renderer.is_none() || self.material.is_none() {
+        if self.renderer.is_none() || self.shown.is_none() {
             self.inspection = None;
             return;
         }
@@ -429,7 +447,7 @@ impl ViewerApp {
         };
         let (x, y) = (*x, *y);
         self.pending_inspection = None;
-        let Some(material) = self.material.clone() else {
+        let Some(material) = self.shown.clone() else {
             return false;
         };
         let renderer = self.renderer.as_ref().expect("checked above");
@@ -449,9 +467,9 @@ impl ViewerApp {
             }
         };
         let (Some(maps), Some(report), Ok(btf)) = (
-            renderer.lookup_maps(material.id()),
-            renderer.residency(material.id()),
-            btf_core::Btf::new(material.info().clone()),
+            renderer.lookup_maps(material.id),
+            renderer.residency(material.id),
+            btf_core::Btf::new(material.source.info().clone()),
         ) else {
             return false;
         };
@@ -496,7 +514,7 @@ impl ViewerApp {
         {
             return Some(t.clone());
         }
-        let material = self.material.clone()?;
+        let material = self.shown.clone()?;
         let slice = match material.source.load_slice(light) {
             Ok(s) => s,
             Err(e) => {
@@ -791,9 +809,9 @@ impl ViewerApp {
         if self.panels.stats || self.panels.residency || self.panels.inspector {
             let report = self.residency();
             let lights = self
-                .material
+                .shown
                 .as_ref()
-                .and_then(|m| btf_core::Layout::new(m.info().light_layout.clone()).ok())
+                .and_then(|m| btf_core::Layout::new(m.source.info().light_layout.clone()).ok())
                 .map(|l| l.len())
                 .unwrap_or(0);
             let atlas = if self.panels.inspector {

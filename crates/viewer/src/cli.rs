@@ -79,8 +79,10 @@ pub struct Args {
     /// they are generated on one thread).
     #[arg(long, value_parser = clap::value_parser!(u32).range(8..=512))]
     pub builtin_size: Option<u32>,
-    /// Environment lighting the scene and drawn behind it: none, sky (the built-in one) or the
-    /// path of an equirectangular .hdr or .exr file.
+    /// Environment lighting the scene and drawn behind it: none, sky (the built-in one, the
+    /// default) or the path of an equirectangular .hdr or .exr file. Image materials are drawn
+    /// at once and lit by it once factorised in the background (a built-in's factors are kept
+    /// in its cache for the next start).
     #[arg(long)]
     pub environment: Option<EnvironmentChoice>,
     /// Turns the environment about the vertical, degrees.
@@ -281,8 +283,12 @@ mod tests {
             a.environment.light.mode,
             EnvironmentMode::Progressive { per_frame: 8 }
         );
+        // The default look: the built-in sky, fitted mode; `--environment none` turns it off.
         let plain = Args::try_parse_from(["viewer"]).unwrap().settings();
+        assert_eq!(plain.environment.choice, EnvironmentChoice::Sky);
         assert_eq!(plain.environment.light.mode, EnvironmentMode::Fitted);
+        let none = Args::try_parse_from(["viewer", "--environment", "none"]).unwrap();
+        assert_eq!(none.settings().environment.choice, EnvironmentChoice::None);
         let exact = Args::try_parse_from(["viewer", "--exact"])
             .unwrap()
             .settings();

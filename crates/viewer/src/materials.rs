@@ -82,16 +82,30 @@ pub struct MaterialLibrary {
 
 /// An image material's environment form: an image BTF's environment sum would need every
 /// light slice resident, so the material is factorised (rank 16, the factor space of its
-/// encoding) and the factors are drawn under the environment instead.
+/// encoding) and the factors are drawn under the environment instead. A built-in's form is kept
+/// in its disk cache and read from there on later starts.
 enum Form {
-    /// Factorising on a thread of its own.
+    /// Being read or factorised on a thread of its own.
     #[cfg(not(target_arch = "wasm32"))]
     Running {
-        result: std::sync::mpsc::Receiver<Result<btf_core::factor::FactorisedBtf, String>>,
+        result: std::sync::mpsc::Receiver<Result<MadeForm, String>>,
         started: std::time::Instant,
     },
     /// Done: the factorised material, or none (the failure is in the notes).
     Done(Option<Material>),
+}
+
+/// What a form's thread made, and what it has to say about the cache.
+#[cfg(not(target_arch = "wasm32"))]
+struct MadeForm {
+    factors: btf_core::factor::FactorisedBtf,
+    from_cache: bool,
+    notes: Vec<(log::Level, String)>,
+}
+
+/// How environment forms are factorised.
+fn form_options() -> btf_core::factor::CompressOptions {
+    btf_core::factor::CompressOptions::default()
 }
 
 impl MaterialLibrary {
@@ -154,10 +168,11 @@ impl MaterialLibrary {
             return material;
         };
         let key = format!("{choice:?}");
+        let kept = self.form_dir(choice);
         let form = self
             .forms
             .entry(key)
-            .or_insert_with(|| start_form(btf, &mut self.notes));
+            .or_insert_with(|| start_form(btf, kept, &mut self.notes));
         #[cfg(not(target_arch = "wasm32"))]
         if let Form::Running { result, started } = form {
             let done = match result.try_recv() {
@@ -169,19 +184,25 @@ impl MaterialLibrary {
             };
             let seconds = started.elapsed().as_secs_f64();
             *form = Form::Done(match done {
-                Ok(f) => {
+                Ok(made) => {
+                    self.notes.extend(made.notes);
+                    let how = if made.from_cache {
+                        "read from the cache in"
+                    } else {
+                        "made in"
+                    };
                     self.notes.push((
                         log::Level::Info,
                         format!(
-                            "'{}' factorised for the environment (rank {}, {seconds:.1} s): lit by it \
-                             from now on",
+                            "'{}' factorised for the environment (rank {}, {how} {seconds:.1} s): \
+                             lit by it from now on",
                             btf.name,
-                            f.rank()
+                            made.factors.rank()
                         ),
                     ));
                     Some(Material::Factored(FactoredMaterial::new(
                         btf.name.clone(),
-                        Arc::new(f),
+                        Arc::new(made.factors),
                         btf.uv_scale,
                     )))
                 }
@@ -316,27 +337,49 @@ impl MaterialLibrary {
         choice
     }
 
+    /// Where built-in `kind` is cached (`None`: generated in memory). The name holds everything
+    /// its slices depend on.
+    fn builtin_dir(&self, kind: MaterialKind) -> Option<PathBuf> {
+        let layout = kind.default_layout().to_string().replace(':', "_");
+        let size = self.builtin_size;
+        self.cache_root.as_ref().map(|root| {
+            root.join(format!(
+                "{kind}-{layout}-{size}-r{BUILTIN_RAYS_PER_PIXEL_SIDE}-v{GENERATOR_VERSION}"
+            ))
+        })
+    }
+
+    /// Where `choice`'s environment form is kept, a factorised package inside the built-in's
+    /// cache (its slices' cache names what it was made from). Materials from disk have none:
+    /// their files may change under the same path; `atlas-cli compress` makes a package that
+    /// opens factorised at once.
+    fn form_dir(&self, choice: &MaterialChoice) -> Option<PathBuf> {
+        let MaterialChoice::Builtin(kind) = choice else {
+            return None;
+        };
+        let rank = form_options().rank;
+        Some(
+            self.builtin_dir(*kind)?
+                .join(format!("environment-form-r{rank}")),
+        )
+    }
+
     fn open(&self, choice: &MaterialChoice) -> Result<Material, String> {
         match choice {
             MaterialChoice::Builtin(kind) => {
                 let layout = kind.default_layout();
-                let size = self.builtin_size;
                 let synth = SynthSource::new(
                     *kind,
                     1,
                     layout.clone(),
-                    layout.clone(),
-                    size,
+                    layout,
+                    self.builtin_size,
                     Encoding::Srgb8,
                 )
                 .map_err(|e| e.to_string())?
                 .with_rays_per_pixel_side(BUILTIN_RAYS_PER_PIXEL_SIDE);
-                let source: Arc<dyn SliceSource + Send + Sync> = match &self.cache_root {
-                    Some(root) => {
-                        let dir = root.join(format!(
-                            "{kind}-{}-{size}-r{BUILTIN_RAYS_PER_PIXEL_SIDE}-v{GENERATOR_VERSION}",
-                            layout.to_string().replace(':', "_")
-                        ));
+                let source: Arc<dyn SliceSource + Send + Sync> = match self.builtin_dir(*kind) {
+                    Some(dir) => {
                         Arc::new(DiskCache::new(Arc::new(synth), dir).map_err(|e| e.to_string())?)
                     }
                     None => Arc::new(synth),
@@ -353,25 +396,68 @@ impl MaterialLibrary {
     }
 }
 
-/// Starts factorising `btf` for the environment.
+/// Starts making `btf`'s environment form: read from `kept` if a whole one is there, else
+/// factorised and written there (atomically) for the next start.
 #[cfg(not(target_arch = "wasm32"))]
-fn start_form(btf: &BtfMaterial, notes: &mut Vec<(log::Level, String)>) -> Form {
+fn start_form(
+    btf: &BtfMaterial,
+    kept: Option<PathBuf>,
+    notes: &mut Vec<(log::Level, String)>,
+) -> Form {
+    use btf_core::factor::FactorisedBtf;
     let source = btf.source.clone();
-    let (send, result) = std::sync::mpsc::channel();
+    let name = btf.name.clone();
+    // A package is whole once its manifest is there (packages are written atomically).
+    let cached = kept
+        .as_ref()
+        .filter(|dir| dir.join(btf_core::package::MANIFEST_FILE).is_file());
     notes.push((
         log::Level::Info,
-        format!(
-            "factorising '{}' for the environment in the background (an image BTF's sum needs \
-             every light slice)",
-            btf.name
-        ),
+        match cached {
+            Some(_) => format!("reading '{name}' factorised for the environment from the cache"),
+            None => format!(
+                "factorising '{name}' for the environment in the background (an image BTF's sum \
+                 needs every light slice)"
+            ),
+        },
     ));
+    let cached = cached.cloned();
+    let (send, result) = std::sync::mpsc::channel();
     std::thread::spawn(move || {
-        let options = btf_core::factor::CompressOptions::default();
-        let factors =
-            btf_core::factor::compress(&*source, &options, &|| {}).map_err(|e| e.to_string());
+        let mut notes = Vec::new();
+        if let Some(dir) = &cached {
+            match FactorisedBtf::open(dir) {
+                Ok(factors) => {
+                    let _ = send.send(Ok(MadeForm {
+                        factors,
+                        from_cache: true,
+                        notes,
+                    }));
+                    return;
+                }
+                Err(e) => notes.push((
+                    log::Level::Warn,
+                    format!("'{name}': the cached environment form is unreadable ({e}); factorising again"),
+                )),
+            }
+        }
+        let made = btf_core::factor::compress(&*source, &form_options(), &|| {}).map(|factors| {
+            if let Some(dir) = &kept
+                && let Err(e) = factors.write(dir, true)
+            {
+                notes.push((
+                    log::Level::Warn,
+                    format!("'{name}': the environment form is not kept for the next start: {e}"),
+                ));
+            }
+            MadeForm {
+                factors,
+                from_cache: false,
+                notes,
+            }
+        });
         // The app may be gone; nothing to tell then.
-        let _ = send.send(factors);
+        let _ = send.send(made.map_err(|e| e.to_string()));
     });
     Form::Running {
         result,
@@ -381,7 +467,11 @@ fn start_form(btf: &BtfMaterial, notes: &mut Vec<(log::Level, String)>) -> Form 
 
 /// The web has no threads to factorise on: the image material stays unlit.
 #[cfg(target_arch = "wasm32")]
-fn start_form(btf: &BtfMaterial, notes: &mut Vec<(log::Level, String)>) -> Form {
+fn start_form(
+    btf: &BtfMaterial,
+    _kept: Option<PathBuf>,
+    notes: &mut Vec<(log::Level, String)>,
+) -> Form {
     notes.push((
         log::Level::Warn,
         format!(

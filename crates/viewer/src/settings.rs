@@ -25,6 +25,16 @@ pub enum EnvironmentChoice {
 }
 
 impl EnvironmentChoice {
+    /// The viewer's default look: the built-in sky. Image materials are drawn at once and lit
+    /// by it once factorised (in the background; a built-in's factors are kept in its cache).
+    /// The web cannot factorise (no threads), so there it is none: the built-ins would stay
+    /// unlit by the sky.
+    #[cfg(not(target_arch = "wasm32"))]
+    pub const DEFAULT: EnvironmentChoice = EnvironmentChoice::Sky;
+    /// See the native constant.
+    #[cfg(target_arch = "wasm32")]
+    pub const DEFAULT: EnvironmentChoice = EnvironmentChoice::None;
+
     /// A short label.
     pub fn label(&self) -> String {
         match self {
@@ -68,7 +78,7 @@ pub struct EnvironmentSettings {
 impl Default for EnvironmentSettings {
     fn default() -> Self {
         EnvironmentSettings {
-            choice: EnvironmentChoice::None,
+            choice: EnvironmentChoice::DEFAULT,
             // Fitted: about a tenth of exact mode's cost, and against the ground truth about
             // as close (docs/environment.md).
             light: EnvironmentLight {
@@ -197,7 +207,8 @@ impl ViewerSettings {
     /// replaced by a fallback).
     pub fn scene(&self, library: &mut MaterialLibrary) -> (Scene, Vec<String>) {
         let mut material = library.get(&self.material, self.block_format);
-        if self.environment.choice != EnvironmentChoice::None {
+        // The PBR scene does not draw the material: nothing to factorise for it.
+        if self.environment.choice != EnvironmentChoice::None && self.scene != DemoScene::Pbr {
             material = library.under_environment(&self.material, material);
         }
         let mut problems = Vec::new();

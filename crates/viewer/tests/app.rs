@@ -53,6 +53,15 @@ fn every_scene_and_builtin_material_renders_headless() {
         .filter(|e| e.path().is_dir())
         .collect();
     assert_eq!(cached.len(), 4);
+    // Under the default sky each was factorised once, and its factors kept beside its slices.
+    for dir in &cached {
+        let form = dir.path().join("environment-form-r16");
+        assert!(
+            btf_core::factor::FactorisedBtf::open(&form).is_ok(),
+            "{}",
+            form.display()
+        );
+    }
 }
 
 #[test]
@@ -479,7 +488,10 @@ fn environments_light_the_scene_and_bad_ones_fall_back_to_the_sky() {
     settings.environment.choice = EnvironmentChoice::Sky;
     settings.environment.light.mode =
         btf_core::environment::EnvironmentMode::Progressive { per_frame: 8 };
-    let mut h = harness(ViewerApp::with_library(settings, library(tmp.path())));
+    let mut h = harness(ViewerApp::with_library(
+        settings.clone(),
+        library(tmp.path()),
+    ));
     // The first frame: the image BTF at once, unlit by the environment, and its factorisation
     // started in the background.
     h.run_steps(1);
@@ -520,4 +532,54 @@ fn environments_light_the_scene_and_bad_ones_fall_back_to_the_sky() {
         h.state().progressive_frames() > 1,
         "progressive mode kept drawing"
     );
+    // The inspector reads the factorised form: its lookup's weights, its reconstructed slice.
+    let app = h.state_mut();
+    let [w, hgt] = app.image_size();
+    app.inspect(w / 2, hgt * 3 / 5);
+    let inspection = app.inspection.clone().expect("the plane under the sky");
+    let sum = |w: &[(u32, f32)]| w.iter().map(|(_, x)| x).sum::<f32>();
+    assert!(
+        (sum(&inspection.light_weights) - 1.0).abs() < 1e-4,
+        "{inspection:?}"
+    );
+    // The next start reads the form from the built-in's cache; an unreadable one is made again.
+    let waited = |settings: &ViewerSettings| {
+        let mut h = harness(ViewerApp::with_library(
+            settings.clone(),
+            library(tmp.path()),
+        ));
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
+        while !logged(&h, "factorised for the environment") && std::time::Instant::now() < deadline
+        {
+            h.run_steps(1);
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        h.state().log.clone()
+    };
+    let log = waited(&settings);
+    let has =
+        |log: &[viewer::panels::LogLine], text: &str| log.iter().any(|l| l.message.contains(text));
+    assert!(
+        has(
+            &log,
+            "reading 'fabric' factorised for the environment from the cache"
+        ) && has(&log, "read from the cache in"),
+        "{log:?}"
+    );
+    let kept: Vec<_> = std::fs::read_dir(tmp.path())
+        .unwrap()
+        .flatten()
+        .map(|e| e.path().join("environment-form-r16"))
+        .filter(|p| p.is_dir())
+        .collect();
+    assert_eq!(kept.len(), 1, "{kept:?}");
+    std::fs::write(kept[0].join("spatial.f16"), b"not factors").unwrap();
+    let log = waited(&settings);
+    assert!(
+        has(&log, "the cached environment form is unreadable")
+            && has(&log, "made in")
+            && !has(&log, "not kept"),
+        "{log:?}"
+    );
+    assert!(btf_core::factor::FactorisedBtf::open(&kept[0]).is_ok());
 }
