@@ -1154,7 +1154,6 @@ fn environment_gpu_equals_cpu() {
         };
         let factors = Arc::new(compress(&btf, &options, &|| {}).unwrap());
         let quadrature = Quadrature::voronoi(factors.light_layout());
-        let moments = factors.environment_moments(&quadrature).unwrap();
         let order = quadrature.progressive_order();
         let n = order.len() as u32;
         let material = FactoredMaterial::new("environment", factors.clone(), 2.0);
@@ -1195,6 +1194,10 @@ fn environment_gpu_equals_cpu() {
                 };
                 renderer.prepare(&exact, true);
                 let maps = renderer.lookup_maps(material.id()).unwrap();
+                // The moments as the renderer packs them (blended over the interpolated map).
+                let moments = factors
+                    .fitted_moments(&quadrature, maps.view.get(AngularMode::Interpolated))
+                    .unwrap();
                 let inputs = Inputs::of(&mut renderer, &exact);
                 let light = exact.environment.as_ref().unwrap().light;
                 let texel_sr = sky.texel_solid_angle_sr();
@@ -1251,15 +1254,17 @@ fn environment_gpu_equals_cpu() {
                     let towards_sun = maps.weights(Dir::new(seen.sun.0), v, &sample);
                     let sun = factors.sample_weighted(uv, &towards_sun, spatial);
                     let directional = maps.weights(Dir::NORMAL, v, &sample);
-                    let dome = factors.sample_fitted(
-                        uv,
-                        &directional.view,
-                        directional.scale,
-                        &seen.quadratic,
-                        &quadrature,
-                        &moments,
-                        spatial,
-                    );
+                    let at_view = moments.at(v.vec(), view_mode, &directional.view);
+                    let dome = factors
+                        .sample_fitted(
+                            uv,
+                            &at_view,
+                            directional.scale,
+                            &seen.quadratic,
+                            &quadrature,
+                            spatial,
+                        )
+                        .unwrap();
                     Some(Vec3::from(punctual) + Vec3::from(sun) * seen.sun.1 + Vec3::from(dome))
                 })
                 .record(&format!("{label} fitted"), &mut failed);

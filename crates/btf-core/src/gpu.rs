@@ -8,8 +8,8 @@
 //! shaders.
 
 use crate::atlas::SliceAtlas;
-use crate::environment::{Level, MONOMIALS, Quadrature};
-use crate::factor::{FactorisedBtf, Terms};
+use crate::environment::{Level, MOMENTS, MONOMIALS, Quadrature};
+use crate::factor::{FactorisedBtf, FittedMoments, Terms};
 use crate::layout::Layout;
 use crate::sampler::stand_ins;
 use bytemuck::{Pod, Zeroable};
@@ -155,8 +155,9 @@ pub struct FactorParams {
 /// for per-channel terms, channel after channel); the angular coefficients in an `rgba32uint`
 /// texture [`COEFFICIENT_WIDTH`] texels wide, eight halves to a texel (pair `p`'s group `g` in
 /// texel `p * texels_per_pair + g / 2`, zero-padded; clustered terms' pairs cluster after
-/// cluster; one global basis of shared terms has [`FactorisedBtf::environment_moments`] after
-/// its pairs, as [`MONOMIALS`] x views more pairs); the spatial maps as `rgba16float` layers; each
+/// cluster; one global basis of shared terms has its [`FittedMoments`] after its pairs:
+/// [`MOMENTS`] x views pairs per view, then [`MOMENTS`] pairs per texel of the blended map);
+/// the spatial maps as `rgba16float` layers; each
 /// texel's cluster as `r8uint`.
 /// Shared terms: four RGB terms to three layers (term `4g + j`'s RGB in channels `3j..3j + 2` of
 /// layers `3g..3g + 2`); per-channel terms: one layer per group (its four terms in RGBA). Sizes
@@ -169,8 +170,8 @@ pub struct FactorLayout {
     pub channel_groups: [u32; 3],
     /// Coefficient texels per (light, view) pair.
     pub texels_per_pair: u32,
-    /// Pairs of the fitted mode's moments after the light x view pairs ([`MONOMIALS`] x views
-    /// for one global basis of shared terms, else 0).
+    /// Pairs of the fitted mode's moments after the light x view pairs ([`MOMENTS`] x (views +
+    /// [`FittedMoments::MAP_RESOLUTION`]²) for one global basis of shared terms, else 0).
     pub moment_pairs: u32,
     /// Rows of the coefficient texture.
     pub coefficient_rows: u64,
@@ -187,7 +188,8 @@ impl FactorLayout {
             Terms::Shared { rank, clusters, .. } => {
                 let g = rank.div_ceil(4);
                 let moments = if *clusters == 1 {
-                    (MONOMIALS * f.view_layout().len()) as u32
+                    let texels = FittedMoments::MAP_RESOLUTION.pow(2) as usize;
+                    (MOMENTS * (f.view_layout().len() + texels)) as u32
                 } else {
                     0
                 };
@@ -257,8 +259,8 @@ impl FactorLayout {
     }
 
     /// Bytes of the coefficient texture (little-endian halves, rows of [`COEFFICIENT_WIDTH`]),
-    /// the moments taken over `quadrature` (the material's light layout's).
-    pub fn coefficient_bytes(&self, f: &FactorisedBtf, quadrature: &Quadrature) -> Vec<u8> {
+    /// with `moments` (one global basis of shared terms: [`FactorisedBtf::fitted_moments`]).
+    pub fn coefficient_bytes(&self, f: &FactorisedBtf, moments: Option<&FittedMoments>) -> Vec<u8> {
         let per_pair = self.texels_per_pair as usize * 8;
         let mut halves =
             vec![f16::ZERO; (self.coefficient_rows * COEFFICIENT_WIDTH as u64 * 8) as usize];
@@ -273,15 +275,25 @@ impl FactorLayout {
             Terms::Shared { rank, angular, .. } => {
                 place(angular, *rank as usize, 0);
                 if self.moment_pairs > 0
-                    && let Some(moments) = f.environment_moments(quadrature)
+                    && let Some(moments) = moments
                 {
                     let first = angular.len() / *rank as usize;
                     let k = *rank as usize;
                     let views = f.view_layout().len();
-                    // Stored [view][m][k]; placed as pair `first + m * views + v`.
-                    for (i, c) in moments.chunks_exact(k).enumerate() {
-                        let (v, m) = (i / MONOMIALS, i % MONOMIALS);
-                        let at = (first + m * views + v) * per_pair;
+                    // Per view stored [view][m][k], placed as pair `first + m * views + v`; the
+                    // map's texels after them, in their order.
+                    let per_view = moments
+                        .per_view()
+                        .chunks_exact(k)
+                        .enumerate()
+                        .map(|(i, c)| {
+                            let (v, m) = (i / MOMENTS, i % MOMENTS);
+                            (first + m * views + v, c)
+                        });
+                    let map = moments.map().chunks_exact(k).enumerate();
+                    let map = map.map(|(i, c)| (first + MOMENTS * views + i, c));
+                    for (pair, c) in per_view.chain(map) {
+                        let at = pair * per_pair;
                         for (h, value) in halves[at..at + k].iter_mut().zip(c) {
                             *h = f16::from_f32(*value);
                         }
@@ -336,6 +348,9 @@ impl FactorLayout {
 
 /// The environment table's row of [`Quadrature::moments`].
 pub const TABLE_MOMENTS_ROW: u32 = 2;
+
+/// The blended moment map's side, texels (the shaders' `MOMENT_MAP_RESOLUTION`).
+pub const MOMENT_MAP_RESOLUTION: u32 = FittedMoments::MAP_RESOLUTION;
 
 /// A factorised material's environment table (`quadrature`, `rgba32float`, `max(n, 3) x 3`
 /// texels, rows from the top), its width and texels. Rows 0 and 1, the exact and progressive

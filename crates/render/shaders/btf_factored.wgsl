@@ -57,8 +57,10 @@ struct FactorParams {
 @group(2) @binding(1) var lookup_maps: texture_2d_array<u32>;
 // Pair p's groups 2t and 2t + 1 at texel t' = p * ceil(groups / 2) + t, (t' % COEFFICIENT_WIDTH,
 // t' / COEFFICIENT_WIDTH): xy the first group's four halves, zw the second's. One global basis
-// of shared terms has the fitted mode's moments after the pairs: monomial m at view v is pair
-// factors.pairs + m * views + v (FactorisedBtf::environment_moments).
+// of shared terms has the fitted mode's moments after the pairs (FittedMoments): monomial m
+// (of the nine but z², environment::moment_monomials) at view v is pair
+// factors.pairs + m * views + v, and at texel t of the blended map
+// factors.pairs + MOMENTS * views + t * MOMENTS + m.
 @group(2) @binding(2) var coefficients: texture_2d<u32>;
 // Group g's maps in layers 3g .. 3g + 2: term 4g + j's RGB are channels 3j .. 3j + 2.
 @group(2) @binding(3) var spatial_maps: texture_2d_array<f32>;
@@ -71,6 +73,10 @@ struct FactorParams {
 // texels 0 to 2.
 @group(2) @binding(6) var quadrature: texture_2d<f32>;
 const TABLE_MOMENTS_ROW: u32 = 2u;
+// Monomials the fitted mode's moments are taken of (all but z²), and the side of their map
+// blended over the interpolated view taps (btf_core::factor::FittedMoments).
+const MOMENTS: u32 = 9u;
+const MOMENT_MAP_RESOLUTION: u32 = 64u;
 
 // FactorSpace::decode: the factor space to linear, never negative or NaN.
 fn decode_space(x: f32) -> f32 {
@@ -95,6 +101,14 @@ fn coefficient_group(pair: u32, group: u32) -> vec4<f32> {
     let packed = coefficient_texel(pair, group / 2u);
     let words = select(packed.xy, packed.zw, group % 2u == 1u);
     return vec4<f32>(unpack2x16float(words.x), unpack2x16float(words.y));
+}
+
+// Pair `pair`'s coefficient texel `texel` (groups 2 texel and 2 texel + 1), times `w`, added to
+// `c` and `c2`.
+fn add_texel(pair: u32, texel: u32, w: f32, c: ptr<function, vec4<f32>>, c2: ptr<function, vec4<f32>>) {
+    let packed = coefficient_texel(pair, texel);
+    *c += w * vec4<f32>(unpack2x16float(packed.x), unpack2x16float(packed.y));
+    *c2 += w * vec4<f32>(unpack2x16float(packed.z), unpack2x16float(packed.w));
 }
 
 // Layer `layer` of the maps at the fragment (factor space).
@@ -344,9 +358,7 @@ fn sample_environment(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, pixe
             var c = vec4<f32>(0.0);
             var c2 = vec4<f32>(0.0);
             for (var t = 0u; t < view_taps; t++) {
-                let packed = coefficient_texel(light * factors.views + vt.index[t], g / 2u);
-                c += vt.weight[t] * vec4<f32>(unpack2x16float(packed.x), unpack2x16float(packed.y));
-                c2 += vt.weight[t] * vec4<f32>(unpack2x16float(packed.z), unpack2x16float(packed.w));
+                add_texel(light * factors.views + vt.index[t], g / 2u, vt.weight[t], &c, &c2);
             }
             encoded += combine_group(c, g, &maps);
             if g + 1u < groups {
@@ -358,22 +370,28 @@ fn sample_environment(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, pixe
     return acc * (scale * view_scale);
 }
 
-// Monomial `m`'s moments of coefficient texel `texel` (groups 2 texel and 2 texel + 1),
-// blended over the view taps and dotted with the groups' filtered maps (`first`, `second`:
-// three layers each; zero for a missing second group).
-fn moment_term(m: u32, texel: u32, vt: Taps, view_taps: u32, first: array<vec4<f32>, 3>, second: array<vec4<f32>, 3>) -> vec3<f32> {
+// The moments of coefficient texel `texel` (groups 2 texel and 2 texel + 1) at pairs `first`
+// plus each tap's index, blended by the taps and dotted with the groups' filtered maps
+// (`maps_a`, `maps_b`: three layers each; zero for a missing second group).
+fn moment_term(first: u32, texel: u32, taps: Taps, count: u32, maps_a: array<vec4<f32>, 3>, maps_b: array<vec4<f32>, 3>) -> vec3<f32> {
     var c = vec4<f32>(0.0);
     var c2 = vec4<f32>(0.0);
-    for (var k = 0u; k < view_taps; k++) {
-        let packed = coefficient_texel(factors.pairs + m * factors.views + vt.index[k], texel);
-        c += vt.weight[k] * vec4<f32>(unpack2x16float(packed.x), unpack2x16float(packed.y));
-        c2 += vt.weight[k] * vec4<f32>(unpack2x16float(packed.z), unpack2x16float(packed.w));
+    for (var k = 0u; k < count; k++) {
+        add_texel(first + taps.index[k], texel, taps.weight[k], &c, &c2);
     }
-    return combine(c, first[0], first[1], first[2]) + combine(c2, second[0], second[1], second[2]);
+    return combine(c, maps_a[0], maps_a[1], maps_a[2]) + combine(c2, maps_b[0], maps_b[1], maps_b[2]);
 }
 
-// The fitted mode: the sun as a directional light (sample_factored) and
-// FactorisedBtf::sample_fitted for the quadratic, times the intensity.
+// The texel of the blended moment map containing `view` (FittedMoments::at), row-major.
+fn moment_map_texel(view: vec3<f32>) -> u32 {
+    let t = map_uv(view) * f32(MOMENT_MAP_RESOLUTION);
+    let texel = min(vec2<u32>(max(t, vec2<f32>(0.0))), vec2<u32>(MOMENT_MAP_RESOLUTION - 1u));
+    return texel.y * MOMENT_MAP_RESOLUTION + texel.x;
+}
+
+// The fitted mode: the sun as a directional light (sample_factored's sum) and
+// FactorisedBtf::sample_fitted for the quadratic, times the intensity. Both in one pass over
+// the groups: the view's taps and each group's maps are fetched once for the two.
 fn sample_fitted(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame) -> vec3<f32> {
     let intensity = frame.environment.y;
     if !(intensity > 0.0) {
@@ -383,53 +401,82 @@ fn sample_fitted(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame) -> vec3<f
     let t = to_map(f.t);
     let b = to_map(f.b);
     let n = to_map(f.n);
-    var rgb = vec3<f32>(0.0);
-    let sun = environment_terms.sun_radiance.xyz;
-    if any(sun > vec3<f32>(0.0)) {
-        let d = environment_terms.sun_direction.xyz;
-        rgb = sample_factored(uv_mesh, vec3<f32>(dot(t, d), dot(b, d), dot(n, d)), view) * sun;
-    }
     let vt = lookup(view, MAP_LAYER_VIEW + VIEW_MODE, VIEW_MODE, factors.map_resolution);
+    let view_taps = select(vt.count, 1u, VIEW_MODE == MODE_NEAREST);
+    // The sun's taps; none without a sun, or with it below the horizon.
+    let sun = environment_terms.sun_radiance.xyz;
+    let d = environment_terms.sun_direction.xyz;
+    let sun_local = vec3<f32>(dot(t, d), dot(b, d), dot(n, d));
+    let lt = lookup(sun_local, MAP_LAYER_LIGHT + LIGHT_MODE, LIGHT_MODE, factors.map_resolution);
+    var sun_scale = horizon_scale(sun_local, lt, vt);
+    if !any(sun > vec3<f32>(0.0)) {
+        sun_scale = 0.0;
+    }
+    let light_taps = select(select(lt.count, 1u, LIGHT_MODE == MODE_NEAREST), 0u, sun_scale == 0.0);
     var view_scale = 1.0;
     if VIEW_HORIZON == HORIZON_FADE {
         view_scale = vt.fade;
     }
-    if view_scale == 0.0 {
-        return rgb * intensity;
-    }
-    let view_taps = select(vt.count, 1u, VIEW_MODE == MODE_NEAREST);
     let groups = min(factors.groups, MAX_ENV_GROUPS);
     let at = map_point(uv_mesh);
     let p = quadratic_in_frame(t, b, n);
+    // The dome's moments: monomial m's at pair first + m * stride + the tap's index. With
+    // interpolated views, the blended map's texel (one read: FittedMoments); else the view's
+    // own, blended by the lookup's taps.
+    var moment_taps = vt;
+    var moment_count = view_taps;
+    var first = factors.pairs;
+    var stride = factors.views;
+    if VIEW_MODE == MODE_INTERPOLATED {
+        moment_taps.index = vec4<u32>(moment_map_texel(view) * MOMENTS, 0u, 0u, 0u);
+        moment_taps.weight = vec4<f32>(1.0, 0.0, 0.0, 0.0);
+        moment_count = 1u;
+        first = factors.pairs + MOMENTS * factors.views;
+        stride = 1u;
+    }
+    var lit = vec3<f32>(0.0);
     var encoded = vec3<f32>(0.0);
     // Two groups at a time, their maps fetched for this pass only, and monomial by monomial,
     // each written out: every index is a constant, so nothing lives in an indexed array
     // (llvmpipe keeps one in memory; with loops over monomials the frame took twice as long).
     for (var g = 0u; g < groups; g += 2u) {
-        let first = array<vec4<f32>, 3>(
+        let maps_a = array<vec4<f32>, 3>(
             spatial(3u * g, at.tex, at.texel),
             spatial(3u * g + 1u, at.tex, at.texel),
             spatial(3u * g + 2u, at.tex, at.texel),
         );
-        var second = array<vec4<f32>, 3>(vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0));
+        var maps_b = array<vec4<f32>, 3>(vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0));
         if g + 1u < groups {
-            second = array<vec4<f32>, 3>(
+            maps_b = array<vec4<f32>, 3>(
                 spatial(3u * g + 3u, at.tex, at.texel),
                 spatial(3u * g + 4u, at.tex, at.texel),
                 spatial(3u * g + 5u, at.tex, at.texel),
             );
         }
         let texel = g / 2u;
-        encoded += p[0] * moment_term(0u, texel, vt, view_taps, first, second)
-            + p[1] * moment_term(1u, texel, vt, view_taps, first, second)
-            + p[2] * moment_term(2u, texel, vt, view_taps, first, second)
-            + p[3] * moment_term(3u, texel, vt, view_taps, first, second)
-            + p[4] * moment_term(4u, texel, vt, view_taps, first, second)
-            + p[5] * moment_term(5u, texel, vt, view_taps, first, second)
-            + p[6] * moment_term(6u, texel, vt, view_taps, first, second)
-            + p[7] * moment_term(7u, texel, vt, view_taps, first, second)
-            + p[8] * moment_term(8u, texel, vt, view_taps, first, second)
-            + p[9] * moment_term(9u, texel, vt, view_taps, first, second);
+        var s = vec4<f32>(0.0);
+        var s2 = vec4<f32>(0.0);
+        for (var i = 0u; i < light_taps; i++) {
+            for (var j = 0u; j < view_taps; j++) {
+                add_texel(lt.index[i] * factors.views + vt.index[j], texel, lt.weight[i] * vt.weight[j], &s, &s2);
+            }
+        }
+        lit += combine(s, maps_a[0], maps_a[1], maps_a[2]) + combine(s2, maps_b[0], maps_b[1], maps_b[2]);
+        // The moments leave out z² (1 - x² - y² on the sphere): its coefficient folds into
+        // those of 1, x² and y² (Quadratic::folded).
+        encoded += (p[0] + p[6]) * moment_term(first, texel, moment_taps, moment_count, maps_a, maps_b)
+            + p[1] * moment_term(first + stride, texel, moment_taps, moment_count, maps_a, maps_b)
+            + p[2] * moment_term(first + 2u * stride, texel, moment_taps, moment_count, maps_a, maps_b)
+            + p[3] * moment_term(first + 3u * stride, texel, moment_taps, moment_count, maps_a, maps_b)
+            + (p[4] - p[6]) * moment_term(first + 4u * stride, texel, moment_taps, moment_count, maps_a, maps_b)
+            + (p[5] - p[6]) * moment_term(first + 5u * stride, texel, moment_taps, moment_count, maps_a, maps_b)
+            + p[7] * moment_term(first + 6u * stride, texel, moment_taps, moment_count, maps_a, maps_b)
+            + p[8] * moment_term(first + 7u * stride, texel, moment_taps, moment_count, maps_a, maps_b)
+            + p[9] * moment_term(first + 8u * stride, texel, moment_taps, moment_count, maps_a, maps_b);
+    }
+    var rgb = vec3<f32>(0.0);
+    if sun_scale > 0.0 {
+        rgb = vec3<f32>(decode_space(lit.r), decode_space(lit.g), decode_space(lit.b)) * (sun * sun_scale);
     }
     var dome = vec3<f32>(sanitize(encoded.r), sanitize(encoded.g), sanitize(encoded.b));
     if FACTOR_SPACE == SPACE_SRGB {

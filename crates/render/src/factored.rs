@@ -6,7 +6,7 @@
 //! image path uses and the environment table (the quadrature), all packed by btf-core
 //! (`gpu::FactorLayout`, `gpu::environment_table_texels`). No storage buffers: the same
 //! bindings work where fragment shaders cannot read them (WebGL2). The packing only moves the
-//! factors' half floats (and the fitted mode's moments, made from them), so the CPU twin
+//! factors' half floats (and the fitted mode's moments, made from them: `FittedMoments`), so the CPU twin
 //! (`FactorisedBtf::sample_weighted`) reads the same values. Uploaded once, whole; its bytes are
 //! reported against the budget.
 
@@ -103,6 +103,9 @@ impl GpuFactored {
         );
         // The environment table: the quadrature and its moments, rgba32float.
         let cells = Quadrature::voronoi(f.light_layout());
+        // The fitted mode's moments, blended over the view taps of the map the shader reads.
+        let view_map = maps.maps.view.get(btf_core::AngularMode::Interpolated);
+        let moments = f.fitted_moments(&cells, view_map);
         let (table_width, table) = btf_core::gpu::environment_table_texels(&cells);
         let table_bytes = table.len() as u64 * 16;
         let gpu_bytes = layout.gpu_bytes(f) + maps.gpu_bytes() + table_bytes;
@@ -139,7 +142,7 @@ impl GpuFactored {
             coefficient_rows as u32,
             1,
             wgpu::TextureFormat::Rgba32Uint,
-            &layout.coefficient_bytes(f, &cells),
+            &layout.coefficient_bytes(f, moments.as_ref()),
         )
         .create_view(&Default::default());
         let spatial_maps = texture(

@@ -11,7 +11,8 @@ use bytemuck::{Pod, Zeroable};
 // The material uniforms and the packed textures are btf-core's (vello's shape: the CPU crate
 // emits what the GPU reads); they cross into WGSL from there.
 pub use btf_core::gpu::{
-    BtfParams, COEFFICIENT_WIDTH, FactorParams, SLOT_TABLE_LIGHTS, SlotTable, TABLE_MOMENTS_ROW,
+    BtfParams, COEFFICIENT_WIDTH, FactorParams, MOMENT_MAP_RESOLUTION, SLOT_TABLE_LIGHTS,
+    SlotTable, TABLE_MOMENTS_ROW,
 };
 
 /// Most lights a frame holds (`MAX_LIGHTS` in common.wgsl).

@@ -286,6 +286,8 @@ fn shader_codes_match_the_rust_constants() {
         ("COEFFICIENT_WIDTH", COEFFICIENT_WIDTH),
         ("MAX_ENV_GROUPS", MAX_ENV_GROUPS),
         ("TABLE_MOMENTS_ROW", TABLE_MOMENTS_ROW),
+        ("MOMENTS", btf_core::environment::MOMENTS as u32),
+        ("MOMENT_MAP_RESOLUTION", MOMENT_MAP_RESOLUTION),
     ];
     let checks: [(Program, Vec<Codes>); 6] = [
         (Program::Btf, vec![shared, angular, slots]),

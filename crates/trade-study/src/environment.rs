@@ -274,7 +274,9 @@ fn fitted(
     size: u32,
 ) -> Image {
     let moments = factors.environment_moments(q).expect("one global basis");
-    let weights = AngularWeights::single(view);
+    // Nearest views: the view's own moments.
+    let row = btf_core::environment::MOMENTS * factors.rank() as usize;
+    let at_view = &moments[view as usize * row..][..row];
     let options = SampleOptions {
         view: AngularMode::Nearest,
         light: AngularMode::Interpolated,
@@ -291,15 +293,9 @@ fn fitted(
         for column in 0..size {
             let uv = centre(column, row, size);
             let direct = Vec3::from(factors.sample(uv, sun_dir, view_dir, &options)) * sun;
-            let dome = factors.sample_fitted(
-                uv,
-                &weights,
-                1.0,
-                &fit.quadratic,
-                q,
-                &moments,
-                SpatialFilter::Nearest,
-            );
+            let dome = factors
+                .sample_fitted(uv, at_view, 1.0, &fit.quadratic, q, SpatialFilter::Nearest)
+                .expect("one global basis");
             image.push(direct + Vec3::from(dome));
         }
     }

@@ -1,13 +1,13 @@
 //! The fitted environment, the CPU twin of the shaders' fitted mode: an environment as its sun
 //! (one directional light) and a quadratic in the direction for the rest (its SH projection,
-//! bands 0 to 2), and the moments a light layout's quadrature takes of the quadratic's ten
-//! monomials.
+//! bands 0 to 2), and the moments a light layout's quadrature takes of the quadratic's
+//! monomials (nine of its ten: `z²` folds into the others on the sphere).
 //!
 //! Why: the exact sum `Σ_i E_i B(x, l_i, v)` costs a fragment one "light" per quadrature
 //! direction. Against a quadratic `P`, `E_i = w_i P(l_i)` (tangent frame), so the sum is
 //! `Σ_m P_m Σ_i w_i m(l_i) B(x, l_i, v)` over the monomials `m`, and the inner sum is linear in the
 //! angular coefficients: it is precomputed per view ([`crate::factor::FactorisedBtf::
-//! environment_moments`]), and a fragment pays for ten monomials per view tap instead of every
+//! environment_moments`]), and a fragment pays for nine monomials per view tap instead of every
 //! direction. The sun, which no quadratic holds, goes through the punctual path (interpolated
 //! light taps). In the sRGB factor space the decode is not linear, so the fitted sum decodes the
 //! energy-weighted mean once: `W · decode(Σ_i E_i x_i / W)` with `W = Σ_i E_i` (Jensen's gap: it
@@ -30,6 +30,18 @@ pub const SUN_CONTRAST: f32 = 20.0;
 /// The sun is looked for within this angle of the brightest texel, degrees.
 pub const SUN_CONE_DEG: f32 = 10.0;
 
+/// Monomials the BTF's moments are taken of ([`moment_monomials`]): all but `z²`. On the unit
+/// sphere `z² = 1 - x² - y²`, so its coefficient folds into those of `1`, `x²` and `y²`
+/// ([`Quadratic::folded`]) and the shaders load a tenth fewer moments.
+pub const MOMENTS: usize = 9;
+
+/// `d`'s monomials but `z²`: `1, x, y, z, x², y², xy, xz, yz`, the order of
+/// [`Quadratic::folded`].
+pub fn moment_monomials(d: Vec3) -> [f32; MOMENTS] {
+    let (x, y, z) = (d.x, d.y, d.z);
+    [1.0, x, y, z, x * x, y * y, x * y, x * z, y * z]
+}
+
 /// `d`'s monomials, in the order of [`Quadratic::coefficients`].
 pub fn monomials(d: Vec3) -> [f32; MONOMIALS] {
     let (x, y, z) = (d.x, d.y, d.z);
@@ -51,6 +63,23 @@ impl Quadratic {
             .zip(monomials(d))
             .map(|(c, m)| *c * m)
             .sum()
+    }
+
+    /// The coefficients on [`moment_monomials`], the same function on unit directions: `z²`'s
+    /// added to `1`'s and taken from `x²`'s and `y²`'s. The shaders' fold in `sample_fitted`.
+    pub fn folded(&self) -> [Vec3; MOMENTS] {
+        let c = &self.coefficients;
+        [
+            c[0] + c[6],
+            c[1],
+            c[2],
+            c[3],
+            c[4] - c[6],
+            c[5] - c[6],
+            c[7],
+            c[8],
+            c[9],
+        ]
     }
 
     /// The SH expansion (bands 0 to 2, the basis of [`crate::pbr`]) as a quadratic.
@@ -305,6 +334,31 @@ mod tests {
                 truth(d)
             );
         }
+    }
+
+    #[test]
+    fn the_folded_quadratic_is_the_same_function_on_the_sphere() {
+        let mut q = Quadratic::default();
+        for (m, c) in q.coefficients.iter_mut().enumerate() {
+            *c = Vec3::new(m as f32 - 4.0, 0.5 * m as f32, 2.0);
+        }
+        let folded = q.folded();
+        for d in [Vec3::Z, -Vec3::Z, Vec3::X, Vec3::new(0.36, -0.48, 0.8)] {
+            let on_nine: Vec3 = folded
+                .iter()
+                .zip(moment_monomials(d))
+                .map(|(c, m)| *c * m)
+                .sum();
+            assert!((on_nine - q.eval(d)).abs().max_element() < 1e-5, "at {d}");
+        }
+        // Off the sphere they differ: the fold is what z² = 1 - x² - y² allows, no more.
+        let off = Vec3::splat(2.0);
+        let on_nine: Vec3 = folded
+            .iter()
+            .zip(moment_monomials(off))
+            .map(|(c, m)| *c * m)
+            .sum();
+        assert!((on_nine - q.eval(off)).abs().max_element() > 1.0);
     }
 
     #[test]

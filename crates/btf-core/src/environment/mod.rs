@@ -24,7 +24,8 @@
 mod fit;
 
 pub use fit::{
-    EnvironmentFit, FitInFrame, MONOMIALS, Quadratic, SUN_CONE_DEG, SUN_CONTRAST, Sun, monomials,
+    EnvironmentFit, FitInFrame, MOMENTS, MONOMIALS, Quadratic, SUN_CONE_DEG, SUN_CONTRAST, Sun,
+    moment_monomials, monomials,
 };
 
 use crate::codec::{self, RgbImage};
@@ -512,7 +513,7 @@ pub enum EnvironmentMode {
     },
     /// Every direction against the environment's [`EnvironmentFit`]: its sun as a directional
     /// light, and the rest as a quadratic whose sum over the directions is precomputed per
-    /// view, so a fragment costs about one light plus ten monomials per view tap (the module
+    /// view, so a fragment costs about one light plus nine monomials per view tap (the module
     /// `fit` says what it approximates).
     Fitted,
 }

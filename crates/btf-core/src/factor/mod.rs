@@ -35,11 +35,11 @@ pub use compress::{CompressOptions, compress, compress_per_channel, psnr_against
 use crate::atlas::{bilinear_texels, nearest_texel};
 pub use crate::dfmf::ColorModel;
 use crate::direction::Dir;
-use crate::environment::{MONOMIALS, Quadratic, Quadrature, monomials};
+use crate::environment::{MOMENTS, Quadratic, Quadrature, moment_monomials};
 use crate::error::{BtfError, Problem};
 use crate::layout::{AngularWeights, Layout};
 use crate::material::{Encoding, LightSlice, MaterialInfo, SliceSource};
-use crate::sampler::{SampleOptions, SampleWeights, SpatialFilter, layout_weights};
+use crate::sampler::{AngularMode, SampleOptions, SampleWeights, SpatialFilter, layout_weights};
 use crate::tonemap::{srgb_decode, srgb_encode};
 use glam::{Vec2, Vec3};
 use half::f16;
@@ -613,8 +613,8 @@ impl FactorisedBtf {
     }
 
     /// The fitted mode's table (global shared terms only, else `None`): for view `v`, monomial
-    /// `m` of [`monomials`] and term `k`, `Σ_i w_i m(l_i) a_k(i, v)` over `quadrature`'s
-    /// directions, at `[(v * MONOMIALS + m) * rank + k]`, rounded to half floats (as the GPU
+    /// `m` of [`moment_monomials`] and term `k`, `Σ_i w_i m(l_i) a_k(i, v)` over `quadrature`'s
+    /// directions, at `[(v * MOMENTS + m) * rank + k]`, rounded to half floats (as the GPU
     /// holds them, among the coefficients). Linear in the angular coefficients, so made once
     /// per material, whatever the environment.
     pub fn environment_moments(&self, quadrature: &Quadrature) -> Option<Vec<f32>> {
@@ -629,19 +629,19 @@ impl FactorisedBtf {
         };
         let k = *rank as usize;
         let views = self.view_layout.len();
-        let mut out = vec![0.0f32; views * MONOMIALS * k];
+        let mut out = vec![0.0f32; views * MOMENTS * k];
         for (light, (d, w)) in quadrature
             .directions
             .iter()
             .zip(&quadrature.weights)
             .enumerate()
         {
-            let m = monomials(*d);
+            let m = moment_monomials(*d);
             for v in 0..views {
                 let pair = self.pair(light as u32, v as u32);
                 let a = &angular[pair * k..(pair + 1) * k];
                 for (mm, mv) in m.iter().enumerate() {
-                    let row = &mut out[(v * MONOMIALS + mm) * k..][..k];
+                    let row = &mut out[(v * MOMENTS + mm) * k..][..k];
                     for (o, c) in row.iter_mut().zip(a) {
                         *o += w * mv * c.to_f32();
                     }
@@ -651,59 +651,67 @@ impl FactorisedBtf {
         Some(out.into_iter().map(|x| f16::from_f32(x).to_f32()).collect())
     }
 
+    /// The fitted mode's moments for both view modes (global shared terms only, else `None`):
+    /// per view ([`Self::environment_moments`]), and blended over the view taps of `view_map`
+    /// (the view layout's interpolated map) at each texel of a [`FittedMoments::MAP_RESOLUTION`]
+    /// square map.
+    pub fn fitted_moments(
+        &self,
+        quadrature: &Quadrature,
+        view_map: &crate::angular_map::AngularMap,
+    ) -> Option<FittedMoments> {
+        let per_view = self.environment_moments(quadrature)?;
+        let row = MOMENTS * self.rank() as usize;
+        let r = FittedMoments::MAP_RESOLUTION;
+        let map = (0..r * r)
+            .flat_map(|i| {
+                let uv = Vec2::new((i % r) as f32 + 0.5, (i / r) as f32 + 0.5) / r as f32;
+                let taps = view_map.lookup(Dir::new(crate::angular_map::hemi_oct_dir(uv)));
+                blend_rows(&per_view, row, &taps.weights)
+                    .into_iter()
+                    .map(|x| f16::from_f32(x).to_f32())
+            })
+            .collect();
+        Some(FittedMoments { row, per_view, map })
+    }
+
     /// The fitted mode's sum at `uv` without the sun (a directional light of its own):
     /// `view_scale · Σ_i E_i B(uv, l_i, view)` with `E_i = w_i P(l_i)` for the quadratic `P`
-    /// (tangent frame, intensity in it). Global shared terms take `moments`
-    /// ([`Self::environment_moments`]): `Σ_m P_m Σ_k s_k(uv) C_mk(view)`, clamped at zero in the
-    /// linear space, and in the sRGB space `W · decode(that / W)` with `W = Σ_m P_m Q_m`, `Q`
-    /// the quadrature's own [`Quadrature::moments`] (environment::fit says why). Other terms sum
-    /// the energies light by light. The CPU twin of the shader's `sample_fitted`.
-    #[allow(clippy::too_many_arguments)]
+    /// (tangent frame, intensity in it), for global shared terms (else `None`). `moments` are
+    /// the fragment's, [`FittedMoments::at`] its view: `Σ_m P_m Σ_k s_k(uv) C_mk` on the folded
+    /// quadratic ([`Quadratic::folded`]), clamped at zero in the linear space, and in the sRGB
+    /// space `W · decode(that / W)` with `W = Σ_m P_m Q_m`, `Q` the quadrature's own
+    /// [`Quadrature::moments`] (environment::fit says why). The CPU twin of the shader's
+    /// `sample_fitted`.
     pub fn sample_fitted(
         &self,
         uv: Vec2,
-        view: &AngularWeights,
+        moments: &[f32],
         view_scale: f32,
         quadratic: &Quadratic,
         quadrature: &Quadrature,
-        moments: &[f32],
         spatial: SpatialFilter,
-    ) -> [f32; 3] {
+    ) -> Option<[f32; 3]> {
         let (w, h) = (self.info.image_width, self.info.image_height);
         let k = self.rank() as usize;
-        let views = self.view_layout.len();
-        let global = match &self.terms {
-            Terms::Shared {
-                space,
-                spatial: maps,
-                clusters: 1,
-                ..
-            } if moments.len() == views * MONOMIALS * k => Some((*space, maps)),
-            _ => None,
+        let Terms::Shared {
+            space,
+            spatial: maps,
+            clusters: 1,
+            ..
+        } = &self.terms
+        else {
+            return None;
         };
-        let Some((space, maps)) = global else {
-            let lights: Vec<(u32, Vec3)> = quadrature
-                .directions
-                .iter()
-                .zip(&quadrature.weights)
-                .enumerate()
-                .map(|(i, (d, w))| (i as u32, quadratic.eval(*d) * *w))
-                .collect();
-            return self.sample_environment(uv, view, view_scale, &lights, spatial);
-        };
+        if moments.len() != MOMENTS * k {
+            return None;
+        }
+        let space = *space;
         let filtered = filtered_terms(maps, k, uv, w, h, spatial);
         let mut encoded = Vec3::ZERO;
-        let mut blended = vec![0.0f32; k];
-        for (m, p) in quadratic.coefficients.iter().enumerate() {
-            blended.fill(0.0);
-            for (v, wv) in view.iter() {
-                let row = &moments[(v as usize * MONOMIALS + m) * k..][..k];
-                for (b, c) in blended.iter_mut().zip(row) {
-                    *b += wv * c;
-                }
-            }
-            let term: Vec3 = blended.iter().zip(&filtered).map(|(b, f)| *b * *f).sum();
-            encoded += *p * term;
+        for (row, p) in moments.chunks_exact(k).zip(quadratic.folded()) {
+            let term: Vec3 = row.iter().zip(&filtered).map(|(c, f)| *c * *f).sum();
+            encoded += p * term;
         }
         let value = match space {
             FactorSpace::Linear => encoded,
@@ -724,8 +732,65 @@ impl FactorisedBtf {
                 }))
             }
         };
-        value.to_array().map(|x| non_negative(x * view_scale))
+        Some(value.to_array().map(|x| non_negative(x * view_scale)))
     }
+}
+
+/// A factorised material's fitted-mode moments, as the GPU holds them (after the coefficient
+/// pairs): per view, and blended over the interpolated view taps on a square hemi-octahedral
+/// map, so that with interpolated views a fragment reads one blend instead of blending up to
+/// four views' moments itself. The map's texels are coarser than the lookup map's: the view
+/// weights are those at a texel's centre (the error is measured in docs/environment.md).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FittedMoments {
+    /// Values per view or texel: [`MOMENTS`] x rank.
+    row: usize,
+    /// `[view][m][k]`.
+    per_view: Vec<f32>,
+    /// `[texel][m][k]`, texels row-major (row `y` at map v in `[y / R, (y + 1) / R)`).
+    map: Vec<f32>,
+}
+
+impl FittedMoments {
+    /// Texels per side of the blended map (the shaders' `MOMENT_MAP_RESOLUTION`).
+    pub const MAP_RESOLUTION: u32 = 64;
+
+    /// The moments per view, `[view][m][k]`.
+    pub fn per_view(&self) -> &[f32] {
+        &self.per_view
+    }
+
+    /// The blended map, `[texel][m][k]`.
+    pub fn map(&self) -> &[f32] {
+        &self.map
+    }
+
+    /// The moments a fragment seeing `view` (tangent frame) reads, `[m][k]`: in
+    /// [`AngularMode::Interpolated`] the map's texel containing
+    /// it, else the per-view moments blended by `weights` (the view's lookup).
+    pub fn at(&self, view: Vec3, mode: AngularMode, weights: &AngularWeights) -> Vec<f32> {
+        match mode {
+            AngularMode::Interpolated => {
+                let r = Self::MAP_RESOLUTION;
+                let t = crate::angular_map::hemi_oct_uv(view) * r as f32;
+                // `as` saturates (NaN to 0), like the shader's clamp.
+                let (x, y) = ((t.x as u32).min(r - 1), (t.y as u32).min(r - 1));
+                self.map[(y * r + x) as usize * self.row..][..self.row].to_vec()
+            }
+            _ => blend_rows(&self.per_view, self.row, weights),
+        }
+    }
+}
+
+/// `Σ_t w_t rows[v_t]` over `weights`' taps, rows of `row` values.
+fn blend_rows(rows: &[f32], row: usize, weights: &AngularWeights) -> Vec<f32> {
+    let mut out = vec![0.0f32; row];
+    for (v, w) in weights.iter() {
+        for (o, c) in out.iter_mut().zip(&rows[v as usize * row..][..row]) {
+            *o += w * c;
+        }
+    }
+    out
 }
 
 /// Shared terms' spatial maps at `uv`, filtered: `s_k(uv)` for each of the `k` terms.
@@ -1021,13 +1086,16 @@ mod tests {
             let q = Quadrature::voronoi(f.light_layout());
             let moments = f.environment_moments(&q).unwrap();
             let view = AngularWeights::single(7);
+            let row = MOMENTS * 4;
+            let at_view = &moments[7 * row..][..row];
             let lights: Vec<(u32, Vec3)> = (0..q.len())
                 .map(|i| (i as u32, p.eval(q.directions[i]) * q.weights[i]))
                 .collect();
             for uv in [Vec2::new(0.3, 0.6), Vec2::new(0.91, 0.05)] {
                 let spatial = SpatialFilter::Bilinear;
                 let exact = Vec3::from(f.sample_environment(uv, &view, 0.8, &lights, spatial));
-                let fitted = Vec3::from(f.sample_fitted(uv, &view, 0.8, &p, &q, &moments, spatial));
+                let fitted = f.sample_fitted(uv, at_view, 0.8, &p, &q, spatial).unwrap();
+                let fitted = Vec3::from(fitted);
                 let ratio = fitted / exact;
                 if encoding == Encoding::LinearF32 {
                     // Linear decoding: the same sum, in another order.
@@ -1045,6 +1113,69 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_moment_map_holds_the_views_moments_blended_at_its_texels() {
+        use crate::angular_map::{AxisMaps, MapSpec};
+        let f = compress(
+            &rank_two(Encoding::LinearF32),
+            &CompressOptions {
+                rank: 4,
+                ..CompressOptions::default()
+            },
+            &|| {},
+        )
+        .unwrap();
+        let q = Quadrature::voronoi(f.light_layout());
+        let maps = AxisMaps::bake(f.view_layout(), MapSpec::default());
+        let view_map = maps.get(AngularMode::Interpolated);
+        let moments = f.fitted_moments(&q, view_map).unwrap();
+        let row = MOMENTS * 4;
+        let r = FittedMoments::MAP_RESOLUTION as usize;
+        assert_eq!(moments.map().len(), r * r * row);
+        assert_eq!(moments.per_view(), &f.environment_moments(&q).unwrap()[..]);
+        let largest = moments
+            .per_view()
+            .iter()
+            .fold(0.0f32, |m, x| m.max(x.abs()));
+        for view in [
+            Vec3::Z,
+            Vec3::new(0.5, -0.3, 0.8).normalize(),
+            Vec3::new(-0.2, 0.97, 0.1).normalize(),
+            // Grazing, and below the horizon (the map's edge, as the shader's clamp).
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(0.3, 0.3, -0.9),
+        ] {
+            let taps = view_map.lookup(Dir::new(view)).weights;
+            let mapped = moments.at(view, AngularMode::Interpolated, &taps);
+            let exact = moments.at(view, AngularMode::Nearest, &taps);
+            // The map's texel centre is within half a texel: its blend is close, not equal.
+            let error = mapped
+                .iter()
+                .zip(&exact)
+                .fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
+            assert!(error < 0.1 * largest, "at {view}: {error} of {largest}");
+            assert!(mapped.iter().all(|x| x.is_finite()));
+        }
+        // Nearest reads the per-view row itself.
+        let seven = moments.at(Vec3::Z, AngularMode::Nearest, &AngularWeights::single(7));
+        assert_eq!(seven, moments.per_view()[7 * row..][..row]);
+        // Other terms have none.
+        let per_channel = compress_per_channel(
+            &rank_two(Encoding::LinearF32),
+            ColorModel::LogYuv,
+            [4, 2, 2],
+            &CompressOptions::default(),
+            &|| {},
+        )
+        .unwrap();
+        assert!(per_channel.fitted_moments(&q, view_map).is_none());
+        let p = Quadratic::default();
+        let uv = Vec2::splat(0.5);
+        let sampled =
+            per_channel.sample_fitted(uv, &vec![0.0; row], 1.0, &p, &q, SpatialFilter::Nearest);
+        assert!(sampled.is_none());
     }
 
     fn compressed(rank: u32) -> (Btf, FactorisedBtf) {
