@@ -390,13 +390,13 @@ fn moment_map_texel(view: vec3<f32>) -> u32 {
 }
 
 // The fitted mode: the sun as a directional light (sample_factored's sum) and
-// FactorisedBtf::sample_fitted for the quadratic, times the intensity. Both in one pass over
-// the groups: the view's taps and each group's maps are fetched once for the two.
-fn sample_fitted(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame) -> vec3<f32> {
-    let intensity = frame.environment.y;
-    if !(intensity > 0.0) {
-        return vec3<f32>(0.0);
-    }
+// FactorisedBtf::sample_fitted for the quadratic, times the intensity; plus the scene's first
+// light (`light0` in the tangent frame, `radiance0`; zero for none), as sample_factored would
+// give it. All in one pass over the groups: the view's taps and each group's maps are fetched
+// once for the three (further lights take their own sample_factored).
+fn sample_fitted(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, light0: vec3<f32>, radiance0: vec3<f32>) -> vec3<f32> {
+    // Not above zero (or NaN): the environment adds nothing; the first light still shades.
+    let intensity = select(0.0, frame.environment.y, frame.environment.y > 0.0);
     // The frame in map coordinates: the fit's are.
     let t = to_map(f.t);
     let b = to_map(f.b);
@@ -409,10 +409,16 @@ fn sample_fitted(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame) -> vec3<f
     let sun_local = vec3<f32>(dot(t, d), dot(b, d), dot(n, d));
     let lt = lookup(sun_local, MAP_LAYER_LIGHT + LIGHT_MODE, LIGHT_MODE, factors.map_resolution);
     var sun_scale = horizon_scale(sun_local, lt, vt);
-    if !any(sun > vec3<f32>(0.0)) {
+    if !any(sun > vec3<f32>(0.0)) || intensity == 0.0 {
         sun_scale = 0.0;
     }
     let light_taps = select(select(lt.count, 1u, LIGHT_MODE == MODE_NEAREST), 0u, sun_scale == 0.0);
+    let lt0 = lookup(light0, MAP_LAYER_LIGHT + LIGHT_MODE, LIGHT_MODE, factors.map_resolution);
+    var scale0 = horizon_scale(light0, lt0, vt);
+    if !any(radiance0 > vec3<f32>(0.0)) {
+        scale0 = 0.0;
+    }
+    let light0_taps = select(select(lt0.count, 1u, LIGHT_MODE == MODE_NEAREST), 0u, scale0 == 0.0);
     var view_scale = 1.0;
     if VIEW_HORIZON == HORIZON_FADE {
         view_scale = vt.fade;
@@ -435,6 +441,7 @@ fn sample_fitted(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame) -> vec3<f
         stride = 1u;
     }
     var lit = vec3<f32>(0.0);
+    var lit0 = vec3<f32>(0.0);
     var encoded = vec3<f32>(0.0);
     // Two groups at a time, their maps fetched for this pass only, and monomial by monomial,
     // each written out: every index is a constant, so nothing lives in an indexed array
@@ -462,6 +469,14 @@ fn sample_fitted(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame) -> vec3<f
             }
         }
         lit += combine(s, maps_a[0], maps_a[1], maps_a[2]) + combine(s2, maps_b[0], maps_b[1], maps_b[2]);
+        var u = vec4<f32>(0.0);
+        var u2 = vec4<f32>(0.0);
+        for (var i = 0u; i < light0_taps; i++) {
+            for (var j = 0u; j < view_taps; j++) {
+                add_texel(lt0.index[i] * factors.views + vt.index[j], texel, lt0.weight[i] * vt.weight[j], &u, &u2);
+            }
+        }
+        lit0 += combine(u, maps_a[0], maps_a[1], maps_a[2]) + combine(u2, maps_b[0], maps_b[1], maps_b[2]);
         // The moments leave out z² (1 - x² - y² on the sphere): its coefficient folds into
         // those of 1, x² and y² (Quadratic::folded).
         encoded += (p[0] + p[6]) * moment_term(first, texel, moment_taps, moment_count, maps_a, maps_b)
@@ -478,6 +493,10 @@ fn sample_fitted(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame) -> vec3<f
     if sun_scale > 0.0 {
         rgb = vec3<f32>(decode_space(lit.r), decode_space(lit.g), decode_space(lit.b)) * (sun * sun_scale);
     }
+    var direct = vec3<f32>(0.0);
+    if scale0 > 0.0 {
+        direct = vec3<f32>(decode_space(lit0.r), decode_space(lit0.g), decode_space(lit0.b)) * (radiance0 * scale0);
+    }
     var dome = vec3<f32>(sanitize(encoded.r), sanitize(encoded.g), sanitize(encoded.b));
     if FACTOR_SPACE == SPACE_SRGB {
         // W = Σ_m P_m Q_m; the energy-weighted mean decoded once (environment::fit).
@@ -493,7 +512,7 @@ fn sample_fitted(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame) -> vec3<f
             }
         }
     }
-    return (rgb + dome * view_scale) * intensity;
+    return (rgb + dome * view_scale) * intensity + direct;
 }
 
 fn shade(in: VertexOut) -> Shaded {
@@ -501,7 +520,18 @@ fn shade(in: VertexOut) -> Shaded {
     var s: Shaded;
     s.view = to_tangent(f, view_direction(in.world_position));
     s.uv_lod = vec3<f32>(in.uv, 0.0);
-    for (var i = 0u; i < min(frame.light_count, MAX_LIGHTS); i++) {
+    // In fitted mode the first light is summed in sample_fitted's pass.
+    var first = 0u;
+    var light0 = vec3<f32>(0.0, 0.0, 1.0);
+    var radiance0 = vec3<f32>(0.0);
+    if ENVIRONMENT == ENV_FITTED && frame.light_count > 0u {
+        let inc = incoming(lights.items[0], in.world_position);
+        light0 = to_tangent(f, inc.direction);
+        radiance0 = inc.radiance;
+        s.light0 = light0;
+        first = 1u;
+    }
+    for (var i = first; i < min(frame.light_count, MAX_LIGHTS); i++) {
         let inc = incoming(lights.items[i], in.world_position);
         let local = to_tangent(f, inc.direction);
         if i == 0u {
@@ -511,7 +541,7 @@ fn shade(in: VertexOut) -> Shaded {
     }
     // The renderer sets ENVIRONMENT only for global shared terms of rank <= 4 MAX_ENV_GROUPS.
     if ENVIRONMENT == ENV_FITTED {
-        s.radiance += sample_fitted(in.uv, s.view, f);
+        s.radiance += sample_fitted(in.uv, s.view, f, light0, radiance0);
     } else if ENVIRONMENT != ENV_NONE {
         s.radiance += sample_environment(in.uv, s.view, f, vec2<u32>(in.clip.xy));
     }
