@@ -269,8 +269,7 @@ fn sample_factored(uv_mesh: vec2<f32>, light: vec3<f32>, view: vec3<f32>) -> vec
         encoded += c.x * a.xyz + c.y * vec3<f32>(a.w, b.xy) + c.z * vec3<f32>(b.zw, d.x)
             + c.w * d.yzw;
     }
-    let rgb = vec3<f32>(decode_space(encoded.r), decode_space(encoded.g), decode_space(encoded.b));
-    return rgb * scale;
+    return decode_rgb(encoded) * scale;
 }
 
 // A group's four terms (its three layers `a`, `b`, `d`) times coefficients `c`.
@@ -316,21 +315,35 @@ fn map_point(uv_mesh: vec2<f32>) -> MapPoint {
 // `progressive_per_frame` consecutive slots from a per-pixel start, scaled by n / count).
 // The maps are filtered once; the loop over directions runs on the angular coefficients (the
 // view taps' blend dotted with the filtered terms), each direction's value decoded and clamped
-// by itself (why: FactorisedBtf::sample_environment).
-fn sample_environment(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, pixel: vec2<u32>) -> vec3<f32> {
+// by itself (why: FactorisedBtf::sample_environment). Plus the scene's first light (`light0`
+// in the tangent frame, `radiance0`; zero for none), as sample_factored would give it, on the
+// same maps and view taps.
+fn sample_environment(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, pixel: vec2<u32>, light0: vec3<f32>, radiance0: vec3<f32>) -> vec3<f32> {
     let vt = lookup(view, MAP_LAYER_VIEW + VIEW_MODE, VIEW_MODE, factors.map_resolution);
     var view_scale = 1.0;
     if VIEW_HORIZON == HORIZON_FADE {
         view_scale = vt.fade;
     }
-    let intensity = frame.environment.y;
-    if view_scale == 0.0 || !(intensity > 0.0) {
+    if view_scale == 0.0 {
         return vec3<f32>(0.0);
     }
     let view_taps = select(vt.count, 1u, VIEW_MODE == MODE_NEAREST);
     let groups = min(factors.groups, MAX_ENV_GROUPS);
     var maps: array<vec4<f32>, 24>;
     filter_maps(map_point(uv_mesh), groups, &maps);
+    // The scene's first light, on the same maps.
+    var direct = vec3<f32>(0.0);
+    let lt0 = lookup(light0, MAP_LAYER_LIGHT + LIGHT_MODE, LIGHT_MODE, factors.map_resolution);
+    let scale0 = horizon_scale(light0, lt0, vt);
+    if scale0 > 0.0 && any(radiance0 > vec3<f32>(0.0)) {
+        let light0_taps = select(lt0.count, 1u, LIGHT_MODE == MODE_NEAREST);
+        let encoded = cached_sum(lt0, light0_taps, vt, view_taps, groups, &maps);
+        direct = decode_rgb(encoded) * (radiance0 * scale0);
+    }
+    let intensity = frame.environment.y;
+    if !(intensity > 0.0) {
+        return direct;
+    }
     // Light directions (one global basis: pairs are lights x views).
     let n = factors.pairs / factors.views;
     var count = n;
@@ -342,6 +355,8 @@ fn sample_environment(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, pixe
         scale = f32(n) / f32(count);
     }
     var acc = vec3<f32>(0.0);
+    var one: Taps;
+    one.weight = vec4<f32>(1.0, 0.0, 0.0, 0.0);
     for (var j = 0u; j < count; j++) {
         let k = (first + j) % n;
         let q = textureLoad(quadrature, vec2<u32>(k, 0u), 0);
@@ -351,23 +366,36 @@ fn sample_environment(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, pixe
         let cell = textureLoad(quadrature, vec2<u32>(k, 1u), 0);
         let world = f.t * q.x + f.b * q.y + f.n * q.z;
         let energy = environment_radiance(world, environment_lod(cell.y)) * (q.w * intensity);
-        let light = u32(cell.x);
-        var encoded = vec3<f32>(0.0);
-        // Two groups per coefficient texel: each texel fetched once per view tap.
-        for (var g = 0u; g < groups; g += 2u) {
-            var c = vec4<f32>(0.0);
-            var c2 = vec4<f32>(0.0);
+        one.index = vec4<u32>(u32(cell.x), 0u, 0u, 0u);
+        acc += energy * decode_rgb(cached_sum(one, 1u, vt, view_taps, groups, &maps));
+    }
+    return acc * (scale * view_scale) + direct;
+}
+
+// FactorSpace::decode of each channel.
+fn decode_rgb(encoded: vec3<f32>) -> vec3<f32> {
+    return vec3<f32>(decode_space(encoded.r), decode_space(encoded.g), decode_space(encoded.b));
+}
+
+// The coefficients blended over `light_taps` light taps x `view_taps` view taps, dotted with
+// the first `groups` groups' filtered `maps` (encoded, in the factor space). Two groups per
+// coefficient texel: each texel fetched once per pair of taps.
+fn cached_sum(lt: Taps, light_taps: u32, vt: Taps, view_taps: u32, groups: u32, maps: ptr<function, array<vec4<f32>, 24>>) -> vec3<f32> {
+    var encoded = vec3<f32>(0.0);
+    for (var g = 0u; g < groups; g += 2u) {
+        var c = vec4<f32>(0.0);
+        var c2 = vec4<f32>(0.0);
+        for (var i = 0u; i < light_taps; i++) {
             for (var t = 0u; t < view_taps; t++) {
-                add_texel(light * factors.views + vt.index[t], g / 2u, vt.weight[t], &c, &c2);
-            }
-            encoded += combine_group(c, g, &maps);
-            if g + 1u < groups {
-                encoded += combine_group(c2, g + 1u, &maps);
+                add_texel(lt.index[i] * factors.views + vt.index[t], g / 2u, lt.weight[i] * vt.weight[t], &c, &c2);
             }
         }
-        acc += energy * vec3<f32>(decode_space(encoded.r), decode_space(encoded.g), decode_space(encoded.b));
+        encoded += combine_group(c, g, maps);
+        if g + 1u < groups {
+            encoded += combine_group(c2, g + 1u, maps);
+        }
     }
-    return acc * (scale * view_scale);
+    return encoded;
 }
 
 // The moments of coefficient texel `texel` (groups 2 texel and 2 texel + 1) at pairs `first`
@@ -491,11 +519,11 @@ fn sample_fitted(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, light0: v
     }
     var rgb = vec3<f32>(0.0);
     if sun_scale > 0.0 {
-        rgb = vec3<f32>(decode_space(lit.r), decode_space(lit.g), decode_space(lit.b)) * (sun * sun_scale);
+        rgb = decode_rgb(lit) * (sun * sun_scale);
     }
     var direct = vec3<f32>(0.0);
     if scale0 > 0.0 {
-        direct = vec3<f32>(decode_space(lit0.r), decode_space(lit0.g), decode_space(lit0.b)) * (radiance0 * scale0);
+        direct = decode_rgb(lit0) * (radiance0 * scale0);
     }
     var dome = vec3<f32>(sanitize(encoded.r), sanitize(encoded.g), sanitize(encoded.b));
     if FACTOR_SPACE == SPACE_SRGB {
@@ -520,11 +548,11 @@ fn shade(in: VertexOut) -> Shaded {
     var s: Shaded;
     s.view = to_tangent(f, view_direction(in.world_position));
     s.uv_lod = vec3<f32>(in.uv, 0.0);
-    // In fitted mode the first light is summed in sample_fitted's pass.
+    // Under an environment the first light is summed by its sum, on the maps it fetches.
     var first = 0u;
     var light0 = vec3<f32>(0.0, 0.0, 1.0);
     var radiance0 = vec3<f32>(0.0);
-    if ENVIRONMENT == ENV_FITTED && frame.light_count > 0u {
+    if ENVIRONMENT != ENV_NONE && frame.light_count > 0u {
         let inc = incoming(lights.items[0], in.world_position);
         light0 = to_tangent(f, inc.direction);
         radiance0 = inc.radiance;
@@ -543,7 +571,7 @@ fn shade(in: VertexOut) -> Shaded {
     if ENVIRONMENT == ENV_FITTED {
         s.radiance += sample_fitted(in.uv, s.view, f, light0, radiance0);
     } else if ENVIRONMENT != ENV_NONE {
-        s.radiance += sample_environment(in.uv, s.view, f, vec2<u32>(in.clip.xy));
+        s.radiance += sample_environment(in.uv, s.view, f, vec2<u32>(in.clip.xy), light0, radiance0);
     }
     return s;
 }
