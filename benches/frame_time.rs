@@ -5,8 +5,9 @@
 //! per-channel factors (`common/ubo2014.rs`); BC1 and BC7 slices against RGBA8 ones; the
 //! resident BTF bytes of each demo scene; and under the built-in sky (`environment`): the GGX
 //! shader's split sum, and factorised fabric at rank 16 (sRGB and linear factors) in exact,
-//! progressive and fitted mode against it, with progressive mode's ΔE2000 against exact mode
-//! after 1, 4, 16 and 64 frames and fitted mode's.
+//! progressive and fitted mode against it (and fitted mode with the sky alone, no light on
+//! either side), with progressive mode's ΔE2000 against exact mode after 1, 4, 16 and 64
+//! frames and fitted mode's.
 //!
 //! `cargo bench --bench frame_time`. `BTF_BENCH_FRAMES` frames per row (default 30),
 //! `BTF_BENCH_ROWS=images|dense|blocks|factored|dfmf|residency|environment` runs only those rows,
@@ -239,6 +240,25 @@ fn environment_rows(bench: &mut Bench, width: u32, height: u32) {
                 ms / pbr_ms
             );
         }
+    }
+    // The environment alone: neither side has the scene's light.
+    for (view, spatial) in [
+        (AngularMode::Nearest, SpatialFilter::Nearest),
+        (AngularMode::Interpolated, SpatialFilter::Bilinear),
+    ] {
+        let sampling = options(view, AngularMode::Interpolated, spatial);
+        let mut scene = under(Material::Factored(material.clone()), sampling, fitted);
+        let mut reference = under(reference_pbr(), sampling, EnvironmentMode::Exact);
+        scene.lights.clear();
+        reference.lights.clear();
+        let (ms, pbr_ms) = bench
+            .timer
+            .interleaved_ms(&mut bench.renderer, &scene, &reference, bench.frames)
+            .expect("frame");
+        println!(
+            "| factorised fabric 128, rank 16, sRGB space | {view:?} | {spatial:?} | fitted, the sky alone (no light either side) | {ms:.2} | {:.2} |",
+            ms / pbr_ms
+        );
     }
     // Progressive against exact, full interpolation: the display images' ΔE2000.
     let display = |renderer: &mut Renderer, scene: &render::Scene| {

@@ -4,6 +4,9 @@
 //! drop correctness (constant taps, no fetches): they only locate the cost, and back what
 //! `docs/benchmarks.md` says bounds the targets on this adapter.
 //!
+//! The last rows take fitted mode under the built-in sky apart (its dome, its sun, the scene's
+//! light summed in its pass), against the GGX shader under the sky.
+//!
 //! `cargo bench --bench shader_experiments` (`BTF_BENCH_FRAMES`, default 20). An edit whose text
 //! is no longer in the shader is reported and fails the run: update it with the shader.
 
@@ -44,9 +47,25 @@ const NO_MAP_TAPS: Edit = (
     "return vec4<f32>(tex, f32(layer) * 0.01, 0.5);",
 );
 const NO_COEFFICIENT_LOADS: Edit = (
-    "let packed = textureLoad(coefficients, vec2<u32>(t % COEFFICIENT_WIDTH, t / COEFFICIENT_WIDTH), 0);",
-    "let packed = vec4<u32>(t * 7u, t * 13u, t, 0x3c003c00u);",
+    "return textureLoad(coefficients, vec2<u32>(t % COEFFICIENT_WIDTH, t / COEFFICIENT_WIDTH), 0);",
+    "return vec4<u32>(t * 7u, t * 13u, t, 0x3c003c00u);",
 );
+/// Fitted mode without the dome (the moments' sum), the sun, or the scene's first light.
+const NO_DOME: [Edit; 2] = [
+    (
+        "encoded += (p[0] + p[6]) * moment_term(",
+        "encoded += vec3<f32>(f32(texel)); /* (p[0] + p[6]) * moment_term(",
+    ),
+    (
+        "moment_term(first + 8u * stride, texel, moment_taps, moment_count, maps_a, maps_b);",
+        "moment_term(first + 8u * stride, texel, moment_taps, moment_count, maps_a, maps_b); */",
+    ),
+];
+const NO_SUN: Edit = (
+    "if !any(sun > vec3<f32>(0.0)) || intensity == 0.0 {",
+    "if true {",
+);
+const NO_FIRST_LIGHT: Edit = ("if !any(radiance0 > vec3<f32>(0.0)) {", "if true {");
 
 struct Experiment {
     what: &'static str,
@@ -82,14 +101,28 @@ fn main() {
     let nearest = mode(AngularMode::Nearest, SpatialFilter::Nearest);
     let full = mode(AngularMode::Interpolated, SpatialFilter::Bilinear);
     let mut stale = Vec::new();
+    // Fitted mode's rows: both sides under the built-in sky (the GGX shader's split sum).
+    let sky = Arc::new(btf_core::environment::Environment::sky());
+    let under = |mut scene: render::Scene, fitted: bool| {
+        if fitted {
+            scene.environment = Some(render::SceneEnvironment {
+                light: btf_core::environment::EnvironmentLight {
+                    mode: btf_core::environment::EnvironmentMode::Fitted,
+                    ..Default::default()
+                },
+                ..render::SceneEnvironment::new(sky.clone())
+            });
+        }
+        scene
+    };
     let mut run = |renderer: &mut Renderer,
                    label: &str,
                    program: Program,
                    material: &Material,
-                   options: RenderOptions,
+                   (options, fitted): (RenderOptions, bool),
                    experiments: &[Experiment]| {
-        let scene = sphere_scene(material.clone(), options);
-        let reference = sphere_scene(reference_pbr(), options);
+        let scene = under(sphere_scene(material.clone(), options), fitted);
+        let reference = under(sphere_scene(reference_pbr(), options), fitted);
         let original = program_source(program).expect("the program resolves");
         for e in experiments {
             let mut source = original.clone();
@@ -115,7 +148,7 @@ fn main() {
         "image BTF, nearest / nearest / nearest",
         Program::Btf,
         &fabric,
-        nearest,
+        (nearest, false),
         &[
             Experiment {
                 what: "as committed",
@@ -140,7 +173,7 @@ fn main() {
         "image BTF, interpolated / interpolated / bilinear",
         Program::Btf,
         &fabric,
-        full,
+        (full, false),
         &[
             Experiment {
                 what: "as committed",
@@ -165,7 +198,7 @@ fn main() {
             label,
             Program::Factored,
             &factored,
-            options,
+            (options, false),
             &[
                 Experiment {
                     what: "as committed",
@@ -182,6 +215,56 @@ fn main() {
                 Experiment {
                     what: "neither",
                     edits: &[NO_MAP_TAPS, NO_COEFFICIENT_LOADS],
+                },
+            ],
+        );
+    }
+    // Fitted mode as the frame-time bench's environment rows take it: interpolated light taps.
+    let light = |view, spatial| RenderOptions {
+        sampling: SampleOptions {
+            view,
+            light: AngularMode::Interpolated,
+            spatial,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    for (label, options) in [
+        (
+            "factorised rank 16 fitted under the sky (x GGX under it), nearest / interpolated / nearest",
+            light(AngularMode::Nearest, SpatialFilter::Nearest),
+        ),
+        (
+            "factorised rank 16 fitted under the sky (x GGX under it), interpolated / interpolated / bilinear",
+            light(AngularMode::Interpolated, SpatialFilter::Bilinear),
+        ),
+    ] {
+        run(
+            &mut renderer,
+            label,
+            Program::Factored,
+            &factored,
+            (options, true),
+            &[
+                Experiment {
+                    what: "as committed",
+                    edits: &[],
+                },
+                Experiment {
+                    what: "no dome (the moments' sum)",
+                    edits: &NO_DOME,
+                },
+                Experiment {
+                    what: "no sun",
+                    edits: &[NO_SUN],
+                },
+                Experiment {
+                    what: "no scene light",
+                    edits: &[NO_FIRST_LIGHT],
+                },
+                Experiment {
+                    what: "none of the three",
+                    edits: &[NO_DOME[0], NO_DOME[1], NO_SUN, NO_FIRST_LIGHT],
                 },
             ],
         );

@@ -62,6 +62,10 @@ pub enum OutputMode {
     ViewInTangent,
 }
 
+/// What the warning for an image BTF under an environment says after the material's name: it
+/// is drawn without the environment's light, whose sum needs every light slice resident.
+pub const UNLIT_BY_ENVIRONMENT: &str = "takes no light from the environment: an image BTF";
+
 /// A log line for the viewer's log panel.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LogEntry {
@@ -596,10 +600,10 @@ impl Renderer {
                         self.note(
                             log::Level::Warn,
                             format!(
-                                "'{}' takes no light from the environment: an image BTF would \
-                                 need every light slice resident (the sum runs over every \
-                                 light direction); factorise it (atlas-cli compress --method \
-                                 svd) to light it by the environment",
+                                "'{}' {UNLIT_BY_ENVIRONMENT} would need every light slice \
+                                 resident (the sum runs over every light direction); factorise \
+                                 it (atlas-cli compress --method svd) to light it by the \
+                                 environment",
                                 m.name
                             ),
                         );

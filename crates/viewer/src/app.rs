@@ -357,6 +357,12 @@ impl ViewerApp {
         let cpu_ms = start.elapsed().as_secs_f64() * 1e3;
         let entries = renderer.take_log();
         for e in entries {
+            // Its advice, to factorise the material, is being taken: the library said so.
+            if e.message.contains(render::renderer::UNLIT_BY_ENVIRONMENT)
+                && self.library.has_form(&self.settings.material)
+            {
+                continue;
+            }
             self.note(e.level, e.message);
         }
         match result {

@@ -224,6 +224,17 @@ impl MaterialLibrary {
         }
     }
 
+    /// True when `choice` has an environment form, made or on its way (so its image material
+    /// being unlit by the environment meanwhile is expected).
+    pub fn has_form(&self, choice: &MaterialChoice) -> bool {
+        match self.forms.get(&format!("{choice:?}")) {
+            Some(Form::Done(factored)) => factored.is_some(),
+            #[cfg(not(target_arch = "wasm32"))]
+            Some(Form::Running { .. }) => true,
+            None => false,
+        }
+    }
+
     /// True while an environment form is being made (the app keeps drawing to show it).
     pub fn forms_pending(&self) -> bool {
         #[cfg(not(target_arch = "wasm32"))]

@@ -493,17 +493,17 @@ fn environments_light_the_scene_and_bad_ones_fall_back_to_the_sky() {
         library(tmp.path()),
     ));
     // The first frame: the image BTF at once, unlit by the environment, and its factorisation
-    // started in the background.
+    // started in the background (the renderer's advice to factorise it is not repeated).
     h.run_steps(1);
     let logged = |h: &Harness<'_, ViewerApp>, text: &str| {
         h.state().log.iter().any(|l| l.message.contains(text))
     };
-    for text in [
-        "takes no light from the environment",
-        "factorising 'fabric' for the environment",
-    ] {
-        assert!(logged(&h, text), "{text}: {:?}", h.state().log);
-    }
+    assert!(
+        logged(&h, "factorising 'fabric' for the environment")
+            && !logged(&h, render::renderer::UNLIT_BY_ENVIRONMENT),
+        "{:?}",
+        h.state().log
+    );
     // Then the factors take the environment's light (the built-in is 16 x 16 here: seconds).
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
     while !logged(&h, "factorised for the environment") && std::time::Instant::now() < deadline {
