@@ -138,19 +138,18 @@ impl SplitSum {
             let alpha = (roughness * roughness).max(0.002);
             // The level of `env` whose texels are this level's.
             let own_lod = (env.size().0 as f32 / w as f32).log2().max(0.0);
-            let mut texels = Vec::with_capacity((w * h) as usize);
-            for row in 0..h {
-                for column in 0..w {
-                    let n = crate::environment::texel_direction(column, row, w, h);
-                    let c = if level == 0 {
-                        env.radiance(n, 0.0, own_lod)
-                    } else {
-                        prefiltered(env, n, alpha, texel_sr)
-                    };
-                    let c = c.to_array().map(f16::from_f32);
-                    texels.push([c[0], c[1], c[2], f16::ONE]);
-                }
-            }
+            // Texel by texel in parallel: the viewer's first frame under an environment waits
+            // for this.
+            let texels = crate::parallel::map_range(w * h, |i| {
+                let n = crate::environment::texel_direction(i % w, i / w, w, h);
+                let c = if level == 0 {
+                    env.radiance(n, 0.0, own_lod)
+                } else {
+                    prefiltered(env, n, alpha, texel_sr)
+                };
+                let c = c.to_array().map(f16::from_f32);
+                [c[0], c[1], c[2], f16::ONE]
+            });
             levels.push(Level {
                 width: w,
                 height: h,

@@ -410,6 +410,19 @@ fn moment_term(first: u32, texel: u32, taps: Taps, count: u32, maps_a: array<vec
     return combine(c, maps_a[0], maps_a[1], maps_a[2]) + combine(c2, maps_b[0], maps_b[1], maps_b[2]);
 }
 
+// A light's share of one pass: coefficient texel `texel` blended over `light_taps` light taps x
+// `view_taps` view taps, dotted with the pass's maps.
+fn pass_sum(lt: Taps, light_taps: u32, vt: Taps, view_taps: u32, texel: u32, maps_a: array<vec4<f32>, 3>, maps_b: array<vec4<f32>, 3>) -> vec3<f32> {
+    var c = vec4<f32>(0.0);
+    var c2 = vec4<f32>(0.0);
+    for (var i = 0u; i < light_taps; i++) {
+        for (var j = 0u; j < view_taps; j++) {
+            add_texel(lt.index[i] * factors.views + vt.index[j], texel, lt.weight[i] * vt.weight[j], &c, &c2);
+        }
+    }
+    return combine(c, maps_a[0], maps_a[1], maps_a[2]) + combine(c2, maps_b[0], maps_b[1], maps_b[2]);
+}
+
 // The texel of the blended moment map containing `view` (FittedMoments::at), row-major.
 fn moment_map_texel(view: vec3<f32>) -> u32 {
     let t = map_uv(view) * f32(MOMENT_MAP_RESOLUTION);
@@ -489,22 +502,8 @@ fn sample_fitted(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, light0: v
             );
         }
         let texel = g / 2u;
-        var s = vec4<f32>(0.0);
-        var s2 = vec4<f32>(0.0);
-        for (var i = 0u; i < light_taps; i++) {
-            for (var j = 0u; j < view_taps; j++) {
-                add_texel(lt.index[i] * factors.views + vt.index[j], texel, lt.weight[i] * vt.weight[j], &s, &s2);
-            }
-        }
-        lit += combine(s, maps_a[0], maps_a[1], maps_a[2]) + combine(s2, maps_b[0], maps_b[1], maps_b[2]);
-        var u = vec4<f32>(0.0);
-        var u2 = vec4<f32>(0.0);
-        for (var i = 0u; i < light0_taps; i++) {
-            for (var j = 0u; j < view_taps; j++) {
-                add_texel(lt0.index[i] * factors.views + vt.index[j], texel, lt0.weight[i] * vt.weight[j], &u, &u2);
-            }
-        }
-        lit0 += combine(u, maps_a[0], maps_a[1], maps_a[2]) + combine(u2, maps_b[0], maps_b[1], maps_b[2]);
+        lit += pass_sum(lt, light_taps, vt, view_taps, texel, maps_a, maps_b);
+        lit0 += pass_sum(lt0, light0_taps, vt, view_taps, texel, maps_a, maps_b);
         // The moments leave out z² (1 - x² - y² on the sphere): its coefficient folds into
         // those of 1, x² and y² (Quadratic::folded).
         encoded += (p[0] + p[6]) * moment_term(first, texel, moment_taps, moment_count, maps_a, maps_b)

@@ -1074,15 +1074,7 @@ mod tests {
         let frame = crate::frame::TangentFrame::from_normal(Vec3::new(0.2, 0.9, 0.3));
         let p = fit.in_frame(&frame, 25.0, 0.7).quadratic;
         for encoding in [Encoding::LinearF32, Encoding::Srgb8] {
-            let f = compress(
-                &rank_two(encoding),
-                &CompressOptions {
-                    rank: 4,
-                    ..CompressOptions::default()
-                },
-                &|| {},
-            )
-            .unwrap();
+            let f = rank_four(encoding);
             let q = Quadrature::voronoi(f.light_layout());
             let moments = f.environment_moments(&q).unwrap();
             let view = AngularWeights::single(7);
@@ -1118,15 +1110,7 @@ mod tests {
     #[test]
     fn the_moment_map_holds_the_views_moments_blended_at_its_texels() {
         use crate::angular_map::{AxisMaps, MapSpec};
-        let f = compress(
-            &rank_two(Encoding::LinearF32),
-            &CompressOptions {
-                rank: 4,
-                ..CompressOptions::default()
-            },
-            &|| {},
-        )
-        .unwrap();
+        let f = rank_four(Encoding::LinearF32);
         let q = Quadrature::voronoi(f.light_layout());
         let maps = AxisMaps::bake(f.view_layout(), MapSpec::default());
         let view_map = maps.get(AngularMode::Interpolated);
@@ -1176,6 +1160,19 @@ mod tests {
         let sampled =
             per_channel.sample_fitted(uv, &vec![0.0; row], 1.0, &p, &q, SpatialFilter::Nearest);
         assert!(sampled.is_none());
+    }
+
+    /// [`rank_two`] factorised at rank 4 (one group of terms).
+    fn rank_four(encoding: Encoding) -> FactorisedBtf {
+        compress(
+            &rank_two(encoding),
+            &CompressOptions {
+                rank: 4,
+                ..CompressOptions::default()
+            },
+            &|| {},
+        )
+        .unwrap()
     }
 
     fn compressed(rank: u32) -> (Btf, FactorisedBtf) {
