@@ -1243,9 +1243,20 @@ fn environment_gpu_equals_cpu() {
                     environment: Some(environment(EnvironmentMode::Fitted)),
                     ..scene.clone()
                 };
+                let bytes = |r: &Renderer| r.residency(material.id()).unwrap().resident_bytes;
+                let before = bytes(&renderer);
                 let gpu = renderer
                     .render_pixels(&fitted, w, h, OutputMode::Linear)
                     .unwrap();
+                // The blended moment map is uploaded when fitted mode first draws interpolated
+                // views, and only then.
+                let added = bytes(&renderer) - before;
+                if view_mode == AngularMode::Interpolated && shape == "plane" {
+                    let map = btf_core::gpu::FactorLayout::moment_map_bytes(&factors);
+                    assert!(added >= map && map > 0, "{added} for a map of {map}");
+                } else {
+                    assert_eq!(added, 0, "{label}");
+                }
                 linear_agreement(&gpu, |x, y| {
                     let (uv, l, v, frame) = inputs.at(x, y)?;
                     let punctual =

@@ -762,7 +762,12 @@ fn compress_lpca_clusters_texels_and_reports_gpu_bytes() {
     // and a byte per texel.
     let ratio = 8.0 * 81.0 * 192.0 / ((2.0 * 192.0 + 4.0 * 648.0 * 2.0) * 2.0 + 64.0);
     assert!((lpca["compression_ratio"].as_f64().unwrap() - ratio).abs() < 1e-9);
-    assert!(lpca["gpu_bytes"].as_u64().unwrap() > svd["gpu_bytes"].as_u64().unwrap());
+    let bytes = |j: &serde_json::Value, key: &str| j[key].as_u64().unwrap();
+    assert!(bytes(&lpca, "gpu_bytes") > bytes(&svd, "gpu_bytes"));
+    // What fitted mode with interpolated views adds on the GPU: a global basis's 64 x 64 map of
+    // nine moments (one texel per pair at rank 2); clusters have none.
+    assert_eq!(bytes(&svd, "gpu_bytes_fitted_moment_map"), 64 * 64 * 9 * 16);
+    assert_eq!(bytes(&lpca, "gpu_bytes_fitted_moment_map"), 0);
     // Version 4, inspected as clustered; no DFMF form.
     assert_eq!(
         manifest(&tmp.path().join("lpca"))["format_version"].as_u64(),

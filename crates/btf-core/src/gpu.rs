@@ -156,7 +156,8 @@ pub struct FactorParams {
 /// texture [`COEFFICIENT_WIDTH`] texels wide, eight halves to a texel (pair `p`'s group `g` in
 /// texel `p * texels_per_pair + g / 2`, zero-padded; clustered terms' pairs cluster after
 /// cluster; one global basis of shared terms has its [`FittedMoments`] after its pairs:
-/// [`MOMENTS`] x views pairs per view, then [`MOMENTS`] pairs per texel of the blended map);
+/// [`MOMENTS`] x views pairs per view, then, once fitted mode with interpolated views needs
+/// them ([`Self::with_moment_map`]), [`MOMENTS`] pairs per texel of the blended map);
 /// the spatial maps as `rgba16float` layers; each
 /// texel's cluster as `r8uint`.
 /// Shared terms: four RGB terms to three layers (term `4g + j`'s RGB in channels `3j..3j + 2` of
@@ -170,9 +171,12 @@ pub struct FactorLayout {
     pub channel_groups: [u32; 3],
     /// Coefficient texels per (light, view) pair.
     pub texels_per_pair: u32,
-    /// Pairs of the fitted mode's moments after the light x view pairs ([`MOMENTS`] x (views +
-    /// [`FittedMoments::MAP_RESOLUTION`]²) for one global basis of shared terms, else 0).
+    /// Pairs of the fitted mode's per-view moments after the light x view pairs ([`MOMENTS`] x
+    /// views for one global basis of shared terms, else 0).
     pub moment_pairs: u32,
+    /// Pairs of the blended moment map after them ([`MOMENTS`] x
+    /// [`FittedMoments::MAP_RESOLUTION`]² with [`Self::with_moment_map`], else 0).
+    pub moment_map_pairs: u32,
     /// Rows of the coefficient texture.
     pub coefficient_rows: u64,
     /// Layers of the spatial map texture.
@@ -188,8 +192,7 @@ impl FactorLayout {
             Terms::Shared { rank, clusters, .. } => {
                 let g = rank.div_ceil(4);
                 let moments = if *clusters == 1 {
-                    let texels = FittedMoments::MAP_RESOLUTION.pow(2) as usize;
-                    (MOMENTS * (f.view_layout().len() + texels)) as u32
+                    (MOMENTS * f.view_layout().len()) as u32
                 } else {
                     0
                 };
@@ -201,16 +204,39 @@ impl FactorLayout {
                 (g, each, g, 0)
             }
         };
-        let texels_per_pair = groups.div_ceil(2);
-        let all_pairs = pairs + moment_pairs as u64;
         FactorLayout {
             groups,
             channel_groups,
-            texels_per_pair,
+            texels_per_pair: groups.div_ceil(2),
             moment_pairs,
-            coefficient_rows: (all_pairs * texels_per_pair as u64)
-                .div_ceil(COEFFICIENT_WIDTH as u64),
+            moment_map_pairs: 0,
+            coefficient_rows: 0,
             map_layers,
+        }
+        .with_rows(pairs)
+    }
+
+    /// The layout with the blended moment map too (one global basis of shared terms; others
+    /// have none): what fitted mode with interpolated views reads.
+    pub fn with_moment_map(self, f: &FactorisedBtf) -> FactorLayout {
+        if self.moment_pairs == 0 {
+            return self;
+        }
+        FactorLayout {
+            moment_map_pairs: (MOMENTS as u32) * FittedMoments::MAP_RESOLUTION.pow(2),
+            ..self
+        }
+        .with_rows(f.light_layout().len() as u64 * f.view_layout().len() as u64)
+    }
+
+    /// `self` with the coefficient rows its `pairs` light x view pairs (every cluster's) and
+    /// moments take.
+    fn with_rows(self, pairs: u64) -> FactorLayout {
+        let all_pairs = pairs + self.moment_pairs as u64 + self.moment_map_pairs as u64;
+        FactorLayout {
+            coefficient_rows: (all_pairs * self.texels_per_pair as u64)
+                .div_ceil(COEFFICIENT_WIDTH as u64),
+            ..self
         }
     }
 
@@ -239,6 +265,14 @@ impl FactorLayout {
         w * h * self.map_layers as u64 * 8
             + self.coefficient_rows * COEFFICIENT_WIDTH as u64 * 16
             + cw as u64 * ch as u64
+    }
+
+    /// Bytes the blended moment map adds to [`Self::gpu_bytes`] ([`Self::with_moment_map`];
+    /// its texels). Its size is fixed, [`FittedMoments::MAP_RESOLUTION`]² x [`MOMENTS`] pairs,
+    /// so it would be most of a tiny material's bytes.
+    pub fn moment_map_bytes(f: &FactorisedBtf) -> u64 {
+        let with = Self::of(f).with_moment_map(f);
+        with.moment_map_pairs as u64 * with.texels_per_pair as u64 * 16
     }
 
     /// The size of the cluster map texture: the spatial maps', or one texel without clusters.
@@ -291,7 +325,9 @@ impl FactorLayout {
                             (first + m * views + v, c)
                         });
                     let map = moments.map().chunks_exact(k).enumerate();
-                    let map = map.map(|(i, c)| (first + MOMENTS * views + i, c));
+                    let map = map
+                        .take(self.moment_map_pairs as usize)
+                        .map(|(i, c)| (first + MOMENTS * views + i, c));
                     for (pair, c) in per_view.chain(map) {
                         let at = pair * per_pair;
                         for (h, value) in halves[at..at + k].iter_mut().zip(c) {

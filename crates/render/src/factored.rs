@@ -28,6 +28,9 @@ pub struct GpuFactored {
     material: Arc<FactoredMaterial>,
     maps: GpuMaps,
     params_buffer: wgpu::Buffer,
+    /// The coefficient texture's layout: the blended moment map in it once fitted mode with
+    /// interpolated views has drawn the material ([`GpuFactored::ensure_moment_map`]).
+    layout: FactorLayout,
     coefficients: wgpu::TextureView,
     spatial_maps: wgpu::TextureView,
     cluster_map: wgpu::TextureView,
@@ -103,9 +106,6 @@ impl GpuFactored {
         );
         // The environment table: the quadrature and its moments, rgba32float.
         let cells = Quadrature::voronoi(f.light_layout());
-        // The fitted mode's moments, blended over the view taps of the map the shader reads.
-        let view_map = maps.maps.view.get(btf_core::AngularMode::Interpolated);
-        let moments = f.fitted_moments(&cells, view_map);
         let (table_width, table) = btf_core::gpu::environment_table_texels(&cells);
         let table_bytes = table.len() as u64 * 16;
         let gpu_bytes = layout.gpu_bytes(f) + maps.gpu_bytes() + table_bytes;
@@ -136,15 +136,8 @@ impl GpuFactored {
                 data,
             )
         };
-        let coefficients = texture(
-            format!("factored coefficients: {}", material.name),
-            COEFFICIENT_WIDTH,
-            coefficient_rows as u32,
-            1,
-            wgpu::TextureFormat::Rgba32Uint,
-            &layout.coefficient_bytes(f, moments.as_ref()),
-        )
-        .create_view(&Default::default());
+        let coefficients =
+            coefficient_texture(device, queue, &material, &layout, maps.maps.view.as_ref());
         let spatial_maps = texture(
             format!("factored maps: {}", material.name),
             w,
@@ -186,6 +179,7 @@ impl GpuFactored {
             material,
             maps,
             params_buffer,
+            layout,
             coefficients,
             spatial_maps,
             cluster_map,
@@ -193,6 +187,27 @@ impl GpuFactored {
             gpu_bytes,
             bind_groups: [None, None],
         })
+    }
+
+    /// Adds the blended moment map to the coefficients (fitted mode with interpolated views
+    /// reads it), once: without an environment a material does not pay its bytes. It is
+    /// blended over the view taps of the lookup maps of the time.
+    pub fn ensure_moment_map(&mut self, device: &wgpu::Device, queue: &wgpu::Queue) {
+        let with = self.layout.with_moment_map(&self.material.btf);
+        if with == self.layout {
+            return;
+        }
+        self.gpu_bytes +=
+            (with.coefficient_rows - self.layout.coefficient_rows) * COEFFICIENT_WIDTH as u64 * 16;
+        self.layout = with;
+        self.coefficients = coefficient_texture(
+            device,
+            queue,
+            &self.material,
+            &self.layout,
+            &self.maps.maps.view,
+        );
+        self.bind_groups = [None, None];
     }
 
     /// The lookup maps the shader reads.
@@ -294,4 +309,39 @@ impl GpuFactored {
         self.bind_groups[index] = Some(group.clone());
         group
     }
+}
+
+/// The coefficient texture of `material` laid out as `layout` (with the fitted mode's moments,
+/// blended over the view taps of `view_maps`' interpolated map).
+fn coefficient_texture(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    material: &FactoredMaterial,
+    layout: &FactorLayout,
+    view_maps: &btf_core::angular_map::AxisMaps,
+) -> wgpu::TextureView {
+    let f = &material.btf;
+    let cells = Quadrature::voronoi(f.light_layout());
+    let moments = f.fitted_moments(&cells, view_maps.get(btf_core::AngularMode::Interpolated));
+    device
+        .create_texture_with_data(
+            queue,
+            &wgpu::TextureDescriptor {
+                label: Some(&format!("factored coefficients: {}", material.name)),
+                size: wgpu::Extent3d {
+                    width: COEFFICIENT_WIDTH,
+                    height: layout.coefficient_rows as u32,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::Rgba32Uint,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                view_formats: &[],
+            },
+            wgpu::util::TextureDataOrder::LayerMajor,
+            &layout.coefficient_bytes(f, moments.as_ref()),
+        )
+        .create_view(&Default::default())
 }

@@ -25,11 +25,11 @@ use crate::scene::{LightKind, Material, RenderOptions, Scene};
 use crate::shaders::Program;
 use crate::targets::Targets;
 use crate::uniforms::{self, PixelCrop};
-use btf_core::SpatialFilter;
 use btf_core::angular_map::LookupMaps;
 use btf_core::environment::EnvironmentMode;
 use btf_core::frame::TangentFrame;
 use btf_core::residency::{LightSample, SurfaceSample, required_lights};
+use btf_core::{AngularMode, SpatialFilter};
 use glam::{Mat3, Vec3, Vec4};
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -411,6 +411,12 @@ impl Renderer {
         type Needs = (Arc<crate::scene::BtfMaterial>, Vec<SurfaceSample>, u32);
         let mut per_material: HashMap<u64, Needs> = HashMap::new();
         let tau = scene.options.tap_threshold;
+        // Fitted mode with interpolated views reads the blended moment map.
+        let fitted_interpolated = scene
+            .environment
+            .as_ref()
+            .is_some_and(|e| e.light.mode == EnvironmentMode::Fitted)
+            && scene.options.sampling.view == AngularMode::Interpolated;
         for object in &scene.objects {
             if let Material::Factored(m) = &object.material {
                 if !self.factored.contains_key(&m.id()) {
@@ -424,6 +430,9 @@ impl Renderer {
                 }
                 if let Some(Ok(f)) = self.factored.get_mut(&m.id()) {
                     f.set_tap_threshold(&self.ctx.device, &self.ctx.queue, tau);
+                    if fitted_interpolated {
+                        f.ensure_moment_map(&self.ctx.device, &self.ctx.queue);
+                    }
                 }
             }
             let Material::Btf(material) = &object.material else {

@@ -149,7 +149,8 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
         factorised.write(&a.output, a.force)?
     };
     let raw = factorised.raw_8bit_bytes();
-    let gpu = btf_core::gpu::FactorLayout::of(&factorised).gpu_bytes(&factorised);
+    use btf_core::gpu::FactorLayout;
+    let gpu = FactorLayout::of(&factorised).gpu_bytes(&factorised);
     let report = json!({
         "output": out,
         "method": if options.clusters > 1 { "lpca" } else { "svd" },
@@ -160,6 +161,7 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
         "compressed_bytes": factorised.compressed_bytes(),
         "compression_ratio": factorised.compression_ratio(),
         "gpu_bytes": gpu,
+        "gpu_bytes_fitted_moment_map": FactorLayout::moment_map_bytes(&factorised),
         "psnr_db": psnr,
         "compress_seconds": compress_seconds,
         "throughput_mib_per_s": raw as f64 / (1 << 20) as f64 / compress_seconds.max(1e-9),
