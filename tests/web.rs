@@ -98,7 +98,8 @@ fn compare(
 fn native_scene(name: &str, options: &[&str]) -> (render::Scene, tempfile::TempDir) {
     let cache = tempfile::tempdir().unwrap();
     let size = WEB_BUILTIN_SIZE.to_string();
-    let mut argv = vec!["viewer", "--builtin-size", &size];
+    // The page's default look has no environment (the web cannot factorise a built-in for it).
+    let mut argv = vec!["viewer", "--builtin-size", &size, "--environment", "none"];
     argv.extend_from_slice(options);
     let args = Args::parse_from(argv);
     let mut library = MaterialLibrary::with_builtin_size(cache.path().into(), WEB_BUILTIN_SIZE);

@@ -18,7 +18,7 @@ use crate::scene::FactoredMaterial;
 use btf_core::SpatialFilter;
 use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::environment::Quadrature;
-use btf_core::factor::{ColorModel, FactorSpace, Terms};
+use btf_core::factor::{ColorModel, FactorSpace, FactorisedBtf, Terms};
 use btf_core::gpu::FactorLayout;
 use std::sync::Arc;
 use wgpu::util::DeviceExt;
@@ -59,6 +59,22 @@ pub fn space_code(terms: &Terms) -> u32 {
             color_model: ColorModel::LogYuv,
             ..
         } => codes::SPACE_LOG_YUV,
+    }
+}
+
+/// Why the GPU cannot light `f` by an environment, if it cannot: the shader's environment sum
+/// takes one global basis of shared terms up to rank 4 `MAX_ENV_GROUPS`.
+pub fn environment_unsupported(f: &FactorisedBtf) -> Option<String> {
+    let max_rank = 4 * codes::MAX_ENV_GROUPS;
+    match f.terms() {
+        Terms::PerChannel { .. } => Some("per-channel (DFMF) factors".into()),
+        Terms::Shared { clusters, .. } if *clusters > 1 => {
+            Some(format!("local PCA ({clusters} clusters)"))
+        }
+        Terms::Shared { rank, .. } if *rank > max_rank => {
+            Some(format!("rank {rank} (the sum takes up to {max_rank})"))
+        }
+        Terms::Shared { .. } => None,
     }
 }
 
@@ -224,21 +240,10 @@ impl GpuFactored {
         }
     }
 
-    /// Why the GPU cannot light this material by an environment, if it cannot: the shader's
-    /// environment sum takes one global basis of shared terms up to rank 4 `MAX_ENV_GROUPS`.
+    /// Why the GPU cannot light this material by an environment, if it cannot
+    /// ([`environment_unsupported`]).
     pub fn environment_unsupported(&self) -> Option<String> {
-        let f = &self.material.btf;
-        let max_rank = 4 * codes::MAX_ENV_GROUPS;
-        match f.terms() {
-            Terms::PerChannel { .. } => Some("per-channel (DFMF) factors".into()),
-            Terms::Shared { clusters, .. } if *clusters > 1 => {
-                Some(format!("local PCA ({clusters} clusters)"))
-            }
-            Terms::Shared { rank, .. } if *rank > max_rank => {
-                Some(format!("rank {rank} (the sum takes up to {max_rank})"))
-            }
-            Terms::Shared { .. } => None,
-        }
+        environment_unsupported(&self.material.btf)
     }
 
     /// `SPACE_*` of the material's factors.

@@ -62,9 +62,10 @@ pub enum OutputMode {
     ViewInTangent,
 }
 
-/// What the warning for an image BTF under an environment says after the material's name: it
-/// is drawn without the environment's light, whose sum needs every light slice resident.
-pub const UNLIT_BY_ENVIRONMENT: &str = "takes no light from the environment: an image BTF";
+/// What the warning for a material the renderer cannot light by the environment says after its
+/// name (an image BTF, whose sum would need every light slice resident, or factors the GPU's sum
+/// does not take): it is drawn without the environment's light.
+pub const UNLIT_BY_ENVIRONMENT: &str = "takes no light from the environment";
 
 /// A log line for the viewer's log panel.
 #[derive(Clone, Debug, PartialEq)]
@@ -609,10 +610,10 @@ impl Renderer {
                         self.note(
                             log::Level::Warn,
                             format!(
-                                "'{}' {UNLIT_BY_ENVIRONMENT} would need every light slice \
-                                 resident (the sum runs over every light direction); factorise \
-                                 it (atlas-cli compress --method svd) to light it by the \
-                                 environment",
+                                "'{}' {UNLIT_BY_ENVIRONMENT}: an image BTF would need every \
+                                 light slice resident (the sum runs over every light \
+                                 direction); factorise it (atlas-cli compress --method svd) to \
+                                 light it by the environment",
                                 m.name
                             ),
                         );
@@ -676,8 +677,8 @@ impl Renderer {
                         self.note(
                             log::Level::Warn,
                             format!(
-                                "'{}' takes no light from the environment: the GPU's \
-                                 environment sum is not built for {why}",
+                                "'{}' {UNLIT_BY_ENVIRONMENT}: the GPU's environment sum is \
+                                 not built for {why}",
                                 m.name
                             ),
                         );

@@ -2,9 +2,10 @@
 //! slices a scene needs, cached on disk in the user's cache directory) and materials opened from
 //! disk (a package directory, a factorised package, a UTIA-style image folder, a Bonn `.btf`) or
 //! from bytes in memory (a `.btf` dropped on the web page or fetched from a URL, an image
-//! package fetched from a URL); the environment form of an image material (its factorisation,
-//! made in the background the first time an environment lights it); and the environments (the
-//! built-in sky, `.hdr` and `.exr` files).
+//! package fetched from a URL); the environment form of a material the renderer cannot light by
+//! an environment (an image material, or factors its sum does not take: their factorisation,
+//! made in the background the first time an environment lights them); and the environments
+//! (the built-in sky, `.hdr` and `.exr` files).
 
 use crate::settings::EnvironmentChoice;
 use btf_core::bc::BlockFormat;
@@ -80,10 +81,11 @@ pub struct MaterialLibrary {
     notes: Vec<(log::Level, String)>,
 }
 
-/// An image material's environment form: an image BTF's environment sum would need every
-/// light slice resident, so the material is factorised (rank 16, the factor space of its
-/// encoding) and the factors are drawn under the environment instead. A built-in's form is kept
-/// in its disk cache and read from there on later starts.
+/// A material's environment form: an image BTF's environment sum would need every light slice
+/// resident, and the GPU's sum takes only one global basis up to rank 32, so such a material is
+/// factorised (rank 16, the factor space of its encoding) and the factors are drawn under the
+/// environment instead. A built-in's form is kept in its disk cache and read from there on
+/// later starts.
 enum Form {
     /// Being read or factorised on a thread of its own.
     #[cfg(not(target_arch = "wasm32"))]
@@ -159,14 +161,17 @@ impl MaterialLibrary {
             .clone()
     }
 
-    /// The material to draw for `choice` under an environment: an image material's factorised
-    /// form once it is made, the material itself until then. The first call starts the
-    /// factorisation on a thread of its own (not on the web, which has none: there the image
-    /// material stays unlit by the environment), so the first frame is not delayed.
+    /// The material to draw for `choice` under an environment: for a material the renderer
+    /// cannot light by it (an image material, or factors its sum does not take: per-channel,
+    /// clustered, rank above 32), its factorised form once it is made, the material itself until
+    /// then. The first call starts the factorisation on a thread of its own (not on the web,
+    /// which has none: there the material stays unlit by the environment), so the first frame
+    /// is not delayed.
     pub fn under_environment(&mut self, choice: &MaterialChoice, material: Material) -> Material {
-        let Material::Btf(btf) = &material else {
+        let Some(btf) = Unlit::of(&material) else {
             return material;
         };
+        let btf = &btf;
         let key = format!("{choice:?}");
         let kept = self.form_dir(choice);
         let form = self
@@ -407,14 +412,44 @@ impl MaterialLibrary {
     }
 }
 
+/// A material the renderer cannot light by an environment, as its environment form is made:
+/// its slices (an image material's source, or the reconstruction of factors the GPU's sum does
+/// not take) and why it needs one.
+// The web reads only the name: it has no thread to factorise on.
+#[cfg_attr(target_arch = "wasm32", allow(dead_code))]
+struct Unlit {
+    name: String,
+    source: Arc<dyn SliceSource + Send + Sync>,
+    uv_scale: f32,
+    why: String,
+}
+
+impl Unlit {
+    fn of(material: &Material) -> Option<Unlit> {
+        match material {
+            Material::Btf(b) => Some(Unlit {
+                name: b.name.clone(),
+                source: b.source.clone(),
+                uv_scale: b.uv_scale,
+                why: "an image BTF's sum needs every light slice".into(),
+            }),
+            Material::Factored(f) => {
+                render::factored::environment_unsupported(&f.btf).map(|why| Unlit {
+                    name: f.name.clone(),
+                    source: f.btf.clone(),
+                    uv_scale: f.uv_scale,
+                    why: format!("the GPU's environment sum does not take {why}"),
+                })
+            }
+            _ => None,
+        }
+    }
+}
+
 /// Starts making `btf`'s environment form: read from `kept` if a whole one is there, else
 /// factorised and written there (atomically) for the next start.
 #[cfg(not(target_arch = "wasm32"))]
-fn start_form(
-    btf: &BtfMaterial,
-    kept: Option<PathBuf>,
-    notes: &mut Vec<(log::Level, String)>,
-) -> Form {
+fn start_form(btf: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level, String)>) -> Form {
     use btf_core::factor::FactorisedBtf;
     let source = btf.source.clone();
     let name = btf.name.clone();
@@ -427,8 +462,8 @@ fn start_form(
         match cached {
             Some(_) => format!("reading '{name}' factorised for the environment from the cache"),
             None => format!(
-                "factorising '{name}' for the environment in the background (an image BTF's sum \
-                 needs every light slice)"
+                "factorising '{name}' for the environment in the background ({})",
+                btf.why
             ),
         },
     ));
@@ -476,13 +511,9 @@ fn start_form(
     }
 }
 
-/// The web has no threads to factorise on: the image material stays unlit.
+/// The web has no threads to factorise on: the material stays unlit.
 #[cfg(target_arch = "wasm32")]
-fn start_form(
-    btf: &BtfMaterial,
-    _kept: Option<PathBuf>,
-    notes: &mut Vec<(log::Level, String)>,
-) -> Form {
+fn start_form(btf: &Unlit, _kept: Option<PathBuf>, notes: &mut Vec<(log::Level, String)>) -> Form {
     notes.push((
         log::Level::Warn,
         format!(

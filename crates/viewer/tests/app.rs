@@ -301,7 +301,8 @@ fn bad_files_end_in_a_log_entry_and_a_fallback() {
 
 /// A factorised package and a DFMF file open like any material, both drawn from their factors:
 /// every light is resident (the residency report says so), and moving the light needs no
-/// streaming.
+/// streaming. Under the sky, factors the GPU's environment sum does not take are drawn in their
+/// environment form.
 #[test]
 fn factorised_packages_and_dfmf_files_open_and_render() {
     use btf_core::factor::{CompressOptions, FactorSpace, compress};
@@ -382,12 +383,29 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
             path.display()
         );
     }
-    // The residency the viewer's stats show for a material.
+    // Under the default sky, the factors the GPU's environment sum does not take (per-channel,
+    // clustered) were drawn in their environment form, one global basis the screenshot waited
+    // for; a global basis is drawn as it is.
+    for (path, form) in [(&dfmf, true), (&clustered, true), (&package, false)] {
+        let choice = MaterialChoice::Path(path.clone());
+        assert_eq!(lib.has_form(&choice), form, "{}", path.display());
+        let material = lib.get(&choice, None);
+        let drawn = lib.under_environment(&choice, material);
+        assert!(
+            matches!(&drawn, Material::Factored(f)
+                if render::factored::environment_unsupported(&f.btf).is_none()),
+            "{}: {drawn:?}",
+            path.display()
+        );
+    }
+    // The residency the viewer's stats show for a material (without an environment: the
+    // material itself, not its environment form).
     let residency_of = |path: std::path::PathBuf| {
-        let settings = ViewerSettings {
+        let mut settings = ViewerSettings {
             material: MaterialChoice::Path(path),
             ..Default::default()
         };
+        settings.environment.choice = viewer::settings::EnvironmentChoice::None;
         let mut h = harness(ViewerApp::with_library(settings, library(tmp.path())));
         h.run_steps(2);
         h.state()
