@@ -132,25 +132,7 @@ impl GpuFactored {
             });
         }
         let texture = |label: String, width, height, layers, format, data: &[u8]| {
-            device.create_texture_with_data(
-                queue,
-                &wgpu::TextureDescriptor {
-                    label: Some(&label),
-                    size: wgpu::Extent3d {
-                        width,
-                        height,
-                        depth_or_array_layers: layers,
-                    },
-                    mip_level_count: 1,
-                    sample_count: 1,
-                    dimension: wgpu::TextureDimension::D2,
-                    format,
-                    usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-                    view_formats: &[],
-                },
-                wgpu::util::TextureDataOrder::LayerMajor,
-                data,
-            )
+            upload(device, queue, &label, [width, height, layers], format, data)
         };
         let coefficients =
             coefficient_texture(device, queue, &material, &layout, maps.maps.view.as_ref());
@@ -328,25 +310,43 @@ fn coefficient_texture(
     let f = &material.btf;
     let cells = Quadrature::voronoi(f.light_layout());
     let moments = f.fitted_moments(&cells, view_maps.get(btf_core::AngularMode::Interpolated));
-    device
-        .create_texture_with_data(
-            queue,
-            &wgpu::TextureDescriptor {
-                label: Some(&format!("factored coefficients: {}", material.name)),
-                size: wgpu::Extent3d {
-                    width: COEFFICIENT_WIDTH,
-                    height: layout.coefficient_rows as u32,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: wgpu::TextureFormat::Rgba32Uint,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-                view_formats: &[],
+    upload(
+        device,
+        queue,
+        &format!("factored coefficients: {}", material.name),
+        [COEFFICIENT_WIDTH, layout.coefficient_rows as u32, 1],
+        wgpu::TextureFormat::Rgba32Uint,
+        &layout.coefficient_bytes(f, moments.as_ref()),
+    )
+    .create_view(&Default::default())
+}
+
+/// A sampled 2D (array) texture of `[width, height, layers]` holding `data`, layer after layer.
+fn upload(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    label: &str,
+    [width, height, layers]: [u32; 3],
+    format: wgpu::TextureFormat,
+    data: &[u8],
+) -> wgpu::Texture {
+    device.create_texture_with_data(
+        queue,
+        &wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: layers,
             },
-            wgpu::util::TextureDataOrder::LayerMajor,
-            &layout.coefficient_bytes(f, moments.as_ref()),
-        )
-        .create_view(&Default::default())
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        },
+        wgpu::util::TextureDataOrder::LayerMajor,
+        data,
+    )
 }
