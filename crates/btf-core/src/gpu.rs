@@ -157,9 +157,8 @@ pub struct FactorParams {
 /// texel `p * texels_per_pair + g / 2`, zero-padded; clustered terms' pairs cluster after
 /// cluster; one global basis of shared terms has its [`FittedMoments`] after its pairs:
 /// [`MOMENTS`] x views pairs per view, then, once fitted mode with interpolated views needs
-/// them ([`Self::with_moment_map`]), [`MOMENTS`] pairs per texel of the blended map);
-/// the spatial maps as `rgba16float` layers; each
-/// texel's cluster as `r8uint`.
+/// them ([`Self::with_moment_map`]), [`MOMENTS`] pairs per texel of the blended map); the
+/// spatial maps as `rgba16float` layers; each texel's cluster as `r8uint`.
 /// Shared terms: four RGB terms to three layers (term `4g + j`'s RGB in channels `3j..3j + 2` of
 /// layers `3g..3g + 2`); per-channel terms: one layer per group (its four terms in RGBA). Sizes
 /// first, so a device's limits can be checked before anything is packed.

@@ -1,14 +1,15 @@
 //! A factorised BTF material on the GPU: every light resident at once, as its spatial maps
 //! (`rgba16float` layers: shared RGB terms four to three layers, per-channel terms four to a
-//! layer), the angular coefficients of every (light,
-//! view) pair (half floats, eight to an `rgba32uint` texel of a 2D texture; one set per cluster
-//! of texels for local PCA, with each texel's cluster in an `r8uint` map), the lookup maps the
-//! image path uses and the environment table (the quadrature), all packed by btf-core
-//! (`gpu::FactorLayout`, `gpu::environment_table_texels`). No storage buffers: the same
-//! bindings work where fragment shaders cannot read them (WebGL2). The packing only moves the
-//! factors' half floats (and the fitted mode's moments, made from them: `FittedMoments`), so the CPU twin
-//! (`FactorisedBtf::sample_weighted`) reads the same values. Uploaded once, whole; its bytes are
-//! reported against the budget.
+//! layer), the angular coefficients of every (light, view) pair (half floats, eight to an
+//! `rgba32uint` texel of a 2D texture; one set per cluster of texels for local PCA, with each
+//! texel's cluster in an `r8uint` map), the lookup maps the image path uses and the
+//! environment table (the quadrature), all packed by btf-core (`gpu::FactorLayout`,
+//! `gpu::environment_table_texels`). No storage buffers: the same bindings work where fragment
+//! shaders cannot read them (WebGL2). The packing only moves the factors' half floats (and the
+//! fitted mode's moments, made from them: `FittedMoments`), so the CPU twin
+//! (`FactorisedBtf::sample_weighted`) reads the same values. Uploaded once, whole, and its
+//! bytes reported against the budget; the fitted mode's blended moment map joins the
+//! coefficients the first time a scene needs it.
 
 use crate::btf_gpu::ResidencyReport;
 use crate::error::RenderError;

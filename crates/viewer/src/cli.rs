@@ -80,9 +80,9 @@ pub struct Args {
     #[arg(long, value_parser = clap::value_parser!(u32).range(8..=512))]
     pub builtin_size: Option<u32>,
     /// Environment lighting the scene and drawn behind it: none, sky (the built-in one, the
-    /// default) or the path of an equirectangular .hdr or .exr file. Image materials are drawn
-    /// at once and lit by it once factorised in the background (a built-in's factors are kept
-    /// in its cache for the next start).
+    /// default) or the path of an equirectangular .hdr or .exr file. Materials the renderer
+    /// cannot light by it (image BTFs, factors its sum does not take) are drawn at once and lit
+    /// once factorised in the background (a built-in's factors are kept in its cache).
     #[arg(long)]
     pub environment: Option<EnvironmentChoice>,
     /// Turns the environment about the vertical, degrees.

@@ -168,16 +168,15 @@ impl MaterialLibrary {
     /// which has none: there the material stays unlit by the environment), so the first frame
     /// is not delayed.
     pub fn under_environment(&mut self, choice: &MaterialChoice, material: Material) -> Material {
-        let Some(btf) = Unlit::of(&material) else {
+        let Some(unlit) = Unlit::of(&material) else {
             return material;
         };
-        let btf = &btf;
         let key = format!("{choice:?}");
         let kept = self.form_dir(choice);
         let form = self
             .forms
             .entry(key)
-            .or_insert_with(|| start_form(btf, kept, &mut self.notes));
+            .or_insert_with(|| start_form(&unlit, kept, &mut self.notes));
         #[cfg(not(target_arch = "wasm32"))]
         if let Form::Running { result, started } = form {
             let done = match result.try_recv() {
@@ -201,14 +200,14 @@ impl MaterialLibrary {
                         format!(
                             "'{}' factorised for the environment (rank {}, {how} {seconds:.1} s): \
                              lit by it from now on",
-                            btf.name,
+                            unlit.name,
                             made.factors.rank()
                         ),
                     ));
                     Some(Material::Factored(FactoredMaterial::new(
-                        btf.name.clone(),
+                        unlit.name.clone(),
                         Arc::new(made.factors),
-                        btf.uv_scale,
+                        unlit.uv_scale,
                     )))
                 }
                 Err(why) => {
@@ -216,7 +215,7 @@ impl MaterialLibrary {
                         log::Level::Warn,
                         format!(
                             "'{}' could not be factorised for the environment: {why}",
-                            btf.name
+                            unlit.name
                         ),
                     ));
                     None
@@ -229,8 +228,8 @@ impl MaterialLibrary {
         }
     }
 
-    /// True when `choice` has an environment form, made or on its way (so its image material
-    /// being unlit by the environment meanwhile is expected).
+    /// True when `choice` has an environment form, made or on its way (so the material being
+    /// unlit by the environment meanwhile is expected).
     pub fn has_form(&self, choice: &MaterialChoice) -> bool {
         match self.forms.get(&format!("{choice:?}")) {
             Some(Form::Done(factored)) => factored.is_some(),
@@ -449,10 +448,10 @@ impl Unlit {
 /// Starts making `btf`'s environment form: read from `kept` if a whole one is there, else
 /// factorised and written there (atomically) for the next start.
 #[cfg(not(target_arch = "wasm32"))]
-fn start_form(btf: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level, String)>) -> Form {
+fn start_form(unlit: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level, String)>) -> Form {
     use btf_core::factor::FactorisedBtf;
-    let source = btf.source.clone();
-    let name = btf.name.clone();
+    let source = unlit.source.clone();
+    let name = unlit.name.clone();
     // A package is whole once its manifest is there (packages are written atomically).
     let cached = kept
         .as_ref()
@@ -463,7 +462,7 @@ fn start_form(btf: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level, S
             Some(_) => format!("reading '{name}' factorised for the environment from the cache"),
             None => format!(
                 "factorising '{name}' for the environment in the background ({})",
-                btf.why
+                unlit.why
             ),
         },
     ));
@@ -513,13 +512,17 @@ fn start_form(btf: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level, S
 
 /// The web has no threads to factorise on: the material stays unlit.
 #[cfg(target_arch = "wasm32")]
-fn start_form(btf: &Unlit, _kept: Option<PathBuf>, notes: &mut Vec<(log::Level, String)>) -> Form {
+fn start_form(
+    unlit: &Unlit,
+    _kept: Option<PathBuf>,
+    notes: &mut Vec<(log::Level, String)>,
+) -> Form {
     notes.push((
         log::Level::Warn,
         format!(
             "'{}' is not factorised for the environment on the web (no threads): open a \
              factorised package to light it by the environment",
-            btf.name
+            unlit.name
         ),
     ));
     Form::Done(None)

@@ -678,7 +678,7 @@ impl FactorisedBtf {
     /// The fitted mode's sum at `uv` without the sun (a directional light of its own):
     /// `view_scale · Σ_i E_i B(uv, l_i, view)` with `E_i = w_i P(l_i)` for the quadratic `P`
     /// (tangent frame, intensity in it), for global shared terms (else `None`). `moments` are
-    /// the fragment's, [`FittedMoments::at`] its view: `Σ_m P_m Σ_k s_k(uv) C_mk` on the folded
+    /// the fragment's (`FittedMoments::at` its view): `Σ_m P_m Σ_k s_k(uv) C_mk` on the folded
     /// quadratic ([`Quadratic::folded`]), clamped at zero in the linear space, and in the sRGB
     /// space `W · decode(that / W)` with `W = Σ_m P_m Q_m`, `Q` the quadrature's own
     /// [`Quadrature::moments`] (environment::fit says why). The CPU twin of the shader's
@@ -766,8 +766,8 @@ impl FittedMoments {
     }
 
     /// The moments a fragment seeing `view` (tangent frame) reads, `[m][k]`: in
-    /// [`AngularMode::Interpolated`] the map's texel containing
-    /// it, else the per-view moments blended by `weights` (the view's lookup).
+    /// [`AngularMode::Interpolated`] the map's texel containing it, else the per-view moments
+    /// blended by `weights` (the view's lookup).
     pub fn at(&self, view: Vec3, mode: AngularMode, weights: &AngularWeights) -> Vec<f32> {
         match mode {
             AngularMode::Interpolated => {
