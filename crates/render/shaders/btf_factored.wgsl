@@ -12,8 +12,9 @@
 // three channel values are decoded by the colour model and the colours blended.
 // Under an environment (ENVIRONMENT, global shared terms of rank up to 4 MAX_ENV_GROUPS): the
 // sum over the quadrature's directions of E_i B(x, l_i, v) (sample_environment below), or in
-// the fitted mode the sun as a light and the quadratic against the per-view moments
-// (sample_fitted).
+// the fitted mode the sun as a light and the quadratic against the moments (per view, or the
+// blended map's with interpolated views: sample_fitted). Either sum also takes the scene's
+// first light, on the maps it fetches.
 // Keep in sync with crates/render/src/gpu_data.rs (FactorParams, the codes) and factored.rs.
 #include "shade_entry.wgsl"
 #include "angular.wgsl"

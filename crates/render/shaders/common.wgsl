@@ -271,7 +271,7 @@ fn to_map(d: vec3<f32>) -> vec3<f32> {
     return vec3<f32>(d.x * c + d.z * s, d.y, d.z * c - d.x * s);
 }
 
-// dᵀ M e for the symmetric M whose entries are `xx .. yz` (RGB each).
+// aᵀ M e for the symmetric M whose entries are `xx .. yz` (RGB each).
 fn symmetric_form(a: vec3<f32>, e: vec3<f32>, xx: vec3<f32>, yy: vec3<f32>, zz: vec3<f32>, xy: vec3<f32>, xz: vec3<f32>, yz: vec3<f32>) -> vec3<f32> {
     return a.x * (e.x * xx + e.y * xy + e.z * xz) + a.y * (e.x * xy + e.y * yy + e.z * yz)
         + a.z * (e.x * xz + e.y * yz + e.z * zz);

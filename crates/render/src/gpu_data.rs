@@ -107,7 +107,7 @@ pub mod codes {
     /// A few directions per pixel per frame, accumulated.
     pub const ENV_PROGRESSIVE: u32 = 2;
     /// Fitted: the environment's sun as a directional light and a quadratic for the rest,
-    /// summed against the material's per-view moments (btf-core `environment::fit`).
+    /// summed against the material's moments (btf-core `environment::fit`, `FittedMoments`).
     pub const ENV_FITTED: u32 = 3;
     /// Prefiltered levels of the specular map.
     pub const SPECULAR_LEVELS: u32 = btf_core::pbr::SPECULAR_LEVELS;

@@ -2,8 +2,9 @@
 //! mesh or material that failed and was replaced by its fallback) are printed and make the exit
 //! code 1; warnings (a material drawn in a fallback form, or taking no light from the
 //! environment) are printed and do not; the image is still written (atomically, with btf-core's
-//! `atomic::write_file`). Under an environment an image material's factorised form is waited
-//! for, so the picture is the one the window settles on.
+//! `atomic::write_file`). Under an environment a material's environment form (its
+//! factorisation, when the renderer cannot light it as it is) is waited for, so the picture is
+//! the one the window settles on.
 
 use crate::materials::MaterialLibrary;
 use crate::settings::ViewerSettings;
