@@ -1257,7 +1257,12 @@ fn environment_gpu_equals_cpu() {
                 } else {
                     assert_eq!(added, 0, "{label}");
                 }
-                linear_agreement(&gpu, |x, y| {
+                // The twin of fitted mode at pixel (x, y) with the lookup maps `maps` and the
+                // moments blended over them.
+                let fitted_cpu = |maps: &btf_core::angular_map::LookupMaps,
+                                  moments: &btf_core::factor::FittedMoments,
+                                  x: u32,
+                                  y: u32| {
                     let (uv, l, v, frame) = inputs.at(x, y)?;
                     let punctual =
                         factors.sample_weighted(uv, &maps.weights(l, v, &sample), spatial);
@@ -1277,10 +1282,31 @@ fn environment_gpu_equals_cpu() {
                         )
                         .unwrap();
                     Some(Vec3::from(punctual) + Vec3::from(sun) * seen.sun.1 + Vec3::from(dome))
-                })
-                .record(&format!("{label} fitted"), &mut failed);
+                };
+                linear_agreement(&gpu, |x, y| fitted_cpu(&maps, &moments, x, y))
+                    .record(&format!("{label} fitted"), &mut failed);
                 let added = mean_added(&gpu, &without);
                 assert!(added > 0.02, "{label}: the fitted sky adds only {added}");
+                // A later tap threshold rebakes the lookup maps, and the moment map blended
+                // over their view taps with them.
+                if view_mode == AngularMode::Interpolated {
+                    let thresholded = Scene {
+                        options: RenderOptions {
+                            tap_threshold: 0.2,
+                            ..fitted.options
+                        },
+                        ..fitted.clone()
+                    };
+                    let gpu = renderer
+                        .render_pixels(&thresholded, w, h, OutputMode::Linear)
+                        .unwrap();
+                    let maps = renderer.lookup_maps(material.id()).unwrap();
+                    let moments = factors
+                        .fitted_moments(&quadrature, maps.view.get(AngularMode::Interpolated))
+                        .unwrap();
+                    linear_agreement(&gpu, |x, y| fitted_cpu(&maps, &moments, x, y))
+                        .record(&format!("{label} fitted, tap threshold 0.2"), &mut failed);
+                }
                 // Progressive: frame 0 alone, then the mean of a whole cycle of the order.
                 let mode = EnvironmentMode::Progressive { per_frame: 4 };
                 let progressive = Scene {

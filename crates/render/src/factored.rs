@@ -199,6 +199,11 @@ impl GpuFactored {
         self.gpu_bytes +=
             (with.coefficient_rows - self.layout.coefficient_rows) * COEFFICIENT_WIDTH as u64 * 16;
         self.layout = with;
+        self.upload_coefficients(device, queue);
+    }
+
+    /// Uploads the coefficient texture of the current layout and lookup maps.
+    fn upload_coefficients(&mut self, device: &wgpu::Device, queue: &wgpu::Queue) {
         self.coefficients = coefficient_texture(
             device,
             queue,
@@ -214,12 +219,16 @@ impl GpuFactored {
         &self.maps.maps
     }
 
-    /// Rebakes the lookup maps when the tap threshold changes.
+    /// Rebakes the lookup maps when the tap threshold changes, and the moment map blended over
+    /// their view taps with them.
     pub fn set_tap_threshold(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, tau: f32) {
         let f = &self.material.btf;
         let (light, view) = (f.light_layout(), f.view_layout());
         if self.maps.set_tap_threshold(device, queue, light, view, tau) {
             self.bind_groups = [None, None];
+            if self.layout.moment_map_pairs > 0 {
+                self.upload_coefficients(device, queue);
+            }
         }
     }
 
