@@ -111,25 +111,43 @@ fn bilinear(level: &LightSlice, view: u32, uv: Vec2) -> [f32; 3] {
 /// # Panics
 /// When `levels` is empty or `view` is outside the slices.
 pub fn fetch_trilinear(levels: &[&LightSlice], view: u32, uv: Vec2, lod: f32) -> [f32; 3] {
-    let last = (levels.len() - 1) as f32;
+    let (l0, l1, f) = level_pair(lod, levels.len());
+    let a = bilinear(levels[l0], view, uv);
+    if f == 0.0 {
+        return a;
+    }
+    let b = bilinear(levels[l1], view, uv);
+    [0, 1, 2].map(|k| a[k] + (b[k] - a[k]) * f)
+}
+
+/// The two levels of `levels` (at least one) that a trilinear lookup at `lod` blends, and the
+/// second's weight: `lod` clamped to the chain (level 0 for NaN or an infinity), as a GPU's
+/// explicit-level sample does.
+pub fn level_pair(lod: f32, levels: usize) -> (usize, usize, f32) {
+    let last = levels.saturating_sub(1);
     let lod = if lod.is_finite() {
-        lod.clamp(0.0, last)
+        lod.clamp(0.0, last as f32)
     } else {
         0.0
     };
     let l0 = lod.floor();
-    let f = lod - l0;
-    let a = bilinear(levels[l0 as usize], view, uv);
-    if f == 0.0 {
-        return a;
-    }
-    let b = bilinear(levels[(l0 as usize + 1).min(levels.len() - 1)], view, uv);
-    [0, 1, 2].map(|k| a[k] + (b[k] - a[k]) * f)
+    (l0 as usize, (l0 as usize + 1).min(last), lod - l0)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_level_of_detail_is_clamped_to_the_chain_and_a_non_finite_one_reads_level_zero() {
+        assert_eq!(level_pair(1.25, 4), (1, 2, 0.25));
+        assert_eq!(level_pair(-3.0, 4), (0, 1, 0.0));
+        assert_eq!(level_pair(9.0, 4), (3, 3, 0.0));
+        assert_eq!(level_pair(f32::NAN, 4), (0, 1, 0.0));
+        assert_eq!(level_pair(f32::INFINITY, 4), (0, 1, 0.0));
+        assert_eq!(level_pair(f32::NEG_INFINITY, 4), (0, 1, 0.0));
+        assert_eq!(level_pair(0.7, 1), (0, 0, 0.0));
+    }
 
     #[test]
     fn the_level_a_view_needs_grows_by_one_per_doubling_of_distance() {

@@ -260,19 +260,12 @@ impl Environment {
     /// `environment_radiance`.
     pub fn radiance(&self, world: Vec3, rotation_deg: f32, lod: f32) -> Vec3 {
         let (u, v) = direction_to_uv(world, rotation_deg);
-        let last = (self.levels.len() - 1) as f32;
-        let lod = if lod.is_finite() {
-            lod.clamp(0.0, last)
-        } else {
-            0.0
-        };
-        let l0 = lod.floor();
-        let t = lod - l0;
-        let a = self.levels[l0 as usize].bilinear(u, v);
+        let (l0, l1, t) = crate::mip::level_pair(lod, self.levels.len());
+        let a = self.levels[l0].bilinear(u, v);
         if t == 0.0 {
             return a;
         }
-        let b = self.levels[(l0 as usize + 1).min(last as usize)].bilinear(u, v);
+        let b = self.levels[l1].bilinear(u, v);
         a * (1.0 - t) + b * t
     }
 }
