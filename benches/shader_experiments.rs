@@ -4,8 +4,10 @@
 //! drop correctness (constant taps, no fetches): they only locate the cost, and back what
 //! `docs/benchmarks.md` says bounds the targets on this adapter.
 //!
-//! The last rows take fitted mode under the built-in sky apart (its dome, its sun, the scene's
-//! light summed in its pass), against the GGX shader under the sky.
+//! The last rows take the environment modes apart under the built-in sky, against the GGX
+//! shader under it: fitted mode (its dome, its sun, the scene's light summed in its pass) and
+//! progressive mode at one direction per frame (the direction, its radiance, the scene's light;
+//! what is left is the material's maps, the sample target and the resolve pass).
 //!
 //! `cargo bench --bench shader_experiments` (`BTF_BENCH_FRAMES`, default 20). An edit whose text
 //! is no longer in the shader is reported and fails the run: update it with the shader.
@@ -66,6 +68,24 @@ const NO_SUN: Edit = (
     "if true {",
 );
 const NO_FIRST_LIGHT: Edit = ("if !any(radiance0 > vec3<f32>(0.0)) {", "if true {");
+/// Progressive mode without its direction (the coefficient sum and decode), or that direction's
+/// environment radiance (a stand-in); NO_FIRST_LIGHT takes its scene light out.
+const NO_DIRECTION: Edit = ("if !(q.w > 0.0) {", "if true {");
+const NO_RADIANCE: Edit = (
+    "d.energy = environment_radiance(world, environment_lod(cell.y)) * (q.w * intensity);",
+    "d.energy = (world + vec3<f32>(cell.y)) * (q.w * intensity);",
+);
+/// The equirectangular map's direction-to-uv (an atan2 and an acos) replaced by a stand-in.
+const NO_EQUIRECT_TRIG: [Edit; 2] = [
+    (
+        "let azimuth = atan2(-d.z, d.x);",
+        "let azimuth = d.x * 3.0 - d.z;",
+    ),
+    (
+        "let v = acos(clamp(d.y, -1.0, 1.0)) / PI;",
+        "let v = 0.5 - 0.5 * d.y;",
+    ),
+];
 
 struct Experiment {
     what: &'static str,
@@ -101,13 +121,15 @@ fn main() {
     let nearest = mode(AngularMode::Nearest, SpatialFilter::Nearest);
     let full = mode(AngularMode::Interpolated, SpatialFilter::Bilinear);
     let mut stale = Vec::new();
-    // Fitted mode's rows: both sides under the built-in sky (the GGX shader's split sum).
+    // The environment modes' rows: both sides under the built-in sky (the GGX shader's split
+    // sum; exact mode for it, which progressive mode would otherwise accumulate).
+    use btf_core::environment::EnvironmentMode;
     let sky = Arc::new(btf_core::environment::Environment::sky());
-    let under = |mut scene: render::Scene, fitted: bool| {
-        if fitted {
+    let under = |mut scene: render::Scene, mode: Option<EnvironmentMode>| {
+        if let Some(mode) = mode {
             scene.environment = Some(render::SceneEnvironment {
                 light: btf_core::environment::EnvironmentLight {
-                    mode: btf_core::environment::EnvironmentMode::Fitted,
+                    mode,
                     ..Default::default()
                 },
                 ..render::SceneEnvironment::new(sky.clone())
@@ -119,10 +141,11 @@ fn main() {
                    label: &str,
                    program: Program,
                    material: &Material,
-                   (options, fitted): (RenderOptions, bool),
+                   (options, mode): (RenderOptions, Option<EnvironmentMode>),
                    experiments: &[Experiment]| {
-        let scene = under(sphere_scene(material.clone(), options), fitted);
-        let reference = under(sphere_scene(reference_pbr(), options), fitted);
+        let scene = under(sphere_scene(material.clone(), options), mode);
+        let exact = mode.map(|_| EnvironmentMode::Exact);
+        let reference = under(sphere_scene(reference_pbr(), options), exact);
         let original = program_source(program).expect("the program resolves");
         for e in experiments {
             let mut source = original.clone();
@@ -148,7 +171,7 @@ fn main() {
         "image BTF, nearest / nearest / nearest",
         Program::Btf,
         &fabric,
-        (nearest, false),
+        (nearest, None),
         &[
             Experiment {
                 what: "as committed",
@@ -173,7 +196,7 @@ fn main() {
         "image BTF, interpolated / interpolated / bilinear",
         Program::Btf,
         &fabric,
-        (full, false),
+        (full, None),
         &[
             Experiment {
                 what: "as committed",
@@ -198,7 +221,7 @@ fn main() {
             label,
             Program::Factored,
             &factored,
-            (options, false),
+            (options, None),
             &[
                 Experiment {
                     what: "as committed",
@@ -244,7 +267,7 @@ fn main() {
             label,
             Program::Factored,
             &factored,
-            (options, true),
+            (options, Some(EnvironmentMode::Fitted)),
             &[
                 Experiment {
                     what: "as committed",
@@ -265,6 +288,50 @@ fn main() {
                 Experiment {
                     what: "none of the three",
                     edits: &[NO_DOME[0], NO_DOME[1], NO_SUN, NO_FIRST_LIGHT],
+                },
+            ],
+        );
+    }
+    for (label, options) in [
+        (
+            "factorised rank 16 progressive, 1 / frame, under the sky (x GGX under it), nearest / interpolated / nearest",
+            light(AngularMode::Nearest, SpatialFilter::Nearest),
+        ),
+        (
+            "factorised rank 16 progressive, 1 / frame, under the sky (x GGX under it), interpolated / interpolated / bilinear",
+            light(AngularMode::Interpolated, SpatialFilter::Bilinear),
+        ),
+    ] {
+        run(
+            &mut renderer,
+            label,
+            Program::Factored,
+            &factored,
+            (options, Some(EnvironmentMode::Progressive { per_frame: 1 })),
+            &[
+                Experiment {
+                    what: "as committed",
+                    edits: &[],
+                },
+                Experiment {
+                    what: "no environment radiance read (a stand-in from the direction)",
+                    edits: &[NO_RADIANCE],
+                },
+                Experiment {
+                    what: "its direction to the map's uv without trigonometry",
+                    edits: &NO_EQUIRECT_TRIG,
+                },
+                Experiment {
+                    what: "no direction",
+                    edits: &[NO_DIRECTION],
+                },
+                Experiment {
+                    what: "no scene light",
+                    edits: &[NO_FIRST_LIGHT],
+                },
+                Experiment {
+                    what: "neither the direction nor the scene light",
+                    edits: &[NO_DIRECTION, NO_FIRST_LIGHT],
                 },
             ],
         );

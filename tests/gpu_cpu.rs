@@ -1330,6 +1330,20 @@ fn environment_gpu_equals_cpu() {
                         );
                     }
                 }
+                // One direction a frame: the shader's pass without the kept maps.
+                let mode = EnvironmentMode::Progressive { per_frame: 1 };
+                let progressive = Scene {
+                    environment: Some(environment(mode)),
+                    ..scene.clone()
+                };
+                let gpu = renderer
+                    .render_pixels(&progressive, w, h, OutputMode::Linear)
+                    .unwrap();
+                assert_eq!(renderer.progressive_frames(), 1);
+                linear_agreement(&gpu, |x, y| cpu(x, y, mode, 0)).record(
+                    &format!("{label} progressive, 1 / frame, frame 0"),
+                    &mut failed,
+                );
             }
         }
     }

@@ -290,16 +290,6 @@ struct MapPoint {
     texel: vec2<u32>,
 }
 
-// The first `groups` groups' maps at `p`, filtered, into `maps` (the environment sums reuse
-// them; filled in place: a returned array is copied).
-fn filter_maps(p: MapPoint, groups: u32, maps: ptr<function, array<vec4<f32>, 24>>) {
-    for (var g = 0u; g < groups; g++) {
-        (*maps)[3u * g] = spatial(3u * g, p.tex, p.texel);
-        (*maps)[3u * g + 1u] = spatial(3u * g + 1u, p.tex, p.texel);
-        (*maps)[3u * g + 2u] = spatial(3u * g + 2u, p.tex, p.texel);
-    }
-}
-
 fn map_point(uv_mesh: vec2<f32>) -> MapPoint {
     let uv = uv_mesh * factors.uv_scale;
     var p: MapPoint;
@@ -314,11 +304,14 @@ fn map_point(uv_mesh: vec2<f32>) -> MapPoint {
 // FactorisedBtf::sample_environment with the energies of btf_core::environment::energy, for
 // the quadrature slots this frame takes (all of them in exact mode; in progressive mode
 // `progressive_per_frame` consecutive slots from a per-pixel start, scaled by n / count).
-// The maps are filtered once; the loop over directions runs on the angular coefficients (the
-// view taps' blend dotted with the filtered terms), each direction's value decoded and clamped
-// by itself (why: FactorisedBtf::sample_environment). Plus the scene's first light (`light0`
-// in the tangent frame, `radiance0`; zero for none), as sample_factored would give it, on the
-// same maps and view taps.
+// Each direction's value is decoded and clamped by itself (why: FactorisedBtf::
+// sample_environment). Plus the scene's first light (`light0` in the tangent frame,
+// `radiance0`; zero for none), as sample_factored would give it, on the same view taps.
+//
+// One pass over the groups, two at a time with their maps fetched for the pass (as in
+// sample_fitted), sums the first light and the first direction; it also keeps the maps, which
+// further directions read back (llvmpipe holds that indexed array in memory: the first light
+// and the first direction no longer read it).
 fn sample_environment(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, pixel: vec2<u32>, light0: vec3<f32>, radiance0: vec3<f32>) -> vec3<f32> {
     let vt = lookup(view, MAP_LAYER_VIEW + VIEW_MODE, VIEW_MODE, factors.map_resolution);
     var view_scale = 1.0;
@@ -330,47 +323,94 @@ fn sample_environment(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, pixe
     }
     let view_taps = select(vt.count, 1u, VIEW_MODE == MODE_NEAREST);
     let groups = min(factors.groups, MAX_ENV_GROUPS);
-    var maps: array<vec4<f32>, 24>;
-    filter_maps(map_point(uv_mesh), groups, &maps);
-    // The scene's first light, on the same maps.
-    var direct = vec3<f32>(0.0);
+    let at = map_point(uv_mesh);
+    // The scene's first light.
     let lt0 = lookup(light0, MAP_LAYER_LIGHT + LIGHT_MODE, LIGHT_MODE, factors.map_resolution);
-    let scale0 = horizon_scale(light0, lt0, vt);
-    if scale0 > 0.0 && any(radiance0 > vec3<f32>(0.0)) {
-        let light0_taps = select(lt0.count, 1u, LIGHT_MODE == MODE_NEAREST);
-        let encoded = cached_sum(lt0, light0_taps, vt, view_taps, groups, &maps);
-        direct = decode_rgb(encoded) * (radiance0 * scale0);
+    var scale0 = horizon_scale(light0, lt0, vt);
+    if !any(radiance0 > vec3<f32>(0.0)) {
+        scale0 = 0.0;
     }
+    let light0_taps = select(select(lt0.count, 1u, LIGHT_MODE == MODE_NEAREST), 0u, scale0 == 0.0);
+    // Light directions (one global basis: pairs are lights x views); none without intensity.
     let intensity = frame.environment.y;
-    if !(intensity > 0.0) {
-        return direct;
-    }
-    // Light directions (one global basis: pairs are lights x views).
     let n = factors.pairs / factors.views;
-    var count = n;
+    var count = select(0u, n, intensity > 0.0);
     var first = 0u;
     var scale = 1.0;
     if ENVIRONMENT == ENV_PROGRESSIVE {
-        count = clamp(frame.progressive_per_frame, 1u, n);
+        count = select(0u, clamp(frame.progressive_per_frame, 1u, n), intensity > 0.0);
         first = ((frame.progressive_frame % n) * count + pixel_offset(pixel) % n) % n;
-        scale = f32(n) / f32(count);
+        scale = f32(n) / f32(max(count, 1u));
+    }
+    var d = environment_direction(first, count > 0u, f, intensity);
+    var maps: array<vec4<f32>, 24>;
+    var lit0 = vec3<f32>(0.0);
+    var lit = vec3<f32>(0.0);
+    for (var g = 0u; g < groups; g += 2u) {
+        let maps_a = array<vec4<f32>, 3>(
+            spatial(3u * g, at.tex, at.texel),
+            spatial(3u * g + 1u, at.tex, at.texel),
+            spatial(3u * g + 2u, at.tex, at.texel),
+        );
+        var maps_b = array<vec4<f32>, 3>(vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0));
+        if g + 1u < groups {
+            maps_b = array<vec4<f32>, 3>(
+                spatial(3u * g + 3u, at.tex, at.texel),
+                spatial(3u * g + 4u, at.tex, at.texel),
+                spatial(3u * g + 5u, at.tex, at.texel),
+            );
+        }
+        let texel = g / 2u;
+        lit0 += pass_sum(lt0, light0_taps, vt, view_taps, texel, maps_a, maps_b);
+        lit += pass_sum(d.taps, d.count, vt, view_taps, texel, maps_a, maps_b);
+        for (var i = 0u; i < 3u; i++) {
+            maps[3u * g + i] = maps_a[i];
+            maps[3u * g + 3u + i] = maps_b[i];
+        }
     }
     var acc = vec3<f32>(0.0);
-    var one: Taps;
-    one.weight = vec4<f32>(1.0, 0.0, 0.0, 0.0);
-    for (var j = 0u; j < count; j++) {
-        let k = (first + j) % n;
-        let q = textureLoad(quadrature, vec2<u32>(k, 0u), 0);
-        if !(q.w > 0.0) {
-            continue;
+    if d.count > 0u {
+        acc = d.energy * decode_rgb(lit);
+    }
+    for (var j = 1u; j < count; j++) {
+        d = environment_direction((first + j) % n, true, f, intensity);
+        if d.count > 0u {
+            acc += d.energy * decode_rgb(cached_sum(d.taps, 1u, vt, view_taps, groups, &maps));
         }
-        let cell = textureLoad(quadrature, vec2<u32>(k, 1u), 0);
-        let world = f.t * q.x + f.b * q.y + f.n * q.z;
-        let energy = environment_radiance(world, environment_lod(cell.y)) * (q.w * intensity);
-        one.index = vec4<u32>(u32(cell.x), 0u, 0u, 0u);
-        acc += energy * decode_rgb(cached_sum(one, 1u, vt, view_taps, groups, &maps));
+    }
+    var direct = vec3<f32>(0.0);
+    if scale0 > 0.0 {
+        direct = decode_rgb(lit0) * (radiance0 * scale0);
     }
     return acc * (scale * view_scale) + direct;
+}
+
+// Quadrature slot `k`'s direction as one light tap (its cell, weight 1) and its energy: no tap
+// when `taken` is false or the cell has no weight.
+struct EnvironmentDirection {
+    taps: Taps,
+    count: u32,
+    energy: vec3<f32>,
+}
+
+fn environment_direction(k: u32, taken: bool, f: TangentFrame, intensity: f32) -> EnvironmentDirection {
+    var d: EnvironmentDirection;
+    d.taps.weight = vec4<f32>(1.0, 0.0, 0.0, 0.0);
+    d.count = 0u;
+    d.energy = vec3<f32>(0.0);
+    if !taken {
+        return d;
+    }
+    let q = textureLoad(quadrature, vec2<u32>(k, 0u), 0);
+    if !(q.w > 0.0) {
+        return d;
+    }
+    let cell = textureLoad(quadrature, vec2<u32>(k, 1u), 0);
+    let world = f.t * q.x + f.b * q.y + f.n * q.z;
+    d.energy = environment_radiance(world, environment_lod(cell.y)) * (q.w * intensity);
+    d.taps.index = vec4<u32>(u32(cell.x), 0u, 0u, 0u);
+    d.count = 1u;
+    return d;
 }
 
 // FactorSpace::decode of each channel.
