@@ -242,7 +242,8 @@ fn main() {
             ],
         );
     }
-    // Fitted mode as the frame-time bench's environment rows take it: interpolated light taps.
+    // The environment modes as the frame-time bench's environment rows take them: interpolated
+    // light taps.
     let light = |view, spatial| RenderOptions {
         sampling: SampleOptions {
             view,
@@ -252,89 +253,83 @@ fn main() {
         },
         ..Default::default()
     };
-    for (label, options) in [
+    let fitted: &[Experiment] = &[
+        Experiment {
+            what: "as committed",
+            edits: &[],
+        },
+        Experiment {
+            what: "no dome (the moments' sum)",
+            edits: &NO_DOME,
+        },
+        Experiment {
+            what: "no sun",
+            edits: &[NO_SUN],
+        },
+        Experiment {
+            what: "no scene light",
+            edits: &[NO_FIRST_LIGHT],
+        },
+        Experiment {
+            what: "none of the three",
+            edits: &[NO_DOME[0], NO_DOME[1], NO_SUN, NO_FIRST_LIGHT],
+        },
+    ];
+    let progressive: &[Experiment] = &[
+        Experiment {
+            what: "as committed",
+            edits: &[],
+        },
+        Experiment {
+            what: "no environment radiance read (a stand-in from the direction)",
+            edits: &[NO_RADIANCE],
+        },
+        Experiment {
+            what: "its direction to the map's uv without trigonometry",
+            edits: &NO_EQUIRECT_TRIG,
+        },
+        Experiment {
+            what: "no direction",
+            edits: &[NO_DIRECTION],
+        },
+        Experiment {
+            what: "no scene light",
+            edits: &[NO_FIRST_LIGHT],
+        },
+        Experiment {
+            what: "neither the direction nor the scene light",
+            edits: &[NO_DIRECTION, NO_FIRST_LIGHT],
+        },
+    ];
+    for (name, mode, experiments) in [
+        ("fitted", EnvironmentMode::Fitted, fitted),
         (
-            "factorised rank 16 fitted under the sky (x GGX under it), nearest / interpolated / nearest",
-            light(AngularMode::Nearest, SpatialFilter::Nearest),
-        ),
-        (
-            "factorised rank 16 fitted under the sky (x GGX under it), interpolated / interpolated / bilinear",
-            light(AngularMode::Interpolated, SpatialFilter::Bilinear),
+            "progressive, 1 / frame,",
+            EnvironmentMode::Progressive { per_frame: 1 },
+            progressive,
         ),
     ] {
-        run(
-            &mut renderer,
-            label,
-            Program::Factored,
-            &factored,
-            (options, Some(EnvironmentMode::Fitted)),
-            &[
-                Experiment {
-                    what: "as committed",
-                    edits: &[],
-                },
-                Experiment {
-                    what: "no dome (the moments' sum)",
-                    edits: &NO_DOME,
-                },
-                Experiment {
-                    what: "no sun",
-                    edits: &[NO_SUN],
-                },
-                Experiment {
-                    what: "no scene light",
-                    edits: &[NO_FIRST_LIGHT],
-                },
-                Experiment {
-                    what: "none of the three",
-                    edits: &[NO_DOME[0], NO_DOME[1], NO_SUN, NO_FIRST_LIGHT],
-                },
-            ],
-        );
-    }
-    for (label, options) in [
-        (
-            "factorised rank 16 progressive, 1 / frame, under the sky (x GGX under it), nearest / interpolated / nearest",
-            light(AngularMode::Nearest, SpatialFilter::Nearest),
-        ),
-        (
-            "factorised rank 16 progressive, 1 / frame, under the sky (x GGX under it), interpolated / interpolated / bilinear",
-            light(AngularMode::Interpolated, SpatialFilter::Bilinear),
-        ),
-    ] {
-        run(
-            &mut renderer,
-            label,
-            Program::Factored,
-            &factored,
-            (options, Some(EnvironmentMode::Progressive { per_frame: 1 })),
-            &[
-                Experiment {
-                    what: "as committed",
-                    edits: &[],
-                },
-                Experiment {
-                    what: "no environment radiance read (a stand-in from the direction)",
-                    edits: &[NO_RADIANCE],
-                },
-                Experiment {
-                    what: "its direction to the map's uv without trigonometry",
-                    edits: &NO_EQUIRECT_TRIG,
-                },
-                Experiment {
-                    what: "no direction",
-                    edits: &[NO_DIRECTION],
-                },
-                Experiment {
-                    what: "no scene light",
-                    edits: &[NO_FIRST_LIGHT],
-                },
-                Experiment {
-                    what: "neither the direction nor the scene light",
-                    edits: &[NO_DIRECTION, NO_FIRST_LIGHT],
-                },
-            ],
-        );
+        for (sampling, view, spatial) in [
+            (
+                "nearest / interpolated / nearest",
+                AngularMode::Nearest,
+                SpatialFilter::Nearest,
+            ),
+            (
+                "interpolated / interpolated / bilinear",
+                AngularMode::Interpolated,
+                SpatialFilter::Bilinear,
+            ),
+        ] {
+            run(
+                &mut renderer,
+                &format!("factorised rank 16 {name} under the sky (x GGX under it), {sampling}"),
+                Program::Factored,
+                &factored,
+                (light(view, spatial), Some(mode)),
+                experiments,
+            );
+        }
     }
     if !stale.is_empty() {
         eprintln!("stale experiments (update them with the shaders):");

@@ -290,6 +290,30 @@ struct MapPoint {
     texel: vec2<u32>,
 }
 
+// The maps of groups `g` and `g + 1` at `at`, three layers each (zero for a second group past
+// `groups`): one pass's, fetched for that pass only.
+struct PairMaps {
+    a: array<vec4<f32>, 3>,
+    b: array<vec4<f32>, 3>,
+}
+
+fn pair_maps(g: u32, groups: u32, at: MapPoint) -> PairMaps {
+    var m: PairMaps;
+    m.a = array<vec4<f32>, 3>(
+        spatial(3u * g, at.tex, at.texel),
+        spatial(3u * g + 1u, at.tex, at.texel),
+        spatial(3u * g + 2u, at.tex, at.texel),
+    );
+    if g + 1u < groups {
+        m.b = array<vec4<f32>, 3>(
+            spatial(3u * g + 3u, at.tex, at.texel),
+            spatial(3u * g + 4u, at.tex, at.texel),
+            spatial(3u * g + 5u, at.tex, at.texel),
+        );
+    }
+    return m;
+}
+
 fn map_point(uv_mesh: vec2<f32>) -> MapPoint {
     let uv = uv_mesh * factors.uv_scale;
     var p: MapPoint;
@@ -347,19 +371,9 @@ fn sample_environment(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, pixe
     var lit0 = vec3<f32>(0.0);
     var lit = vec3<f32>(0.0);
     for (var g = 0u; g < groups; g += 2u) {
-        let maps_a = array<vec4<f32>, 3>(
-            spatial(3u * g, at.tex, at.texel),
-            spatial(3u * g + 1u, at.tex, at.texel),
-            spatial(3u * g + 2u, at.tex, at.texel),
-        );
-        var maps_b = array<vec4<f32>, 3>(vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0));
-        if g + 1u < groups {
-            maps_b = array<vec4<f32>, 3>(
-                spatial(3u * g + 3u, at.tex, at.texel),
-                spatial(3u * g + 4u, at.tex, at.texel),
-                spatial(3u * g + 5u, at.tex, at.texel),
-            );
-        }
+        let pair = pair_maps(g, groups, at);
+        let maps_a = pair.a;
+        let maps_b = pair.b;
         let texel = g / 2u;
         lit0 += pass_sum(lt0, light0_taps, vt, view_taps, texel, maps_a, maps_b);
         lit += pass_sum(d.taps, d.count, vt, view_taps, texel, maps_a, maps_b);
@@ -529,19 +543,9 @@ fn sample_fitted(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, light0: v
     // each written out: every index is a constant, so nothing lives in an indexed array
     // (llvmpipe keeps one in memory; with loops over monomials the frame took twice as long).
     for (var g = 0u; g < groups; g += 2u) {
-        let maps_a = array<vec4<f32>, 3>(
-            spatial(3u * g, at.tex, at.texel),
-            spatial(3u * g + 1u, at.tex, at.texel),
-            spatial(3u * g + 2u, at.tex, at.texel),
-        );
-        var maps_b = array<vec4<f32>, 3>(vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0));
-        if g + 1u < groups {
-            maps_b = array<vec4<f32>, 3>(
-                spatial(3u * g + 3u, at.tex, at.texel),
-                spatial(3u * g + 4u, at.tex, at.texel),
-                spatial(3u * g + 5u, at.tex, at.texel),
-            );
-        }
+        let pair = pair_maps(g, groups, at);
+        let maps_a = pair.a;
+        let maps_b = pair.b;
         let texel = g / 2u;
         lit += pass_sum(lt, light_taps, vt, view_taps, texel, maps_a, maps_b);
         lit0 += pass_sum(lt0, light0_taps, vt, view_taps, texel, maps_a, maps_b);
