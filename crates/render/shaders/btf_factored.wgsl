@@ -334,8 +334,8 @@ fn map_point(uv_mesh: vec2<f32>) -> MapPoint {
 //
 // One pass over the groups, two at a time with their maps fetched for the pass (as in
 // sample_fitted), sums the first light and the first direction; it also keeps the maps, which
-// further directions read back (llvmpipe holds that indexed array in memory: the first light
-// and the first direction no longer read it).
+// further directions read back (llvmpipe holds that indexed array in memory; the first light
+// and the first direction do not read it).
 fn sample_environment(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, pixel: vec2<u32>, light0: vec3<f32>, radiance0: vec3<f32>) -> vec3<f32> {
     let vt = lookup(view, MAP_LAYER_VIEW + VIEW_MODE, VIEW_MODE, factors.map_resolution);
     var view_scale = 1.0;
