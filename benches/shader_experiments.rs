@@ -59,8 +59,8 @@ const NO_DOME: [Edit; 2] = [
         "encoded += vec3<f32>(f32(texel)); /* (p[0] + p[6]) * moment_term(",
     ),
     (
-        "moment_term(first + 8u * stride, texel, moment_taps, moment_count, maps_a, maps_b);",
-        "moment_term(first + 8u * stride, texel, moment_taps, moment_count, maps_a, maps_b); */",
+        "moment_term(first + 8u * stride, texel, moment_taps, moment_count, pair);",
+        "moment_term(first + 8u * stride, texel, moment_taps, moment_count, pair); */",
     ),
 ];
 const NO_SUN: Edit = (

@@ -314,6 +314,12 @@ fn pair_maps(g: u32, groups: u32, at: MapPoint) -> PairMaps {
     return m;
 }
 
+// Coefficients `c` (group 2 texel's four terms) and `c2` (the next group's) dotted with the
+// pair's maps.
+fn combine_pair(c: vec4<f32>, c2: vec4<f32>, pair: PairMaps) -> vec3<f32> {
+    return combine(c, pair.a[0], pair.a[1], pair.a[2]) + combine(c2, pair.b[0], pair.b[1], pair.b[2]);
+}
+
 fn map_point(uv_mesh: vec2<f32>) -> MapPoint {
     let uv = uv_mesh * factors.uv_scale;
     var p: MapPoint;
@@ -372,14 +378,12 @@ fn sample_environment(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, pixe
     var lit = vec3<f32>(0.0);
     for (var g = 0u; g < groups; g += 2u) {
         let pair = pair_maps(g, groups, at);
-        let maps_a = pair.a;
-        let maps_b = pair.b;
         let texel = g / 2u;
-        lit0 += pass_sum(lt0, light0_taps, vt, view_taps, texel, maps_a, maps_b);
-        lit += pass_sum(d.taps, d.count, vt, view_taps, texel, maps_a, maps_b);
+        lit0 += pass_sum(lt0, light0_taps, vt, view_taps, texel, pair);
+        lit += pass_sum(d.taps, d.count, vt, view_taps, texel, pair);
         for (var i = 0u; i < 3u; i++) {
-            maps[3u * g + i] = maps_a[i];
-            maps[3u * g + 3u + i] = maps_b[i];
+            maps[3u * g + i] = pair.a[i];
+            maps[3u * g + 3u + i] = pair.b[i];
         }
     }
     var acc = vec3<f32>(0.0);
@@ -454,20 +458,19 @@ fn cached_sum(lt: Taps, light_taps: u32, vt: Taps, view_taps: u32, groups: u32, 
 }
 
 // The moments of coefficient texel `texel` (groups 2 texel and 2 texel + 1) at pairs `first`
-// plus each tap's index, blended by the taps and dotted with the groups' filtered maps
-// (`maps_a`, `maps_b`: three layers each; zero for a missing second group).
-fn moment_term(first: u32, texel: u32, taps: Taps, count: u32, maps_a: array<vec4<f32>, 3>, maps_b: array<vec4<f32>, 3>) -> vec3<f32> {
+// plus each tap's index, blended by the taps and dotted with the groups' filtered maps `pair`.
+fn moment_term(first: u32, texel: u32, taps: Taps, count: u32, pair: PairMaps) -> vec3<f32> {
     var c = vec4<f32>(0.0);
     var c2 = vec4<f32>(0.0);
     for (var k = 0u; k < count; k++) {
         add_texel(first + taps.index[k], texel, taps.weight[k], &c, &c2);
     }
-    return combine(c, maps_a[0], maps_a[1], maps_a[2]) + combine(c2, maps_b[0], maps_b[1], maps_b[2]);
+    return combine_pair(c, c2, pair);
 }
 
 // A light's share of one pass: coefficient texel `texel` blended over `light_taps` light taps x
 // `view_taps` view taps, dotted with the pass's maps.
-fn pass_sum(lt: Taps, light_taps: u32, vt: Taps, view_taps: u32, texel: u32, maps_a: array<vec4<f32>, 3>, maps_b: array<vec4<f32>, 3>) -> vec3<f32> {
+fn pass_sum(lt: Taps, light_taps: u32, vt: Taps, view_taps: u32, texel: u32, pair: PairMaps) -> vec3<f32> {
     var c = vec4<f32>(0.0);
     var c2 = vec4<f32>(0.0);
     for (var i = 0u; i < light_taps; i++) {
@@ -475,7 +478,7 @@ fn pass_sum(lt: Taps, light_taps: u32, vt: Taps, view_taps: u32, texel: u32, map
             add_texel(lt.index[i] * factors.views + vt.index[j], texel, lt.weight[i] * vt.weight[j], &c, &c2);
         }
     }
-    return combine(c, maps_a[0], maps_a[1], maps_a[2]) + combine(c2, maps_b[0], maps_b[1], maps_b[2]);
+    return combine_pair(c, c2, pair);
 }
 
 // The texel of the blended moment map containing `view` (FittedMoments::at), row-major.
@@ -544,22 +547,20 @@ fn sample_fitted(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, light0: v
     // (llvmpipe keeps one in memory; with loops over monomials the frame took twice as long).
     for (var g = 0u; g < groups; g += 2u) {
         let pair = pair_maps(g, groups, at);
-        let maps_a = pair.a;
-        let maps_b = pair.b;
         let texel = g / 2u;
-        lit += pass_sum(lt, light_taps, vt, view_taps, texel, maps_a, maps_b);
-        lit0 += pass_sum(lt0, light0_taps, vt, view_taps, texel, maps_a, maps_b);
+        lit += pass_sum(lt, light_taps, vt, view_taps, texel, pair);
+        lit0 += pass_sum(lt0, light0_taps, vt, view_taps, texel, pair);
         // The moments leave out z² (1 - x² - y² on the sphere): its coefficient folds into
         // those of 1, x² and y² (Quadratic::folded).
-        encoded += (p[0] + p[6]) * moment_term(first, texel, moment_taps, moment_count, maps_a, maps_b)
-            + p[1] * moment_term(first + stride, texel, moment_taps, moment_count, maps_a, maps_b)
-            + p[2] * moment_term(first + 2u * stride, texel, moment_taps, moment_count, maps_a, maps_b)
-            + p[3] * moment_term(first + 3u * stride, texel, moment_taps, moment_count, maps_a, maps_b)
-            + (p[4] - p[6]) * moment_term(first + 4u * stride, texel, moment_taps, moment_count, maps_a, maps_b)
-            + (p[5] - p[6]) * moment_term(first + 5u * stride, texel, moment_taps, moment_count, maps_a, maps_b)
-            + p[7] * moment_term(first + 6u * stride, texel, moment_taps, moment_count, maps_a, maps_b)
-            + p[8] * moment_term(first + 7u * stride, texel, moment_taps, moment_count, maps_a, maps_b)
-            + p[9] * moment_term(first + 8u * stride, texel, moment_taps, moment_count, maps_a, maps_b);
+        encoded += (p[0] + p[6]) * moment_term(first, texel, moment_taps, moment_count, pair)
+            + p[1] * moment_term(first + stride, texel, moment_taps, moment_count, pair)
+            + p[2] * moment_term(first + 2u * stride, texel, moment_taps, moment_count, pair)
+            + p[3] * moment_term(first + 3u * stride, texel, moment_taps, moment_count, pair)
+            + (p[4] - p[6]) * moment_term(first + 4u * stride, texel, moment_taps, moment_count, pair)
+            + (p[5] - p[6]) * moment_term(first + 5u * stride, texel, moment_taps, moment_count, pair)
+            + p[7] * moment_term(first + 6u * stride, texel, moment_taps, moment_count, pair)
+            + p[8] * moment_term(first + 7u * stride, texel, moment_taps, moment_count, pair)
+            + p[9] * moment_term(first + 8u * stride, texel, moment_taps, moment_count, pair);
     }
     var rgb = vec3<f32>(0.0);
     if sun_scale > 0.0 {

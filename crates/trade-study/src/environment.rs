@@ -6,8 +6,8 @@
 //! uses, and the cosine-corrected ones for comparison), the factorised material (rank 16) in
 //! exact mode, progressive mode after 1, 4, 16 and 64 frames (one direction per pixel per frame)
 //! and fitted mode (the sun as a light, a quadratic for the rest), in the sRGB factor space and,
-//! for exact and fitted mode, the linear one. All on the CPU twins, so the figures are the GPU's to 1/255
-//! (tests/gpu_cpu.rs).
+//! for exact and fitted mode, the linear one. All on the CPU twins, so the figures are the
+//! GPU's to 1/255 (tests/gpu_cpu.rs).
 
 use btf_core::environment::{
     Environment, EnvironmentFit, EnvironmentLight, EnvironmentMode, FitInFrame, Quadrature, energy,

@@ -445,7 +445,7 @@ impl Unlit {
     }
 }
 
-/// Starts making `btf`'s environment form: read from `kept` if a whole one is there, else
+/// Starts making `unlit`'s environment form: read from `kept` if a whole one is there, else
 /// factorised and written there (atomically) for the next start.
 #[cfg(not(target_arch = "wasm32"))]
 fn start_form(unlit: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level, String)>) -> Form {

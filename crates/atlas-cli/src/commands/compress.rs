@@ -7,6 +7,7 @@ use crate::progress::Context;
 use btf_core::SliceSource;
 use btf_core::bc::BlockFormat;
 use btf_core::factor::{CompressOptions, FactorSpace, compress, psnr_against};
+use btf_core::gpu::FactorLayout;
 use serde_json::json;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -149,7 +150,6 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
         factorised.write(&a.output, a.force)?
     };
     let raw = factorised.raw_8bit_bytes();
-    use btf_core::gpu::FactorLayout;
     let gpu = FactorLayout::of(&factorised).gpu_bytes(&factorised);
     let report = json!({
         "output": out,
