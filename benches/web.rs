@@ -1,7 +1,8 @@
 //! `cargo bench --bench web`: the web viewer's figures (docs/web.md): the wasm's size, raw and
 //! gzip'd; the time from opening the page to its first complete frame in headless Chromium (the
-//! default scene with every panel, a fresh browser each run, so the wasm is fetched and compiled
-//! each time); and the frame rate there, rendering continuously. WebGPU (SwiftShader) and WebGL2.
+//! default scene with every panel, under the sky, a fresh browser each run, so the wasm is fetched
+//! and compiled each time); and the frame rate there, rendering continuously, under the sky and
+//! without an environment. WebGPU (SwiftShader) and WebGL2.
 
 #[path = "../tests/common/browser.rs"]
 mod browser;
@@ -51,15 +52,22 @@ fn main() {
             first[RUNS - 1],
             reported[0]
         );
-        let mut b = Browser::launch(SIZE.0, SIZE.1);
-        b.open(&format!("http://127.0.0.1:{port}/?{query}&frames={FRAMES}"));
-        let fps = b.wait_for_console(FPS_SIGNAL, Duration::from_secs(600));
-        println!(
-            "{backend}: {} ({}x{} page, every panel open)",
-            from_signal(&fps, FPS_SIGNAL),
-            SIZE.0,
-            SIZE.1
-        );
+        for (look, options) in [
+            ("under the sky, the default", ""),
+            ("no environment", "&environment=none"),
+        ] {
+            let mut b = Browser::launch(SIZE.0, SIZE.1);
+            b.open(&format!(
+                "http://127.0.0.1:{port}/?{query}{options}&frames={FRAMES}"
+            ));
+            let fps = b.wait_for_console(FPS_SIGNAL, Duration::from_secs(600));
+            println!(
+                "{backend}, {look}: {} ({}x{} page, every panel open)",
+                from_signal(&fps, FPS_SIGNAL),
+                SIZE.0,
+                SIZE.1
+            );
+        }
     }
 }
 

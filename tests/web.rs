@@ -2,7 +2,8 @@
 //! the DevTools protocol). Each page must show its first complete frame with nothing logged as an
 //! error in its console, and look like the native renderer's image of the same scene, size and
 //! settings: mean FLIP at most [`MEAN_FLIP_LIMIT`]. Both images and the FLIP map are written to
-//! `target/web-test/`.
+//! `target/web-test/`. The page's default look is the built-in sky, the built-in material lit by
+//! it through the environment form the site ships; the native side reads the same forms.
 
 mod common;
 
@@ -13,7 +14,7 @@ use std::sync::{Mutex, OnceLock};
 use std::time::Duration;
 use viewer::cli::Args;
 use viewer::materials::MaterialLibrary;
-use viewer::web::{FIRST_FRAME_SIGNAL, INSPECT_SIGNAL, WEB_BUILTIN_SIZE};
+use viewer::web::{FIRST_FRAME_SIGNAL, INSPECT_SIGNAL, WEB_BUILTIN_SIZE, WEB_FORMS_DIR};
 
 /// The page's viewport and the native image, pixels.
 const SIZE: (u32, u32) = (640, 360);
@@ -34,15 +35,19 @@ fn site() -> PathBuf {
     SITE.get_or_init(build_site).clone()
 }
 
-/// The page at `query` against the native renderer given the same options. One browser at a
-/// time: two software rasterisers at once on two cores would only slow each other down.
+/// What the page logs once a built-in's environment form from the site lights it.
+const LIT_BY_THE_SITE_FORM: &str = "factorised for the environment (rank 16, fetched from the site";
+
+/// The page at `query` against the native renderer given the same options; the page's image and
+/// console. One browser at a time: two software rasterisers at once on two cores would only
+/// slow each other down.
 fn compare(
     name: &str,
     query: &str,
     shows: &str,
     native_options: &[&str],
     roots: Vec<PathBuf>,
-) -> image::RgbImage {
+) -> (image::RgbImage, String) {
     static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
     let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let port = serve(roots);
@@ -90,22 +95,46 @@ fn compare(
         "{name}: only {:.1} % of the page is lit",
         share * 100.0
     );
-    web
+    (web, browser.transcript())
 }
 
-/// The viewer's scene for the command-line `options`, with the web page's built-in size; the
-/// built-ins' cache lives as long as the returned directory.
+/// The viewer's scene for the command-line `options`, with the web page's built-in size, as the
+/// window settles on it (an environment form waited for). The built-ins' cache starts as a copy
+/// of the site's forms, so a built-in under an environment is lit by the form the page fetches;
+/// it lives as long as the returned directory.
 fn native_scene(name: &str, options: &[&str]) -> (render::Scene, tempfile::TempDir) {
     let cache = tempfile::tempdir().unwrap();
+    copy_tree(&site().join(WEB_FORMS_DIR), cache.path());
     let size = WEB_BUILTIN_SIZE.to_string();
-    // The page's default look has no environment (the web cannot factorise a built-in for it).
-    let mut argv = vec!["viewer", "--builtin-size", &size, "--environment", "none"];
+    let mut argv = vec!["viewer", "--builtin-size", &size];
     argv.extend_from_slice(options);
-    let args = Args::parse_from(argv);
+    let settings = Args::parse_from(argv).settings();
     let mut library = MaterialLibrary::with_builtin_size(cache.path().into(), WEB_BUILTIN_SIZE);
-    let (scene, problems) = args.settings().scene(&mut library);
+    let (mut scene, mut problems) = settings.scene(&mut library);
+    while library.form_pending(&settings.material) {
+        std::thread::sleep(Duration::from_millis(20));
+        (scene, problems) = settings.scene(&mut library);
+    }
     assert!(problems.is_empty(), "{name}: native scene: {problems:?}");
+    // A form the native side made itself would not test the site's.
+    for (_, note) in library.take_notes() {
+        assert!(!note.contains("factorising"), "{name}: {note}");
+    }
     (scene, cache)
+}
+
+/// Copies the files under `from` into `to`, folders included.
+fn copy_tree(from: &Path, to: &Path) {
+    for entry in std::fs::read_dir(from).unwrap_or_else(|e| panic!("{}: {e}", from.display())) {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            std::fs::create_dir_all(&target).unwrap();
+            copy_tree(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), target).unwrap();
+        }
+    }
 }
 
 /// The native renderer's image of [`native_scene`], on a headless device.
@@ -118,13 +147,14 @@ fn native_image(name: &str, options: &[&str]) -> image::RgbImage {
 
 #[test]
 fn the_default_scene_on_webgpu_matches_the_native_renderer() {
-    let web = compare(
+    let (web, console) = compare(
         "default-webgpu",
         "backend=webgpu",
         "plane · fabric, 640x360,  (BrowserWebGpu",
         &[],
         vec![site()],
     );
+    assert!(console.contains(LIT_BY_THE_SITE_FORM), "{console}");
     // The limit tells a wrong picture: the same scene under another light fails it.
     let other_light = native_image("other light", &["--light", "60,200"]);
     let (mean, _) = common::mean_flip(&other_light, &web);
@@ -134,15 +164,18 @@ fn the_default_scene_on_webgpu_matches_the_native_renderer() {
 
 #[test]
 fn the_default_scene_on_webgl2_matches_the_native_renderer() {
-    compare(
+    let (_, console) = compare(
         "default-webgl2",
         "backend=webgl",
         "(Gl, ",
         &[],
         vec![site()],
     );
+    assert!(console.contains(LIT_BY_THE_SITE_FORM), "{console}");
 }
 
+/// A Bonn file's own factors are per-channel, which the GPU's environment sum does not take (and
+/// the page cannot factorise again): it is compared without an environment.
 #[test]
 fn a_btf_file_from_a_url_matches_the_native_renderer() {
     let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/dfmf");
@@ -150,11 +183,42 @@ fn a_btf_file_from_a_url_matches_the_native_renderer() {
     assert!(file.is_file(), "{} is missing", file.display());
     compare(
         "btf-url",
-        "backend=webgpu&material=rgb_f16.btf",
+        "backend=webgpu&environment=none&material=rgb_f16.btf",
         "plane · rgb_f16.btf",
-        &["--material", file.to_str().unwrap()],
+        &[
+            "--environment",
+            "none",
+            "--material",
+            file.to_str().unwrap(),
+        ],
         vec![site(), fixtures],
     );
+}
+
+/// A factorised package fetched file by file (the site's own form of the fabric) is lit by the
+/// sky as it is.
+#[test]
+fn a_factorised_package_from_a_url_matches_the_native_renderer() {
+    let forms = site().join(WEB_FORMS_DIR);
+    let fabric = std::fs::read_dir(&forms)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .find(|name| name.starts_with("fabric-"))
+        .unwrap_or_else(|| panic!("no fabric form in {}", forms.display()));
+    let package = format!("{WEB_FORMS_DIR}/{fabric}/environment-form-r16");
+    let (_, console) = compare(
+        "factorised-url",
+        &format!("backend=webgpu&material={package}/"),
+        "plane · environment-form-r16",
+        &["--material", site().join(&package).to_str().unwrap()],
+        vec![site()],
+    );
+    // (The built-in fabric, drawn while the package downloads, is unlit until its form comes.)
+    let unlit = format!(
+        "'environment-form-r16' {}",
+        render::renderer::UNLIT_BY_ENVIRONMENT
+    );
+    assert!(!console.contains(&unlit), "{console}");
 }
 
 #[test]
@@ -175,11 +239,17 @@ fn an_image_package_from_a_url_matches_the_native_renderer() {
     let lights: Vec<u32> = (0..81).collect();
     let package = served.path().join("fabric16");
     btf_core::package::write_from_source(&source, &lights, &package, false, &|| {}).unwrap();
+    // Without an environment: the page cannot factorise an image package for one.
     compare(
         "package-url",
-        "backend=webgpu&material=fabric16/",
+        "backend=webgpu&environment=none&material=fabric16/",
         "plane · fabric16",
-        &["--material", package.to_str().unwrap()],
+        &[
+            "--environment",
+            "none",
+            "--material",
+            package.to_str().unwrap(),
+        ],
         vec![site(), served.path().into()],
     );
 }

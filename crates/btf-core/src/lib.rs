@@ -56,5 +56,5 @@ pub use direction::{Dir, Spherical};
 pub use error::{BtfError, Problem};
 pub use layout::{AngularMethod, AngularWeights, Layout, LayoutSpec, UniformGrid};
 pub use material::{Btf, Encoding, LightSlice, MaterialInfo, SliceSource};
-pub use open::{AnyMaterial, open_material};
+pub use open::{AnyMaterial, open_material, open_package_files};
 pub use sampler::{AngularMode, HorizonPolicy, SampleOptions, SpatialFilter, fetch_at_lod, sample};

@@ -8,6 +8,7 @@ use crate::factor::FactorisedBtf;
 use crate::material::{MaterialInfo, SliceSource};
 use crate::package::{MANIFEST_FILE, Package};
 use crate::utia_dir::{UtiaDir, UtiaReadOptions};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 /// A material opened from disk.
@@ -67,6 +68,27 @@ impl AnyMaterial {
             }
         };
         (0..lights as u32).collect()
+    }
+}
+
+/// Opens a package whose files are bytes in memory, by their names in the package (a browser's
+/// download; [`crate::package::listed_files`] names what to fetch): an image or a factorised
+/// package, by its manifest's `kind`, checked as on disk. `dir` names it in errors.
+pub fn open_package_files(
+    dir: &Path,
+    files: HashMap<String, Vec<u8>>,
+) -> Result<AnyMaterial, BtfError> {
+    let factorised = files
+        .get(MANIFEST_FILE)
+        .and_then(|bytes| serde_json::from_slice::<serde_json::Value>(bytes).ok())
+        .is_some_and(|manifest| {
+            manifest.get("kind").and_then(serde_json::Value::as_str)
+                == Some(crate::factor::FACTORISED_KIND)
+        });
+    if factorised {
+        FactorisedBtf::from_files(dir, files).map(AnyMaterial::Factorised)
+    } else {
+        Package::from_files(dir, files).map(AnyMaterial::Package)
     }
 }
 

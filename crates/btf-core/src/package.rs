@@ -134,6 +134,49 @@ pub(crate) fn read_manifest(path: &Path) -> Result<String, BtfError> {
     std::fs::read_to_string(path).map_err(|e| BtfError::io(path, e))
 }
 
+/// The text of the manifest among a package's `files` in memory (taken out of them), refused as
+/// [`read_manifest`] refuses one on disk; `dir` names the package in errors.
+pub(crate) fn take_manifest(
+    dir: &Path,
+    files: &mut HashMap<String, Vec<u8>>,
+) -> Result<String, BtfError> {
+    let path = dir.join(MANIFEST_FILE);
+    let bytes = files
+        .remove(MANIFEST_FILE)
+        .ok_or_else(|| BtfError::io(&path, std::io::ErrorKind::NotFound.into()))?;
+    check_manifest_size(&path, bytes.len() as u64)?;
+    String::from_utf8(bytes)
+        .map_err(|_| BtfError::bad(&path, Problem::Manifest("not UTF-8 text".into())))
+}
+
+/// The data files a package's manifest lists (every `"file"` it names, at any depth: an image
+/// package's slices, a factorised package's factors; an array's in its order), for a reader that
+/// must fetch them before opening it ([`Package::from_files`], [`FactorisedBtf::from_files`]).
+/// Text that is not JSON lists none; opening the package then says what is wrong with it.
+///
+/// [`FactorisedBtf::from_files`]: crate::factor::FactorisedBtf::from_files
+pub fn listed_files(manifest: &str) -> Vec<String> {
+    fn collect(value: &serde_json::Value, out: &mut Vec<String>) {
+        match value {
+            serde_json::Value::Object(fields) => {
+                for (key, field) in fields {
+                    match (key.as_str(), field) {
+                        ("file", serde_json::Value::String(name)) => out.push(name.clone()),
+                        _ => collect(field, out),
+                    }
+                }
+            }
+            serde_json::Value::Array(items) => items.iter().for_each(|item| collect(item, out)),
+            _ => {}
+        }
+    }
+    let mut out = Vec::new();
+    if let Ok(value) = serde_json::from_str::<serde_json::Value>(manifest) {
+        collect(&value, &mut out);
+    }
+    out
+}
+
 fn check_manifest_size(path: &Path, len: u64) -> Result<(), BtfError> {
     if len > MAX_MANIFEST_BYTES {
         return Err(BtfError::bad(
@@ -283,14 +326,7 @@ impl Package {
         dir: &Path,
         mut files: HashMap<String, Vec<u8>>,
     ) -> Result<Package, BtfError> {
-        let manifest_path = dir.join(MANIFEST_FILE);
-        let bytes = files
-            .remove(MANIFEST_FILE)
-            .ok_or_else(|| BtfError::io(&manifest_path, std::io::ErrorKind::NotFound.into()))?;
-        check_manifest_size(&manifest_path, bytes.len() as u64)?;
-        let text = String::from_utf8(bytes).map_err(|_| {
-            BtfError::bad(&manifest_path, Problem::Manifest("not UTF-8 text".into()))
-        })?;
+        let text = take_manifest(dir, &mut files)?;
         Package::parse(dir.to_path_buf(), Some(files), &text)
     }
 

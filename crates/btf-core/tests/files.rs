@@ -132,7 +132,15 @@ fn a_package_in_memory_reads_and_checks_as_on_disk() {
             .map(|name| (name.clone(), std::fs::read(out.join(&name)).unwrap()))
             .collect()
     };
+    // The manifest names every slice file to fetch.
+    let manifest = std::fs::read_to_string(out.join(MANIFEST_FILE)).unwrap();
+    let mut slices = entries(&out);
+    slices.retain(|name| name != MANIFEST_FILE);
+    assert_eq!(btf_core::package::listed_files(&manifest), slices);
+    assert!(btf_core::package::listed_files("not json").is_empty());
     let name = Path::new("https://example.invalid/pkg");
+    let opened = btf_core::open_package_files(name, files()).unwrap();
+    assert_eq!(opened.kind(), "image package");
     let pkg = Package::from_files(name, files()).unwrap();
     assert_eq!(pkg.manifest(), Package::open(&out).unwrap().manifest());
     for l in 0..8 {

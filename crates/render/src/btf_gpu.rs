@@ -767,7 +767,11 @@ fn allocate(
         size: wgpu::Extent3d {
             width: atlas.width(),
             height: atlas.height(),
-            depth_or_array_layers: capacity as u32,
+            depth_or_array_layers: crate::context::array_layers(
+                atlas.width(),
+                atlas.height(),
+                capacity as u32,
+            ),
         },
         mip_level_count: atlas.levels,
         sample_count: 1,

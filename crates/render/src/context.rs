@@ -184,3 +184,27 @@ impl GpuContext {
             .map_err(|e| RenderError::Readback(e.to_string()))
     }
 }
+
+/// The layers to allocate for an array of `layers` layers of `width` x `height`: one more where
+/// wgpu's GL backend would take the texture for a cube map array (square, a multiple of 6
+/// layers: wgpu-hal's GLES heuristic), on which the shaders' 2D array views fail (WebGL2). The
+/// extra layer is never written or read.
+pub(crate) fn array_layers(width: u32, height: u32, layers: u32) -> u32 {
+    if width == height && layers.is_multiple_of(6) {
+        layers + 1
+    } else {
+        layers
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn arrays_are_never_cube_compatible() {
+        assert_eq!(super::array_layers(64, 64, 12), 13);
+        assert_eq!(super::array_layers(64, 64, 6), 7);
+        assert_eq!(super::array_layers(64, 64, 4), 4);
+        assert_eq!(super::array_layers(64, 32, 12), 12);
+        assert_eq!(super::array_layers(64, 64, 1), 1);
+    }
+}

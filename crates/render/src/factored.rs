@@ -331,7 +331,8 @@ fn coefficient_texture(
     .create_view(&Default::default())
 }
 
-/// A sampled 2D (array) texture of `[width, height, layers]` holding `data`, layer after layer.
+/// A sampled 2D (array) texture of `[width, height, layers]` holding `data`, layer after layer
+/// (with a layer more, unwritten, where GL would take it for a cube map array).
 fn upload(
     device: &wgpu::Device,
     queue: &wgpu::Queue,
@@ -340,23 +341,31 @@ fn upload(
     format: wgpu::TextureFormat,
     data: &[u8],
 ) -> wgpu::Texture {
-    device.create_texture_with_data(
-        queue,
-        &wgpu::TextureDescriptor {
-            label: Some(label),
-            size: wgpu::Extent3d {
-                width,
-                height,
-                depth_or_array_layers: layers,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        },
-        wgpu::util::TextureDataOrder::LayerMajor,
+    let size = |layers| wgpu::Extent3d {
+        width,
+        height,
+        depth_or_array_layers: layers,
+    };
+    let texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: size(crate::context::array_layers(width, height, layers)),
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    let bytes_per_row = width * format.block_copy_size(None).expect("a colour format");
+    queue.write_texture(
+        texture.as_image_copy(),
         data,
-    )
+        wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some(bytes_per_row),
+            rows_per_image: Some(height),
+        },
+        size(layers),
+    );
+    texture
 }

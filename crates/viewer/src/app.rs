@@ -395,7 +395,7 @@ impl ViewerApp {
                 .is_some_and(|r| r.progressive_frames() < PROGRESSIVE_FRAMES);
         if pending > 0 || refining {
             ctx.request_repaint();
-        } else if self.library.forms_pending() {
+        } else if self.library.form_pending(&self.settings.material) {
             // An environment form is on its way: stay dirty and look again for it soon.
             ctx.request_repaint_after(std::time::Duration::from_millis(250));
         } else {

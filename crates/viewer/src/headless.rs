@@ -20,7 +20,7 @@ pub fn screenshot(
 ) -> anyhow::Result<Vec<String>> {
     let mut renderer = render::Renderer::headless().context("cannot render headless")?;
     let (mut scene, mut problems) = settings.scene(library);
-    while library.forms_pending() {
+    while library.form_pending(&settings.material) {
         std::thread::sleep(std::time::Duration::from_millis(50));
         (scene, problems) = settings.scene(library);
     }

@@ -1,4 +1,5 @@
-//! `viewer`: opens the BTF Visualizer window, or renders one frame headless with `--screenshot`.
+//! `viewer`: opens the BTF Visualizer window, renders one frame headless with `--screenshot`, or
+//! writes the web page's environment forms with `--write-web-forms`.
 //! Built for `wasm32-unknown-unknown` (`scripts/web.sh`), it starts the viewer in the web page.
 
 #[cfg(not(target_arch = "wasm32"))]
@@ -19,6 +20,19 @@ fn main() {
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
     let settings = args.settings();
+    if let Some(root) = &args.write_web_forms {
+        let size = args.builtin_size.unwrap_or(viewer::web::WEB_BUILTIN_SIZE);
+        return match MaterialLibrary::write_forms(root, size) {
+            Ok(lines) => {
+                lines.iter().for_each(|line| println!("{line}"));
+                std::process::ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: the web page's environment forms: {e}");
+                std::process::ExitCode::FAILURE
+            }
+        };
+    }
     let builtin_size = args.builtin_size.unwrap_or(viewer::materials::BUILTIN_SIZE);
     if let Some(out) = &args.screenshot {
         let mut library = MaterialLibrary::with_builtin_size(cache_root(), builtin_size);

@@ -4,8 +4,9 @@
 //! from bytes in memory (a `.btf` dropped on the web page or fetched from a URL, an image
 //! package fetched from a URL); the environment form of a material the renderer cannot light by
 //! an environment (an image material, or factors its sum does not take: their factorisation,
-//! made in the background the first time an environment lights them); and the environments
-//! (the built-in sky, `.hdr` and `.exr` files).
+//! made in the background the first time an environment lights them; a built-in's is kept in its
+//! cache, and on the web fetched from the site, which ships them: [`MaterialLibrary::write_forms`]);
+//! and the environments (the built-in sky, `.hdr` and `.exr` files).
 
 use crate::settings::EnvironmentChoice;
 use btf_core::bc::BlockFormat;
@@ -85,23 +86,22 @@ pub struct MaterialLibrary {
 /// resident, and the GPU's sum takes only one global basis up to rank 32, so such a material is
 /// factorised (rank 16, the factor space of its encoding) and the factors are drawn under the
 /// environment instead. A built-in's form is kept in its disk cache and read from there on
-/// later starts.
+/// later starts; the web page fetches the built-ins' from the site.
 enum Form {
-    /// Being read or factorised on a thread of its own.
-    #[cfg(not(target_arch = "wasm32"))]
+    /// Being read or factorised on a thread of its own, or fetched (the web).
     Running {
         result: std::sync::mpsc::Receiver<Result<MadeForm, String>>,
-        started: std::time::Instant,
+        started: web_time::Instant,
     },
     /// Done: the factorised material, or none (the failure is in the notes).
     Done(Option<Material>),
 }
 
-/// What a form's thread made, and what it has to say about the cache.
-#[cfg(not(target_arch = "wasm32"))]
+/// What a form's job made, and what it has to say about the cache.
 struct MadeForm {
     factors: btf_core::factor::FactorisedBtf,
-    from_cache: bool,
+    /// How, for the log: "made in", "read from the cache in", "fetched from the site in".
+    how: &'static str,
     notes: Vec<(log::Level, String)>,
 }
 
@@ -164,9 +164,9 @@ impl MaterialLibrary {
     /// The material to draw for `choice` under an environment: for a material the renderer
     /// cannot light by it (an image material, or factors its sum does not take: per-channel,
     /// clustered, rank above 32), its factorised form once it is made, the material itself until
-    /// then. The first call starts the factorisation on a thread of its own (not on the web,
-    /// which has none: there the material stays unlit by the environment), so the first frame
-    /// is not delayed.
+    /// then. The first call starts the factorisation on a thread of its own, so the first frame
+    /// is not delayed. The web has no threads: there a built-in's form is fetched from the
+    /// site, and other materials stay unlit by the environment.
     pub fn under_environment(&mut self, choice: &MaterialChoice, material: Material) -> Material {
         let Some(unlit) = Unlit::of(&material) else {
             return material;
@@ -177,31 +177,24 @@ impl MaterialLibrary {
             .forms
             .entry(key)
             .or_insert_with(|| start_form(&unlit, kept, &mut self.notes));
-        #[cfg(not(target_arch = "wasm32"))]
         if let Form::Running { result, started } = form {
             let done = match result.try_recv() {
                 Ok(done) => done,
                 Err(std::sync::mpsc::TryRecvError::Empty) => return material,
-                Err(std::sync::mpsc::TryRecvError::Disconnected) => {
-                    Err("the factorising thread stopped".into())
-                }
+                Err(std::sync::mpsc::TryRecvError::Disconnected) => Err("its job stopped".into()),
             };
             let seconds = started.elapsed().as_secs_f64();
             *form = Form::Done(match done {
                 Ok(made) => {
                     self.notes.extend(made.notes);
-                    let how = if made.from_cache {
-                        "read from the cache in"
-                    } else {
-                        "made in"
-                    };
                     self.notes.push((
                         log::Level::Info,
                         format!(
-                            "'{}' factorised for the environment (rank {}, {how} {seconds:.1} s): \
+                            "'{}' factorised for the environment (rank {}, {} {seconds:.1} s): \
                              lit by it from now on",
                             unlit.name,
-                            made.factors.rank()
+                            made.factors.rank(),
+                            made.how
                         ),
                     ));
                     Some(Material::Factored(FactoredMaterial::new(
@@ -213,10 +206,7 @@ impl MaterialLibrary {
                 Err(why) => {
                     self.notes.push((
                         log::Level::Warn,
-                        format!(
-                            "'{}' could not be factorised for the environment: {why}",
-                            unlit.name
-                        ),
+                        format!("'{}' stays unlit by the environment: {why}", unlit.name),
                     ));
                     None
                 }
@@ -233,21 +223,19 @@ impl MaterialLibrary {
     pub fn has_form(&self, choice: &MaterialChoice) -> bool {
         match self.forms.get(&format!("{choice:?}")) {
             Some(Form::Done(factored)) => factored.is_some(),
-            #[cfg(not(target_arch = "wasm32"))]
             Some(Form::Running { .. }) => true,
             None => false,
         }
     }
 
-    /// True while an environment form is being made (the app keeps drawing to show it).
-    pub fn forms_pending(&self) -> bool {
-        #[cfg(not(target_arch = "wasm32"))]
-        return self
-            .forms
-            .values()
-            .any(|f| matches!(f, Form::Running { .. }));
-        #[cfg(target_arch = "wasm32")]
-        false
+    /// True while `choice`'s environment form is being made (the app keeps drawing to show it;
+    /// another material's form, finishing meanwhile, is taken up when that material is next
+    /// drawn).
+    pub fn form_pending(&self, choice: &MaterialChoice) -> bool {
+        matches!(
+            self.forms.get(&format!("{choice:?}")),
+            Some(Form::Running { .. })
+        )
     }
 
     /// What happened to environment forms since the last call, for the log.
@@ -333,18 +321,19 @@ impl MaterialLibrary {
         Ok(self.keep(choice, Material::Factored(material)))
     }
 
-    /// Opens an image package from its files' bytes by their names in the package (a package
-    /// downloaded by the web page), keeps it under `name` and returns its choice.
+    /// Opens a package, of images or of factors, from its files' bytes by their names in the
+    /// package (a package downloaded by the web page), keeps it under `name` and returns its
+    /// choice.
     pub fn insert_package(
         &mut self,
         name: &str,
         files: HashMap<String, Vec<u8>>,
     ) -> Result<MaterialChoice, String> {
-        let package = btf_core::package::Package::from_files(Path::new(name), files)
-            .map_err(|e| e.to_string())?;
+        let opened =
+            btf_core::open_package_files(Path::new(name), files).map_err(|e| e.to_string())?;
         let choice = MaterialChoice::Memory(name.to_string());
-        let material = BtfMaterial::new(choice.label(), Arc::new(package), 1.0);
-        Ok(self.keep(choice, Material::Btf(material)))
+        let material = drawn(choice.label(), opened);
+        Ok(self.keep(choice, material))
     }
 
     fn keep(&mut self, choice: MaterialChoice, material: Material) -> MaterialChoice {
@@ -352,47 +341,94 @@ impl MaterialLibrary {
         choice
     }
 
-    /// Where built-in `kind` is cached (`None`: generated in memory). The name holds everything
-    /// its slices depend on.
-    fn builtin_dir(&self, kind: MaterialKind) -> Option<PathBuf> {
+    /// The name of built-in `kind`'s cache: it holds everything its slices depend on.
+    fn builtin_name(&self, kind: MaterialKind) -> String {
         let layout = kind.default_layout().to_string().replace(':', "_");
         let size = self.builtin_size;
-        self.cache_root.as_ref().map(|root| {
-            root.join(format!(
-                "{kind}-{layout}-{size}-r{BUILTIN_RAYS_PER_PIXEL_SIDE}-v{GENERATOR_VERSION}"
-            ))
-        })
+        format!("{kind}-{layout}-{size}-r{BUILTIN_RAYS_PER_PIXEL_SIDE}-v{GENERATOR_VERSION}")
+    }
+
+    /// Where built-in `kind` is cached (`None`: generated in memory).
+    fn builtin_dir(&self, kind: MaterialKind) -> Option<PathBuf> {
+        Some(self.cache_root.as_ref()?.join(self.builtin_name(kind)))
     }
 
     /// Where `choice`'s environment form is kept, a factorised package inside the built-in's
-    /// cache (its slices' cache names what it was made from). Materials from disk have none:
-    /// their files may change under the same path; `atlas-cli compress` makes a package that
-    /// opens factorised at once.
+    /// cache (its slices' cache names what it was made from); on the web, the same path under
+    /// the site's [`WEB_FORMS_DIR`](crate::web::WEB_FORMS_DIR), fetched. Materials from disk have
+    /// none: their files may change under the same path; `atlas-cli compress` makes a package
+    /// that opens factorised at once.
     fn form_dir(&self, choice: &MaterialChoice) -> Option<PathBuf> {
         let MaterialChoice::Builtin(kind) = choice else {
             return None;
         };
+        #[cfg(target_arch = "wasm32")]
+        let root = PathBuf::from(crate::web::WEB_FORMS_DIR);
+        #[cfg(not(target_arch = "wasm32"))]
+        let root = self.cache_root.clone()?;
         let rank = form_options().rank;
         Some(
-            self.builtin_dir(*kind)?
+            root.join(self.builtin_name(*kind))
                 .join(format!("environment-form-r{rank}")),
         )
+    }
+
+    /// Writes every built-in's environment form at `size` where a library caching in `root`
+    /// keeps it, without their slices (factorised from slices generated in memory, as the cache
+    /// would hold them): the forms
+    /// the web page fetches (`viewer --write-web-forms`, run by `scripts/web.sh build`). A form
+    /// already there is kept; each is written atomically. Returns a line per built-in.
+    #[cfg(not(target_arch = "wasm32"))]
+    pub fn write_forms(root: &Path, size: u32) -> Result<Vec<String>, String> {
+        let library = MaterialLibrary::with_builtin_size(root.into(), size);
+        MaterialKind::ALL
+            .iter()
+            .map(|&kind| {
+                let dir = library
+                    .form_dir(&MaterialChoice::Builtin(kind))
+                    .expect("a library with a cache has forms");
+                if dir.join(btf_core::package::MANIFEST_FILE).is_file() {
+                    return Ok(format!("{kind}: kept {}", dir.display()));
+                }
+                let started = std::time::Instant::now();
+                let source = library.builtin_source(kind)?;
+                // Generated once and held (80 to 200 MB): the factorisation reads every slice
+                // on each of its passes.
+                let lights = btf_core::Layout::new(kind.default_layout())
+                    .map_err(|e| format!("{kind}: {e}"))?
+                    .len() as u32;
+                let factors = btf_core::Btf::from_source(&source, &(0..lights).collect::<Vec<_>>())
+                    .and_then(|slices| btf_core::factor::compress(&slices, &form_options(), &|| {}))
+                    .and_then(|factors| factors.write(&dir, false))
+                    .map_err(|e| format!("{kind}: {e}"))?;
+                Ok(format!(
+                    "{kind}: factorised in {:.1} s into {}",
+                    started.elapsed().as_secs_f64(),
+                    factors.display()
+                ))
+            })
+            .collect()
+    }
+
+    /// Built-in `kind`'s slices, generated in memory.
+    fn builtin_source(&self, kind: MaterialKind) -> Result<SynthSource, String> {
+        let layout = kind.default_layout();
+        Ok(SynthSource::new(
+            kind,
+            1,
+            layout.clone(),
+            layout,
+            self.builtin_size,
+            Encoding::Srgb8,
+        )
+        .map_err(|e| e.to_string())?
+        .with_rays_per_pixel_side(BUILTIN_RAYS_PER_PIXEL_SIDE))
     }
 
     fn open(&self, choice: &MaterialChoice) -> Result<Material, String> {
         match choice {
             MaterialChoice::Builtin(kind) => {
-                let layout = kind.default_layout();
-                let synth = SynthSource::new(
-                    *kind,
-                    1,
-                    layout.clone(),
-                    layout,
-                    self.builtin_size,
-                    Encoding::Srgb8,
-                )
-                .map_err(|e| e.to_string())?
-                .with_rays_per_pixel_side(BUILTIN_RAYS_PER_PIXEL_SIDE);
+                let synth = self.builtin_source(*kind)?;
                 let source: Arc<dyn SliceSource + Send + Sync> = match self.builtin_dir(*kind) {
                     Some(dir) => {
                         Arc::new(DiskCache::new(Arc::new(synth), dir).map_err(|e| e.to_string())?)
@@ -475,7 +511,7 @@ fn start_form(unlit: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level,
                 Ok(factors) => {
                     let _ = send.send(Ok(MadeForm {
                         factors,
-                        from_cache: true,
+                        how: "read from the cache in",
                         notes,
                     }));
                     return;
@@ -497,35 +533,64 @@ fn start_form(unlit: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level,
             }
             MadeForm {
                 factors,
-                from_cache: false,
+                how: "made in",
                 notes,
             }
         });
         // The app may be gone; nothing to tell then.
-        let _ = send.send(made.map_err(|e| e.to_string()));
+        let _ = send.send(made.map_err(|e| format!("factorising it failed: {e}")));
     });
     Form::Running {
         result,
-        started: std::time::Instant::now(),
+        started: web_time::Instant::now(),
     }
 }
 
-/// The web has no threads to factorise on: the material stays unlit.
+/// The web has no threads to factorise on: a built-in's form is fetched from the site, where
+/// `kept` is (`scripts/web.sh build` ships them); other materials stay unlit.
 #[cfg(target_arch = "wasm32")]
-fn start_form(
-    unlit: &Unlit,
-    _kept: Option<PathBuf>,
-    notes: &mut Vec<(log::Level, String)>,
-) -> Form {
+fn start_form(unlit: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level, String)>) -> Form {
+    let Some(dir) = kept else {
+        notes.push((
+            log::Level::Warn,
+            format!(
+                "'{}' is not factorised for the environment on the web (no threads): open a \
+                 factorised package to light it by the environment",
+                unlit.name
+            ),
+        ));
+        return Form::Done(None);
+    };
     notes.push((
-        log::Level::Warn,
+        log::Level::Info,
         format!(
-            "'{}' is not factorised for the environment on the web (no threads): open a \
-             factorised package to light it by the environment",
+            "fetching '{}' factorised for the environment from the site",
             unlit.name
         ),
     ));
-    Form::Done(None)
+    let url = dir.to_string_lossy().into_owned();
+    let (send, result) = std::sync::mpsc::channel();
+    wasm_bindgen_futures::spawn_local(async move {
+        let made = match crate::web::fetch_package(&url).await {
+            Ok(files) => btf_core::factor::FactorisedBtf::from_files(&dir, files)
+                .map_err(|e| format!("the site's form is unreadable: {e}")),
+            Err(e) => Err(format!(
+                "the site has no form of it ({e}; scripts/web.sh build ships the built-ins' at \
+                 {} x {})",
+                crate::web::WEB_BUILTIN_SIZE,
+                crate::web::WEB_BUILTIN_SIZE
+            )),
+        };
+        let _ = send.send(made.map(|factors| MadeForm {
+            factors,
+            how: "fetched from the site in",
+            notes: Vec::new(),
+        }));
+    });
+    Form::Running {
+        result,
+        started: web_time::Instant::now(),
+    }
 }
 
 /// A material of any kind (`btf_core::open_material`): factorised packages and Bonn `.btf` files
@@ -534,7 +599,12 @@ fn start_form(
 pub fn open_path(path: &Path) -> Result<Material, String> {
     let name = MaterialChoice::Path(path.to_path_buf()).label();
     let material = open_material(path, &UtiaReadOptions::default()).map_err(|e| e.to_string())?;
-    Ok(match material {
+    Ok(drawn(name, material))
+}
+
+/// How an opened material is drawn: factors from its factors, images from their slices.
+fn drawn(name: String, material: AnyMaterial) -> Material {
+    match material {
         AnyMaterial::Factorised(f) | AnyMaterial::Dfmf(f) => {
             Material::Factored(FactoredMaterial::new(name, Arc::new(f), 1.0))
         }
@@ -544,5 +614,5 @@ pub fn open_path(path: &Path) -> Result<Material, String> {
             Material::Btf(BtfMaterial::encoded(name, Arc::new(p), 1.0, block_format))
         }
         AnyMaterial::Folder(d) => Material::Btf(BtfMaterial::new(name, Arc::new(d), 1.0)),
-    })
+    }
 }

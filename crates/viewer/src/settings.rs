@@ -26,14 +26,9 @@ pub enum EnvironmentChoice {
 
 impl EnvironmentChoice {
     /// The viewer's default look: the built-in sky. Image materials are drawn at once and lit
-    /// by it once factorised (in the background; a built-in's factors are kept in its cache).
-    /// The web cannot factorise (no threads), so there it is none: the built-ins would stay
-    /// unlit by the sky.
-    #[cfg(not(target_arch = "wasm32"))]
+    /// by it once factorised (in the background; a built-in's factors are kept in its cache,
+    /// and the web page fetches them from the site).
     pub const DEFAULT: EnvironmentChoice = EnvironmentChoice::Sky;
-    /// See the native constant.
-    #[cfg(target_arch = "wasm32")]
-    pub const DEFAULT: EnvironmentChoice = EnvironmentChoice::None;
 
     /// A short label.
     pub fn label(&self) -> String {

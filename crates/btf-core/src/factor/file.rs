@@ -1,5 +1,6 @@
 //! Factorised packages on disk: a directory holding `material.json` and little-endian
-//! half-float files, written atomically like image packages. Format version 2 holds shared terms
+//! half-float files, written atomically like image packages, and read from a directory or from
+//! its files' bytes in memory (a browser's download). Format version 2 holds shared terms
 //! (btf-core's factorisation), version 3 per-channel terms (a Bonn DFMF file's own factors):
 //!
 //! ```json
@@ -27,6 +28,7 @@ use crate::material::MaterialInfo;
 use crate::package::{MANIFEST_FILE, verify_checksum};
 use half::f16;
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
 use std::path::Path;
 
 /// The format version of factorised packages with shared terms.
@@ -226,11 +228,31 @@ impl FactorisedBtf {
     /// Reads a factorised package, checking the manifest, file sizes, checksums and values.
     pub fn open(dir: impl AsRef<Path>) -> Result<FactorisedBtf, BtfError> {
         let dir = dir.as_ref();
+        let text = crate::package::read_manifest(&dir.join(MANIFEST_FILE))?;
+        FactorisedBtf::parse(dir, None, &text)
+    }
+
+    /// A factorised package whose files are bytes in memory, by their names in the package
+    /// (`material.json` and the files it lists; a browser's download), named `dir` in errors.
+    /// Checked as [`FactorisedBtf::open`] checks a directory.
+    pub fn from_files(
+        dir: &Path,
+        mut files: HashMap<String, Vec<u8>>,
+    ) -> Result<FactorisedBtf, BtfError> {
+        let text = crate::package::take_manifest(dir, &mut files)?;
+        FactorisedBtf::parse(dir, Some(&files), &text)
+    }
+
+    /// The package of manifest `text`, its data files in `files` or else in `dir`.
+    fn parse(
+        dir: &Path,
+        files: Option<&HashMap<String, Vec<u8>>>,
+        text: &str,
+    ) -> Result<FactorisedBtf, BtfError> {
         let manifest_path = dir.join(MANIFEST_FILE);
-        let text = crate::package::read_manifest(&manifest_path)?;
         let bad = |p| BtfError::bad(&manifest_path, p);
         let value: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| bad(Problem::Manifest(e.to_string())))?;
+            serde_json::from_str(text).map_err(|e| bad(Problem::Manifest(e.to_string())))?;
         if value.get("kind").and_then(serde_json::Value::as_str) != Some(FACTORISED_KIND) {
             return Err(bad(Problem::WrongPackageKind {
                 found: "image".into(),
@@ -252,7 +274,7 @@ impl FactorisedBtf {
             }));
         }
         let m: FactorisedManifest =
-            serde_json::from_str(&text).map_err(|e| bad(Problem::Manifest(e.to_string())))?;
+            serde_json::from_str(text).map_err(|e| bad(Problem::Manifest(e.to_string())))?;
         m.info.check_dimensions().map_err(bad)?;
         let listed = match &m.terms {
             TermsManifest::PerChannel { .. } => (PER_CHANNEL_FORMAT_VERSION, "per-channel"),
@@ -308,7 +330,7 @@ impl FactorisedBtf {
                                 super::MAX_CLUSTERS
                             ))));
                         }
-                        let bytes = read_file(dir, &c.map, CLUSTER_FILE, pixels)?;
+                        let bytes = read_file(dir, files, &c.map, CLUSTER_FILE, pixels)?;
                         if let Some(index) = bytes.iter().position(|&b| b as u32 >= c.count) {
                             return Err(BtfError::bad(
                                 dir.join(CLUSTER_FILE),
@@ -324,8 +346,14 @@ impl FactorisedBtf {
                 Terms::Shared {
                     rank: *rank,
                     space: *space,
-                    spatial: read_values(dir, spatial, SPATIAL_FILE, k * pixels * 3)?,
-                    angular: read_values(dir, angular, ANGULAR_FILE, count as u64 * pairs * k)?,
+                    spatial: read_values(dir, files, spatial, SPATIAL_FILE, k * pixels * 3)?,
+                    angular: read_values(
+                        dir,
+                        files,
+                        angular,
+                        ANGULAR_FILE,
+                        count as u64 * pairs * k,
+                    )?,
                     clusters: count,
                     cluster_of,
                 }
@@ -348,12 +376,14 @@ impl FactorisedBtf {
                         rank: ch.rank,
                         spatial: read_values(
                             dir,
+                            files,
                             &ch.spatial,
                             &channel_file("spatial", c),
                             pixels * k,
                         )?,
                         angular: read_values(
                             dir,
+                            files,
                             &ch.angular,
                             &channel_file("angular", c),
                             pairs * k,
@@ -370,15 +400,17 @@ impl FactorisedBtf {
     }
 }
 
-/// Reads `expected` half floats from `entry`, whose name must be `name`.
+/// Reads `expected` half floats from `entry`, whose name must be `name` (from `files` when the
+/// package is in memory).
 fn read_values(
     dir: &Path,
+    files: Option<&HashMap<String, Vec<u8>>>,
     entry: &DataFile,
     name: &str,
     expected: u64,
 ) -> Result<Vec<f16>, BtfError> {
     let path = dir.join(name);
-    let bytes = read_file(dir, entry, name, expected * 2)?;
+    let bytes = read_file(dir, files, entry, name, expected * 2)?;
     let values: Vec<f16> = bytes
         .chunks_exact(2)
         .map(|b| f16::from_le_bytes([b[0], b[1]]))
@@ -389,8 +421,15 @@ fn read_values(
     Ok(values)
 }
 
-/// Reads the `expected` bytes of `entry`, whose name must be `name`, checking its checksum.
-fn read_file(dir: &Path, entry: &DataFile, name: &str, expected: u64) -> Result<Vec<u8>, BtfError> {
+/// Reads the `expected` bytes of `entry`, whose name must be `name` (from `files` when the
+/// package is in memory), checking its checksum.
+fn read_file(
+    dir: &Path,
+    files: Option<&HashMap<String, Vec<u8>>>,
+    entry: &DataFile,
+    name: &str,
+    expected: u64,
+) -> Result<Vec<u8>, BtfError> {
     if entry.file != name {
         return Err(BtfError::bad(
             dir.join(MANIFEST_FILE),
@@ -398,9 +437,13 @@ fn read_file(dir: &Path, entry: &DataFile, name: &str, expected: u64) -> Result<
         ));
     }
     let path = dir.join(name);
-    let len = std::fs::metadata(&path)
-        .map_err(|e| BtfError::io(&path, e))?
-        .len();
+    let not_found = || BtfError::io(&path, std::io::ErrorKind::NotFound.into());
+    let len = match files {
+        Some(files) => files.get(name).ok_or_else(not_found)?.len() as u64,
+        None => std::fs::metadata(&path)
+            .map_err(|e| BtfError::io(&path, e))?
+            .len(),
+    };
     if len != expected {
         return Err(BtfError::bad(
             &path,
@@ -410,7 +453,11 @@ fn read_file(dir: &Path, entry: &DataFile, name: &str, expected: u64) -> Result<
             },
         ));
     }
-    let bytes = std::fs::read(&path).map_err(|e| BtfError::io(&path, e))?;
+    // Checked for its length before it is read: a wrong size is refused without the copy.
+    let bytes = match files {
+        Some(files) => files.get(name).ok_or_else(not_found)?.clone(),
+        None => std::fs::read(&path).map_err(|e| BtfError::io(&path, e))?,
+    };
     verify_checksum(&path, &bytes, &entry.sha256)?;
     Ok(bytes)
 }
@@ -454,6 +501,53 @@ mod tests {
         );
         // Not written twice without force.
         assert!(f.write(&out, false).is_err());
+    }
+
+    #[test]
+    fn a_package_in_memory_reads_and_checks_as_on_disk() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("f");
+        let f = tiny();
+        f.write(&out, false).unwrap();
+        let manifest = std::fs::read_to_string(out.join(MANIFEST_FILE)).unwrap();
+        let listed = crate::package::listed_files(&manifest);
+        assert_eq!(listed, [ANGULAR_FILE, SPATIAL_FILE], "{manifest}");
+        let files = || -> HashMap<String, Vec<u8>> {
+            [MANIFEST_FILE, SPATIAL_FILE, ANGULAR_FILE]
+                .iter()
+                .map(|name| (name.to_string(), std::fs::read(out.join(name)).unwrap()))
+                .collect()
+        };
+        let name = Path::new("https://example.invalid/f");
+        assert_eq!(FactorisedBtf::from_files(name, files()).unwrap(), f);
+        let opened = crate::open::open_package_files(name, files()).unwrap();
+        assert!(
+            matches!(&opened, crate::AnyMaterial::Factorised(g) if *g == f),
+            "{}",
+            opened.kind()
+        );
+        // A damaged download fails its checksum, a short or missing one names its file, a
+        // missing manifest names the manifest.
+        let mut damaged = files();
+        damaged.get_mut(ANGULAR_FILE).unwrap()[7] ^= 1;
+        let e = FactorisedBtf::from_files(name, damaged)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(ANGULAR_FILE) && e.contains("checksum"), "{e}");
+        let mut short = files();
+        short.get_mut(SPATIAL_FILE).unwrap().pop();
+        let e = FactorisedBtf::from_files(name, short)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(SPATIAL_FILE), "{e}");
+        for missing in [SPATIAL_FILE, MANIFEST_FILE] {
+            let mut partial = files();
+            partial.remove(missing);
+            let e = FactorisedBtf::from_files(name, partial)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(missing) && e.contains("f/"), "{e}");
+        }
     }
 
     #[test]

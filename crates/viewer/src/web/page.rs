@@ -17,7 +17,7 @@ use web_time::Instant;
 enum Arrival {
     /// One file (a `.btf`), by its name.
     File(String, Result<Vec<u8>, String>),
-    /// An image package: its files by their names in the package.
+    /// A package (of images or factors): its files by their names in the package.
     Package(String, Result<HashMap<String, Vec<u8>>, String>),
 }
 
@@ -284,8 +284,7 @@ impl WebApp {
     }
 }
 
-/// The material at `url`: a `.btf` file, or else an image package directory (its
-/// `material.json`, then every slice file it lists, with progress in the page's status line).
+/// The material at `url`: a `.btf` file, or else a package directory.
 async fn fetch_material(url: &str) -> Arrival {
     // Named by the URL in errors; the viewer labels it with the last part.
     let base = url.trim_end_matches("material.json").trim_end_matches('/');
@@ -295,38 +294,36 @@ async fn fetch_material(url: &str) -> Arrival {
             fetch(url).await.map_err(|e| format!("{url}: {e}")),
         );
     }
-    let files = async {
-        let manifest_url = format!("{base}/{}", btf_core::package::MANIFEST_FILE);
-        let manifest = fetch(&manifest_url)
-            .await
-            .map_err(|e| format!("{manifest_url}: {e}"))?;
-        // Only the file list is read here; btf-core checks the whole manifest.
-        let listed: serde_json::Value = serde_json::from_slice(&manifest)
-            .map_err(|e| format!("{manifest_url}: not a package manifest: {e}"))?;
-        let slices: Vec<String> = listed["slices"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .filter_map(|s| s["file"].as_str().map(String::from))
-            .collect();
-        let mut files = HashMap::from([(btf_core::package::MANIFEST_FILE.to_string(), manifest)]);
-        for (i, file) in slices.iter().enumerate() {
-            show_status(&format!(
-                "fetching {base}: slice file {} of {}",
-                i + 1,
-                slices.len()
-            ));
-            let file_url = format!("{base}/{file}");
-            let bytes = fetch(&file_url)
-                .await
-                .map_err(|e| format!("{file_url}: {e}"))?;
-            files.insert(file.clone(), bytes);
-        }
-        Ok(files)
-    };
-    let files = files.await;
+    Arrival::Package(base.into(), fetch_package(base).await)
+}
+
+/// The files of the package at `base`: its `material.json`, then every file it lists, with
+/// progress in the page's status line. btf-core checks them when it opens the package.
+pub(crate) async fn fetch_package(base: &str) -> Result<HashMap<String, Vec<u8>>, String> {
+    let manifest_url = format!("{base}/{}", btf_core::package::MANIFEST_FILE);
+    let manifest = fetch(&manifest_url)
+        .await
+        .map_err(|e| format!("{manifest_url}: {e}"))?;
+    let listed = btf_core::package::listed_files(&String::from_utf8_lossy(&manifest));
+    let mut files = HashMap::from([(btf_core::package::MANIFEST_FILE.to_string(), manifest)]);
+    let mut fetched = Ok(());
+    for (i, file) in listed.iter().enumerate() {
+        show_status(&format!(
+            "fetching {base}: file {} of {}",
+            i + 1,
+            listed.len()
+        ));
+        let file_url = format!("{base}/{file}");
+        match fetch(&file_url).await {
+            Ok(bytes) => files.insert(file.clone(), bytes),
+            Err(e) => {
+                fetched = Err(format!("{file_url}: {e}"));
+                break;
+            }
+        };
+    }
     show_status("");
-    Arrival::Package(base.into(), files)
+    fetched.map(|()| files)
 }
 
 /// The bytes at `url`.
