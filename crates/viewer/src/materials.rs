@@ -375,9 +375,9 @@ impl MaterialLibrary {
 
     /// Writes every built-in's environment form at `size` where a library caching in `root`
     /// keeps it, without their slices (factorised from slices generated in memory, as the cache
-    /// would hold them): the forms
-    /// the web page fetches (`viewer --write-web-forms`, run by `scripts/web.sh build`). A form
-    /// already there is kept; each is written atomically. Returns a line per built-in.
+    /// would hold them): the forms the web page fetches (`viewer --write-web-forms`, run by
+    /// `scripts/web.sh build`). A form already there is kept; each is written atomically.
+    /// Returns a line per built-in.
     #[cfg(not(target_arch = "wasm32"))]
     pub fn write_forms(root: &Path, size: u32) -> Result<Vec<String>, String> {
         let library = MaterialLibrary::with_builtin_size(root.into(), size);
