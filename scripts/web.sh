@@ -9,7 +9,7 @@
 # The wasm target and wasm-bindgen-cli are installed from crates.io if missing, wasm-bindgen-cli
 # at the version of the `wasm-bindgen` crate in Cargo.lock (the two must match). No prebuilt
 # binary is downloaded.
-# The page takes the native viewer's options as its query string (see crates/viewer/src/web.rs),
+# The page takes the native viewer's options as its query string (see crates/viewer/src/web/mod.rs),
 # e.g. http://127.0.0.1:8000/?scene=object&light=30,45 or ?material=URL-of-a.btf
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
