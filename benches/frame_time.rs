@@ -1,7 +1,8 @@
 //! Benchmark (not a test): frame time of each BTF sampling mode against the GGX PBR shader, same
 //! mesh, camera and adapter, in one run: fabric at 128 x 128 on UTIA 81 x 81 in every mode, on
 //! the dense 32 x 16 grid in the two extreme modes, factorised fabric (all 81 light slices
-//! resident) at ranks 8, 16 and 32, a Bonn DFMF file at UBO2014's real size drawn from its own
+//! resident) at ranks 8, 16 and 32, local PCA in half floats against its quantised forms
+//! (`quantised`: 8-bit and BC5 maps, issue 28), a Bonn DFMF file at UBO2014's real size drawn from its own
 //! per-channel factors (`common/ubo2014.rs`); BC1 and BC7 slices against RGBA8 ones; the
 //! resident BTF bytes of each demo scene; and under the built-in sky (`environment`): the GGX
 //! shader's split sum, and factorised fabric at rank 16 (sRGB and linear factors) in exact,
@@ -10,7 +11,8 @@
 //! frames and fitted mode's.
 //!
 //! `cargo bench --bench frame_time`. `BTF_BENCH_FRAMES` frames per row (default 30),
-//! `BTF_BENCH_ROWS=images|dense|blocks|factored|dfmf|residency|environment` runs only those rows,
+//! `BTF_BENCH_ROWS=images|dense|blocks|factored|quantised|dfmf|residency|environment` runs only
+//! those rows,
 //! `BTF_BENCH_SIZE=1920x1080`
 //! changes the frame (default 1280x720).
 //!
@@ -133,6 +135,9 @@ fn main() {
     }
     if all || rows == "dfmf" {
         dfmf_rows(&mut bench);
+    }
+    if all || rows == "quantised" {
+        quantised_rows(&mut bench);
     }
     let mut pbr = bench.pbr.clone();
     pbr.sort_by(f64::total_cmp);
@@ -474,6 +479,60 @@ fn factored_rows(bench: &mut Bench) {
         };
         let label = format!("factorised fabric 128, {form}, 81/81 lights resident ({mib:.1} MiB)");
         bench.extreme_rows(&label, &material);
+    }
+}
+
+/// The quantised forms of the trade study's frontier (issue 28: about 500:1 and 250:1 at
+/// 256 x 256), and the local PCA row's shape: (clusters, rank, maps), YCbCr basis.
+const QUANTISED_ROWS: [(u32, u32, btf_core::factor::MapFormat); 3] = [
+    (16, 8, btf_core::factor::MapFormat::Unorm8),
+    (64, 8, btf_core::factor::MapFormat::Unorm8),
+    (32, 8, btf_core::factor::MapFormat::Bc5),
+];
+
+/// Fabric at 128 x 128 quantised ([`QUANTISED_ROWS`]), every light resident, after the local
+/// PCA row they compete with.
+fn quantised_rows(bench: &mut Bench) {
+    use btf_core::factor::{CompressOptions, QuantiseOptions, compress, quantise};
+    let btf = fabric_128();
+    let mut draw = |label: String, factors| {
+        let material = render::FactoredMaterial::new(label.clone(), Arc::new(factors), 2.0);
+        // Upload first, so that the label can say how much it takes.
+        bench.renderer.prepare(
+            &sphere_scene(
+                Material::Factored(material.clone()),
+                RenderOptions::default(),
+            ),
+            true,
+        );
+        let mib = bench
+            .renderer
+            .factored_bytes(material.id())
+            .expect("uploaded") as f64
+            / 1048576.0;
+        bench.extreme_rows(&format!("{label} ({mib:.1} MiB)"), &material);
+    };
+    let (rank, clusters) = LPCA_ROW;
+    let lpca = CompressOptions {
+        rank,
+        clusters,
+        ..CompressOptions::default()
+    };
+    draw(
+        format!("fabric 128, local PCA {clusters} x {rank}, half floats"),
+        compress(btf, &lpca, &|| {}).expect("compress"),
+    );
+    for (clusters, rank, map_format) in QUANTISED_ROWS {
+        let options = QuantiseOptions {
+            clusters,
+            rank,
+            map_format,
+            ..QuantiseOptions::default()
+        };
+        draw(
+            format!("fabric 128, quantised {clusters} x {rank}, {map_format} maps"),
+            quantise(btf, &options, &|| {}).expect("quantise"),
+        );
     }
 }
 

@@ -4,7 +4,8 @@
 //! drop correctness (constant taps, no fetches): they only locate the cost, and back what
 //! `docs/benchmarks.md` says bounds the targets on this adapter.
 //!
-//! The last rows take the environment modes apart under the built-in sky, against the GGX
+//! The quantised rows take local PCA's 250:1 form apart: the decode of footprints that cross
+//! clusters, and the light axis. The last rows take the environment modes apart under the built-in sky, against the GGX
 //! shader under it: fitted mode (its dome, its sun, the scene's light summed in its pass) and
 //! progressive mode at one direction per frame (the direction, its radiance, the scene's light;
 //! what is left is the material's maps, the sample target and the resolve pass).
@@ -51,6 +52,23 @@ const NO_MAP_TAPS: Edit = (
 const NO_COEFFICIENT_LOADS: Edit = (
     "return textureLoad(coefficients, vec2<u32>(t % COEFFICIENT_WIDTH, t / COEFFICIENT_WIDTH), 0);",
     "return vec4<u32>(t * 7u, t * 13u, t, 0x3c003c00u);",
+);
+/// Quantised terms with every footprint taken as one cluster's (the taps of other clusters
+/// skipped), or their coefficients taken as the first texel's cluster's (their maps still read).
+const ONE_CLUSTER_FOOTPRINTS: Edit = (
+    "            if clusters[t] == clusters[0] {\n                continue;",
+    "            if true {\n                continue;",
+);
+const NO_SECOND_BLEND: Edit = (
+    "                other = quantised_blend(clusters[t], g, lt, vt, light_taps, view_taps);",
+    "                other = c * 1.01;",
+);
+/// The factorised program's light lookup replaced by a constant tap (what a light contracted
+/// once per frame would leave a fragment: issue 29).
+const NO_FACTORED_LIGHT_MAP: Edit = (
+    "let lt = lookup(light, MAP_LAYER_LIGHT + LIGHT_MODE, LIGHT_MODE, factors.map_resolution);",
+    "var lt: Taps; lt.index = vec4<u32>(1u); lt.weight = vec4<f32>(1.0, 0.0, 0.0, 0.0); \
+     lt.count = 1u; lt.fade = 1.0;",
 );
 /// Fitted mode without the dome (the moments' sum), the sun, or the scene's first light.
 const NO_DOME: [Edit; 2] = [
@@ -242,6 +260,37 @@ fn main() {
             ],
         );
     }
+    // Quantised local PCA, the frontier's 250:1 form (64 clusters of rank 8, 8-bit maps): where
+    // its full interpolation goes.
+    run(
+        &mut renderer,
+        "quantised 64 x 8, interpolated / interpolated / bilinear",
+        Program::Factored,
+        &quantised_fabric(),
+        (full, None),
+        &[
+            Experiment {
+                what: "as committed",
+                edits: &[],
+            },
+            Experiment {
+                what: "footprints of other clusters' texels: coefficients not blended again",
+                edits: &[NO_SECOND_BLEND],
+            },
+            Experiment {
+                what: "every footprint taken as one cluster's",
+                edits: &[ONE_CLUSTER_FOOTPRINTS],
+            },
+            Experiment {
+                what: "light lookup replaced by a constant tap",
+                edits: &[NO_FACTORED_LIGHT_MAP],
+            },
+            Experiment {
+                what: "one cluster's footprints and a constant light tap",
+                edits: &[ONE_CLUSTER_FOOTPRINTS, NO_FACTORED_LIGHT_MAP],
+            },
+        ],
+    );
     // The environment modes as the frame-time bench's environment rows take them: interpolated
     // light taps.
     let light = |view, spatial| RenderOptions {
@@ -340,26 +389,44 @@ fn main() {
     }
 }
 
-/// Fabric at 128 x 128 on UTIA 81 x 81, captured whole and factorised at `rank`.
+/// Fabric at 128 x 128 on UTIA 81 x 81, captured whole (once).
+fn fabric_128() -> &'static btf_core::Btf {
+    use btf_core::synth::{SynthSource, capture};
+    static FABRIC: std::sync::OnceLock<btf_core::Btf> = std::sync::OnceLock::new();
+    FABRIC.get_or_init(|| {
+        let source = SynthSource::new(
+            MaterialKind::Fabric,
+            1,
+            btf_core::LayoutSpec::Utia81,
+            btf_core::LayoutSpec::Utia81,
+            128,
+            btf_core::Encoding::Srgb8,
+        )
+        .expect("synthetic fabric");
+        let all: Vec<u32> = (0..81).collect();
+        capture(&source, &all).expect("capture")
+    })
+}
+
+/// [`fabric_128`] quantised: 64 clusters of rank 8, 8-bit maps.
+fn quantised_fabric() -> Material {
+    use btf_core::factor::{QuantiseOptions, quantise};
+    let factors = quantise(fabric_128(), &QuantiseOptions::default(), &|| {}).expect("quantise");
+    Material::Factored(render::FactoredMaterial::new(
+        "fabric q8 64x8",
+        Arc::new(factors),
+        2.0,
+    ))
+}
+
+/// [`fabric_128`] factorised at `rank`.
 fn factorised_fabric(rank: u32) -> Material {
     use btf_core::factor::{CompressOptions, compress};
-    use btf_core::synth::{SynthSource, capture};
-    let source = SynthSource::new(
-        MaterialKind::Fabric,
-        1,
-        btf_core::LayoutSpec::Utia81,
-        btf_core::LayoutSpec::Utia81,
-        128,
-        btf_core::Encoding::Srgb8,
-    )
-    .expect("synthetic fabric");
-    let all: Vec<u32> = (0..81).collect();
-    let btf = capture(&source, &all).expect("capture");
     let options = CompressOptions {
         rank,
         ..CompressOptions::default()
     };
-    let factors = Arc::new(compress(&btf, &options, &|| {}).expect("compress"));
+    let factors = Arc::new(compress(fabric_128(), &options, &|| {}).expect("compress"));
     Material::Factored(render::FactoredMaterial::new(
         format!("fabric k{rank}"),
         factors,

@@ -982,6 +982,51 @@ fn factored_gpu_equals_cpu() {
     assert_none_failed(&failed);
 }
 
+/// The quantised terms' shader against their CPU twin (`QuantisedTerms::encoded`): local PCA in
+/// the YCbCr basis with a rank per cluster (one of them in a second group), 8-bit and BC5
+/// maps, and one global basis in RGB and linear space (8-bit maps: BC5 maps take sRGB factors
+/// alone); same tolerance as above.
+#[test]
+fn quantised_gpu_equals_cpu() {
+    use btf_core::factor::{ColorBasis, CompressOptions, MapFormat, Terms, clustered_svd};
+    let mut renderer = common::renderer();
+    let mut failed = Vec::new();
+    let cases = [
+        (Encoding::Srgb8, ColorBasis::Ycc, 4, vec![6, 3, 8, 1]),
+        (Encoding::LinearF16, ColorBasis::Rgb, 1, vec![5]),
+    ];
+    for (encoding, basis, clusters, ranks) in cases {
+        let btf = common::fabric_on_24_lights(encoding);
+        let options = CompressOptions {
+            rank: 8,
+            clusters,
+            basis,
+            ..CompressOptions::default()
+        };
+        let svd = clustered_svd(&btf, &options, &|| {}).unwrap();
+        for format in [MapFormat::Unorm8, MapFormat::Bc5] {
+            let factors = match svd.quantised(&ranks, format) {
+                Err(e) if encoding != Encoding::Srgb8 && format == MapFormat::Bc5 => {
+                    assert!(e.to_string().contains("sRGB factors for BC5"), "{e}");
+                    continue;
+                }
+                result => result.unwrap(),
+            };
+            let Terms::Quantised(q) = factors.terms() else {
+                panic!("quantised terms")
+            };
+            assert_eq!((q.cluster_ranks(), q.map_format()), (&ranks[..], format));
+            check_factored(
+                &mut renderer,
+                &format!("quantised {encoding:?} {basis:?} {format}, {clusters} clusters"),
+                Arc::new(factors),
+                &mut failed,
+            );
+        }
+    }
+    assert_none_failed(&failed);
+}
+
 /// A linear render against `cpu(x, y)` (`None`: background), both through the display
 /// encoding, as [`agreement`] compares.
 fn linear_agreement(gpu: &render::Pixels, cpu: impl Fn(u32, u32) -> Option<Vec3>) -> Agreement {

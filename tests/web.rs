@@ -254,6 +254,53 @@ fn an_image_package_from_a_url_matches_the_native_renderer() {
     );
 }
 
+/// A quantised package (format version 5, BC5 maps) fetched file by file matches the native
+/// renderer on both backends (without an environment: the page cannot make its environment
+/// form).
+#[test]
+fn a_quantised_package_from_a_url_matches_the_native_renderer() {
+    use btf_core::factor::{MapFormat, QuantiseOptions, quantise};
+    use btf_core::synth::{MaterialKind, SynthSource, capture};
+    let served = tempfile::tempdir().unwrap();
+    let layout = MaterialKind::Fabric.default_layout();
+    let source = SynthSource::new(
+        MaterialKind::Fabric,
+        1,
+        layout.clone(),
+        layout,
+        16,
+        btf_core::Encoding::Srgb8,
+    )
+    .unwrap()
+    .with_rays_per_pixel_side(1);
+    let btf = capture(&source, &(0..81).collect::<Vec<u32>>()).unwrap();
+    let options = QuantiseOptions {
+        clusters: 8,
+        rank: 4,
+        map_format: MapFormat::Bc5,
+        ..QuantiseOptions::default()
+    };
+    let package = served.path().join("fabric-q8");
+    quantise(&btf, &options, &|| {})
+        .unwrap()
+        .write(&package, false)
+        .unwrap();
+    for backend in ["webgpu", "webgl"] {
+        compare(
+            &format!("quantised-url-{backend}"),
+            &format!("backend={backend}&environment=none&material=fabric-q8/"),
+            "plane · fabric-q8",
+            &[
+                "--environment",
+                "none",
+                "--material",
+                package.to_str().unwrap(),
+            ],
+            vec![site(), served.path().into()],
+        );
+    }
+}
+
 #[test]
 fn bad_page_options_are_shown_in_the_page_and_the_console() {
     let port = serve(vec![site()]);

@@ -26,6 +26,20 @@ impl Context {
         bar
     }
 
+    /// A spinner for work of no known length, ticked as it goes (hidden when quiet).
+    pub fn spinner(&self, message: &str) -> ProgressBar {
+        if self.quiet {
+            return ProgressBar::hidden();
+        }
+        let bar = ProgressBar::new_spinner();
+        bar.set_style(
+            ProgressStyle::with_template("{msg:12} {spinner} {pos} slices {elapsed_precise}")
+                .expect("valid template"),
+        );
+        bar.set_message(message.to_string());
+        bar
+    }
+
     /// Prints an informational line to stderr unless quiet.
     pub fn info(&self, line: impl AsRef<str>) {
         if !self.quiet {

@@ -789,6 +789,131 @@ fn compress_lpca_clusters_texels_and_reports_gpu_bytes() {
 }
 
 #[test]
+fn compress_quantised_and_auto_write_version_5_packages() {
+    let tmp = tempfile::tempdir().unwrap();
+    let pkg = synth(tmp.path(), "full", "srgb8", "all");
+    let run = |args: &[&str], out: &Path| {
+        json_of(
+            &cli()
+                .args(["compress", "--json", "-o"])
+                .arg(out)
+                .args(args)
+                .arg(&pkg)
+                .assert()
+                .success()
+                .get_output()
+                .stdout,
+        )
+    };
+    let lpca = run(
+        &["--method", "lpca", "--clusters", "4", "--rank", "2"],
+        &tmp.path().join("lpca"),
+    );
+    let q8 = run(
+        &["--method", "quantised", "--clusters", "4", "--rank", "2"],
+        &tmp.path().join("q8"),
+    );
+    let bc5 = run(
+        &[
+            "--method",
+            "quantised",
+            "--clusters",
+            "4",
+            "--rank",
+            "2",
+            "--maps",
+            "bc5",
+        ],
+        &tmp.path().join("bc5"),
+    );
+    assert_eq!(q8["method"], "quantised");
+    assert_eq!(q8["map_format"], "unorm8");
+    assert_eq!(bc5["map_format"], "bc5");
+    assert_eq!(q8["basis"], "ycc");
+    assert_eq!(
+        q8["terms"],
+        "4 clusters of rank 2, quantised (unorm8 maps, ycc basis) in srgb"
+    );
+    let num = |j: &serde_json::Value, key: &str| j[key].as_f64().unwrap();
+    // A byte per value where local PCA keeps two: about twice the ratio; BC5 maps more still.
+    assert!(num(&q8, "compression_ratio") > 1.8 * num(&lpca, "compression_ratio"));
+    assert!(num(&bc5, "compression_ratio") > num(&q8, "compression_ratio"));
+    assert!(num(&q8, "gpu_bytes") < num(&lpca, "gpu_bytes"));
+    assert!(num(&q8, "delta_e2000_vs_input").is_finite());
+    // 8 lights x 81 views of 8 x 8 x 3 bytes against 3 x 2 maps of 8 x 8 bytes, 4 x 648 x 2
+    // coefficients, 4 x (12 + 8) bytes of ranges and scales, and a byte per texel.
+    let stored = 3.0 * 2.0 * 64.0 + 4.0 * 648.0 * 2.0 + 4.0 * (12.0 + 8.0) + 64.0;
+    assert!((num(&q8, "compression_ratio") - 8.0 * 81.0 * 192.0 / stored).abs() < 1e-9);
+    assert_eq!(
+        manifest(&tmp.path().join("q8"))["format_version"].as_u64(),
+        Some(5)
+    );
+    // inspect describes them and their bytes; validate reads them; sample samples them.
+    let inspect = json_of(
+        &cli()
+            .args(["inspect", "--json"])
+            .arg(tmp.path().join("bc5"))
+            .assert()
+            .success()
+            .get_output()
+            .stdout,
+    );
+    assert_eq!(inspect["terms"]["form"], "quantised");
+    assert_eq!(inspect["terms"]["map_format"], "bc5");
+    assert_eq!(inspect["gpu_bytes"], bc5["gpu_bytes"]);
+    cli()
+        .args(["inspect"])
+        .arg(tmp.path().join("q8"))
+        .assert()
+        .success()
+        .stdout(
+            predicate::str::contains("quantised (unorm8 maps")
+                .and(predicate::str::contains("on the GPU")),
+        );
+    cli()
+        .args(["validate"])
+        .arg(tmp.path().join("bc5"))
+        .assert()
+        .success();
+    cli()
+        .args([
+            "sample", "--light", "30,100", "--view", "27,110", "--uv", "0.25,0.5",
+        ])
+        .arg(tmp.path().join("q8"))
+        .assert()
+        .success();
+    // The encoder's choice for a ratio: at least that ratio, the candidates named.
+    let auto = run(
+        &["--method", "auto", "--target-ratio", "40"],
+        &tmp.path().join("auto"),
+    );
+    assert_eq!(auto["method"], "auto");
+    assert!(num(&auto, "compression_ratio") >= 40.0);
+    let candidates = auto["candidates"].as_array().unwrap();
+    assert_eq!(candidates.len(), 2, "{auto}");
+    // Refusals: no DFMF form, a target without auto, auto without a target, one out of reach.
+    let refused = |args: &[&str], out: &str, what: &str| {
+        cli()
+            .args(["compress", "-o"])
+            .arg(tmp.path().join(out))
+            .args(args)
+            .arg(&pkg)
+            .assert()
+            .code(1)
+            .stderr(predicate::str::contains(what));
+    };
+    refused(&["--method", "quantised"], "no.btf", "no DFMF form");
+    refused(&["--target-ratio", "40"], "no", "take --method auto");
+    refused(&["--method", "auto"], "no", "needs --target-ratio");
+    refused(
+        &["--method", "auto", "--target-ratio", "1e9"],
+        "no",
+        "no quantised encoding meets",
+    );
+    assert!(!tmp.path().join("no").exists());
+}
+
+#[test]
 fn compress_block_formats_write_packages_of_gpu_layers() {
     let tmp = tempfile::tempdir().unwrap();
     let srgb = synth(tmp.path(), "srgb", "srgb8", "all");

@@ -219,6 +219,67 @@ pub fn encode(
     Ok(blocks.concat())
 }
 
+/// BC5 blocks (row-major, each row of blocks top-down) of a two-channel `width x height` image:
+/// `rg` holds two bytes per texel, rows top-down. Quantised factor maps use it, two maps to a
+/// layer.
+#[cfg(feature = "bc-encode")]
+pub fn encode_bc5(width: u32, height: u32, rg: &[u8]) -> Result<Vec<u8>, BtfError> {
+    use block_compression::{CompressionVariant, encode};
+    check_bc5(width, height, rg.len() / 2, rg.len() % 2)?;
+    let rgba: Vec<u8> = rg
+        .chunks_exact(2)
+        .flat_map(|p| [p[0], p[1], 0, 255])
+        .collect();
+    let variant = CompressionVariant::BC5;
+    let mut blocks = vec![0; variant.blocks_byte_size(width, height)];
+    encode::compress_rgba8(variant, &rgba, &mut blocks, width, height, width * 4);
+    Ok(blocks)
+}
+
+/// The two channels of a `width x height` image that BC5 `blocks` hold, as a texture unit
+/// decodes them (`[0, 1]`, texel after texel, rows top-down).
+#[cfg(feature = "bc")]
+pub fn decode_bc5(width: u32, height: u32, blocks: &[u8]) -> Result<Vec<[f32; 2]>, BtfError> {
+    let (bw, bh) = (width as usize / 4, height as usize / 4);
+    check_bc5(width, height, width as usize * height as usize, 0)?;
+    if blocks.len() != bw * bh * 16 {
+        return Err(mismatch(
+            format!("{} bytes of BC5 blocks for {width}x{height}", bw * bh * 16),
+            format!("{} bytes", blocks.len()),
+        ));
+    }
+    let mut out = vec![[0.0f32; 2]; width as usize * height as usize];
+    let mut block = [0.0f32; 32];
+    for (b, data) in blocks.chunks_exact(16).enumerate() {
+        let (bx, by) = (b % bw, b / bw);
+        bcdec_rs::bc5_float(data, &mut block, 8, false);
+
+        for i in 0..16 {
+            out[(by * 4 + i / 4) * width as usize + bx * 4 + i % 4] =
+                [block[2 * i], block[2 * i + 1]];
+        }
+    }
+    Ok(out)
+}
+
+/// Checks a BC5 image's sides (multiples of 4) and its texel count.
+#[cfg(feature = "bc")]
+fn check_bc5(width: u32, height: u32, texels: usize, odd: usize) -> Result<(), BtfError> {
+    if !width.is_multiple_of(4) || !height.is_multiple_of(4) || width == 0 || height == 0 {
+        return Err(mismatch(
+            "BC5 blocks (sides that are multiples of 4)",
+            format!("a {width}x{height} image"),
+        ));
+    }
+    if texels != width as usize * height as usize || odd != 0 {
+        return Err(mismatch(
+            format!("two channels of {width}x{height} texels"),
+            format!("{} values", 2 * texels + odd),
+        ));
+    }
+    Ok(())
+}
+
 #[cfg(feature = "bc")]
 /// The `width x height` image that `blocks` hold (as `encode` lays them out). The size is
 /// checked against the blocks before anything is allocated, so the image is at most 8 times the

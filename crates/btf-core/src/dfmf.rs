@@ -721,6 +721,11 @@ impl Dfmf {
             }
         };
         let (color_model, channels, names) = match f.terms() {
+            Terms::Quantised(_) => {
+                return Err(BtfError::NotDfmf(
+                    "quantised factors have no DFMF form: DFMF holds half floats, one basis per channel",
+                ));
+            }
             Terms::Shared { clusters, .. } if *clusters > 1 => {
                 return Err(BtfError::NotDfmf(
                     "clustered factors (local PCA) have no DFMF form: DFMF has one basis per channel",

@@ -63,6 +63,14 @@ pub enum BtfError {
     /// A layout, in a description handed in by the caller, that cannot be built.
     #[error("bad layout: {0}")]
     Layout(#[from] LayoutError),
+    /// No encoding the encoder tried meets a rate or quality target.
+    #[error("no quantised encoding meets {target}: {reached}")]
+    TargetUnmet {
+        /// The target.
+        target: String,
+        /// What the encoder reached.
+        reached: String,
+    },
     /// A factorisation that a DFMF file cannot hold as it is.
     #[error("a DFMF file cannot hold this factorisation: {0}")]
     NotDfmf(&'static str),

@@ -9,7 +9,7 @@
 
 use crate::atlas::SliceAtlas;
 use crate::environment::{Level, MOMENTS, MONOMIALS, Quadrature};
-use crate::factor::{FactorisedBtf, FittedMoments, Terms};
+use crate::factor::{FactorisedBtf, FittedMoments, MapFormat, QuantisedTerms, Terms};
 use crate::layout::Layout;
 use crate::sampler::stand_ins;
 use bytemuck::{Pod, Zeroable};
@@ -125,9 +125,15 @@ impl SlotTable {
 /// Texels per row of the factorised program's coefficient texture (`COEFFICIENT_WIDTH`).
 pub const COEFFICIENT_WIDTH: u32 = 2048;
 
+/// Groups of four terms quantised terms take at most on the GPU (rank 64): their map ranges are
+/// in [`FactorParams`] (`QUANTISED_MAX_GROUPS`).
+pub const QUANTISED_MAX_GROUPS: u32 = 16;
+/// Clusters whose coefficients' place [`FactorParams`] holds (`factor::MAX_CLUSTERS`).
+pub const QUANTISED_CLUSTER_WORDS: usize = crate::factor::MAX_CLUSTERS as usize;
+
 /// `FactorParams` (factorised BTF, `FACTOR_PARAMS`).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 pub struct FactorParams {
     /// Mesh uv times this is BTF uv (tiling).
     pub uv_scale: f32,
@@ -149,6 +155,20 @@ pub struct FactorParams {
     pub pairs: u32,
     /// Per-channel terms: each channel's groups (the fourth is 0); shared terms: 0.
     pub channel_groups: [u32; 4],
+    /// Quantised terms: the map layers of each axis (the rest 0); else 0.
+    pub quantised: [u32; 4],
+    /// Quantised terms: axis `a`'s maps of group `g` decode as `offset + scale · stored`, their
+    /// four offsets at `2 (a · groups + g)` and scales after them.
+    pub map_ranges: [[f32; 4]; 6 * QUANTISED_MAX_GROUPS as usize],
+    /// Quantised terms: cluster `c`'s first coefficient word times 32 plus its groups, at
+    /// `[c / 4][c % 4]`.
+    pub cluster_words: [[u32; 4]; QUANTISED_CLUSTER_WORDS / 4],
+}
+
+impl Default for FactorParams {
+    fn default() -> Self {
+        Self::zeroed()
+    }
 }
 
 /// How a factorised material is laid out on the GPU: its terms in groups of four (per channel
@@ -187,6 +207,19 @@ impl FactorLayout {
     pub fn of(f: &FactorisedBtf) -> FactorLayout {
         let pairs =
             f.light_layout().len() as u64 * f.view_layout().len() as u64 * f.clusters() as u64;
+        if let Terms::Quantised(q) = f.terms() {
+            let groups = q.rank().div_ceil(4);
+            let words = quantised_cluster_firsts(q).last().copied().unwrap_or(0) as u64;
+            return FactorLayout {
+                groups,
+                channel_groups: [0; 3],
+                texels_per_pair: 0,
+                moment_pairs: 0,
+                moment_map_pairs: 0,
+                coefficient_rows: words.div_ceil(4).div_ceil(COEFFICIENT_WIDTH as u64),
+                map_layers: 3 * q.rank().div_ceil(q.map_format().terms_per_layer()),
+            };
+        }
         let (groups, channel_groups, map_layers, moment_pairs) = match f.terms() {
             Terms::Shared { rank, clusters, .. } => {
                 let g = rank.div_ceil(4);
@@ -202,6 +235,7 @@ impl FactorLayout {
                 let g = each.iter().sum();
                 (g, each, g, 0)
             }
+            Terms::Quantised(_) => unreachable!("laid out above"),
         };
         FactorLayout {
             groups,
@@ -252,6 +286,20 @@ impl FactorLayout {
             clusters: f.clusters(),
             pairs: (f.light_layout().len() * f.view_layout().len()) as u32,
             channel_groups: [a, b, c, 0],
+            quantised: match f.terms() {
+                Terms::Quantised(q) => {
+                    [q.rank().div_ceil(q.map_format().terms_per_layer()), 0, 0, 0]
+                }
+                _ => [0; 4],
+            },
+            map_ranges: match f.terms() {
+                Terms::Quantised(q) => quantised_map_ranges(q),
+                _ => [[0.0; 4]; 6 * QUANTISED_MAX_GROUPS as usize],
+            },
+            cluster_words: match f.terms() {
+                Terms::Quantised(q) => quantised_cluster_words(q),
+                _ => [[0; 4]; QUANTISED_CLUSTER_WORDS / 4],
+            },
         }
     }
 
@@ -259,11 +307,26 @@ impl FactorLayout {
     /// (`rgba32uint`, `rgba16float` and `r8uint`; the cluster map is one texel without
     /// clusters).
     pub fn gpu_bytes(&self, f: &FactorisedBtf) -> u64 {
-        let (w, h) = (f.info().image_width as u64, f.info().image_height as u64);
+        let (w, h) = (f.info().image_width, f.info().image_height);
         let (cw, ch) = Self::cluster_map_size(f);
-        w * h * self.map_layers as u64 * 8
+        let layer = match f.terms() {
+            Terms::Quantised(q) => q.map_format().layer_bytes(w, h) as u64,
+            _ => w as u64 * h as u64 * 8,
+        };
+        layer * self.map_layers as u64
             + self.coefficient_rows * COEFFICIENT_WIDTH as u64 * 16
             + cw as u64 * ch as u64
+    }
+
+    /// The format of the spatial map texture.
+    pub fn map_format(f: &FactorisedBtf) -> MapTextureFormat {
+        match f.terms() {
+            Terms::Quantised(q) => match q.map_format() {
+                MapFormat::Unorm8 => MapTextureFormat::Rgba8Unorm,
+                MapFormat::Bc5 => MapTextureFormat::Bc5RgUnorm,
+            },
+            _ => MapTextureFormat::Rgba16Float,
+        }
     }
 
     /// Bytes the blended moment map adds to [`Self::gpu_bytes`] ([`Self::with_moment_map`];
@@ -287,6 +350,7 @@ impl FactorLayout {
     pub fn cluster_map_bytes(f: &FactorisedBtf) -> Vec<u8> {
         match f.terms() {
             Terms::Shared { cluster_of, .. } if !cluster_of.is_empty() => cluster_of.clone(),
+            Terms::Quantised(q) if !q.cluster_of().is_empty() => q.cluster_of().to_vec(),
             _ => vec![0],
         }
     }
@@ -305,6 +369,7 @@ impl FactorLayout {
             }
         };
         match f.terms() {
+            Terms::Quantised(q) => return quantised_coefficient_bytes(q, self.coefficient_rows),
             Terms::Shared { rank, angular, .. } => {
                 place(angular, *rank as usize, 0);
                 if self.moment_pairs > 0
@@ -351,6 +416,7 @@ impl FactorLayout {
         let texels = (f.info().image_width * f.info().image_height) as usize;
         let mut packed = vec![f16::ZERO; texels * 4 * self.map_layers as usize];
         match f.terms() {
+            Terms::Quantised(q) => return quantised_map_bytes(q, texels),
             Terms::Shared { spatial, .. } => {
                 for (term, map) in spatial.chunks_exact(texels * 3).enumerate() {
                     let (group, j) = (term / 4, term % 4);
@@ -379,6 +445,107 @@ impl FactorLayout {
         }
         le_bytes(&packed)
     }
+}
+
+/// A quantised material's map layers: [`MapFormat::Unorm8`] maps four terms of an axis to an
+/// `rgba8unorm` layer (`axis · groups + term / 4`), BC5 maps are stored as their layers.
+fn quantised_map_bytes(q: &QuantisedTerms, texels: usize) -> Vec<u8> {
+    match q.map_format() {
+        MapFormat::Bc5 => q.map_bytes().to_vec(),
+        MapFormat::Unorm8 => {
+            let k = q.rank() as usize;
+            let groups = k.div_ceil(4);
+            let mut out = vec![0u8; 3 * groups * texels * 4];
+            for (m, map) in q.map_bytes().chunks_exact(texels).enumerate() {
+                let (axis, term) = (m / k, m % k);
+                let layer = axis * groups + term / 4;
+                for (t, &b) in map.iter().enumerate() {
+                    out[(layer * texels + t) * 4 + term % 4] = b;
+                }
+            }
+            out
+        }
+    }
+}
+
+/// The texture format of a factorised material's spatial maps ([`FactorLayout::map_format`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MapTextureFormat {
+    /// Half-float factors.
+    Rgba16Float,
+    /// Quantised maps, a byte per value.
+    Rgba8Unorm,
+    /// Quantised maps in BC5 blocks.
+    Bc5RgUnorm,
+}
+
+/// Texels of a quantised material's coefficient scales at the start of its coefficient texture:
+/// per cluster and group, its four terms' scales.
+fn quantised_scale_texels(q: &QuantisedTerms) -> usize {
+    q.clusters() as usize * q.rank().div_ceil(4) as usize
+}
+
+/// Each cluster's first coefficient word in the coefficient texture (after the scales), and the
+/// end of the last.
+fn quantised_cluster_firsts(q: &QuantisedTerms) -> Vec<usize> {
+    let mut firsts = vec![4 * quantised_scale_texels(q)];
+    for &rank in q.cluster_ranks() {
+        let last = *firsts.last().expect("one entry");
+        firsts.push(last + q.size().2 * rank.div_ceil(4) as usize);
+    }
+    firsts
+}
+
+/// Each cluster's first coefficient word and groups, as the shader reads them from
+/// [`FactorParams::cluster_words`]: `first · 32 + groups`, cluster after cluster.
+fn quantised_cluster_words(q: &QuantisedTerms) -> [[u32; 4]; QUANTISED_CLUSTER_WORDS / 4] {
+    let mut out = [[0u32; 4]; QUANTISED_CLUSTER_WORDS / 4];
+    let firsts = quantised_cluster_firsts(q);
+    for (c, &rank) in q.cluster_ranks().iter().enumerate() {
+        out[c / 4][c % 4] = (firsts[c] as u32) << 5 | rank.div_ceil(4);
+    }
+    out
+}
+
+/// [`FactorParams::map_ranges`] of `q` (zero past its rank).
+fn quantised_map_ranges(q: &QuantisedTerms) -> [[f32; 4]; 6 * QUANTISED_MAX_GROUPS as usize] {
+    let mut out = [[0.0f32; 4]; 6 * QUANTISED_MAX_GROUPS as usize];
+    let (k, groups) = (q.rank() as usize, q.rank().div_ceil(4) as usize);
+    for axis in 0..3 {
+        for term in 0..k {
+            let [offset, scale] = q.map_ranges()[axis * k + term];
+            let at = 2 * (axis * groups + term / 4);
+            out[at][term % 4] = offset;
+            out[at + 1][term % 4] = scale;
+        }
+    }
+    out
+}
+
+/// A quantised material's coefficient texture (little-endian words, rows of
+/// [`COEFFICIENT_WIDTH`] `rgba32uint` texels): the scales ([`quantised_scale_texels`]: texel
+/// `c · groups + g`), then each cluster's coefficients, word `first + pair · groups + g`
+/// holding its terms `4g..4g + 3` as snorm bytes (zero past the cluster's rank; `first` as in
+/// [`FactorParams::cluster_words`]).
+fn quantised_coefficient_bytes(q: &QuantisedTerms, rows: u64) -> Vec<u8> {
+    let groups = q.rank().div_ceil(4) as usize;
+    let pairs = q.size().2;
+    let mut words = vec![0u32; (rows * COEFFICIENT_WIDTH as u64 * 4) as usize];
+    let firsts = quantised_cluster_firsts(q);
+    for (c, &rank) in q.cluster_ranks().iter().enumerate() {
+        let g_c = rank.div_ceil(4) as usize;
+        for k in 0..rank as usize {
+            words[4 * (c * groups + k / 4) + k % 4] = q.scale(c, k).to_bits();
+        }
+        for pair in 0..pairs {
+            for g in 0..g_c {
+                let bytes: [u8; 4] =
+                    std::array::from_fn(|j| q.snorm_byte(c, pair, 4 * g + j) as u8);
+                words[firsts[c] + pair * g_c + g] = u32::from_le_bytes(bytes);
+            }
+        }
+    }
+    words.iter().flat_map(|w| w.to_le_bytes()).collect()
 }
 
 /// The environment table's row of [`Quadrature::moments`].

@@ -26,6 +26,7 @@ pub const TARGETS: &[(&str, Body)] = &[
     ("utia_names", utia_names),
     ("layout_spec", layout_spec),
     ("factorised", factorised),
+    ("quantised", quantised),
     ("block_layer", block_layer),
     ("obj", obj),
     ("gltf", gltf),
@@ -93,7 +94,7 @@ fn exercise(material: &btf_core::AnyMaterial) {
 }
 
 /// `material.json` of an image package (version 1, or 2 block-compressed) or a factorised
-/// package (versions 2 and 3), opened as the tools open any material.
+/// package (versions 2 to 5), opened as the tools open any material.
 pub fn manifest(data: &[u8]) {
     let dir = scratch();
     std::fs::write(dir.path().join("material.json"), data).expect("scratch write");
@@ -340,6 +341,123 @@ pub fn factorised(data: &[u8]) {
     std::fs::write(dir.path().join("material.json"), text).expect("scratch write");
     if let Ok(f) = FactorisedBtf::open(dir.path()) {
         exercise(&btf_core::AnyMaterial::Factorised(f));
+    }
+}
+
+/// A quantised factorised package (format version 5) built from structured input: a consistent
+/// manifest (checksums right) whose shape, ranks, map format and bytes the fuzzer chooses (the
+/// scales from raw bits, so NaN, infinities and negatives arrive), so that mutation reaches
+/// the shape and value checks, the BC5 decode, sampling and the GPU packing.
+#[derive(Arbitrary, Debug)]
+struct QuantisedInput {
+    version: u8,
+    width: u8,
+    height: u8,
+    rank: u8,
+    /// Each cluster's rank (their count is the clusters'; none: one cluster of `rank`).
+    cluster_ranks: Vec<u8>,
+    bc5: bool,
+    ycc: bool,
+    srgb: bool,
+    /// Data files' lengths off by this many bytes (0 most of the time).
+    length_error: i8,
+    /// Leave the cluster map out (or add one to a single cluster).
+    flip_cluster_map: bool,
+    /// Replace the manifest with these bytes when present.
+    raw_manifest: Option<String>,
+    scales: Vec<u32>,
+    bytes: Vec<u8>,
+}
+
+/// A quantised factorised package made from structured input (`QuantisedInput`): see there.
+pub fn quantised(data: &[u8]) {
+    let Ok(input) = QuantisedInput::arbitrary_take_rest(Unstructured::new(data)) else {
+        return;
+    };
+    let dir = scratch();
+    let (w, h) = (input.width as u64 % 13, input.height as u64 % 13);
+    let pairs = 8u64 * 81;
+    let rank = input.rank as u64 % 10;
+    let ranks: Vec<u64> = if input.cluster_ranks.is_empty() {
+        vec![rank]
+    } else {
+        input
+            .cluster_ranks
+            .iter()
+            .take(6)
+            .map(|&r| r as u64 % (rank + 2))
+            .collect()
+    };
+    let clusters = ranks.len() as u64;
+    let terms: u64 = ranks.iter().sum();
+    let file = |name: &str, count: u64, byte: &dyn Fn(usize) -> u8| {
+        let n = (count as i64 + input.length_error as i64).clamp(0, 1 << 18) as usize;
+        let bytes: Vec<u8> = (0..n).map(byte).collect();
+        std::fs::write(dir.path().join(name), &bytes).expect("scratch write");
+        use sha2::Digest;
+        let sha: String = sha2::Sha256::digest(&bytes)
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        serde_json::json!({"file": name, "sha256": sha, "bytes": bytes.len()})
+    };
+    let value = |i: usize| {
+        input
+            .bytes
+            .get(i % input.bytes.len().max(1))
+            .copied()
+            .unwrap_or(0)
+    };
+    let (maps_name, map_bytes) = if input.bc5 {
+        (
+            "maps.bc5",
+            3 * rank.div_ceil(2) * w.div_ceil(4) * h.div_ceil(4) * 16,
+        )
+    } else {
+        ("maps.u8", 3 * rank * w * h)
+    };
+    let scale_count = 6 * rank + terms;
+    let scale = |i: usize| {
+        let bits = input.scales.get(i / 4 % input.scales.len().max(1)).copied();
+        bits.unwrap_or(0x3f80_0000).to_le_bytes()[i % 4]
+    };
+    let mut quantised = serde_json::json!({
+        "rank": rank,
+        "space": if input.srgb { "srgb" } else { "linear" },
+        "basis": if input.ycc { "ycc" } else { "rgb" },
+        "map_format": if input.bc5 { "bc5" } else { "unorm8" },
+        "cluster_ranks": ranks,
+        "maps": file(maps_name, map_bytes, &value),
+        "coefficients": file("coefficients.i8", terms * pairs, &|i| value(i + 7)),
+        "scales": file("scales.f32", 4 * scale_count, &scale),
+    });
+    if (clusters > 1) != input.flip_cluster_map {
+        // Each texel's cluster from the bytes: now and then one that is not there.
+        let map = file("clusters.u8", w * h, &|i| {
+            (value(i + 3) as u64 % (clusters + 1)) as u8
+        });
+        quantised["clusters"] = map;
+    }
+    let manifest = serde_json::json!({
+        "format_version": 4 + input.version as u64 % 3,
+        "kind": "factorised", "name": "fuzz",
+        "light_layout": {"kind": "uniform", "azimuth_steps": 4, "polar_steps": 2, "max_polar_deg": 60.0},
+        "view_layout": {"kind": "utia81"},
+        "image_width": w, "image_height": h,
+        "encoding": if input.srgb { "srgb8" } else { "linear_f16" },
+        "quantised": quantised,
+    });
+    let text = input.raw_manifest.unwrap_or_else(|| manifest.to_string());
+    std::fs::write(dir.path().join("material.json"), text).expect("scratch write");
+    if let Ok(f) = FactorisedBtf::open(dir.path()) {
+        exercise(&btf_core::AnyMaterial::Factorised(f.clone()));
+        // The GPU's bytes are packed for whatever opens.
+        let layout = btf_core::gpu::FactorLayout::of(&f);
+        let _ = (
+            layout.coefficient_bytes(&f, None),
+            layout.spatial_map_bytes(&f),
+        );
+        let _ = layout.params(&f, 256, 1.0);
     }
 }
 

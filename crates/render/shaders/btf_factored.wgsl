@@ -7,6 +7,9 @@
 // Clustered shared terms (local PCA): each texel's cluster has its own coefficients, so the
 // spatial filter blends decoded texels (the CPU's bilinear taps, in its order), each with its
 // cluster's blend of coefficients, made again only when the cluster changes from the last tap.
+// Quantised terms (QUANTISED, btf_core::factor::quantised): clustered, in a colour basis, with a
+// rank per cluster, 8-bit maps with a range per (axis, term) and 8-bit coefficients with a scale
+// per (cluster, term); summed as the clustered terms are (sample_quantised).
 // Per-channel terms (a Bonn DFMF file's own factors): each channel's groups in turn, one layer per
 // group; every layer is fetched once and dotted with each pair's coefficients, then each pair's
 // three channel values are decoded by the colour model and the colours blended.
@@ -32,7 +35,22 @@ const COEFFICIENT_WIDTH: u32 = 2048u;
 // The environment sum holds the filtered maps of this many groups (rank 32) in registers.
 const MAX_ENV_GROUPS: u32 = 8u;
 
+// Quantised terms' maps: none (half-float factors), bytes (rgba8unorm layers, four terms of an
+// axis each) or BC5 (two terms each); their colour basis (btf_core::factor::ColorBasis).
+const QUANTISED_NONE: u32 = 0u;
+const QUANTISED_UNORM8: u32 = 1u;
+const QUANTISED_BC5: u32 = 2u;
+const BASIS_RGB: u32 = 0u;
+const BASIS_YCC: u32 = 1u;
+// ColorBasis::CHROMA_WEIGHT.
+const CHROMA_WEIGHT: f32 = 2.5;
+// The groups of four terms and the clusters whose ranges and places FactorParams holds.
+const QUANTISED_MAX_GROUPS: u32 = 16u;
+const QUANTISED_MAX_CLUSTERS: u32 = 256u;
+
 override FACTOR_SPACE: u32 = SPACE_SRGB;
+override QUANTISED: u32 = QUANTISED_NONE;
+override COLOR_BASIS: u32 = BASIS_RGB;
 // Clustered shared terms (factors.clusters > 1): a pipeline of their own, so that the global
 // path compiles without the clustered one (llvmpipe pays for the code it carries).
 override CLUSTERED: bool = false;
@@ -52,6 +70,13 @@ struct FactorParams {
     pairs: u32,
     // Per-channel terms: each channel's groups (w unused); shared terms: 0.
     channel_groups: vec4<u32>,
+    // Quantised terms: map layers per axis (yzw unused).
+    quantised: vec4<u32>,
+    // Quantised terms: axis a's maps of group g decode as offset + scale * stored, the four
+    // offsets at 2 (a * groups + g), the scales after them.
+    map_ranges: array<vec4<f32>, 6u * QUANTISED_MAX_GROUPS>,
+    // Quantised terms: cluster c's first coefficient word * 32 + its groups, at [c / 4][c % 4].
+    cluster_words: array<vec4<u32>, QUANTISED_MAX_CLUSTERS / 4u>,
 }
 
 @group(2) @binding(0) var<uniform> factors: FactorParams;
@@ -62,6 +87,10 @@ struct FactorParams {
 // (of the nine but z², environment::moment_monomials) at view v is pair
 // factors.pairs + m * views + v, and at texel t of the blended map
 // factors.pairs + MOMENTS * views + t * MOMENTS + m.
+// Quantised terms hold words instead (texel t's four words are 4t .. 4t + 3;
+// btf_core::gpu::FactorLayout::coefficient_bytes): texel c * groups + g is cluster c's group
+// g's four coefficient scales; word first + pair * (its groups) + g its pair's four snorm
+// coefficients (first and its groups: factors.cluster_words).
 @group(2) @binding(2) var coefficients: texture_2d<u32>;
 // Group g's maps in layers 3g .. 3g + 2: term 4g + j's RGB are channels 3j .. 3j + 2.
 @group(2) @binding(3) var spatial_maps: texture_2d_array<f32>;
@@ -182,29 +211,10 @@ fn sample_per_channel(lt: Taps, vt: Taps, light_taps: u32, view_taps: u32, tex: 
 // Clustered shared terms at the fragment, in the factor space: btf_core's bilinear_texels (or
 // the nearest texel), each tap decoded with its cluster's coefficients.
 fn sample_clustered(lt: Taps, vt: Taps, light_taps: u32, view_taps: u32, wrapped: vec2<f32>, texel: vec2<u32>) -> vec3<f32> {
-    var taps: array<vec2<u32>, 4>;
-    var weights = vec4<f32>(1.0, 0.0, 0.0, 0.0);
-    var count = 1u;
-    taps[0] = texel;
-    if SPATIAL != SPATIAL_NEAREST {
-        let size = vec2<i32>(i32(factors.image_width), i32(factors.image_height));
-        let p = wrapped * vec2<f32>(size) - 0.5;
-        let p0 = floor(p);
-        let f = p - p0;
-        let c0 = ((i32(p0.x) % size.x) + size.x) % size.x;
-        let c1 = (c0 + 1) % size.x;
-        let r0 = ((i32(p0.y) % size.y) + size.y) % size.y;
-        let r1 = (r0 + 1) % size.y;
-        // Rows from the bottom to rows from the top.
-        let t0 = u32(size.y - 1 - r0);
-        let t1 = u32(size.y - 1 - r1);
-        taps[0] = vec2<u32>(u32(c0), t0);
-        taps[1] = vec2<u32>(u32(c1), t0);
-        taps[2] = vec2<u32>(u32(c0), t1);
-        taps[3] = vec2<u32>(u32(c1), t1);
-        weights = vec4<f32>((1.0 - f.x) * (1.0 - f.y), f.x * (1.0 - f.y), (1.0 - f.x) * f.y, f.x * f.y);
-        count = 4u;
-    }
+    let spatial_taps = bilinear_taps(wrapped, texel);
+    var taps = spatial_taps.texels;
+    let weights = spatial_taps.weights;
+    let count = spatial_taps.count;
     var clusters: array<u32, 4>;
     for (var i = 0u; i < count; i++) {
         clusters[i] = textureLoad(cluster_map, taps[i], 0).x;
@@ -235,6 +245,161 @@ fn sample_clustered(lt: Taps, vt: Taps, light_taps: u32, view_taps: u32, wrapped
     return encoded;
 }
 
+// Texel `t` of the coefficient texture (row-major, COEFFICIENT_WIDTH a row).
+fn coefficient_at(t: u32) -> vec4<u32> {
+    return textureLoad(coefficients, vec2<u32>(t % COEFFICIENT_WIDTH, t / COEFFICIENT_WIDTH), 0);
+}
+
+// ColorBasis::inverse: factor-space RGB of the basis's values.
+fn from_basis(c: vec3<f32>) -> vec3<f32> {
+    if COLOR_BASIS == BASIS_YCC {
+        let y = c.x;
+        let b = y + c.y * (1.8556 / CHROMA_WEIGHT);
+        let r = y + c.z * (1.5748 / CHROMA_WEIGHT);
+        return vec3<f32>(r, (y - 0.2126 * r - 0.0722 * b) / 0.7152, b);
+    }
+    return c;
+}
+
+// Quantised maps of axis `axis`, terms 4g .. 4g + 3, decoded from their stored values `v`.
+fn map_range(axis: u32, g: u32, v: vec4<f32>) -> vec4<f32> {
+    let at = 2u * (axis * factors.groups + g);
+    return factors.map_ranges[at] + factors.map_ranges[at + 1u] * v;
+}
+
+// The stored values of quantised maps (axis `axis`, terms 4g .. 4g + 3) at `texel`, in [0, 1].
+fn quantised_maps(axis: u32, g: u32, texel: vec2<u32>) -> vec4<f32> {
+    let per_axis = factors.quantised.x;
+    if QUANTISED == QUANTISED_BC5 {
+        let first = axis * per_axis + 2u * g;
+        let a = textureLoad(spatial_maps, texel, first, 0).xy;
+        var b = vec2<f32>(0.0);
+        if 2u * g + 1u < per_axis {
+            b = textureLoad(spatial_maps, texel, first + 1u, 0).xy;
+        }
+        return map_range(axis, g, vec4<f32>(a, b));
+    }
+    return map_range(axis, g, textureLoad(spatial_maps, texel, axis * per_axis + g, 0));
+}
+
+// The same, filtered by the sampler at `tex`.
+fn quantised_maps_filtered(axis: u32, g: u32, tex: vec2<f32>) -> vec4<f32> {
+    let per_axis = factors.quantised.x;
+    if QUANTISED == QUANTISED_BC5 {
+        let first = axis * per_axis + 2u * g;
+        let a = textureSampleLevel(spatial_maps, map_sampler, tex, first, 0.0).xy;
+        var b = vec2<f32>(0.0);
+        if 2u * g + 1u < per_axis {
+            b = textureSampleLevel(spatial_maps, map_sampler, tex, first + 1u, 0.0).xy;
+        }
+        return map_range(axis, g, vec4<f32>(a, b));
+    }
+    return map_range(axis, g, textureSampleLevel(spatial_maps, map_sampler, tex, axis * per_axis + g, 0.0));
+}
+
+// Cluster `cluster`'s group `g` of coefficients blended over the taps, scaled (zero past its
+// rank).
+fn quantised_blend(cluster: u32, g: u32, lt: Taps, vt: Taps, light_taps: u32, view_taps: u32) -> vec4<f32> {
+    let info = factors.cluster_words[cluster / 4u][cluster % 4u];
+    let groups = info & 31u;
+    let first = info >> 5u;
+    if g >= groups {
+        return vec4<f32>(0.0);
+    }
+    var c = vec4<f32>(0.0);
+    for (var i = 0u; i < light_taps; i++) {
+        for (var j = 0u; j < view_taps; j++) {
+            let pair = lt.index[i] * factors.views + vt.index[j];
+            let word = first + pair * groups + g;
+            c += (lt.weight[i] * vt.weight[j]) * unpack4x8snorm(coefficient_at(word / 4u)[word % 4u]);
+        }
+    }
+    return c * bitcast<vec4<f32>>(coefficient_at(cluster * factors.groups + g));
+}
+
+// Quantised terms at the fragment, in the factor space: QuantisedTerms::encoded, the sum over
+// btf_core's bilinear_texels (or the nearest texel) of each texel's maps dotted with its
+// cluster's coefficients, in another order: the first texel's cluster's coefficients with the
+// sampler's filtered maps, then each texel of another cluster corrected by its own.
+fn sample_quantised(lt: Taps, vt: Taps, light_taps: u32, view_taps: u32, wrapped: vec2<f32>, texel: vec2<u32>) -> vec3<f32> {
+    var taps = bilinear_taps(wrapped, texel);
+    var clusters: array<u32, 4>;
+    for (var t = 0u; t < taps.count; t++) {
+        clusters[t] = textureLoad(cluster_map, taps.texels[t], 0).x;
+    }
+    let tex = vec2<f32>(wrapped.x, 1.0 - wrapped.y);
+    var encoded = vec3<f32>(0.0);
+    for (var g = 0u; g < factors.groups; g++) {
+        let c = quantised_blend(clusters[0], g, lt, vt, light_taps, view_taps);
+        var y: vec4<f32>;
+        var cb: vec4<f32>;
+        var cr: vec4<f32>;
+        if SPATIAL == SPATIAL_NEAREST {
+            y = quantised_maps(0u, g, taps.texels[0]);
+            cb = quantised_maps(1u, g, taps.texels[0]);
+            cr = quantised_maps(2u, g, taps.texels[0]);
+        } else {
+            y = quantised_maps_filtered(0u, g, tex);
+            cb = quantised_maps_filtered(1u, g, tex);
+            cr = quantised_maps_filtered(2u, g, tex);
+        }
+        encoded += vec3<f32>(dot(c, y), dot(c, cb), dot(c, cr));
+        // Texels of other clusters: their coefficients instead of the first texel's, blended
+        // again only when the cluster changes.
+        var blended_for = clusters[0];
+        var other = c;
+        for (var t = 1u; t < taps.count; t++) {
+            if clusters[t] == clusters[0] {
+                continue;
+            }
+            if clusters[t] != blended_for {
+                other = quantised_blend(clusters[t], g, lt, vt, light_taps, view_taps);
+                blended_for = clusters[t];
+            }
+            let d = other - c;
+            let at = taps.texels[t];
+            let v = vec3<f32>(dot(d, quantised_maps(0u, g, at)), dot(d, quantised_maps(1u, g, at)), dot(d, quantised_maps(2u, g, at)));
+            encoded += taps.weights[t] * v;
+        }
+    }
+    return from_basis(encoded);
+}
+
+// The texels a spatial filter reads (btf_core's bilinear_texels, or the nearest texel), rows
+// from the top, and their weights.
+struct SpatialTaps {
+    texels: array<vec2<u32>, 4>,
+    weights: vec4<f32>,
+    count: u32,
+}
+
+fn bilinear_taps(wrapped: vec2<f32>, texel: vec2<u32>) -> SpatialTaps {
+    var s: SpatialTaps;
+    s.weights = vec4<f32>(1.0, 0.0, 0.0, 0.0);
+    s.count = 1u;
+    s.texels[0] = texel;
+    if SPATIAL != SPATIAL_NEAREST {
+        let size = vec2<i32>(i32(factors.image_width), i32(factors.image_height));
+        let p = wrapped * vec2<f32>(size) - 0.5;
+        let p0 = floor(p);
+        let f = p - p0;
+        let c0 = ((i32(p0.x) % size.x) + size.x) % size.x;
+        let c1 = (c0 + 1) % size.x;
+        let r0 = ((i32(p0.y) % size.y) + size.y) % size.y;
+        let r1 = (r0 + 1) % size.y;
+        // Rows from the bottom to rows from the top.
+        let t0 = u32(size.y - 1 - r0);
+        let t1 = u32(size.y - 1 - r1);
+        s.texels[0] = vec2<u32>(u32(c0), t0);
+        s.texels[1] = vec2<u32>(u32(c1), t0);
+        s.texels[2] = vec2<u32>(u32(c0), t1);
+        s.texels[3] = vec2<u32>(u32(c1), t1);
+        s.weights = vec4<f32>((1.0 - f.x) * (1.0 - f.y), f.x * (1.0 - f.y), (1.0 - f.x) * f.y, f.x * f.y);
+        s.count = 4u;
+    }
+    return s;
+}
+
 fn sample_factored(uv_mesh: vec2<f32>, light: vec3<f32>, view: vec3<f32>) -> vec3<f32> {
     let lt = lookup(light, MAP_LAYER_LIGHT + LIGHT_MODE, LIGHT_MODE, factors.map_resolution);
     let vt = lookup(view, MAP_LAYER_VIEW + VIEW_MODE, VIEW_MODE, factors.map_resolution);
@@ -251,6 +416,9 @@ fn sample_factored(uv_mesh: vec2<f32>, light: vec3<f32>, view: vec3<f32>) -> vec
     let view_taps = select(vt.count, 1u, VIEW_MODE == MODE_NEAREST);
     if FACTOR_SPACE >= SPACE_RGB_CHANNELS {
         return sample_per_channel(lt, vt, light_taps, view_taps, tex, texel) * scale;
+    }
+    if QUANTISED != QUANTISED_NONE {
+        return decode_rgb(sample_quantised(lt, vt, light_taps, view_taps, wrapped, texel)) * scale;
     }
     var encoded = vec3<f32>(0.0);
     if CLUSTERED {

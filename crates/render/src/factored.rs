@@ -19,8 +19,8 @@ use crate::scene::FactoredMaterial;
 use btf_core::SpatialFilter;
 use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::environment::Quadrature;
-use btf_core::factor::{ColorModel, FactorSpace, FactorisedBtf, Terms};
-use btf_core::gpu::FactorLayout;
+use btf_core::factor::{ColorBasis, ColorModel, FactorSpace, FactorisedBtf, MapFormat, Terms};
+use btf_core::gpu::{FactorLayout, MapTextureFormat};
 use std::sync::Arc;
 use wgpu::util::DeviceExt;
 
@@ -38,6 +38,8 @@ pub struct GpuFactored {
     quadrature: wgpu::TextureView,
     /// Bytes on the GPU (maps as RGBA halves, coefficients as halves, lookup maps).
     pub gpu_bytes: u64,
+    /// Why the maps are not in their stored format, if they are not (a warning for the log).
+    pub fallback: Option<String>,
     bind_groups: [Option<wgpu::BindGroup>; 2],
 }
 
@@ -60,7 +62,36 @@ pub fn space_code(terms: &Terms) -> u32 {
             color_model: ColorModel::LogYuv,
             ..
         } => codes::SPACE_LOG_YUV,
+        Terms::Quantised(q) => match q.space() {
+            FactorSpace::Srgb => codes::SPACE_SRGB,
+            FactorSpace::Linear => codes::SPACE_LINEAR,
+        },
     }
+}
+
+/// `FACTOR_SPACE`, `CLUSTERED`, `QUANTISED` and `COLOR_BASIS` of a material's terms, in
+/// `Specialisation::FACTORS` order.
+pub fn factor_codes(f: &FactorisedBtf) -> [u32; 4] {
+    let (quantised, basis) = match f.terms() {
+        Terms::Quantised(q) => (
+            match q.map_format() {
+                MapFormat::Unorm8 => codes::QUANTISED_UNORM8,
+                MapFormat::Bc5 => codes::QUANTISED_BC5,
+            },
+            match q.basis() {
+                ColorBasis::Rgb => codes::BASIS_RGB,
+                ColorBasis::Ycc => codes::BASIS_YCC,
+            },
+        ),
+        _ => (codes::QUANTISED_NONE, codes::BASIS_RGB),
+    };
+    let clustered = matches!(f.terms(), Terms::Shared { clusters, .. } if *clusters > 1);
+    [
+        space_code(f.terms()),
+        u32::from(clustered),
+        quantised,
+        basis,
+    ]
 }
 
 /// Why the GPU cannot light `f` by an environment, if it cannot: the shader's environment sum
@@ -69,6 +100,7 @@ pub fn environment_unsupported(f: &FactorisedBtf) -> Option<String> {
     let max_rank = 4 * codes::MAX_ENV_GROUPS;
     match f.terms() {
         Terms::PerChannel { .. } => Some("per-channel (DFMF) factors".into()),
+        Terms::Quantised(q) => Some(format!("quantised factors ({} clusters)", q.clusters())),
         Terms::Shared { clusters, .. } if *clusters > 1 => {
             Some(format!("local PCA ({clusters} clusters)"))
         }
@@ -137,13 +169,15 @@ impl GpuFactored {
         };
         let coefficients =
             coefficient_texture(device, queue, &material, &layout, maps.maps.view.as_ref());
+        let (map_format, map_bytes, fallback) = spatial_maps(device, f, &layout);
+        let fallback = fallback.map(|why| format!("{}: {why}", material.name));
         let spatial_maps = texture(
             format!("factored maps: {}", material.name),
             w,
             h,
             layers,
-            wgpu::TextureFormat::Rgba16Float,
-            &layout.spatial_map_bytes(f),
+            map_format,
+            &map_bytes,
         )
         .create_view(&wgpu::TextureViewDescriptor {
             dimension: Some(wgpu::TextureViewDimension::D2Array),
@@ -184,6 +218,7 @@ impl GpuFactored {
             cluster_map,
             quadrature,
             gpu_bytes,
+            fallback,
             bind_groups: [None, None],
         })
     }
@@ -248,9 +283,10 @@ impl GpuFactored {
         let f = &self.material.btf;
         let lights = f.light_layout().len() as u32;
         ResidencyReport {
-            gpu_encoding: match f.clusters() {
-                1 => format!("factorised, rank {}", f.rank()),
-                c => format!("local PCA, {c} clusters of rank {}", f.rank()),
+            gpu_encoding: match (f.terms(), f.clusters()) {
+                (Terms::Quantised(_), _) => f.terms().to_string(),
+                (_, 1) => format!("factorised, rank {}", f.rank()),
+                (_, c) => format!("local PCA, {c} clusters of rank {}", f.rank()),
             },
             resident_lights: (0..lights).collect(),
             resident_bytes: self.gpu_bytes,
@@ -308,6 +344,49 @@ impl GpuFactored {
     }
 }
 
+/// The spatial map texture of `f`: its format, its bytes, and why they are not as stored if
+/// they are not (BC5 maps on a device without BC compression are decoded to `rg8unorm`, a
+/// rounding of at most half a step of each map's 8-bit range).
+fn spatial_maps(
+    device: &wgpu::Device,
+    f: &FactorisedBtf,
+    layout: &FactorLayout,
+) -> (wgpu::TextureFormat, Vec<u8>, Option<String>) {
+    let bytes = layout.spatial_map_bytes(f);
+    match FactorLayout::map_format(f) {
+        MapTextureFormat::Rgba16Float => (wgpu::TextureFormat::Rgba16Float, bytes, None),
+        MapTextureFormat::Rgba8Unorm => (wgpu::TextureFormat::Rgba8Unorm, bytes, None),
+        MapTextureFormat::Bc5RgUnorm
+            if device
+                .features()
+                .contains(wgpu::Features::TEXTURE_COMPRESSION_BC) =>
+        {
+            (wgpu::TextureFormat::Bc5RgUnorm, bytes, None)
+        }
+        MapTextureFormat::Bc5RgUnorm => {
+            let (w, h) = (f.info().image_width, f.info().image_height);
+            let layer = MapFormat::Bc5.layer_bytes(w, h);
+            let decoded: Vec<u8> = bytes
+                .chunks_exact(layer)
+                .flat_map(|blocks| {
+                    btf_core::bc::decode_bc5(w, h, blocks)
+                        .expect("layers checked when the material was made")
+                        .into_iter()
+                        .flat_map(|rg| rg.map(|x| (x * 255.0).round() as u8))
+                })
+                .collect();
+            (
+                wgpu::TextureFormat::Rg8Unorm,
+                decoded,
+                Some(
+                    "maps stored as rg8unorm, not BC5: this device has no BC texture compression"
+                        .into(),
+                ),
+            )
+        }
+    }
+}
+
 /// The coefficient texture of `material` laid out as `layout` (with the fitted mode's moments,
 /// blended over the view taps of `view_maps`' interpolated map).
 fn coefficient_texture(
@@ -356,14 +435,17 @@ fn upload(
         usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
         view_formats: &[],
     });
-    let bytes_per_row = width * format.block_copy_size(None).expect("a colour format");
+    // Block-compressed formats are copied in rows of blocks.
+    let (block_width, block_height) = format.block_dimensions();
+    let bytes_per_row =
+        width.div_ceil(block_width) * format.block_copy_size(None).expect("a colour format");
     queue.write_texture(
         texture.as_image_copy(),
         data,
         wgpu::TexelCopyBufferLayout {
             offset: 0,
             bytes_per_row: Some(bytes_per_row),
-            rows_per_image: Some(height),
+            rows_per_image: Some(height.div_ceil(block_height)),
         },
         size(layers),
     );

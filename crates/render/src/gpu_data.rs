@@ -138,6 +138,20 @@ pub mod codes {
     pub const SPACE_RGB_CHANNELS: u32 = 2;
     /// Per-channel terms, colour model log-luminance YUV.
     pub const SPACE_LOG_YUV: u32 = 3;
+    /// `QUANTISED_*`: quantised terms' maps (`btf_core::factor::MapFormat`). Not quantised.
+    pub const QUANTISED_NONE: u32 = 0;
+    /// Bytes, `rgba8unorm` layers of four terms.
+    pub const QUANTISED_UNORM8: u32 = 1;
+    /// BC5 layers of two terms.
+    pub const QUANTISED_BC5: u32 = 2;
+    /// Groups of four quantised terms whose map ranges `FactorParams` holds.
+    pub const QUANTISED_MAX_GROUPS: u32 = btf_core::gpu::QUANTISED_MAX_GROUPS;
+    /// Clusters whose coefficients' place `FactorParams` holds.
+    pub const QUANTISED_MAX_CLUSTERS: u32 = btf_core::gpu::QUANTISED_CLUSTER_WORDS as u32;
+    /// `BASIS_*`: quantised terms' colour basis (`btf_core::factor::ColorBasis`). RGB.
+    pub const BASIS_RGB: u32 = 0;
+    /// Luma and weighted chroma.
+    pub const BASIS_YCC: u32 = 1;
     /// The most (light, view) pairs a fragment blends.
     pub const MAX_PAIRS: u32 = btf_core::angular_map::MAX_PAIRS;
     /// Layer of the light axis's maps in `lookup_maps` (plus the `MODE_*`).
@@ -218,8 +232,9 @@ pub struct Specialisation {
     pub environment: u32,
     /// `LIGHT_MODE`, `VIEW_MODE`, `SPATIAL`, `LIGHT_HORIZON`, `VIEW_HORIZON` (BTF programs).
     pub sampling: Option<[u32; 5]>,
-    /// `FACTOR_SPACE` and `CLUSTERED` (factorised program), in [`Self::FACTORS`] order.
-    pub factors: Option<[u32; 2]>,
+    /// `FACTOR_SPACE`, `CLUSTERED`, `QUANTISED` and `COLOR_BASIS` (factorised program), in
+    /// [`Self::FACTORS`] order.
+    pub factors: Option<[u32; 4]>,
 }
 
 impl Specialisation {
@@ -234,7 +249,8 @@ impl Specialisation {
         "VIEW_HORIZON",
     ];
     /// Override names of the factorised program, in `factors` order.
-    pub const FACTORS: [&'static str; 2] = ["FACTOR_SPACE", "CLUSTERED"];
+    pub const FACTORS: [&'static str; 4] =
+        ["FACTOR_SPACE", "CLUSTERED", "QUANTISED", "COLOR_BASIS"];
 
     /// As wgpu takes them.
     pub fn constants(&self) -> Vec<(&'static str, f64)> {

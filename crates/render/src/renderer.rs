@@ -424,8 +424,13 @@ impl Renderer {
                     let budget = scene.options.slice_budget_bytes;
                     let result =
                         GpuFactored::new(&self.ctx.device, &self.ctx.queue, m.clone(), budget);
-                    if let Err(e) = &result {
-                        self.error(format!("{}: {e}", m.name));
+                    match &result {
+                        Err(e) => self.error(format!("{}: {e}", m.name)),
+                        Ok(gpu) => {
+                            if let Some(why) = gpu.fallback.clone() {
+                                self.note(log::Level::Warn, why);
+                            }
+                        }
                     }
                     self.factored.insert(m.id(), result);
                 }
@@ -646,7 +651,7 @@ impl Renderer {
                     let unsupported = environment.and(gpu.environment_unsupported());
                     let spec = Specialisation {
                         sampling: sampling(spatial),
-                        factors: Some([gpu.space_code(), u32::from(m.btf.clusters() > 1)]),
+                        factors: Some(crate::factored::factor_codes(&m.btf)),
                         environment: match unsupported {
                             None => environment_code(environment),
                             Some(_) => environment_code(None),

@@ -114,7 +114,10 @@ fn shared_structs_match_the_shaders() {
             image_height,
             clusters,
             pairs,
-            channel_groups
+            channel_groups,
+            quantised,
+            map_ranges,
+            cluster_words
         ]
     );
     check!(
@@ -282,6 +285,13 @@ fn shader_codes_match_the_rust_constants() {
         ("SPACE_LINEAR", SPACE_LINEAR),
         ("SPACE_RGB_CHANNELS", SPACE_RGB_CHANNELS),
         ("SPACE_LOG_YUV", SPACE_LOG_YUV),
+        ("QUANTISED_NONE", QUANTISED_NONE),
+        ("QUANTISED_UNORM8", QUANTISED_UNORM8),
+        ("QUANTISED_BC5", QUANTISED_BC5),
+        ("BASIS_RGB", BASIS_RGB),
+        ("BASIS_YCC", BASIS_YCC),
+        ("QUANTISED_MAX_GROUPS", QUANTISED_MAX_GROUPS),
+        ("QUANTISED_MAX_CLUSTERS", QUANTISED_MAX_CLUSTERS),
         ("MAX_PAIRS", MAX_PAIRS),
         ("COEFFICIENT_WIDTH", COEFFICIENT_WIDTH),
         ("MAX_ENV_GROUPS", MAX_ENV_GROUPS),
@@ -300,7 +310,10 @@ fn shader_codes_match_the_rust_constants() {
     // Constants of pure math, with no Rust twin.
     const MATH: [&str; 2] = ["PI", "TAU"];
     // Floating-point constants with a Rust twin.
-    let floats = [("DRR_EPS", btf_core::dfmf::DRR_EPS)];
+    let floats = [
+        ("DRR_EPS", btf_core::dfmf::DRR_EPS),
+        ("CHROMA_WEIGHT", btf_core::factor::ColorBasis::CHROMA_WEIGHT),
+    ];
     let factored = module(Program::Factored);
     for (name, value) in floats {
         assert_eq!(const_value(&factored, name), Some(value as f64), "{name}");
@@ -362,7 +375,7 @@ fn each_program_declares_the_overrides_the_renderer_sets() {
     assert_eq!(
         names(Program::Factored),
         expected(Specialisation {
-            factors: Some([0, 0]),
+            factors: Some([0; 4]),
             ..sampling
         })
     );

@@ -17,8 +17,8 @@ fn specialisations(program: Program) -> Vec<naga::back::PipelineConstants> {
         );
     }
     if program == Program::Factored {
-        let [space, clustered] = Specialisation::FACTORS;
-        names.extend([(space, 4), (clustered, 2)]);
+        let [space, clustered, quantised, basis] = Specialisation::FACTORS;
+        names.extend([(space, 4), (clustered, 2), (quantised, 3), (basis, 2)]);
     }
     let mut out = vec![naga::back::PipelineConstants::default()];
     for (name, values) in names {

@@ -368,11 +368,21 @@ fn write_encodings(
         &report::encodings_readme(encoded, &command(a), &machine()),
     )?;
     write("encodings.csv", &report::csv(&[], encoded))?;
-    plot::write_encodings(
-        encoded,
-        &out.path().join("gpu_bytes.png"),
-        &out.path().join("gpu_bytes.svg"),
-    )?;
+    // One plot per material.
+    let mut materials: Vec<_> = encoded.iter().map(|k| k.row.material).collect();
+    materials.dedup();
+    for material in materials {
+        let these: Vec<study::EncodedRow> = encoded
+            .iter()
+            .filter(|k| k.row.material == material)
+            .cloned()
+            .collect();
+        plot::write_encodings(
+            &these,
+            &out.path().join(format!("gpu_bytes_{material}.png")),
+            &out.path().join(format!("gpu_bytes_{material}.svg")),
+        )?;
+    }
     let dir = out.commit()?;
     if !a.quiet {
         eprintln!("wrote {} ({} rows)", dir.display(), encoded.len());

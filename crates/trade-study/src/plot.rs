@@ -152,7 +152,7 @@ where
                     let p = (k.row.cpu_ns_per_sample, k.row.delta_e_mean);
                     EmptyElement::at(p)
                         + TriangleMarker::new((0, 0), 5, BLACK.filled())
-                        + Text::new(k.encoding.to_string(), (6, -4), ("sans-serif", 11))
+                        + Text::new(k.label(), (6, -4), ("sans-serif", 11))
                 }))
                 .map_err(|e| e.to_string())?
                 .label(format!("utia {size} encoded"))
@@ -269,13 +269,13 @@ fn count(materials: impl Iterator<Item = String>) -> usize {
 pub fn write(rows: &[Row], encoded: &[EncodedRow], png: &Path, svg: &Path) -> anyhow::Result<()> {
     let width = setup(count(rows.iter().map(|r| r.material.to_string())));
     draw(
-        BitMapBackend::new(png, (width, 520)).into_drawing_area(),
+        BitMapBackend::new(png, (width, 700)).into_drawing_area(),
         rows,
         encoded,
     )
     .map_err(|e| anyhow::anyhow!("{}: {e}", png.display()))?;
     draw(
-        SVGBackend::new(svg, (width, 520)).into_drawing_area(),
+        SVGBackend::new(svg, (width, 700)).into_drawing_area(),
         rows,
         encoded,
     )
@@ -285,14 +285,14 @@ pub fn write(rows: &[Row], encoded: &[EncodedRow], png: &Path, svg: &Path) -> an
 
 /// Writes the encodings' plot as PNG and SVG.
 pub fn write_encodings(encoded: &[EncodedRow], png: &Path, svg: &Path) -> anyhow::Result<()> {
-    let width = setup(count(encoded.iter().map(|k| k.row.material.to_string())));
+    let width = setup(1).max(900);
     draw_encodings(
-        BitMapBackend::new(png, (width, 520)).into_drawing_area(),
+        BitMapBackend::new(png, (width, 700)).into_drawing_area(),
         encoded,
     )
     .map_err(|e| anyhow::anyhow!("{}: {e}", png.display()))?;
     draw_encodings(
-        SVGBackend::new(svg, (width, 520)).into_drawing_area(),
+        SVGBackend::new(svg, (width, 700)).into_drawing_area(),
         encoded,
     )
     .map_err(|e| anyhow::anyhow!("{}: {e}", svg.display()))?;

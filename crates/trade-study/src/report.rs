@@ -23,7 +23,7 @@ pub fn csv(rows: &[Row], encoded: &[EncodedRow]) -> String {
             &k.row,
             format!(
                 "{},{:.2},{},{}",
-                k.encoding,
+                k.label(),
                 k.compression_ratio,
                 k.gpu_bytes,
                 opt(k.psnr_vs_input_db, 3)
@@ -269,18 +269,18 @@ pub fn encodings_section(encoded: &[EncodedRow]) -> String {
     let _ = writeln!(s, "## Encodings: what the GPU holds\n");
     let _ = writeln!(
         s,
-        "A full capture on UTIA 81 x 81, held on the GPU as `raw` RGBA8 layers, block-compressed layers (`bc1`, `bc7`; `bc6h` of the same capture in half floats: `btf_core::bc`, the renderer's encoder and effort), factorised (`svd k=`: `atlas-cli compress`, a randomised SVD in display-encoded space, half-float factors) or clustered and factorised per cluster (`lpca c= k=`: local PCA, `atlas-cli compress --method lpca`), sampled with `{}` at the same test pairs as the trade study's sampling-mode rows. \
+        "A full capture on UTIA 81 x 81, held on the GPU as `raw` RGBA8 layers, block-compressed layers (`bc1`, `bc7`; `bc6h` of the same capture in half floats: `btf_core::bc`, the renderer's encoder and effort), factorised (`svd k=`: `atlas-cli compress`, a randomised SVD in display-encoded space, half-float factors) clustered and factorised per cluster (`lpca c= k=`: local PCA, `atlas-cli compress --method lpca`), or local PCA in luma and chroma quantised to 8 bits as the GPU reads it (`q8 c= k= unorm8|bc5`: 8-bit or BC5 maps, `atlas-cli compress --method quantised`; `k<=8 N terms`: ranks per cluster allocated by energy; `auto R:1`: the encoder's choice for that ratio, `--method auto --target-ratio R`), sampled with `{}` at the same test pairs as the trade study's sampling-mode rows. \
          Ratio: raw 8-bit RGB bytes over the encoded bytes (blocks or factors). GPU MiB: every light resident, as the renderer stores it (layers with gutters and mips, or the factorised textures; the lookup maps, the same for all, are left out). \
          `PSNR vs input`: every image against the uncompressed capture, 8-bit. `ΔE vs raw`: the mean ΔE2000 against ground truth minus the raw row's.\n",
         RANK_MODE.label()
     );
     let _ = writeln!(
         s,
-        "| material | size | encoding | ratio | GPU MiB | PSNR vs input dB | ΔE2000 mean | ΔE vs raw | PSNR dB | SSIM | FLIP | CPU ns/sample | encode s |"
+        "| material | size | encoding | ratio | GPU MiB | PSNR vs input dB | ΔE2000 mean | ΔE vs raw | PSNR dB | SSIM | FLIP | CPU ns/sample | encode s | encode MiB/s |"
     );
     let _ = writeln!(
         s,
-        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
     );
     for k in encoded {
         let r = &k.row;
@@ -289,10 +289,10 @@ pub fn encodings_section(encoded: &[EncodedRow]) -> String {
         });
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {:.0}:1 | {:.1} | {} | {:.2} | {} | {:.1} | {:.3} | {:.3} | {:.0} | {:.1} |",
+            "| {} | {} | {} | {:.0}:1 | {:.1} | {} | {:.2} | {} | {:.1} | {:.3} | {:.3} | {:.0} | {:.1} | {} |",
             r.material,
             r.size,
-            k.encoding,
+            k.label(),
             k.compression_ratio,
             k.gpu_bytes as f64 / 1048576.0,
             opt(k.psnr_vs_input_db, 1),
@@ -302,8 +302,76 @@ pub fn encodings_section(encoded: &[EncodedRow]) -> String {
             r.ssim,
             r.flip_mean,
             r.cpu_ns_per_sample,
-            k.encode_seconds
+            k.encode_seconds,
+            if k.encode_seconds > 0.0 && k.encoding != GpuEncoding::Raw {
+                format!("{:.1}", raw_mib(r.size) / k.encode_seconds)
+            } else {
+                String::new()
+            }
         );
+    }
+    let _ = writeln!(s);
+    s.push_str(&frontier_section(encoded));
+    s
+}
+
+/// Raw 8-bit RGB MiB of a full UTIA 81 x 81 capture at `size`.
+fn raw_mib(size: u32) -> f64 {
+    81.0 * 81.0 * size as f64 * size as f64 * 3.0 / 1048576.0
+}
+
+/// The ratios the frontier table reports (issue 28's targets).
+const FRONTIER_RATIOS: [f64; 3] = [250.0, 500.0, 1000.0];
+
+/// The frontier: per material and size, the least error at each of [`FRONTIER_RATIOS`] or more.
+fn frontier_section(encoded: &[EncodedRow]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "## The frontier: the least error at each ratio or more
+"
+    );
+    let _ = writeln!(
+        s,
+        "Per material and size, the encoding of the least mean ΔE2000 against ground truth among those of at least each ratio (`ΔE vs raw` as above; none: no encoding measured reaches it).\n"
+    );
+    let _ = writeln!(
+        s,
+        "| material | size | at least | encoding | ratio | GPU MiB | ΔE vs raw |"
+    );
+    let _ = writeln!(s, "|---|---:|---:|---|---:|---:|---:|");
+    let mut keys: Vec<(String, u32)> = encoded
+        .iter()
+        .map(|k| (k.row.material.to_string(), k.row.size))
+        .collect();
+    keys.dedup();
+    for (material, size) in keys {
+        let these: Vec<&EncodedRow> = encoded
+            .iter()
+            .filter(|k| k.row.material.to_string() == material && k.row.size == size)
+            .collect();
+        let raw = these.iter().find(|k| k.encoding == GpuEncoding::Raw);
+        for ratio in FRONTIER_RATIOS {
+            let best = these
+                .iter()
+                .filter(|k| k.compression_ratio >= ratio)
+                .min_by(|a, b| a.row.delta_e_mean.total_cmp(&b.row.delta_e_mean));
+            match best {
+                Some(k) => {
+                    let _ = writeln!(
+                        s,
+                        "| {material} | {size} | {ratio:.0}:1 | {} | {:.0}:1 | {:.1} | {} |",
+                        k.label(),
+                        k.compression_ratio,
+                        k.gpu_bytes as f64 / 1048576.0,
+                        opt(raw.map(|x| k.row.delta_e_mean - x.row.delta_e_mean), 2)
+                    );
+                }
+                None => {
+                    let _ = writeln!(s, "| {material} | {size} | {ratio:.0}:1 | none | | | |");
+                }
+            }
+        }
     }
     let _ = writeln!(s);
     s
@@ -315,7 +383,7 @@ pub fn encodings_readme(encoded: &[EncodedRow], command: &str, machine: &str) ->
     let _ = writeln!(s, "# GPU memory against error: the encodings, measured\n");
     let _ = writeln!(
         s,
-        "Produced by `{command}` on {machine}. Every figure below is in `encodings.csv`; `gpu_bytes.png` plots mean ΔE2000 against GPU bytes. The test pairs and ground truth are the trade study's (docs/tradeoff): unmeasured directions, compared with the generator's value over the same footprint.\n"
+        "Produced by `{command}` on {machine}. Every figure below is in `encodings.csv`; `gpu_bytes_MATERIAL.png` plots mean ΔE2000 against GPU bytes, one plot per material. The test pairs and ground truth are the trade study's (docs/tradeoff): unmeasured directions, compared with the generator's value over the same footprint.\n"
     );
     s.push_str(&encodings_section(encoded));
     s

@@ -10,6 +10,7 @@
 use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::bc::BlockFormat;
 use btf_core::direction::Dir;
+use btf_core::factor::MapFormat;
 use btf_core::layout::{Layout, LayoutSpec, UniformGrid};
 use btf_core::metrics::{ImageRef, delta_e2000_stats, psnr_db, ssim};
 use btf_core::mip::build_mips_for_views;
@@ -145,8 +146,14 @@ fn map_specs(resolutions: &[u32], eight_bit: bool, thresholds: &[f32]) -> Vec<Ma
     v
 }
 
-/// Raw, BC1, BC7, the factorised material at `ranks`, and local PCA at `(clusters, rank)`.
-fn encodings(ranks: &[u32], lpca: &[(u32, u32)]) -> Vec<GpuEncoding> {
+/// Raw, BC1, BC7, the factorised material at `ranks`, local PCA at `(clusters, rank)`, quantised
+/// local PCA at `(clusters, rank, maps)`, and the encoder's choice at each ratio of `auto`.
+fn encodings(
+    ranks: &[u32],
+    lpca: &[(u32, u32)],
+    quantised: &[(u32, u32, MapFormat, Option<u32>)],
+    auto: &[u32],
+) -> Vec<GpuEncoding> {
     [
         GpuEncoding::Raw,
         GpuEncoding::Block(BlockFormat::Bc1),
@@ -158,8 +165,32 @@ fn encodings(ranks: &[u32], lpca: &[(u32, u32)]) -> Vec<GpuEncoding> {
         lpca.iter()
             .map(|&(clusters, rank)| GpuEncoding::Lpca { clusters, rank }),
     )
+    .chain(
+        quantised
+            .iter()
+            .map(|&(clusters, rank, maps, terms)| GpuEncoding::Quantised {
+                clusters,
+                rank,
+                maps,
+                terms,
+            }),
+    )
+    .chain(auto.iter().map(|&r| GpuEncoding::Auto(r)))
     .collect()
 }
+
+/// The quantised configurations of the encodings study (issue 28's frontier at 256 x 256: about
+/// 1000:1, 500:1, 260:1 and 190:1), and 74 clusters whose 512 terms (64 x 8's) are allocated by
+/// energy: per-cluster ranks at the same bytes.
+const QUANTISED: [(u32, u32, MapFormat, Option<u32>); 5] = [
+    (32, 4, MapFormat::Bc5, None),
+    (32, 8, MapFormat::Bc5, None),
+    (64, 8, MapFormat::Unorm8, None),
+    (74, 8, MapFormat::Unorm8, Some(512)),
+    (96, 8, MapFormat::Unorm8, None),
+];
+/// The ratio targets of the encodings study (`atlas-cli compress --method auto`).
+const AUTO: [u32; 2] = [250, 1000];
 
 /// The local PCA configurations of the encodings study: 8 terms in 16, 32 and 64 clusters
 /// (at 256 x 256, about 270:1, 200:1 and 130:1).
@@ -185,7 +216,7 @@ impl Plan {
             grazing_pairs: 4,
             stability_samples: 10_000_000,
             gpu: true,
-            encodings: encodings(&[4, 8, 16, 32, 64], &LPCA),
+            encodings: encodings(&[4, 8, 16, 32, 64], &LPCA, &[], &[]),
             encoding_sizes: vec![128],
             encodings_only: false,
             map_specs: map_specs(&[64, 128, 256, 512], true, &[0.1, 0.2]),
@@ -198,7 +229,7 @@ impl Plan {
     /// at 128 and 256, raw, BC1, BC7, ranks 16 and 32, and local PCA (`--encodings`).
     pub fn encodings() -> Plan {
         Plan {
-            encodings: encodings(&[16, 32], &LPCA),
+            encodings: encodings(&[16, 32], &LPCA, &QUANTISED, &AUTO),
             encoding_sizes: vec![128, 256],
             encodings_only: true,
             gpu: false,
@@ -219,7 +250,15 @@ impl Plan {
             grazing_pairs: 1,
             stability_samples: 100_000,
             gpu: false,
-            encodings: encodings(&[2, 4], &[(4, 2)]),
+            encodings: encodings(
+                &[2, 4],
+                &[(4, 2)],
+                &[
+                    (4, 2, MapFormat::Unorm8, None),
+                    (4, 2, MapFormat::Bc5, None),
+                ],
+                &[40],
+            ),
             encoding_sizes: vec![16],
             encodings_only: false,
             map_specs: map_specs(&[64, 256], false, &[0.2]),
@@ -547,6 +586,22 @@ pub enum GpuEncoding {
         /// Terms per cluster.
         rank: u32,
     },
+    /// Local PCA quantised as the GPU reads it (YCbCr basis): `clusters` of `rank` terms, maps
+    /// stored as `maps`.
+    Quantised {
+        /// Clusters of texels.
+        clusters: u32,
+        /// Terms per cluster.
+        rank: u32,
+        /// How the maps are stored.
+        maps: MapFormat,
+        /// A rank per cluster, this many terms in all (`QuantiseOptions::terms`); `None`:
+        /// `rank` each.
+        terms: Option<u32>,
+    },
+    /// Quantised, the encoder choosing for a ratio target (`atlas-cli compress --method auto
+    /// --target-ratio`).
+    Auto(u32),
 }
 
 impl std::fmt::Display for GpuEncoding {
@@ -556,6 +611,19 @@ impl std::fmt::Display for GpuEncoding {
             GpuEncoding::Block(b) => write!(f, "{b}"),
             GpuEncoding::Svd(rank) => write!(f, "svd k={rank}"),
             GpuEncoding::Lpca { clusters, rank } => write!(f, "lpca c={clusters} k={rank}"),
+            GpuEncoding::Quantised {
+                clusters,
+                rank,
+                maps,
+                terms: None,
+            } => write!(f, "q8 c={clusters} k={rank} {maps}"),
+            GpuEncoding::Quantised {
+                clusters,
+                rank,
+                maps,
+                terms: Some(t),
+            } => write!(f, "q8 c={clusters} k<={rank} {t} terms {maps}"),
+            GpuEncoding::Auto(ratio) => write!(f, "auto {ratio}:1"),
         }
     }
 }
@@ -566,18 +634,31 @@ impl GpuEncoding {
         match self {
             GpuEncoding::Svd(rank) => format!("svd:{rank}"),
             GpuEncoding::Lpca { clusters, rank } => format!("lpca:{clusters}x{rank}"),
+            GpuEncoding::Quantised {
+                clusters,
+                rank,
+                maps,
+                terms,
+            } => match terms {
+                None => format!("q8:{clusters}x{rank}:{maps}"),
+                Some(t) => format!("q8:{clusters}x{rank}:{maps}:{t}"),
+            },
+            GpuEncoding::Auto(ratio) => format!("auto:{ratio}"),
             other => other.to_string(),
         }
     }
 }
 
-/// `raw`, `bc1`, `bc7`, `bc6h`, `svd:K` or `lpca:CxK` (the `--encoding` option).
+/// `raw`, `bc1`, `bc7`, `bc6h`, `svd:K`, `lpca:CxK`, `q8:CxK:MAPS` or `auto:R` (the
+/// `--encoding` option).
 impl std::str::FromStr for GpuEncoding {
     type Err = String;
     fn from_str(s: &str) -> Result<GpuEncoding, String> {
         let bad = || {
             format!(
-                "'{s}' is not an encoding: raw, bc1, bc7, bc6h, svd:K or lpca:CxK (e.g. svd:16, lpca:32x8)"
+                "'{s}' is not an encoding: raw, bc1, bc7, bc6h, svd:K, lpca:CxK, \
+                 q8:CxK:unorm8|bc5[:TERMS] or auto:R (e.g. svd:16, lpca:32x8, q8:64x8:unorm8, \
+                 q8:74x8:unorm8:512, auto:250)"
             )
         };
         let number = |t: &str| t.parse::<u32>().map_err(|_| bad());
@@ -585,6 +666,21 @@ impl std::str::FromStr for GpuEncoding {
             Ok(GpuEncoding::Raw)
         } else if let Some(rank) = s.strip_prefix("svd:") {
             Ok(GpuEncoding::Svd(number(rank)?))
+        } else if let Some(rest) = s.strip_prefix("q8:") {
+            let (shape, rest) = rest.split_once(':').ok_or_else(bad)?;
+            let (clusters, rank) = shape.split_once('x').ok_or_else(bad)?;
+            let (maps, terms) = match rest.split_once(':') {
+                Some((maps, terms)) => (maps, Some(number(terms)?)),
+                None => (rest, None),
+            };
+            Ok(GpuEncoding::Quantised {
+                clusters: number(clusters)?,
+                rank: number(rank)?,
+                maps: maps.parse().map_err(|_| bad())?,
+                terms,
+            })
+        } else if let Some(ratio) = s.strip_prefix("auto:") {
+            Ok(GpuEncoding::Auto(number(ratio)?))
         } else if let Some(rest) = s.strip_prefix("lpca:") {
             let (clusters, rank) = rest.split_once('x').ok_or_else(bad)?;
             Ok(GpuEncoding::Lpca {
@@ -613,9 +709,21 @@ pub struct EncodedRow {
     pub psnr_vs_input_db: Option<f64>,
     /// Seconds encoding took (both cores).
     pub encode_seconds: f64,
+    /// What the encoder chose (auto rows): clusters, rank and maps.
+    pub chosen: Option<String>,
     /// Errors against ground truth and cost, like every other row (`bytes_*` are the encoded
     /// bytes).
     pub row: Row,
+}
+
+impl EncodedRow {
+    /// The encoding, with what the encoder chose for an auto row.
+    pub fn label(&self) -> String {
+        match &self.chosen {
+            Some(chosen) => format!("{} ({chosen})", self.encoding),
+            None => self.encoding.to_string(),
+        }
+    }
 }
 
 /// The sampling mode of the encoded rows (bilinear: level 0, which block-compressed layers
@@ -637,7 +745,9 @@ pub fn evaluate_encodings(
     on_encoding: &dyn Fn(),
 ) -> Vec<EncodedRow> {
     use btf_core::atlas::SliceAtlas;
-    use btf_core::factor::{CompressOptions, compress, psnr_against};
+    use btf_core::factor::{
+        CompressOptions, QuantiseOptions, Target, compress, psnr_against, quantise, quantise_for,
+    };
     use btf_core::gpu::FactorLayout;
     use btf_core::synth::{SynthSource, capture};
     let spec = LayoutSpec::Utia81;
@@ -683,6 +793,7 @@ pub fn evaluate_encodings(
         .iter()
         .map(|&encoding| {
             let start = Instant::now();
+            let mut chosen = None;
             let (encoded_bytes, gpu_bytes, psnr_vs_input_db, (recon, ns)) = match encoding {
                 GpuEncoding::Raw => {
                     let atlas = SliceAtlas::new(81, size, size);
@@ -735,6 +846,47 @@ pub fn evaluate_encodings(
                         result,
                     )
                 }
+                GpuEncoding::Quantised { .. } | GpuEncoding::Auto(_) => {
+                    let (f, what) = match encoding {
+                        GpuEncoding::Quantised {
+                            clusters,
+                            rank,
+                            maps,
+                            terms,
+                        } => {
+                            let options = QuantiseOptions {
+                                clusters,
+                                rank,
+                                map_format: maps,
+                                terms,
+                                ..QuantiseOptions::default()
+                            };
+                            (
+                                quantise(&btf, &options, &|| {}).expect("in-memory source"),
+                                None,
+                            )
+                        }
+                        GpuEncoding::Auto(ratio) => {
+                            let choice = quantise_for(
+                                &btf,
+                                Target::Ratio(ratio as f64),
+                                &QuantiseOptions::default(),
+                                &|_| {},
+                                &|| {},
+                            )
+                            .expect("a quantised encoding of the ratio");
+                            let o = choice.chosen.options;
+                            let what = format!("c={} k={} {}", o.clusters, o.rank, o.map_format);
+                            (choice.factors, Some(what))
+                        }
+                        _ => unreachable!("quantised encodings"),
+                    };
+                    chosen = what;
+                    let psnr = psnr_against(&btf, &f, &|| {}).expect("in-memory source");
+                    let result = reconstruct(&|uv, l, v| f.sample(uv, l, v, &options));
+                    let gpu = FactorLayout::of(&f).gpu_bytes(&f);
+                    (f.compressed_bytes() as u64, gpu, Some(psnr), result)
+                }
                 GpuEncoding::Svd(rank) | GpuEncoding::Lpca { rank, .. } => {
                     let clusters = match encoding {
                         GpuEncoding::Lpca { clusters, .. } => clusters,
@@ -763,6 +915,7 @@ pub fn evaluate_encodings(
                 gpu_bytes,
                 psnr_vs_input_db,
                 encode_seconds,
+                chosen,
                 row: score(
                     material,
                     &spec,

@@ -10,8 +10,9 @@ fn cli() -> assert_cmd::Command {
     c
 }
 
-/// The encoded rows of `csv`: raw, bc1, bc7, svd k=2 and k=4, and local PCA (4 clusters of
-/// 2 terms), in that order, each costing and keeping what its encoding should.
+/// The encoded rows of `csv`: raw, bc1, bc7, svd k=2 and k=4, local PCA (4 clusters of 2
+/// terms), the same quantised with 8-bit and BC5 maps, and the encoder's choice for 40:1, in
+/// that order, each costing and keeping what its encoding should.
 fn check_encodings(csv: &str) {
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     let col = |name: &str| header.iter().position(|c| *c == name).unwrap();
@@ -23,11 +24,29 @@ fn check_encodings(csv: &str) {
         .collect();
     let names: Vec<&str> = encoded.iter().map(|f| f[col("encoding")]).collect();
     assert_eq!(
-        names,
-        ["raw", "bc1", "bc7", "svd k=2", "svd k=4", "lpca c=4 k=2"]
+        names[..8],
+        [
+            "raw",
+            "bc1",
+            "bc7",
+            "svd k=2",
+            "svd k=4",
+            "lpca c=4 k=2",
+            "q8 c=4 k=2 unorm8",
+            "q8 c=4 k=2 bc5"
+        ]
     );
+    // The auto row says what it chose.
+    assert!(names[8].starts_with("auto 40:1 (c="), "{names:?}");
+    assert_eq!(names.len(), 9);
     let num = |i: usize, name: &str| encoded[i][col(name)].parse::<f64>().unwrap();
-    let (raw, bc1, bc7, k2, k4, lpca) = (0, 1, 2, 3, 4, 5);
+    let (raw, bc1, bc7, k2, k4, lpca, q8, bc5, auto) = (0, 1, 2, 3, 4, 5, 6, 7, 8);
+    // Quantised: about half local PCA's bytes, BC5 maps fewer still, and within a little of its
+    // fit; the encoder's choice meets its ratio.
+    assert!(num(q8, "compression_ratio") > 1.8 * num(lpca, "compression_ratio"));
+    assert!(num(bc5, "compression_ratio") > num(q8, "compression_ratio"));
+    assert!(num(q8, "psnr_vs_input_db") > num(lpca, "psnr_vs_input_db") - 1.0);
+    assert!(num(auto, "compression_ratio") >= 40.0);
     // Four bases of two terms fit better than one of two, and cost more coefficients.
     assert!(num(lpca, "psnr_vs_input_db") > num(k2, "psnr_vs_input_db"));
     assert!(num(lpca, "compression_ratio") < num(k2, "compression_ratio"));
@@ -55,12 +74,13 @@ fn encodings_alone_write_their_report_csv_and_plot() {
         .assert()
         .success();
     let csv = std::fs::read_to_string(out.join("encodings.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 6, "{csv}");
+    assert_eq!(csv.lines().count(), 1 + 9, "{csv}");
     check_encodings(&csv);
     let readme = std::fs::read_to_string(out.join("README.md")).unwrap();
     assert!(readme.contains("| fabric | 16 | bc7 |"), "{readme}");
     assert!(readme.contains("--quick --encodings"), "{readme}");
-    for f in ["gpu_bytes.png", "gpu_bytes.svg"] {
+    assert!(readme.contains("## The frontier"), "{readme}");
+    for f in ["gpu_bytes_fabric.png", "gpu_bytes_fabric.svg"] {
         assert!(std::fs::metadata(out.join(f)).unwrap().len() > 1000, "{f}");
     }
     assert!(!out.join("tradeoff.csv").exists());
@@ -117,7 +137,7 @@ fn chosen_encodings_alone_and_bc6h_of_an_hdr_capture() {
         .arg(tmp.path().join("no"))
         .assert()
         .code(2)
-        .stderr(predicate::str::contains("lpca:CxK"));
+        .stderr(predicate::str::contains("q8:CxK"));
 }
 
 #[test]
@@ -138,9 +158,9 @@ fn tradeoff_quick_writes_the_report_csv_and_plots() {
     ] {
         assert!(header.contains(&column), "{column} missing from {header:?}");
     }
-    // Two layouts x 12 modes, and the encodings of the full capture (raw, BC1, BC7, ranks 2
-    // and 4), every value finite.
-    assert_eq!(csv.lines().count(), 1 + 24 + 6);
+    // Two layouts x 12 modes, and the encodings of the full capture (`check_encodings`), every
+    // value finite.
+    assert_eq!(csv.lines().count(), 1 + 24 + 9);
     check_encodings(&csv);
     let psnr = header.iter().position(|c| *c == "psnr_db").unwrap();
     for line in csv.lines().skip(1) {

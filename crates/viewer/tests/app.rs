@@ -343,6 +343,18 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
     .unwrap()
     .write(&clustered, false)
     .unwrap();
+    // Quantised local PCA: 4 clusters of 4 terms in 8 bits, BC5 maps (format version 5).
+    let quantised = tmp.path().join("fabric-q8");
+    let q = btf_core::factor::QuantiseOptions {
+        clusters: 4,
+        rank: 4,
+        map_format: btf_core::factor::MapFormat::Bc5,
+        ..Default::default()
+    };
+    btf_core::factor::quantise(&btf, &q, &|| {})
+        .unwrap()
+        .write(&quantised, false)
+        .unwrap();
     let dfmf = tmp.path().join("fabric.btf");
     btf_core::dfmf::Dfmf::from_factorised(&compress(&btf, &linear, &|| {}).unwrap())
         .unwrap()
@@ -364,6 +376,7 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
         (&package, (20.0, 10.0)),
         (&package, (60.0, 250.0)),
         (&clustered, (40.0, 120.0)),
+        (&quantised, (50.0, 300.0)),
         (&dfmf, (30.0, 45.0)),
     ] {
         let mut settings = ViewerSettings {
@@ -384,9 +397,14 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
         );
     }
     // Under the default sky, the factors the GPU's environment sum does not take (per-channel,
-    // clustered) were drawn in their environment form, one global basis the screenshot waited
-    // for; a global basis is drawn as it is.
-    for (path, form) in [(&dfmf, true), (&clustered, true), (&package, false)] {
+    // clustered, quantised) were drawn in their environment form, one global basis the
+    // screenshot waited for; a global basis is drawn as it is.
+    for (path, form) in [
+        (&dfmf, true),
+        (&clustered, true),
+        (&quantised, true),
+        (&package, false),
+    ] {
         let choice = MaterialChoice::Path(path.clone());
         assert_eq!(lib.has_form(&choice), form, "{}", path.display());
         let material = lib.get(&choice, None);
@@ -423,6 +441,12 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
         "local PCA, 4 clusters of rank 4"
     );
     assert!(clustered_report.resident_bytes > report.resident_bytes);
+    let quantised_report = residency_of(quantised);
+    assert_eq!(
+        quantised_report.gpu_encoding,
+        "4 clusters of rank 4, quantised (bc5 maps, ycc basis) in srgb"
+    );
+    assert_eq!(quantised_report.resident_lights.len(), 81);
 }
 
 /// The block format is part of the material: each format is a material of its own (its own GPU

@@ -1,12 +1,17 @@
-//! `compress`: factorise a material (every light) to `--rank` terms, streaming its slices, or
-//! block-compress its slices into a package of GPU layers (`--method bc1|bc7|bc6h`); report the
-//! compression ratio, the GPU bytes, the PSNR against the input, throughput and peak memory.
+//! `compress`: factorise a material (every light) to `--rank` terms, streaming its slices,
+//! quantise clustered factors (`--method quantised`, or `--method auto` to a target ratio or
+//! ΔE2000), or block-compress its slices into a package of GPU layers (`--method
+//! bc1|bc7|bc6h`); report the compression ratio, the GPU bytes, the PSNR against the input,
+//! throughput and peak memory.
 
 use super::print_json;
 use crate::progress::Context;
 use btf_core::SliceSource;
 use btf_core::bc::BlockFormat;
-use btf_core::factor::{CompressOptions, FactorSpace, compress, psnr_against};
+use btf_core::factor::{
+    ColorBasis, CompressOptions, FactorSpace, MapFormat, QuantiseOptions, Target, compress,
+    delta_e_against, psnr_against, quantise, quantise_for,
+};
 use btf_core::gpu::FactorLayout;
 use serde_json::json;
 use std::path::PathBuf;
@@ -21,6 +26,11 @@ pub enum Method {
     /// Clustered factorisation (local PCA): texels clustered by reflectance, `--rank` terms
     /// each.
     Lpca,
+    /// Local PCA quantised to 8 bits as the GPU reads it (format version 5).
+    Quantised,
+    /// Quantised, the clusters, rank and maps chosen for `--target-ratio` or
+    /// `--target-delta-e`.
+    Auto,
     /// Block compression of every slice, as the GPU holds it.
     Block(BlockFormat),
 }
@@ -34,9 +44,15 @@ impl std::str::FromStr for Method {
         if s.eq_ignore_ascii_case("lpca") {
             return Ok(Method::Lpca);
         }
-        s.parse()
-            .map(Method::Block)
-            .map_err(|_| format!("'{s}' is not a method (svd, lpca, bc1, bc7, bc6h)"))
+        if s.eq_ignore_ascii_case("quantised") {
+            return Ok(Method::Quantised);
+        }
+        if s.eq_ignore_ascii_case("auto") {
+            return Ok(Method::Auto);
+        }
+        s.parse().map(Method::Block).map_err(|_| {
+            format!("'{s}' is not a method (svd, lpca, quantised, auto, bc1, bc7, bc6h)")
+        })
     }
 }
 
@@ -46,11 +62,32 @@ pub struct Args {
     /// The material (every light must have data): a package directory (images or factors, which
     /// are decoded and factorised again), a Bonn `.btf` file or a folder of UTIA-style images.
     input: PathBuf,
-    /// svd (factorise), lpca (factorise clusters of texels, each its own basis), or bc1 / bc7
-    /// (8-bit materials) / bc6h (HDR): a block-compressed package (format version 2) of the
-    /// GPU's layers, which the renderer uploads as they are.
+    /// svd (factorise), lpca (factorise clusters of texels, each its own basis), quantised
+    /// (lpca in 8 bits: a package of format version 5), auto (quantised, its clusters, rank and
+    /// maps chosen for --target-ratio or --target-delta-e), or bc1 / bc7 (8-bit materials) /
+    /// bc6h (HDR): a block-compressed package (format version 2) of the GPU's layers, which the
+    /// renderer uploads as they are.
     #[arg(long, default_value = "svd")]
     method: Method,
+    /// auto: the least compression ratio against raw 8-bit RGB (the error is then the least
+    /// the encoder finds).
+    #[arg(long, conflicts_with = "target_delta_e")]
+    target_ratio: Option<f64>,
+    /// auto: the largest mean ΔE2000 against the input (in the fewest bytes found).
+    #[arg(long)]
+    target_delta_e: Option<f64>,
+    /// quantised: how the spatial maps are stored, unorm8 (a byte per value) or bc5 (half a
+    /// byte; sRGB factors, images in whole 4 x 4 blocks).
+    #[arg(long, default_value = "unorm8")]
+    maps: MapFormat,
+    /// quantised and auto: the colour axes factorised, ycc (luma and weighted chroma) or rgb.
+    #[arg(long, default_value = "ycc")]
+    basis: ColorBasis,
+    /// quantised: a rank per cluster, this many terms in all, allocated four at a time to the
+    /// clusters whose next terms take the most energy (at most --rank each; default: --rank
+    /// each).
+    #[arg(long)]
+    terms: Option<u32>,
     /// Terms kept (spatial maps and angular coefficients per (light, view) pair; per cluster
     /// for lpca).
     #[arg(long, default_value_t = 16)]
@@ -113,11 +150,17 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
         }
         return block_compress(&a, ctx, package, lights, format);
     }
-    if dfmf && a.method == Method::Lpca {
+    if dfmf && a.method != Method::Svd {
         anyhow::bail!(
-            "{}: clustered factors (lpca) have no DFMF form; write a package directory",
+            "{}: clustered and quantised factors have no DFMF form; write a package directory",
             a.output.display()
         );
+    }
+    if matches!(a.method, Method::Quantised | Method::Auto) {
+        return quantised(&a, ctx, package, lights);
+    }
+    if a.target_ratio.is_some() || a.target_delta_e.is_some() {
+        anyhow::bail!("--target-ratio and --target-delta-e take --method auto");
     }
     let options = CompressOptions {
         rank: a.rank,
@@ -175,6 +218,107 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
             "wrote {}: rank {}, {:.1}:1 against raw 8-bit, PSNR {psnr:.2} dB, {compress_seconds:.1} s",
             out.display(),
             factorised.rank(),
+            factorised.compression_ratio()
+        ));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `compress --method quantised|auto`: clustered factors quantised as the GPU reads them, as
+/// asked or as chosen for the target, with the ΔE2000 against the input the choice is made by.
+fn quantised(
+    a: &Args,
+    ctx: &Context,
+    source: &(dyn SliceSource + Sync),
+    lights: u32,
+) -> anyhow::Result<ExitCode> {
+    let base = QuantiseOptions {
+        clusters: a.clusters,
+        rank: a.rank,
+        map_format: a.maps,
+        basis: a.basis,
+        space: a.space,
+        power_iterations: a.power_iterations,
+        terms: a.terms,
+    };
+    let start = Instant::now();
+    let (factorised, tried) = if a.method == Method::Auto {
+        let target = match (a.target_ratio, a.target_delta_e) {
+            (Some(r), None) if r >= 1.0 && r.is_finite() => Target::Ratio(r),
+            (None, Some(d)) if d > 0.0 && d.is_finite() => Target::DeltaE(d),
+            (None, None) => anyhow::bail!("--method auto needs --target-ratio or --target-delta-e"),
+            _ => anyhow::bail!("--target-ratio must be at least 1 and --target-delta-e above 0"),
+        };
+        let bar = ctx.spinner("compress auto");
+        let choice = quantise_for(
+            source,
+            target,
+            &base,
+            &|c| {
+                ctx.info(format!(
+                    "tried {} clusters of rank {}, {} maps: {:.1}:1, ΔE2000 {:.3} against the input",
+                    c.options.clusters,
+                    c.options.rank,
+                    c.options.map_format,
+                    c.compression_ratio,
+                    c.delta_e
+                ))
+            },
+            &|| bar.inc(1),
+        )?;
+        bar.finish_and_clear();
+        (choice.factors, Some(choice.tried))
+    } else {
+        let bar = ctx.bar(
+            base.svd_passes() as u64 * lights as u64,
+            "compress quantised",
+        );
+        let f = quantise(source, &base, &|| bar.inc(1))?;
+        bar.finish_and_clear();
+        (f, None)
+    };
+    let compress_seconds = start.elapsed().as_secs_f64();
+    let delta_e = delta_e_against(source, &factorised)?;
+    let psnr = psnr_against(source, &factorised, &|| {})?;
+    let out = factorised.write(&a.output, a.force)?;
+    let raw = factorised.raw_8bit_bytes();
+    let gpu = FactorLayout::of(&factorised).gpu_bytes(&factorised);
+    let btf_core::factor::Terms::Quantised(q) = factorised.terms() else {
+        anyhow::bail!("the encoder made no quantised terms");
+    };
+    let report = json!({
+        "output": out,
+        "method": if tried.is_some() { "auto" } else { "quantised" },
+        "terms": factorised.terms().to_string(),
+        "clusters": q.clusters(),
+        "rank": q.rank(),
+        "cluster_ranks": q.cluster_ranks(),
+        "map_format": q.map_format().to_string(),
+        "basis": q.basis().to_string(),
+        "raw_8bit_bytes": raw,
+        "compressed_bytes": factorised.compressed_bytes(),
+        "compression_ratio": factorised.compression_ratio(),
+        "gpu_bytes": gpu,
+        "psnr_db": psnr,
+        "delta_e2000_vs_input": delta_e,
+        "candidates": tried.as_ref().map(|t| t.iter().map(|c| json!({
+            "clusters": c.options.clusters,
+            "rank": c.options.rank,
+            "map_format": c.options.map_format.to_string(),
+            "compression_ratio": c.compression_ratio,
+            "delta_e2000_vs_input": c.delta_e,
+        })).collect::<Vec<_>>()),
+        "compress_seconds": compress_seconds,
+        "throughput_mib_per_s": raw as f64 / (1 << 20) as f64 / compress_seconds.max(1e-9),
+        "peak_memory_mib": peak_memory_mib(),
+    });
+    if a.json {
+        print_json(&report);
+    } else {
+        ctx.info(format!(
+            "wrote {}: {}, {:.1}:1 against raw 8-bit, ΔE2000 {delta_e:.3} against the input, PSNR {psnr:.2} dB, {compress_seconds:.1} s",
+            out.display(),
+            factorised.terms(),
             factorised.compression_ratio()
         ));
     }

@@ -4,6 +4,7 @@
 use super::{open, print_json};
 use crate::progress::Context;
 use btf_core::factor::{FactorisedBtf, Terms};
+use btf_core::gpu::FactorLayout;
 use btf_core::{AnyMaterial, Btf};
 use serde_json::{Value, json};
 use std::path::PathBuf;
@@ -61,6 +62,19 @@ fn terms_json(f: &FactorisedBtf) -> Value {
             "form": "per_channel", "color_model": color_model,
             "ranks": channels.each_ref().map(|c| c.rank),
         }),
+        Terms::Quantised(q) => json!({
+            "form": "quantised", "rank": q.rank(), "space": q.space(), "clusters": q.clusters(),
+            "cluster_ranks": q.cluster_ranks(), "map_format": q.map_format(),
+            "basis": q.basis(),
+        }),
+    }
+}
+
+/// Values a factorised material stores (what `validate` checked when it opened it).
+fn factor_values(f: &FactorisedBtf) -> usize {
+    match f.terms() {
+        Terms::Quantised(q) => q.coefficients().len() + q.map_bytes().len(),
+        _ => f.compressed_bytes() / 2,
     }
 }
 
@@ -100,6 +114,7 @@ pub fn inspect(a: InspectArgs) -> anyhow::Result<ExitCode> {
             "bytes_on_disk": on_disk,
             "bytes_per_slice_resident": factors.is_none().then(|| btf.bytes_per_slice()),
             "bytes_full_resident": factors.map_or(btf.full_bytes(), FactorisedBtf::compressed_bytes),
+            "gpu_bytes": factors.map(|f| FactorLayout::of(f).gpu_bytes(f)),
             "bytes_decoded_8bit": btf.light_layout().len() * btf.bytes_per_slice() / info.encoding.bytes_per_channel(),
             "value_range": range.map(|(lo, hi)| json!({"min": lo, "max": hi})),
         }));
@@ -133,6 +148,10 @@ pub fn inspect(a: InspectArgs) -> anyhow::Result<ExitCode> {
                 mib(f.compressed_bytes() as f64),
                 f.compression_ratio(),
                 mib(f.raw_8bit_bytes() as f64)
+            );
+            println!(
+                "on the GPU      {:.2} MiB (the factors' textures, without the lookup maps)",
+                mib(FactorLayout::of(f).gpu_bytes(f) as f64)
             );
         }
         None => println!(
@@ -169,7 +188,7 @@ pub fn validate(a: ValidateArgs, ctx: &Context) -> anyhow::Result<ExitCode> {
     match open(&a.package) {
         Err(e) => problems.push(e.to_string()),
         Ok(material) => match material.factorised() {
-            Some(f) => factor_values = f.compressed_bytes() / 2,
+            Some(f) => factor_values = self::factor_values(f),
             None => {
                 let lights = material.available_lights();
                 let bar = ctx.bar(lights.len() as u64, "validate");

@@ -2,8 +2,11 @@
 //! slices, in a [`FactorSpace`], and the PSNR of the result against the source. Needs the
 //! `compress` feature.
 
+use super::quantised::{MapFormat, QuantisedParts, QuantisedTerms};
 use super::svd::{self, SvdOptions};
-use super::{ChannelTerms, ColorModel, FactorSpace, FactorisedBtf, MAX_CLUSTERS, MAX_RANK, Terms};
+use super::{
+    ChannelTerms, ColorBasis, ColorModel, FactorSpace, FactorisedBtf, MAX_CLUSTERS, MAX_RANK, Terms,
+};
 use crate::error::BtfError;
 use crate::layout::Layout;
 use crate::material::SliceSource;
@@ -24,6 +27,8 @@ pub struct CompressOptions {
     pub power_iterations: u32,
     /// Clusters of texels with their own `rank` terms (local PCA); 1 is one global basis.
     pub clusters: u32,
+    /// The colour axes of the rows.
+    pub basis: ColorBasis,
 }
 
 impl Default for CompressOptions {
@@ -34,6 +39,7 @@ impl Default for CompressOptions {
             oversample: 8,
             power_iterations: 1,
             clusters: 1,
+            basis: ColorBasis::Rgb,
         }
     }
 }
@@ -58,8 +64,8 @@ impl CompressOptions {
 /// What the BTF matrix's entries are.
 #[derive(Clone, Copy)]
 enum Entries {
-    /// Every colour channel in a factor space: one row per (pixel, channel).
-    Space(FactorSpace),
+    /// Every colour channel in a factor space, on colour axes: one row per (pixel, axis).
+    Space(FactorSpace, ColorBasis),
     /// One channel of a colour model: one row per pixel.
     Channel(ColorModel, usize),
 }
@@ -85,22 +91,56 @@ impl svd::ColumnBlocks for SliceColumns<'_> {
     }
     fn load(&self, index: usize) -> Result<DMatrix<f32>, BtfError> {
         let slice = self.source.load_slice(index as u32)?;
-        let data = slice.data();
-        // The slice is `[view][row][column][rgb]`: column-major with one column per view. A
-        // non-finite value (an HDR file may hold one) is 0: one NaN would make every factor NaN,
-        // and the eigensolver never converge.
-        Ok(DMatrix::from_fn(self.rows, self.blocks[index], |i, v| {
-            let i = self.order.as_ref().map_or(i, |order| order[i]);
-            let value = match self.entries {
-                Entries::Space(space) => space.encode(data.linear(v * self.rows + i)),
-                Entries::Channel(model, channel) => {
-                    let o = (v * self.rows + i) * 3;
-                    let rgb = [data.linear(o), data.linear(o + 1), data.linear(o + 2)];
-                    model.from_rgb(rgb)[channel]
+        let views = self.blocks[index];
+        // The slice is `[view][row][column][rgb]`: column-major with one column per view, so the
+        // matrix's values are the slice's, converted (and reordered when texels are grouped).
+        let values = match self.entries {
+            Entries::Space(space, basis) => {
+                let mut values = space_values(slice.data(), space);
+                if basis != ColorBasis::Rgb {
+                    for rgb in values.chunks_exact_mut(3) {
+                        let c = basis.forward([rgb[0], rgb[1], rgb[2]]);
+                        rgb.copy_from_slice(&c);
+                    }
                 }
-            };
-            if value.is_finite() { value } else { 0.0 }
-        }))
+                values
+            }
+            Entries::Channel(model, channel) => {
+                let data = slice.data();
+                (0..data.len() / 3)
+                    .map(|t| {
+                        let o = t * 3;
+                        let rgb = [data.linear(o), data.linear(o + 1), data.linear(o + 2)];
+                        model.from_rgb(rgb)[channel]
+                    })
+                    .collect()
+            }
+        };
+        // A non-finite value (an HDR file may hold one) is 0: one NaN would make every factor
+        // NaN, and the eigensolver never converge.
+        let finite = |x: f32| if x.is_finite() { x } else { 0.0 };
+        Ok(match &self.order {
+            None => DMatrix::from_iterator(self.rows, views, values.into_iter().map(finite)),
+            Some(order) => DMatrix::from_fn(self.rows, views, |i, v| {
+                finite(values[v * self.rows + order[i]])
+            }),
+        })
+    }
+}
+
+/// Every channel value of `data` in `space` (a table for 8-bit data: the same values as
+/// `space.encode(data.linear(i))`, without two powers per value).
+fn space_values(data: &crate::material::SliceData, space: FactorSpace) -> Vec<f32> {
+    use crate::material::SliceData;
+    match data {
+        SliceData::Srgb8(bytes) => {
+            let linear = crate::tonemap::srgb8_to_linear_table();
+            let table: [f32; 256] = std::array::from_fn(|b| space.encode(linear[b]));
+            bytes.iter().map(|&b| table[b as usize]).collect()
+        }
+        _ => (0..data.len())
+            .map(|i| space.encode(data.linear(i)))
+            .collect(),
     }
 }
 
@@ -120,123 +160,448 @@ pub fn compress(
     options: &CompressOptions,
     on_slice: &(dyn Fn() + Sync),
 ) -> Result<FactorisedBtf, BtfError> {
-    let info = source.info().clone();
+    let factors = clustered_svd(source, options, on_slice)?;
+    let ranks = vec![options.rank; factors.svds.len()];
+    factors.shared(&ranks, options.rank)
+}
+
+/// A clustered factorisation at full precision, before its terms are chosen and stored: each
+/// cluster's truncated SVD of its rows (one cluster: the global factorisation).
+#[derive(Clone, Debug)]
+pub struct ClusteredSvd {
+    /// The material factorised.
+    pub info: crate::material::MaterialInfo,
+    /// The space factorised.
+    pub space: FactorSpace,
+    /// The colour axes of the rows.
+    pub basis: ColorBasis,
+    /// Each texel's cluster (`[row_from_top][column]`; empty for one cluster).
+    pub cluster_of: Vec<u8>,
+    /// Each cluster's texels, ascending.
+    pub members: Vec<Vec<usize>>,
+    /// Each cluster's SVD: `left` rows are its texels' (texel, colour axis) rows in `members`
+    /// order, `right` is `σ vᵀ` over the (light, view) pairs.
+    pub svds: Vec<svd::TruncatedSvd>,
+}
+
+/// Clusters the texels of `source` (when `options.clusters > 1`) and factorises each cluster to
+/// `options.rank` terms at full precision. `on_slice` as for [`compress`].
+pub fn clustered_svd(
+    source: &(dyn SliceSource + Sync),
+    options: &CompressOptions,
+    on_slice: &(dyn Fn() + Sync),
+) -> Result<ClusteredSvd, BtfError> {
+    let features = if options.clusters > 1 {
+        Some(texel_features(source, options, on_slice)?)
+    } else {
+        None
+    };
+    clustered_svd_with(source, options, features.as_ref(), on_slice)
+}
+
+/// The matrix of `source`'s slices in `options`' space and basis, and the space.
+fn slice_columns<'a>(
+    source: &'a (dyn SliceSource + Sync),
+    options: &CompressOptions,
+) -> Result<(SliceColumns<'a>, FactorSpace), BtfError> {
+    let info = source.info();
     if !(1..=MAX_RANK).contains(&options.rank) {
         return Err(BtfError::RankOutOfRange {
             rank: options.rank,
             max: MAX_RANK,
         });
     }
-    let (light_layout, view_layout) = layouts(&info)?;
-    let space = options
-        .space
-        .unwrap_or(FactorSpace::for_encoding(info.encoding));
     if !(1..=MAX_CLUSTERS).contains(&options.clusters) {
         return Err(BtfError::ShapeMismatch {
             expected: format!("1 to {MAX_CLUSTERS} clusters"),
             found: format!("{} clusters", options.clusters),
         });
     }
+    let (light_layout, view_layout) = layouts(info)?;
+    let space = options
+        .space
+        .unwrap_or(FactorSpace::for_encoding(info.encoding));
     let pixels = info.image_width as usize * info.image_height as usize;
-    let pairs = light_layout.len() * view_layout.len();
-    let mut columns = SliceColumns {
+    let columns = SliceColumns {
         source,
-        entries: Entries::Space(space),
+        entries: Entries::Space(space, options.basis),
         rows: pixels * 3,
         blocks: vec![view_layout.len(); light_layout.len()],
         order: None,
     };
-    let rank = options.rank as usize;
-    let mut spatial = vec![f16::ZERO; rank * pixels * 3];
+    Ok((columns, space))
+}
+
+/// [`clustered_svd`] from texel features made already ([`texel_features`] with the same space
+/// and basis; `None` makes them when `options.clusters > 1`).
+pub fn clustered_svd_with(
+    source: &(dyn SliceSource + Sync),
+    options: &CompressOptions,
+    features: Option<&TexelFeatures>,
+    on_slice: &(dyn Fn() + Sync),
+) -> Result<ClusteredSvd, BtfError> {
+    let info = source.info().clone();
+    let (mut columns, space) = slice_columns(source, options)?;
+    let pixels = columns.rows / 3;
     if options.clusters == 1 {
         let svd = svd::randomized_svd(&columns, &options.svd(0x5eed), on_slice)?;
-        let mut angular = vec![f16::ZERO; pairs * rank];
-        scaled_halves(&svd, rank, &mut spatial, &mut angular, |r, j| {
-            j * pixels * 3 + r
+        return Ok(ClusteredSvd {
+            info,
+            space,
+            basis: options.basis,
+            cluster_of: Vec::new(),
+            members: vec![(0..pixels).collect()],
+            svds: vec![svd],
         });
-        return FactorisedBtf::new(info, options.rank, space, spatial, angular);
     }
-    let cluster_of = cluster_texels(&columns, options, on_slice)?;
+    let made;
+    let features = match features {
+        Some(f)
+            if f.made_in == (space, options.basis) && f.points.len() == columns.rows * f.terms =>
+        {
+            f
+        }
+        _ => {
+            made = texel_features(source, options, on_slice)?;
+            &made
+        }
+    };
+    let cluster_of = cluster_texels(features, options);
     let clusters = cluster_of
         .iter()
         .map(|&c| c as usize + 1)
         .max()
         .unwrap_or(1);
     // Rows reordered so each cluster's are consecutive; one grouped SVD factorises them all.
-    let mut texels: Vec<usize> = (0..pixels).collect();
-    texels.sort_by_key(|&t| cluster_of[t]);
-    let mut groups = vec![0usize; clusters];
-    for &c in &cluster_of {
-        groups[c as usize] += 3;
+    let mut members = vec![Vec::new(); clusters];
+    for (t, &c) in cluster_of.iter().enumerate() {
+        members[c as usize].push(t);
     }
+    let groups: Vec<usize> = members.iter().map(|m| 3 * m.len()).collect();
     columns.order = Some(
-        texels
+        members
             .iter()
+            .flatten()
             .flat_map(|&t| (0..3).map(move |c| t * 3 + c))
             .collect(),
     );
-    let local = svd::randomized_svd_grouped(&columns, &groups, &options.svd(0x5eed), on_slice)?;
-    let mut angular = vec![f16::ZERO; clusters * pairs * rank];
-    let mut first = 0;
-    for (c, svd) in local.iter().enumerate() {
-        let rows = &texels[first / 3..(first + groups[c]) / 3];
-        scaled_halves(
-            svd,
-            rank,
-            &mut spatial,
-            &mut angular[c * pairs * rank..(c + 1) * pairs * rank],
-            |r, j| (j * pixels + rows[r / 3]) * 3 + r % 3,
-        );
-        first += groups[c];
-    }
-    FactorisedBtf::from_terms(
+    let svds = svd::randomized_svd_grouped(&columns, &groups, &options.svd(0x5eed), on_slice)?;
+    Ok(ClusteredSvd {
         info,
-        Terms::Shared {
-            rank: options.rank,
-            space,
-            spatial,
-            angular,
-            clusters: clusters as u32,
-            cluster_of: if clusters > 1 { cluster_of } else { Vec::new() },
-        },
-    )
+        space,
+        basis: options.basis,
+        cluster_of: if clusters > 1 { cluster_of } else { Vec::new() },
+        members,
+        svds,
+    })
 }
 
-/// Each texel's cluster (numbered without gaps): texels clustered by their apparent BRDFs,
-/// compared through a global factorisation of `columns` (the distance between two texels' rows
-/// is that between their left singular vectors scaled by the singular values), by k-means, then
-/// reassigned by subspace to suit `options.rank` terms per cluster.
-fn cluster_texels(
-    columns: &SliceColumns<'_>,
+impl ClusteredSvd {
+    /// Clusters.
+    pub fn clusters(&self) -> usize {
+        self.svds.len()
+    }
+
+    /// Ranks per cluster that keep `terms` terms in all: every cluster starts with `step` (or
+    /// what its SVD has), and `step` more go, while they fit, to the cluster whose next `step`
+    /// take the most energy (`Σ σ²`, the squared error they remove in the factor space).
+    pub fn allocate_ranks(&self, terms: usize, step: usize) -> Vec<u32> {
+        let step = step.max(1);
+        let available: Vec<usize> = self.svds.iter().map(|s| s.singular_values.len()).collect();
+        let mut ranks: Vec<usize> = available.iter().map(|&a| a.min(step).max(1)).collect();
+        let mut used: usize = ranks.iter().sum();
+        while used + step <= terms {
+            let gain = |c: usize| -> f64 {
+                let sv = &self.svds[c].singular_values;
+                sv[ranks[c]..(ranks[c] + step).min(sv.len())]
+                    .iter()
+                    .map(|s| s * s)
+                    .sum()
+            };
+            let best = (0..ranks.len())
+                .filter(|&c| ranks[c] + step <= available[c])
+                .max_by(|&a, &b| gain(a).total_cmp(&gain(b)));
+            let Some(c) = best else { break };
+            ranks[c] += step;
+            used += step;
+        }
+        ranks.into_iter().map(|r| r as u32).collect()
+    }
+
+    /// Light x view pairs.
+    fn pairs(&self) -> usize {
+        self.svds.first().map_or(0, |s| s.right.ncols())
+    }
+
+    /// The factors as shared terms in half floats (btf-core's format versions 2 and 4): cluster
+    /// `c` keeps its first `ranks[c]` terms (the rest of its coefficients are zero), chroma the
+    /// first `chroma_rank` (a [`ColorBasis::Ycc`] material's maps are turned back into RGB).
+    pub fn shared(&self, ranks: &[u32], chroma_rank: u32) -> Result<FactorisedBtf, BtfError> {
+        let rank = ranks.iter().copied().max().unwrap_or(1).max(1);
+        if rank > MAX_RANK {
+            return Err(BtfError::RankOutOfRange {
+                rank,
+                max: MAX_RANK,
+            });
+        }
+        let k = rank as usize;
+        let pixels = self.info.image_width as usize * self.info.image_height as usize;
+        let pairs = self.pairs();
+        let mut spatial = vec![f16::ZERO; k * pixels * 3];
+        let mut angular = vec![f16::ZERO; self.clusters() * pairs * k];
+        for (c, svd) in self.svds.iter().enumerate() {
+            let keep = (ranks[c] as usize).min(svd.left.ncols());
+            let texels = &self.members[c];
+            let mut left = svd.left.columns(0, keep).into_owned();
+            for j in 0..keep {
+                for i in 0..texels.len() {
+                    let rows = [3 * i, 3 * i + 1, 3 * i + 2];
+                    if j >= chroma_rank as usize {
+                        left[(rows[1], j)] = 0.0;
+                        left[(rows[2], j)] = 0.0;
+                    }
+                    let rgb = self.basis.inverse(rows.map(|r| left[(r, j)]));
+                    for (ch, v) in rgb.into_iter().enumerate() {
+                        left[(rows[ch], j)] = v;
+                    }
+                }
+            }
+            let truncated = svd::TruncatedSvd {
+                left,
+                right: svd.right.rows(0, keep).into_owned(),
+                singular_values: svd.singular_values[..keep].to_vec(),
+            };
+            scaled_halves(
+                &truncated,
+                k,
+                &mut spatial,
+                &mut angular[c * pairs * k..(c + 1) * pairs * k],
+                |r, j| (j * pixels + texels[r / 3]) * 3 + r % 3,
+            );
+        }
+        let clusters = self.clusters() as u32;
+        FactorisedBtf::from_terms(
+            self.info.clone(),
+            Terms::Shared {
+                rank,
+                space: self.space,
+                spatial,
+                angular,
+                clusters,
+                cluster_of: self.cluster_of.clone(),
+            },
+        )
+    }
+
+    /// The factors quantised as the GPU reads them ([`Terms::Quantised`], format version 5):
+    /// cluster `c` keeps its first `ranks[c]` terms (at most its SVD's), maps stored in
+    /// `map_format`.
+    ///
+    /// Each cluster's maps are scaled to a peak of 1 (their coefficients inversely); each (axis,
+    /// term) map is quantised to 8 bits over its own range (and block-compressed for BC5, two
+    /// maps to a layer); each (cluster, term)'s coefficients to 8 bits over their largest
+    /// magnitude. A texel whose cluster has fewer terms than a map holds 0 there (clamped into
+    /// the range), which its zero coefficients never read.
+    pub fn quantised(
+        &self,
+        ranks: &[u32],
+        map_format: MapFormat,
+    ) -> Result<FactorisedBtf, BtfError> {
+        let (w, h) = (self.info.image_width, self.info.image_height);
+        if map_format == MapFormat::Bc5 && self.space == FactorSpace::Linear {
+            return Err(BtfError::ShapeMismatch {
+                expected: "sRGB factors for BC5 maps (decoders differ by up to an 8-bit step, \
+                           which linear factors show in the darks: use unorm8 maps)"
+                    .into(),
+                found: "linear factors".into(),
+            });
+        }
+        let texels = w as usize * h as usize;
+        let pairs = self.pairs();
+        let ranks: Vec<u32> = self
+            .svds
+            .iter()
+            .zip(ranks)
+            .map(|(svd, &r)| r.min(svd.left.ncols() as u32).max(1))
+            .collect();
+        let rank = ranks.iter().copied().max().unwrap_or(1);
+        let k = rank as usize;
+        // Each cluster's kept terms, maps scaled to a peak of 1.
+        let kept: Vec<(DMatrix<f32>, DMatrix<f32>)> = self
+            .svds
+            .iter()
+            .zip(&ranks)
+            .map(|(svd, &r)| {
+                let keep = (r as usize).min(svd.left.ncols());
+                let mut left = svd.left.columns(0, keep).into_owned();
+                let mut right = svd.right.rows(0, keep).into_owned();
+                for j in 0..keep {
+                    let peak = left.column(j).amax();
+                    if peak > 0.0 && peak.is_finite() {
+                        left.column_mut(j).scale_mut(1.0 / peak);
+                        right.row_mut(j).scale_mut(peak);
+                    }
+                }
+                (left, right)
+            })
+            .collect();
+        // Maps: `[axis][term][texel]` values, then their ranges and bytes.
+        let mut values = vec![0.0f32; 3 * k * texels];
+        let mut used = vec![false; 3 * k * texels];
+        for (c, (left, _)) in kept.iter().enumerate() {
+            for j in 0..left.ncols() {
+                for (i, &t) in self.members[c].iter().enumerate() {
+                    for axis in 0..3 {
+                        let at = (axis * k + j) * texels + t;
+                        values[at] = left[(3 * i + axis, j)];
+                        used[at] = true;
+                    }
+                }
+            }
+        }
+        let mut map_ranges = Vec::with_capacity(3 * k);
+        let mut bytes = vec![0u8; 3 * k * texels];
+        for m in 0..3 * k {
+            let range = m * texels..(m + 1) * texels;
+            let (lo, hi) = values[range.clone()]
+                .iter()
+                .zip(&used[range.clone()])
+                .filter(|(_, u)| **u)
+                .fold((f32::MAX, f32::MIN), |(lo, hi), (v, _)| {
+                    (lo.min(*v), hi.max(*v))
+                });
+            let (lo, hi) = if lo <= hi { (lo, hi) } else { (0.0, 0.0) };
+            let scale = hi - lo;
+            for (b, v) in bytes[range.clone()].iter_mut().zip(&values[range]) {
+                *b = if scale > 0.0 {
+                    ((v - lo) / scale * 255.0).round().clamp(0.0, 255.0) as u8
+                } else {
+                    0
+                };
+            }
+            map_ranges.push([lo, scale]);
+        }
+        let map_bytes = match map_format {
+            MapFormat::Unorm8 => bytes,
+            MapFormat::Bc5 => {
+                let mut blocks = Vec::with_capacity(map_format.stored_bytes(rank, w, h));
+                for axis in 0..3 {
+                    for pair in 0..k.div_ceil(2) {
+                        let map = |j: usize| {
+                            let term = 2 * pair + j;
+                            (term < k).then(|| &bytes[(axis * k + term) * texels..][..texels])
+                        };
+                        let (r, g) = (map(0), map(1));
+                        let rg: Vec<u8> = (0..texels)
+                            .flat_map(|t| [r.map_or(0, |m| m[t]), g.map_or(0, |m| m[t])])
+                            .collect();
+                        blocks.extend(crate::bc::encode_bc5(w, h, &rg)?);
+                    }
+                }
+                blocks
+            }
+        };
+        // Coefficients: each (cluster, term) over its largest magnitude.
+        let mut coefficients = Vec::with_capacity(ranks.iter().sum::<u32>() as usize * pairs);
+        let mut coefficient_scales = Vec::new();
+        for (_, right) in &kept {
+            let r = right.nrows();
+            let scales: Vec<f32> = (0..r)
+                .map(|j| {
+                    let m = right.row(j).amax();
+                    if m.is_finite() { m } else { 0.0 }
+                })
+                .collect();
+            for pair in 0..pairs {
+                for (j, &scale) in scales.iter().enumerate() {
+                    let q = if scale > 0.0 {
+                        (right[(j, pair)] / scale * 127.0)
+                            .round()
+                            .clamp(-127.0, 127.0)
+                    } else {
+                        0.0
+                    };
+                    coefficients.push(q as i8);
+                }
+            }
+            coefficient_scales.extend(scales);
+        }
+        let parts = QuantisedParts {
+            rank,
+            space: self.space,
+            basis: self.basis,
+            map_format,
+            cluster_of: self.cluster_of.clone(),
+            cluster_ranks: kept.iter().map(|(l, _)| l.ncols().max(1) as u32).collect(),
+            map_bytes,
+            map_ranges,
+            coefficients,
+            coefficient_scales,
+        };
+        let terms = QuantisedTerms::new(parts, w, h, pairs)?;
+        FactorisedBtf::from_terms(self.info.clone(), Terms::Quantised(terms))
+    }
+}
+
+/// What texels are clustered by: each texel's three rows of a global factorisation at rank
+/// [`CLUSTER_FEATURE_RANK`], scaled by the singular values (the distance between two texels'
+/// features is that between their apparent BRDFs, up to what the rank drops). The same for
+/// every cluster count and rank, so [`clustered_svd_with`] can cluster several ways from one.
+#[derive(Clone, Debug)]
+pub struct TexelFeatures {
+    /// `[texel][channel][term]`.
+    points: Vec<f32>,
+    /// Terms per row.
+    terms: usize,
+    /// The space and basis they were made in.
+    made_in: (FactorSpace, ColorBasis),
+}
+
+/// The features of `source`'s texels in `options`' space and basis (`svd::passes` per light
+/// of `on_slice` calls).
+pub fn texel_features(
+    source: &(dyn SliceSource + Sync),
     options: &CompressOptions,
     on_slice: &(dyn Fn() + Sync),
-) -> Result<Vec<u8>, BtfError> {
+) -> Result<TexelFeatures, BtfError> {
+    let (columns, space) = slice_columns(source, options)?;
     let features = CompressOptions {
         rank: CLUSTER_FEATURE_RANK,
         ..*options
     };
-    let global = svd::randomized_svd(columns, &features.svd(0x5eed), on_slice)?;
-    let (pixels, terms) = (columns.rows / 3, global.left.ncols());
-    let points: Vec<f32> = (0..pixels * 3)
+    let global = svd::randomized_svd(&columns, &features.svd(0x5eed), on_slice)?;
+    let terms = global.left.ncols();
+    let points = (0..columns.rows)
         .flat_map(|row| {
             let global = &global;
             (0..terms).map(move |j| global.left[(row, j)] * global.singular_values[j] as f32)
         })
         .collect();
+    Ok(TexelFeatures {
+        points,
+        terms,
+        made_in: (space, options.basis),
+    })
+}
+
+/// Each texel's cluster (numbered without gaps): texels clustered by their `features`, by
+/// k-means, then reassigned by subspace to suit `options.rank` terms per cluster.
+fn cluster_texels(features: &TexelFeatures, options: &CompressOptions) -> Vec<u8> {
+    let TexelFeatures { points, terms, .. } = features;
     let mut assignment = kmeans(
-        &points,
+        points,
         3 * terms,
         options.clusters as usize,
         KMEANS_ITERATIONS,
     );
     refine_by_subspace(
-        &points,
-        terms,
+        points,
+        *terms,
         options.rank as usize,
         &mut assignment,
         REFINE_ITERATIONS,
     );
-    Ok(numbered(&assignment))
+    numbered(&assignment)
 }
 
 /// Terms of the global factorisation whose coefficients clustered terms cluster texels by.
@@ -279,51 +644,55 @@ fn refine_by_subspace(
     if rank >= row_dims || row_dims == 0 {
         return; // every texel is explained whole: nothing to refine
     }
-    let dims = 3 * row_dims;
+    let texels = assignment.len();
+    // One row per (texel, channel): `[texel * 3 + channel][dim]`.
+    let rows =
+        DMatrix::<f32>::from_row_slice(3 * texels, row_dims, &points[..3 * texels * row_dims]);
     let clusters = assignment.iter().max().map_or(0, |m| m + 1);
     for _ in 0..iterations {
-        let bases: Vec<DMatrix<f64>> = (0..clusters)
-            .map(|c| {
-                let mut gram = DMatrix::<f64>::zeros(row_dims, row_dims);
-                for (t, _) in assignment.iter().enumerate().filter(|(_, a)| **a == c) {
-                    for row in points[t * dims..(t + 1) * dims].chunks_exact(row_dims) {
-                        let x = nalgebra::DVector::from_iterator(
-                            row_dims,
-                            row.iter().map(|&v| v as f64),
-                        );
-                        gram.ger(1.0, &x, &x, 1.0);
-                    }
+        // Each cluster's best subspace: the leading eigenvectors of its rows' Gram matrix.
+        let mut grams = vec![DMatrix::<f64>::zeros(row_dims, row_dims); clusters];
+        let mut members = vec![Vec::new(); clusters];
+        for (t, &c) in assignment.iter().enumerate() {
+            members[c].extend([3 * t, 3 * t + 1, 3 * t + 2]);
+        }
+        grams.par_iter_mut().zip(&members).for_each(|(gram, m)| {
+            let x = rows.select_rows(m);
+            *gram = (x.transpose() * &x).cast::<f64>();
+        });
+        // The bases as one matrix, `[cluster * rank + k][dim]`.
+        let mut bases = DMatrix::<f32>::zeros(clusters * rank, row_dims);
+        for (c, gram) in grams.into_iter().enumerate() {
+            let eigen = SymmetricEigen::new(gram);
+            let mut order: Vec<usize> = (0..row_dims).collect();
+            order.sort_by(|&a, &b| eigen.eigenvalues[b].total_cmp(&eigen.eigenvalues[a]));
+            for k in 0..rank {
+                for i in 0..row_dims {
+                    bases[(c * rank + k, i)] = eigen.eigenvectors[(i, order[k])] as f32;
                 }
-                let eigen = SymmetricEigen::new(gram);
-                let mut order: Vec<usize> = (0..row_dims).collect();
-                order.sort_by(|&a, &b| eigen.eigenvalues[b].total_cmp(&eigen.eigenvalues[a]));
-                DMatrix::from_fn(rank, row_dims, |k, i| eigen.eigenvectors[(i, order[k])])
-            })
-            .collect();
-        // What the subspace explains of a texel: Σ over its rows of |Vᵀ x|².
-        let next: Vec<usize> = (0..assignment.len())
+            }
+        }
+        // What each subspace explains of each texel: Σ over its rows of |Vᵀ x|², from one
+        // product of every row with every basis.
+        let projections = &rows * bases.transpose();
+        let next: Vec<usize> = (0..texels)
             .into_par_iter()
             .map(|t| {
-                let rows = &points[t * dims..(t + 1) * dims];
-                let explained = |basis: &DMatrix<f64>| -> f64 {
-                    rows.chunks_exact(row_dims)
-                        .map(|x| {
-                            (0..rank)
-                                .map(|k| {
-                                    let p: f64 =
-                                        (0..row_dims).map(|i| basis[(k, i)] * x[i] as f64).sum();
-                                    p * p
-                                })
+                let explained = |c: usize| -> f64 {
+                    (3 * t..3 * t + 3)
+                        .map(|r| {
+                            (c * rank..(c + 1) * rank)
+                                .map(|j| (projections[(r, j)] as f64).powi(2))
                                 .sum::<f64>()
                         })
                         .sum()
                 };
-                let current = explained(&bases[assignment[t]]);
-                // Ties keep the texel where it is, so the iteration settles.
+                let current = explained(assignment[t]);
+                // Near-ties keep the texel where it is, so the iteration settles.
                 let mut best = (assignment[t], current);
-                for (c, basis) in bases.iter().enumerate() {
-                    let e = explained(basis);
-                    if e > best.1 * (1.0 + 1e-9) + 1e-30 {
+                for c in 0..clusters {
+                    let e = explained(c);
+                    if e > best.1 * (1.0 + 1e-5) + 1e-30 {
                         best = (c, e);
                     }
                 }
@@ -375,14 +744,27 @@ fn kmeans(points: &[f32], dims: usize, k: usize, iterations: usize) -> Vec<usize
             *d = d.min(distance(point(i), &centres[c * dims..(c + 1) * dims]));
         });
     }
+    let x = DMatrix::<f32>::from_row_slice(n, dims, &points[..n * dims]);
     let mut assignment = vec![0usize; n];
     for _ in 0..iterations {
         let count = centres.len() / dims;
+        // |x - μ|² = |x|² - 2 x·μ + |μ|²: the nearest centre minimises |μ|² - 2 x·μ, and
+        // every x·μ comes from one product.
+        let m = DMatrix::<f32>::from_row_slice(count, dims, &centres);
+        let dots = &x * m.transpose();
+        let norms: Vec<f32> = (0..count)
+            .map(|c| {
+                centres[c * dims..(c + 1) * dims]
+                    .iter()
+                    .map(|v| v * v)
+                    .sum()
+            })
+            .collect();
         let next: Vec<usize> = (0..n)
             .into_par_iter()
             .map(|i| {
                 (0..count)
-                    .map(|c| (c, distance(point(i), &centres[c * dims..(c + 1) * dims])))
+                    .map(|c| (c, norms[c] - 2.0 * dots[(i, c)]))
                     .min_by(|a, b| a.1.total_cmp(&b.1))
                     .map_or(0, |(c, _)| c)
             })

@@ -1,6 +1,7 @@
 //! Factorised packages on disk: a directory holding `material.json` and little-endian
-//! half-float files, written atomically like image packages, and read from a directory or from
-//! its files' bytes in memory (a browser's download). Format version 2 holds shared terms
+//! half-float files (bytes and floats for quantised terms), written atomically like image
+//! packages, and read from a directory or from its files' bytes in memory (a browser's
+//! download). Format version 2 holds shared terms
 //! (btf-core's factorisation), version 3 per-channel terms (a Bonn DFMF file's own factors):
 //!
 //! ```json
@@ -21,8 +22,24 @@
 //! the material it was made from. Version 4 is version 2 with clustered terms (local PCA):
 //! `"clusters": {"count": 32, "map": {"file": "clusters.u8", …}}` gives each texel's cluster, a
 //! byte `[row_from_top][column]`, and `angular.f16` holds `[cluster][light][view][k]`.
+//! Version 5 holds quantised terms ([`super::quantised`]):
+//!
+//! ```json
+//! { "format_version": 5, "kind": "factorised", …,
+//!   "quantised": { "rank": 8, "space": "srgb", "basis": "ycc", "map_format": "bc5",
+//!     "cluster_ranks": [8, 8, 4, …],
+//!     "maps": {"file": "maps.bc5", …}, "coefficients": {"file": "coefficients.i8", …},
+//!     "scales": {"file": "scales.f32", …}, "clusters": {"file": "clusters.u8", …} } }
+//! ```
+//! `maps.u8` (or `maps.bc5`) is [`QuantisedParts::map_bytes`], `coefficients.i8` each cluster's
+//! `[light][view][k]` bytes in turn, `scales.f32` little-endian floats: the maps' `(offset,
+//! scale)` `[axis][term]`, then each cluster's coefficient scales; `clusters` is absent for one
+//! cluster.
 
-use super::{ChannelTerms, ColorModel, FACTORISED_KIND, FactorSpace, FactorisedBtf, Terms};
+use super::quantised::{MAX_QUANTISED_RANK, MapFormat, QuantisedParts, QuantisedTerms};
+use super::{
+    ChannelTerms, ColorBasis, ColorModel, FACTORISED_KIND, FactorSpace, FactorisedBtf, Terms,
+};
 use crate::error::{BtfError, Problem};
 use crate::material::MaterialInfo;
 use crate::package::{MANIFEST_FILE, verify_checksum};
@@ -37,6 +54,18 @@ pub const FACTORISED_FORMAT_VERSION: u32 = 2;
 pub const PER_CHANNEL_FORMAT_VERSION: u32 = 3;
 /// The format version of factorised packages with clustered shared terms.
 pub const CLUSTERED_FORMAT_VERSION: u32 = 4;
+/// The format version of factorised packages with quantised terms.
+pub const QUANTISED_FORMAT_VERSION: u32 = 5;
+const COEFFICIENT_FILE: &str = "coefficients.i8";
+const SCALE_FILE: &str = "scales.f32";
+
+/// The name of the maps' file in `format`.
+fn map_file(format: MapFormat) -> &'static str {
+    match format {
+        MapFormat::Unorm8 => "maps.u8",
+        MapFormat::Bc5 => "maps.bc5",
+    }
+}
 const SPATIAL_FILE: &str = "spatial.f16";
 const CLUSTER_FILE: &str = "clusters.u8";
 const ANGULAR_FILE: &str = "angular.f16";
@@ -76,6 +105,30 @@ pub struct ClusterManifest {
     pub map: DataFile,
 }
 
+/// The terms of a version 5 manifest.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct QuantisedManifest {
+    /// Terms of the largest cluster basis.
+    pub rank: u32,
+    /// Factor space.
+    pub space: FactorSpace,
+    /// The colour axes of the maps.
+    pub basis: ColorBasis,
+    /// How the maps are stored.
+    pub map_format: MapFormat,
+    /// Each cluster's terms.
+    pub cluster_ranks: Vec<u32>,
+    /// The spatial maps.
+    pub maps: DataFile,
+    /// The coefficients.
+    pub coefficients: DataFile,
+    /// The maps' ranges and the coefficients' scales.
+    pub scales: DataFile,
+    /// Each texel's cluster (absent for one cluster).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clusters: Option<DataFile>,
+}
+
 /// The terms part of a manifest (which fields are present tells the form).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
@@ -101,12 +154,18 @@ pub enum TermsManifest {
         /// The three channels.
         channels: Vec<ChannelManifest>,
     },
+    /// Version 5.
+    Quantised {
+        /// The quantised terms.
+        quantised: QuantisedManifest,
+    },
 }
 
 /// The content of a factorised package's `material.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FactorisedManifest {
-    /// [`FACTORISED_FORMAT_VERSION`] or [`PER_CHANNEL_FORMAT_VERSION`].
+    /// [`FACTORISED_FORMAT_VERSION`], [`PER_CHANNEL_FORMAT_VERSION`],
+    /// [`CLUSTERED_FORMAT_VERSION`] or [`QUANTISED_FORMAT_VERSION`].
     pub format_version: u32,
     /// [`FACTORISED_KIND`].
     pub kind: String,
@@ -161,6 +220,47 @@ impl FactorisedBtf {
             )
         };
         let (format_version, terms) = match &self.terms {
+            Terms::Quantised(q) => {
+                let scales: Vec<u8> = q
+                    .map_ranges()
+                    .iter()
+                    .flatten()
+                    .chain(q.coefficient_scales())
+                    .flat_map(|x| x.to_le_bytes())
+                    .collect();
+                let bytes =
+                    |b: &[u8]| -> Vec<Vec<u8>> { b.chunks(1 << 16).map(<[u8]>::to_vec).collect() };
+                let coefficients: Vec<u8> = q.coefficients().iter().map(|&c| c as u8).collect();
+                (
+                    QUANTISED_FORMAT_VERSION,
+                    TermsManifest::Quantised {
+                        quantised: QuantisedManifest {
+                            rank: q.rank(),
+                            space: q.space(),
+                            basis: q.basis(),
+                            map_format: q.map_format(),
+                            cluster_ranks: q.cluster_ranks().to_vec(),
+                            maps: write_bytes(
+                                map_file(q.map_format()),
+                                &mut bytes(q.map_bytes()).into_iter(),
+                            )?,
+                            coefficients: write_bytes(
+                                COEFFICIENT_FILE,
+                                &mut bytes(&coefficients).into_iter(),
+                            )?,
+                            scales: write_bytes(SCALE_FILE, &mut std::iter::once(scales))?,
+                            clusters: if q.clusters() > 1 {
+                                Some(write_bytes(
+                                    CLUSTER_FILE,
+                                    &mut std::iter::once(q.cluster_of().to_vec()),
+                                )?)
+                            } else {
+                                None
+                            },
+                        },
+                    },
+                )
+            }
             Terms::Shared {
                 rank,
                 space,
@@ -266,11 +366,12 @@ impl FactorisedBtf {
             FACTORISED_FORMAT_VERSION,
             PER_CHANNEL_FORMAT_VERSION,
             CLUSTERED_FORMAT_VERSION,
+            QUANTISED_FORMAT_VERSION,
         ];
         if !version.is_some_and(|v| supported.contains(&(v as u32))) {
             return Err(bad(Problem::Version {
                 found: version.unwrap_or(0).min(u32::MAX as u64) as u32,
-                supported: CLUSTERED_FORMAT_VERSION,
+                supported: QUANTISED_FORMAT_VERSION,
             }));
         }
         let m: FactorisedManifest =
@@ -280,11 +381,13 @@ impl FactorisedBtf {
             TermsManifest::PerChannel { .. } => (PER_CHANNEL_FORMAT_VERSION, "per-channel"),
             TermsManifest::Shared { clusters: None, .. } => (FACTORISED_FORMAT_VERSION, "shared"),
             TermsManifest::Shared { .. } => (CLUSTERED_FORMAT_VERSION, "clustered"),
+            TermsManifest::Quantised { .. } => (QUANTISED_FORMAT_VERSION, "quantised"),
         };
         if Some(listed.0 as u64) != version {
             let expected = match version.map(|v| v as u32) {
                 Some(PER_CHANNEL_FORMAT_VERSION) => "per-channel",
                 Some(CLUSTERED_FORMAT_VERSION) => "clustered",
+                Some(QUANTISED_FORMAT_VERSION) => "quantised",
                 _ => "shared",
             };
             return Err(bad(Problem::Manifest(format!(
@@ -311,6 +414,113 @@ impl FactorisedBtf {
         let pairs = layout_len(&m.info.light_layout)? * layout_len(&m.info.view_layout)?;
         let pixels = m.info.image_width as u64 * m.info.image_height as u64;
         let terms = match &m.terms {
+            TermsManifest::Quantised { quantised: q } => {
+                if !(1..=MAX_QUANTISED_RANK).contains(&q.rank) {
+                    return Err(bad(Problem::Manifest(format!(
+                        "rank {} is outside 1..={MAX_QUANTISED_RANK} (quantised terms)",
+                        q.rank
+                    ))));
+                }
+                let clusters = q.cluster_ranks.len() as u64;
+                if !(1..=super::MAX_CLUSTERS as u64).contains(&clusters) {
+                    return Err(bad(Problem::Manifest(format!(
+                        "{clusters} cluster ranks listed, 1 to {} expected",
+                        super::MAX_CLUSTERS
+                    ))));
+                }
+                if let Some(r) = q.cluster_ranks.iter().find(|r| !(1..=q.rank).contains(*r)) {
+                    return Err(bad(Problem::Manifest(format!(
+                        "a cluster of rank {r}, outside 1..={}",
+                        q.rank
+                    ))));
+                }
+                if (clusters > 1) != q.clusters.is_some() {
+                    return Err(bad(Problem::Manifest(format!(
+                        "{clusters} clusters {} a cluster map",
+                        if clusters > 1 {
+                            "need"
+                        } else {
+                            "have no use for"
+                        }
+                    ))));
+                }
+                if q.map_format == MapFormat::Bc5
+                    && (!m.info.image_width.is_multiple_of(4)
+                        || !m.info.image_height.is_multiple_of(4))
+                {
+                    return Err(bad(Problem::Manifest(format!(
+                        "BC5 maps need sides in whole 4 x 4 blocks, not {}x{}",
+                        m.info.image_width, m.info.image_height
+                    ))));
+                }
+                let terms: u64 = q.cluster_ranks.iter().map(|&r| r as u64).sum();
+                let name = map_file(q.map_format);
+                let map_bytes =
+                    q.map_format
+                        .stored_bytes(q.rank, m.info.image_width, m.info.image_height);
+                let maps = read_file(dir, files, &q.maps, name, map_bytes as u64)?;
+                let coefficients =
+                    read_file(dir, files, &q.coefficients, COEFFICIENT_FILE, terms * pairs)?;
+                let ranges = 6 * q.rank as u64;
+                let scales = read_file(dir, files, &q.scales, SCALE_FILE, 4 * (ranges + terms))?;
+                let scales: Vec<f32> = scales
+                    .chunks_exact(4)
+                    .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                    .collect();
+                let scale_path = dir.join(SCALE_FILE);
+                if let Some(index) = scales.iter().position(|v| !v.is_finite()) {
+                    return Err(BtfError::bad(
+                        &scale_path,
+                        Problem::NonFiniteValue { index },
+                    ));
+                }
+                if let Some(index) = scales
+                    .iter()
+                    .enumerate()
+                    .position(|(i, v)| *v < 0.0 && (i as u64 >= ranges || i % 2 == 1))
+                {
+                    return Err(BtfError::bad(
+                        &scale_path,
+                        Problem::Manifest(format!("scale {index} is negative")),
+                    ));
+                }
+                let cluster_of = match &q.clusters {
+                    None => Vec::new(),
+                    Some(entry) => {
+                        let bytes = read_file(dir, files, entry, CLUSTER_FILE, pixels)?;
+                        if let Some(index) = bytes.iter().position(|&b| b as u64 >= clusters) {
+                            return Err(BtfError::bad(
+                                dir.join(CLUSTER_FILE),
+                                Problem::Manifest(format!(
+                                    "texel {index} is in cluster {}, of {clusters} clusters",
+                                    bytes[index]
+                                )),
+                            ));
+                        }
+                        bytes
+                    }
+                };
+                let parts = QuantisedParts {
+                    rank: q.rank,
+                    space: q.space,
+                    basis: q.basis,
+                    map_format: q.map_format,
+                    cluster_of,
+                    cluster_ranks: q.cluster_ranks.clone(),
+                    map_bytes: maps,
+                    map_ranges: scales[..ranges as usize]
+                        .chunks_exact(2)
+                        .map(|p| [p[0], p[1]])
+                        .collect(),
+                    coefficients: coefficients.into_iter().map(|b| b as i8).collect(),
+                    coefficient_scales: scales[ranges as usize..].to_vec(),
+                };
+                let (w, h) = (m.info.image_width, m.info.image_height);
+                Terms::Quantised(
+                    QuantisedTerms::new(parts, w, h, pairs as usize)
+                        .map_err(|e| BtfError::bad(dir, Problem::Manifest(e.to_string())))?,
+                )
+            }
             TermsManifest::Shared {
                 rank,
                 space,
@@ -655,6 +865,166 @@ mod tests {
             err.contains("clusters.u8") && err.contains("texel 2 is in cluster 2"),
             "{err}"
         );
+    }
+
+    /// A small quantised material: two clusters of ranks 2 and 1 (8 x 8, so BC5 blocks fit).
+    #[cfg(feature = "compress")]
+    fn quantised(map_format: MapFormat) -> FactorisedBtf {
+        use crate::factor::{CompressOptions, clustered_svd};
+        use crate::material::{Btf, LightSlice};
+        let info = MaterialInfo {
+            name: "q".into(),
+            light_layout: LayoutSpec::Utia81,
+            view_layout: LayoutSpec::Utia81,
+            image_width: 8,
+            image_height: 8,
+            encoding: Encoding::Srgb8,
+        };
+        let mut btf = Btf::new(info).unwrap();
+        for l in 0..81 {
+            let mut s = LightSlice::zeroed(Encoding::Srgb8, 81, 8, 8);
+            for v in 0..81 {
+                for t in 0..64u32 {
+                    let a = ((l * 3 + v * 5 + t) % 17) as f32 / 17.0;
+                    let rgb = if t % 8 < 4 {
+                        [a, 0.5, 0.2]
+                    } else {
+                        [0.1, a * a, 0.6]
+                    };
+                    s.set_texel(v, t % 8, t / 8, rgb);
+                }
+            }
+            btf.insert_slice(l, s).unwrap();
+        }
+        let options = CompressOptions {
+            rank: 2,
+            clusters: 2,
+            basis: ColorBasis::Ycc,
+            ..CompressOptions::default()
+        };
+        clustered_svd(&btf, &options, &|| {})
+            .unwrap()
+            .quantised(&[2, 1], map_format)
+            .unwrap()
+    }
+
+    #[test]
+    #[cfg(feature = "compress")]
+    fn quantised_terms_round_trip_as_version_5() {
+        let tmp = tempfile::tempdir().unwrap();
+        for format in [MapFormat::Unorm8, MapFormat::Bc5] {
+            let q = quantised(format);
+            let out = tmp.path().join(format.to_string());
+            q.write(&out, false).unwrap();
+            let path = out.join(MANIFEST_FILE);
+            let text = std::fs::read_to_string(&path).unwrap();
+            assert!(
+                text.contains("\"format_version\": 5") && text.contains(map_file(format)),
+                "{text}"
+            );
+            assert_eq!(FactorisedBtf::open(&out).unwrap(), q);
+            // From its files' bytes in memory too (what the web page fetches).
+            let files = crate::package::listed_files(&text)
+                .into_iter()
+                .chain([MANIFEST_FILE.to_string()])
+                .map(|name| {
+                    let bytes = std::fs::read(out.join(&name)).unwrap();
+                    (name, bytes)
+                })
+                .collect();
+            assert_eq!(FactorisedBtf::from_files(&out, files).unwrap(), q);
+            // Declared as version 4, it is refused by name.
+            std::fs::write(
+                &path,
+                text.replace("\"format_version\": 5", "\"format_version\": 4"),
+            )
+            .unwrap();
+            let err = FactorisedBtf::open(&out).unwrap_err().to_string();
+            assert!(err.contains("lists quantised terms"), "{err}");
+            std::fs::write(&path, &text).unwrap();
+        }
+    }
+
+    #[test]
+    #[cfg(feature = "compress")]
+    fn damaged_quantised_files_are_named_errors() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("q");
+        quantised(MapFormat::Unorm8).write(&out, false).unwrap();
+        let path = out.join(MANIFEST_FILE);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let m: FactorisedManifest = serde_json::from_str(&text).unwrap();
+        // Rewrites `name` (its checksum and size in the manifest too), then opens the package.
+        let rewrite = |name: &str, bytes: &[u8]| {
+            std::fs::write(out.join(name), bytes).unwrap();
+            let mut m = m.clone();
+            let TermsManifest::Quantised { quantised: q } = &mut m.terms else {
+                panic!("a quantised manifest")
+            };
+            for entry in [&mut q.maps, &mut q.coefficients, &mut q.scales]
+                .into_iter()
+                .chain(q.clusters.as_mut())
+            {
+                if entry.file == name {
+                    entry.sha256 = sha256_hex(bytes);
+                    entry.bytes = bytes.len() as u64;
+                }
+            }
+            std::fs::write(&path, serde_json::to_string(&m).unwrap()).unwrap();
+            FactorisedBtf::open(&out).map_err(|e| e.to_string())
+        };
+        // A truncated file is named, with its length, before its checksum is looked at.
+        let coefficients = std::fs::read(out.join(COEFFICIENT_FILE)).unwrap();
+        std::fs::write(out.join(COEFFICIENT_FILE), &coefficients[1..]).unwrap();
+        let err = FactorisedBtf::open(&out).unwrap_err();
+        assert!(
+            matches!(err.problem(), Some(Problem::WrongLength { .. })),
+            "{err}"
+        );
+        assert!(err.to_string().contains("coefficients.i8"), "{err}");
+        std::fs::write(out.join(COEFFICIENT_FILE), &coefficients).unwrap();
+        // A NaN or negative scale, checksums right.
+        let scales = std::fs::read(out.join(SCALE_FILE)).unwrap();
+        let mut bad = scales.clone();
+        bad[4..8].copy_from_slice(&f32::NAN.to_le_bytes());
+        let err = rewrite(SCALE_FILE, &bad).unwrap_err();
+        assert!(
+            err.contains("scales.f32") && err.contains("not finite"),
+            "{err}"
+        );
+        let mut bad = scales.clone();
+        let last = bad.len() - 4;
+        bad[last..].copy_from_slice(&(-1.0f32).to_le_bytes());
+        let err = rewrite(SCALE_FILE, &bad).unwrap_err();
+        assert!(
+            err.contains("scales.f32") && err.contains("negative"),
+            "{err}"
+        );
+        rewrite(SCALE_FILE, &scales).unwrap();
+        // A texel in a cluster that is not there.
+        let err = rewrite(CLUSTER_FILE, &[2u8; 64]).unwrap_err();
+        assert!(
+            err.contains("clusters.u8") && err.contains("texel 0 is in cluster 2"),
+            "{err}"
+        );
+        // Ranks the manifest cannot hold.
+        for (from, to, what) in [
+            ("\"rank\": 2", "\"rank\": 65", "rank 65"),
+            ("\"rank\": 2", "\"rank\": 0", "rank 0"),
+        ] {
+            std::fs::write(&path, text.replace(from, to)).unwrap();
+            let err = FactorisedBtf::open(&out).unwrap_err().to_string();
+            assert!(err.contains(what), "{what}: {err}");
+        }
+        // Two clusters and no cluster map.
+        let mut m2 = m.clone();
+        let TermsManifest::Quantised { quantised: q } = &mut m2.terms else {
+            panic!("a quantised manifest")
+        };
+        q.clusters = None;
+        std::fs::write(&path, serde_json::to_string(&m2).unwrap()).unwrap();
+        let err = FactorisedBtf::open(&out).unwrap_err().to_string();
+        assert!(err.contains("2 clusters need a cluster map"), "{err}");
     }
 
     #[test]

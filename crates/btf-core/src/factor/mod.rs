@@ -26,11 +26,22 @@
 #[cfg(feature = "compress")]
 mod compress;
 pub mod file;
+pub mod quantised;
+#[cfg(feature = "compress")]
+mod rate;
 #[cfg(feature = "compress")]
 pub mod svd;
 
 #[cfg(feature = "compress")]
-pub use compress::{CompressOptions, compress, compress_per_channel, psnr_against};
+pub use compress::{
+    ClusteredSvd, CompressOptions, TexelFeatures, clustered_svd, clustered_svd_with, compress,
+    compress_per_channel, psnr_against, texel_features,
+};
+#[cfg(feature = "compress")]
+pub use rate::{
+    Candidate, Choice, DELTA_E_RATIOS, MIN_CLUSTERS_AT_RANK_8, QuantiseOptions, RANK_STEP, Target,
+    delta_e_against, quantise, quantise_for,
+};
 
 use crate::atlas::{bilinear_texels, nearest_texel};
 pub use crate::dfmf::ColorModel;
@@ -43,6 +54,7 @@ use crate::sampler::{AngularMode, SampleOptions, SampleWeights, SpatialFilter, l
 use crate::tonemap::{srgb_decode, srgb_encode};
 use glam::{Vec2, Vec3};
 use half::f16;
+pub use quantised::{MapFormat, QuantisedParts, QuantisedTerms};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 #[cfg(feature = "compress")]
@@ -122,6 +134,78 @@ impl std::str::FromStr for FactorSpace {
     }
 }
 
+/// The colour axes of a factorisation's rows: the factor space's RGB, or a luma and two chroma
+/// axes of it (BT.709 Y'CbCr of the factor-space values, the chroma scaled by
+/// [`ColorBasis::CHROMA_WEIGHT`]), so that the least squares weigh colour as ΔE2000 does (a
+/// perceptual space, after Guthe et al.; giving chroma fewer terms than luma, as Bonn's files
+/// do, cost more than it saved: docs/compression.md). Linear in the factor-space values, so the
+/// coefficients still blend before the decode.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ColorBasis {
+    /// The factor space's R, G and B.
+    #[default]
+    Rgb,
+    /// Luma and two weighted chroma axes.
+    Ycc,
+}
+
+impl ColorBasis {
+    /// The weight of each chroma axis against luma in the factorisation's least squares: ΔE2000
+    /// weighs chroma more than the sRGB values' distance does (on the fabric of the encodings
+    /// study at 128 x 128, 16 clusters of rank 8: +1.37 ΔE2000 against raw at weight 1, +1.04
+    /// at 2, +1.02 at 3, +1.11 at 4; RGB +1.59).
+    pub const CHROMA_WEIGHT: f32 = 2.5;
+
+    /// The basis's three values of factor-space `rgb`.
+    #[inline]
+    pub fn forward(self, rgb: [f32; 3]) -> [f32; 3] {
+        match self {
+            ColorBasis::Rgb => rgb,
+            ColorBasis::Ycc => {
+                let [r, g, b] = rgb;
+                let y = 0.2126 * r + 0.7152 * g + 0.0722 * b;
+                let w = Self::CHROMA_WEIGHT;
+                [y, w * (b - y) / 1.8556, w * (r - y) / 1.5748]
+            }
+        }
+    }
+
+    /// Factor-space RGB of the basis's three values (the inverse of [`Self::forward`]).
+    #[inline]
+    pub fn inverse(self, c: [f32; 3]) -> [f32; 3] {
+        match self {
+            ColorBasis::Rgb => c,
+            ColorBasis::Ycc => {
+                let w = Self::CHROMA_WEIGHT;
+                let (y, cb, cr) = (c[0], c[1] * 1.8556 / w, c[2] * 1.5748 / w);
+                let (r, b) = (y + cr, y + cb);
+                [r, (y - 0.2126 * r - 0.0722 * b) / 0.7152, b]
+            }
+        }
+    }
+}
+
+impl fmt::Display for ColorBasis {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            ColorBasis::Rgb => "rgb",
+            ColorBasis::Ycc => "ycc",
+        })
+    }
+}
+
+impl std::str::FromStr for ColorBasis {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "rgb" => Ok(ColorBasis::Rgb),
+            "ycc" => Ok(ColorBasis::Ycc),
+            _ => Err(format!("unknown colour basis '{s}': expected ycc or rgb")),
+        }
+    }
+}
+
 /// How a factorised material's terms make a colour.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Terms {
@@ -150,6 +234,9 @@ pub enum Terms {
         /// The channels' factors, in the colour model's order.
         channels: [ChannelTerms; 3],
     },
+    /// Clustered terms in a [`ColorBasis`] with a rank per cluster, quantised to 8 bits as the
+    /// GPU reads them ([`quantised`]).
+    Quantised(QuantisedTerms),
 }
 
 /// One channel's factors (of [`Terms::PerChannel`]).
@@ -200,6 +287,26 @@ impl fmt::Display for Terms {
                 "ranks {}/{}/{} per channel, colour model {color_model}",
                 channels[0].rank, channels[1].rank, channels[2].rank
             ),
+            Terms::Quantised(q) => {
+                let ranks = q.cluster_ranks();
+                let (lo, hi) = (
+                    ranks.iter().min().copied().unwrap_or(0),
+                    ranks.iter().max().copied().unwrap_or(0),
+                );
+                let rank = if lo == hi {
+                    format!("rank {hi}")
+                } else {
+                    format!("ranks {lo} to {hi}")
+                };
+                write!(
+                    f,
+                    "{} clusters of {rank}, quantised ({} maps, {} basis) in {}",
+                    q.clusters(),
+                    q.map_format(),
+                    q.basis(),
+                    q.space()
+                )
+            }
         }
     }
 }
@@ -294,6 +401,17 @@ impl FactorisedBtf {
                     )?;
                 }
             }
+            Terms::Quantised(q) => {
+                if q.size() != (info.image_width, info.image_height, pairs) {
+                    return Err(BtfError::ShapeMismatch {
+                        expected: format!(
+                            "quantised terms of {}x{} maps and {pairs} pairs",
+                            info.image_width, info.image_height
+                        ),
+                        found: format!("{:?} (width, height, pairs)", q.size()),
+                    });
+                }
+            }
         }
         Ok(FactorisedBtf {
             info,
@@ -324,6 +442,7 @@ impl FactorisedBtf {
         match &self.terms {
             Terms::Shared { rank, .. } => *rank,
             Terms::PerChannel { channels, .. } => channels.iter().map(|c| c.rank).sum(),
+            Terms::Quantised(q) => q.rank(),
         }
     }
 
@@ -343,6 +462,7 @@ impl FactorisedBtf {
                     .sum::<usize>()
                     * 2
             }
+            Terms::Quantised(q) => q.stored_bytes(),
         }
     }
 
@@ -352,6 +472,7 @@ impl FactorisedBtf {
         match &self.terms {
             Terms::Shared { clusters, .. } => *clusters,
             Terms::PerChannel { .. } => 1,
+            Terms::Quantised(q) => q.clusters(),
         }
     }
 
@@ -435,6 +556,16 @@ impl FactorisedBtf {
                             let rgb = color_model.to_rgb(value);
                             count(rgb);
                             slice.set_texel(view, column, row, rgb.map(non_negative));
+                        }
+                    }
+                }
+                Terms::Quantised(q) => {
+                    for row in 0..h {
+                        for column in 0..w {
+                            let texel = (row * w + column) as usize;
+                            let v = q.encoded(&[(texel, 1.0)], &[(pair, 1.0)]);
+                            count(v);
+                            slice.set_texel(view, column, row, v.map(|x| q.space().decode(x)));
                         }
                     }
                 }
@@ -541,6 +672,10 @@ impl FactorisedBtf {
                     }
                 }
                 acc
+            }
+            Terms::Quantised(q) => {
+                let pairs: Vec<(usize, f32)> = pairs().collect();
+                q.encoded(&texels, &pairs).map(|x| q.space().decode(x))
             }
         };
         rgb.map(|x| non_negative(x) * weights.scale)
@@ -929,6 +1064,12 @@ impl FactorisedBtf {
             out
         };
         let terms = match &self.terms {
+            Terms::Quantised(_) => {
+                return Err(BtfError::ShapeMismatch {
+                    expected: "shared or per-channel terms (what resampling takes)".into(),
+                    found: "quantised terms".into(),
+                });
+            }
             Terms::Shared {
                 rank,
                 space,
