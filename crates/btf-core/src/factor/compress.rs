@@ -544,7 +544,7 @@ impl ClusteredSvd {
 }
 
 /// What texels are clustered by: each texel's three rows of a global factorisation at rank
-/// [`CLUSTER_FEATURE_RANK`], scaled by the singular values (the distance between two texels'
+/// 32 (`CLUSTER_FEATURE_RANK`), scaled by the singular values (the distance between two texels'
 /// features is that between their apparent BRDFs, up to what the rank drops). The same for
 /// every cluster count and rank, so [`clustered_svd_with`] can cluster several ways from one.
 #[derive(Clone, Debug)]
