@@ -460,19 +460,7 @@ fn factored_rows(bench: &mut Bench) {
         let factors = Arc::new(compress(btf, &compress_options, &|| {}).expect("compress"));
         let material =
             render::FactoredMaterial::new(format!("fabric k{rank} c{clusters}"), factors, 2.0);
-        // Upload first, so that the label can say how much it takes.
-        bench.renderer.prepare(
-            &sphere_scene(
-                Material::Factored(material.clone()),
-                RenderOptions::default(),
-            ),
-            true,
-        );
-        let mib = bench
-            .renderer
-            .factored_bytes(material.id())
-            .expect("uploaded") as f64
-            / 1048576.0;
+        let mib = uploaded_mib(bench, &material);
         let form = match clusters {
             1 => format!("rank {rank}"),
             c => format!("local PCA {c} clusters x rank {rank}"),
@@ -480,6 +468,23 @@ fn factored_rows(bench: &mut Bench) {
         let label = format!("factorised fabric 128, {form}, 81/81 lights resident ({mib:.1} MiB)");
         bench.extreme_rows(&label, &material);
     }
+}
+
+/// Uploads `material` (drawn on the sphere) and returns its GPU MiB, so that a row's label can
+/// say how much it takes.
+fn uploaded_mib(bench: &mut Bench, material: &Arc<render::FactoredMaterial>) -> f64 {
+    bench.renderer.prepare(
+        &sphere_scene(
+            Material::Factored(material.clone()),
+            RenderOptions::default(),
+        ),
+        true,
+    );
+    bench
+        .renderer
+        .factored_bytes(material.id())
+        .expect("uploaded") as f64
+        / 1048576.0
 }
 
 /// The quantised forms of the trade study's frontier (issue 28: about 500:1 and 250:1 at
@@ -497,19 +502,7 @@ fn quantised_rows(bench: &mut Bench) {
     let btf = fabric_128();
     let mut draw = |label: String, factors| {
         let material = render::FactoredMaterial::new(label.clone(), Arc::new(factors), 2.0);
-        // Upload first, so that the label can say how much it takes.
-        bench.renderer.prepare(
-            &sphere_scene(
-                Material::Factored(material.clone()),
-                RenderOptions::default(),
-            ),
-            true,
-        );
-        let mib = bench
-            .renderer
-            .factored_bytes(material.id())
-            .expect("uploaded") as f64
-            / 1048576.0;
+        let mib = uploaded_mib(bench, &material);
         bench.extreme_rows(&format!("{label} ({mib:.1} MiB)"), &material);
     };
     let (rank, clusters) = LPCA_ROW;
