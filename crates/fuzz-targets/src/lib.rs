@@ -33,6 +33,18 @@ pub const TARGETS: &[(&str, Body)] = &[
 ];
 
 /// A scratch directory for one input, in memory where the system has a RAM disk.
+/// Writes `bytes` as `dir/name` and returns its manifest entry (`file`, true `sha256`, `bytes`),
+/// so that mutation gets past the checksum to the parser.
+fn write_listed(dir: &Path, name: &str, bytes: &[u8]) -> serde_json::Value {
+    std::fs::write(dir.join(name), bytes).expect("scratch write");
+    use sha2::Digest;
+    let sha: String = sha2::Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    serde_json::json!({"file": name, "sha256": sha, "bytes": bytes.len()})
+}
+
 fn scratch() -> tempfile::TempDir {
     let shm = Path::new("/dev/shm");
     let base = if shm.is_dir() {
@@ -260,13 +272,7 @@ pub fn factorised(data: &[u8]) {
                 v.to_le_bytes()
             })
             .collect();
-        std::fs::write(dir.path().join(name), &bytes).expect("scratch write");
-        use sha2::Digest;
-        let sha: String = sha2::Sha256::digest(&bytes)
-            .iter()
-            .map(|b| format!("{b:02x}"))
-            .collect();
-        serde_json::json!({"file": name, "sha256": sha, "bytes": bytes.len()})
+        write_listed(dir.path(), name, &bytes)
     };
     let common = serde_json::json!({
         "kind": "factorised", "name": "fuzz",
@@ -312,16 +318,10 @@ pub fn factorised(data: &[u8]) {
                     (v as u64 % (clusters + 1)) as u8
                 })
                 .collect();
-            std::fs::write(dir.path().join("clusters.u8"), &map).expect("scratch write");
-            use sha2::Digest;
-            let sha: String = sha2::Sha256::digest(&map)
-                .iter()
-                .map(|b| format!("{b:02x}"))
-                .collect();
             manifest.insert(
                 "clusters".into(),
                 serde_json::json!({"count": clusters,
-                    "map": {"file": "clusters.u8", "sha256": sha, "bytes": n}}),
+                    "map": write_listed(dir.path(), "clusters.u8", &map)}),
             );
         }
         manifest.insert("rank".into(), k.into());
@@ -393,13 +393,7 @@ pub fn quantised(data: &[u8]) {
     let file = |name: &str, count: u64, byte: &dyn Fn(usize) -> u8| {
         let n = (count as i64 + input.length_error as i64).clamp(0, 1 << 18) as usize;
         let bytes: Vec<u8> = (0..n).map(byte).collect();
-        std::fs::write(dir.path().join(name), &bytes).expect("scratch write");
-        use sha2::Digest;
-        let sha: String = sha2::Sha256::digest(&bytes)
-            .iter()
-            .map(|b| format!("{b:02x}"))
-            .collect();
-        serde_json::json!({"file": name, "sha256": sha, "bytes": bytes.len()})
+        write_listed(dir.path(), name, &bytes)
     };
     let value = |i: usize| {
         input
@@ -513,18 +507,14 @@ pub fn block_layer(data: &[u8]) {
         bytes.resize(bc::layer_bytes(&atlas, format) as usize, 0);
     }
     let dir = scratch();
-    std::fs::write(dir.path().join("light_000.layer"), &bytes).expect("scratch write");
-    use sha2::Digest;
-    let sha: String = sha2::Sha256::digest(&bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect();
+    let mut slice = write_listed(dir.path(), "light_000.layer", &bytes);
+    slice["light"] = 0.into();
     let manifest = serde_json::json!({
         "format_version": 2, "name": "fuzz", "block_format": format,
         "light_layout": grid, "view_layout": grid,
         "image_width": side, "image_height": side, "encoding": encoding,
         "atlas": {"columns": cells.columns, "rows": cells.rows},
-        "slices": [{"light": 0, "file": "light_000.layer", "sha256": sha, "bytes": bytes.len()}],
+        "slices": [slice],
     });
     std::fs::write(dir.path().join("material.json"), manifest.to_string()).expect("scratch write");
     let Ok(material) = btf_core::open_material(dir.path(), &UtiaReadOptions::default()) else {

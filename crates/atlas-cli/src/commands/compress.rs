@@ -114,6 +114,11 @@ pub struct Args {
     json: bool,
 }
 
+/// MiB of raw 8-bit input encoded per second.
+fn throughput_mib_per_s(raw_bytes: u64, seconds: f64) -> f64 {
+    raw_bytes as f64 / (1 << 20) as f64 / seconds.max(1e-9)
+}
+
 /// Peak resident memory of this process, MiB (Linux; `None` elsewhere).
 pub fn peak_memory_mib() -> Option<f64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
@@ -207,7 +212,7 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
         "gpu_bytes_fitted_moment_map": FactorLayout::moment_map_bytes(&factorised),
         "psnr_db": psnr,
         "compress_seconds": compress_seconds,
-        "throughput_mib_per_s": raw as f64 / (1 << 20) as f64 / compress_seconds.max(1e-9),
+        "throughput_mib_per_s": throughput_mib_per_s(raw as u64, compress_seconds),
         "slice_passes": options.svd_passes(),
         "peak_memory_mib": peak_memory_mib(),
     });
@@ -309,7 +314,7 @@ fn quantised(
             "delta_e2000_vs_input": c.delta_e,
         })).collect::<Vec<_>>()),
         "compress_seconds": compress_seconds,
-        "throughput_mib_per_s": raw as f64 / (1 << 20) as f64 / compress_seconds.max(1e-9),
+        "throughput_mib_per_s": throughput_mib_per_s(raw as u64, compress_seconds),
         "peak_memory_mib": peak_memory_mib(),
     });
     if a.json {
@@ -367,7 +372,7 @@ fn block_compress(
         "gpu_bytes": gpu,
         "psnr_db": psnr,
         "compress_seconds": compress_seconds,
-        "throughput_mib_per_s": raw as f64 / (1 << 20) as f64 / compress_seconds.max(1e-9),
+        "throughput_mib_per_s": throughput_mib_per_s(raw, compress_seconds),
         "peak_memory_mib": peak_memory_mib(),
     });
     if a.json {
