@@ -7,6 +7,13 @@
 //! texpresso (BC1, range and cluster fit). Both are pure Rust. intel_tex_2 (the ISPC kernels
 //! themselves) does not link here: its prebuilt objects need libstdc++'s development library.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::too_many_lines,
+    reason = "a benchmark stops at its first failure, and its table of rows reads as one list"
+)]
+
 use btf_core::bc::{self, BlockFormat, Effort, Texels};
 use btf_core::synth::{MaterialKind, SynthSource};
 use btf_core::{Encoding, LayoutSpec, LightSlice, SliceSource};

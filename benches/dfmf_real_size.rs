@@ -8,6 +8,13 @@
 //! `cargo bench --bench dfmf_real_size`. Each step runs in a child process of this binary, so its
 //! peak memory (VmHWM) is its own.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::too_many_lines,
+    reason = "a benchmark stops at its first failure, and its table of rows reads as one list"
+)]
+
 #[path = "common/memory.rs"]
 mod memory;
 #[path = "common/ubo2014.rs"]

@@ -23,6 +23,13 @@
 //! GPU time comes from timestamp queries when the adapter has them; otherwise it is the wall
 //! time of submitting the frame and waiting for it (on lavapipe the GPU is the CPU).
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::too_many_lines,
+    reason = "a benchmark stops at its first failure, and its table of rows reads as one list"
+)]
+
 #[path = "common/ubo2014.rs"]
 mod ubo2014;
 

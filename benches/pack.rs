@@ -4,6 +4,13 @@
 //! `cargo bench --bench pack` (image size from `BTF_BENCH_SIZE`, default 128). Both sides use
 //! the same codec settings and the same parallelism (rayon over all cores).
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::too_many_lines,
+    reason = "a benchmark stops at its first failure, and its table of rows reads as one list"
+)]
+
 use btf_core::codec::{decode_image, encode_image};
 use btf_core::package::write_from_source;
 use btf_core::synth::{MaterialKind, SynthSource};

@@ -13,6 +13,13 @@
 //! `cargo bench --bench shader_experiments` (`BTF_BENCH_FRAMES`, default 20). An edit whose text
 //! is no longer in the shader is reported and fails the run: update it with the shader.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::too_many_lines,
+    reason = "a benchmark stops at its first failure, and its table of rows reads as one list"
+)]
+
 use btf_core::AngularMode;
 use btf_core::synth::MaterialKind;
 use btf_core::{SampleOptions, SpatialFilter};
@@ -178,7 +185,7 @@ fn main() {
                 .interleaved_ms(renderer, &scene, &reference, frames)
                 .expect("frame");
             for l in renderer.take_log() {
-                stale.push(format!("{}: {}", e.what, l.message));
+                stale.push(format!("{}: {}", e.what, l.note));
             }
             println!("| {label} | {} | {ms:.2} | {:.2} |", e.what, ms / pbr);
         }

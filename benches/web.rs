@@ -4,7 +4,14 @@
 //! and compiled each time); and the frame rate there, rendering continuously, under the sky and
 //! without an environment. WebGPU (SwiftShader) and WebGL2.
 
-#[path = "../tests/common/browser.rs"]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::too_many_lines,
+    reason = "a benchmark stops at its first failure, and its table of rows reads as one list"
+)]
+
+#[path = "../tests/integration/common/browser.rs"]
 mod browser;
 
 use browser::{Browser, build_site, serve};

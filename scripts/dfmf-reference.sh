@@ -17,9 +17,9 @@ tar xzf "$work/btf_extractor.tar.gz" -C "$work"
 g++ -std=c++14 -O1 -mavx2 -mf16c -I "$work/btf_extractor-1.7.0/btf_extractor/c_ext" \
     scripts/dfmf_reference.cpp -o "$work/dfmf_reference"
 
-WRITE_DFMF_FIXTURES=1 cargo test --release --test dfmf_reference
+WRITE_DFMF_FIXTURES=1 cargo test --release --test integration dfmf_reference::
 for file in "$fixtures"/*.btf; do
     "$work/dfmf_reference" "$file" > "${file%.btf}.reference.txt"
     echo "decoded $file with btf-extractor: $(grep -c '^texel' "${file%.btf}.reference.txt") texels"
 done
-cargo test --release --test dfmf_reference
+cargo test --release --test integration dfmf_reference::

@@ -19,7 +19,7 @@ impl Context {
             ProgressStyle::with_template(
                 "{msg:12} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}",
             )
-            .expect("valid template")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
         );
         bar.set_message(message.to_string());
@@ -34,7 +34,7 @@ impl Context {
         let bar = ProgressBar::new_spinner();
         bar.set_style(
             ProgressStyle::with_template("{msg:12} {spinner} {pos} slices {elapsed_precise}")
-                .expect("valid template"),
+                .unwrap_or_else(|_| ProgressStyle::default_spinner()),
         );
         bar.set_message(message.to_string());
         bar

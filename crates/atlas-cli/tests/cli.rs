@@ -1,5 +1,12 @@
 //! End-to-end tests of every atlas-cli command and its errors (exit codes and one-line messages).
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking"
+)]
+
 use assert_cmd::cargo::cargo_bin_cmd;
 use predicates::prelude::*;
 use serde_json::Value;

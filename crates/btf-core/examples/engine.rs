@@ -10,6 +10,13 @@
 //! Run: `cargo run -p btf-core --no-default-features --example engine -- PACKAGE`, on a
 //! package made with e.g. `atlas-cli synth --material fabric --size 32 -o fabric32`.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::too_many_lines,
+    reason = "an example shows the calls; a failure should stop it"
+)]
+
 use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::atlas::SliceAtlas;
 use btf_core::frame::TangentFrame;

@@ -32,6 +32,11 @@ fn temporary_sibling(out: &Path) -> PathBuf {
 /// Writes the file `path` atomically: `write` fills a temporary sibling, which replaces `path`
 /// only when `write` and the flush succeeded; otherwise it is removed and `path` is untouched.
 /// Errors name the file that failed.
+///
+/// # Errors
+///
+/// [`BtfError::Io`] when the temporary sibling cannot be created, `write` or the flush fails
+/// on it, or it cannot be renamed onto `path`.
 pub fn write_file(
     path: impl AsRef<Path>,
     write: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
@@ -63,6 +68,11 @@ pub struct AtomicDir {
 
 impl AtomicDir {
     /// Starts writing `out`. Fails with [`Problem::OutputExists`] if it exists, unless `force`.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::BadInput`] with [`Problem::OutputExists`] when `out` exists and `force` is
+    /// not set; [`BtfError::Io`] when the temporary directory cannot be created.
     pub fn create(out: impl AsRef<Path>, force: bool) -> Result<AtomicDir, BtfError> {
         let out = out.as_ref().to_path_buf();
         if out.exists() && !force {
@@ -91,6 +101,12 @@ impl AtomicDir {
     /// Moves the finished directory into place, replacing an existing one only with `force`.
     /// Without it, an output that another writer finished in the meantime wins: this one fails
     /// with [`Problem::OutputExists`] and leaves it whole.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::BadInput`] with [`Problem::OutputExists`] when, without `force`, the
+    /// destination exists by the time of the rename; [`BtfError::Io`] when a rename fails or,
+    /// with `force`, the replaced directory cannot be removed.
     pub fn commit(mut self) -> Result<PathBuf, BtfError> {
         if !self.force {
             // A rename onto an existing (non-empty) directory fails, atomically: no check and

@@ -176,6 +176,12 @@ fn check(format: BlockFormat, image: &TexelImage) -> Result<(), BtfError> {
 }
 
 /// The blocks of `image` (row-major blocks, each row of blocks top-down).
+///
+/// # Errors
+///
+/// [`BtfError::ShapeMismatch`] when `image`'s sides are 0 or not multiples of 4, its texels
+/// are not the type `format` takes (bytes for BC1 and BC7, half floats for BC6H), or there
+/// are not `width * height * 4` of them.
 #[cfg(feature = "bc-encode")]
 pub fn encode(
     format: BlockFormat,
@@ -222,6 +228,11 @@ pub fn encode(
 /// BC5 blocks (row-major, each row of blocks top-down) of a two-channel `width x height` image:
 /// `rg` holds two bytes per texel, rows top-down. Quantised factor maps use it, two maps to a
 /// layer.
+///
+/// # Errors
+///
+/// [`BtfError::ShapeMismatch`] when a side is 0 or not a multiple of 4, or `rg` does not hold
+/// exactly two bytes for each of the `width * height` texels.
 #[cfg(feature = "bc-encode")]
 pub fn encode_bc5(width: u32, height: u32, rg: &[u8]) -> Result<Vec<u8>, BtfError> {
     use block_compression::{CompressionVariant, encode};
@@ -238,6 +249,11 @@ pub fn encode_bc5(width: u32, height: u32, rg: &[u8]) -> Result<Vec<u8>, BtfErro
 
 /// The two channels of a `width x height` image that BC5 `blocks` hold, as a texture unit
 /// decodes them (`[0, 1]`, texel after texel, rows top-down).
+///
+/// # Errors
+///
+/// [`BtfError::ShapeMismatch`] when a side is 0 or not a multiple of 4, or `blocks` is not 16
+/// bytes for each 4 x 4 block of the image.
 #[cfg(feature = "bc")]
 pub fn decode_bc5(width: u32, height: u32, blocks: &[u8]) -> Result<Vec<[f32; 2]>, BtfError> {
     let (bw, bh) = (width as usize / 4, height as usize / 4);
@@ -284,6 +300,11 @@ fn check_bc5(width: u32, height: u32, texels: usize, odd: usize) -> Result<(), B
 /// The `width x height` image that `blocks` hold (as `encode` lays them out). The size is
 /// checked against the blocks before anything is allocated, so the image is at most 8 times the
 /// blocks' bytes.
+///
+/// # Errors
+///
+/// [`BtfError::ShapeMismatch`] when a side is 0 or not a multiple of 4, or the length of
+/// `blocks` is not [`BlockFormat::encoded_bytes`] of the image in `format`.
 pub fn decode(
     format: BlockFormat,
     width: u32,
@@ -388,6 +409,11 @@ pub fn view_texels(slice: &LightSlice, view: u32, format: BlockFormat) -> TexelI
 /// `slice` as the GPU samples it block-compressed in `format`: every view image encoded and
 /// decoded again (the CPU twin of a block-compressed slice). Refuses a format that does not
 /// hold the slice's encoding.
+///
+/// # Errors
+///
+/// [`BtfError::ShapeMismatch`] when `format` does not hold the slice's encoding (BC1 and BC7
+/// hold sRGB bytes, BC6H linear floats), or when the slice's images have a side of 0.
 #[cfg(feature = "bc-encode")]
 pub fn roundtrip_slice(
     slice: &LightSlice,
@@ -445,6 +471,17 @@ pub fn layer_bytes(atlas: &SliceAtlas, format: BlockFormat) -> u64 {
 /// [`SliceAtlas::block_aligned`] atlas the level-0 blocks of an image are those of the image
 /// alone; smaller levels' blocks may straddle an image and its gutter, which
 /// [`decode_cells`] reproduces.
+///
+/// # Errors
+///
+/// [`BtfError::ShapeMismatch`] when `format` does not hold the slice's encoding (BC1 and BC7
+/// hold sRGB bytes, BC6H linear floats).
+///
+/// # Panics
+///
+/// If `slice`'s images are smaller than `atlas`'s (`slice` is not one `atlas` was laid out
+/// for): a packed level is then smaller than the level it pads, and indexing it goes out of
+/// bounds. The `unwrap` is on a four-byte slice and never fails.
 #[cfg(feature = "bc-encode")]
 pub fn encode_layer(
     atlas: &SliceAtlas,
@@ -496,7 +533,7 @@ pub fn encode_layer(
         } else {
             Texels::Rgba8(
                 (0..count)
-                    .flat_map(|i| <[u8; 4]>::try_from(&packed[source(i) * 4..][..4]).unwrap())
+                    .flat_map(|i| packed[source(i) * 4..][..4].iter().copied())
                     .collect(),
             )
         };
@@ -514,6 +551,11 @@ pub fn encode_layer(
 /// gutters, `atlas.cell_width() >> level` wide) decoded from `layer` as the GPU decodes it, in
 /// an sRGB slice for BC1 and BC7 and a half-float one for BC6H. Sample a cell at
 /// [`SliceAtlas::cell_uv`] of the image uv to read what the GPU reads, gutters included.
+///
+/// # Errors
+///
+/// [`BtfError::ShapeMismatch`] when `layer` does not have `atlas.levels` levels, or a level's
+/// length is not that of its [`layer_level_size`] image's blocks in `format`.
 pub fn decode_cells(
     atlas: &SliceAtlas,
     format: BlockFormat,
@@ -535,6 +577,11 @@ pub fn decode_cells(
 #[cfg(feature = "bc")]
 /// The images of the light slice that a layer's level 0 holds (its cells without their
 /// gutters), as the GPU reads them, stored in `encoding`: a block-compressed package's slice.
+///
+/// # Errors
+///
+/// [`BtfError::ShapeMismatch`] when the length of `level0` is not that of the blocks of
+/// `atlas`'s level 0 in `format`.
 pub fn decode_images(
     atlas: &SliceAtlas,
     format: BlockFormat,

@@ -26,6 +26,10 @@ pub struct DiskCache {
 impl DiskCache {
     /// Caches `inner` in `dir` (created when needed). `dir` must be specific to the material,
     /// its layouts, size and encoding, and the generator's version: nothing here checks.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::Layout`] when `inner`'s view layout cannot be built ([`Layout::new`]).
     pub fn new(
         inner: Arc<dyn SliceSource + Send + Sync>,
         dir: impl AsRef<Path>,

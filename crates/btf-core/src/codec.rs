@@ -39,6 +39,14 @@ const PNG_MAGIC: &[u8] = b"\x89PNG\r\n\x1a\n";
 const EXR_MAGIC: &[u8] = &[0x76, 0x2f, 0x31, 0x01];
 
 /// Size and encoding of an image file, from its header only.
+///
+/// # Errors
+///
+/// [`BtfError::BadInput`] naming `path`: [`Problem::CorruptImage`] when `bytes` are neither a
+/// PNG nor an OpenEXR file or their header cannot be read, [`Problem::PixelFormat`] for a PNG
+/// that is not 8-bit RGB or an OpenEXR file without R, G and B channels of one float type,
+/// [`Problem::AbsurdDimensions`] for an OpenEXR side of 0 or over [`MAX_FILE_SIDE`], and
+/// [`Problem::NotBuiltIn`] for OpenEXR in a build without the `exr` feature.
 pub fn read_header(path: &Path, bytes: &[u8]) -> Result<(u32, u32, Encoding), BtfError> {
     let bad = |p| BtfError::bad(path, p);
     if bytes.starts_with(PNG_MAGIC) {
@@ -141,6 +149,14 @@ fn exr_header(bytes: &[u8]) -> Result<(u32, u32, Encoding), Problem> {
 
 /// Decodes a PNG or OpenEXR file held in `bytes`, requiring `expected` size and encoding when
 /// given, and checking that every value is finite and non-negative.
+///
+/// # Errors
+///
+/// [`BtfError::BadInput`] naming `path`: the header errors of [`read_header`];
+/// [`Problem::TooLargeDecoded`] when the pixels would take more than [`MAX_DECODED_BYTES`];
+/// [`Problem::WrongImageSize`] or [`Problem::WrongEncoding`] when they differ from `expected`;
+/// [`Problem::CorruptImage`] when the pixel data cannot be decoded or is truncated; and
+/// [`Problem::NonFinite`] or [`Problem::Negative`] for a bad value ([`check_values`]).
 pub fn decode_image(
     path: &Path,
     bytes: &[u8],
@@ -243,6 +259,13 @@ const HDR_MAGICS: [&[u8]; 2] = [b"#?RADIANCE", b"#?RGBE"];
 
 /// Decodes an environment map held in `bytes`: a Radiance `.hdr` file (RGBE, read as linear
 /// f32) or any image [`decode_image`] reads, with the same size limit and value checks.
+///
+/// # Errors
+///
+/// For a Radiance file, [`BtfError::BadInput`] naming `path`: [`Problem::CorruptImage`] when
+/// it cannot be decoded, [`Problem::TooLargeDecoded`] when it is empty or its pixels would
+/// take more than [`MAX_DECODED_BYTES`], and [`Problem::NonFinite`] or [`Problem::Negative`]
+/// for a bad value. Any other file fails as [`decode_image`] does.
 pub fn decode_environment(path: &Path, bytes: &[u8]) -> Result<RgbImage, BtfError> {
     if !HDR_MAGICS.iter().any(|m| bytes.starts_with(m)) {
         return decode_image(path, bytes, None);
@@ -272,6 +295,11 @@ pub fn decode_environment(path: &Path, bytes: &[u8]) -> Result<RgbImage, BtfErro
 }
 
 /// Every value finite and non-negative (only float data can fail).
+///
+/// # Errors
+///
+/// [`Problem::NonFinite`] for the first NaN or infinite value, [`Problem::Negative`] for the
+/// first negative one, each with its pixel's position.
 pub fn check_values(image: &RgbImage) -> Result<(), Problem> {
     let check = |i: usize, v: f32| {
         let pixel = (i / 3) as u32;
@@ -295,6 +323,12 @@ pub fn check_values(image: &RgbImage) -> Result<(), Problem> {
 }
 
 /// Encodes an image as PNG (8-bit sRGB) or OpenEXR (half or float, lossless compression).
+///
+/// # Errors
+///
+/// [`BtfError::BadInput`] naming `path` with [`Problem::CorruptImage`] ("cannot encode") when
+/// the PNG or OpenEXR encoder reports a failure, or for OpenEXR in a build without the `exr`
+/// feature.
 pub fn encode_image(path: &Path, image: &RgbImage) -> Result<Vec<u8>, BtfError> {
     let fail =
         |e: String| BtfError::bad(path, Problem::CorruptImage(format!("cannot encode: {e}")));

@@ -319,7 +319,9 @@ impl<'a> Input<'a> {
                 let v = match scalar {
                     Scalar::F16 => f16::from_le_bytes([b[0], b[1]]).to_f32(),
                     Scalar::F32 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]),
-                    Scalar::F64 => f64::from_le_bytes(b.try_into().expect("8 bytes")) as f32,
+                    Scalar::F64 => {
+                        f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]) as f32
+                    }
                 };
                 let index = (done as usize) + i;
                 if !v.is_finite() {
@@ -356,7 +358,89 @@ fn parse<'a>(
     mut input: Input<'a>,
     mut channel: impl FnMut(&mut Input<'a>, &Head, usize, Scalar, u64) -> Result<(), BtfError>,
 ) -> Result<(Head, Scalar), BtfError> {
-    let path = input.path.clone();
+    let (header, rotations_included) = parse_header(&mut input)?;
+    let (views, lights) = parse_directions(&mut input)?;
+    let width = input.u32("the width")?;
+    let height = input.u32("the height")?;
+    let max = crate::material::MAX_IMAGE_SIZE;
+    if !(1..=max).contains(&width) || !(1..=max).contains(&height) {
+        return Err(BtfError::bad(
+            &input.path,
+            Problem::AbsurdDimensions { width, height },
+        ));
+    }
+    let rotations = if rotations_included {
+        let n = input.counted(MAX_DIRECTIONS, "the rotation count")?;
+        Some(
+            (0..n)
+                .map(|_| input.f32s::<9>("a rotation"))
+                .collect::<Result<Vec<_>, _>>()?,
+        )
+    } else {
+        None
+    };
+    let _components = input.u32("the component count")?;
+    let color_model = match input.u32("the colour model")? {
+        0 => ColorModel::Rgb,
+        11 => ColorModel::LogYuv,
+        other => {
+            return Err(input.bad(format!(
+                "colour model {other} is not supported (0 = RGB, 11 = log-luminance YUV)"
+            )));
+        }
+    };
+    let color_mean = input.f32s::<3>("the colour mean")?;
+    let color_transform = input.f32s::<9>("the colour transform")?;
+    let (pairs, pixels) = (
+        views.len() as u64 * lights.len() as u64,
+        width as u64 * height as u64,
+    );
+    let head = Head {
+        header,
+        views,
+        lights,
+        width,
+        height,
+        rotations,
+        color_model,
+        color_mean,
+        color_transform,
+    };
+    let mut scalar = Scalar::F32;
+    for c in 0..3 {
+        let this = match input.u8("a scalar size")? {
+            2 => Scalar::F16,
+            4 => Scalar::F32,
+            8 => Scalar::F64,
+            other => {
+                return Err(input.bad(format!(
+                    "channel {c}: scalar size {other} (expected 2, 4 or 8)"
+                )));
+            }
+        };
+        if c > 0 && scalar != this {
+            return Err(input.bad("channels with different scalar sizes"));
+        }
+        scalar = this;
+        let components = input.counted(MAX_COMPONENTS, "a component count")?.max(1) as u64;
+        let rows = input.u32("a row count")? as u64;
+        let columns = input.u32("a column count")? as u64;
+        if rows != pairs || columns != pixels {
+            return Err(input.bad(format!(
+                    "channel {c} is a {rows} x {columns} matrix, the header implies {pairs} (light, view) pairs x {pixels} pixels"
+                )));
+        }
+        channel(&mut input, &head, c, this, components)?;
+    }
+    if input.left != 0 {
+        return Err(input.bad(format!("{} bytes follow the last matrix", input.left)));
+    }
+    Ok((head, scalar))
+}
+
+/// The signature and the header up to the direction lists, and whether rotation matrices
+/// follow the image size.
+fn parse_header(input: &mut Input<'_>) -> Result<(DfmfHeader, bool), BtfError> {
     let signature = input.bytes(SIGNATURE.len() as u64, "the signature")?;
     if signature != SIGNATURE {
         return Err(input.bad(format!(
@@ -427,6 +511,11 @@ fn parse<'a>(
             header.channel_names.len()
         )));
     }
+    Ok((header, rotations_included))
+}
+
+/// The view directions, each followed by the light directions (the same list for every view).
+fn parse_directions(input: &mut Input<'_>) -> Result<(Vec<Spherical>, Vec<Spherical>), BtfError> {
     let view_count = input.counted(MAX_DIRECTIONS, "the view count")?;
     let mut views = Vec::with_capacity(view_count as usize);
     let mut lights: Vec<Spherical> = Vec::new();
@@ -446,86 +535,16 @@ fn parse<'a>(
             }
         }
     }
-    let width = input.u32("the width")?;
-    let height = input.u32("the height")?;
-    let max = crate::material::MAX_IMAGE_SIZE;
-    if !(1..=max).contains(&width) || !(1..=max).contains(&height) {
-        return Err(BtfError::bad(
-            &path,
-            Problem::AbsurdDimensions { width, height },
-        ));
-    }
-    let rotations = if rotations_included {
-        let n = input.counted(MAX_DIRECTIONS, "the rotation count")?;
-        Some(
-            (0..n)
-                .map(|_| input.f32s::<9>("a rotation"))
-                .collect::<Result<Vec<_>, _>>()?,
-        )
-    } else {
-        None
-    };
-    let _components = input.u32("the component count")?;
-    let color_model = match input.u32("the colour model")? {
-        0 => ColorModel::Rgb,
-        11 => ColorModel::LogYuv,
-        other => {
-            return Err(input.bad(format!(
-                "colour model {other} is not supported (0 = RGB, 11 = log-luminance YUV)"
-            )));
-        }
-    };
-    let color_mean = input.f32s::<3>("the colour mean")?;
-    let color_transform = input.f32s::<9>("the colour transform")?;
-    let (pairs, pixels) = (
-        views.len() as u64 * lights.len() as u64,
-        width as u64 * height as u64,
-    );
-    let head = Head {
-        header,
-        views,
-        lights,
-        width,
-        height,
-        rotations,
-        color_model,
-        color_mean,
-        color_transform,
-    };
-    let mut scalar = None;
-    for c in 0..3 {
-        let this = match input.u8("a scalar size")? {
-            2 => Scalar::F16,
-            4 => Scalar::F32,
-            8 => Scalar::F64,
-            other => {
-                return Err(input.bad(format!(
-                    "channel {c}: scalar size {other} (expected 2, 4 or 8)"
-                )));
-            }
-        };
-        if scalar.is_some_and(|s| s != this) {
-            return Err(input.bad("channels with different scalar sizes"));
-        }
-        scalar = Some(this);
-        let components = input.counted(MAX_COMPONENTS, "a component count")?.max(1) as u64;
-        let rows = input.u32("a row count")? as u64;
-        let columns = input.u32("a column count")? as u64;
-        if rows != pairs || columns != pixels {
-            return Err(input.bad(format!(
-                    "channel {c} is a {rows} x {columns} matrix, the header implies {pairs} (light, view) pairs x {pixels} pixels"
-                )));
-        }
-        channel(&mut input, &head, c, this, components)?;
-    }
-    if input.left != 0 {
-        return Err(input.bad(format!("{} bytes follow the last matrix", input.left)));
-    }
-    Ok((head, scalar.expect("three channels read")))
+    Ok((views, lights))
 }
 
 impl Dfmf {
     /// Reads and checks a DFMF file (every matrix as f32).
+    ///
+    /// # Errors
+    ///
+    /// `BtfError::Io` when the file cannot be read; `BtfError::BadInput` naming the file when it
+    /// is not a DFMF file, is truncated, or its header, sizes or values are out of range.
     pub fn read(path: impl AsRef<Path>) -> Result<Dfmf, BtfError> {
         let mut channels = Vec::with_capacity(3);
         let input = Input::file(path.as_ref())?;
@@ -564,6 +583,11 @@ impl Dfmf {
 
     /// Writes the file atomically (a temporary sibling renamed into place); an existing file is
     /// replaced only with `force`.
+    ///
+    /// # Errors
+    ///
+    /// When `path` exists and `force` is false, or when writing or renaming fails
+    /// (`BtfError::Io`); nothing is left at `path` then.
     pub fn write(&self, path: impl AsRef<Path>, force: bool) -> Result<(), BtfError> {
         let path = path.as_ref();
         if path.exists() && !force {
@@ -680,6 +704,11 @@ impl Dfmf {
     /// A DFMF file holding a factorised material, half floats: per-channel terms as they are
     /// (an imported file written back), shared terms made in linear space as colour model RGB
     /// with every channel repeating the shared coefficients.
+    ///
+    /// # Errors
+    ///
+    /// `BtfError::NotDfmf` for terms a DFMF file cannot hold (clustered or quantised terms, or
+    /// light and view layouts it has no direction lists for).
     pub fn from_factorised(f: &FactorisedBtf) -> Result<Dfmf, BtfError> {
         let info = f.info();
         let (lights, views) = (f.light_layout().len(), f.view_layout().len());
@@ -864,12 +893,21 @@ fn material_info(
 /// memory is the factors' half floats and one block: the file's size for a half-float file.
 /// Files with more than [`MAX_RANK`] components in a channel, or values beyond half-float range,
 /// are refused (`pack --decode` still expands those to images).
+///
+/// # Errors
+///
+/// As [`Dfmf::read`], and `BtfError::BadInput` for a channel of more than [`MAX_RANK`]
+/// components or a value beyond half-float range.
 pub fn import(path: impl AsRef<Path>) -> Result<FactorisedBtf, BtfError> {
     import_input(Input::file(path.as_ref())?)
 }
 
 /// [`import`] of a file's bytes already in memory (a browser has no files), named `name` in
 /// errors and in the material.
+///
+/// # Errors
+///
+/// As [`import`].
 pub fn import_bytes(name: &Path, bytes: &[u8]) -> Result<FactorisedBtf, BtfError> {
     import_input(Input::memory(name, bytes))
 }
@@ -932,7 +970,10 @@ fn import_input(input: Input<'_>) -> Result<FactorisedBtf, BtfError> {
         Ok(())
     })?;
     let info = material_info(path, &head.lights, &head.views, head.width, head.height);
-    let channels: [ChannelTerms; 3] = channels.try_into().expect("three channels read");
+    // `parse` calls back once per channel of three, or fails.
+    let channels: [ChannelTerms; 3] = channels
+        .try_into()
+        .map_err(|_| BtfError::bad(path, Problem::Manifest("not three channels".into())))?;
     FactorisedBtf::from_terms(
         info,
         Terms::PerChannel {

@@ -488,10 +488,11 @@ fn quantised_scale_texels(q: &QuantisedTerms) -> usize {
 /// Each cluster's first coefficient word in the coefficient texture (after the scales), and the
 /// end of the last.
 fn quantised_cluster_firsts(q: &QuantisedTerms) -> Vec<usize> {
-    let mut firsts = vec![4 * quantised_scale_texels(q)];
+    let mut next = 4 * quantised_scale_texels(q);
+    let mut firsts = vec![next];
     for &rank in q.cluster_ranks() {
-        let last = *firsts.last().expect("one entry");
-        firsts.push(last + q.size().2 * rank.div_ceil(4) as usize);
+        next += q.size().2 * rank.div_ceil(4) as usize;
+        firsts.push(next);
     }
     firsts
 }

@@ -83,6 +83,11 @@ pub struct MaterialInfo {
 
 impl MaterialInfo {
     /// Checks the image size against [`MAX_IMAGE_SIZE`].
+    ///
+    /// # Errors
+    ///
+    /// [`Problem::AbsurdDimensions`] when the width or the height is 0 or over
+    /// [`MAX_IMAGE_SIZE`].
     pub fn check_dimensions(&self) -> Result<(), Problem> {
         let ok = |s: u32| (1..=MAX_IMAGE_SIZE).contains(&s);
         if ok(self.image_width) && ok(self.image_height) {
@@ -190,6 +195,11 @@ impl LightSlice {
     }
 
     /// Wraps existing texel data, checking its length.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::ShapeMismatch`] when `data` does not hold `views * width * height * 3`
+    /// values.
     pub fn from_data(
         data: SliceData,
         views: u32,
@@ -288,6 +298,11 @@ impl LightSlice {
     }
 
     /// Replaces view image `view` (same size and encoding, else an error).
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::ShapeMismatch`] when `image`'s encoding differs from the slice's or it does
+    /// not hold one view image's `width * height * 3` values.
     pub fn set_view_image(&mut self, view: u32, image: &RgbImage) -> Result<(), BtfError> {
         let range = self.view_range(view);
         match (&mut self.data, &image.data) {
@@ -355,6 +370,13 @@ pub trait SliceSource {
     /// The material's description.
     fn info(&self) -> &MaterialInfo;
     /// Reads (or computes) the slice of light `light`.
+    ///
+    /// # Errors
+    ///
+    /// Whatever keeps the slice from being read or made: typically [`BtfError::Io`] or
+    /// [`BtfError::BadInput`] for a file that cannot be read or is bad,
+    /// [`BtfError::LightOutOfRange`] for a light beyond the layout, and
+    /// [`BtfError::NotResident`] for a [`Btf`] that does not hold the slice.
     fn load_slice(&self, light: u32) -> Result<LightSlice, BtfError>;
 
     /// Light `light`'s GPU layer already block-compressed in `format` on `atlas` (the levels
@@ -395,6 +417,12 @@ pub struct Btf {
 
 impl Btf {
     /// A material with no slices resident yet.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::BadInput`] naming the material: [`Problem::Layout`] when its light or view
+    /// layout cannot be built, [`Problem::AbsurdDimensions`] when its image size is out of range
+    /// ([`MaterialInfo::check_dimensions`]).
     pub fn new(info: MaterialInfo) -> Result<Btf, BtfError> {
         let name = || std::path::PathBuf::from(&info.name);
         let light_layout = Layout::new(info.light_layout.clone())
@@ -413,6 +441,11 @@ impl Btf {
     }
 
     /// Loads the given light slices from `source` (and nothing else).
+    ///
+    /// # Errors
+    ///
+    /// The errors of [`Btf::new`] for `source`'s info, and of [`Btf::load_lights`] for
+    /// `lights`.
     pub fn from_source(source: &dyn SliceSource, lights: &[u32]) -> Result<Btf, BtfError> {
         let mut btf = Btf::new(source.info().clone())?;
         btf.load_lights(source, lights)?;
@@ -420,6 +453,12 @@ impl Btf {
     }
 
     /// Loads the given slices that are not resident yet.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::LightOutOfRange`] for a light beyond the light layout; any error
+    /// `source.load_slice` returns; and [`BtfError::ShapeMismatch`] when a loaded slice does
+    /// not fit the material ([`Btf::insert_slice`]). Slices loaded before the error stay.
     pub fn load_lights(
         &mut self,
         source: &dyn SliceSource,
@@ -447,6 +486,12 @@ impl Btf {
     }
 
     /// Makes `slice` resident for `light`, checking its shape and encoding.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::LightOutOfRange`] when `light` is beyond the light layout;
+    /// [`BtfError::ShapeMismatch`] when `slice`'s view count, image size or encoding differ
+    /// from the material's.
     pub fn insert_slice(&mut self, light: u32, slice: LightSlice) -> Result<(), BtfError> {
         self.check_light(light)?;
         let shape = (slice.views as usize, slice.width, slice.height);

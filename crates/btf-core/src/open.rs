@@ -74,6 +74,12 @@ impl AnyMaterial {
 /// Opens a package whose files are bytes in memory, by their names in the package (a browser's
 /// download; [`crate::package::listed_files`] names what to fetch): an image or a factorised
 /// package, by its manifest's `kind`, checked as on disk. `dir` names it in errors.
+///
+/// # Errors
+///
+/// The errors of [`FactorisedBtf::from_files`] or [`Package::from_files`], each
+/// [`BtfError::BadInput`] naming `dir` or a file in it: a missing or unreadable manifest, a
+/// missing or corrupt file, or data that does not fit the manifest.
 pub fn open_package_files(
     dir: &Path,
     files: HashMap<String, Vec<u8>>,
@@ -95,6 +101,13 @@ pub fn open_package_files(
 /// Opens `path` as whichever kind of material it is: a directory with `material.json` (an
 /// image or a factorised package, by its `kind`), a `.btf` file (Bonn DFMF), or a directory of
 /// UTIA-style images (read with `utia` options). Errors name the path and what is wrong.
+///
+/// # Errors
+///
+/// [`BtfError::Io`] when `path` cannot be found or read; [`BtfError::BadInput`] with
+/// [`Problem::NotAMaterial`] for a file that is not a `.btf`; otherwise the errors of
+/// [`dfmf::import`], [`Package::open`] (or [`FactorisedBtf::open`] for a factorised manifest),
+/// or [`UtiaDir::open`] for the kind `path` is.
 pub fn open_material(
     path: impl AsRef<Path>,
     utia: &UtiaReadOptions,

@@ -313,6 +313,16 @@ pub struct Package {
 
 impl Package {
     /// Reads and checks `material.json` (layouts, sizes, atlas, slice list); no image is read.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::Io`] when `material.json` cannot be read. [`BtfError::BadInput`] naming it:
+    /// [`Problem::WrongPackageKind`] for a factorised package, [`Problem::Version`] for an
+    /// unsupported `format_version`, [`Problem::Manifest`] when it is too large, not valid JSON
+    /// of a manifest, or has a block format this build cannot read or the images cannot take;
+    /// [`Problem::AbsurdDimensions`], [`Problem::Layout`] or [`Problem::BadAtlas`] for a bad
+    /// image size, layout or atlas; and [`Problem::LightOutOfRange`],
+    /// [`Problem::DuplicateSlice`] or [`Problem::PathEscapes`] for a bad slice entry.
     pub fn open(dir: impl AsRef<Path>) -> Result<Package, BtfError> {
         let dir = dir.as_ref().to_path_buf();
         let text = read_manifest(&dir.join(MANIFEST_FILE))?;
@@ -322,6 +332,12 @@ impl Package {
     /// A package whose files are bytes in memory, by their names in the package (`material.json`
     /// and the slice files it lists; a browser's download), named `dir` in errors. Checked as
     /// [`Package::open`] checks a directory; a listed file that is missing fails when read.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::Io`] (not found) when `files` holds no `material.json`;
+    /// [`BtfError::BadInput`] with [`Problem::Manifest`] when it is not UTF-8 text; otherwise
+    /// the manifest errors of [`Package::open`].
     pub fn from_files(
         dir: &Path,
         mut files: HashMap<String, Vec<u8>>,
@@ -471,6 +487,14 @@ impl Package {
     }
 
     /// The raw bytes (checksum-verified with the `checksums` feature) of light `light`'s atlas file, and its path.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::BadInput`] naming the manifest with [`Problem::MissingSlice`] when it lists
+    /// no file for `light`, or with [`Problem::PathEscapes`] when the file resolves (through a
+    /// link) outside the package; [`BtfError::Io`] when the file is missing or cannot be read;
+    /// [`BtfError::BadInput`] with [`Problem::Checksum`] (with the `checksums` feature) when
+    /// its SHA-256 is not the manifest's.
     pub fn read_slice_file(&self, light: u32) -> Result<(PathBuf, Vec<u8>), BtfError> {
         let manifest_path = self.dir.join(MANIFEST_FILE);
         let entry = self
@@ -530,6 +554,13 @@ impl Package {
     }
 
     /// Loads the given slices into a new [`Btf`].
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::LightOutOfRange`] for a light beyond the light layout; the errors of
+    /// [`Package::read_slice_file`] for a light's file; and [`BtfError::BadInput`] naming the
+    /// file when it does not decode to the package's atlas (the errors of
+    /// [`decode_image`], or [`Problem::BlockLayerSize`] for a layer of the wrong length).
     pub fn load(&self, lights: &[u32]) -> Result<Btf, BtfError> {
         Btf::from_source(self, lights)
     }
@@ -605,6 +636,13 @@ struct WriterState {
 #[cfg(feature = "checksums")]
 impl PackageWriter {
     /// Starts a package at `out`. Fails if `out` exists unless `force`.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::BadInput`] naming the material when `info`'s layouts or image size are bad
+    /// ([`Btf::new`]); then the errors of [`AtomicDir::create`]: [`Problem::OutputExists`]
+    /// when `out` exists and `force` is not set, [`BtfError::Io`] when the temporary directory
+    /// cannot be created.
     pub fn create(
         out: impl AsRef<Path>,
         info: MaterialInfo,
@@ -626,6 +664,11 @@ impl PackageWriter {
 
     /// Starts a block-compressed package (format version 2) at `out`: its slice files are
     /// written by `PackageWriter::write_layer` (the `bc-encode` feature).
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::ShapeMismatch`] when `format` does not hold `info.encoding` or the image
+    /// sides are not multiples of 4; otherwise the errors of [`PackageWriter::create`].
     pub fn create_block_compressed(
         out: impl AsRef<Path>,
         info: MaterialInfo,
@@ -651,6 +694,12 @@ impl PackageWriter {
     }
 
     /// Encodes `slice` as the GPU's layer in the package's block format and writes it.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::ShapeMismatch`] when the package is not block-compressed or `slice`'s
+    /// views, image size or encoding are not the package's; otherwise the errors of
+    /// [`PackageWriter::write_file`] ([`BtfError::Io`], [`BtfError::WrittenTwice`]).
     #[cfg(feature = "bc-encode")]
     pub fn write_layer(
         &self,
@@ -682,6 +731,13 @@ impl PackageWriter {
     }
 
     /// Encodes and writes the slice of `light` (a package of images).
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::ShapeMismatch`] when the package is block-compressed or `slice`'s views,
+    /// image size or encoding are not the package's; [`BtfError::BadInput`] when the atlas
+    /// image cannot be encoded ([`encode_image`]); otherwise the errors of
+    /// [`PackageWriter::write_file`] ([`BtfError::Io`], [`BtfError::WrittenTwice`]).
     pub fn write_slice(&self, light: u32, slice: &LightSlice) -> Result<(), BtfError> {
         if let Some(format) = self.block_format {
             return Err(BtfError::ShapeMismatch {
@@ -724,6 +780,11 @@ impl PackageWriter {
     /// Writes an already encoded atlas file for `light` (its bytes must decode to the package's
     /// atlas size and encoding, or be its layer in a block-compressed package; `range` is its
     /// value range).
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::Io`] when the file cannot be written; [`BtfError::WrittenTwice`] when
+    /// `light` already has an entry (the file is written before this is checked).
     pub fn write_file(
         &self,
         light: u32,
@@ -755,6 +816,18 @@ impl PackageWriter {
     }
 
     /// Writes `material.json` and moves the package into place. Returns its path.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::Io`] when `material.json` cannot be written; otherwise the errors of
+    /// [`AtomicDir::commit`] ([`Problem::OutputExists`] when, without `force`, another writer
+    /// has finished `out` meanwhile; [`BtfError::Io`] when a rename or removal fails).
+    ///
+    /// # Panics
+    ///
+    /// Never in practice: the `expect` is on serialising the manifest to JSON, which cannot
+    /// fail for its plain fields (serde_json writes a non-finite number as `null`). A poisoned
+    /// lock is recovered, not a panic.
     pub fn finish(self) -> Result<PathBuf, BtfError> {
         let state = self.state.into_inner().unwrap_or_else(|e| e.into_inner());
         let mut slices = state.entries;
@@ -771,8 +844,9 @@ impl PackageWriter {
             slices,
             value_range: state.range,
         };
-        let json = serde_json::to_string_pretty(&manifest).expect("manifest serialises");
         let manifest_path = self.dir.path().join(MANIFEST_FILE);
+        let json = serde_json::to_string_pretty(&manifest)
+            .map_err(|e| BtfError::bad(&manifest_path, Problem::Manifest(e.to_string())))?;
         std::fs::write(&manifest_path, json).map_err(|e| BtfError::io(&manifest_path, e))?;
         self.dir.commit()
     }
@@ -782,6 +856,13 @@ impl PackageWriter {
 /// package) as a package at `out`, several slices at a time (with the `parallel` feature) but
 /// never more than a few in memory. `on_slice` is called after each slice is written (progress
 /// reporting).
+///
+/// # Errors
+///
+/// The errors of [`PackageWriter::create`] for `source`'s info, any error
+/// `source.load_slice` returns for one of `lights`, the errors of
+/// [`PackageWriter::write_slice`] (a light listed twice is [`BtfError::WrittenTwice`]), and
+/// those of [`PackageWriter::finish`].
 #[cfg(feature = "checksums")]
 pub fn write_from_source(
     source: &(dyn SliceSource + Sync),
@@ -800,11 +881,21 @@ pub fn write_from_source(
 }
 
 /// Writes every resident slice of `btf` as a package at `out`.
+///
+/// # Errors
+///
+/// The errors of [`PackageWriter::create`] (e.g. [`Problem::OutputExists`] when `out` exists
+/// and `force` is not set), of [`PackageWriter::write_slice`] and of
+/// [`PackageWriter::finish`].
 #[cfg(feature = "checksums")]
 pub fn write_package(btf: &Btf, out: impl AsRef<Path>, force: bool) -> Result<PathBuf, BtfError> {
     let writer = PackageWriter::create(out, btf.info().clone(), force)?;
-    for light in btf.resident_lights() {
-        let slice = btf.slice(light).expect("resident");
+    // Every light `resident_lights` lists has a slice.
+    for (light, slice) in btf
+        .resident_lights()
+        .into_iter()
+        .filter_map(|l| btf.slice(l).map(|s| (l, s)))
+    {
         writer.write_slice(light, slice)?;
     }
     writer.finish()

@@ -254,6 +254,11 @@ pub fn blend(
 
 /// The BTF's linear RGB at `uv` (bottom-left origin, wrapping) for `light` and `view` in the
 /// tangent frame. Fails only when a needed light slice is not resident.
+///
+/// # Errors
+///
+/// [`BtfError::NotResident`] naming the first light with non-zero weight for `light` whose
+/// slice is not resident in `btf`.
 pub fn sample(
     btf: &Btf,
     uv: Vec2,

@@ -240,6 +240,14 @@ fn rel(root: &Path, p: &Path) -> String {
 impl UtiaDir {
     /// Scans `root`: parses names, infers the layouts, checks that every (light, view) pair is
     /// present exactly once and that all images share one size and encoding (headers only).
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::Io`] when `root` or a folder in it cannot be listed or an image cannot be
+    /// read; [`BtfError::BadInput`] naming an image whose header [`read_header`] rejects; and
+    /// [`BtfError::BadInput`] naming `root`: [`Problem::NoImages`], [`Problem::DuplicateAngles`],
+    /// [`Problem::MissingAngles`], [`Problem::MixedImageSizes`], [`Problem::MixedEncodings`], or
+    /// [`Problem::AbsurdDimensions`] for an image size out of range.
     pub fn open(root: impl AsRef<Path>, options: &UtiaReadOptions) -> Result<UtiaDir, BtfError> {
         let root = root.as_ref().to_path_buf();
         let bad = |p| BtfError::bad(&root, p);

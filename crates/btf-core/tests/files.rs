@@ -1,6 +1,13 @@
 //! Material files: package round trips, selective loading, atomic writing, the UTIA-style
 //! directory reader, and one test per kind of bad input.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking"
+)]
+
 use btf_core::codec::{RgbImage, encode_image};
 use btf_core::layout::{LayoutSpec, UniformGrid};
 use btf_core::material::SliceData;

@@ -6,6 +6,11 @@
 //! A body may return an error for bad input (that is the point); it must not panic, hang or
 //! allocate without bound, and whatever it accepts must sample to finite, non-negative values.
 
+#![allow(
+    clippy::expect_used,
+    reason = "a fuzz body panics where a property fails: the panic is what the fuzzer finds"
+)]
+
 use arbitrary::{Arbitrary, Unstructured};
 use btf_core::dfmf::{self, Dfmf};
 use btf_core::factor::FactorisedBtf;
@@ -107,6 +112,12 @@ fn exercise(material: &btf_core::AnyMaterial) {
 
 /// `material.json` of an image package (version 1, or 2 block-compressed) or a factorised
 /// package (versions 2 to 5), opened as the tools open any material.
+///
+/// # Panics
+///
+/// When a material that opens samples to a non-finite or negative value, or when opening or
+/// sampling it panics inside btf-core: each is a bug for the fuzzer to report.
+/// Also, not from the input, when the scratch directory or a file in it cannot be written.
 pub fn manifest(data: &[u8]) {
     let dir = scratch();
     std::fs::write(dir.path().join("material.json"), data).expect("scratch write");
@@ -117,6 +128,11 @@ pub fn manifest(data: &[u8]) {
 
 /// A slice image (PNG or OpenEXR, told apart by content) through btf-core's decoder, with and
 /// without an expected size and encoding.
+///
+/// # Panics
+///
+/// When an image that decodes with no expectation fails to decode with its own size and
+/// encoding expected, or when the decoder panics.
 pub fn slice_image(data: &[u8]) {
     let path = Path::new("slice");
     if let Ok(image) = btf_core::codec::decode_image(path, data, None) {
@@ -127,6 +143,14 @@ pub fn slice_image(data: &[u8]) {
 }
 
 /// A Bonn DFMF `.btf` file, read whole and imported as its factors.
+///
+/// # Panics
+///
+/// When `dfmf::import` and `dfmf::import_bytes` disagree (one fails and the other does not,
+/// their terms differ, or their error messages do), when `Dfmf::read`'s decode of the first
+/// texel is not finite, when an imported material samples to a non-finite or negative value,
+/// or when a reader panics.
+/// Also, not from the input, when the scratch directory or a file in it cannot be written.
 pub fn dfmf_file(data: &[u8]) {
     let dir = scratch();
     let path = dir.path().join("m.btf");
@@ -159,6 +183,12 @@ pub fn dfmf_file(data: &[u8]) {
 
 /// UTIA file names (one per line; every file a valid 2 x 2 PNG) scanned as a capture folder,
 /// both azimuth orientations and a loose tolerance.
+///
+/// # Panics
+///
+/// When a folder that opens loads a slice for light 0 whose images are not 2 texels wide
+/// (every file is a 2 x 2 PNG), or when the scan or the load panics.
+/// Also, not from the input, when the scratch directory or a file in it cannot be written.
 pub fn utia_names(data: &[u8]) {
     const PNG_2X2: &[u8] = include_bytes!("png_2x2.png");
     let text = String::from_utf8_lossy(data);
@@ -205,6 +235,12 @@ pub fn utia_names(data: &[u8]) {
 
 /// A layout spec (`utia`, `ubo151`, `uniform:AxE:MAX`, measured lists as JSON), its layout, and
 /// the weights of a few directions.
+///
+/// # Panics
+///
+/// When, for a layout that builds and one of the probe directions, a weight names a direction
+/// outside the layout or is not finite, the weights' sum is not finite, or the nearest
+/// direction is outside the layout; or when parsing or building the layout panics.
 pub fn layout_spec(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
@@ -252,6 +288,13 @@ struct FactorisedInput {
 }
 
 /// A factorised package made from structured input (`FactorisedInput`): see there.
+///
+/// # Panics
+///
+/// When a package that opens samples to a non-finite or negative value, or when opening or
+/// sampling it panics. The `expect` on the manifest's JSON object never fails (it is built
+/// from an object literal).
+/// Also, not from the input, when the scratch directory or a file in it cannot be written.
 pub fn factorised(data: &[u8]) {
     let Ok(input) = FactorisedInput::arbitrary_take_rest(Unstructured::new(data)) else {
         return;
@@ -370,6 +413,12 @@ struct QuantisedInput {
 }
 
 /// A quantised factorised package made from structured input (`QuantisedInput`): see there.
+///
+/// # Panics
+///
+/// When a package that opens samples to a non-finite or negative value, or when opening it,
+/// sampling it or packing its GPU bytes (`gpu::FactorLayout`) panics.
+/// Also, not from the input, when the scratch directory or a file in it cannot be written.
 pub fn quantised(data: &[u8]) {
     let Ok(input) = QuantisedInput::arbitrary_take_rest(Unstructured::new(data)) else {
         return;
@@ -456,6 +505,10 @@ pub fn quantised(data: &[u8]) {
 }
 
 /// An OBJ file through render's loader and `Mesh::validate`.
+///
+/// # Panics
+///
+/// When the loader returns a mesh that `Mesh::validate` rejects, or when the loader panics.
 pub fn obj(data: &[u8]) {
     if let Ok(mesh) = render::Mesh::from_obj_bytes("fuzz.obj", data) {
         assert!(
@@ -467,6 +520,11 @@ pub fn obj(data: &[u8]) {
 
 /// A glTF file (JSON `.gltf`, or binary `.glb` when it starts with the magic) through render's
 /// loader.
+///
+/// # Panics
+///
+/// When the loader returns a mesh that `Mesh::validate` rejects, or when the loader panics.
+/// Also, not from the input, when the scratch directory or a file in it cannot be written.
 pub fn gltf(data: &[u8]) {
     let dir = scratch();
     let name = if data.starts_with(b"glTF") {
@@ -485,6 +543,13 @@ pub fn gltf(data: &[u8]) {
 /// (BC1 or BC7 of sRGB bytes, BC6H of half floats), the second the image size (4 to 16 a side),
 /// the third's low bit pads or cuts the rest to the layer's exact length (so that the decoder is
 /// reached, not only the length check); the rest is the file, listed with its true checksum.
+///
+/// # Panics
+///
+/// When a package that opens gives a stored layer without one entry per atlas level, samples
+/// to a non-finite or negative value, or panics while opening, decoding or sampling. The
+/// `expect`s on the fixed 4 x 2 layout and its block-aligned atlas (sides 4 to 16) never fail.
+/// Also, not from the input, when the scratch directory or a file in it cannot be written.
 pub fn block_layer(data: &[u8]) {
     use btf_core::atlas::SliceAtlas;
     use btf_core::bc::{self, BlockFormat};

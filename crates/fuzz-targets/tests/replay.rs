@@ -2,6 +2,13 @@
 //! (`fuzz/regressions/TARGET/`) through the target's body on stable: a crash the fuzzer found
 //! and that was fixed stays fixed. Every target must have a corpus.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking"
+)]
+
 use std::path::Path;
 
 #[test]

@@ -95,10 +95,7 @@ impl LayerFormat {
         };
         (
             rgba,
-            Some(format!(
-                "{}: slices stored as RGBA, not {format}: {refusal}",
-                material.name
-            )),
+            Some(format!("slices stored as RGBA, not {format}: {refusal}")),
         )
     }
 
@@ -333,7 +330,7 @@ pub struct ResidencyReport {
     pub failed: Vec<u32>,
     /// Under an environment: whether the material takes its light, and why not (an image BTF
     /// would need every light slice resident); `None` without an environment.
-    pub environment: Option<String>,
+    pub environment: Option<crate::notes::EnvironmentLight>,
 }
 
 /// One BTF material's GPU objects and residency state.
@@ -376,6 +373,13 @@ impl GpuBtf {
     /// Bakes the lookup maps and creates the texture array (as many layers as the budget and the
     /// device allow), the slot table and the loader thread. Fails, saying why, when the material
     /// cannot fit this device at all.
+    ///
+    /// # Errors
+    ///
+    /// [`RenderError::Btf`] when the material's light or view layout or image size is invalid;
+    /// [`RenderError::TooLarge`] when it has more light directions than the slot table holds or
+    /// a light slice's atlas exceeds the device's texture size limit; [`RenderError::Loader`]
+    /// when the loader thread cannot be started.
     pub fn new(
         device: &wgpu::Device,
         queue: &wgpu::Queue,

@@ -23,6 +23,12 @@ pub struct GpuContext {
 impl GpuContext {
     /// A headless device. Fails with a message saying how to install lavapipe when there is no
     /// adapter at all.
+    ///
+    /// # Errors
+    ///
+    /// [`RenderError::NoAdapter`] when there is no Vulkan, Metal or DX12 adapter, or none whose
+    /// name matches `WGPU_ADAPTER_NAME`; [`RenderError::Device`] when the chosen adapter refuses
+    /// the device (see [`GpuContext::from_adapter`]).
     pub fn headless() -> Result<GpuContext, RenderError> {
         pollster::block_on(Self::create())
     }
@@ -103,6 +109,11 @@ impl GpuContext {
     }
 
     /// A device on a given adapter.
+    ///
+    /// # Errors
+    ///
+    /// [`RenderError::Device`] with wgpu's message when the adapter refuses the features and
+    /// limits of [`GpuContext::device_descriptor`].
     pub async fn from_adapter(adapter: wgpu::Adapter) -> Result<GpuContext, RenderError> {
         let (device, queue) = adapter
             .request_device(&Self::device_descriptor(&adapter))
@@ -155,6 +166,11 @@ impl GpuContext {
     }
 
     /// `Err` once the device has been lost.
+    ///
+    /// # Errors
+    ///
+    /// [`RenderError::DeviceLost`], with the reason the driver gave, once the device-lost
+    /// callback has fired.
     pub fn check_lost(&self) -> Result<(), RenderError> {
         if self.lost.load(Ordering::SeqCst) {
             let reason = self
@@ -174,6 +190,11 @@ impl GpuContext {
     }
 
     /// Blocks until the GPU is idle (generous timeout: lavapipe is slow).
+    ///
+    /// # Errors
+    ///
+    /// [`RenderError::Readback`] with wgpu's message when polling the device fails, e.g. the
+    /// work is not done within 120 seconds or the device has been lost.
     pub fn wait(&self) -> Result<(), RenderError> {
         self.device
             .poll(wgpu::PollType::Wait {

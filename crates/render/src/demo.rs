@@ -50,6 +50,11 @@ pub fn spot() -> Arc<Mesh> {
 }
 
 /// A built-in synthetic BTF: fabric on UTIA 81, grass on the thesis's 16 x 8 grid, test, leather.
+///
+/// # Errors
+///
+/// [`RenderError::Btf`] from [`SynthSource::new`] when `size` is 0 or over btf-core's
+/// maximum image size.
 pub fn builtin_material(kind: MaterialKind, size: u32) -> Result<Arc<BtfMaterial>, RenderError> {
     let layout: LayoutSpec = kind.default_layout();
     let source = SynthSource::new(kind, 1, layout.clone(), layout, size, Encoding::Srgb8)?;

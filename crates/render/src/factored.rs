@@ -114,6 +114,13 @@ pub fn environment_unsupported(f: &FactorisedBtf) -> Option<String> {
 impl GpuFactored {
     /// Uploads `material`; fails (with the reason) when it exceeds `budget_bytes` or the
     /// device's limits.
+    ///
+    /// # Errors
+    ///
+    /// [`RenderError::TooLarge`] when its spatial maps or coefficient rows exceed the device's
+    /// texture limits; [`RenderError::OverBudget`] when its textures need more than
+    /// `budget_bytes`; [`RenderError::Btf`] when BC5 maps, decoded for a device without BC
+    /// compression, have the wrong size.
     pub fn new(
         device: &wgpu::Device,
         queue: &wgpu::Queue,
@@ -169,8 +176,7 @@ impl GpuFactored {
         };
         let coefficients =
             coefficient_texture(device, queue, &material, &layout, maps.maps.view.as_ref());
-        let (map_format, map_bytes, fallback) = spatial_maps(device, f, &layout);
-        let fallback = fallback.map(|why| format!("{}: {why}", material.name));
+        let (map_format, map_bytes, fallback) = spatial_maps(device, f, &layout)?;
         let spatial_maps = texture(
             format!("factored maps: {}", material.name),
             w,
@@ -351,9 +357,9 @@ fn spatial_maps(
     device: &wgpu::Device,
     f: &FactorisedBtf,
     layout: &FactorLayout,
-) -> (wgpu::TextureFormat, Vec<u8>, Option<String>) {
+) -> Result<(wgpu::TextureFormat, Vec<u8>, Option<String>), RenderError> {
     let bytes = layout.spatial_map_bytes(f);
-    match FactorLayout::map_format(f) {
+    Ok(match FactorLayout::map_format(f) {
         MapTextureFormat::Rgba16Float => (wgpu::TextureFormat::Rgba16Float, bytes, None),
         MapTextureFormat::Rgba8Unorm => (wgpu::TextureFormat::Rgba8Unorm, bytes, None),
         MapTextureFormat::Bc5RgUnorm
@@ -366,15 +372,15 @@ fn spatial_maps(
         MapTextureFormat::Bc5RgUnorm => {
             let (w, h) = (f.info().image_width, f.info().image_height);
             let layer = MapFormat::Bc5.layer_bytes(w, h);
-            let decoded: Vec<u8> = bytes
-                .chunks_exact(layer)
-                .flat_map(|blocks| {
-                    btf_core::bc::decode_bc5(w, h, blocks)
-                        .expect("layers checked when the material was made")
-                        .into_iter()
-                        .flat_map(|rg| rg.map(|x| (x * 255.0).round() as u8))
-                })
-                .collect();
+            let mut decoded = Vec::with_capacity(bytes.len() / layer * (w * h * 2) as usize);
+            for blocks in bytes.chunks_exact(layer) {
+                let texels = btf_core::bc::decode_bc5(w, h, blocks)?;
+                decoded.extend(
+                    texels
+                        .iter()
+                        .flat_map(|rg| rg.map(|x| (x * 255.0).round() as u8)),
+                );
+            }
             (
                 wgpu::TextureFormat::Rg8Unorm,
                 decoded,
@@ -384,7 +390,7 @@ fn spatial_maps(
                 ),
             )
         }
-    }
+    })
 }
 
 /// The coefficient texture of `material` laid out as `layout` (with the fitted mode's moments,
@@ -437,8 +443,8 @@ fn upload(
     });
     // Block-compressed formats are copied in rows of blocks.
     let (block_width, block_height) = format.block_dimensions();
-    let bytes_per_row =
-        width.div_ceil(block_width) * format.block_copy_size(None).expect("a colour format");
+    // Every format a factorised material uploads is a colour format, which has a block size.
+    let bytes_per_row = width.div_ceil(block_width) * format.block_copy_size(None).unwrap_or(4);
     queue.write_texture(
         texture.as_image_copy(),
         data,

@@ -21,6 +21,7 @@ pub mod gpu_data;
 pub mod gpu_timer;
 pub mod maps;
 pub mod mesh;
+pub mod notes;
 pub mod pipelines;
 pub mod readback;
 pub mod renderer;

@@ -164,6 +164,12 @@ impl Mesh {
 
     /// Loads an OBJ (`.obj`) or glTF 2.0 (`.gltf`, `.glb`) file, generating what it lacks
     /// (normals, tangents) and checking the result ([`Mesh::validate`]).
+    ///
+    /// # Errors
+    ///
+    /// [`RenderError::Mesh`] naming `path` when its extension is not a known mesh format, the
+    /// file cannot be read or parsed, it has no texture coordinates, or the mesh fails
+    /// [`Mesh::validate`].
     pub fn load(path: impl AsRef<Path>) -> Result<Mesh, RenderError> {
         let path = path.as_ref();
         let ext = path
@@ -186,6 +192,11 @@ impl Mesh {
 
     /// Checks that the mesh can be drawn: triangles, indices in range, finite positions, normals
     /// and texture coordinates. Returns what is wrong.
+    ///
+    /// # Errors
+    ///
+    /// A message saying what is wrong: the index count is zero or not a multiple of 3, an index
+    /// is past the vertices, or a vertex has a non-finite component.
     pub fn validate(&self) -> Result<(), String> {
         if self.indices.is_empty() || !self.indices.len().is_multiple_of(3) {
             return Err(format!(
@@ -222,6 +233,11 @@ impl Mesh {
 
     /// Replaces every normal by the area-weighted mean of its faces' normals (by position, so
     /// uv seams stay smooth). Fails when every face has zero area (no way to make normals).
+    ///
+    /// # Errors
+    ///
+    /// A message saying so when no face has a non-zero, finite area; the normals are then left
+    /// unchanged.
     pub fn generate_normals(&mut self) -> Result<(), String> {
         let mut by_position: std::collections::HashMap<[u32; 3], Vec3> = Default::default();
         let key = |p: [f32; 3]| p.map(f32::to_bits);
@@ -419,6 +435,12 @@ fn load_obj(path: &Path) -> Result<Mesh, RenderError> {
 impl Mesh {
     /// Parses OBJ text (materials are ignored), generating normals when it has none and
     /// MikkTSpace tangents. Returns what is wrong on failure.
+    ///
+    /// # Errors
+    ///
+    /// A message saying what is wrong: a face index names a missing element, tobj cannot parse
+    /// the text, it has no texture coordinates or no geometry, or the errors of
+    /// [`Mesh::validate`] and [`Mesh::generate_normals`].
     pub fn from_obj_bytes(name: &str, bytes: &[u8]) -> Result<Mesh, String> {
         check_obj_indices(bytes)?;
         let options = tobj::LoadOptions {
@@ -484,7 +506,8 @@ fn check_accessor_references(bytes: &[u8]) -> Result<(), String> {
     if bytes.starts_with(b"glTF") {
         let declared = bytes
             .get(8..12)
-            .map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")));
+            .and_then(|b| b.try_into().ok())
+            .map(u32::from_le_bytes);
         if !declared.is_some_and(|n| (12..=bytes.len() as u32).contains(&n)) {
             return Err(format!(
                 "binary glTF declares {} bytes, the file has {}",
@@ -503,8 +526,8 @@ fn check_accessor_references(bytes: &[u8]) -> Result<(), String> {
     else {
         return Ok(()); // Not JSON: the gltf crate says what is wrong.
     };
-    let accessor_list = root["accessors"].as_array();
-    let accessors = accessor_list.map_or(0, Vec::len) as u64;
+    let accessor_list = root["accessors"].as_array().map_or(&[][..], Vec::as_slice);
+    let accessors = accessor_list.len() as u64;
     // The types the reader asserts (gltf 1.4 panics on a POSITION accessor of VEC2, for one).
     let expected_type = |semantic: &str| -> Option<(&[&str], &[u64])> {
         const FLOAT: &[u64] = &[5126];
@@ -542,7 +565,7 @@ fn check_accessor_references(bytes: &[u8]) -> Result<(), String> {
                     "attribute {name} names accessor {i}, but the file has {accessors}"
                 ));
             }
-            let accessor = &accessor_list.expect("accessors exist")[i as usize];
+            let accessor = &accessor_list[i as usize];
             if let Some((types, components)) = expected_type(name) {
                 let ty = accessor["type"].as_str().unwrap_or("");
                 let component = accessor["componentType"].as_u64().unwrap_or(0);

@@ -298,6 +298,11 @@ impl Pipelines {
     }
 
     /// The pipeline for `key`, made on first use, or the problem that kept it from being made.
+    ///
+    /// # Errors
+    ///
+    /// A message naming the shader file when its program did not compile or wgpu's validation
+    /// rejected the pipeline; the failure is cached, so later calls return the same message.
     pub fn get(
         &mut self,
         device: &wgpu::Device,

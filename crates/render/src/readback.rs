@@ -32,6 +32,11 @@ pub fn readable_target(
 
 /// Copies each of `textures` (all `width x height`, `texel_bytes` per texel) into one buffer in
 /// one submission and returns their texels, rows top-down without padding.
+///
+/// # Errors
+///
+/// [`RenderError::Readback`] when waiting for the GPU fails ([`GpuContext::wait`]), the buffer
+/// cannot be mapped, or its mapping has not finished once the GPU is idle.
 pub fn read_textures(
     ctx: &GpuContext,
     textures: &[&wgpu::Texture],

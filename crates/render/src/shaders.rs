@@ -83,6 +83,11 @@ fn lookup(name: &str) -> Option<&'static str> {
 }
 
 /// Expands `#include "name.wgsl"` lines (each file at most once, depth first) in `source`.
+///
+/// # Errors
+///
+/// [`RenderError::Shader`] naming the including file when an `#include` names a file that is
+/// not among the embedded shaders.
 pub fn resolve_source(name: &str, source: &str) -> Result<String, RenderError> {
     let mut out = String::new();
     let mut included = Vec::new();
@@ -117,9 +122,18 @@ fn expand(
 }
 
 /// The resolved source of a program.
+///
+/// # Errors
+///
+/// [`RenderError::Shader`] when the program's file is not among the embedded shaders, and the
+/// errors of [`resolve_source`] for its includes.
 pub fn program_source(program: Program) -> Result<String, RenderError> {
     let file = program.file();
-    resolve_source(file, lookup(file).expect("every program file is listed"))
+    let text = lookup(file).ok_or_else(|| RenderError::Shader {
+        name: file.to_string(),
+        message: "the program's file is not among the embedded shaders".into(),
+    })?;
+    resolve_source(file, text)
 }
 
 /// What the shaders may use beyond naga's defaults: `unpack2x16float` (core WGSL; wgpu grants it
@@ -129,6 +143,11 @@ pub const CAPABILITIES: naga::valid::Capabilities =
 
 /// Parses and validates WGSL with naga, returning the module (for reflection) or naga's
 /// diagnostic.
+///
+/// # Errors
+///
+/// [`RenderError::Shader`] naming `name`, with naga's diagnostic, when `source` does not parse
+/// as WGSL or the module fails validation with [`CAPABILITIES`].
 pub fn validate(name: &str, source: &str) -> Result<naga::Module, RenderError> {
     let fail = |message: String| RenderError::Shader {
         name: name.to_string(),

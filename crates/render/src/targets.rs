@@ -52,7 +52,8 @@ fn get<'a>(
         });
         list.push((key, texture.create_view(&Default::default())));
     }
-    &list.last().expect("just pushed").1
+    // The entry asked for is last either way (never empty: one was just pushed).
+    &list[list.len() - 1].1
 }
 
 impl Targets {

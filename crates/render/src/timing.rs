@@ -87,6 +87,11 @@ impl FrameTimer {
     /// the median: on a shared machine other work only ever adds time, and the minimum is the
     /// frame's own cost (medians of the same rows moved by 20 % between runs on the 2-core build
     /// box; minima by a few percent).
+    ///
+    /// # Errors
+    ///
+    /// The first error of a frame: those of [`Renderer::render`] (e.g.
+    /// [`RenderError::DeviceLost`]), or [`RenderError::Readback`] when waiting for the GPU fails.
     pub fn interleaved_ms(
         &self,
         renderer: &mut Renderer,
@@ -120,6 +125,11 @@ impl FrameTimer {
 
     /// The median of `frames` frame times of `scene`, ms, after every slice it needs is resident
     /// and one warm-up frame.
+    ///
+    /// # Errors
+    ///
+    /// As [`FrameTimer::interleaved_ms`]: the first error of [`Renderer::render`] or of waiting
+    /// for the GPU in any frame.
     pub fn median_ms(
         &self,
         renderer: &mut Renderer,

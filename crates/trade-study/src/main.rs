@@ -7,6 +7,13 @@
 //! Exit codes: 0 success, 1 failure (including a non-finite sample in the stability check),
 //! 2 bad usage.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::too_many_lines,
+    reason = "a measurement binary: a failed step stops the study with its backtrace, and each study reads as one list of steps"
+)]
+
 mod environment;
 mod gpu;
 mod maps;

@@ -1,6 +1,13 @@
 //! The trade study end to end, at its CI size (`--quick`): the report, the CSVs and the plots
 //! are written, every value is finite, and an unrelated output directory is refused.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking"
+)]
+
 use assert_cmd::cargo::cargo_bin_cmd;
 use predicates::prelude::*;
 

@@ -20,6 +20,7 @@ use btf_core::environment::EnvironmentMode;
 use btf_core::synth::MaterialKind;
 use eframe::egui_wgpu;
 use render::demo::DemoScene;
+use render::notes::{Note, Unlit};
 use render::{GpuTiming, Material, OutputMode, PixelData, RenderTarget, Renderer};
 use std::collections::HashSet;
 use std::path::PathBuf;
@@ -358,12 +359,17 @@ impl ViewerApp {
         let entries = renderer.take_log();
         for e in entries {
             // Its advice, to factorise the material, is being taken: the library said so.
-            if e.message.contains(render::renderer::UNLIT_BY_ENVIRONMENT)
-                && self.library.has_form(&self.settings.material)
-            {
+            let unlit_image = matches!(
+                e.note,
+                Note::UnlitByEnvironment {
+                    why: Unlit::ImageBtf { .. },
+                    ..
+                }
+            );
+            if unlit_image && self.library.has_form(&self.settings.material) {
                 continue;
             }
-            self.note(e.level, e.message);
+            self.note(e.level, log_text(&e.note));
         }
         match result {
             Ok(stats) => {
@@ -414,15 +420,14 @@ impl ViewerApp {
     /// on a later frame ([`ViewerApp::poll_inspection`]).
     pub fn inspect(&mut self, x: u32, y: u32) {
         let [w, h] = self.image_size;
-        if self.renderer.is_none() || self.shown.is_none() {
+        let (Some(renderer), Some(_)) = (self.renderer.as_mut(), &self.shown) else {
             self.inspection = None;
             return;
-        }
+        };
         if x >= w || y >= h {
             return;
         }
         let (scene, _) = self.settings.scene(&mut self.library);
-        let renderer = self.renderer.as_mut().expect("checked above");
         match renderer.start_inspect_pixel(&scene, w, h, x, y) {
             Ok(pending) => self.pending_inspection = Some(((x, y), pending)),
             Err(e) => {
@@ -456,7 +461,9 @@ impl ViewerApp {
         let Some(material) = self.shown.clone() else {
             return false;
         };
-        let renderer = self.renderer.as_ref().expect("checked above");
+        let Some(renderer) = self.renderer.as_ref() else {
+            return false;
+        };
         let pixel = match result {
             Ok(Some(p)) => p,
             Ok(None) => {
@@ -863,7 +870,24 @@ impl eframe::App for ViewerApp {
     }
 }
 
+/// A renderer note as the log shows it: its text, and the advice that goes with it.
+pub fn log_text(note: &Note) -> String {
+    match note {
+        Note::UnlitByEnvironment {
+            why: Unlit::ImageBtf { .. },
+            ..
+        } => format!(
+            "{note}; factorise it (atlas-cli compress --method svd) to light it by the environment"
+        ),
+        _ => note.to_string(),
+    }
+}
+
 /// The native target of `size`, made (and registered with egui) or resized as needed.
+#[expect(
+    clippy::expect_used,
+    reason = "the target is made above when missing or stale"
+)]
 fn native_target<'a>(
     state: &egui_wgpu::RenderState,
     target: &'a mut Option<NativeTarget>,

@@ -12,6 +12,11 @@ use anyhow::Context;
 use std::path::Path;
 
 /// Renders `settings` at `size` to `out`. Returns the problems met.
+///
+/// # Errors
+///
+/// "cannot render headless" when no headless device can be made, "render failed" when the
+/// frame cannot be rendered or read back, and the errors of [`write_png`] for `out`.
 pub fn screenshot(
     settings: &ViewerSettings,
     size: (u32, u32),
@@ -31,10 +36,11 @@ pub fn screenshot(
         .render_to_image(&scene, size.0, size.1)
         .context("render failed")?;
     for entry in renderer.take_log() {
+        let text = crate::app::log_text(&entry.note);
         if entry.level == log::Level::Error {
-            problems.push(entry.message);
+            problems.push(text);
         } else {
-            eprintln!("{}: {}", entry.level, entry.message);
+            eprintln!("{}: {text}", entry.level);
         }
     }
     write_png(out, &image)?;
@@ -42,6 +48,11 @@ pub fn screenshot(
 }
 
 /// Writes `image` to `path` as PNG, atomically (no half-written file on failure).
+///
+/// # Errors
+///
+/// "cannot write the screenshot", with the I/O or PNG encoding error as its cause, when the
+/// file cannot be created, encoded or moved into place.
 pub fn write_png(path: &Path, image: &image::RgbaImage) -> anyhow::Result<()> {
     btf_core::atomic::write_file(path, |file| {
         image

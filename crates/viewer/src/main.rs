@@ -168,8 +168,9 @@ impl eframe::App for TimedApp {
         if let Some(limit) = self.quit_after {
             ui.ctx().request_repaint();
             if self.start.elapsed().as_secs_f64() > limit && self.window_screenshot.is_some() {
-                if !self.requested {
-                    let path = self.window_screenshot.clone().expect("checked");
+                if !self.requested
+                    && let Some(path) = self.window_screenshot.clone()
+                {
                     let done = self.saved.clone();
                     let save = egui::ScreenshotCallback::new(move |image| {
                         let [w, h] = image.size;

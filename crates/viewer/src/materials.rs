@@ -252,6 +252,11 @@ impl MaterialLibrary {
 
     /// The environment for `choice` (`None` for none), read once; or why it cannot be read
     /// (failures are not kept: fixing the file and choosing it again works).
+    ///
+    /// # Errors
+    ///
+    /// btf-core's message, naming the file, when a path's environment cannot be read or
+    /// decoded; "no longer in memory" for a dropped file's environment that is not kept.
     pub fn environment(
         &mut self,
         choice: &EnvironmentChoice,
@@ -275,6 +280,11 @@ impl MaterialLibrary {
 
     /// Reads an environment from a file's bytes (an `.hdr` or `.exr` dropped on the web page),
     /// keeps it under the file's name and returns its choice.
+    ///
+    /// # Errors
+    ///
+    /// btf-core's message, naming `name`, when `bytes` are not a readable image, are too large,
+    /// or hold a non-finite or negative value; nothing is kept then.
     pub fn insert_environment_bytes(
         &mut self,
         name: &str,
@@ -304,6 +314,11 @@ impl MaterialLibrary {
 
     /// Reads a material from a file's bytes (a Bonn `.btf`, the one single-file kind), keeps it
     /// under the file's name and returns its choice.
+    ///
+    /// # Errors
+    ///
+    /// A message saying so when `name` does not end in `.btf`, or btf-core's message when the
+    /// bytes cannot be imported as a DFMF file.
     pub fn insert_bytes(&mut self, name: &str, bytes: &[u8]) -> Result<MaterialChoice, String> {
         let is_btf = Path::new(name)
             .extension()
@@ -324,6 +339,11 @@ impl MaterialLibrary {
     /// Opens a package, of images or of factors, from its files' bytes by their names in the
     /// package (a package downloaded by the web page), keeps it under `name` and returns its
     /// choice.
+    ///
+    /// # Errors
+    ///
+    /// btf-core's message, naming `name` or a file in it, when the manifest is missing or
+    /// unreadable, a file is missing or corrupt, or the data does not fit the manifest.
     pub fn insert_package(
         &mut self,
         name: &str,
@@ -378,15 +398,22 @@ impl MaterialLibrary {
     /// would hold them): the forms the web page fetches (`viewer --write-web-forms`, run by
     /// `scripts/web.sh build`). A form already there is kept; each is written atomically.
     /// Returns a line per built-in.
+    ///
+    /// # Errors
+    ///
+    /// The first failure, prefixed by the built-in's name: its slices cannot be generated at
+    /// `size`, or factorising them or writing the form under `root` fails.
     #[cfg(not(target_arch = "wasm32"))]
     pub fn write_forms(root: &Path, size: u32) -> Result<Vec<String>, String> {
         let library = MaterialLibrary::with_builtin_size(root.into(), size);
         MaterialKind::ALL
             .iter()
             .map(|&kind| {
-                let dir = library
-                    .form_dir(&MaterialChoice::Builtin(kind))
-                    .expect("a library with a cache has forms");
+                let Some(dir) = library.form_dir(&MaterialChoice::Builtin(kind)) else {
+                    return Err(format!(
+                        "{kind}: a library with a cache has forms, but none"
+                    ));
+                };
                 if dir.join(btf_core::package::MANIFEST_FILE).is_file() {
                     return Ok(format!("{kind}: kept {}", dir.display()));
                 }
@@ -596,6 +623,11 @@ fn start_form(unlit: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level,
 /// A material of any kind (`btf_core::open_material`): factorised packages and Bonn `.btf` files
 /// are drawn from their factors (every light resident), image packages and UTIA-style folders
 /// stream their light slices.
+///
+/// # Errors
+///
+/// btf-core's message from [`open_material`], naming the path and what is wrong, when `path`
+/// cannot be found or read, is not a material, or its files are corrupt.
 pub fn open_path(path: &Path) -> Result<Material, String> {
     let name = MaterialChoice::Path(path.to_path_buf()).label();
     let material = open_material(path, &UtiaReadOptions::default()).map_err(|e| e.to_string())?;

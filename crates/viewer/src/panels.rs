@@ -11,6 +11,7 @@ use btf_core::tonemap::ToneMap;
 use btf_core::{Layout, Spherical};
 use egui::{Color32, Vec2};
 use render::btf_gpu::ResidencyReport;
+use render::notes::{EnvironmentLight, Unlit};
 use std::collections::VecDeque;
 
 /// One frame's timings.
@@ -413,8 +414,14 @@ pub fn residency(ui: &mut egui::Ui, report: Option<&ResidencyReport>, lights: us
             },
         );
     }
-    if let Some(e) = &r.environment {
-        ui.label(format!("environment: {e}"));
+    match &r.environment {
+        Some(e @ EnvironmentLight::Unlit(Unlit::ImageBtf { .. })) => {
+            ui.label(format!("environment: {e}; factorise the material"));
+        }
+        Some(e) => {
+            ui.label(format!("environment: {e}"));
+        }
+        None => {}
     }
     ui.label(format!("resident: {:?}", r.resident_lights));
 }

@@ -31,16 +31,22 @@ pub struct LayoutArgs {
 pub fn layout(a: LayoutArgs) -> anyhow::Result<ExitCode> {
     let layout = Layout::new(a.layout)?;
     let grid = layout.atlas_grid();
-    let rows = layout.directions().iter().enumerate().map(|(i, d)| {
-        let cell = grid.cell(i as u32).expect("the grid holds every direction");
-        (
-            i,
-            cell.column,
-            cell.row_from_bottom,
-            fmt_deg(d.azimuth_deg()),
-            fmt_deg(d.polar_deg()),
-        )
-    });
+    // The atlas grid holds a cell for every direction.
+    let cells = (0..layout.len() as u32).filter_map(|i| grid.cell(i));
+    let rows = layout
+        .directions()
+        .iter()
+        .zip(cells)
+        .enumerate()
+        .map(|(i, (d, cell))| {
+            (
+                i,
+                cell.column,
+                cell.row_from_bottom,
+                fmt_deg(d.azimuth_deg()),
+                fmt_deg(d.polar_deg()),
+            )
+        });
     match a.format {
         TableFormat::Csv => {
             println!("index,column,row_from_bottom,azimuth_deg,polar_deg");

@@ -21,10 +21,8 @@ pub fn open(path: &Path) -> anyhow::Result<AnyMaterial> {
 
 /// Prints a JSON value (pretty) to stdout.
 pub fn print_json(value: &Value) {
-    println!(
-        "{}",
-        serde_json::to_string_pretty(value).expect("JSON serialises")
-    );
+    // A Value's alternate Display is serde_json's pretty printer.
+    println!("{value:#}");
 }
 
 /// An angle for tables: rounded to 1e-4°, without trailing zeros (`60`, `6.875`, `22.5`).

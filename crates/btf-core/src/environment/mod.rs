@@ -135,6 +135,16 @@ impl Environment {
     /// An environment from linear RGB, `[row_from_top][column][rgb]`, any size: resampled (box
     /// filter) to a power-of-two base level twice as wide as high, at most [`MAX_WIDTH`] wide.
     /// Values are clamped to `0..=MAX_RADIANCE` (NaN to 0).
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::ShapeMismatch`] when `width` or `height` is 0 or `rgb` does not hold
+    /// `width * height * 3` values.
+    ///
+    /// # Panics
+    ///
+    /// Never: the `expect` takes the last level of the mip chain, which the loop condition has
+    /// just found to exist.
     pub fn from_rgb(
         name: impl Into<String>,
         width: u32,
@@ -180,9 +190,8 @@ impl Environment {
             height: base_height,
             texels,
         }];
-        while levels.last().is_some_and(|l| l.width > 1) {
-            let l = levels.last().expect("checked");
-            levels.push(downsample(l));
+        while let Some(next) = levels.last().filter(|l| l.width > 1).map(downsample) {
+            levels.push(next);
         }
         Ok(Environment { name, levels })
     }
@@ -198,6 +207,15 @@ impl Environment {
     /// that tests HDR paths: the sun's disc is 2.5° in radius at radiance 250 (fading out by 3°),
     /// bringing about 1.8 of irradiance at normal incidence; the dome brings about 0.4 (red;
     /// twice that in blue) to a surface facing up.
+    ///
+    /// # Panics
+    ///
+    /// Never: the `expect` is on [`Environment::from_rgb`] of a [`SKY_SIZE`] map with exactly
+    /// its `width * height * 3` values, which it always accepts.
+    #[expect(
+        clippy::expect_used,
+        reason = "the sky's pixels are made at its size just above"
+    )]
     pub fn sky() -> Environment {
         let (w, h) = SKY_SIZE;
         let sun = sun_direction();
@@ -221,6 +239,11 @@ impl Environment {
 
     /// Reads an equirectangular Radiance `.hdr` or OpenEXR file (or an 8-bit PNG, as sRGB).
     /// Errors name the file.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::Io`] when `path` cannot be read; otherwise the errors of
+    /// [`Environment::from_bytes`] for its contents.
     pub fn open(path: &Path) -> Result<Environment, BtfError> {
         let bytes = std::fs::read(path).map_err(|e| BtfError::io(path, e))?;
         Environment::from_bytes(path, &bytes)
@@ -228,6 +251,12 @@ impl Environment {
 
     /// Decodes an equirectangular `.hdr` or OpenEXR file held in `bytes` (a file dropped on the
     /// web page); errors name `path`.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::BadInput`] naming `path` when [`codec::decode_environment`] rejects `bytes`
+    /// (not a readable image, too large, or a non-finite or negative value), or with
+    /// [`Problem::CorruptImage`] when the decoded image is empty.
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Environment, BtfError> {
         let image = codec::decode_environment(path, bytes)?;
         let name = path.file_name().map_or_else(

@@ -155,6 +155,15 @@ fn layouts(info: &crate::material::MaterialInfo) -> Result<(Layout, Layout), Btf
 
 /// Factorises every light slice of `source` to `options.rank` terms. `on_slice` is called after
 /// each slice is processed (`options.svd_passes()` x lights calls in all).
+///
+/// # Errors
+///
+/// [`BtfError::RankOutOfRange`] when `options.rank` is outside `1..=MAX_RANK`;
+/// [`BtfError::ShapeMismatch`] when `options.clusters` is outside `1..=MAX_CLUSTERS`;
+/// [`BtfError::BadInput`] naming the material ([`crate::Problem::Layout`]) when one of its
+/// layouts cannot be built; and any error `source.load_slice` returns for a light. Also
+/// [`BtfError::BadInput`] with [`crate::Problem::AbsurdDimensions`] when the material's image
+/// size is 0 or over [`crate::material::MAX_IMAGE_SIZE`].
 pub fn compress(
     source: &(dyn SliceSource + Sync),
     options: &CompressOptions,
@@ -186,6 +195,13 @@ pub struct ClusteredSvd {
 
 /// Clusters the texels of `source` (when `options.clusters > 1`) and factorises each cluster to
 /// `options.rank` terms at full precision. `on_slice` as for [`compress`].
+///
+/// # Errors
+///
+/// [`BtfError::RankOutOfRange`] when `options.rank` is outside `1..=MAX_RANK`;
+/// [`BtfError::ShapeMismatch`] when `options.clusters` is outside `1..=MAX_CLUSTERS`;
+/// [`BtfError::BadInput`] naming the material ([`crate::Problem::Layout`]) when one of its
+/// layouts cannot be built; and any error `source.load_slice` returns for a light.
 pub fn clustered_svd(
     source: &(dyn SliceSource + Sync),
     options: &CompressOptions,
@@ -234,6 +250,13 @@ fn slice_columns<'a>(
 
 /// [`clustered_svd`] from texel features made already ([`texel_features`] with the same space
 /// and basis; `None` makes them when `options.clusters > 1`).
+///
+/// # Errors
+///
+/// [`BtfError::RankOutOfRange`] when `options.rank` is outside `1..=MAX_RANK`;
+/// [`BtfError::ShapeMismatch`] when `options.clusters` is outside `1..=MAX_CLUSTERS`;
+/// [`BtfError::BadInput`] naming the material ([`crate::Problem::Layout`]) when one of its
+/// layouts cannot be built; and any error `source.load_slice` returns for a light.
 pub fn clustered_svd_with(
     source: &(dyn SliceSource + Sync),
     options: &CompressOptions,
@@ -336,6 +359,12 @@ impl ClusteredSvd {
     /// The factors as shared terms in half floats (btf-core's format versions 2 and 4): cluster
     /// `c` keeps its first `ranks[c]` terms (the rest of its coefficients are zero), chroma the
     /// first `chroma_rank` (a [`ColorBasis::Ycc`] material's maps are turned back into RGB).
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::RankOutOfRange`] when the largest of `ranks` exceeds `MAX_RANK`; the errors
+    /// of [`FactorisedBtf::from_terms`] ([`BtfError::BadInput`] naming the material) when its
+    /// layouts cannot be built or its image size is out of range.
     pub fn shared(&self, ranks: &[u32], chroma_rank: u32) -> Result<FactorisedBtf, BtfError> {
         let rank = ranks.iter().copied().max().unwrap_or(1).max(1);
         if rank > MAX_RANK {
@@ -402,6 +431,13 @@ impl ClusteredSvd {
     /// maps to a layer); each (cluster, term)'s coefficients to 8 bits over their largest
     /// magnitude. A texel whose cluster has fewer terms than a map holds 0 there (clamped into
     /// the range), which its zero coefficients never read.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::ShapeMismatch`] when `map_format` is [`MapFormat::Bc5`] and the factors are
+    /// linear, or BC5 maps' sides are not multiples of 4; [`BtfError::RankOutOfRange`] when the
+    /// largest kept rank exceeds [`super::quantised::MAX_QUANTISED_RANK`]; and the errors of
+    /// [`FactorisedBtf::from_terms`] when the material's layouts or image size are bad.
     pub fn quantised(
         &self,
         ranks: &[u32],
@@ -559,6 +595,13 @@ pub struct TexelFeatures {
 
 /// The features of `source`'s texels in `options`' space and basis (`svd::passes` per light
 /// of `on_slice` calls).
+///
+/// # Errors
+///
+/// [`BtfError::RankOutOfRange`] when `options.rank` is outside `1..=MAX_RANK`;
+/// [`BtfError::ShapeMismatch`] when `options.clusters` is outside `1..=MAX_CLUSTERS`;
+/// [`BtfError::BadInput`] naming the material ([`crate::Problem::Layout`]) when one of its
+/// layouts cannot be built; and any error `source.load_slice` returns for a light.
 pub fn texel_features(
     source: &(dyn SliceSource + Sync),
     options: &CompressOptions,
@@ -797,6 +840,18 @@ fn kmeans(points: &[f32], dims: usize, k: usize, iterations: usize) -> Vec<usize
 /// channel `c`: the form of Bonn's DFMF files ([`Terms::PerChannel`]), so a material made here can
 /// be written as one (`Dfmf::from_factorised`). `options.rank` and `options.space` are unused.
 /// `on_slice` is called after each slice is processed (3 x `options.svd_passes()` x lights).
+///
+/// # Errors
+///
+/// [`BtfError::RankOutOfRange`] when one of `ranks` is outside `1..=MAX_RANK`;
+/// [`BtfError::BadInput`] naming the material when one of its layouts cannot be built
+/// ([`crate::Problem::Layout`]) or its image size is out of range; and any error
+/// `source.load_slice` returns for a light.
+///
+/// # Panics
+///
+/// Never: the `expect` turns the channels' terms into an array of three, and exactly one is
+/// made for each of the three `ranks`.
 pub fn compress_per_channel(
     source: &(dyn SliceSource + Sync),
     model: ColorModel,
@@ -814,8 +869,8 @@ pub fn compress_per_channel(
     let (light_layout, view_layout) = layouts(&info)?;
     let pixels = info.image_width as usize * info.image_height as usize;
     let pairs = light_layout.len() * view_layout.len();
-    let mut channels = Vec::with_capacity(3);
-    for (channel, &rank) in ranks.iter().enumerate() {
+    let factorise = |channel: usize| -> Result<ChannelTerms, BtfError> {
+        let rank = ranks[channel];
         let columns = SliceColumns {
             source,
             entries: Entries::Channel(model, channel),
@@ -829,17 +884,18 @@ pub fn compress_per_channel(
         let mut spatial = vec![f16::ZERO; k * pixels];
         let mut angular = vec![f16::ZERO; pairs * k];
         scaled_halves(&svd, k, &mut spatial, &mut angular, |t, j| t * k + j);
-        channels.push(ChannelTerms {
+        Ok(ChannelTerms {
             rank,
             spatial,
             angular,
-        });
-    }
+        })
+    };
+    let channels = [factorise(0)?, factorise(1)?, factorise(2)?];
     FactorisedBtf::from_terms(
         info,
         Terms::PerChannel {
             color_model: model,
-            channels: channels.try_into().expect("three channels"),
+            channels,
         },
     )
 }
@@ -876,6 +932,11 @@ fn scaled_halves(
 /// back) against every image of `source`, display-encoded (sRGB in `[0, 1]`, as
 /// [`crate::metrics::psnr_db`]), over all lights of `decoded`'s layout, views, pixels and
 /// channels.
+///
+/// # Errors
+///
+/// [`BtfError::Layout`] when `decoded`'s light layout cannot be built; and any error
+/// `source.load_slice` or `decoded.load_slice` returns for one of its lights.
 pub fn psnr_against(
     source: &(dyn SliceSource + Sync),
     decoded: &(dyn SliceSource + Sync),

@@ -181,6 +181,11 @@ impl FactorisedBtf {
     /// Writes the material as a factorised package at `out` (atomically; an existing `out` is
     /// replaced only with `force`), streaming each file (memory: the factors and a buffer).
     /// Needs the `checksums` feature.
+    ///
+    /// # Errors
+    ///
+    /// When `out` exists and `force` is false, or when a file cannot be written or moved into
+    /// place (`BtfError::Io`); nothing is left at `out` then.
     #[cfg(feature = "checksums")]
     pub fn write(
         &self,
@@ -319,13 +324,20 @@ impl FactorisedBtf {
             info: self.info.clone(),
             terms,
         };
-        let json = serde_json::to_string_pretty(&manifest).expect("manifest serialises");
         let path = dir.path().join(MANIFEST_FILE);
+        let json = serde_json::to_string_pretty(&manifest)
+            .map_err(|e| BtfError::bad(&path, Problem::Manifest(e.to_string())))?;
         std::fs::write(&path, json).map_err(|e| BtfError::io(&path, e))?;
         dir.commit()
     }
 
     /// Reads a factorised package, checking the manifest, file sizes, checksums and values.
+    ///
+    /// # Errors
+    ///
+    /// `BtfError::Io` when a file cannot be read; `BtfError::BadInput` naming the file for a
+    /// manifest of another kind or version, a missing or resized file, a wrong checksum, or
+    /// values out of range (non-finite, negative scales, texels in clusters that do not exist).
     pub fn open(dir: impl AsRef<Path>) -> Result<FactorisedBtf, BtfError> {
         let dir = dir.as_ref();
         let text = crate::package::read_manifest(&dir.join(MANIFEST_FILE))?;
@@ -335,6 +347,10 @@ impl FactorisedBtf {
     /// A factorised package whose files are bytes in memory, by their names in the package
     /// (`material.json` and the files it lists; a browser's download), named `dir` in errors.
     /// Checked as [`FactorisedBtf::open`] checks a directory.
+    ///
+    /// # Errors
+    ///
+    /// As [`FactorisedBtf::open`], a missing file being one absent from `files`.
     pub fn from_files(
         dir: &Path,
         mut files: HashMap<String, Vec<u8>>,
@@ -414,112 +430,8 @@ impl FactorisedBtf {
         let pairs = layout_len(&m.info.light_layout)? * layout_len(&m.info.view_layout)?;
         let pixels = m.info.image_width as u64 * m.info.image_height as u64;
         let terms = match &m.terms {
-            TermsManifest::Quantised { quantised: q } => {
-                if !(1..=MAX_QUANTISED_RANK).contains(&q.rank) {
-                    return Err(bad(Problem::Manifest(format!(
-                        "rank {} is outside 1..={MAX_QUANTISED_RANK} (quantised terms)",
-                        q.rank
-                    ))));
-                }
-                let clusters = q.cluster_ranks.len() as u64;
-                if !(1..=super::MAX_CLUSTERS as u64).contains(&clusters) {
-                    return Err(bad(Problem::Manifest(format!(
-                        "{clusters} cluster ranks listed, 1 to {} expected",
-                        super::MAX_CLUSTERS
-                    ))));
-                }
-                if let Some(r) = q.cluster_ranks.iter().find(|r| !(1..=q.rank).contains(*r)) {
-                    return Err(bad(Problem::Manifest(format!(
-                        "a cluster of rank {r}, outside 1..={}",
-                        q.rank
-                    ))));
-                }
-                if (clusters > 1) != q.clusters.is_some() {
-                    return Err(bad(Problem::Manifest(format!(
-                        "{clusters} clusters {} a cluster map",
-                        if clusters > 1 {
-                            "need"
-                        } else {
-                            "have no use for"
-                        }
-                    ))));
-                }
-                if q.map_format == MapFormat::Bc5
-                    && (!m.info.image_width.is_multiple_of(4)
-                        || !m.info.image_height.is_multiple_of(4))
-                {
-                    return Err(bad(Problem::Manifest(format!(
-                        "BC5 maps need sides in whole 4 x 4 blocks, not {}x{}",
-                        m.info.image_width, m.info.image_height
-                    ))));
-                }
-                let terms: u64 = q.cluster_ranks.iter().map(|&r| r as u64).sum();
-                let name = map_file(q.map_format);
-                let map_bytes =
-                    q.map_format
-                        .stored_bytes(q.rank, m.info.image_width, m.info.image_height);
-                let maps = read_file(dir, files, &q.maps, name, map_bytes as u64)?;
-                let coefficients =
-                    read_file(dir, files, &q.coefficients, COEFFICIENT_FILE, terms * pairs)?;
-                let ranges = 6 * q.rank as u64;
-                let scales = read_file(dir, files, &q.scales, SCALE_FILE, 4 * (ranges + terms))?;
-                let scales: Vec<f32> = scales
-                    .chunks_exact(4)
-                    .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                    .collect();
-                let scale_path = dir.join(SCALE_FILE);
-                if let Some(index) = scales.iter().position(|v| !v.is_finite()) {
-                    return Err(BtfError::bad(
-                        &scale_path,
-                        Problem::NonFiniteValue { index },
-                    ));
-                }
-                if let Some(index) = scales
-                    .iter()
-                    .enumerate()
-                    .position(|(i, v)| *v < 0.0 && (i as u64 >= ranges || i % 2 == 1))
-                {
-                    return Err(BtfError::bad(
-                        &scale_path,
-                        Problem::Manifest(format!("scale {index} is negative")),
-                    ));
-                }
-                let cluster_of = match &q.clusters {
-                    None => Vec::new(),
-                    Some(entry) => {
-                        let bytes = read_file(dir, files, entry, CLUSTER_FILE, pixels)?;
-                        if let Some(index) = bytes.iter().position(|&b| b as u64 >= clusters) {
-                            return Err(BtfError::bad(
-                                dir.join(CLUSTER_FILE),
-                                Problem::Manifest(format!(
-                                    "texel {index} is in cluster {}, of {clusters} clusters",
-                                    bytes[index]
-                                )),
-                            ));
-                        }
-                        bytes
-                    }
-                };
-                let parts = QuantisedParts {
-                    rank: q.rank,
-                    space: q.space,
-                    basis: q.basis,
-                    map_format: q.map_format,
-                    cluster_of,
-                    cluster_ranks: q.cluster_ranks.clone(),
-                    map_bytes: maps,
-                    map_ranges: scales[..ranges as usize]
-                        .chunks_exact(2)
-                        .map(|p| [p[0], p[1]])
-                        .collect(),
-                    coefficients: coefficients.into_iter().map(|b| b as i8).collect(),
-                    coefficient_scales: scales[ranges as usize..].to_vec(),
-                };
-                let (w, h) = (m.info.image_width, m.info.image_height);
-                Terms::Quantised(
-                    QuantisedTerms::new(parts, w, h, pairs as usize)
-                        .map_err(|e| BtfError::bad(dir, Problem::Manifest(e.to_string())))?,
-                )
+            TermsManifest::Quantised { quantised } => {
+                parse_quantised(dir, files, quantised, &m.info, pairs, pixels)?
             }
             TermsManifest::Shared {
                 rank,
@@ -540,17 +452,8 @@ impl FactorisedBtf {
                                 super::MAX_CLUSTERS
                             ))));
                         }
-                        let bytes = read_file(dir, files, &c.map, CLUSTER_FILE, pixels)?;
-                        if let Some(index) = bytes.iter().position(|&b| b as u32 >= c.count) {
-                            return Err(BtfError::bad(
-                                dir.join(CLUSTER_FILE),
-                                Problem::Manifest(format!(
-                                    "texel {index} is in cluster {}, of {} clusters",
-                                    bytes[index], c.count
-                                )),
-                            ));
-                        }
-                        (c.count, bytes)
+                        let map = read_cluster_map(dir, files, &c.map, pixels, c.count as u64)?;
+                        (c.count, map)
                     }
                 };
                 Terms::Shared {
@@ -612,6 +515,130 @@ impl FactorisedBtf {
 
 /// Reads `expected` half floats from `entry`, whose name must be `name` (from `files` when the
 /// package is in memory).
+/// The terms of a quantised package (format version 5), checked against its manifest entry.
+fn parse_quantised(
+    dir: &Path,
+    files: Option<&HashMap<String, Vec<u8>>>,
+    q: &QuantisedManifest,
+    info: &MaterialInfo,
+    pairs: u64,
+    pixels: u64,
+) -> Result<Terms, BtfError> {
+    let bad = |p| BtfError::bad(dir.join(MANIFEST_FILE), p);
+    if !(1..=MAX_QUANTISED_RANK).contains(&q.rank) {
+        return Err(bad(Problem::Manifest(format!(
+            "rank {} is outside 1..={MAX_QUANTISED_RANK} (quantised terms)",
+            q.rank
+        ))));
+    }
+    let clusters = q.cluster_ranks.len() as u64;
+    if !(1..=super::MAX_CLUSTERS as u64).contains(&clusters) {
+        return Err(bad(Problem::Manifest(format!(
+            "{clusters} cluster ranks listed, 1 to {} expected",
+            super::MAX_CLUSTERS
+        ))));
+    }
+    if let Some(r) = q.cluster_ranks.iter().find(|r| !(1..=q.rank).contains(*r)) {
+        return Err(bad(Problem::Manifest(format!(
+            "a cluster of rank {r}, outside 1..={}",
+            q.rank
+        ))));
+    }
+    if (clusters > 1) != q.clusters.is_some() {
+        return Err(bad(Problem::Manifest(format!(
+            "{clusters} clusters {} a cluster map",
+            if clusters > 1 {
+                "need"
+            } else {
+                "have no use for"
+            }
+        ))));
+    }
+    if q.map_format == MapFormat::Bc5
+        && (!info.image_width.is_multiple_of(4) || !info.image_height.is_multiple_of(4))
+    {
+        return Err(bad(Problem::Manifest(format!(
+            "BC5 maps need sides in whole 4 x 4 blocks, not {}x{}",
+            info.image_width, info.image_height
+        ))));
+    }
+    let terms: u64 = q.cluster_ranks.iter().map(|&r| r as u64).sum();
+    let name = map_file(q.map_format);
+    let map_bytes = q
+        .map_format
+        .stored_bytes(q.rank, info.image_width, info.image_height);
+    let maps = read_file(dir, files, &q.maps, name, map_bytes as u64)?;
+    let coefficients = read_file(dir, files, &q.coefficients, COEFFICIENT_FILE, terms * pairs)?;
+    let ranges = 6 * q.rank as u64;
+    let scales = read_file(dir, files, &q.scales, SCALE_FILE, 4 * (ranges + terms))?;
+    let scales: Vec<f32> = scales
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    let scale_path = dir.join(SCALE_FILE);
+    if let Some(index) = scales.iter().position(|v| !v.is_finite()) {
+        return Err(BtfError::bad(
+            &scale_path,
+            Problem::NonFiniteValue { index },
+        ));
+    }
+    if let Some(index) = scales
+        .iter()
+        .enumerate()
+        .position(|(i, v)| *v < 0.0 && (i as u64 >= ranges || i % 2 == 1))
+    {
+        return Err(BtfError::bad(
+            &scale_path,
+            Problem::Manifest(format!("scale {index} is negative")),
+        ));
+    }
+    let cluster_of = match &q.clusters {
+        None => Vec::new(),
+        Some(entry) => read_cluster_map(dir, files, entry, pixels, clusters)?,
+    };
+    let parts = QuantisedParts {
+        rank: q.rank,
+        space: q.space,
+        basis: q.basis,
+        map_format: q.map_format,
+        cluster_of,
+        cluster_ranks: q.cluster_ranks.clone(),
+        map_bytes: maps,
+        map_ranges: scales[..ranges as usize]
+            .chunks_exact(2)
+            .map(|p| [p[0], p[1]])
+            .collect(),
+        coefficients: coefficients.into_iter().map(|b| b as i8).collect(),
+        coefficient_scales: scales[ranges as usize..].to_vec(),
+    };
+    let (w, h) = (info.image_width, info.image_height);
+    Ok(Terms::Quantised(
+        QuantisedTerms::new(parts, w, h, pairs as usize)
+            .map_err(|e| BtfError::bad(dir, Problem::Manifest(e.to_string())))?,
+    ))
+}
+
+/// A cluster map (a byte per texel), each texel's cluster below `clusters`.
+fn read_cluster_map(
+    dir: &Path,
+    files: Option<&HashMap<String, Vec<u8>>>,
+    entry: &DataFile,
+    pixels: u64,
+    clusters: u64,
+) -> Result<Vec<u8>, BtfError> {
+    let bytes = read_file(dir, files, entry, CLUSTER_FILE, pixels)?;
+    if let Some(index) = bytes.iter().position(|&b| b as u64 >= clusters) {
+        return Err(BtfError::bad(
+            dir.join(CLUSTER_FILE),
+            Problem::Manifest(format!(
+                "texel {index} is in cluster {}, of {clusters} clusters",
+                bytes[index]
+            )),
+        ));
+    }
+    Ok(bytes)
+}
+
 fn read_values(
     dir: &Path,
     files: Option<&HashMap<String, Vec<u8>>>,

@@ -322,6 +322,10 @@ pub struct FactorisedBtf {
 
 impl FactorisedBtf {
     /// Assembles a material from shared terms ([`Terms::Shared`]), checking their sizes.
+    ///
+    /// # Errors
+    ///
+    /// As [`FactorisedBtf::from_terms`].
     pub fn new(
         info: MaterialInfo,
         rank: u32,
@@ -343,6 +347,12 @@ impl FactorisedBtf {
     }
 
     /// Assembles a material from its terms, checking ranks and sizes.
+    ///
+    /// # Errors
+    ///
+    /// `BtfError::BadInput` for layouts or dimensions of `info` that are invalid,
+    /// `BtfError::RankOutOfRange` for a rank outside 1..=[`MAX_RANK`], and
+    /// `BtfError::ShapeMismatch` for terms whose sizes do not match `info`.
     pub fn from_terms(info: MaterialInfo, terms: Terms) -> Result<FactorisedBtf, BtfError> {
         let name = || std::path::PathBuf::from(&info.name);
         let light_layout = Layout::new(info.light_layout.clone())
@@ -1025,6 +1035,10 @@ impl FactorisedBtf {
     /// nearest for clustered terms, whose neighbours' maps may belong to different clusters) to
     /// `width x height`; the angular coefficients are unchanged. Makes a capture of one size
     /// stand in for another (benchmarks at a real file's size).
+    ///
+    /// # Errors
+    ///
+    /// `BtfError::BadInput` for a `width x height` outside the supported image sizes.
     pub fn resampled(&self, width: u32, height: u32) -> Result<FactorisedBtf, BtfError> {
         let (w, h) = (self.info.image_width, self.info.image_height);
         let mut info = self.info.clone();
@@ -1113,6 +1127,10 @@ impl FactorisedBtf {
     /// Light `light`'s decoded slice in the encoding of [`Self::info`] (that of the material the
     /// factors were made from), and how many texel channels reconstructed below zero and were
     /// clamped to zero.
+    ///
+    /// # Errors
+    ///
+    /// `BtfError::BadInput` (`Problem::LightOutOfRange`) for a `light` the material does not have.
     pub fn decode_slice(&self, light: u32) -> Result<(LightSlice, u64), BtfError> {
         if light as usize >= self.light_layout.len() {
             return Err(BtfError::bad(

@@ -132,6 +132,14 @@ fn mismatch(expected: String, found: String) -> BtfError {
 impl QuantisedTerms {
     /// Checks `parts` against a `width x height` material of `pairs` (light, view) pairs and
     /// decodes its maps as the GPU reads them.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::RankOutOfRange`] when `parts.rank` is outside `1..=MAX_QUANTISED_RANK`;
+    /// [`BtfError::ShapeMismatch`] when the cluster count, a cluster's rank, the texels'
+    /// clusters, or the lengths of the maps, ranges, scales or coefficients do not fit the
+    /// material, when BC5 maps' sides are not multiples of 4 (or this build lacks the `bc`
+    /// feature to decode them), or when a range or scale is non-finite or a scale negative.
     pub fn new(
         parts: QuantisedParts,
         width: u32,
@@ -447,7 +455,8 @@ fn decode_bc5_maps(
     ))
 }
 
-#[cfg(all(test, feature = "compress"))]
+#[cfg(test)]
+#[cfg(feature = "compress")]
 mod tests {
     use super::*;
     use crate::factor::{

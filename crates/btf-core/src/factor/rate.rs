@@ -90,6 +90,13 @@ pub const MIN_CLUSTERS_AT_RANK_8: u32 = 16;
 /// Factorises `source` as `options` say and quantises it ([`ClusteredSvd::quantised`]): every
 /// cluster keeps `options.rank` terms (fewer when it has fewer texel rows). `on_slice` is
 /// called after each slice is processed.
+///
+/// # Errors
+///
+/// The errors of [`clustered_svd_with`] (`options.rank` or `options.clusters` out of
+/// range, a layout that cannot be built, a slice `source` fails to load) and of
+/// [`ClusteredSvd::quantised`] (BC5 maps of linear factors or of sides that are not multiples
+/// of 4, a rank over the quantised maximum).
 pub fn quantise(
     source: &(dyn SliceSource + Sync),
     options: &QuantiseOptions,
@@ -152,6 +159,13 @@ pub const DELTA_E_RATIOS: [f64; 8] = [1000.0, 700.0, 500.0, 350.0, 250.0, 180.0,
 /// closest to the input; a ΔE target tries the ratios of [`DELTA_E_RATIOS`] in turn and keeps
 /// the first within it. `on_candidate` is called as each is measured, `on_slice` as for
 /// [`quantise`]. Fails, saying what was reached, when nothing meets the target.
+///
+/// # Errors
+///
+/// [`BtfError::TargetUnmet`] when no candidate meets `target` (or none fits a ratio's
+/// budget); otherwise the errors of [`quantise`] and [`delta_e_against`] for a candidate, e.g.
+/// `base.rank` or `base.clusters` out of range, a layout of the material that cannot be built
+/// ([`BtfError::Layout`]), or a slice `source` fails to load.
 pub fn quantise_for(
     source: &(dyn SliceSource + Sync),
     target: Target,
@@ -272,6 +286,11 @@ fn candidates(
 /// The mean ΔE2000 of `decoded` against `source` (display-encoded, as the eye compares them)
 /// over every ninth light, every view and every second texel in each direction: the error the
 /// encoder chooses by.
+///
+/// # Errors
+///
+/// [`BtfError::Layout`] when `source`'s light layout cannot be built; and any error
+/// `source.load_slice` or `decoded.load_slice` returns for a sampled light.
 pub fn delta_e_against(
     source: &(dyn SliceSource + Sync),
     decoded: &(dyn SliceSource + Sync),

@@ -16,6 +16,11 @@ pub trait ColumnBlocks: Sync {
     /// Columns of each block, in order.
     fn block_columns(&self) -> &[usize];
     /// Block `index` as a `rows x block_columns()[index]` matrix.
+    ///
+    /// # Errors
+    ///
+    /// [`ColumnBlocks::Error`] when block `index` cannot be loaded (for a BTF, when its light
+    /// slice cannot be read or made).
     fn load(&self, index: usize) -> Result<DMatrix<f32>, Self::Error>;
 }
 
@@ -165,6 +170,10 @@ pub fn passes(options: &SvdOptions) -> usize {
 
 /// The rank-`options.rank` truncated SVD of the matrix `src`. `on_block` is called after each
 /// block product (there are [`passes`] x blocks of them).
+///
+/// # Errors
+///
+/// The first error [`ColumnBlocks::load`] returns for a block of `src`.
 pub fn randomized_svd<S: ColumnBlocks>(
     src: &S,
     options: &SvdOptions,
@@ -181,6 +190,10 @@ pub fn randomized_svd<S: ColumnBlocks>(
 ///
 /// # Panics
 /// When `groups` does not sum to `src.rows()`.
+///
+/// # Errors
+///
+/// The first error [`ColumnBlocks::load`] returns for a block of `src`.
 pub fn randomized_svd_grouped<S: ColumnBlocks>(
     src: &S,
     groups: &[usize],

@@ -101,6 +101,14 @@ fn ring_directions(rings: &[(f32, u32, f32)]) -> Vec<Spherical> {
 
 impl LayoutSpec {
     /// The measured directions in storage order.
+    ///
+    /// # Errors
+    ///
+    /// [`LayoutError::BadGrid`] for a uniform grid with zero steps or a maximum polar angle
+    /// outside (0°, 90°]; [`LayoutError::TooMany`] for more than [`MAX_DIRECTIONS`];
+    /// [`LayoutError::NonFinite`] or [`LayoutError::OutsideHemisphere`] for a measured direction
+    /// with a NaN or infinite angle or a polar angle outside [0°, 90°];
+    /// [`LayoutError::Empty`] when there are no directions.
     pub fn directions(&self) -> Result<Vec<Spherical>, LayoutError> {
         let dirs = match self {
             LayoutSpec::Utia81 => ring_directions(&UTIA_RINGS),
@@ -339,6 +347,11 @@ impl PartialEq for Layout {
 
 impl Layout {
     /// Builds the tables of a layout (directions, duplicates, triangulation).
+    ///
+    /// # Errors
+    ///
+    /// The [`LayoutError`] of [`LayoutSpec::directions`] when `spec`'s directions are not a
+    /// valid layout (empty, too many, non-finite, outside the hemisphere, or a bad grid).
     pub fn new(spec: LayoutSpec) -> Result<Layout, LayoutError> {
         let directions = spec.directions()?;
         let vectors: Vec<Vec3> = directions.iter().map(|d| d.to_dir().vec()).collect();
@@ -482,6 +495,11 @@ impl Layout {
     /// Interpolation weights for `dir` with `method`. Queries below the horizon are clamped onto
     /// it; beyond the last ring the weights clamp to it (see [`Layout::horizon_fade`] for the
     /// optional fade). Bilinear is only defined for uniform grids.
+    ///
+    /// # Errors
+    ///
+    /// [`LayoutError::BilinearNeedsGrid`] when `method` is [`AngularMethod::Bilinear`] and the
+    /// layout is not a uniform grid.
     pub fn weights(&self, dir: Dir, method: AngularMethod) -> Result<AngularWeights, LayoutError> {
         match method {
             AngularMethod::Nearest => Ok(AngularWeights::single(self.nearest(dir))),

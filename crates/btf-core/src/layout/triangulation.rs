@@ -344,7 +344,8 @@ fn build_seeds(points: &[(u32, Vec3)], neighbor_start: &[u32], neighbors: &[u32]
     (0..n * n)
         .map(|cell| {
             let boundary = cell_boundary(cell);
-            let centre = *boundary.last().expect("centre");
+            // The boundary ends at its centre (never empty: 4 x 16 edge points come first).
+            let centre = boundary[boundary.len() - 1];
             let (seed, seed_v, _) =
                 vectors
                     .iter()

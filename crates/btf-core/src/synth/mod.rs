@@ -106,6 +106,15 @@ pub struct Generator {
 
 impl Generator {
     /// Builds the sample of `kind` for `seed` (tabulates its surface; ~0.1-0.5 s).
+    ///
+    /// # Panics
+    ///
+    /// Never: the `expect` is on building `kind`'s default layout (UTIA or the thesis's 16 x 8
+    /// grid), a fixed layout that is always valid.
+    #[expect(
+        clippy::expect_used,
+        reason = "the built-in layouts are valid (tested)"
+    )]
     pub fn new(kind: MaterialKind, seed: u64) -> Generator {
         let seed = (seed ^ (seed >> 32)) as u32;
         let surface = match kind {
@@ -345,6 +354,12 @@ pub struct SynthSource {
 
 impl SynthSource {
     /// A source for `kind` captured on the given layouts at `resolution`, stored as `encoding`.
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::BadInput`] naming the material (as [`Btf::new`]): [`crate::Problem::Layout`]
+    /// when `light_layout` or `view_layout` cannot be built, [`crate::Problem::AbsurdDimensions`]
+    /// when `resolution` is 0 or over [`crate::material::MAX_IMAGE_SIZE`].
     pub fn new(
         kind: MaterialKind,
         seed: u64,
@@ -427,6 +442,10 @@ impl SliceSource for SynthSource {
 }
 
 /// Captures the given light slices of a synthetic material into memory.
+///
+/// # Errors
+///
+/// [`BtfError::LightOutOfRange`] when one of `lights` is beyond the source's light layout.
 pub fn capture(source: &SynthSource, lights: &[u32]) -> Result<Btf, BtfError> {
     Btf::from_source(source, lights)
 }

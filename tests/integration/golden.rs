@@ -3,10 +3,10 @@
 //! compared with NVIDIA's FLIP.
 //!
 //! On failure `tests/golden/NAME-actual.png` and `NAME-diff.png` (the FLIP error map) are
-//! written beside the reference. `UPDATE_GOLDEN=1 cargo test --test golden` rewrites the
+//! written beside the reference. `UPDATE_GOLDEN=1 cargo test --test integration golden::` rewrites the
 //! references on purpose (say why in the commit, with the before/after FLIP figure).
 
-mod common;
+use crate::common;
 
 use btf_core::synth::MaterialKind;
 use render::demo::{DemoScene, builtin_material, scene};

@@ -5,7 +5,7 @@
 //! `target/web-test/`. The page's default look is the built-in sky, the built-in material lit by
 //! it through the environment form the site ships; the native side reads the same forms.
 
-mod common;
+use crate::common;
 
 use clap::Parser;
 use common::browser::{Browser, build_site, serve};
@@ -216,7 +216,7 @@ fn a_factorised_package_from_a_url_matches_the_native_renderer() {
     // (The built-in fabric, drawn while the package downloads, is unlit until its form comes.)
     let unlit = format!(
         "'environment-form-r16' {}",
-        render::renderer::UNLIT_BY_ENVIRONMENT
+        render::notes::UNLIT_BY_ENVIRONMENT
     );
     assert!(!console.contains(&unlit), "{console}");
 }

@@ -10,7 +10,7 @@
 //! neighbouring texel's contrast), transcendental functions in the weights (~1e-6 relative) and
 //! 8-bit rounding (1/255): 2/255 covers them; 8/255 would mean a different image was chosen.
 
-mod common;
+use crate::common;
 
 use btf_core::atlas::wrap_unit;
 use btf_core::bc::{BlockFormat, decode_cells, encode_layer};
@@ -831,7 +831,10 @@ fn block_formats_fall_back_to_rgba_with_a_warning() {
         assert_eq!(report.gpu_encoding, stored, "{why}");
         assert!(!report.resident_lights.is_empty());
         let log = renderer.take_log();
-        let warnings: Vec<_> = log.iter().filter(|e| e.message.contains(why)).collect();
+        let warnings: Vec<_> = log
+            .iter()
+            .filter(|e| e.note.to_string().contains(why))
+            .collect();
         assert_eq!(warnings.len(), 1, "{why}: {log:?}");
         assert_eq!(warnings[0].level, log::Level::Warn);
         assert!(log.iter().all(|e| e.level != log::Level::Error), "{log:?}");

@@ -3,8 +3,8 @@
 //! decompression bombs. Each must end in a clear error or a logged fallback, never a panic, a
 //! hang, a half-written output or an unbounded allocation.
 
-mod common;
-#[path = "../benches/common/memory.rs"]
+use crate::common;
+#[path = "../../benches/common/memory.rs"]
 mod memory;
 
 use btf_core::package::{Package, write_package};
@@ -36,7 +36,7 @@ fn stream(renderer: &mut render::Renderer, material: &Arc<BtfMaterial>) -> Vec<S
     for _ in 0..2 {
         renderer.prepare(&scene, true);
         renderer.render_to_image(&scene, 48, 32).expect("a frame");
-        log.extend(renderer.take_log().into_iter().map(|e| e.message));
+        log.extend(renderer.take_log().into_iter().map(|e| e.note.to_string()));
     }
     log
 }
@@ -223,8 +223,30 @@ fn png_bomb(width: u32, height: u32) -> Vec<u8> {
     png
 }
 
+/// Set in the child process that runs [`decompression_bombs_are_refused_before_allocating`] alone.
+const ALONE: &str = "BTF_TEST_ALONE";
+
 #[test]
 fn decompression_bombs_are_refused_before_allocating() {
+    // Peak memory is the process's, and this binary runs every cross-crate test in parallel: the
+    // measured part runs alone, in a child process of this same binary.
+    if std::env::var_os(ALONE).is_none() {
+        let name = "faults::decompression_bombs_are_refused_before_allocating";
+        let child = std::process::Command::new(std::env::current_exe().unwrap())
+            .args(["--exact", name, "--nocapture", "--test-threads=1"])
+            .env(ALONE, "1")
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&child.stdout);
+        let stderr = String::from_utf8_lossy(&child.stderr);
+        assert!(child.status.success(), "{stdout}\n{stderr}");
+        assert!(
+            stdout.contains("1 passed"),
+            "the child ran no test: {stdout}"
+        );
+        eprint!("{stderr}");
+        return;
+    }
     let before = memory::peak_mib();
     let path = Path::new("bomb.png");
     let err = btf_core::codec::decode_image(path, &png_bomb(60_000, 60_000), None).unwrap_err();

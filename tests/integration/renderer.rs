@@ -1,7 +1,7 @@
 //! The renderer's own bookkeeping: the inspector's single-pixel pass sees what the full render
 //! shows at that pixel, and depth and MSAA attachments are made once per size, not per frame.
 
-mod common;
+use crate::common;
 
 use btf_core::synth::MaterialKind;
 use btf_core::{Encoding, LayoutSpec};

@@ -542,7 +542,7 @@ fn environments_light_the_scene_and_bad_ones_fall_back_to_the_sky() {
     };
     assert!(
         logged(&h, "factorising 'fabric' for the environment")
-            && !logged(&h, render::renderer::UNLIT_BY_ENVIRONMENT),
+            && !logged(&h, render::notes::UNLIT_BY_ENVIRONMENT),
         "{:?}",
         h.state().log
     );
@@ -566,8 +566,8 @@ fn environments_light_the_scene_and_bad_ones_fall_back_to_the_sky() {
         report.gpu_encoding.contains("factorised")
             && report
                 .environment
-                .as_deref()
-                .is_some_and(|e| e.starts_with("lit by the environment")),
+                .as_ref()
+                .is_some_and(|e| e.to_string().starts_with("lit by the environment")),
         "{report:?}"
     );
     assert!(

@@ -1,7 +1,7 @@
 //! Residency driven by the scene: only the light slices the scene needs are on the GPU, under a
 //! budget, streamed in without waiting when lights move.
 
-mod common;
+use crate::common;
 
 use btf_core::synth::MaterialKind;
 use btf_core::{Encoding, LayoutSpec};

@@ -4,7 +4,7 @@
 //! lights below the surface, zero-area triangles, huge uvs and degenerate cameras give no NaN or
 //! Inf in an HDR readback. And a lost device is an error, not a crash.
 
-mod common;
+use crate::common;
 
 use btf_core::package::{Package, write_package};
 use btf_core::synth::MaterialKind;
@@ -31,7 +31,7 @@ fn to_u8(c: [f32; 4]) -> [u8; 3] {
 
 fn logged(renderer: &mut Renderer, needle: &str) -> bool {
     let log = renderer.take_log();
-    let found = log.iter().any(|e| e.message.contains(needle));
+    let found = log.iter().any(|e| e.note.to_string().contains(needle));
     assert!(found, "no log entry mentions '{needle}': {log:?}");
     found
 }
