@@ -170,7 +170,7 @@ fn compare(
     renderer: &mut Renderer,
     scene: &Scene,
     source: &SynthSource,
-    material_id: u64,
+    material_id: render::MaterialId,
     cpu: &mut Reference,
     world: fn(Vec2) -> Vec3,
 ) -> Agreement {
@@ -670,7 +670,7 @@ fn a_far_plane_holds_only_the_levels_it_samples() {
             renderer.gpu_btf(m.id()).unwrap().base_level()
         };
         assert_eq!(frame(&near), 0, "finer at once");
-        let waited: Vec<u32> = (0..render::btf_gpu::COARSER_AFTER_FRAMES)
+        let waited: Vec<u32> = (0..render::COARSER_AFTER_FRAMES)
             .map(|_| frame(&far))
             .collect();
         assert!(

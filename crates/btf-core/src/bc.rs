@@ -76,12 +76,12 @@ impl std::fmt::Display for BlockFormat {
 }
 
 impl std::str::FromStr for BlockFormat {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = crate::UnknownName;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
         BlockFormat::ALL
             .into_iter()
             .find(|f| f.to_string() == s.to_ascii_lowercase())
-            .ok_or_else(|| format!("'{s}' is not a block format (bc1, bc7, bc6h)"))
+            .ok_or_else(|| crate::UnknownName::new("block format", s, "bc1, bc7 or bc6h"))
     }
 }
 

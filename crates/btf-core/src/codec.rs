@@ -347,10 +347,10 @@ pub fn encode_image(path: &Path, image: &RgbImage) -> Result<Vec<u8>, BtfError> 
                 .map_err(|e| fail(e.to_string()))?;
         }
         SliceData::LinearF16(d) => {
-            write_exr(&mut out, w, h, |i| d[i]).map_err(fail)?;
+            write_exr(&mut out, w, h, |i| d[i]).map_err(|p| BtfError::bad(path, p))?;
         }
         SliceData::LinearF32(d) => {
-            write_exr(&mut out, w, h, |i| d[i]).map_err(fail)?;
+            write_exr(&mut out, w, h, |i| d[i]).map_err(|p| BtfError::bad(path, p))?;
         }
     }
     Ok(out)
@@ -362,8 +362,8 @@ fn write_exr<T>(
     _w: usize,
     _h: usize,
     _value: impl Fn(usize) -> T + Sync,
-) -> Result<(), String> {
-    Err(NO_EXR.to_string())
+) -> Result<(), Problem> {
+    Err(NO_EXR)
 }
 
 #[cfg(feature = "exr")]
@@ -372,7 +372,7 @@ fn write_exr<T: exr::prelude::IntoSample + Copy>(
     w: usize,
     h: usize,
     value: impl Fn(usize) -> T + Sync,
-) -> Result<(), String> {
+) -> Result<(), Problem> {
     use exr::prelude::*;
     let channels = SpecificChannels::rgb(|pos: Vec2<usize>| {
         let o = (pos.y() * w + pos.x()) * 3;
@@ -384,7 +384,7 @@ fn write_exr<T: exr::prelude::IntoSample + Copy>(
         .write()
         .non_parallel()
         .to_buffered(Cursor::new(out))
-        .map_err(|e| e.to_string())
+        .map_err(|e| Problem::CorruptImage(format!("cannot encode: {e}")))
 }
 
 #[cfg(test)]

@@ -53,7 +53,7 @@ pub mod tonemap;
 pub mod utia_dir;
 
 pub use direction::{Dir, Spherical};
-pub use error::{BtfError, Problem};
+pub use error::{BtfError, Problem, UnknownName};
 pub use layout::{AngularMethod, AngularWeights, Layout, LayoutSpec, UniformGrid};
 pub use material::{Btf, Encoding, LightSlice, MaterialInfo, SliceSource};
 pub use open::{AnyMaterial, open_material, open_package_files};

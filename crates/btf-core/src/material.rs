@@ -51,14 +51,16 @@ impl fmt::Display for Encoding {
 }
 
 impl std::str::FromStr for Encoding {
-    type Err = String;
+    type Err = crate::UnknownName;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
             "srgb8" => Ok(Encoding::Srgb8),
             "linear_f16" | "f16" => Ok(Encoding::LinearF16),
             "linear_f32" | "f32" => Ok(Encoding::LinearF32),
-            _ => Err(format!(
-                "unknown encoding '{s}': expected srgb8, linear_f16 or linear_f32"
+            _ => Err(crate::UnknownName::new(
+                "encoding",
+                s,
+                "srgb8, linear_f16 or linear_f32",
             )),
         }
     }

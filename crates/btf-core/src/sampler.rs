@@ -72,11 +72,15 @@ pub enum HorizonPolicy {
 macro_rules! parse_enum {
     ($ty:ty, $($name:literal => $value:expr),+) => {
         impl FromStr for $ty {
-            type Err = String;
+            type Err = crate::UnknownName;
             fn from_str(s: &str) -> Result<Self, Self::Err> {
                 match s {
                     $($name => Ok($value),)+
-                    _ => Err(format!("unknown value '{}': expected one of {}", s, [$($name),+].join(", "))),
+                    _ => Err(crate::UnknownName::new(
+                        "value",
+                        s,
+                        format!("one of {}", [$($name),+].join(", ")),
+                    )),
                 }
             }
         }

@@ -24,15 +24,13 @@ pub enum ToneMap {
 }
 
 impl FromStr for ToneMap {
-    type Err = String;
+    type Err = crate::UnknownName;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
             "none" => Ok(ToneMap::None),
             "hejl" | "filmic" | "thesis" => Ok(ToneMap::HejlBurgessDawson),
             "aces" => Ok(ToneMap::AcesFitted),
-            _ => Err(format!(
-                "unknown tone map '{s}': expected none, hejl or aces"
-            )),
+            _ => Err(crate::UnknownName::new("tone map", s, "none, hejl or aces")),
         }
     }
 }

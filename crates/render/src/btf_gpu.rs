@@ -10,6 +10,7 @@
 use crate::error::RenderError;
 use crate::gpu_data::{BtfParams, SLOT_TABLE_LIGHTS, SlotTable};
 use crate::maps::GpuMaps;
+use crate::notes::Note;
 use crate::scene::BtfMaterial;
 use btf_core::SpatialFilter;
 use btf_core::angular_map::{LookupMaps, MapSpec};
@@ -148,7 +149,7 @@ impl LayerFormat {
     }
 
     /// `slice` packed as the layer stores it, level by level (from its mip `base`).
-    fn pack(&self, slice: &LightSlice) -> Result<Layer, String> {
+    fn pack(&self, slice: &LightSlice) -> Result<Layer, SliceFailure> {
         let base;
         let slice = match self.base {
             0 => slice,
@@ -158,8 +159,12 @@ impl LayerFormat {
             }
         };
         match self.block {
-            Some(f) => btf_core::bc::encode_layer(&self.atlas, slice, f, f.upload_effort())
-                .map_err(|e| e.to_string()),
+            Some(f) => Ok(btf_core::bc::encode_layer(
+                &self.atlas,
+                slice,
+                f,
+                f.upload_effort(),
+            )?),
             None => {
                 let mips = btf_core::mip::build_mips(slice);
                 Ok(std::iter::once(slice)
@@ -187,7 +192,18 @@ type Layer = Vec<Vec<u8>>;
 
 /// A finished load: the light, the base level it was packed from, and its layer, or why it
 /// failed.
-type Loaded = (u32, u32, Result<Layer, String>);
+type Loaded = (u32, u32, Result<Layer, SliceFailure>);
+
+/// Why a light slice did not load.
+#[derive(Debug, thiserror::Error)]
+enum SliceFailure {
+    /// The source's error (a missing or damaged file).
+    #[error(transparent)]
+    Source(#[from] btf_core::BtfError),
+    /// The source panicked (with its message).
+    #[error("the slice source panicked: {0}")]
+    Panicked(String),
+}
 
 /// Reads requested light slices: on a thread of its own where the platform has threads, else (a
 /// browser) on the render thread, one slice per frame, so that frames keep coming.
@@ -275,7 +291,7 @@ fn load(
     light: u32,
     whole: &LayerFormat,
     format: &LayerFormat,
-) -> Result<Layer, String> {
+) -> Result<Layer, SliceFailure> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         // A block-compressed package holds the whole layer as it is uploaded; a layer from a
         // coarser base is its levels from there (the layout scales with the level).
@@ -284,10 +300,10 @@ fn load(
             .and_then(|f| source.encoded_layer(light, &whole.atlas, f));
         match stored {
             Some(layer) => {
-                let mut layer = layer.map_err(|e| e.to_string())?;
+                let mut layer = layer?;
                 Ok(layer.split_off(format.base as usize))
             }
-            None => format.pack(&source.load_slice(light).map_err(|e| e.to_string())?),
+            None => format.pack(&source.load_slice(light)?),
         }
     }))
     .unwrap_or_else(|panic| {
@@ -296,7 +312,7 @@ fn load(
             .map(|s| s.to_string())
             .or_else(|| panic.downcast_ref::<String>().cloned())
             .unwrap_or_default();
-        Err(format!("the slice source panicked: {message}"))
+        Err(SliceFailure::Panicked(message))
     })
 }
 
@@ -572,7 +588,7 @@ impl GpuBtf {
 
     /// Brings the resident set towards `needed` (light, priority), highest priority first:
     /// requests missing slices from the loader, uploads finished ones (at most
-    /// [`UPLOADS_PER_FRAME`], or all of them and waiting for the loader when `blocking`), evicting
+    /// `UPLOADS_PER_FRAME`, or all of them and waiting for the loader when `blocking`), evicting
     /// the least recently used slices the scene no longer needs.
     pub fn update(
         &mut self,
@@ -580,7 +596,7 @@ impl GpuBtf {
         needed: &[(u32, f32)],
         frame: u64,
         blocking: bool,
-    ) -> Vec<String> {
+    ) -> Vec<Note> {
         let mut log = Vec::new();
         let wanted: Vec<u32> = needed.iter().take(self.capacity).map(|(l, _)| *l).collect();
         self.over_budget = needed.len().saturating_sub(self.capacity);
@@ -590,7 +606,9 @@ impl GpuBtf {
             } else if !self.pending.contains(&l) && !self.failed.contains(&l) {
                 self.pending.push(l);
                 if !self.loader.request(l, self.format) {
-                    log.push(format!("{}: the slice loader stopped", self.material.name));
+                    log.push(Note::LoaderStopped {
+                        material: self.material.name.clone(),
+                    });
                 }
             }
         }
@@ -613,10 +631,11 @@ impl GpuBtf {
                     }
                 }
                 Err(e) => {
-                    log.push(format!(
-                        "{}: light slice {light} failed to load: {e}",
-                        self.material.name
-                    ));
+                    log.push(Note::SliceFailed {
+                        material: self.material.name.clone(),
+                        light,
+                        error: e.to_string(),
+                    });
                     self.failed.push(light);
                 }
             }

@@ -279,11 +279,6 @@ impl GpuFactored {
         environment_unsupported(&self.material.btf)
     }
 
-    /// `SPACE_*` of the material's factors.
-    pub fn space_code(&self) -> u32 {
-        space_code(self.material.btf.terms())
-    }
-
     /// Every light resident; `full_bytes_storage` is the raw 8-bit size it stands for.
     pub fn report(&self) -> ResidencyReport {
         let f = &self.material.btf;

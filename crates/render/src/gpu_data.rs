@@ -163,9 +163,23 @@ pub mod codes {
     pub use btf_core::gpu::{SLOT_INDEX, SLOT_NONE, SLOT_RESIDENT};
 }
 
+/// What the fragment stage writes (`OUTPUT_*` in the codes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum OutputMode {
+    /// Tone-mapped, display-encoded.
+    Display,
+    /// Linear radiance.
+    Linear,
+    /// (u, v, mip lod) of the BTF lookup.
+    UvLod,
+    /// First light's direction in the tangent frame.
+    LightInTangent,
+    /// View direction in the tangent frame.
+    ViewInTangent,
+}
+
 /// `OUTPUT_*` of an output mode.
-pub fn output_code(output: crate::renderer::OutputMode) -> u32 {
-    use crate::renderer::OutputMode;
+pub fn output_code(output: OutputMode) -> u32 {
     match output {
         OutputMode::Display => codes::OUTPUT_DISPLAY,
         OutputMode::Linear => codes::OUTPUT_LINEAR,

@@ -5,34 +5,44 @@
 //! ([`Renderer::render_to_image`]). The WGSL in `shaders/` ([`shaders`]) is the GPU twin of
 //! btf-core's reference sampler; every sampling mode is tested against it.
 //!
-//! Only the light slices a scene needs are on the GPU ([`btf_gpu`]): the renderer works them out
-//! from the lights and each mesh's tangent frames (btf-core's `residency`), streams them in under
-//! a memory budget, and reports resident bytes against the full material. Factorised materials
-//! ([`factored`]) keep every light resident at once. An environment ([`environment`]) lights
-//! factorised and PBR materials and is drawn behind the scene.
+//! Only the light slices a scene needs are on the GPU: the renderer works them out from the
+//! lights and each mesh's tangent frames (btf-core's `residency`), streams them in under a memory
+//! budget, and reports resident bytes against the full material ([`ResidencyReport`]).
+//! Factorised materials keep every light resident at once. An environment lights factorised and
+//! PBR materials and is drawn behind the scene.
+//!
+//! The public surface is what an engine uses: the [`Renderer`] and its frame types
+//! ([`renderer`]), scenes and materials ([`scene`]), meshes ([`mesh`]), the device
+//! ([`context`]), the one error type ([`error`]), what the renderer reports ([`notes`]), the demo
+//! scenes ([`demo`]), the structs and constants shared with WGSL ([`gpu_data`]) and the WGSL
+//! itself ([`shaders`]), headless readback ([`readback`]) and frame timing for measurements
+//! ([`timing`]). The GPU objects behind them (pipelines, targets, uniforms, lookup maps, slice
+//! and factor textures, the environment's textures, GPU timers) are the crate's own.
 
-pub mod btf_gpu;
+pub(crate) mod btf_gpu;
 pub mod context;
 pub mod demo;
-pub mod environment;
+pub(crate) mod environment;
 pub mod error;
-pub mod factored;
+pub(crate) mod factored;
 pub mod gpu_data;
-pub mod gpu_timer;
-pub mod maps;
+pub(crate) mod gpu_timer;
+pub(crate) mod maps;
 pub mod mesh;
 pub mod notes;
-pub mod pipelines;
+pub(crate) mod pipelines;
 pub mod readback;
 pub mod renderer;
 pub mod scene;
 pub mod shaders;
-pub mod targets;
+pub(crate) mod targets;
 pub mod timing;
-pub mod uniforms;
+pub(crate) mod uniforms;
 
+pub use btf_gpu::{COARSER_AFTER_FRAMES, GpuBtf, ResidencyReport};
 pub use context::GpuContext;
-pub use error::RenderError;
+pub use error::{MeshProblem, RenderError, ShaderError};
+pub use factored::environment_unsupported;
 pub use gpu_timer::GpuTiming;
 pub use mesh::Mesh;
 pub use renderer::{
@@ -40,6 +50,6 @@ pub use renderer::{
     RenderTarget, Renderer,
 };
 pub use scene::{
-    BtfMaterial, Camera, FactoredMaterial, Light, LightKind, Material, Object, RenderOptions,
-    Scene, SceneEnvironment,
+    BtfMaterial, Camera, FactoredMaterial, Light, LightKind, Material, MaterialId, Object,
+    RenderOptions, Scene, SceneEnvironment,
 };

@@ -6,7 +6,7 @@
 //! glTF's flipped (`v' = 1 - v`, glTF's origin is top-left). Tangents are glTF-style
 //! (`xyz` along +u, `w` = bitangent sign, bitangent along +v).
 
-use crate::error::RenderError;
+use crate::error::{MeshProblem, RenderError};
 use crate::gpu_data::Vertex;
 use glam::{Mat3, Mat4, Vec2, Vec3, Vec4};
 use std::f32::consts::{PI, TAU};
@@ -180,13 +180,10 @@ impl Mesh {
             Some("obj") => load_obj(path)?,
             Some("gltf" | "glb") => load_gltf(path)?,
             _ => {
-                return Err(mesh_error(
-                    path,
-                    "unknown mesh format (expected .obj, .gltf or .glb)",
-                ));
+                return Err(mesh_error(path, MeshProblem::UnknownFormat));
             }
         };
-        mesh.validate().map_err(|m| mesh_error(path, &m))?;
+        mesh.validate().map_err(|m| mesh_error(path, m))?;
         Ok(mesh)
     }
 
@@ -195,24 +192,23 @@ impl Mesh {
     ///
     /// # Errors
     ///
-    /// A message saying what is wrong: the index count is zero or not a multiple of 3, an index
+    /// The [`MeshProblem`]: the index count is zero or not a multiple of 3, an index
     /// is past the vertices, or a vertex has a non-finite component.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), MeshProblem> {
         if self.indices.is_empty() || !self.indices.len().is_multiple_of(3) {
-            return Err(format!(
-                "{} indices do not form triangles",
-                self.indices.len()
-            ));
+            return Err(MeshProblem::NotTriangles {
+                indices: self.indices.len(),
+            });
         }
         if let Some(i) = self
             .indices
             .iter()
             .find(|&&i| i as usize >= self.vertices.len())
         {
-            return Err(format!(
-                "index {i} is past the {} vertices",
-                self.vertices.len()
-            ));
+            return Err(MeshProblem::IndexPastVertices {
+                index: *i,
+                vertices: self.vertices.len(),
+            });
         }
         for (k, v) in self.vertices.iter().enumerate() {
             let finite = v
@@ -223,9 +219,7 @@ impl Mesh {
                 .chain(&v.tangent)
                 .all(|c| c.is_finite());
             if !finite {
-                return Err(format!(
-                    "vertex {k} has a non-finite position, normal, uv or tangent"
-                ));
+                return Err(MeshProblem::NonFiniteVertex { vertex: k });
             }
         }
         Ok(())
@@ -236,9 +230,9 @@ impl Mesh {
     ///
     /// # Errors
     ///
-    /// A message saying so when no face has a non-zero, finite area; the normals are then left
+    /// [`MeshProblem::ZeroAreaFaces`] when no face has a non-zero, finite area; the normals are then left
     /// unchanged.
-    pub fn generate_normals(&mut self) -> Result<(), String> {
+    pub fn generate_normals(&mut self) -> Result<(), MeshProblem> {
         let mut by_position: std::collections::HashMap<[u32; 3], Vec3> = Default::default();
         let key = |p: [f32; 3]| p.map(f32::to_bits);
         let mut any_area = false;
@@ -256,7 +250,7 @@ impl Mesh {
             }
         }
         if !any_area {
-            return Err("no normals, and every face has zero area, so none can be made".into());
+            return Err(MeshProblem::ZeroAreaFaces);
         }
         for v in &mut self.vertices {
             let n = by_position
@@ -376,10 +370,10 @@ impl Mesh {
     }
 }
 
-fn mesh_error(path: &Path, message: &str) -> RenderError {
+fn mesh_error(path: &Path, problem: MeshProblem) -> RenderError {
     RenderError::Mesh {
         path: path.to_path_buf(),
-        message: message.to_string(),
+        problem,
     }
 }
 
@@ -388,7 +382,7 @@ fn mesh_error(path: &Path, message: &str) -> RenderError {
 /// before the first element to a huge number and multiplies it unchecked (an overflow panic in
 /// debug builds, a wrong element in release; found by `fuzz/`, input kept in
 /// `fuzz/regressions/obj/`).
-fn check_obj_indices(bytes: &[u8]) -> Result<(), String> {
+fn check_obj_indices(bytes: &[u8]) -> Result<(), MeshProblem> {
     let text = String::from_utf8_lossy(bytes);
     // Positions, texture coordinates and normals read so far.
     let mut counts = [0i64; 3];
@@ -408,11 +402,12 @@ fn check_obj_indices(bytes: &[u8]) -> Result<(), String> {
                         let count = counts[kind];
                         let valid = (1..=count).contains(&index) || (-count..=-1).contains(&index);
                         if !valid {
-                            return Err(format!(
-                                "line {}: {} index {index} names none of the {count} read so far",
-                                line_number + 1,
-                                KINDS[kind]
-                            ));
+                            return Err(MeshProblem::ObjIndex {
+                                line: line_number + 1,
+                                kind: KINDS[kind],
+                                index,
+                                count,
+                            });
                         }
                     }
                 }
@@ -424,12 +419,13 @@ fn check_obj_indices(bytes: &[u8]) -> Result<(), String> {
 }
 
 fn load_obj(path: &Path) -> Result<Mesh, RenderError> {
-    let bytes = std::fs::read(path).map_err(|e| mesh_error(path, &e.to_string()))?;
+    let bytes =
+        std::fs::read(path).map_err(|e| mesh_error(path, MeshProblem::Io(e.to_string())))?;
     let name = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    Mesh::from_obj_bytes(&name, &bytes).map_err(|m| mesh_error(path, &m))
+    Mesh::from_obj_bytes(&name, &bytes).map_err(|m| mesh_error(path, m))
 }
 
 impl Mesh {
@@ -438,10 +434,10 @@ impl Mesh {
     ///
     /// # Errors
     ///
-    /// A message saying what is wrong: a face index names a missing element, tobj cannot parse
+    /// The [`MeshProblem`]: a face index names a missing element, tobj cannot parse
     /// the text, it has no texture coordinates or no geometry, or the errors of
     /// [`Mesh::validate`] and [`Mesh::generate_normals`].
-    pub fn from_obj_bytes(name: &str, bytes: &[u8]) -> Result<Mesh, String> {
+    pub fn from_obj_bytes(name: &str, bytes: &[u8]) -> Result<Mesh, MeshProblem> {
         check_obj_indices(bytes)?;
         let options = tobj::LoadOptions {
             triangulate: true,
@@ -451,7 +447,7 @@ impl Mesh {
         let (models, _) = tobj::load_obj_buf(&mut std::io::Cursor::new(bytes), &options, |_| {
             Ok((Vec::new(), Default::default()))
         })
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| MeshProblem::Parse(e.to_string()))?;
         let mut mesh = Mesh {
             name: name.to_string(),
             vertices: Vec::new(),
@@ -461,7 +457,7 @@ impl Mesh {
         for model in &models {
             let m = &model.mesh;
             if m.texcoords.is_empty() {
-                return Err("the mesh has no texture coordinates (a BTF needs them)".into());
+                return Err(MeshProblem::NoTextureCoordinates);
             }
             has_normals &= !m.normals.is_empty();
             let base = mesh.vertices.len() as u32;
@@ -485,7 +481,7 @@ impl Mesh {
             mesh.indices.extend(m.indices.iter().map(|i| base + i));
         }
         if mesh.vertices.is_empty() {
-            return Err("the file holds no geometry".into());
+            return Err(MeshProblem::NoGeometry);
         }
         mesh.validate()?;
         if !has_normals {
@@ -500,7 +496,7 @@ impl Mesh {
 /// accessor a mesh primitive names exists (gltf-json 1.4's validation indexes a primitive's
 /// `POSITION` accessor before checking it, and panics on a file that names a missing one). Both
 /// found by `fuzz/`; the inputs are kept in `fuzz/regressions/gltf/`.
-fn check_accessor_references(bytes: &[u8]) -> Result<(), String> {
+fn check_accessor_references(bytes: &[u8]) -> Result<(), MeshProblem> {
     // gltf 1.4 subtracts the header's size from the declared length unchecked (an overflow
     // panic in debug builds; found by `fuzz/`): a binary file must declare at least its header.
     if bytes.starts_with(b"glTF") {
@@ -509,11 +505,10 @@ fn check_accessor_references(bytes: &[u8]) -> Result<(), String> {
             .and_then(|b| b.try_into().ok())
             .map(u32::from_le_bytes);
         if !declared.is_some_and(|n| (12..=bytes.len() as u32).contains(&n)) {
-            return Err(format!(
-                "binary glTF declares {} bytes, the file has {}",
-                declared.unwrap_or(0),
-                bytes.len()
-            ));
+            return Err(MeshProblem::GlbLength {
+                declared: declared.unwrap_or(0),
+                actual: bytes.len(),
+            });
         }
     }
     let json = match gltf::Glb::from_slice(bytes) {
@@ -561,19 +556,24 @@ fn check_accessor_references(bytes: &[u8]) -> Result<(), String> {
         for (name, index) in named {
             let Some(i) = index.as_u64() else { continue };
             if i >= accessors {
-                return Err(format!(
-                    "attribute {name} names accessor {i}, but the file has {accessors}"
-                ));
+                return Err(MeshProblem::MissingAccessor {
+                    attribute: name.to_string(),
+                    accessor: i,
+                    accessors,
+                });
             }
             let accessor = &accessor_list[i as usize];
             if let Some((types, components)) = expected_type(name) {
                 let ty = accessor["type"].as_str().unwrap_or("");
                 let component = accessor["componentType"].as_u64().unwrap_or(0);
                 if !types.contains(&ty) || !components.contains(&component) {
-                    return Err(format!(
-                        "attribute {name}'s accessor {i} is {ty} of component type {component}, expected {} of {components:?}",
-                        types.join(" or ")
-                    ));
+                    return Err(MeshProblem::AccessorType {
+                        attribute: name.to_string(),
+                        accessor: i,
+                        found: ty.to_string(),
+                        component,
+                        expected: format!("{} of {components:?}", types.join(" or ")),
+                    });
                 }
             }
         }
@@ -582,10 +582,11 @@ fn check_accessor_references(bytes: &[u8]) -> Result<(), String> {
 }
 
 fn load_gltf(path: &Path) -> Result<Mesh, RenderError> {
-    let fail = |m: String| mesh_error(path, &m);
-    let bytes = std::fs::read(path).map_err(|e| fail(e.to_string()))?;
+    let fail = |m: MeshProblem| mesh_error(path, m);
+    let bytes = std::fs::read(path).map_err(|e| fail(MeshProblem::Io(e.to_string())))?;
     check_accessor_references(&bytes).map_err(fail)?;
-    let gltf = gltf::Gltf::from_slice(&bytes).map_err(|e| fail(e.to_string()))?;
+    let gltf =
+        gltf::Gltf::from_slice(&bytes).map_err(|e| fail(MeshProblem::Parse(e.to_string())))?;
     // A buffer file must be a regular file no larger than the buffer it holds: a file from a
     // stranger could name a device (`/dev/zero`) or something huge, which the importer would read
     // whole before checking its length.
@@ -598,15 +599,15 @@ fn load_gltf(path: &Path) -> Result<Mesh, RenderError> {
             let fits = std::fs::metadata(&file)
                 .is_ok_and(|m| m.is_file() && m.len() <= buffer.length() as u64 + 3);
             if !fits {
-                return Err(fail(format!(
-                    "buffer '{uri}' is not a regular file of at most {} bytes",
-                    buffer.length() + 3
-                )));
+                return Err(fail(MeshProblem::Buffer {
+                    uri: uri.to_string(),
+                    limit: buffer.length() + 3,
+                }));
             }
         }
     }
     let buffers = gltf::import_buffers(&gltf.document, path.parent(), gltf.blob.clone())
-        .map_err(|e| fail(e.to_string()))?;
+        .map_err(|e| fail(MeshProblem::Parse(e.to_string())))?;
     let mut mesh = Mesh {
         name: path
             .file_stem()
@@ -620,7 +621,7 @@ fn load_gltf(path: &Path) -> Result<Mesh, RenderError> {
         .document
         .default_scene()
         .or_else(|| gltf.document.scenes().next())
-        .ok_or_else(|| fail("the file has no scene".into()))?;
+        .ok_or_else(|| fail(MeshProblem::Parse("the file has no scene".into())))?;
     let mut stack: Vec<(gltf::Node, Mat4)> = scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
     while let Some((node, parent)) = stack.pop() {
         let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
@@ -634,13 +635,11 @@ fn load_gltf(path: &Path) -> Result<Mesh, RenderError> {
             let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
             let positions: Vec<[f32; 3]> = reader
                 .read_positions()
-                .ok_or_else(|| fail("a primitive has no positions".into()))?
+                .ok_or_else(|| fail(MeshProblem::Parse("a primitive has no positions".into())))?
                 .collect();
             let uvs: Vec<[f32; 2]> = reader
                 .read_tex_coords(0)
-                .ok_or_else(|| {
-                    fail("the mesh has no texture coordinates (a BTF needs them)".into())
-                })?
+                .ok_or_else(|| fail(MeshProblem::NoTextureCoordinates))?
                 .into_f32()
                 .collect();
             let normals: Option<Vec<[f32; 3]>> = reader.read_normals().map(|n| n.collect());
@@ -675,7 +674,7 @@ fn load_gltf(path: &Path) -> Result<Mesh, RenderError> {
         }
     }
     if mesh.vertices.is_empty() {
-        return Err(fail("the file holds no triangle geometry".into()));
+        return Err(fail(MeshProblem::NoTriangleGeometry));
     }
     if missing_normals {
         mesh.generate_normals().map_err(fail)?;

@@ -4,6 +4,7 @@
 //! the caller's to add where the note is shown (the viewer's log panel, a command's output), and
 //! callers decide by variant, never by the text.
 
+use crate::error::{MeshProblem, ShaderError};
 use std::fmt;
 
 /// One thing the renderer logged (each distinct note once, not every frame).
@@ -48,12 +49,25 @@ pub enum Note {
         /// The mesh's name.
         mesh: String,
         /// What is wrong with it.
-        why: String,
+        why: MeshProblem,
     },
-    /// A light slice that failed to stream in, or the loader stopping.
-    Streaming(String),
-    /// A program that failed to compile or to make a pipeline (drawn with the fallback).
-    Shader(String),
+    /// A light slice that failed to load (the material is drawn in magenta until it loads).
+    SliceFailed {
+        /// The material's name.
+        material: String,
+        /// The light slice.
+        light: u32,
+        /// The source's error.
+        error: String,
+    },
+    /// The thread loading `material`'s light slices stopped.
+    LoaderStopped {
+        /// The material's name.
+        material: String,
+    },
+    /// A program that failed to compile or to make a pipeline (its objects are drawn with the
+    /// fallback colour).
+    Shader(ShaderError),
     /// An error the GPU device reported.
     Gpu(String),
 }
@@ -152,7 +166,13 @@ impl fmt::Display for Note {
                     "mesh '{mesh}' cannot be drawn ({why}); drawing a default cube"
                 )
             }
-            Note::Streaming(message) | Note::Shader(message) => f.write_str(message),
+            Note::SliceFailed {
+                material,
+                light,
+                error,
+            } => write!(f, "{material}: light slice {light} failed to load: {error}"),
+            Note::LoaderStopped { material } => write!(f, "{material}: the slice loader stopped"),
+            Note::Shader(e) => write!(f, "{e}; drawing its objects with the fallback colour"),
             Note::Gpu(message) => write!(f, "GPU error: {message}"),
         }
     }

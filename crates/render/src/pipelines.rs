@@ -4,6 +4,7 @@
 //! compile is reported once and replaced by the fallback program by the caller.
 
 use crate::environment::ACCUMULATION_FORMAT;
+use crate::error::{RenderError, ShaderError};
 use crate::gpu_data::{Specialisation, Vertex, bindings as b};
 use crate::shaders::{self, Program};
 use std::collections::HashMap;
@@ -235,15 +236,15 @@ pub fn bind_group(
 pub struct Pipelines {
     /// The bind group layouts.
     pub layouts: Layouts,
-    modules: HashMap<Program, Result<wgpu::ShaderModule, String>>,
+    modules: HashMap<Program, Result<wgpu::ShaderModule, ShaderError>>,
     sources: HashMap<Program, String>,
     /// Made pipelines, and the problem of each that could not be made (not retried).
-    pipelines: HashMap<PipelineKey, Result<wgpu::RenderPipeline, String>>,
+    pipelines: HashMap<PipelineKey, Result<wgpu::RenderPipeline, ShaderError>>,
 }
 
 impl Pipelines {
     /// Compiles every program; returns the problems met (each program that failed).
-    pub fn new(device: &wgpu::Device) -> (Pipelines, Vec<String>) {
+    pub fn new(device: &wgpu::Device) -> (Pipelines, Vec<ShaderError>) {
         let mut p = Pipelines {
             layouts: Layouts::new(device),
             modules: HashMap::new(),
@@ -264,13 +265,13 @@ impl Pipelines {
         device: &wgpu::Device,
         program: Program,
         source: String,
-    ) -> Option<String> {
+    ) -> Option<ShaderError> {
         self.sources.insert(program, source);
         self.pipelines.retain(|k, _| k.program != program);
         self.compile(device, program)
     }
 
-    fn compile(&mut self, device: &wgpu::Device, program: Program) -> Option<String> {
+    fn compile(&mut self, device: &wgpu::Device, program: Program) -> Option<ShaderError> {
         let source = match self.sources.get(&program) {
             Some(s) => shaders::resolve_source(program.file(), s),
             None => shaders::program_source(program),
@@ -283,11 +284,14 @@ impl Pipelines {
                     source: wgpu::ShaderSource::Wgsl(s.into()),
                 })
             })
-            .map_err(|e| e.to_string());
-        let problem = result
-            .as_ref()
-            .err()
-            .map(|e| format!("{e}; drawing its objects with the fallback colour"));
+            .map_err(|e| match e {
+                RenderError::Shader { name, message } => ShaderError { name, message },
+                other => ShaderError {
+                    name: program.file().into(),
+                    message: other.to_string(),
+                },
+            });
+        let problem = result.as_ref().err().cloned();
         self.modules.insert(program, result);
         problem
     }
@@ -301,13 +305,13 @@ impl Pipelines {
     ///
     /// # Errors
     ///
-    /// A message naming the shader file when its program did not compile or wgpu's validation
-    /// rejected the pipeline; the failure is cached, so later calls return the same message.
+    /// A [`ShaderError`] naming the shader file when its program did not compile or wgpu's
+    /// validation rejected the pipeline; the failure is cached, so later calls return the same.
     pub fn get(
         &mut self,
         device: &wgpu::Device,
         key: PipelineKey,
-    ) -> Result<&wgpu::RenderPipeline, String> {
+    ) -> Result<&wgpu::RenderPipeline, ShaderError> {
         if !self.pipelines.contains_key(&key) {
             let pipeline = self.create(device, key);
             self.pipelines.insert(key, pipeline);
@@ -319,10 +323,13 @@ impl Pipelines {
         &self,
         device: &wgpu::Device,
         key: PipelineKey,
-    ) -> Result<wgpu::RenderPipeline, String> {
+    ) -> Result<wgpu::RenderPipeline, ShaderError> {
         let program = key.program;
         let Some(Ok(module)) = self.modules.get(&program) else {
-            return Err(format!("{} did not compile", program.file()));
+            return Err(ShaderError {
+                name: program.file().into(),
+                message: "did not compile".into(),
+            });
         };
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some(program.file()),
@@ -402,7 +409,10 @@ impl Pipelines {
         // reaches the device's uncaptured-error log instead.
         #[cfg(not(target_arch = "wasm32"))]
         if let Some(e) = pollster::block_on(scope.pop()) {
-            return Err(format!("{}: pipeline creation failed: {e}", program.file()));
+            return Err(ShaderError {
+                name: program.file().into(),
+                message: format!("pipeline creation failed: {e}"),
+            });
         }
         #[cfg(target_arch = "wasm32")]
         drop(scope);

@@ -147,10 +147,21 @@ impl Light {
 
 static NEXT_MATERIAL_ID: AtomicU64 = AtomicU64::new(1);
 
+/// A material's identity: the renderer keys the material's GPU data by it. Every material made
+/// gets a new one; clones of a material share it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct MaterialId(u64);
+
+impl MaterialId {
+    fn next() -> MaterialId {
+        MaterialId(NEXT_MATERIAL_ID.fetch_add(1, Ordering::Relaxed))
+    }
+}
+
 /// A BTF material: where its slices come from, and its description. Slices are loaded by the
 /// renderer when (and only when) a scene needs them.
 pub struct BtfMaterial {
-    id: u64,
+    id: MaterialId,
     /// A name for logs and the UI.
     pub name: String,
     /// Where slices come from (a package, a UTIA-style directory, the generator).
@@ -191,7 +202,7 @@ impl BtfMaterial {
         block_format: Option<BlockFormat>,
     ) -> Arc<BtfMaterial> {
         Arc::new(BtfMaterial {
-            id: NEXT_MATERIAL_ID.fetch_add(1, Ordering::Relaxed),
+            id: MaterialId::next(),
             name: name.into(),
             source,
             uv_scale,
@@ -200,7 +211,7 @@ impl BtfMaterial {
     }
 
     /// A unique id (the renderer keys its GPU data by it).
-    pub fn id(&self) -> u64 {
+    pub fn id(&self) -> MaterialId {
         self.id
     }
 
@@ -212,7 +223,7 @@ impl BtfMaterial {
 
 /// A factorised BTF material: every light direction resident at once (btf-core's `factor`).
 pub struct FactoredMaterial {
-    id: u64,
+    id: MaterialId,
     /// A name for logs and the UI.
     pub name: String,
     /// The factors.
@@ -239,7 +250,7 @@ impl FactoredMaterial {
         uv_scale: f32,
     ) -> Arc<FactoredMaterial> {
         Arc::new(FactoredMaterial {
-            id: NEXT_MATERIAL_ID.fetch_add(1, Ordering::Relaxed),
+            id: MaterialId::next(),
             name: name.into(),
             btf,
             uv_scale,
@@ -247,7 +258,7 @@ impl FactoredMaterial {
     }
 
     /// A unique id (the renderer keys its GPU data by it).
-    pub fn id(&self) -> u64 {
+    pub fn id(&self) -> MaterialId {
         self.id
     }
 }

@@ -9,6 +9,7 @@
 //! inspector reads back only the pixel it shows, from one single-pixel pass (collected on a later
 //! frame in a browser, which cannot wait for the GPU).
 
+use crate::error::ViewerError;
 use crate::file_dialog::FileDialog;
 #[cfg(not(target_arch = "wasm32"))]
 use crate::file_dialog::Pick;
@@ -136,7 +137,7 @@ pub struct ViewerApp {
 /// material's source, or a factorised one's reconstruction) and its tiling.
 #[derive(Clone)]
 struct Shown {
-    id: u64,
+    id: render::MaterialId,
     source: Arc<dyn btf_core::SliceSource + Send + Sync>,
     uv_scale: f32,
 }
@@ -303,7 +304,7 @@ impl ViewerApp {
     }
 
     /// The residency of the shown material, if any.
-    pub fn residency(&self) -> Option<render::btf_gpu::ResidencyReport> {
+    pub fn residency(&self) -> Option<render::ResidencyReport> {
         self.renderer.as_ref()?.residency(self.shown.as_ref()?.id)
     }
 
@@ -587,7 +588,7 @@ impl ViewerApp {
                     self.note(log::Level::Info, format!("opened {name}"));
                     self.set_environment(choice);
                 }
-                Err(e) => self.note(log::Level::Error, e),
+                Err(e) => self.note(log::Level::Error, e.to_string()),
             }
             return;
         }
@@ -601,13 +602,13 @@ impl ViewerApp {
         self.show_opened(name, opened);
     }
 
-    fn show_opened(&mut self, name: &str, opened: Result<MaterialChoice, String>) {
+    fn show_opened(&mut self, name: &str, opened: Result<MaterialChoice, ViewerError>) {
         match opened {
             Ok(choice) => {
                 self.note(log::Level::Info, format!("opened {name}"));
                 self.set_material(choice);
             }
-            Err(e) => self.note(log::Level::Error, e),
+            Err(e) => self.note(log::Level::Error, e.to_string()),
         }
     }
 

@@ -1,5 +1,6 @@
 //! Command-line options, shared by the window and the headless `--screenshot` mode.
 
+use crate::error::ViewerError;
 use crate::materials::MaterialChoice;
 use crate::settings::{EnvironmentChoice, LightSettings, ViewerSettings};
 use btf_core::bc::BlockFormat;
@@ -132,59 +133,64 @@ pub struct Args {
     pub inspect: Option<(u32, u32)>,
 }
 
-fn parse_pixel(s: &str) -> Result<(u32, u32), String> {
+fn parse_pixel(s: &str) -> Result<(u32, u32), ViewerError> {
     let (x, y) = s
         .split_once(',')
-        .ok_or_else(|| format!("expected X,Y, got '{s}'"))?;
+        .ok_or_else(|| invalid(format!("expected X,Y, got '{s}'")))?;
     let n = |v: &str| {
         v.trim()
             .parse::<u32>()
-            .map_err(|_| format!("'{v}' is not a pixel coordinate"))
+            .map_err(|_| invalid(format!("'{v}' is not a pixel coordinate")))
     };
     Ok((n(x)?, n(y)?))
 }
 
-fn parse_direction(s: &str) -> Result<(f32, f32), String> {
+fn parse_direction(s: &str) -> Result<(f32, f32), ViewerError> {
     let (p, a) = s
         .split_once(',')
-        .ok_or_else(|| format!("expected POLAR,AZIMUTH, got '{s}'"))?;
+        .ok_or_else(|| invalid(format!("expected POLAR,AZIMUTH, got '{s}'")))?;
     let num = |x: &str| {
         x.trim()
             .parse::<f32>()
             .ok()
             .filter(|v| v.is_finite())
-            .ok_or_else(|| format!("'{x}' is not a finite number"))
+            .ok_or_else(|| invalid(format!("'{x}' is not a finite number")))
     };
     Ok((num(p)?, num(a)?))
 }
 
-fn parse_finite(s: &str) -> Result<f32, String> {
+fn parse_finite(s: &str) -> Result<f32, ViewerError> {
     s.trim()
         .parse::<f32>()
         .ok()
         .filter(|v| v.is_finite())
-        .ok_or_else(|| format!("'{s}' is not a finite number"))
+        .ok_or_else(|| invalid(format!("'{s}' is not a finite number")))
 }
 
-fn parse_tap_threshold(s: &str) -> Result<f32, String> {
+fn parse_tap_threshold(s: &str) -> Result<f32, ViewerError> {
     let max = btf_core::angular_map::MAX_TAP_THRESHOLD;
     s.parse::<f32>()
         .ok()
         .filter(|t| (0.0..=max).contains(t))
-        .ok_or_else(|| format!("'{s}' is not a tap threshold in 0..={max}"))
+        .ok_or_else(|| invalid(format!("'{s}' is not a tap threshold in 0..={max}")))
 }
 
-fn parse_size(s: &str) -> Result<(u32, u32), String> {
+fn parse_size(s: &str) -> Result<(u32, u32), ViewerError> {
     let (w, h) = s
         .split_once('x')
-        .ok_or_else(|| format!("expected WIDTHxHEIGHT, got '{s}'"))?;
+        .ok_or_else(|| invalid(format!("expected WIDTHxHEIGHT, got '{s}'")))?;
     let n = |x: &str| {
         x.parse::<u32>()
             .ok()
             .filter(|v| (16..=8192).contains(v))
-            .ok_or_else(|| format!("'{x}' is not a size in 16..=8192"))
+            .ok_or_else(|| invalid(format!("'{x}' is not a size in 16..=8192")))
     };
     Ok((n(w)?, n(h)?))
+}
+
+/// A value the viewer does not take, and why.
+fn invalid(why: String) -> ViewerError {
+    ViewerError::InvalidValue(why)
 }
 
 impl Args {

@@ -8,6 +8,7 @@
 pub mod app;
 pub mod camera;
 pub mod cli;
+pub mod error;
 pub mod file_dialog;
 pub mod headless;
 pub mod hemisphere;
@@ -17,4 +18,5 @@ pub mod settings;
 pub mod web;
 
 pub use app::ViewerApp;
+pub use error::ViewerError;
 pub use settings::ViewerSettings;

@@ -8,6 +8,7 @@
 //! cache, and on the web fetched from the site, which ships them: [`MaterialLibrary::write_forms`]);
 //! and the environments (the built-in sky, `.hdr` and `.exr` files).
 
+use crate::error::ViewerError;
 use crate::settings::EnvironmentChoice;
 use btf_core::bc::BlockFormat;
 use btf_core::cache::DiskCache;
@@ -28,8 +29,8 @@ const GENERATOR_VERSION: u32 = 1;
 /// sooner than with the generator's default 2 x 2 at 128 pixels.
 const BUILTIN_RAYS_PER_PIXEL_SIDE: u32 = 1;
 
-/// Which material.
-#[derive(Clone, Debug, PartialEq)]
+/// Which material (the key of the library's caches).
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
 pub enum MaterialChoice {
     /// A built-in synthetic material.
     Builtin(MaterialKind),
@@ -70,14 +71,14 @@ pub struct MaterialLibrary {
     /// Where built-ins are cached; `None` generates them in memory (a browser has no disk).
     cache_root: Option<PathBuf>,
     builtin_size: u32,
-    opened: HashMap<String, Material>,
+    opened: HashMap<MaterialChoice, Material>,
     /// Image materials again, block-compressed (a material of its own on the GPU).
-    encoded: HashMap<(String, BlockFormat), Material>,
+    encoded: HashMap<(MaterialChoice, BlockFormat), Material>,
     /// Environments read so far (files, dropped bytes), by name, and the built-in sky.
     environments: HashMap<String, Arc<Environment>>,
     sky: Option<Arc<Environment>>,
     /// Image materials' environment forms, by choice.
-    forms: HashMap<String, Form>,
+    forms: HashMap<MaterialChoice, Form>,
     /// What the forms' jobs did, for the app's log.
     notes: Vec<(log::Level, String)>,
 }
@@ -90,7 +91,7 @@ pub struct MaterialLibrary {
 enum Form {
     /// Being read or factorised on a thread of its own, or fetched (the web).
     Running {
-        result: std::sync::mpsc::Receiver<Result<MadeForm, String>>,
+        result: std::sync::mpsc::Receiver<Result<MadeForm, ViewerError>>,
         started: web_time::Instant,
     },
     /// Done: the factorised material, or none (the failure is in the notes).
@@ -149,7 +150,7 @@ impl MaterialLibrary {
             return material;
         };
         self.encoded
-            .entry((format!("{choice:?}"), format))
+            .entry((choice.clone(), format))
             .or_insert_with(|| {
                 Material::Btf(BtfMaterial::encoded(
                     btf.name.clone(),
@@ -171,17 +172,18 @@ impl MaterialLibrary {
         let Some(unlit) = Unlit::of(&material) else {
             return material;
         };
-        let key = format!("{choice:?}");
         let kept = self.form_dir(choice);
         let form = self
             .forms
-            .entry(key)
+            .entry(choice.clone())
             .or_insert_with(|| start_form(&unlit, kept, &mut self.notes));
         if let Form::Running { result, started } = form {
             let done = match result.try_recv() {
                 Ok(done) => done,
                 Err(std::sync::mpsc::TryRecvError::Empty) => return material,
-                Err(std::sync::mpsc::TryRecvError::Disconnected) => Err("its job stopped".into()),
+                Err(std::sync::mpsc::TryRecvError::Disconnected) => {
+                    Err(ViewerError::Form("its job stopped".into()))
+                }
             };
             let seconds = started.elapsed().as_secs_f64();
             *form = Form::Done(match done {
@@ -221,7 +223,7 @@ impl MaterialLibrary {
     /// True when `choice` has an environment form, made or on its way (so the material being
     /// unlit by the environment meanwhile is expected).
     pub fn has_form(&self, choice: &MaterialChoice) -> bool {
-        match self.forms.get(&format!("{choice:?}")) {
+        match self.forms.get(choice) {
             Some(Form::Done(factored)) => factored.is_some(),
             Some(Form::Running { .. }) => true,
             None => false,
@@ -232,10 +234,7 @@ impl MaterialLibrary {
     /// another material's form, finishing meanwhile, is taken up when that material is next
     /// drawn).
     pub fn form_pending(&self, choice: &MaterialChoice) -> bool {
-        matches!(
-            self.forms.get(&format!("{choice:?}")),
-            Some(Form::Running { .. })
-        )
+        matches!(self.forms.get(choice), Some(Form::Running { .. }))
     }
 
     /// What happened to environment forms since the last call, for the log.
@@ -260,7 +259,7 @@ impl MaterialLibrary {
     pub fn environment(
         &mut self,
         choice: &EnvironmentChoice,
-    ) -> Result<Option<Arc<Environment>>, String> {
+    ) -> Result<Option<Arc<Environment>>, ViewerError> {
         let key = match choice {
             EnvironmentChoice::None => return Ok(None),
             EnvironmentChoice::Sky => return Ok(Some(self.sky())),
@@ -271,9 +270,9 @@ impl MaterialLibrary {
             return Ok(Some(e.clone()));
         }
         let EnvironmentChoice::Path(path) = choice else {
-            return Err("no longer in memory".into());
+            return Err(ViewerError::NoLongerInMemory(key));
         };
-        let env = Arc::new(Environment::open(path).map_err(|e| e.to_string())?);
+        let env = Arc::new(Environment::open(path)?);
         self.environments.insert(key, env.clone());
         Ok(Some(env))
     }
@@ -289,25 +288,24 @@ impl MaterialLibrary {
         &mut self,
         name: &str,
         bytes: &[u8],
-    ) -> Result<EnvironmentChoice, String> {
-        let env = Environment::from_bytes(Path::new(name), bytes).map_err(|e| e.to_string())?;
+    ) -> Result<EnvironmentChoice, ViewerError> {
+        let env = Environment::from_bytes(Path::new(name), bytes)?;
         self.environments.insert(name.to_string(), Arc::new(env));
         Ok(EnvironmentChoice::Memory(name.to_string()))
     }
 
     /// The material for `choice` as opened.
     fn get_raw(&mut self, choice: &MaterialChoice) -> Material {
-        let key = format!("{choice:?}");
-        if let Some(m) = self.opened.get(&key) {
+        if let Some(m) = self.opened.get(choice) {
             return m.clone();
         }
         let material = match self.open(choice) {
             Ok(m) => m,
-            Err(why) => Material::Missing(why),
+            Err(why) => Material::Missing(why.to_string()),
         };
         // Failures are not kept, so fixing the file and opening it again works.
         if !matches!(material, Material::Missing(_)) {
-            self.opened.insert(key, material.clone());
+            self.opened.insert(choice.clone(), material.clone());
         }
         material
     }
@@ -319,18 +317,18 @@ impl MaterialLibrary {
     ///
     /// A message saying so when `name` does not end in `.btf`, or btf-core's message when the
     /// bytes cannot be imported as a DFMF file.
-    pub fn insert_bytes(&mut self, name: &str, bytes: &[u8]) -> Result<MaterialChoice, String> {
+    pub fn insert_bytes(
+        &mut self,
+        name: &str,
+        bytes: &[u8],
+    ) -> Result<MaterialChoice, ViewerError> {
         let is_btf = Path::new(name)
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("btf"));
         if !is_btf {
-            return Err(format!(
-                "{name}: not a material: from a file's bytes only a Bonn DFMF .btf file can be \
-                 read (packages and image folders are directories)"
-            ));
+            return Err(ViewerError::NotAMaterialFile(name.to_string()));
         }
-        let factors =
-            btf_core::dfmf::import_bytes(Path::new(name), bytes).map_err(|e| e.to_string())?;
+        let factors = btf_core::dfmf::import_bytes(Path::new(name), bytes)?;
         let choice = MaterialChoice::Memory(name.to_string());
         let material = FactoredMaterial::new(choice.label(), Arc::new(factors), 1.0);
         Ok(self.keep(choice, Material::Factored(material)))
@@ -348,16 +346,15 @@ impl MaterialLibrary {
         &mut self,
         name: &str,
         files: HashMap<String, Vec<u8>>,
-    ) -> Result<MaterialChoice, String> {
-        let opened =
-            btf_core::open_package_files(Path::new(name), files).map_err(|e| e.to_string())?;
+    ) -> Result<MaterialChoice, ViewerError> {
+        let opened = btf_core::open_package_files(Path::new(name), files)?;
         let choice = MaterialChoice::Memory(name.to_string());
         let material = drawn(choice.label(), opened);
         Ok(self.keep(choice, material))
     }
 
     fn keep(&mut self, choice: MaterialChoice, material: Material) -> MaterialChoice {
-        self.opened.insert(format!("{choice:?}"), material);
+        self.opened.insert(choice.clone(), material);
         choice
     }
 
@@ -404,15 +401,15 @@ impl MaterialLibrary {
     /// The first failure, prefixed by the built-in's name: its slices cannot be generated at
     /// `size`, or factorising them or writing the form under `root` fails.
     #[cfg(not(target_arch = "wasm32"))]
-    pub fn write_forms(root: &Path, size: u32) -> Result<Vec<String>, String> {
+    pub fn write_forms(root: &Path, size: u32) -> Result<Vec<String>, ViewerError> {
         let library = MaterialLibrary::with_builtin_size(root.into(), size);
         MaterialKind::ALL
             .iter()
             .map(|&kind| {
                 let Some(dir) = library.form_dir(&MaterialChoice::Builtin(kind)) else {
-                    return Err(format!(
+                    return Err(ViewerError::Form(format!(
                         "{kind}: a library with a cache has forms, but none"
-                    ));
+                    )));
                 };
                 if dir.join(btf_core::package::MANIFEST_FILE).is_file() {
                     return Ok(format!("{kind}: kept {}", dir.display()));
@@ -421,13 +418,14 @@ impl MaterialLibrary {
                 let source = library.builtin_source(kind)?;
                 // Generated once and held (80 to 200 MB): the factorisation reads every slice
                 // on each of its passes.
+                let builtin = |source| ViewerError::Builtin { kind, source };
                 let lights = btf_core::Layout::new(kind.default_layout())
-                    .map_err(|e| format!("{kind}: {e}"))?
+                    .map_err(|e| builtin(e.into()))?
                     .len() as u32;
                 let factors = btf_core::Btf::from_source(&source, &(0..lights).collect::<Vec<_>>())
                     .and_then(|slices| btf_core::factor::compress(&slices, &form_options(), &|| {}))
                     .and_then(|factors| factors.write(&dir, false))
-                    .map_err(|e| format!("{kind}: {e}"))?;
+                    .map_err(builtin)?;
                 Ok(format!(
                     "{kind}: factorised in {:.1} s into {}",
                     started.elapsed().as_secs_f64(),
@@ -438,7 +436,7 @@ impl MaterialLibrary {
     }
 
     /// Built-in `kind`'s slices, generated in memory.
-    fn builtin_source(&self, kind: MaterialKind) -> Result<SynthSource, String> {
+    fn builtin_source(&self, kind: MaterialKind) -> Result<SynthSource, ViewerError> {
         let layout = kind.default_layout();
         Ok(SynthSource::new(
             kind,
@@ -448,18 +446,16 @@ impl MaterialLibrary {
             self.builtin_size,
             Encoding::Srgb8,
         )
-        .map_err(|e| e.to_string())?
+        .map_err(|source| ViewerError::Builtin { kind, source })?
         .with_rays_per_pixel_side(BUILTIN_RAYS_PER_PIXEL_SIDE))
     }
 
-    fn open(&self, choice: &MaterialChoice) -> Result<Material, String> {
+    fn open(&self, choice: &MaterialChoice) -> Result<Material, ViewerError> {
         match choice {
             MaterialChoice::Builtin(kind) => {
                 let synth = self.builtin_source(*kind)?;
                 let source: Arc<dyn SliceSource + Send + Sync> = match self.builtin_dir(*kind) {
-                    Some(dir) => {
-                        Arc::new(DiskCache::new(Arc::new(synth), dir).map_err(|e| e.to_string())?)
-                    }
+                    Some(dir) => Arc::new(DiskCache::new(Arc::new(synth), dir)?),
                     None => Arc::new(synth),
                 };
                 Ok(Material::Btf(BtfMaterial::new(
@@ -469,7 +465,7 @@ impl MaterialLibrary {
                 )))
             }
             MaterialChoice::Path(path) => open_path(path),
-            MaterialChoice::Memory(name) => Err(format!("{name}: no longer in memory")),
+            MaterialChoice::Memory(name) => Err(ViewerError::NoLongerInMemory(name.clone())),
         }
     }
 }
@@ -495,14 +491,12 @@ impl Unlit {
                 uv_scale: b.uv_scale,
                 why: "an image BTF's sum needs every light slice".into(),
             }),
-            Material::Factored(f) => {
-                render::factored::environment_unsupported(&f.btf).map(|why| Unlit {
-                    name: f.name.clone(),
-                    source: f.btf.clone(),
-                    uv_scale: f.uv_scale,
-                    why: format!("the GPU's environment sum does not take {why}"),
-                })
-            }
+            Material::Factored(f) => render::environment_unsupported(&f.btf).map(|why| Unlit {
+                name: f.name.clone(),
+                source: f.btf.clone(),
+                uv_scale: f.uv_scale,
+                why: format!("the GPU's environment sum does not take {why}"),
+            }),
             _ => None,
         }
     }
@@ -565,7 +559,8 @@ fn start_form(unlit: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level,
             }
         });
         // The app may be gone; nothing to tell then.
-        let _ = send.send(made.map_err(|e| format!("factorising it failed: {e}")));
+        let _ =
+            send.send(made.map_err(|e| ViewerError::Form(format!("factorising it failed: {e}"))));
     });
     Form::Running {
         result,
@@ -600,13 +595,13 @@ fn start_form(unlit: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level,
     wasm_bindgen_futures::spawn_local(async move {
         let made = match crate::web::fetch_package(&url).await {
             Ok(files) => btf_core::factor::FactorisedBtf::from_files(&dir, files)
-                .map_err(|e| format!("the site's form is unreadable: {e}")),
-            Err(e) => Err(format!(
+                .map_err(|e| ViewerError::Form(format!("the site's form is unreadable: {e}"))),
+            Err(e) => Err(ViewerError::Form(format!(
                 "the site has no form of it ({e}; scripts/web.sh build ships the built-ins' at \
                  {} x {})",
                 crate::web::WEB_BUILTIN_SIZE,
                 crate::web::WEB_BUILTIN_SIZE
-            )),
+            ))),
         };
         let _ = send.send(made.map(|factors| MadeForm {
             factors,
@@ -628,9 +623,9 @@ fn start_form(unlit: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level,
 ///
 /// btf-core's message from [`open_material`], naming the path and what is wrong, when `path`
 /// cannot be found or read, is not a material, or its files are corrupt.
-pub fn open_path(path: &Path) -> Result<Material, String> {
+pub fn open_path(path: &Path) -> Result<Material, ViewerError> {
     let name = MaterialChoice::Path(path.to_path_buf()).label();
-    let material = open_material(path, &UtiaReadOptions::default()).map_err(|e| e.to_string())?;
+    let material = open_material(path, &UtiaReadOptions::default())?;
     Ok(drawn(name, material))
 }
 

@@ -10,7 +10,7 @@ use btf_core::sampler::{AngularMode, HorizonPolicy, SpatialFilter};
 use btf_core::tonemap::ToneMap;
 use btf_core::{Layout, Spherical};
 use egui::{Color32, Vec2};
-use render::btf_gpu::ResidencyReport;
+use render::ResidencyReport;
 use render::notes::{EnvironmentLight, Unlit};
 use std::collections::VecDeque;
 

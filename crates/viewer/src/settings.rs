@@ -44,14 +44,18 @@ impl EnvironmentChoice {
 }
 
 impl std::str::FromStr for EnvironmentChoice {
-    type Err = String;
+    type Err = crate::error::ViewerError;
 
     /// `none`, `sky`, or a path.
-    fn from_str(s: &str) -> Result<Self, String> {
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
         Ok(match s {
             "none" => EnvironmentChoice::None,
             "sky" => EnvironmentChoice::Sky,
-            "" => return Err("expected none, sky or the path of an .hdr or .exr file".into()),
+            "" => {
+                return Err(crate::error::ViewerError::InvalidValue(
+                    "expected none, sky or the path of an .hdr or .exr file".into(),
+                ));
+            }
             path => EnvironmentChoice::Path(PathBuf::from(path)),
         })
     }

@@ -122,14 +122,12 @@ impl fmt::Display for FactorSpace {
 }
 
 impl std::str::FromStr for FactorSpace {
-    type Err = String;
+    type Err = crate::UnknownName;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
             "srgb" => Ok(FactorSpace::Srgb),
             "linear" => Ok(FactorSpace::Linear),
-            _ => Err(format!(
-                "unknown factor space '{s}': expected srgb or linear"
-            )),
+            _ => Err(crate::UnknownName::new("factor space", s, "srgb or linear")),
         }
     }
 }
@@ -196,12 +194,12 @@ impl fmt::Display for ColorBasis {
 }
 
 impl std::str::FromStr for ColorBasis {
-    type Err = String;
+    type Err = crate::UnknownName;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
             "rgb" => Ok(ColorBasis::Rgb),
             "ycc" => Ok(ColorBasis::Ycc),
-            _ => Err(format!("unknown colour basis '{s}': expected ycc or rgb")),
+            _ => Err(crate::UnknownName::new("colour basis", s, "ycc or rgb")),
         }
     }
 }

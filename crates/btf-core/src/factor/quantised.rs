@@ -64,12 +64,12 @@ impl fmt::Display for MapFormat {
 }
 
 impl std::str::FromStr for MapFormat {
-    type Err = String;
+    type Err = crate::UnknownName;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
             "unorm8" => Ok(MapFormat::Unorm8),
             "bc5" => Ok(MapFormat::Bc5),
-            _ => Err(format!("unknown map format '{s}': expected unorm8 or bc5")),
+            _ => Err(crate::UnknownName::new("map format", s, "unorm8 or bc5")),
         }
     }
 }

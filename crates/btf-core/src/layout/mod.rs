@@ -257,14 +257,16 @@ pub enum AngularMethod {
 }
 
 impl FromStr for AngularMethod {
-    type Err = String;
+    type Err = crate::UnknownName;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
             "nearest" => Ok(AngularMethod::Nearest),
             "barycentric" => Ok(AngularMethod::Barycentric),
             "bilinear" => Ok(AngularMethod::Bilinear),
-            _ => Err(format!(
-                "unknown method '{s}': expected nearest, barycentric or bilinear"
+            _ => Err(crate::UnknownName::new(
+                "method",
+                s,
+                "nearest, barycentric or bilinear",
             )),
         }
     }

@@ -79,14 +79,12 @@ impl fmt::Display for MaterialKind {
 }
 
 impl FromStr for MaterialKind {
-    type Err = String;
+    type Err = crate::UnknownName;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         MaterialKind::ALL
             .into_iter()
             .find(|k| k.to_string() == s)
-            .ok_or_else(|| {
-                format!("unknown material '{s}': expected fabric, grass, test or leather")
-            })
+            .ok_or_else(|| crate::UnknownName::new("material", s, "fabric, grass, test or leather"))
     }
 }
 

@@ -7,7 +7,7 @@ use crate::btf_gpu::GpuBtf;
 use crate::gpu_data::{self, Specialisation};
 use crate::mesh::Mesh;
 use crate::notes::{EnvironmentLight, MaterialKind, Note, Unlit};
-use crate::scene::{BtfMaterial, LightKind, Material, Object, RenderOptions, Scene};
+use crate::scene::{BtfMaterial, LightKind, Material, MaterialId, Object, RenderOptions, Scene};
 use crate::shaders::Program;
 use btf_core::SpatialFilter;
 use btf_core::environment::EnvironmentMode;
@@ -47,7 +47,7 @@ impl Renderer {
             })
             .collect();
         let tau = scene.options.tap_threshold;
-        let mut per_material: HashMap<u64, Needs> = HashMap::new();
+        let mut per_material: HashMap<MaterialId, Needs> = HashMap::new();
         for object in &scene.objects {
             let Material::Btf(material) = &object.material else {
                 continue;
@@ -118,9 +118,9 @@ impl Renderer {
             gpu.set_base_level(&self.ctx.device, &self.ctx.queue, finest_level, blocking);
             let light_map = gpu.maps().light.get(light_mode);
             let needed = required_lights(&samples, &lights, light_map, gpu.light_layout.len());
-            let messages = gpu.update(&self.ctx.queue, &needed, self.frame_index, blocking);
-            for m in messages {
-                self.log(Note::Streaming(m));
+            let notes = gpu.update(&self.ctx.queue, &needed, self.frame_index, blocking);
+            for note in notes {
+                self.log(note);
             }
         }
     }

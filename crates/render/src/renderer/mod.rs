@@ -20,6 +20,7 @@ mod meshes;
 mod progressive;
 mod uniform;
 
+pub use crate::gpu_data::OutputMode;
 pub use headless::{PendingInspection, PixelData, PixelInspection, Pixels};
 use meshes::GpuMesh;
 use uniform::ObjectSlot;
@@ -37,7 +38,7 @@ use crate::gpu_timer::{GpuTimer, GpuTiming};
 use crate::mesh::Mesh;
 use crate::notes::{EnvironmentLight, Note};
 use crate::pipelines::{Pass, PipelineKey, Pipelines};
-use crate::scene::{Material, RenderOptions, Scene};
+use crate::scene::{Material, MaterialId, RenderOptions, Scene};
 use crate::shaders::Program;
 use crate::targets::Targets;
 use crate::uniforms::{self, PixelCrop};
@@ -57,21 +58,6 @@ pub const BROKEN_SHADER_COLOUR: [f32; 4] = [0.6, 1.0, 0.0, 1.0];
 pub const DISPLAY_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 /// Colour format of headless linear / debug renders.
 pub const HDR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
-
-/// What the fragment stage writes (`OUTPUT_*` in the codes).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum OutputMode {
-    /// Tone-mapped, display-encoded.
-    Display,
-    /// Linear radiance.
-    Linear,
-    /// (u, v, mip lod) of the BTF lookup.
-    UvLod,
-    /// First light's direction in the tangent frame.
-    LightInTangent,
-    /// View direction in the tangent frame.
-    ViewInTangent,
-}
 
 /// A log line for the viewer's log panel.
 #[derive(Clone, Debug, PartialEq)]
@@ -132,13 +118,13 @@ pub struct Renderer {
     frame_bind_group: wgpu::BindGroup,
     environment: GpuEnvironment,
     /// Per material, under the last frame's environment: how it takes the environment's light.
-    environment_light: HashMap<u64, EnvironmentLight>,
+    environment_light: HashMap<MaterialId, EnvironmentLight>,
     accumulation: Option<Accumulation>,
     meshes: HashMap<usize, GpuMesh>,
     default_mesh: Arc<Mesh>,
     objects: Vec<ObjectSlot>,
-    btfs: HashMap<u64, GpuBtf>,
-    factored: HashMap<u64, Result<GpuFactored, RenderError>>,
+    btfs: HashMap<MaterialId, GpuBtf>,
+    factored: HashMap<MaterialId, Result<GpuFactored, RenderError>>,
     targets: Targets,
     frame_index: u64,
     log: Vec<LogEntry>,
@@ -254,7 +240,7 @@ impl Renderer {
 
     /// The residency of a material, if the renderer has seen it (a factorised material has
     /// every light resident, its bytes being those of its factors).
-    pub fn residency(&self, material_id: u64) -> Option<ResidencyReport> {
+    pub fn residency(&self, material_id: MaterialId) -> Option<ResidencyReport> {
         let mut report = match self.factored.get(&material_id) {
             Some(Ok(f)) => f.report(),
             _ => self.btfs.get(&material_id).map(GpuBtf::report)?,
@@ -264,7 +250,7 @@ impl Renderer {
     }
 
     /// GPU bytes of a factorised material the renderer has uploaded, if it has.
-    pub fn factored_bytes(&self, material_id: u64) -> Option<u64> {
+    pub fn factored_bytes(&self, material_id: MaterialId) -> Option<u64> {
         match self.factored.get(&material_id) {
             Some(Ok(g)) => Some(g.gpu_bytes),
             _ => None,
@@ -273,7 +259,7 @@ impl Renderer {
 
     /// The lookup maps the GPU reads for a material it has uploaded (what the CPU twin needs
     /// to reproduce its lookups).
-    pub fn lookup_maps(&self, material_id: u64) -> Option<Arc<LookupMaps>> {
+    pub fn lookup_maps(&self, material_id: MaterialId) -> Option<Arc<LookupMaps>> {
         if let Some(Ok(f)) = self.factored.get(&material_id) {
             return Some(f.maps().clone());
         }
@@ -281,7 +267,7 @@ impl Renderer {
     }
 
     /// The BTF state of an image material the renderer has uploaded.
-    pub fn gpu_btf(&self, material_id: u64) -> Option<&GpuBtf> {
+    pub fn gpu_btf(&self, material_id: MaterialId) -> Option<&GpuBtf> {
         self.btfs.get(&material_id)
     }
 
@@ -413,7 +399,7 @@ impl Renderer {
                 Err(why) => {
                     self.log(Note::MeshReplaced {
                         mesh: object.mesh.name.clone(),
-                        why: why.to_string(),
+                        why,
                     });
                     self.default_mesh.clone()
                 }
@@ -449,12 +435,7 @@ impl Renderer {
                         });
                         break;
                     }
-                    Err(message) if program == Program::Fallback => {
-                        return Err(RenderError::Shader {
-                            name: program.file().into(),
-                            message,
-                        });
-                    }
+                    Err(e) if program == Program::Fallback => return Err(e.into()),
                     Err(problem) => {
                         self.log(Note::Shader(problem));
                         binding = self.fallback_binding(index, BROKEN_SHADER_COLOUR, common);

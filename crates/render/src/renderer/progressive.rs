@@ -78,10 +78,7 @@ impl Renderer {
         let pipeline = self
             .pipelines
             .get(&device, key)
-            .map_err(|message| RenderError::Shader {
-                name: Program::Resolve.file().into(),
-                message,
-            })?;
+            .map_err(RenderError::from)?;
         let clear = |view| {
             Some(wgpu::RenderPassColorAttachment {
                 view,

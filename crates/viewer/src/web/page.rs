@@ -4,6 +4,7 @@
 use super::{FIRST_FRAME_SIGNAL, FPS_SIGNAL, INSPECT_SIGNAL, WEB_BUILTIN_SIZE};
 use crate::ViewerApp;
 use crate::cli::Args;
+use crate::error::ViewerError;
 use crate::materials::MaterialLibrary;
 use clap::Parser;
 use eframe::egui_wgpu;
@@ -16,9 +17,9 @@ use web_time::Instant;
 /// A material whose bytes arrived (fetched or dropped), for the next frame to open.
 enum Arrival {
     /// One file (a `.btf`), by its name.
-    File(String, Result<Vec<u8>, String>),
+    File(String, Result<Vec<u8>, ViewerError>),
     /// A package (of images or factors): its files by their names in the package.
-    Package(String, Result<HashMap<String, Vec<u8>>, String>),
+    Package(String, Result<HashMap<String, Vec<u8>>, ViewerError>),
 }
 
 /// What arrived since the last frame.
@@ -29,7 +30,8 @@ type Inbox = Rc<RefCell<Vec<Arrival>>>;
 pub fn start() {
     let _ = eframe::WebLogger::init(log::LevelFilter::Info);
     wasm_bindgen_futures::spawn_local(async {
-        if let Err(message) = run().await {
+        if let Err(e) = run().await {
+            let message = e.to_string();
             log::error!("{message}");
             show_status(&message);
         }
@@ -45,7 +47,7 @@ struct PageOptions {
     builtin_size: u32,
 }
 
-fn page_options() -> Result<PageOptions, String> {
+fn page_options() -> Result<PageOptions, ViewerError> {
     let search = web_sys::window()
         .and_then(|w| w.location().search().ok())
         .unwrap_or_default();
@@ -60,7 +62,11 @@ fn page_options() -> Result<PageOptions, String> {
         let decode = |s: &str| {
             js_sys::decode_uri_component(&s.replace('+', " "))
                 .map(String::from)
-                .map_err(|_| format!("the page's option {key}: '{s}' is not URL-encoded text"))
+                .map_err(|_| {
+                    ViewerError::InvalidValue(format!(
+                        "the page's option {key}: '{s}' is not URL-encoded text"
+                    ))
+                })
         };
         let value = decode(value)?;
         match key {
@@ -69,7 +75,11 @@ fn page_options() -> Result<PageOptions, String> {
                 backends = Some(match value.as_str() {
                     "webgpu" => wgpu::Backends::BROWSER_WEBGPU,
                     "webgl" => wgpu::Backends::GL,
-                    other => return Err(format!("backend={other}: expected webgpu or webgl")),
+                    other => {
+                        return Err(ViewerError::InvalidValue(format!(
+                            "backend={other}: expected webgpu or webgl"
+                        )));
+                    }
                 })
             }
             // A URL (or a path on this server) rather than a built-in's name.
@@ -82,7 +92,8 @@ fn page_options() -> Result<PageOptions, String> {
             }
         }
     }
-    let args = Args::try_parse_from(&argv).map_err(|e| format!("the page's options: {e}"))?;
+    let args = Args::try_parse_from(&argv)
+        .map_err(|e| ViewerError::InvalidValue(format!("the page's options: {e}")))?;
     Ok(PageOptions {
         builtin_size: args.builtin_size.unwrap_or(WEB_BUILTIN_SIZE),
         args,
@@ -92,13 +103,13 @@ fn page_options() -> Result<PageOptions, String> {
     })
 }
 
-async fn run() -> Result<(), String> {
+async fn run() -> Result<(), ViewerError> {
     let page = page_options()?;
     let canvas = web_sys::window()
         .and_then(|w| w.document())
         .and_then(|d| d.get_element_by_id("btf-viewer"))
         .and_then(|e| e.dyn_into::<web_sys::HtmlCanvasElement>().ok())
-        .ok_or("the page has no <canvas id=\"btf-viewer\">")?;
+        .ok_or_else(|| ViewerError::Browser("the page has no <canvas id=\"btf-viewer\">".into()))?;
     let mut setup = egui_wgpu::WgpuSetupCreateNew::without_display_handle();
     setup.instance_descriptor.backends = page.backends;
     // eframe's device is made with what the renderer asks of a device, as on native.
@@ -154,10 +165,10 @@ async fn run() -> Result<(), String> {
         )
         .await
         .map_err(|e| {
-            format!(
+            ViewerError::Browser(format!(
                 "this viewer needs WebGPU or WebGL2, and the browser offered neither: {}",
                 e.as_string().unwrap_or_else(|| format!("{e:?}"))
-            )
+            ))
         })
 }
 
@@ -199,7 +210,7 @@ impl eframe::App for WebApp {
                 Arrival::File(name, Ok(bytes)) => self.app.open_bytes(&name, &bytes),
                 Arrival::Package(name, Ok(files)) => self.app.open_package(&name, files),
                 Arrival::File(_, Err(e)) | Arrival::Package(_, Err(e)) => {
-                    self.app.note(log::Level::Error, e)
+                    self.app.note(log::Level::Error, e.to_string())
                 }
             }
         }
@@ -207,7 +218,7 @@ impl eframe::App for WebApp {
             let (inbox, ctx) = (self.inbox.clone(), ui.ctx().clone());
             wasm_bindgen_futures::spawn_local(async move {
                 let name = file.path().to_string_lossy().into_owned();
-                let bytes = file.bytes_async().await;
+                let bytes = file.bytes_async().await.map_err(ViewerError::Browser);
                 inbox.borrow_mut().push(Arrival::File(name, bytes));
                 ctx.request_repaint();
             });
@@ -289,21 +300,18 @@ async fn fetch_material(url: &str) -> Arrival {
     // Named by the URL in errors; the viewer labels it with the last part.
     let base = url.trim_end_matches("material.json").trim_end_matches('/');
     if base.to_lowercase().ends_with(".btf") {
-        return Arrival::File(
-            url.into(),
-            fetch(url).await.map_err(|e| format!("{url}: {e}")),
-        );
+        return Arrival::File(url.into(), fetch(url).await.map_err(|e| at(url, e)));
     }
     Arrival::Package(base.into(), fetch_package(base).await)
 }
 
 /// The files of the package at `base`: its `material.json`, then every file it lists, with
 /// progress in the page's status line. btf-core checks them when it opens the package.
-pub(crate) async fn fetch_package(base: &str) -> Result<HashMap<String, Vec<u8>>, String> {
+pub(crate) async fn fetch_package(base: &str) -> Result<HashMap<String, Vec<u8>>, ViewerError> {
     let manifest_url = format!("{base}/{}", btf_core::package::MANIFEST_FILE);
     let manifest = fetch(&manifest_url)
         .await
-        .map_err(|e| format!("{manifest_url}: {e}"))?;
+        .map_err(|e| at(&manifest_url, e))?;
     let listed = btf_core::package::listed_files(&String::from_utf8_lossy(&manifest));
     let mut files = HashMap::from([(btf_core::package::MANIFEST_FILE.to_string(), manifest)]);
     let mut fetched = Ok(());
@@ -317,7 +325,7 @@ pub(crate) async fn fetch_package(base: &str) -> Result<HashMap<String, Vec<u8>>
         match fetch(&file_url).await {
             Ok(bytes) => files.insert(file.clone(), bytes),
             Err(e) => {
-                fetched = Err(format!("{file_url}: {e}"));
+                fetched = Err(at(&file_url, e));
                 break;
             }
         };
@@ -326,22 +334,29 @@ pub(crate) async fn fetch_package(base: &str) -> Result<HashMap<String, Vec<u8>>
     fetched.map(|()| files)
 }
 
+/// A fetch's failure, named by its URL.
+fn at(url: &str, e: ViewerError) -> ViewerError {
+    ViewerError::Browser(format!("{url}: {e}"))
+}
+
 /// The bytes at `url`.
-async fn fetch(url: &str) -> Result<Vec<u8>, String> {
+async fn fetch(url: &str) -> Result<Vec<u8>, ViewerError> {
     use wasm_bindgen_futures::JsFuture;
-    let js = |e: wasm_bindgen::JsValue| e.as_string().unwrap_or_else(|| format!("{e:?}"));
-    let window = web_sys::window().ok_or("no window")?;
+    let js = |e: wasm_bindgen::JsValue| {
+        ViewerError::Browser(e.as_string().unwrap_or_else(|| format!("{e:?}")))
+    };
+    let window = web_sys::window().ok_or_else(|| ViewerError::Browser("no window".into()))?;
     let response: web_sys::Response = JsFuture::from(window.fetch_with_str(url))
         .await
         .map_err(js)?
         .dyn_into()
         .map_err(js)?;
     if !response.ok() {
-        return Err(format!(
+        return Err(ViewerError::Browser(format!(
             "HTTP {} {}",
             response.status(),
             response.status_text()
-        ));
+        )));
     }
     let buffer = JsFuture::from(response.array_buffer().map_err(js)?)
         .await

@@ -411,7 +411,7 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
         let drawn = lib.under_environment(&choice, material);
         assert!(
             matches!(&drawn, Material::Factored(f)
-                if render::factored::environment_unsupported(&f.btf).is_none()),
+                if render::environment_unsupported(&f.btf).is_none()),
             "{}: {drawn:?}",
             path.display()
         );
