@@ -12,11 +12,12 @@
 
 use crate::common;
 
+use btf_core::angular_map::available_weights;
 use btf_core::atlas::wrap_unit;
 use btf_core::bc::{BlockFormat, decode_cells, encode_layer};
 use btf_core::light::incoming;
 use btf_core::mip::build_mips;
-use btf_core::sampler::{AngularMode, HorizonPolicy, SpatialFilter, available_weights, blend};
+use btf_core::sampler::{AngularMode, HorizonPolicy, SpatialFilter, blend};
 use btf_core::synth::{MaterialKind, SynthSource};
 use btf_core::tonemap::ToneMap;
 use btf_core::{

@@ -17,12 +17,13 @@
     reason = "an example shows the calls; a failure should stop it"
 )]
 
+use btf_core::angular_map::available_weights;
 use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::atlas::SliceAtlas;
 use btf_core::frame::TangentFrame;
 use btf_core::package::Package;
 use btf_core::residency::{LightSample, SurfaceSample, required_lights};
-use btf_core::sampler::{AngularMode, available_weights, blend, fetch};
+use btf_core::sampler::{AngularMode, blend, fetch};
 use btf_core::{Btf, Dir, SampleOptions, Spherical};
 use glam::{Vec2, Vec3};
 

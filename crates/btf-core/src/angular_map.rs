@@ -31,7 +31,9 @@
 
 use crate::direction::Dir;
 use crate::layout::{AngularWeights, Layout, MAX_DIRECTIONS};
-use crate::sampler::{AngularMode, HorizonPolicy, SampleOptions, SampleWeights, axis_weights};
+use crate::sampler::{
+    AngularMode, HorizonPolicy, SampleOptions, SampleWeights, axis_weights, with_stand_in,
+};
 use glam::{Vec2, Vec3};
 use std::sync::Arc;
 
@@ -317,6 +319,22 @@ pub fn weight_error(map: &AngularMap, layout: &Layout, mode: AngularMode, dir: D
         .chain(mapped.iter())
         .map(|(i, _)| (exact.weight_of(i) - mapped.weight_of(i)).abs())
         .fold(0.0, f32::max)
+}
+
+/// The weights the renderer uses, exactly: from the lookup maps ([`LookupMaps::weights`]), with
+/// the streaming rule ([`with_stand_in`]) over the light slices `resident` accepts (a [`Btf`]'s
+/// `|l| btf.slice(l).is_some()`, or the renderer's residency report).
+///
+/// [`Btf`]: crate::material::Btf
+pub fn available_weights(
+    maps: &LookupMaps,
+    light_layout: &Layout,
+    light: Dir,
+    view: Dir,
+    options: &SampleOptions,
+    resident: impl Fn(u32) -> bool,
+) -> SampleWeights {
+    with_stand_in(maps.weights(light, view, options), light_layout, resident)
 }
 
 #[cfg(test)]

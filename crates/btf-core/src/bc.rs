@@ -13,7 +13,7 @@
 use crate::atlas::SliceAtlas;
 #[cfg(feature = "bc")]
 use crate::error::BtfError;
-use crate::material::{Encoding, LightSlice, SliceData};
+use crate::texels::{Encoding, LightSlice, SliceData};
 use half::f16;
 
 /// A block-compressed format (`bc1`, `bc7`, `bc6h` in files and on the command line).

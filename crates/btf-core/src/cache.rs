@@ -20,7 +20,7 @@ pub struct DiskCache {
     inner: Arc<dyn SliceSource + Send + Sync>,
     dir: PathBuf,
     views: u32,
-    grid: crate::atlas::AtlasGrid,
+    grid: crate::grid::AtlasGrid,
 }
 
 impl DiskCache {

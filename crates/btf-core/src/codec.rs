@@ -4,7 +4,8 @@
 //! decoded.
 
 use crate::error::{BtfError, Problem};
-use crate::material::{Encoding, SliceData};
+pub use crate::texels::RgbImage;
+use crate::texels::{Encoding, SliceData};
 use half::f16;
 use image::ImageDecoder;
 use std::io::Cursor;
@@ -15,17 +16,6 @@ pub const MAX_FILE_SIDE: u32 = 65_536;
 /// The most bytes an image's decoded pixels may take (UBO2014's largest atlas of 151 views at
 /// 400 x 400 in f32 is 290 MB): checked from the header, before anything is allocated.
 pub const MAX_DECODED_BYTES: u64 = 2 << 30;
-
-/// One RGB image, rows top-down.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RgbImage {
-    /// Width, pixels.
-    pub width: u32,
-    /// Height, pixels.
-    pub height: u32,
-    /// `[row_from_top][column][rgb]`.
-    pub data: SliceData,
-}
 
 /// The file extension for an encoding: `png` or `exr`.
 pub fn file_extension(encoding: Encoding) -> &'static str {

@@ -151,8 +151,8 @@ pub enum Problem {
     /// A layout that cannot be built.
     #[error("bad layout: {0}")]
     Layout(#[from] LayoutError),
-    /// Image dimensions of zero or beyond [`crate::material::MAX_IMAGE_SIZE`].
-    #[error("image size {width}x{height} is outside 1..={max} pixels per side", max = crate::material::MAX_IMAGE_SIZE)]
+    /// Image dimensions of zero or beyond [`crate::limits::MAX_IMAGE_SIZE`].
+    #[error("image size {width}x{height} is outside 1..={max} pixels per side", max = crate::limits::MAX_IMAGE_SIZE)]
     AbsurdDimensions {
         /// Width.
         width: u32,

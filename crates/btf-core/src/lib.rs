@@ -35,8 +35,10 @@ pub mod error;
 pub mod factor;
 pub mod frame;
 pub mod gpu;
+pub mod grid;
 pub mod layout;
 pub mod light;
+pub mod limits;
 pub mod material;
 #[cfg(feature = "metrics")]
 pub mod metrics;
@@ -49,6 +51,7 @@ pub mod residency;
 pub mod sampler;
 #[cfg(feature = "synth")]
 pub mod synth;
+pub mod texels;
 pub mod tonemap;
 pub mod utia_dir;
 

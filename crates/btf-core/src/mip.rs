@@ -7,7 +7,7 @@
 //! itself).
 
 use crate::atlas::bilinear_texels;
-use crate::material::LightSlice;
+use crate::texels::LightSlice;
 use glam::Vec2;
 
 /// Number of levels of a `width x height` image (down to 1 x 1).
@@ -175,7 +175,7 @@ mod tests {
         }
         assert_eq!(finest_level_needed(-5.0, 45.0, (10, 10), 0.0, 1.0, 8), 0);
     }
-    use crate::material::Encoding;
+    use crate::texels::Encoding;
 
     #[test]
     fn levels_halve_and_average() {

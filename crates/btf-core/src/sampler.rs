@@ -2,7 +2,8 @@
 //! direction in the tangent frame, with the exact angular weights of the layouts ([`sample`]).
 //!
 //! The GPU reads its weights from lookup maps instead ([`crate::angular_map`]); its CPU twin is
-//! [`available_weights`] (the maps' weights and the streaming rule, [`with_stand_in`]) followed
+//! [`crate::angular_map::available_weights`] (the maps' weights and the streaming rule,
+//! [`with_stand_in`]) followed
 //! by the same [`blend`], and every GPU sampling path is checked against that. The maps' distance
 //! from the exact weights here is measured, not assumed (the trade study).
 //!
@@ -23,7 +24,6 @@
 //! "bilinear" mode light nearest + view interpolated, both with the thesis's hard black cut
 //! replaced by a [`HorizonPolicy`].
 
-use crate::angular_map::LookupMaps;
 use crate::atlas::{bilinear_texels, nearest_texel};
 use crate::direction::Dir;
 use crate::error::BtfError;
@@ -335,20 +335,6 @@ pub fn with_stand_in(
         }
     }
     weights
-}
-
-/// The weights the renderer uses, exactly: from the lookup maps ([`LookupMaps::weights`]), with
-/// the streaming rule ([`with_stand_in`]) over the light slices `resident` accepts (a [`Btf`]'s
-/// `|l| btf.slice(l).is_some()`, or the renderer's residency report).
-pub fn available_weights(
-    maps: &LookupMaps,
-    light_layout: &Layout,
-    light: Dir,
-    view: Dir,
-    options: &SampleOptions,
-    resident: impl Fn(u32) -> bool,
-) -> SampleWeights {
-    with_stand_in(maps.weights(light, view, options), light_layout, resident)
 }
 
 #[cfg(test)]

@@ -492,7 +492,7 @@ impl ViewerApp {
             Dir::new(pixel.view_in_tangent),
         );
         // Exactly the GPU's weights: its maps, its options, its resident slices.
-        let weights = btf_core::sampler::available_weights(
+        let weights = btf_core::angular_map::available_weights(
             &maps,
             btf.light_layout(),
             ld,

@@ -9,7 +9,6 @@
 //! and the environments (the built-in sky, `.hdr` and `.exr` files).
 
 use crate::error::ViewerError;
-use crate::settings::EnvironmentChoice;
 use btf_core::bc::BlockFormat;
 use btf_core::cache::DiskCache;
 use btf_core::environment::Environment;
@@ -52,6 +51,56 @@ impl MaterialChoice {
                 .unwrap_or_else(|| p.display().to_string()),
             MaterialChoice::Memory(name) => MaterialChoice::Path(PathBuf::from(name)).label(),
         }
+    }
+}
+
+/// Which environment lights the scene.
+#[derive(Clone, Debug, PartialEq)]
+pub enum EnvironmentChoice {
+    /// None: the lights alone, on black.
+    None,
+    /// The built-in sky.
+    Sky,
+    /// An equirectangular `.hdr` or `.exr` file.
+    Path(PathBuf),
+    /// A file read from bytes (dropped on the web page), by its name.
+    Memory(String),
+}
+
+impl EnvironmentChoice {
+    /// The viewer's default look: the built-in sky. Image materials are drawn at once and lit
+    /// by it once factorised (in the background; a built-in's factors are kept in its cache,
+    /// and the web page fetches them from the site).
+    pub const DEFAULT: EnvironmentChoice = EnvironmentChoice::Sky;
+
+    /// A short label.
+    pub fn label(&self) -> String {
+        match self {
+            EnvironmentChoice::None => "none".into(),
+            EnvironmentChoice::Sky => "sky".into(),
+            EnvironmentChoice::Path(p) => p
+                .file_name()
+                .map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into()),
+            EnvironmentChoice::Memory(name) => name.clone(),
+        }
+    }
+}
+
+impl std::str::FromStr for EnvironmentChoice {
+    type Err = crate::error::ViewerError;
+
+    /// `none`, `sky`, or a path.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Ok(match s {
+            "none" => EnvironmentChoice::None,
+            "sky" => EnvironmentChoice::Sky,
+            "" => {
+                return Err(crate::error::ViewerError::InvalidValue(
+                    "expected none, sky or the path of an .hdr or .exr file".into(),
+                ));
+            }
+            path => EnvironmentChoice::Path(PathBuf::from(path)),
+        })
     }
 }
 

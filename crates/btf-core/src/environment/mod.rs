@@ -32,7 +32,7 @@ use crate::codec::{self, RgbImage};
 use crate::error::{BtfError, Problem};
 use crate::frame::TangentFrame;
 use crate::layout::Layout;
-use crate::material::SliceData;
+use crate::texels::SliceData;
 use glam::Vec3;
 use half::f16;
 use std::f32::consts::{PI, TAU};

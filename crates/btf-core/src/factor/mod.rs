@@ -23,6 +23,7 @@
 //! `Σ_k s_k(x) a_{c(x),k}`; the spatial filter blends decoded texels (neighbours may be in
 //! different clusters), not map values.
 
+pub mod color_model;
 #[cfg(feature = "compress")]
 mod compress;
 pub mod file;
@@ -44,7 +45,6 @@ pub use rate::{
 };
 
 use crate::atlas::{bilinear_texels, nearest_texel};
-pub use crate::dfmf::ColorModel;
 use crate::direction::Dir;
 use crate::environment::{MOMENTS, Quadratic, Quadrature, moment_monomials};
 use crate::error::{BtfError, Problem};
@@ -52,6 +52,7 @@ use crate::layout::{AngularWeights, Layout};
 use crate::material::{Encoding, LightSlice, MaterialInfo, SliceSource};
 use crate::sampler::{AngularMode, SampleOptions, SampleWeights, SpatialFilter, layout_weights};
 use crate::tonemap::{srgb_decode, srgb_encode};
+pub use color_model::ColorModel;
 use glam::{Vec2, Vec3};
 use half::f16;
 pub use quantised::{MapFormat, QuantisedParts, QuantisedTerms};

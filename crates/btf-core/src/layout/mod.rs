@@ -12,8 +12,8 @@ mod triangulation;
 // (`angular_map`), never the tables.
 use triangulation::Triangulation;
 
-use crate::atlas::AtlasGrid;
 use crate::direction::{Dir, Spherical, wrap_rad};
+use crate::grid::AtlasGrid;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use std::f32::consts::{FRAC_PI_2, TAU};
