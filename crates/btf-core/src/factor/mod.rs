@@ -26,10 +26,13 @@
 pub mod color_model;
 #[cfg(feature = "compress")]
 mod compress;
+mod environment;
 pub mod file;
 pub mod quantised;
 #[cfg(feature = "compress")]
 mod rate;
+mod resample;
+mod sample;
 #[cfg(feature = "compress")]
 pub mod svd;
 
@@ -44,16 +47,12 @@ pub use rate::{
     delta_e_against, quantise, quantise_for,
 };
 
-use crate::atlas::{bilinear_texels, nearest_texel};
-use crate::direction::Dir;
-use crate::environment::{MOMENTS, Quadratic, Quadrature, moment_monomials};
 use crate::error::{BtfError, Problem};
-use crate::layout::{AngularWeights, Layout};
+use crate::layout::Layout;
 use crate::material::{Encoding, LightSlice, MaterialInfo, SliceSource};
-use crate::sampler::{AngularMode, SampleOptions, SampleWeights, SpatialFilter, layout_weights};
 use crate::tonemap::{srgb_decode, srgb_encode};
 pub use color_model::ColorModel;
-use glam::{Vec2, Vec3};
+pub use environment::FittedMoments;
 use half::f16;
 pub use quantised::{MapFormat, QuantisedParts, QuantisedTerms};
 use serde::{Deserialize, Serialize};
@@ -502,484 +501,21 @@ impl FactorisedBtf {
     fn pair(&self, light: u32, view: u32) -> usize {
         light as usize * self.view_layout.len() + view as usize
     }
-
-    /// The decoded images of light `light` (every view), in linear RGB, as `LinearF32`, and how
-    /// many texel channels reconstructed below zero (clamped to zero).
-    ///
-    /// # Panics
-    /// When `light` is outside the light layout.
-    pub fn reconstruct_slice(&self, light: u32) -> (LightSlice, u64) {
-        let (w, h) = (self.info.image_width, self.info.image_height);
-        let views = self.view_layout.len() as u32;
-        let mut slice = LightSlice::zeroed(Encoding::LinearF32, views, w, h);
-        let mut clamped = 0u64;
-        let mut count = |v: [f32; 3]| {
-            clamped += v.iter().filter(|x| **x < 0.0).count() as u64;
-        };
-        for view in 0..views {
-            let pair = self.pair(light, view);
-            match &self.terms {
-                Terms::Shared {
-                    rank,
-                    space,
-                    spatial,
-                    angular,
-                    clusters,
-                    cluster_of,
-                } => {
-                    let k = *rank as usize;
-                    let pairs = self.light_layout.len() * self.view_layout.len();
-                    let a: Vec<Vec<f32>> = (0..*clusters as usize)
-                        .map(|c| {
-                            let at = (c * pairs + pair) * k;
-                            angular[at..at + k].iter().map(|x| x.to_f32()).collect()
-                        })
-                        .collect();
-                    for row in 0..h {
-                        for column in 0..w {
-                            let texel = (row * w + column) as usize;
-                            let a = &a[cluster_at(cluster_of, texel)];
-                            let v = combine_shared(spatial, (w * h) as usize, a, texel);
-                            count(v);
-                            slice.set_texel(view, column, row, v.map(|x| space.decode(x)));
-                        }
-                    }
-                }
-                Terms::PerChannel {
-                    color_model,
-                    channels,
-                } => {
-                    let a: [Vec<f32>; 3] = std::array::from_fn(|c| {
-                        channels[c]
-                            .coefficients(pair)
-                            .iter()
-                            .map(|x| x.to_f32())
-                            .collect()
-                    });
-                    for row in 0..h {
-                        for column in 0..w {
-                            let texel = (row * w + column) as usize;
-                            let value = std::array::from_fn(|c| {
-                                dot(&a[c], channels[c].texel(texel).iter().map(|x| x.to_f32()))
-                            });
-                            let rgb = color_model.to_rgb(value);
-                            count(rgb);
-                            slice.set_texel(view, column, row, rgb.map(non_negative));
-                        }
-                    }
-                }
-                Terms::Quantised(q) => {
-                    for row in 0..h {
-                        for column in 0..w {
-                            let texel = (row * w + column) as usize;
-                            let v = q.encoded(&[(texel, 1.0)], &[(pair, 1.0)]);
-                            count(v);
-                            slice.set_texel(view, column, row, v.map(|x| q.space().decode(x)));
-                        }
-                    }
-                }
-            }
-        }
-        (slice, clamped)
-    }
-
-    /// The material's linear RGB at `uv` for `light` and `view` in the tangent frame, with the
-    /// exact angular weights of [`crate::sampler`] (every light is resident, so nothing is
-    /// renormalised).
-    pub fn sample(&self, uv: Vec2, light: Dir, view: Dir, options: &SampleOptions) -> [f32; 3] {
-        let weights = layout_weights(&self.light_layout, &self.view_layout, light, view, options);
-        self.sample_weighted(uv, &weights, options.spatial)
-    }
-
-    /// The value at `uv` for given angular weights (exact, or from the lookup maps as the GPU
-    /// reads them: then this is the CPU twin of the factorised WGSL path). The spatial filter
-    /// acts on the spatial maps (they have no mip chain: trilinear is bilinear). Shared terms are
-    /// linear in the coefficients: the pairs' coefficients are blended first, and the value is
-    /// decoded from the factor space after. Per-channel terms are decoded per (light, view) pair
-    /// (the colour model is not linear) and the decoded colours are blended, as the images would
-    /// be. The horizon scale comes last.
-    pub fn sample_weighted(
-        &self,
-        uv: Vec2,
-        weights: &SampleWeights,
-        spatial: SpatialFilter,
-    ) -> [f32; 3] {
-        if weights.scale == 0.0 {
-            return [0.0; 3];
-        }
-        let (w, h) = (self.info.image_width, self.info.image_height);
-        let texels = spatial_texels(uv, w, h, spatial);
-        let pairs = || {
-            weights.light.iter().flat_map(move |(l, wl)| {
-                weights
-                    .view
-                    .iter()
-                    .map(move |(v, wv)| (self.pair(l, v), wl * wv))
-            })
-        };
-        let rgb = match &self.terms {
-            Terms::Shared {
-                rank,
-                space,
-                spatial,
-                angular,
-                cluster_of,
-                ..
-            } => {
-                let k = *rank as usize;
-                let set = self.light_layout.len() * self.view_layout.len() * k;
-                let mut coefficients = [0.0f32; MAX_RANK as usize];
-                let coefficients = &mut coefficients[..k];
-                // The blend of the texel's cluster's coefficients, made again only when the
-                // cluster changes (the GPU visits the texels in the same order).
-                let mut blended_for = None;
-                let mut acc = [0.0f32; 3];
-                for &(texel, weight) in &texels {
-                    let cluster = cluster_at(cluster_of, texel);
-                    if blended_for != Some(cluster) {
-                        coefficients.fill(0.0);
-                        let angular = &angular[cluster * set..];
-                        for (pair, weight) in pairs() {
-                            for (acc, c) in coefficients.iter_mut().zip(&angular[pair * k..]) {
-                                *acc += weight * c.to_f32();
-                            }
-                        }
-                        blended_for = Some(cluster);
-                    }
-                    let t = combine_shared(spatial, (w * h) as usize, coefficients, texel);
-                    for c in 0..3 {
-                        acc[c] += weight * t[c];
-                    }
-                }
-                acc.map(|x| space.decode(x))
-            }
-            Terms::PerChannel {
-                color_model,
-                channels,
-            } => {
-                // Each channel's maps filtered once; then one decode per pair.
-                let mut filtered = [[0.0f32; MAX_RANK as usize]; 3];
-                for (c, channel) in channels.iter().enumerate() {
-                    for &(texel, weight) in &texels {
-                        for (acc, s) in filtered[c].iter_mut().zip(channel.texel(texel)) {
-                            *acc += weight * s.to_f32();
-                        }
-                    }
-                }
-                let mut acc = [0.0f32; 3];
-                for (pair, weight) in pairs() {
-                    let value = std::array::from_fn(|c| {
-                        let k = channels[c].rank as usize;
-                        dot(
-                            &filtered[c][..k],
-                            channels[c].coefficients(pair).iter().map(|x| x.to_f32()),
-                        )
-                    });
-                    let rgb = color_model.to_rgb(value).map(non_negative);
-                    for c in 0..3 {
-                        acc[c] += weight * rgb[c];
-                    }
-                }
-                acc
-            }
-            Terms::Quantised(q) => {
-                let pairs: Vec<(usize, f32)> = pairs().collect();
-                q.encoded(&texels, &pairs).map(|x| q.space().decode(x))
-            }
-        };
-        rgb.map(|x| non_negative(x) * weights.scale)
-    }
-}
-
-impl FactorisedBtf {
-    /// The material at `uv` under an environment: `view_scale · Σ E · B(uv, l, view)` over
-    /// `lights` (light index and the energy its quadrature cell receives, in the order given),
-    /// with view weights `view` (the environment's radiance convention is in
-    /// [`crate::environment`]). The CPU twin of the factorised shader's environment sum: the
-    /// spatial terms are filtered once, and the loop over lights runs on the angular
-    /// coefficients alone (the view taps' blend, dotted with the filtered terms). Each light's
-    /// value is decoded and clamped at zero by itself, as [`Self::sample_weighted`] does: summing
-    /// the energy-weighted coefficients first costs the same, but lets a partial sum go negative,
-    /// and a progressive frame's clamp of it then biases the mean (by up to 25/255 in
-    /// tests/gpu_cpu.rs's linear-space case). Clustered and per-channel terms (no GPU path yet)
-    /// sum [`Self::sample_weighted`] light by light.
-    pub fn sample_environment(
-        &self,
-        uv: Vec2,
-        view: &AngularWeights,
-        view_scale: f32,
-        lights: &[(u32, Vec3)],
-        spatial: SpatialFilter,
-    ) -> [f32; 3] {
-        let (w, h) = (self.info.image_width, self.info.image_height);
-        let Terms::Shared {
-            rank,
-            space,
-            spatial: maps,
-            angular,
-            clusters: 1,
-            ..
-        } = &self.terms
-        else {
-            let mut acc = Vec3::ZERO;
-            for &(light, energy) in lights {
-                let weights = SampleWeights {
-                    light: AngularWeights::single(light),
-                    view: *view,
-                    scale: view_scale,
-                };
-                acc += energy * Vec3::from(self.sample_weighted(uv, &weights, spatial));
-            }
-            return acc.to_array().map(non_negative);
-        };
-        let k = *rank as usize;
-        let filtered = filtered_terms(maps, k, uv, w, h, spatial);
-        // The view taps' blend of light `light`'s coefficients.
-        let mut blended = vec![0.0f32; k];
-        let blend = |light: u32, blended: &mut [f32]| {
-            blended.fill(0.0);
-            for (v, wv) in view.iter() {
-                let pair = self.pair(light, v);
-                for (b, c) in blended.iter_mut().zip(&angular[pair * k..(pair + 1) * k]) {
-                    *b += wv * c.to_f32();
-                }
-            }
-        };
-        let mut acc = Vec3::ZERO;
-        for &(light, energy) in lights {
-            blend(light, &mut blended);
-            let encoded: Vec3 = blended.iter().zip(&filtered).map(|(b, f)| *b * *f).sum();
-            let value = encoded.to_array().map(|x| non_negative(space.decode(x)));
-            acc += energy * Vec3::from(value);
-        }
-        let rgb = acc.to_array();
-        rgb.map(|x| non_negative(x * view_scale))
-    }
-
-    /// The fitted mode's table (global shared terms only, else `None`): for view `v`, monomial
-    /// `m` of [`moment_monomials`] and term `k`, `Σ_i w_i m(l_i) a_k(i, v)` over `quadrature`'s
-    /// directions, at `[(v * MOMENTS + m) * rank + k]`, rounded to half floats (as the GPU
-    /// holds them, among the coefficients). Linear in the angular coefficients, so made once
-    /// per material, whatever the environment.
-    pub fn environment_moments(&self, quadrature: &Quadrature) -> Option<Vec<f32>> {
-        let Terms::Shared {
-            rank,
-            angular,
-            clusters: 1,
-            ..
-        } = &self.terms
-        else {
-            return None;
-        };
-        let k = *rank as usize;
-        let views = self.view_layout.len();
-        let mut out = vec![0.0f32; views * MOMENTS * k];
-        for (light, (d, w)) in quadrature
-            .directions
-            .iter()
-            .zip(&quadrature.weights)
-            .enumerate()
-        {
-            let m = moment_monomials(*d);
-            for v in 0..views {
-                let pair = self.pair(light as u32, v as u32);
-                let a = &angular[pair * k..(pair + 1) * k];
-                for (mm, mv) in m.iter().enumerate() {
-                    let row = &mut out[(v * MOMENTS + mm) * k..][..k];
-                    for (o, c) in row.iter_mut().zip(a) {
-                        *o += w * mv * c.to_f32();
-                    }
-                }
-            }
-        }
-        Some(out.into_iter().map(|x| f16::from_f32(x).to_f32()).collect())
-    }
-
-    /// The fitted mode's moments for both view modes (global shared terms only, else `None`):
-    /// per view ([`Self::environment_moments`]), and blended over the view taps of `view_map`
-    /// (the view layout's interpolated map) at each texel of a [`FittedMoments::MAP_RESOLUTION`]
-    /// square map.
-    pub fn fitted_moments(
-        &self,
-        quadrature: &Quadrature,
-        view_map: &crate::angular_map::AngularMap,
-    ) -> Option<FittedMoments> {
-        let per_view = self.environment_moments(quadrature)?;
-        let row = MOMENTS * self.rank() as usize;
-        let r = FittedMoments::MAP_RESOLUTION;
-        let map = (0..r * r)
-            .flat_map(|i| {
-                let uv = Vec2::new((i % r) as f32 + 0.5, (i / r) as f32 + 0.5) / r as f32;
-                let taps = view_map.lookup(Dir::new(crate::angular_map::hemi_oct_dir(uv)));
-                blend_rows(&per_view, row, &taps.weights)
-                    .into_iter()
-                    .map(|x| f16::from_f32(x).to_f32())
-            })
-            .collect();
-        Some(FittedMoments { row, per_view, map })
-    }
-
-    /// The fitted mode's sum at `uv` without the sun (a directional light of its own):
-    /// `view_scale · Σ_i E_i B(uv, l_i, view)` with `E_i = w_i P(l_i)` for the quadratic `P`
-    /// (tangent frame, intensity in it), for global shared terms (else `None`). `moments` are
-    /// the fragment's (`FittedMoments::at` its view): `Σ_m P_m Σ_k s_k(uv) C_mk` on the folded
-    /// quadratic ([`Quadratic::folded`]), clamped at zero in the linear space, and in the sRGB
-    /// space `W · decode(that / W)` with `W = Σ_m P_m Q_m`, `Q` the quadrature's own
-    /// [`Quadrature::moments`] (environment::fit says why). The CPU twin of the shader's
-    /// `sample_fitted`.
-    pub fn sample_fitted(
-        &self,
-        uv: Vec2,
-        moments: &[f32],
-        view_scale: f32,
-        quadratic: &Quadratic,
-        quadrature: &Quadrature,
-        spatial: SpatialFilter,
-    ) -> Option<[f32; 3]> {
-        let (w, h) = (self.info.image_width, self.info.image_height);
-        let k = self.rank() as usize;
-        let Terms::Shared {
-            space,
-            spatial: maps,
-            clusters: 1,
-            ..
-        } = &self.terms
-        else {
-            return None;
-        };
-        if moments.len() != MOMENTS * k {
-            return None;
-        }
-        let space = *space;
-        let filtered = filtered_terms(maps, k, uv, w, h, spatial);
-        let mut encoded = Vec3::ZERO;
-        for (row, p) in moments.chunks_exact(k).zip(quadratic.folded()) {
-            let term: Vec3 = row.iter().zip(&filtered).map(|(c, f)| *c * *f).sum();
-            encoded += p * term;
-        }
-        let value = match space {
-            FactorSpace::Linear => encoded,
-            FactorSpace::Srgb => {
-                let q = quadrature.moments();
-                let total: Vec3 = quadratic
-                    .coefficients
-                    .iter()
-                    .zip(q)
-                    .map(|(p, q)| *p * q)
-                    .sum();
-                Vec3::from_array(std::array::from_fn(|c| {
-                    if total[c] > 0.0 {
-                        total[c] * space.decode(encoded[c] / total[c])
-                    } else {
-                        0.0
-                    }
-                }))
-            }
-        };
-        Some(value.to_array().map(|x| non_negative(x * view_scale)))
-    }
-}
-
-/// A factorised material's fitted-mode moments, as the GPU holds them (after the coefficient
-/// pairs): per view, and blended over the interpolated view taps on a square hemi-octahedral
-/// map, so that with interpolated views a fragment reads one blend instead of blending up to
-/// four views' moments itself. The map's texels are coarser than the lookup map's: the view
-/// weights are those at a texel's centre (the error is measured in docs/environment.md).
-#[derive(Clone, Debug, PartialEq)]
-pub struct FittedMoments {
-    /// Values per view or texel: [`MOMENTS`] x rank.
-    row: usize,
-    /// `[view][m][k]`.
-    per_view: Vec<f32>,
-    /// `[texel][m][k]`, texels row-major (row `y` at map v in `[y / R, (y + 1) / R)`).
-    map: Vec<f32>,
-}
-
-impl FittedMoments {
-    /// Texels per side of the blended map (the shaders' `MOMENT_MAP_RESOLUTION`).
-    pub const MAP_RESOLUTION: u32 = 64;
-
-    /// The moments per view, `[view][m][k]`.
-    pub fn per_view(&self) -> &[f32] {
-        &self.per_view
-    }
-
-    /// The blended map, `[texel][m][k]`.
-    pub fn map(&self) -> &[f32] {
-        &self.map
-    }
-
-    /// The moments a fragment seeing `view` (tangent frame) reads, `[m][k]`: in
-    /// [`AngularMode::Interpolated`] the map's texel containing it, else the per-view moments
-    /// blended by `weights` (the view's lookup).
-    pub fn at(&self, view: Vec3, mode: AngularMode, weights: &AngularWeights) -> Vec<f32> {
-        match mode {
-            AngularMode::Interpolated => {
-                let r = Self::MAP_RESOLUTION;
-                let t = crate::angular_map::hemi_oct_uv(view) * r as f32;
-                // `as` saturates (NaN to 0), like the shader's clamp.
-                let (x, y) = ((t.x as u32).min(r - 1), (t.y as u32).min(r - 1));
-                self.map[(y * r + x) as usize * self.row..][..self.row].to_vec()
-            }
-            _ => blend_rows(&self.per_view, self.row, weights),
-        }
-    }
-}
-
-/// `Σ_t w_t rows[v_t]` over `weights`' taps, rows of `row` values.
-fn blend_rows(rows: &[f32], row: usize, weights: &AngularWeights) -> Vec<f32> {
-    let mut out = vec![0.0f32; row];
-    for (v, w) in weights.iter() {
-        for (o, c) in out.iter_mut().zip(&rows[v as usize * row..][..row]) {
-            *o += w * c;
-        }
-    }
-    out
-}
-
-/// Shared terms' spatial maps at `uv`, filtered: `s_k(uv)` for each of the `k` terms.
-fn filtered_terms(
-    maps: &[f16],
-    k: usize,
-    uv: Vec2,
-    w: u32,
-    h: u32,
-    spatial: SpatialFilter,
-) -> Vec<Vec3> {
-    let mut filtered = vec![Vec3::ZERO; k];
-    for (texel, weight) in spatial_texels(uv, w, h, spatial) {
-        for (kk, f) in filtered.iter_mut().enumerate() {
-            let o = (kk * (w * h) as usize + texel) * 3;
-            *f += weight * Vec3::new(maps[o].to_f32(), maps[o + 1].to_f32(), maps[o + 2].to_f32());
-        }
-    }
-    filtered
-}
-
-/// The texels a spatial filter reads at `uv` (`row_from_top * width + column`) and their
-/// weights: the nearest, or btf-core's four bilinear taps (the maps have no mips).
-fn spatial_texels(uv: Vec2, w: u32, h: u32, spatial: SpatialFilter) -> Vec<(usize, f32)> {
-    match spatial {
-        SpatialFilter::Nearest => {
-            let (c, r) = nearest_texel(uv, w, h);
-            vec![((r * w + c) as usize, 1.0)]
-        }
-        SpatialFilter::Bilinear | SpatialFilter::Trilinear => bilinear_texels(uv, w, h)
-            .into_iter()
-            .map(|(c, r, weight)| ((r * w + c) as usize, weight))
-            .collect(),
-    }
 }
 
 /// The cluster of `texel` (0 without clusters).
 #[inline]
-fn cluster_at(cluster_of: &[u8], texel: usize) -> usize {
+pub(super) fn cluster_at(cluster_of: &[u8], texel: usize) -> usize {
     cluster_of.get(texel).map_or(0, |&c| c as usize)
 }
 
 /// Checks a cluster count and map: `1..=MAX_CLUSTERS` clusters, a map of every texel (none for
 /// one cluster), each entry a cluster.
-fn check_clusters(clusters: u32, cluster_of: &[u8], pixels: usize) -> Result<(), BtfError> {
+pub(super) fn check_clusters(
+    clusters: u32,
+    cluster_of: &[u8],
+    pixels: usize,
+) -> Result<(), BtfError> {
     let mismatch =
         |expected: String, found: String| Err(BtfError::ShapeMismatch { expected, found });
     if !(1..=MAX_CLUSTERS).contains(&clusters) {
@@ -1004,125 +540,7 @@ fn check_clusters(clusters: u32, cluster_of: &[u8], pixels: usize) -> Result<(),
     Ok(())
 }
 
-/// `Σ_k coefficients[k] s_k(texel)` of shared terms (`spatial` `[k][texel][rgb]`, `texels` per
-/// map), in the factor space.
-#[inline]
-fn combine_shared(spatial: &[f16], texels: usize, coefficients: &[f32], texel: usize) -> [f32; 3] {
-    let mut acc = [0.0f32; 3];
-    for (k, &a) in coefficients.iter().enumerate() {
-        let o = (k * texels + texel) * 3;
-        for (c, value) in acc.iter_mut().enumerate() {
-            *value += a * spatial[o + c].to_f32();
-        }
-    }
-    acc
-}
-
-#[inline]
-fn dot(a: &[f32], b: impl Iterator<Item = f32>) -> f32 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
-/// Negative and NaN to zero, infinity to the largest float.
-#[inline]
-fn non_negative(x: f32) -> f32 {
-    if x > 0.0 { x.min(f32::MAX) } else { 0.0 }
-}
-
 impl FactorisedBtf {
-    /// The same material with its spatial maps resampled (bilinear, wrapping: materials tile;
-    /// nearest for clustered terms, whose neighbours' maps may belong to different clusters) to
-    /// `width x height`; the angular coefficients are unchanged. Makes a capture of one size
-    /// stand in for another (benchmarks at a real file's size).
-    ///
-    /// # Errors
-    ///
-    /// `BtfError::BadInput` for a `width x height` outside the supported image sizes.
-    pub fn resampled(&self, width: u32, height: u32) -> Result<FactorisedBtf, BtfError> {
-        let (w, h) = (self.info.image_width, self.info.image_height);
-        let mut info = self.info.clone();
-        (info.image_width, info.image_height) = (width, height);
-        info.check_dimensions()
-            .map_err(|p| BtfError::bad(&info.name, p))?;
-        let nearest = self.clusters() > 1;
-        // Every target texel's source texels and weights, rows from the top.
-        let taps: Vec<[(usize, f32); 4]> = (0..height)
-            .flat_map(|row| (0..width).map(move |column| (column, row)))
-            .map(|(column, row)| {
-                let uv = Vec2::new(
-                    (column as f32 + 0.5) / width as f32,
-                    1.0 - (row as f32 + 0.5) / height as f32,
-                );
-                if nearest {
-                    let (c, r) = nearest_texel(uv, w, h);
-                    [((r * w + c) as usize, 1.0), (0, 0.0), (0, 0.0), (0, 0.0)]
-                } else {
-                    bilinear_texels(uv, w, h).map(|(c, r, weight)| ((r * w + c) as usize, weight))
-                }
-            })
-            .collect();
-        // Resamples maps of `terms` values per texel, stored `at(texel, term)`.
-        let resample = |maps: &[f16], terms: usize, at: &dyn Fn(usize, usize, usize) -> usize| {
-            let (from, to) = ((w * h) as usize, taps.len());
-            let mut out = vec![f16::ZERO; terms * to];
-            for (t, tap) in taps.iter().enumerate() {
-                for j in 0..terms {
-                    let v: f32 = tap
-                        .iter()
-                        .map(|&(s, weight)| weight * maps[at(s, j, from)].to_f32())
-                        .sum();
-                    out[at(t, j, to)] = f16::from_f32(v);
-                }
-            }
-            out
-        };
-        let terms = match &self.terms {
-            Terms::Quantised(_) => {
-                return Err(BtfError::ShapeMismatch {
-                    expected: "shared or per-channel terms (what resampling takes)".into(),
-                    found: "quantised terms".into(),
-                });
-            }
-            Terms::Shared {
-                rank,
-                space,
-                spatial,
-                angular,
-                clusters,
-                cluster_of,
-            } => Terms::Shared {
-                rank: *rank,
-                space: *space,
-                // `[k][texel][rgb]` as `3k` values per texel.
-                spatial: resample(spatial, *rank as usize * 3, &|t, j, texels| {
-                    ((j / 3) * texels + t) * 3 + j % 3
-                }),
-                angular: angular.clone(),
-                clusters: *clusters,
-                cluster_of: if cluster_of.is_empty() {
-                    Vec::new()
-                } else {
-                    taps.iter().map(|tap| cluster_of[tap[0].0]).collect()
-                },
-            },
-            Terms::PerChannel {
-                color_model,
-                channels,
-            } => Terms::PerChannel {
-                color_model: *color_model,
-                channels: channels.each_ref().map(|c| {
-                    let k = c.rank as usize;
-                    ChannelTerms {
-                        rank: c.rank,
-                        spatial: resample(&c.spatial, k, &|t, j, _| t * k + j),
-                        angular: c.angular.clone(),
-                    }
-                }),
-            },
-        };
-        FactorisedBtf::from_terms(info, terms)
-    }
-
     /// Light `light`'s decoded slice in the encoding of [`Self::info`] (that of the material the
     /// factors were made from), and how many texel channels reconstructed below zero and were
     /// clamped to zero.
@@ -1169,9 +587,12 @@ impl SliceSource for FactorisedBtf {
 mod tests {
     use super::*;
     use crate::Spherical;
-    use crate::layout::{LayoutSpec, UniformGrid};
+    use crate::direction::Dir;
+    use crate::environment::{MOMENTS, Quadratic, Quadrature};
+    use crate::layout::{AngularWeights, LayoutSpec, UniformGrid};
     use crate::material::Btf;
-    use crate::sampler::{AngularMode, HorizonPolicy, sample};
+    use crate::sampler::{AngularMode, HorizonPolicy, SampleOptions, SpatialFilter, sample};
+    use glam::{Vec2, Vec3};
     use proptest::prelude::*;
 
     /// A material that is exactly rank 2 in linear space: image (l, v) at pixel p is

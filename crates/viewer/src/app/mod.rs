@@ -9,16 +9,17 @@
 //! inspector reads back only the pixel it shows, from one single-pixel pass (collected on a later
 //! frame in a browser, which cannot wait for the GPU).
 
+mod canvas;
+mod input;
+
 use crate::error::ViewerError;
 use crate::file_dialog::FileDialog;
-#[cfg(not(target_arch = "wasm32"))]
-use crate::file_dialog::Pick;
 use crate::materials::{MaterialChoice, MaterialLibrary};
 use crate::panels::{self, FrameHistory, FrameSample, Inspection, LogLine};
 use crate::settings::{EnvironmentChoice, ViewerSettings};
 use btf_core::Dir;
 use btf_core::environment::EnvironmentMode;
-use btf_core::synth::MaterialKind;
+use canvas::{Canvas, TARGET_FORMAT, native_target};
 use eframe::egui_wgpu;
 use render::demo::DemoScene;
 use render::notes::{Note, Unlit};
@@ -56,40 +57,9 @@ impl Default for Panels {
     }
 }
 
-/// Where the rendered image lives.
-enum Canvas {
-    /// eframe's device: the renderer draws into a texture registered with egui's renderer.
-    Native {
-        render_state: Box<egui_wgpu::RenderState>,
-        target: Option<NativeTarget>,
-    },
-    /// A headless device (no window): each frame is read back into an egui texture.
-    Readback { image: Option<egui::TextureHandle> },
-}
-
-/// The texture the renderer draws into and egui samples.
-struct NativeTarget {
-    texture: wgpu::Texture,
-    view: wgpu::TextureView,
-    id: egui::TextureId,
-    size: [u32; 2],
-}
-
-/// Format the renderer writes: display-encoded bytes (the shader encodes sRGB itself), which is
-/// what egui's own textures hold and its shader expects.
-const TARGET_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 /// Frames progressive mode accumulates before it stops drawing (the mean is exact once every
 /// light direction has been taken equally often: 81 frames at one a frame for UTIA's 81).
 pub const PROGRESSIVE_FRAMES: u32 = 256;
-
-impl Canvas {
-    fn texture_id(&self) -> Option<egui::TextureId> {
-        match self {
-            Canvas::Native { target, .. } => target.as_ref().map(|t| t.id),
-            Canvas::Readback { image } => image.as_ref().map(|t| t.id()),
-        }
-    }
-}
 
 /// The application state.
 pub struct ViewerApp {
@@ -612,119 +582,6 @@ impl ViewerApp {
         }
     }
 
-    fn menus(&mut self, ui: &mut egui::Ui) {
-        egui::MenuBar::new().ui(ui, |ui| {
-            // A browser has no file system to browse: materials are dropped on the page.
-            #[cfg(not(target_arch = "wasm32"))]
-            ui.menu_button("File", |ui| {
-                if ui.button("Open mesh...").clicked() {
-                    self.dialog = Some(FileDialog::new(Pick::Mesh));
-                }
-                if ui.button("Open material...").clicked() {
-                    self.dialog = Some(FileDialog::new(Pick::Material));
-                }
-                if ui.button("Close").clicked() {
-                    self.quit = true;
-                }
-            });
-            ui.menu_button("Scenes", |ui| {
-                for (label, scene) in [
-                    ("Default PBR", DemoScene::Pbr),
-                    ("Plane", DemoScene::Plane),
-                    ("Object", DemoScene::Object),
-                ] {
-                    if ui.button(label).clicked() {
-                        self.set_scene(scene);
-                    }
-                }
-                #[cfg(not(target_arch = "wasm32"))]
-                if ui.button("Custom...").clicked() {
-                    self.dialog = Some(FileDialog::new(Pick::Mesh));
-                }
-            });
-            ui.menu_button("Materials", |ui| {
-                for kind in MaterialKind::ALL {
-                    if ui.button(kind.to_string()).clicked() {
-                        self.set_material(MaterialChoice::Builtin(kind));
-                    }
-                }
-                #[cfg(not(target_arch = "wasm32"))]
-                if ui.button("Open material...").clicked() {
-                    self.dialog = Some(FileDialog::new(Pick::Material));
-                }
-                #[cfg(target_arch = "wasm32")]
-                ui.label("Drop a Bonn .btf file on the page to open it");
-            });
-            ui.menu_button("Environment", |ui| {
-                for (label, choice) in [
-                    ("None", EnvironmentChoice::None),
-                    ("Sky (built in)", EnvironmentChoice::Sky),
-                ] {
-                    if ui.button(label).clicked() {
-                        self.set_environment(choice);
-                    }
-                }
-                #[cfg(not(target_arch = "wasm32"))]
-                if ui.button("Open .hdr / .exr...").clicked() {
-                    self.dialog = Some(FileDialog::new(Pick::Environment));
-                }
-                #[cfg(target_arch = "wasm32")]
-                ui.label("Drop an .hdr or .exr file on the page to light the scene by it");
-            });
-            ui.menu_button("View", |ui| {
-                let p = &mut self.panels;
-                ui.checkbox(&mut p.controls, "Light & sampling");
-                ui.checkbox(&mut p.stats, "Stats");
-                ui.checkbox(&mut p.residency, "Residency");
-                ui.checkbox(&mut p.inspector, "Inspector");
-                ui.checkbox(&mut p.log, "Log");
-            });
-            ui.separator();
-            ui.label(format!(
-                "{} · {} · environment {}",
-                self.settings.scene.name(),
-                self.settings.material.label(),
-                self.settings.environment.choice.label()
-            ));
-        });
-    }
-
-    fn keyboard(&mut self, ctx: &egui::Context) {
-        if ctx.egui_wants_keyboard_input() {
-            return;
-        }
-        let (esc, a, d, w, s) = ctx.input(|i| {
-            (
-                i.key_pressed(egui::Key::Escape),
-                i.key_down(egui::Key::A),
-                i.key_down(egui::Key::D),
-                i.key_down(egui::Key::W),
-                i.key_down(egui::Key::S),
-            )
-        });
-        if esc {
-            self.quit = true;
-        }
-        let step = 6.0;
-        let (dx, dy) = (
-            (d as i32 - a as i32) as f32 * step,
-            (w as i32 - s as i32) as f32 * step,
-        );
-        if dx != 0.0 || dy != 0.0 {
-            self.settings.camera.orbit(dx, dy);
-            self.dirty = true;
-            ctx.request_repaint();
-        }
-        let dropped: Vec<egui::DroppedFileHandle> = ctx.input(|i| i.raw.dropped_files.clone());
-        #[cfg(not(target_arch = "wasm32"))]
-        for file in dropped {
-            self.open_path(file.path().to_path_buf());
-        }
-        // A browser hands over a dropped file's name and, later, its bytes, never a path.
-        #[cfg(target_arch = "wasm32")]
-        self.dropped.extend(dropped);
-    }
-
     fn central(&mut self, ui: &mut egui::Ui) {
         let ctx = ui.ctx().clone();
         let available = ui.available_size();
@@ -882,60 +739,4 @@ pub fn log_text(note: &Note) -> String {
         ),
         _ => note.to_string(),
     }
-}
-
-/// The native target of `size`, made (and registered with egui) or resized as needed.
-#[expect(
-    clippy::expect_used,
-    reason = "the target is made above when missing or stale"
-)]
-fn native_target<'a>(
-    state: &egui_wgpu::RenderState,
-    target: &'a mut Option<NativeTarget>,
-    size: [u32; 2],
-) -> &'a NativeTarget {
-    if target.as_ref().is_none_or(|t| t.size != size) {
-        let texture = state.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("viewer image"),
-            size: wgpu::Extent3d {
-                width: size[0],
-                height: size[1],
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: TARGET_FORMAT,
-            // COPY_SRC: window screenshots and tests read it; frames never do.
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
-                | wgpu::TextureUsages::TEXTURE_BINDING
-                | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &[],
-        });
-        let view = texture.create_view(&Default::default());
-        let mut egui_renderer = state.renderer.write();
-        let id = match target.take() {
-            Some(old) => {
-                egui_renderer.update_egui_texture_from_wgpu_texture(
-                    &state.device,
-                    &view,
-                    wgpu::FilterMode::Nearest,
-                    old.id,
-                );
-                old.id
-            }
-            None => egui_renderer.register_native_texture(
-                &state.device,
-                &view,
-                wgpu::FilterMode::Nearest,
-            ),
-        };
-        *target = Some(NativeTarget {
-            texture,
-            view,
-            id,
-            size,
-        });
-    }
-    target.as_ref().expect("made above")
 }
