@@ -127,7 +127,7 @@ pub const COEFFICIENT_WIDTH: u32 = 2048;
 
 /// Groups of four terms quantised terms take at most on the GPU (rank 64): their map ranges are
 /// in [`FactorParams`] (`QUANTISED_MAX_GROUPS`).
-pub const QUANTISED_MAX_GROUPS: u32 = 16;
+pub const QUANTISED_MAX_GROUPS: u32 = crate::factor::quantised::MAX_QUANTISED_RANK / 4;
 /// Clusters whose coefficients' place [`FactorParams`] holds (`factor::MAX_CLUSTERS`).
 pub const QUANTISED_CLUSTER_WORDS: usize = crate::factor::MAX_CLUSTERS as usize;
 

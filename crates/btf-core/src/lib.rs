@@ -1,13 +1,26 @@
 //! # btf-core
 //!
 //! The pure-Rust core of the BTF renderer, with no GPU dependency, so another engine can depend
-//! on it alone: direction conventions ([`direction`]), hemisphere layouts and angular
-//! interpolation ([`layout`]), lights as the shaders see them ([`light`]) and the lookup maps the GPU reads it from ([`angular_map`]), the GPU's packed uniforms and textures ([`gpu`]), atlas indexing ([`atlas`]), tangent frames ([`frame`]), the
-//! reference CPU sampler every GPU path is checked against ([`sampler`]), factorised materials
-//! that keep every light resident ([`factor`]), tone mapping ([`tonemap`]), and materials in
-//! memory ([`material`]) and on disk ([`package`], [`utia_dir`], [`codec`], Bonn's [`dfmf`]),
-//! every kind opened by one function ([`open_material`]), and block compression of slices
-//! (`bc`).
+//! on it alone. Its folders are its layers, bottom up; no file imports from a layer above its
+//! own:
+//! - plain types: errors ([`error`]), the sizes accepted ([`limits`]), names ([`names`]), tone
+//!   curves ([`tonemap`]);
+//! - [`hemisphere`]: directions, tangent frames, measured layouts and their angular weights,
+//!   the atlas grid, lights as the shaders see them;
+//! - [`materials`]: texels and images, materials in memory and their slice sources, atlases and
+//!   mips, block compression, image files, packages, UTIA-style folders, the disk cache, the one
+//!   atomic write;
+//! - [`sampling`]: the reference CPU sampler every GPU path is checked against, the lookup maps
+//!   the GPU reads its weights from, the residency of light slices;
+//! - [`environment`]: image-based lighting (the environment, the GGX split sum in `pbr`);
+//! - [`factor`]: factorised materials that keep every light resident, their files and Bonn's
+//!   DFMF files, the factorised shader's CPU twin and its environment sum;
+//! - [`gpu`]: the GPU's packed uniforms and textures; [`open`]: every kind of material opened by
+//!   one function ([`open_material`]);
+//! - behind features: the synthetic capture rig (`synth`) and image metrics (`metrics`).
+//!
+//! Each layer's modules are also at the crate root (`btf_core::layout`, `btf_core::sampler`,
+//! ...), the paths the rest of the workspace and an engine use.
 //!
 //! Cargo features (all on by default; an engine sets `default-features = false` and picks, see
 //! `examples/engine.rs`): `synth` (the synthetic capture rig), `compress` (factorising by SVD),
@@ -22,38 +35,36 @@
 //! the tangent counter-clockwise seen from above); texture uv has its origin at the bottom-left
 //! of an image.
 
-pub mod angular_map;
-pub mod atlas;
-pub mod atomic;
-pub mod bc;
-pub mod cache;
-pub mod codec;
-pub mod dfmf;
-pub mod direction;
-pub mod environment;
+// The layers, bottom up: plain types (errors, limits, tone curves), the hemisphere, materials
+// and their storage, sampling, the environment, factorisation, the GPU's data; the synthetic
+// capture rig and the metrics on top. No file imports from a layer above its own.
 pub mod error;
-pub mod factor;
-pub mod frame;
-pub mod gpu;
-pub mod grid;
-pub mod layout;
-pub mod light;
 pub mod limits;
-pub mod material;
+pub mod names;
+mod parallel;
+pub mod tonemap;
+
+pub mod hemisphere;
+pub mod materials;
+pub mod sampling;
+
+pub mod environment;
+pub mod factor;
+pub mod gpu;
+pub mod open;
+
 #[cfg(feature = "metrics")]
 pub mod metrics;
-pub mod mip;
-pub mod open;
-pub mod package;
-mod parallel;
-pub mod pbr;
-pub mod residency;
-pub mod sampler;
 #[cfg(feature = "synth")]
 pub mod synth;
-pub mod texels;
-pub mod tonemap;
-pub mod utia_dir;
+
+// Each layer's modules at the crate root too: the paths an engine uses (`btf_core::layout`,
+// `btf_core::sampler`, ...).
+pub use environment::pbr;
+pub use factor::dfmf;
+pub use hemisphere::{direction, frame, grid, layout, light};
+pub use materials::{atlas, atomic, bc, cache, codec, material, mip, package, texels, utia_dir};
+pub use sampling::{angular_map, residency, sampler};
 
 pub use direction::{Dir, Spherical};
 pub use error::{BtfError, Problem, UnknownName};

@@ -89,7 +89,7 @@ pub fn open_package_files(
         .and_then(|bytes| serde_json::from_slice::<serde_json::Value>(bytes).ok())
         .is_some_and(|manifest| {
             manifest.get("kind").and_then(serde_json::Value::as_str)
-                == Some(crate::factor::FACTORISED_KIND)
+                == Some(crate::package::FACTORISED_KIND)
         });
     if factorised {
         FactorisedBtf::from_files(dir, files).map(AnyMaterial::Factorised)

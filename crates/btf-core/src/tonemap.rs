@@ -24,13 +24,17 @@ pub enum ToneMap {
 }
 
 impl FromStr for ToneMap {
-    type Err = crate::UnknownName;
+    type Err = crate::names::UnknownName;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
             "none" => Ok(ToneMap::None),
             "hejl" | "filmic" | "thesis" => Ok(ToneMap::HejlBurgessDawson),
             "aces" => Ok(ToneMap::AcesFitted),
-            _ => Err(crate::UnknownName::new("tone map", s, "none, hejl or aces")),
+            _ => Err(crate::names::UnknownName::new(
+                "tone map",
+                s,
+                "none, hejl or aces",
+            )),
         }
     }
 }

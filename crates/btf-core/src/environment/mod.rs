@@ -22,6 +22,7 @@
 //! from above), whose reflectance does not fall with the cosine towards grazing light.
 
 mod fit;
+pub mod pbr;
 
 pub use fit::{
     EnvironmentFit, FitInFrame, MOMENTS, MONOMIALS, Quadratic, SUN_CONE_DEG, SUN_CONTRAST, Sun,

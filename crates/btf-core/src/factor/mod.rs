@@ -26,6 +26,7 @@
 pub mod color_model;
 #[cfg(feature = "compress")]
 mod compress;
+pub mod dfmf;
 mod environment;
 pub mod file;
 pub mod quantised;
@@ -60,8 +61,7 @@ use std::fmt;
 #[cfg(feature = "compress")]
 pub use svd::SvdOptions;
 
-/// The `kind` a factorised package's `material.json` declares.
-pub const FACTORISED_KIND: &str = "factorised";
+pub use crate::package::FACTORISED_KIND;
 /// The largest rank accepted.
 pub const MAX_RANK: u32 = 256;
 /// The most clusters of clustered terms (a texel's cluster is one byte).

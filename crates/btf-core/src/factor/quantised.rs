@@ -13,7 +13,7 @@ use std::fmt;
 
 /// The largest rank of quantised terms (the GPU holds their maps' ranges in a uniform:
 /// `gpu::QUANTISED_MAX_GROUPS` groups of four).
-pub const MAX_QUANTISED_RANK: u32 = 4 * crate::gpu::QUANTISED_MAX_GROUPS;
+pub const MAX_QUANTISED_RANK: u32 = 64;
 
 /// How quantised spatial maps are stored.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]

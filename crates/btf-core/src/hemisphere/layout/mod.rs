@@ -257,13 +257,13 @@ pub enum AngularMethod {
 }
 
 impl FromStr for AngularMethod {
-    type Err = crate::UnknownName;
+    type Err = crate::names::UnknownName;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
             "nearest" => Ok(AngularMethod::Nearest),
             "barycentric" => Ok(AngularMethod::Barycentric),
             "bilinear" => Ok(AngularMethod::Bilinear),
-            _ => Err(crate::UnknownName::new(
+            _ => Err(crate::names::UnknownName::new(
                 "method",
                 s,
                 "nearest, barycentric or bilinear",

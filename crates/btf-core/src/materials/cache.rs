@@ -112,7 +112,8 @@ impl SliceSource for DiskCache {
     }
 }
 
-#[cfg(all(test, feature = "synth"))]
+#[cfg(test)]
+#[cfg(feature = "synth")]
 mod tests {
     use super::*;
     use crate::synth::{MaterialKind, SynthSource};

@@ -39,6 +39,9 @@ use std::path::{Component, Path, PathBuf};
 #[cfg(feature = "checksums")]
 use std::sync::Mutex;
 
+/// The `kind` a factorised package's `material.json` declares (an image package declares
+/// none).
+pub const FACTORISED_KIND: &str = "factorised";
 /// The format version of packages of images (read and written).
 pub const FORMAT_VERSION: u32 = 1;
 /// The format version of block-compressed packages (read and written).
@@ -357,9 +360,7 @@ impl Package {
         // so instead of giving a field error.
         let value = serde_json::from_str::<serde_json::Value>(text)
             .map_err(|e| bad(Problem::Manifest(e.to_string())))?;
-        if value.get("kind").and_then(serde_json::Value::as_str)
-            == Some(crate::factor::FACTORISED_KIND)
-        {
+        if value.get("kind").and_then(serde_json::Value::as_str) == Some(FACTORISED_KIND) {
             return Err(bad(Problem::WrongPackageKind {
                 found: "factorised".into(),
                 hint: "it holds factors, not images".into(),
