@@ -7,6 +7,13 @@ use crate::error::RenderError;
 /// Every WGSL file, by name.
 pub const FILES: &[(&str, &str)] = &[
     ("common.wgsl", include_str!("../shaders/common.wgsl")),
+    ("frame.wgsl", include_str!("../shaders/frame.wgsl")),
+    ("light.wgsl", include_str!("../shaders/light.wgsl")),
+    (
+        "environment.wgsl",
+        include_str!("../shaders/environment.wgsl"),
+    ),
+    ("tonemap.wgsl", include_str!("../shaders/tonemap.wgsl")),
     (
         "shade_entry.wgsl",
         include_str!("../shaders/shade_entry.wgsl"),
@@ -20,6 +27,14 @@ pub const FILES: &[(&str, &str)] = &[
     (
         "btf_factored.wgsl",
         include_str!("../shaders/btf_factored.wgsl"),
+    ),
+    (
+        "factor_sample.wgsl",
+        include_str!("../shaders/factor_sample.wgsl"),
+    ),
+    (
+        "factor_environment.wgsl",
+        include_str!("../shaders/factor_environment.wgsl"),
     ),
     ("pbr.wgsl", include_str!("../shaders/pbr.wgsl")),
     ("fallback.wgsl", include_str!("../shaders/fallback.wgsl")),
