@@ -26,7 +26,7 @@ use btf_core::utia_dir::UtiaReadOptions;
 use btf_core::{AnyMaterial, open_material};
 use render::demo::{DemoScene, scene};
 use render::timing::{FrameTimer, reference_pbr};
-use render::{FactoredMaterial, Material, RenderOptions, Renderer};
+use render::{FactorisedMaterial, Material, RenderOptions, Renderer};
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
@@ -54,19 +54,19 @@ fn step(name: &str, path: &Path, out: &Path) {
         }
         "viewer" | "viewer-pbr" => {
             let material = (name == "viewer")
-                .then(|| FactoredMaterial::new("ubo2014-shaped", Arc::new(open(path)), 1.0));
+                .then(|| FactorisedMaterial::new("ubo2014-shaped", Arc::new(open(path)), 1.0));
             let mut renderer = Renderer::headless().expect("a GPU adapter");
             let (s, _) = scene(
                 &DemoScene::Object,
                 material
                     .clone()
-                    .map_or_else(reference_pbr, Material::Factored),
+                    .map_or_else(reference_pbr, Material::Factorised),
                 RenderOptions::default(),
             );
             let timer = FrameTimer::new(&mut renderer, 1280, 720);
             timer.median_ms(&mut renderer, &s, 1).expect("first frame");
             material.map_or(0.0, |m| {
-                renderer.factored_bytes(m.id()).expect("uploaded") as f64
+                renderer.factorised_bytes(m.id()).expect("uploaded") as f64
             })
         }
         other => panic!("unknown step {other}"),
@@ -139,7 +139,7 @@ fn main() {
         );
     }
     // The object scene's frame time against the GGX shader's, interleaved.
-    let material = FactoredMaterial::new("ubo2014-shaped", Arc::new(open(&path)), 1.0);
+    let material = FactorisedMaterial::new("ubo2014-shaped", Arc::new(open(&path)), 1.0);
     let mut renderer = Renderer::headless().expect("a GPU adapter");
     let timer = FrameTimer::new(&mut renderer, 1280, 720);
     println!();
@@ -177,7 +177,7 @@ fn main() {
         };
         let (s, _) = scene(
             &DemoScene::Object,
-            Material::Factored(material.clone()),
+            Material::Factorised(material.clone()),
             options,
         );
         let (reference, _) = scene(&DemoScene::Object, reference_pbr(), options);

@@ -11,7 +11,7 @@
 //! frames and fitted mode's.
 //!
 //! `cargo bench --bench frame_time`. `BTF_BENCH_FRAMES` frames per row (default 30),
-//! `BTF_BENCH_ROWS=images|dense|blocks|factored|quantised|dfmf|residency|environment` runs only
+//! `BTF_BENCH_ROWS=images|dense|blocks|factorised|quantised|dfmf|residency|environment` runs only
 //! those rows,
 //! `BTF_BENCH_SIZE=1920x1080`
 //! changes the frame (default 1280x720).
@@ -71,14 +71,14 @@ impl Bench {
 impl Bench {
     /// A factorised material's two extreme rows: nearest everywhere, and full interpolation
     /// with bilinear texels.
-    fn extreme_rows(&mut self, label: &str, material: &Arc<render::FactoredMaterial>) {
+    fn extreme_rows(&mut self, label: &str, material: &Arc<render::FactorisedMaterial>) {
         for (mode, spatial) in [
             (AngularMode::Nearest, SpatialFilter::Nearest),
             (AngularMode::Interpolated, SpatialFilter::Bilinear),
         ] {
             self.row(
                 label,
-                Material::Factored(material.clone()),
+                Material::Factorised(material.clone()),
                 options(mode, mode, spatial),
             );
         }
@@ -137,8 +137,8 @@ fn main() {
     if all || rows == "blocks" {
         block_rows(&mut bench);
     }
-    if all || rows == "factored" {
-        factored_rows(&mut bench);
+    if all || rows == "factorised" {
+        factorised_rows(&mut bench);
     }
     if all || rows == "dfmf" {
         dfmf_rows(&mut bench);
@@ -218,13 +218,13 @@ fn environment_rows(bench: &mut Bench, width: u32, height: u32) {
         ..CompressOptions::default()
     };
     let factors = Arc::new(compress(fabric_128(), &rank_16, &|| {}).expect("compress"));
-    let material = render::FactoredMaterial::new("fabric k16", factors, 2.0);
+    let material = render::FactorisedMaterial::new("fabric k16", factors, 2.0);
     let linear_16 = CompressOptions {
         space: Some(btf_core::factor::FactorSpace::Linear),
         ..rank_16
     };
     let linear = Arc::new(compress(fabric_128(), &linear_16, &|| {}).expect("compress"));
-    let linear = render::FactoredMaterial::new("fabric k16 linear", linear, 2.0);
+    let linear = render::FactorisedMaterial::new("fabric k16 linear", linear, 2.0);
     let (exact, fitted) = (EnvironmentMode::Exact, EnvironmentMode::Fitted);
     let progressive = |per_frame| EnvironmentMode::Progressive { per_frame };
     let rows = [
@@ -241,7 +241,7 @@ fn environment_rows(bench: &mut Bench, width: u32, height: u32) {
     ] {
         for (space, material, label, mode) in rows {
             let sampling = options(view, AngularMode::Interpolated, spatial);
-            let scene = under(Material::Factored(material.clone()), sampling, mode);
+            let scene = under(Material::Factorised(material.clone()), sampling, mode);
             let reference = under(reference_pbr(), sampling, EnvironmentMode::Exact);
             let (ms, pbr_ms) = bench
                 .timer
@@ -259,7 +259,7 @@ fn environment_rows(bench: &mut Bench, width: u32, height: u32) {
         (AngularMode::Interpolated, SpatialFilter::Bilinear),
     ] {
         let sampling = options(view, AngularMode::Interpolated, spatial);
-        let mut scene = under(Material::Factored(material.clone()), sampling, fitted);
+        let mut scene = under(Material::Factorised(material.clone()), sampling, fitted);
         let mut reference = under(reference_pbr(), sampling, EnvironmentMode::Exact);
         scene.lights.clear();
         reference.lights.clear();
@@ -293,7 +293,7 @@ fn environment_rows(bench: &mut Bench, width: u32, height: u32) {
     let exact = display(
         &mut bench.renderer,
         &under(
-            Material::Factored(material.clone()),
+            Material::Factorised(material.clone()),
             full,
             EnvironmentMode::Exact,
         ),
@@ -313,7 +313,7 @@ fn environment_rows(bench: &mut Bench, width: u32, height: u32) {
     println!("|---:|---:|---:|---:|");
     for per_frame in [1, 4] {
         let scene = under(
-            Material::Factored(material.clone()),
+            Material::Factorised(material.clone()),
             full,
             EnvironmentMode::Progressive { per_frame },
         );
@@ -332,7 +332,7 @@ fn environment_rows(bench: &mut Bench, width: u32, height: u32) {
     println!("| factor space | mean ΔE2000 | p95 ΔE2000 |");
     println!("|---|---:|---:|");
     for (space, material) in [("sRGB", &material), ("linear", &linear)] {
-        let scene = |mode| under(Material::Factored(material.clone()), full, mode);
+        let scene = |mode| under(Material::Factorised(material.clone()), full, mode);
         let exact = display(&mut bench.renderer, &scene(EnvironmentMode::Exact));
         let fitted = display(&mut bench.renderer, &scene(EnvironmentMode::Fitted));
         let (mean, p95) =
@@ -454,7 +454,7 @@ fn dense_rows(bench: &mut Bench) {
 const LPCA_ROW: (u32, u32) = (8, 16);
 
 /// Fabric at 128 x 128 on UTIA 81 x 81, captured whole and factorised: every light resident.
-fn factored_rows(bench: &mut Bench) {
+fn factorised_rows(bench: &mut Bench) {
     use btf_core::factor::{CompressOptions, compress};
     let btf = fabric_128();
     // One global basis at three ranks, and local PCA (clusters of texels, a basis each).
@@ -466,7 +466,7 @@ fn factored_rows(bench: &mut Bench) {
         };
         let factors = Arc::new(compress(btf, &compress_options, &|| {}).expect("compress"));
         let material =
-            render::FactoredMaterial::new(format!("fabric k{rank} c{clusters}"), factors, 2.0);
+            render::FactorisedMaterial::new(format!("fabric k{rank} c{clusters}"), factors, 2.0);
         let mib = uploaded_mib(bench, &material);
         let form = match clusters {
             1 => format!("rank {rank}"),
@@ -479,17 +479,17 @@ fn factored_rows(bench: &mut Bench) {
 
 /// Uploads `material` (drawn on the sphere) and returns its GPU MiB, so that a row's label can
 /// say how much it takes.
-fn uploaded_mib(bench: &mut Bench, material: &Arc<render::FactoredMaterial>) -> f64 {
+fn uploaded_mib(bench: &mut Bench, material: &Arc<render::FactorisedMaterial>) -> f64 {
     bench.renderer.prepare(
         &sphere_scene(
-            Material::Factored(material.clone()),
+            Material::Factorised(material.clone()),
             RenderOptions::default(),
         ),
         true,
     );
     bench
         .renderer
-        .factored_bytes(material.id())
+        .factorised_bytes(material.id())
         .expect("uploaded") as f64
         / 1048576.0
 }
@@ -508,7 +508,7 @@ fn quantised_rows(bench: &mut Bench) {
     use btf_core::factor::{CompressOptions, QuantiseOptions, compress, quantise};
     let btf = fabric_128();
     let mut draw = |label: String, factors| {
-        let material = render::FactoredMaterial::new(label.clone(), Arc::new(factors), 2.0);
+        let material = render::FactorisedMaterial::new(label.clone(), Arc::new(factors), 2.0);
         let mib = uploaded_mib(bench, &material);
         bench.extreme_rows(&format!("{label} ({mib:.1} MiB)"), &material);
     };
@@ -538,7 +538,7 @@ fn quantised_rows(bench: &mut Bench) {
 
 fn dfmf_rows(bench: &mut Bench) {
     let factors = Arc::new(ubo2014::factors());
-    let material = render::FactoredMaterial::new("ubo2014-shaped", factors, 1.0);
+    let material = render::FactorisedMaterial::new("ubo2014-shaped", factors, 1.0);
     let label = format!(
         "UBO2014-shaped DFMF (151 x 151, {0}x{0}, ranks {1:?} log-YUV), 151/151 lights resident",
         ubo2014::SIZE,

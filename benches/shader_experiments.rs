@@ -72,7 +72,7 @@ const NO_SECOND_BLEND: Edit = (
 );
 /// The factorised program's light lookup replaced by a constant tap (what a light contracted
 /// once per frame would leave a fragment: issue 29).
-const NO_FACTORED_LIGHT_MAP: Edit = (
+const NO_FACTORISED_LIGHT_MAP: Edit = (
     "let lt = lookup(light, MAP_LAYER_LIGHT + LIGHT_MODE, LIGHT_MODE, factors.map_resolution);",
     "var lt: Taps; lt.index = vec4<u32>(1u); lt.weight = vec4<f32>(1.0, 0.0, 0.0, 0.0); \
      lt.count = 1u; lt.fade = 1.0;",
@@ -233,7 +233,7 @@ fn main() {
             },
         ],
     );
-    let factored = factorised_fabric(16);
+    let factorised = factorised_fabric(16);
     for (label, options) in [
         ("factorised rank 16, nearest / nearest / nearest", nearest),
         (
@@ -244,8 +244,8 @@ fn main() {
         run(
             &mut renderer,
             label,
-            Program::Factored,
-            &factored,
+            Program::Factorised,
+            &factorised,
             (options, None),
             &[
                 Experiment {
@@ -272,7 +272,7 @@ fn main() {
     run(
         &mut renderer,
         "quantised 64 x 8, interpolated / interpolated / bilinear",
-        Program::Factored,
+        Program::Factorised,
         &quantised_fabric(),
         (full, None),
         &[
@@ -290,11 +290,11 @@ fn main() {
             },
             Experiment {
                 what: "light lookup replaced by a constant tap",
-                edits: &[NO_FACTORED_LIGHT_MAP],
+                edits: &[NO_FACTORISED_LIGHT_MAP],
             },
             Experiment {
                 what: "one cluster's footprints and a constant light tap",
-                edits: &[ONE_CLUSTER_FOOTPRINTS, NO_FACTORED_LIGHT_MAP],
+                edits: &[ONE_CLUSTER_FOOTPRINTS, NO_FACTORISED_LIGHT_MAP],
             },
         ],
     );
@@ -380,8 +380,8 @@ fn main() {
             run(
                 &mut renderer,
                 &format!("factorised rank 16 {name} under the sky (x GGX under it), {sampling}"),
-                Program::Factored,
-                &factored,
+                Program::Factorised,
+                &factorised,
                 (light(view, spatial), Some(mode)),
                 experiments,
             );
@@ -419,7 +419,7 @@ fn fabric_128() -> &'static btf_core::Btf {
 fn quantised_fabric() -> Material {
     use btf_core::factor::{QuantiseOptions, quantise};
     let factors = quantise(fabric_128(), &QuantiseOptions::default(), &|| {}).expect("quantise");
-    Material::Factored(render::FactoredMaterial::new(
+    Material::Factorised(render::FactorisedMaterial::new(
         "fabric q8 64x8",
         Arc::new(factors),
         2.0,
@@ -434,7 +434,7 @@ fn factorised_fabric(rank: u32) -> Material {
         ..CompressOptions::default()
     };
     let factors = Arc::new(compress(fabric_128(), &options, &|| {}).expect("compress"));
-    Material::Factored(render::FactoredMaterial::new(
+    Material::Factorised(render::FactorisedMaterial::new(
         format!("fabric k{rank}"),
         factors,
         2.0,

@@ -103,10 +103,10 @@ fn btf_custom_mesh_scene() {
 /// fabric (rank 8, on a 24-direction light layout so the capture stays quick), drawn in front of
 /// the sky.
 #[test]
-fn factored_object_scene_under_the_sky() {
+fn factorised_object_scene_under_the_sky() {
     use btf_core::environment::Environment;
     use btf_core::factor::{CompressOptions, compress};
-    use render::{FactoredMaterial, SceneEnvironment};
+    use render::{FactorisedMaterial, SceneEnvironment};
     use std::sync::Arc;
     let btf = common::fabric_on_24_lights(btf_core::Encoding::Srgb8);
     let options = CompressOptions {
@@ -114,7 +114,7 @@ fn factored_object_scene_under_the_sky() {
         ..CompressOptions::default()
     };
     let factors = Arc::new(compress(&btf, &options, &|| {}).unwrap());
-    let material = Material::Factored(FactoredMaterial::new("fabric", factors, 2.0));
+    let material = Material::Factorised(FactorisedMaterial::new("fabric", factors, 2.0));
     let (mut scene, problem) = scene(&DemoScene::Object, material, RenderOptions::default());
     assert_eq!(problem, None);
     scene.environment = Some(SceneEnvironment::new(Arc::new(Environment::sky())));

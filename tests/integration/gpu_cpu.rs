@@ -890,14 +890,14 @@ fn pbr_gpu_equals_cpu() {
 /// Renders `factors` on the plane and the sphere in every angular mode, with the nearest and
 /// bilinear spatial filters, against `FactorisedBtf::sample_weighted` with the lookup maps'
 /// weights (the shader's CPU twin), recording each case.
-fn check_factored(
+fn check_factorised(
     renderer: &mut render::Renderer,
     label: &str,
     factors: Arc<btf_core::factor::FactorisedBtf>,
     failed: &mut Vec<String>,
 ) {
-    use render::FactoredMaterial;
-    let material = FactoredMaterial::new(label, factors.clone(), 2.0);
+    use render::FactorisedMaterial;
+    let material = FactorisedMaterial::new(label, factors.clone(), 2.0);
     for spatial in [SpatialFilter::Nearest, SpatialFilter::Bilinear] {
         for view_mode in [AngularMode::Nearest, AngularMode::Interpolated] {
             for light_mode in [AngularMode::Nearest, AngularMode::Interpolated] {
@@ -914,11 +914,11 @@ fn check_factored(
                 for (shape, scene) in [
                     (
                         "plane",
-                        common::plane_scene(Material::Factored(material.clone()), options),
+                        common::plane_scene(Material::Factorised(material.clone()), options),
                     ),
                     (
                         "sphere",
-                        common::sphere_scene(Material::Factored(material.clone()), options),
+                        common::sphere_scene(Material::Factorised(material.clone()), options),
                     ),
                 ] {
                     renderer.prepare(&scene, true);
@@ -936,7 +936,10 @@ fn check_factored(
             }
         }
     }
-    assert!(renderer.factored_bytes(material.id()).is_some(), "{label}");
+    assert!(
+        renderer.factorised_bytes(material.id()).is_some(),
+        "{label}"
+    );
 }
 
 /// The factorised shader against its CPU twin: shared terms in both factor spaces, global and
@@ -944,7 +947,7 @@ fn check_factored(
 /// per-channel terms of Bonn DFMF files in both colour models (the fixtures that
 /// tests/dfmf_reference.rs checks against btf-extractor), same tolerance as above.
 #[test]
-fn factored_gpu_equals_cpu() {
+fn factorised_gpu_equals_cpu() {
     use btf_core::factor::{CompressOptions, FactorSpace, Terms, compress};
     let mut renderer = common::renderer();
     let mut failed = Vec::new();
@@ -964,9 +967,9 @@ fn factored_gpu_equals_cpu() {
             let factors = Arc::new(compress(&btf, &options, &|| {}).unwrap());
             assert!(matches!(factors.terms(), Terms::Shared { space: s, .. } if *s == space));
             assert_eq!(factors.clusters(), clusters);
-            check_factored(
+            check_factorised(
                 &mut renderer,
-                &format!("factored {space}, {clusters} clusters"),
+                &format!("factorised {space}, {clusters} clusters"),
                 factors,
                 &mut failed,
             );
@@ -976,7 +979,7 @@ fn factored_gpu_equals_cpu() {
     for name in ["rgb_f16", "log_yuv_f32"] {
         let factors = btf_core::dfmf::import(fixtures.join(format!("{name}.btf"))).unwrap();
         assert!(matches!(factors.terms(), Terms::PerChannel { .. }));
-        check_factored(
+        check_factorised(
             &mut renderer,
             &format!("dfmf {name}"),
             Arc::new(factors),
@@ -1020,7 +1023,7 @@ fn quantised_gpu_equals_cpu() {
                 panic!("quantised terms")
             };
             assert_eq!((q.cluster_ranks(), q.map_format()), (&ranks[..], format));
-            check_factored(
+            check_factorised(
                 &mut renderer,
                 &format!("quantised {encoding:?} {basis:?} {format}, {clusters} clusters"),
                 Arc::new(factors),
@@ -1189,7 +1192,7 @@ fn environment_gpu_equals_cpu() {
         Environment, EnvironmentFit, EnvironmentLight, EnvironmentMode, Quadrature, energy,
     };
     use btf_core::factor::{CompressOptions, compress};
-    use render::{FactoredMaterial, SceneEnvironment};
+    use render::{FactorisedMaterial, SceneEnvironment};
     let mut renderer = common::renderer();
     let sky = Arc::new(Environment::sky());
     let fit = EnvironmentFit::of(&sky);
@@ -1205,7 +1208,7 @@ fn environment_gpu_equals_cpu() {
         let quadrature = Quadrature::voronoi(factors.light_layout());
         let order = quadrature.progressive_order();
         let n = order.len() as u32;
-        let material = FactoredMaterial::new("environment", factors.clone(), 2.0);
+        let material = FactorisedMaterial::new("environment", factors.clone(), 2.0);
         for (spatial, view_mode) in [
             (SpatialFilter::Nearest, AngularMode::Nearest),
             (SpatialFilter::Bilinear, AngularMode::Interpolated),
@@ -1230,11 +1233,11 @@ fn environment_gpu_equals_cpu() {
             for (shape, scene) in [
                 (
                     "plane",
-                    common::plane_scene(Material::Factored(material.clone()), options),
+                    common::plane_scene(Material::Factorised(material.clone()), options),
                 ),
                 (
                     "sphere",
-                    common::sphere_scene(Material::Factored(material.clone()), options),
+                    common::sphere_scene(Material::Factorised(material.clone()), options),
                 ),
             ] {
                 let exact = Scene {

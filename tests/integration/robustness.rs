@@ -12,14 +12,14 @@ use btf_core::{Encoding, LayoutSpec};
 use glam::{Mat4, Vec3};
 use render::demo::load_mesh_or_default;
 use render::gpu_data::Vertex;
-use render::renderer::{BROKEN_SHADER_COLOUR, MISSING_MATERIAL_COLOUR};
+use render::renderer::{BROKEN_SHADER_COLOR, MISSING_MATERIAL_COLOR};
 use render::shaders::Program;
 use render::{
     BtfMaterial, Camera, Light, Material, Mesh, Object, OutputMode, RenderOptions, Renderer, Scene,
 };
 use std::sync::Arc;
 
-fn centre_colour(renderer: &mut Renderer, scene: &Scene) -> [u8; 3] {
+fn centre_color(renderer: &mut Renderer, scene: &Scene) -> [u8; 3] {
     let img = renderer.render_to_image(scene, 64, 48).unwrap();
     let p = img.get_pixel(32, 30);
     [p[0], p[1], p[2]]
@@ -52,8 +52,8 @@ fn a_corrupt_material_renders_magenta_and_is_logged() {
     let mut renderer = common::renderer();
     let scene = common::plane_scene(Material::Btf(material), RenderOptions::default());
     assert_eq!(
-        centre_colour(&mut renderer, &scene),
-        to_u8(MISSING_MATERIAL_COLOUR)
+        centre_color(&mut renderer, &scene),
+        to_u8(MISSING_MATERIAL_COLOR)
     );
     logged(&mut renderer, "light_0");
     // A material that could not even be opened.
@@ -62,14 +62,14 @@ fn a_corrupt_material_renders_magenta_and_is_logged() {
         RenderOptions::default(),
     );
     assert_eq!(
-        centre_colour(&mut renderer, &scene),
-        to_u8(MISSING_MATERIAL_COLOUR)
+        centre_color(&mut renderer, &scene),
+        to_u8(MISSING_MATERIAL_COLOR)
     );
     logged(&mut renderer, "nope/material.json");
 }
 
 #[test]
-fn a_broken_shader_is_replaced_by_the_fallback_colour() {
+fn a_broken_shader_is_replaced_by_the_fallback_color() {
     let mut renderer = common::renderer();
     renderer.override_shader(
         Program::Btf,
@@ -79,8 +79,8 @@ fn a_broken_shader_is_replaced_by_the_fallback_colour() {
     let (material, _) = common::synth(MaterialKind::Test, LayoutSpec::Utia81, 8, Encoding::Srgb8);
     let scene = common::plane_scene(Material::Btf(material), RenderOptions::default());
     assert_eq!(
-        centre_colour(&mut renderer, &scene),
-        to_u8(BROKEN_SHADER_COLOUR)
+        centre_color(&mut renderer, &scene),
+        to_u8(BROKEN_SHADER_COLOR)
     );
 }
 

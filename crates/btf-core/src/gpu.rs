@@ -4,7 +4,7 @@
 //! bytes. The lookup maps' texels come from [`crate::angular_map::AngularMap::texels`] and the
 //! slices' layers from [`SliceAtlas::rgba_level`]; the environment's levels and the quadrature
 //! table of the environment sum come from here too. The render crate uploads them as they are; its
-//! `tests/layouts.rs` checks every struct and constant here against naga's reflection of the
+//! `render/tests/render/layouts.rs` checks every struct and constant here against naga's reflection of the
 //! shaders.
 
 use crate::atlas::SliceAtlas;

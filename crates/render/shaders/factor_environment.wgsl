@@ -6,7 +6,7 @@
 // `progressive_per_frame` consecutive slots from a per-pixel start, scaled by n / count).
 // Each direction's value is decoded and clamped by itself (why: FactorisedBtf::
 // sample_environment). Plus the scene's first light (`light0` in the tangent frame,
-// `radiance0`; zero for none), as sample_factored would give it, on the same view taps.
+// `radiance0`; zero for none), as sample_factorised would give it, on the same view taps.
 //
 // One pass over the groups, two at a time with their maps fetched for the pass (as in
 // sample_fitted), sums the first light and the first direction; it also keeps the maps, which
@@ -158,11 +158,11 @@ fn moment_map_texel(view: vec3<f32>) -> u32 {
     return texel.y * MOMENT_MAP_RESOLUTION + texel.x;
 }
 
-// The fitted mode: the sun as a directional light (sample_factored's sum) and
+// The fitted mode: the sun as a directional light (sample_factorised's sum) and
 // FactorisedBtf::sample_fitted for the quadratic, times the intensity; plus the scene's first
-// light (`light0` in the tangent frame, `radiance0`; zero for none), as sample_factored would
+// light (`light0` in the tangent frame, `radiance0`; zero for none), as sample_factorised would
 // give it. All in one pass over the groups: the view's taps and each group's maps are fetched
-// once for the three (further lights take their own sample_factored).
+// once for the three (further lights take their own sample_factorised).
 fn sample_fitted(uv_mesh: vec2<f32>, view: vec3<f32>, f: TangentFrame, light0: vec3<f32>, radiance0: vec3<f32>) -> vec3<f32> {
     // Not above zero (or NaN): the environment adds nothing; the first light still shades.
     let intensity = select(0.0, frame.environment.y, frame.environment.y > 0.0);

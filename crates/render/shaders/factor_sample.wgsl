@@ -294,7 +294,7 @@ fn bilinear_taps(wrapped: vec2<f32>, texel: vec2<u32>) -> SpatialTaps {
     return s;
 }
 
-fn sample_factored(uv_mesh: vec2<f32>, light: vec3<f32>, view: vec3<f32>) -> vec3<f32> {
+fn sample_factorised(uv_mesh: vec2<f32>, light: vec3<f32>, view: vec3<f32>) -> vec3<f32> {
     let lt = lookup(light, MAP_LAYER_LIGHT + LIGHT_MODE, LIGHT_MODE, factors.map_resolution);
     let vt = lookup(view, MAP_LAYER_VIEW + VIEW_MODE, VIEW_MODE, factors.map_resolution);
     let scale = horizon_scale(light, lt, vt);

@@ -3,14 +3,14 @@
 #include "common.wgsl"
 
 struct Fallback {
-    colour: vec4<f32>,
+    color: vec4<f32>,
 }
 
 @group(2) @binding(0) var<uniform> fallback: Fallback;
 
 fn shaded(in: VertexOut) -> Shaded {
     var s: Shaded;
-    s.radiance = fallback.colour.rgb;
+    s.radiance = fallback.color.rgb;
     s.uv_lod = vec3<f32>(in.uv, 0.0);
     return s;
 }
@@ -19,7 +19,7 @@ fn shaded(in: VertexOut) -> Shaded {
 fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
     // The display output is the colour itself, not tone-mapped.
     if OUTPUT == OUTPUT_DISPLAY {
-        return fallback.colour;
+        return fallback.color;
     }
     return finish(shaded(in));
 }

@@ -9,7 +9,7 @@
 
 struct Resolved {
     @location(0) mean: vec4<f32>,
-    @location(1) colour: vec4<f32>,
+    @location(1) color: vec4<f32>,
 }
 
 @fragment

@@ -157,7 +157,7 @@ pub fn progressive_key(scene: &Scene, width: u32, height: u32) -> u64 {
     for o in &scene.objects {
         let material = match &o.material {
             Material::Btf(m) => format!("btf {:?}", m.id()),
-            Material::Factored(m) => format!("factored {:?}", m.id()),
+            Material::Factorised(m) => format!("factorised {:?}", m.id()),
             other => format!("{other:?}"),
         };
         // A mesh by its name, sizes and a few vertices, not its address: scenes are rebuilt

@@ -1,7 +1,7 @@
 //! Everything that crosses into WGSL, with one Rust twin each: the structs (`#[repr(C)]`,
 //! `Pod`; the material ones are btf-core's `gpu`, re-exported), the bind group slots, the shader
 //! codes and the pipeline-overridable constants. Keep in sync with `crates/render/shaders/`;
-//! `tests/layouts.rs` checks every struct's size and offsets, every binding and every code and
+//! `tests/render/layouts.rs` checks every struct's size and offsets, every binding and every code and
 //! override against naga's reflection of the shaders.
 
 use btf_core::sampler::{AngularMode, HorizonPolicy, SpatialFilter};
@@ -382,7 +382,7 @@ pub struct PbrMaterial {
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 pub struct Fallback {
     /// The loud colour.
-    pub colour: [f32; 4],
+    pub color: [f32; 4],
 }
 
 /// One mesh vertex (vertex buffer layout of `VertexIn`).

@@ -24,7 +24,7 @@ pub mod context;
 pub mod demo;
 pub(crate) mod environment;
 pub mod error;
-pub(crate) mod factored;
+pub(crate) mod factorised;
 pub mod gpu_data;
 pub(crate) mod gpu_timer;
 pub(crate) mod maps;
@@ -42,7 +42,7 @@ pub(crate) mod uniforms;
 pub use btf_gpu::{COARSER_AFTER_FRAMES, GpuBtf, ResidencyReport};
 pub use context::GpuContext;
 pub use error::{MeshProblem, RenderError, ShaderError};
-pub use factored::environment_unsupported;
+pub use factorised::environment_unsupported;
 pub use gpu_timer::GpuTiming;
 pub use mesh::Mesh;
 pub use renderer::{
@@ -50,6 +50,6 @@ pub use renderer::{
     RenderTarget, Renderer,
 };
 pub use scene::{
-    BtfMaterial, Camera, FactoredMaterial, Light, LightKind, Material, MaterialId, Object,
+    BtfMaterial, Camera, FactorisedMaterial, Light, LightKind, Material, MaterialId, Object,
     RenderOptions, Scene, SceneEnvironment,
 };

@@ -63,7 +63,7 @@ pub struct Layouts {
     /// Group 2 of the image BTF program.
     pub btf: wgpu::BindGroupLayout,
     /// Group 2 of the factorised program.
-    pub factored: wgpu::BindGroupLayout,
+    pub factorised: wgpu::BindGroupLayout,
     /// Group 2 of the PBR and fallback programs: one uniform.
     pub uniform_material: wgpu::BindGroupLayout,
     /// Group 2 of the resolve program: this frame and the mean before it.
@@ -152,8 +152,8 @@ impl Layouts {
                     sampler(b::BTF_SAMPLER),
                 ],
             ),
-            factored: layout(
-                "factored material",
+            factorised: layout(
+                "factorised material",
                 &[
                     uniform(b::FACTOR_PARAMS, fragment),
                     texture_array(b::FACTOR_LOOKUP_MAPS, wgpu::TextureSampleType::Uint),
@@ -202,7 +202,7 @@ impl Layouts {
     fn of(&self, program: Program) -> Vec<Option<&wgpu::BindGroupLayout>> {
         let material = match program {
             Program::Btf => &self.btf,
-            Program::Factored => &self.factored,
+            Program::Factorised => &self.factorised,
             Program::Pbr | Program::Fallback => &self.uniform_material,
             Program::Background => return vec![Some(&self.frame)],
             Program::Resolve => return vec![Some(&self.frame), None, Some(&self.resolve)],

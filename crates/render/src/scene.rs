@@ -222,7 +222,7 @@ impl BtfMaterial {
 }
 
 /// A factorised BTF material: every light direction resident at once (btf-core's `factor`).
-pub struct FactoredMaterial {
+pub struct FactorisedMaterial {
     id: MaterialId,
     /// A name for logs and the UI.
     pub name: String,
@@ -232,9 +232,9 @@ pub struct FactoredMaterial {
     pub uv_scale: f32,
 }
 
-impl std::fmt::Debug for FactoredMaterial {
+impl std::fmt::Debug for FactorisedMaterial {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("FactoredMaterial")
+        f.debug_struct("FactorisedMaterial")
             .field("id", &self.id)
             .field("name", &self.name)
             .field("rank", &self.btf.rank())
@@ -242,14 +242,14 @@ impl std::fmt::Debug for FactoredMaterial {
     }
 }
 
-impl FactoredMaterial {
+impl FactorisedMaterial {
     /// A material over `btf`.
     pub fn new(
         name: impl Into<String>,
         btf: Arc<FactorisedBtf>,
         uv_scale: f32,
-    ) -> Arc<FactoredMaterial> {
-        Arc::new(FactoredMaterial {
+    ) -> Arc<FactorisedMaterial> {
+        Arc::new(FactorisedMaterial {
             id: MaterialId::next(),
             name: name.into(),
             btf,
@@ -269,7 +269,7 @@ pub enum Material {
     /// A measured material (light slices streamed in as the scene needs them).
     Btf(Arc<BtfMaterial>),
     /// A factorised measured material (every light resident).
-    Factored(Arc<FactoredMaterial>),
+    Factorised(Arc<FactorisedMaterial>),
     /// GGX metallic-roughness (the conventional reference).
     Pbr {
         /// Linear base colour.

@@ -25,8 +25,8 @@ pub const FILES: &[(&str, &str)] = &[
     ),
     ("btf.wgsl", include_str!("../shaders/btf.wgsl")),
     (
-        "btf_factored.wgsl",
-        include_str!("../shaders/btf_factored.wgsl"),
+        "btf_factorised.wgsl",
+        include_str!("../shaders/btf_factorised.wgsl"),
     ),
     (
         "factor_sample.wgsl",
@@ -53,7 +53,7 @@ pub enum Program {
     /// BTF materials stored as images (resident light slices).
     Btf,
     /// Factorised BTF materials (every light resident).
-    Factored,
+    Factorised,
     /// The GGX metallic-roughness reference material.
     Pbr,
     /// One loud colour.
@@ -68,7 +68,7 @@ impl Program {
     /// All programs.
     pub const ALL: [Program; 6] = [
         Program::Btf,
-        Program::Factored,
+        Program::Factorised,
         Program::Pbr,
         Program::Fallback,
         Program::Background,
@@ -84,7 +84,7 @@ impl Program {
     pub fn file(self) -> &'static str {
         match self {
             Program::Btf => "btf.wgsl",
-            Program::Factored => "btf_factored.wgsl",
+            Program::Factorised => "btf_factorised.wgsl",
             Program::Pbr => "pbr.wgsl",
             Program::Fallback => "fallback.wgsl",
             Program::Background => "background.wgsl",

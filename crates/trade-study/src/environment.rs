@@ -7,7 +7,7 @@
 //! exact mode, progressive mode after 1, 4, 16 and 64 frames (one direction per pixel per frame)
 //! and fitted mode (the sun as a light, a quadratic for the rest), in the sRGB factor space and,
 //! for exact and fitted mode, the linear one. All on the CPU twins, so the figures are the
-//! GPU's to 1/255 (tests/gpu_cpu.rs).
+//! GPU's to 1/255 (tests/integration/gpu_cpu.rs).
 
 use btf_core::environment::{
     Environment, EnvironmentFit, EnvironmentLight, EnvironmentMode, FitInFrame, Quadrature, energy,
@@ -157,11 +157,11 @@ pub fn rows(
                 &image_sum(&btf, view, &energies(&corrected), size),
             );
             let order = q.progressive_order();
-            let exact = factored(&factors, view, &e, &order, EnvironmentMode::Exact, 1, size);
+            let exact = factorised(&factors, view, &e, &order, EnvironmentMode::Exact, 1, size);
             row("factorised rank 16, exact".into(), &exact);
             for frames in [1, 4, 16, 64] {
                 let mode = EnvironmentMode::Progressive { per_frame: 1 };
-                let image = factored(&factors, view, &e, &order, mode, frames, size);
+                let image = factorised(&factors, view, &e, &order, mode, frames, size);
                 row(
                     format!("factorised rank 16, progressive 1/frame, {frames} frames"),
                     &image,
@@ -171,7 +171,7 @@ pub fn rows(
                 "factorised rank 16, fitted".into(),
                 &fitted(&factors, &q, view, &fit, size),
             );
-            let exact = factored(&linear, view, &e, &order, EnvironmentMode::Exact, 1, size);
+            let exact = factorised(&linear, view, &e, &order, EnvironmentMode::Exact, 1, size);
             row("factorised rank 16 linear space, exact".into(), &exact);
             row(
                 "factorised rank 16 linear space, fitted".into(),
@@ -229,7 +229,7 @@ fn image_sum(btf: &Btf, view: u32, energies: &[Vec3], size: u32) -> Image {
 
 /// The factorised material's environment sum (`sample_environment`) at every texel: exact mode,
 /// or the mean of `frames` progressive frames, each texel starting at its own offset.
-fn factored(
+fn factorised(
     factors: &FactorisedBtf,
     view: u32,
     energies: &[Vec3],

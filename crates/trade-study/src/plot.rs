@@ -133,17 +133,17 @@ where
             "CPU reference sampler, ns per sample (log)",
         )?;
         for (k, layout) in layouts.iter().enumerate() {
-            let colour = Palette99::pick(k).to_rgba();
+            let color = Palette99::pick(k).to_rgba();
             let points: Vec<(f64, f64)> = subset
                 .iter()
                 .filter(|r| &r.layout.to_string() == layout)
                 .map(|r| (r.cpu_ns_per_sample, r.delta_e_mean))
                 .collect();
             chart
-                .draw_series(points.iter().map(|&p| Circle::new(p, 3, colour.filled())))
+                .draw_series(points.iter().map(|&p| Circle::new(p, 3, color.filled())))
                 .map_err(|e| e.to_string())?
                 .label(layout.clone())
-                .legend(move |(x, y)| Circle::new((x, y), 4, colour.filled()));
+                .legend(move |(x, y)| Circle::new((x, y), 4, color.filled()));
         }
         if !ranks.is_empty() {
             let size = ranks[0].row.size;
@@ -212,7 +212,7 @@ where
         sizes.sort_unstable();
         sizes.dedup();
         for (c, size) in sizes.iter().enumerate() {
-            let colour = Palette99::pick(c).to_rgba();
+            let color = Palette99::pick(c).to_rgba();
             let these: Vec<&EncodedRow> = subset
                 .iter()
                 .copied()
@@ -221,12 +221,12 @@ where
             chart
                 .draw_series(these.iter().map(|k| {
                     EmptyElement::at((mib(k), k.row.delta_e_mean))
-                        + Circle::new((0, 0), 4, colour.filled())
+                        + Circle::new((0, 0), 4, color.filled())
                         + Text::new(k.encoding.to_string(), (6, -4), ("sans-serif", 11))
                 }))
                 .map_err(|e| e.to_string())?
                 .label(format!("utia {size}"))
-                .legend(move |(x, y)| Circle::new((x, y), 4, colour.filled()));
+                .legend(move |(x, y)| Circle::new((x, y), 4, color.filled()));
             // The front: the least error at each cost or below.
             let mut order = these.clone();
             order.sort_by_key(|k| k.gpu_bytes);
@@ -241,7 +241,7 @@ where
                 .map(|k| (mib(k), k.row.delta_e_mean))
                 .collect();
             chart
-                .draw_series(LineSeries::new(front, colour.stroke_width(1)))
+                .draw_series(LineSeries::new(front, color.stroke_width(1)))
                 .map_err(|e| e.to_string())?;
         }
         legend(&mut chart, SeriesLabelPosition::UpperRight)?;

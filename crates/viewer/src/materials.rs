@@ -15,7 +15,7 @@ use btf_core::environment::Environment;
 use btf_core::synth::{MaterialKind, SynthSource};
 use btf_core::utia_dir::UtiaReadOptions;
 use btf_core::{AnyMaterial, Encoding, SliceSource, open_material};
-use render::{BtfMaterial, FactoredMaterial, Material};
+use render::{BtfMaterial, FactorisedMaterial, Material};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -248,7 +248,7 @@ impl MaterialLibrary {
                             made.how
                         ),
                     ));
-                    Some(Material::Factored(FactoredMaterial::new(
+                    Some(Material::Factorised(FactorisedMaterial::new(
                         unlit.name.clone(),
                         Arc::new(made.factors),
                         unlit.uv_scale,
@@ -264,7 +264,7 @@ impl MaterialLibrary {
             });
         }
         match form {
-            Form::Done(Some(factored)) => factored.clone(),
+            Form::Done(Some(factorised)) => factorised.clone(),
             _ => material,
         }
     }
@@ -273,7 +273,7 @@ impl MaterialLibrary {
     /// unlit by the environment meanwhile is expected).
     pub fn has_form(&self, choice: &MaterialChoice) -> bool {
         match self.forms.get(choice) {
-            Some(Form::Done(factored)) => factored.is_some(),
+            Some(Form::Done(factorised)) => factorised.is_some(),
             Some(Form::Running { .. }) => true,
             None => false,
         }
@@ -379,8 +379,8 @@ impl MaterialLibrary {
         }
         let factors = btf_core::dfmf::import_bytes(Path::new(name), bytes)?;
         let choice = MaterialChoice::Memory(name.to_string());
-        let material = FactoredMaterial::new(choice.label(), Arc::new(factors), 1.0);
-        Ok(self.keep(choice, Material::Factored(material)))
+        let material = FactorisedMaterial::new(choice.label(), Arc::new(factors), 1.0);
+        Ok(self.keep(choice, Material::Factorised(material)))
     }
 
     /// Opens a package, of images or of factors, from its files' bytes by their names in the
@@ -540,7 +540,7 @@ impl Unlit {
                 uv_scale: b.uv_scale,
                 why: "an image BTF's sum needs every light slice".into(),
             }),
-            Material::Factored(f) => render::environment_unsupported(&f.btf).map(|why| Unlit {
+            Material::Factorised(f) => render::environment_unsupported(&f.btf).map(|why| Unlit {
                 name: f.name.clone(),
                 source: f.btf.clone(),
                 uv_scale: f.uv_scale,
@@ -682,7 +682,7 @@ pub fn open_path(path: &Path) -> Result<Material, ViewerError> {
 fn drawn(name: String, material: AnyMaterial) -> Material {
     match material {
         AnyMaterial::Factorised(f) | AnyMaterial::Dfmf(f) => {
-            Material::Factored(FactoredMaterial::new(name, Arc::new(f), 1.0))
+            Material::Factorised(FactorisedMaterial::new(name, Arc::new(f), 1.0))
         }
         AnyMaterial::Package(p) => {
             // A block-compressed package is drawn from its stored layers.

@@ -524,12 +524,12 @@ pub fn log_panel(ui: &mut egui::Ui, lines: &[LogLine]) {
         .max_height(160.0)
         .show(ui, |ui| {
             for l in lines {
-                let colour = match l.level {
+                let color = match l.level {
                     log::Level::Error => Color32::LIGHT_RED,
                     log::Level::Warn => Color32::YELLOW,
                     _ => Color32::LIGHT_GRAY,
                 };
-                ui.colored_label(colour, &l.message);
+                ui.colored_label(color, &l.message);
             }
         });
 }

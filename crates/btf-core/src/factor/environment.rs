@@ -21,7 +21,7 @@ impl FactorisedBtf {
     /// value is decoded and clamped at zero by itself, as [`Self::sample_weighted`] does: summing
     /// the energy-weighted coefficients first costs the same, but lets a partial sum go negative,
     /// and a progressive frame's clamp of it then biases the mean (by up to 25/255 in
-    /// tests/gpu_cpu.rs's linear-space case). Clustered and per-channel terms (no GPU path yet)
+    /// tests/integration/gpu_cpu.rs's linear-space case). Clustered and per-channel terms (no GPU path yet)
     /// sum [`Self::sample_weighted`] light by light.
     pub fn sample_environment(
         &self,

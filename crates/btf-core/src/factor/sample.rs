@@ -1,4 +1,4 @@
-//! The CPU twin of the factorised shader's sampling (`btf_factored.wgsl`): a factorised
+//! The CPU twin of the factorised shader's sampling (`btf_factorised.wgsl`): a factorised
 //! material's value at a texture coordinate for given angular weights, and whole decoded slices.
 //! Shared terms are linear in the coefficients, so the (light, view) pairs' coefficients are
 //! blended first and one sum per texel follows; per-channel terms decode per pair.

@@ -675,12 +675,12 @@ mod tests {
             for y in 0..h {
                 for x in 0..w {
                     let shade = 0.15 + 0.5 * x as f32 / w as f32 + 0.2 * y as f32 / h as f32;
-                    let colour = if x > 9 {
+                    let color = if x > 9 {
                         [0.3, 0.5, 0.9]
                     } else {
                         [0.9, 0.45, 0.2 + 0.1 * view as f32]
                     };
-                    s.set_texel(view, x, y, colour.map(|c| c * shade * scale));
+                    s.set_texel(view, x, y, color.map(|c| c * shade * scale));
                 }
             }
         }
@@ -787,12 +787,12 @@ mod tests {
             for y in 0..32 {
                 for x in 0..32 {
                     let shade = 0.1 + 0.6 * x as f32 / 32.0 + 0.1 * view as f32;
-                    let colour = if (x / 3 + y / 5) % 2 == 0 {
+                    let color = if (x / 3 + y / 5) % 2 == 0 {
                         [0.8, 0.3, 0.2]
                     } else {
                         [0.2, 0.4, 0.9]
                     };
-                    s.set_texel(view, x, y, colour.map(|c| c * shade * scale));
+                    s.set_texel(view, x, y, color.map(|c| c * shade * scale));
                 }
             }
         }

@@ -139,7 +139,7 @@ struct Blade {
     half_length: f32,
     half_width: f32,
     height: f32,
-    colour: [f32; 3],
+    color: [f32; 3],
 }
 
 /// Bins per side of the grass blade index.
@@ -164,7 +164,7 @@ pub fn meadow(seed: u32) -> Meadow {
                 half_length: 0.025 + 0.035 * r(3),
                 half_width: 0.003 + 0.004 * r(4),
                 height: 0.10 + 0.22 * r(5),
-                colour: mix([0.07, 0.26, 0.03], [0.28, 0.44, 0.07], r(6)),
+                color: mix([0.07, 0.26, 0.03], [0.28, 0.44, 0.07], r(6)),
             }
         })
         .collect();
@@ -223,8 +223,8 @@ pub fn grass(x: f32, y: f32, meadow: &Meadow, seed: u32) -> SurfacePoint {
             best = SurfacePoint {
                 height: h,
                 albedo: mix(
-                    scale(b.colour, 0.55),
-                    mix(b.colour, [0.55, 0.55, 0.2], 0.25),
+                    scale(b.color, 0.55),
+                    mix(b.color, [0.55, 0.55, 0.2], 0.25),
                     rise,
                 ),
                 roughness_along: 0.25,

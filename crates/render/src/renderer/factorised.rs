@@ -3,10 +3,10 @@
 //! the program, specialisation and bind group an object in one is drawn with.
 
 use super::{Binding, Renderer};
-use crate::factored::GpuFactored;
+use crate::factorised::GpuFactorised;
 use crate::gpu_data::{Specialisation, environment_code};
 use crate::notes::{EnvironmentLight, MaterialKind, Note, Unlit};
-use crate::scene::{FactoredMaterial, Material, RenderOptions, Scene};
+use crate::scene::{FactorisedMaterial, Material, RenderOptions, Scene};
 use crate::shaders::Program;
 use btf_core::environment::EnvironmentMode;
 use btf_core::{AngularMode, SpatialFilter};
@@ -24,11 +24,11 @@ impl Renderer {
             .is_some_and(|e| e.light.mode == EnvironmentMode::Fitted)
             && scene.options.sampling.view == AngularMode::Interpolated;
         for object in &scene.objects {
-            if let Material::Factored(m) = &object.material {
-                if !self.factored.contains_key(&m.id()) {
+            if let Material::Factorised(m) = &object.material {
+                if !self.factorised.contains_key(&m.id()) {
                     let budget = scene.options.slice_budget_bytes;
                     let result =
-                        GpuFactored::new(&self.ctx.device, &self.ctx.queue, m.clone(), budget);
+                        GpuFactorised::new(&self.ctx.device, &self.ctx.queue, m.clone(), budget);
                     match &result {
                         Err(e) => self.log(Note::MaterialFailed {
                             material: m.name.clone(),
@@ -43,9 +43,9 @@ impl Renderer {
                             }
                         }
                     }
-                    self.factored.insert(m.id(), result);
+                    self.factorised.insert(m.id(), result);
                 }
-                if let Some(Ok(f)) = self.factored.get_mut(&m.id()) {
+                if let Some(Ok(f)) = self.factorised.get_mut(&m.id()) {
                     f.set_tap_threshold(&self.ctx.device, &self.ctx.queue, tau);
                     if fitted_interpolated {
                         f.ensure_moment_map(&self.ctx.device, &self.ctx.queue);
@@ -59,7 +59,7 @@ impl Renderer {
     /// the GPU (its error was logged when it was uploaded).
     pub(super) fn factorised_binding(
         &mut self,
-        m: &Arc<FactoredMaterial>,
+        m: &Arc<FactorisedMaterial>,
         options: &RenderOptions,
         environment: Option<EnvironmentMode>,
         common: Specialisation,
@@ -70,17 +70,17 @@ impl Renderer {
             s => s,
         };
         let sampler = self.sampler(spatial);
-        if let Some(Ok(gpu)) = self.factored.get_mut(&m.id()) {
+        if let Some(Ok(gpu)) = self.factorised.get_mut(&m.id()) {
             let group = gpu.bind_group(
                 &self.ctx.device,
-                &self.pipelines.layouts.factored,
+                &self.pipelines.layouts.factorised,
                 &sampler,
                 spatial,
             );
             let unsupported = environment.and(gpu.environment_unsupported());
             let spec = Specialisation {
                 sampling: super::sampling_codes(options, spatial),
-                factors: Some(crate::factored::factor_codes(&m.btf)),
+                factors: Some(crate::factorised::factor_codes(&m.btf)),
                 environment: match unsupported {
                     None => environment_code(environment),
                     Some(_) => environment_code(None),
@@ -106,7 +106,7 @@ impl Renderer {
                     why: Unlit::SumNotBuilt { factors },
                 });
             }
-            return Some((Program::Factored, spec, group));
+            return Some((Program::Factorised, spec, group));
         }
         self.log(Note::MaterialUnavailable {
             material: m.name.clone(),

@@ -1,7 +1,7 @@
 //! Headless renders and single pixels, read back: the image of a scene at a size (8-bit display
 //! values or f32 radiance), and the inspector's one-pixel pass of every output at once.
 
-use super::{Colour, DISPLAY_FORMAT, FrameStats, HDR_FORMAT, OutputMode, RenderTarget, Renderer};
+use super::{Color, DISPLAY_FORMAT, FrameStats, HDR_FORMAT, OutputMode, RenderTarget, Renderer};
 use crate::error::RenderError;
 use crate::pipelines::{INSPECT_TARGETS, inspect_format};
 use crate::scene::Scene;
@@ -150,7 +150,7 @@ impl Renderer {
         };
         self.draw(
             scene,
-            Colour::Inspect(&views),
+            Color::Inspect(&views),
             OutputMode::Linear,
             Some(crop),
         )?;
@@ -216,7 +216,7 @@ impl Renderer {
             width,
             height,
         };
-        let stats = self.draw(scene, Colour::Target(&target), output, None)?;
+        let stats = self.draw(scene, Color::Target(&target), output, None)?;
         let bytes = crate::readback::read_textures(&self.ctx, &[&texture], width, height, texel)?
             .pop()
             .unwrap_or_default();

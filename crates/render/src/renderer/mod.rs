@@ -29,7 +29,7 @@ use crate::btf_gpu::{GpuBtf, ResidencyReport};
 use crate::context::GpuContext;
 use crate::environment::{Accumulation, GpuEnvironment};
 use crate::error::RenderError;
-use crate::factored::GpuFactored;
+use crate::factorised::GpuFactorised;
 use crate::gpu_data::{
     self, Lights, Specialisation, bindings, horizon_code, mode_code, output_code, spatial_code,
     tone_code,
@@ -51,9 +51,9 @@ use std::sync::Arc;
 use web_time::Instant;
 
 /// Colour of an object whose material failed to load.
-pub const MISSING_MATERIAL_COLOUR: [f32; 4] = [1.0, 0.0, 1.0, 1.0];
+pub const MISSING_MATERIAL_COLOR: [f32; 4] = [1.0, 0.0, 1.0, 1.0];
 /// Colour painted in place of a program that failed to compile.
-pub const BROKEN_SHADER_COLOUR: [f32; 4] = [0.6, 1.0, 0.0, 1.0];
+pub const BROKEN_SHADER_COLOR: [f32; 4] = [0.6, 1.0, 0.0, 1.0];
 /// Colour format of headless display renders.
 pub const DISPLAY_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 /// Colour format of headless linear / debug renders.
@@ -103,7 +103,7 @@ struct Draw {
 }
 
 /// Where a pass writes colour.
-enum Colour<'a> {
+enum Color<'a> {
     Target(&'a RenderTarget<'a>),
     Inspect(&'a [wgpu::TextureView]),
 }
@@ -124,7 +124,7 @@ pub struct Renderer {
     default_mesh: Arc<Mesh>,
     objects: Vec<ObjectSlot>,
     btfs: HashMap<MaterialId, GpuBtf>,
-    factored: HashMap<MaterialId, Result<GpuFactored, RenderError>>,
+    factorised: HashMap<MaterialId, Result<GpuFactorised, RenderError>>,
     targets: Targets,
     frame_index: u64,
     log: Vec<LogEntry>,
@@ -189,7 +189,7 @@ impl Renderer {
             default_mesh: Arc::new(Mesh::cube(1.0)),
             objects: Vec::new(),
             btfs: HashMap::new(),
-            factored: HashMap::new(),
+            factorised: HashMap::new(),
             targets: Targets::default(),
             frame_index: 0,
             viewport: (1280, 720),
@@ -241,7 +241,7 @@ impl Renderer {
     /// The residency of a material, if the renderer has seen it (a factorised material has
     /// every light resident, its bytes being those of its factors).
     pub fn residency(&self, material_id: MaterialId) -> Option<ResidencyReport> {
-        let mut report = match self.factored.get(&material_id) {
+        let mut report = match self.factorised.get(&material_id) {
             Some(Ok(f)) => f.report(),
             _ => self.btfs.get(&material_id).map(GpuBtf::report)?,
         };
@@ -250,8 +250,8 @@ impl Renderer {
     }
 
     /// GPU bytes of a factorised material the renderer has uploaded, if it has.
-    pub fn factored_bytes(&self, material_id: MaterialId) -> Option<u64> {
-        match self.factored.get(&material_id) {
+    pub fn factorised_bytes(&self, material_id: MaterialId) -> Option<u64> {
+        match self.factorised.get(&material_id) {
             Some(Ok(g)) => Some(g.gpu_bytes),
             _ => None,
         }
@@ -260,7 +260,7 @@ impl Renderer {
     /// The lookup maps the GPU reads for a material it has uploaded (what the CPU twin needs
     /// to reproduce its lookups).
     pub fn lookup_maps(&self, material_id: MaterialId) -> Option<Arc<LookupMaps>> {
-        if let Some(Ok(f)) = self.factored.get(&material_id) {
+        if let Some(Ok(f)) = self.factorised.get(&material_id) {
             return Some(f.maps().clone());
         }
         self.btfs.get(&material_id).map(|g| g.maps().clone())
@@ -340,7 +340,7 @@ impl Renderer {
     ) -> Binding {
         let binding = match material {
             Material::Btf(m) => self.image_btf_binding(m, options, environment, common),
-            Material::Factored(m) => self.factorised_binding(m, options, environment, common),
+            Material::Factorised(m) => self.factorised_binding(m, options, environment, common),
             Material::Pbr {
                 base_color,
                 metallic,
@@ -354,7 +354,7 @@ impl Renderer {
                 None
             }
         };
-        binding.unwrap_or_else(|| self.fallback_binding(index, MISSING_MATERIAL_COLOUR, common))
+        binding.unwrap_or_else(|| self.fallback_binding(index, MISSING_MATERIAL_COLOR, common))
     }
 
     /// Draws `scene` into `target` (streaming slices without waiting). `output` selects what the
@@ -373,7 +373,7 @@ impl Renderer {
     ) -> Result<FrameStats, RenderError> {
         self.viewport = (target.width, target.height);
         self.prepare(scene, false);
-        self.draw(scene, Colour::Target(target), output, None)
+        self.draw(scene, Color::Target(target), output, None)
     }
 
     /// Resolves every object's mesh, pipeline and bind groups before the pass borrows them.
@@ -416,7 +416,7 @@ impl Renderer {
             // A program that failed to compile, or a pipeline that could not be made, is
             // replaced by the fallback; the fallback failing is an error.
             if !self.pipelines.usable(binding.0) {
-                binding = self.fallback_binding(index, BROKEN_SHADER_COLOUR, common);
+                binding = self.fallback_binding(index, BROKEN_SHADER_COLOR, common);
             }
             loop {
                 let (program, specialisation, material) = binding;
@@ -438,7 +438,7 @@ impl Renderer {
                     Err(e) if program == Program::Fallback => return Err(e.into()),
                     Err(problem) => {
                         self.log(Note::Shader(problem));
-                        binding = self.fallback_binding(index, BROKEN_SHADER_COLOUR, common);
+                        binding = self.fallback_binding(index, BROKEN_SHADER_COLOR, common);
                     }
                 }
             }
@@ -451,7 +451,7 @@ impl Renderer {
     fn draw(
         &mut self,
         scene: &Scene,
-        colour: Colour,
+        color: Color,
         output: OutputMode,
         crop: Option<PixelCrop>,
     ) -> Result<FrameStats, RenderError> {
@@ -459,13 +459,13 @@ impl Renderer {
             .environment
             .as_ref()
             .is_some_and(|e| matches!(e.light.mode, EnvironmentMode::Progressive { .. }));
-        match colour {
-            Colour::Target(target)
+        match color {
+            Color::Target(target)
                 if progressive && matches!(output, OutputMode::Display | OutputMode::Linear) =>
             {
                 self.draw_progressive(scene, target, output)
             }
-            colour => self.draw_scene(scene, colour, output, crop, 0),
+            color => self.draw_scene(scene, color, output, crop, 0),
         }
     }
 
@@ -474,15 +474,15 @@ impl Renderer {
     fn draw_scene(
         &mut self,
         scene: &Scene,
-        colour: Colour,
+        color: Color,
         output: OutputMode,
         crop: Option<PixelCrop>,
         progressive_frame: u32,
     ) -> Result<FrameStats, RenderError> {
         self.ctx.check_lost()?;
         let start = Instant::now();
-        let (width, height, pass) = match &colour {
-            Colour::Target(t) => {
+        let (width, height, pass) = match &color {
+            Color::Target(t) => {
                 let samples = if scene.options.msaa_samples >= 4 {
                     4
                 } else {
@@ -494,7 +494,7 @@ impl Renderer {
                 };
                 (t.width, t.height, pass)
             }
-            Colour::Inspect(_) => (1, 1, Pass::Inspect),
+            Color::Inspect(_) => (1, 1, Pass::Inspect),
         };
         let aspect = match crop {
             Some(c) => c.width as f32 / c.height.max(1) as f32,
@@ -506,8 +506,8 @@ impl Renderer {
         let lights = uniforms::lights(scene);
         queue.write_buffer(&self.lights_buffer, 0, bytemuck::bytes_of(&lights));
         let draws = self.draws(scene, pass, output)?;
-        let background = match (&colour, &scene.environment) {
-            (Colour::Target(_), Some(e))
+        let background = match (&color, &scene.environment) {
+            (Color::Target(_), Some(e))
                 if e.background && matches!(output, OutputMode::Display | OutputMode::Linear) =>
             {
                 let key = PipelineKey {
@@ -535,8 +535,8 @@ impl Renderer {
         };
         let device = &self.ctx.device;
         let depth = self.targets.depth(device, width, height, samples).clone();
-        let msaa = match (&colour, samples > 1) {
-            (Colour::Target(t), true) => Some(
+        let msaa = match (&color, samples > 1) {
+            (Color::Target(t), true) => Some(
                 self.targets
                     .msaa(device, width, height, samples, t.format)
                     .clone(),
@@ -544,8 +544,8 @@ impl Renderer {
             _ => None,
         };
         // Debug and inspection outputs clear to alpha 0 so covered pixels (alpha 1) stand out.
-        let clear = match (&colour, output) {
-            (Colour::Target(_), OutputMode::Display) => wgpu::Color::BLACK,
+        let clear = match (&color, output) {
+            (Color::Target(_), OutputMode::Display) => wgpu::Color::BLACK,
             _ => wgpu::Color::TRANSPARENT,
         };
         let attachment = |view, resolve_target| {
@@ -559,19 +559,19 @@ impl Renderer {
                 },
             })
         };
-        let attachments: Vec<_> = match &colour {
-            Colour::Target(t) => match &msaa {
+        let attachments: Vec<_> = match &color {
+            Color::Target(t) => match &msaa {
                 Some(m) => vec![attachment(m, Some(t.view))],
                 None => vec![attachment(t.view, None)],
             },
-            Colour::Inspect(views) => views.iter().map(|v| attachment(v, None)).collect(),
+            Color::Inspect(views) => views.iter().map(|v| attachment(v, None)).collect(),
         };
         let mut encoder = device.create_command_encoder(&Default::default());
         // Only whole frames are timed (not the inspector's pixel).
         let timer = self
             .timer
             .as_mut()
-            .filter(|_| self.gpu_timing != GpuTiming::Off && matches!(colour, Colour::Target(_)));
+            .filter(|_| self.gpu_timing != GpuTiming::Off && matches!(color, Color::Target(_)));
         let timestamp_writes = timer.as_ref().and_then(|t| t.pass_writes());
         let timed = timestamp_writes.is_some();
         {

@@ -1,7 +1,7 @@
 //! The progressive environment mode's frame: the scene's linear radiance into the sample
 //! target, then the resolve pass folding it into the running mean and writing the output.
 
-use super::{Colour, FrameStats, OutputMode, RenderTarget, Renderer};
+use super::{Color, FrameStats, OutputMode, RenderTarget, Renderer};
 use crate::environment::{Accumulation, SAMPLE_FORMAT, progressive_key};
 use crate::error::RenderError;
 use crate::gpu_data::{Specialisation, bindings, output_code, tone_code};
@@ -44,7 +44,7 @@ impl Renderer {
         };
         let mut stats = self.draw_scene(
             scene,
-            Colour::Target(&sample_target),
+            Color::Target(&sample_target),
             OutputMode::Linear,
             None,
             frames,

@@ -72,10 +72,10 @@ impl Renderer {
     pub(super) fn fallback_binding(
         &mut self,
         index: usize,
-        colour: [f32; 4],
+        color: [f32; 4],
         common: Specialisation,
     ) -> Binding {
-        let uniform = Fallback { colour };
+        let uniform = Fallback { color };
         self.uniform_binding(
             index,
             Program::Fallback,

@@ -103,7 +103,7 @@ fn shared_structs_match_the_shaders() {
     );
     check!(Program::Btf, SlotTable, [entries]);
     check!(
-        Program::Factored,
+        Program::Factorised,
         FactorParams,
         [
             uv_scale,
@@ -125,7 +125,7 @@ fn shared_structs_match_the_shaders() {
         PbrMaterial,
         [base_color, metallic, roughness, _pad0, _pad1]
     );
-    check!(Program::Fallback, Fallback, [colour]);
+    check!(Program::Fallback, Fallback, [color]);
     // The vertex layout matches VertexIn's locations.
     let (_, members) = reflect(Program::Btf, "VertexIn");
     assert_eq!(members.len(), Vertex::ATTRIBUTES.len());
@@ -175,7 +175,7 @@ fn bindings_match_the_shaders() {
             ],
         ),
         (
-            Program::Factored,
+            Program::Factorised,
             vec![
                 ("factors", (material, b::FACTOR_PARAMS)),
                 ("lookup_maps", (material, b::FACTOR_LOOKUP_MAPS)),
@@ -301,7 +301,7 @@ fn shader_codes_match_the_rust_constants() {
     ];
     let checks: [(Program, Vec<Codes>); 6] = [
         (Program::Btf, vec![shared, angular, slots]),
-        (Program::Factored, vec![shared, angular, spaces]),
+        (Program::Factorised, vec![shared, angular, spaces]),
         (Program::Pbr, vec![shared]),
         (Program::Fallback, vec![shared]),
         (Program::Background, vec![shared]),
@@ -314,9 +314,9 @@ fn shader_codes_match_the_rust_constants() {
         ("DRR_EPS", btf_core::dfmf::DRR_EPS),
         ("CHROMA_WEIGHT", btf_core::factor::ColorBasis::CHROMA_WEIGHT),
     ];
-    let factored = module(Program::Factored);
+    let factorised = module(Program::Factorised);
     for (name, value) in floats {
-        assert_eq!(const_value(&factored, name), Some(value as f64), "{name}");
+        assert_eq!(const_value(&factorised, name), Some(value as f64), "{name}");
     }
     for (program, tables) in checks {
         let m = module(program);
@@ -373,7 +373,7 @@ fn each_program_declares_the_overrides_the_renderer_sets() {
     };
     assert_eq!(names(Program::Btf), expected(sampling));
     assert_eq!(
-        names(Program::Factored),
+        names(Program::Factorised),
         expected(Specialisation {
             factors: Some([0; 4]),
             ..sampling

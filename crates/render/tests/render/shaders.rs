@@ -9,14 +9,14 @@ use render::shaders::{Program, program_source, resolve_source, validate};
 /// The specialisations to compile: the defaults, and each constant at each of its values.
 fn specialisations(program: Program) -> Vec<naga::back::PipelineConstants> {
     let mut names: Vec<(&str, u32)> = vec![("OUTPUT", 5), ("TONE_MAP", 3), ("ENVIRONMENT", 3)];
-    if matches!(program, Program::Btf | Program::Factored) {
+    if matches!(program, Program::Btf | Program::Factorised) {
         names.extend(
             Specialisation::SAMPLING
                 .iter()
                 .map(|n| (*n, if *n == "SPATIAL" { 3 } else { 2 })),
         );
     }
-    if program == Program::Factored {
+    if program == Program::Factorised {
         let [space, clustered, quantised, basis] = Specialisation::FACTORS;
         names.extend([(space, 4), (clustered, 2), (quantised, 3), (basis, 2)]);
     }

@@ -120,7 +120,7 @@ impl Shown {
                 source: m.source.clone(),
                 uv_scale: m.uv_scale,
             }),
-            Material::Factored(m) => Some(Shown {
+            Material::Factorised(m) => Some(Shown {
                 id: m.id(),
                 source: m.btf.clone(),
                 uv_scale: m.uv_scale,

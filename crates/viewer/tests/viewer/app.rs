@@ -366,10 +366,10 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
         &MaterialChoice::Path(package.clone()),
         Some(BlockFormat::Bc7),
     );
-    assert!(matches!(m, Material::Factored(_)), "{m:?}");
+    assert!(matches!(m, Material::Factorised(_)), "{m:?}");
     let m = lib.get(&MaterialChoice::Path(dfmf.clone()), None);
     assert!(
-        matches!(&m, Material::Factored(f) if matches!(f.btf.terms(), btf_core::factor::Terms::PerChannel { .. })),
+        matches!(&m, Material::Factorised(f) if matches!(f.btf.terms(), btf_core::factor::Terms::PerChannel { .. })),
         "{m:?}"
     );
     for (path, light) in [
@@ -410,7 +410,7 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
         let material = lib.get(&choice, None);
         let drawn = lib.under_environment(&choice, material);
         assert!(
-            matches!(&drawn, Material::Factored(f)
+            matches!(&drawn, Material::Factorised(f)
                 if render::environment_unsupported(&f.btf).is_none()),
             "{}: {drawn:?}",
             path.display()

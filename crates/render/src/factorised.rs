@@ -15,7 +15,7 @@ use crate::btf_gpu::ResidencyReport;
 use crate::error::RenderError;
 use crate::gpu_data::{COEFFICIENT_WIDTH, codes};
 use crate::maps::GpuMaps;
-use crate::scene::FactoredMaterial;
+use crate::scene::FactorisedMaterial;
 use btf_core::SpatialFilter;
 use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::environment::Quadrature;
@@ -25,12 +25,12 @@ use std::sync::Arc;
 use wgpu::util::DeviceExt;
 
 /// One factorised material's GPU objects.
-pub struct GpuFactored {
-    material: Arc<FactoredMaterial>,
+pub struct GpuFactorised {
+    material: Arc<FactorisedMaterial>,
     maps: GpuMaps,
     params_buffer: wgpu::Buffer,
     /// The coefficient texture's layout: the blended moment map in it once fitted mode with
-    /// interpolated views has drawn the material ([`GpuFactored::ensure_moment_map`]).
+    /// interpolated views has drawn the material ([`GpuFactorised::ensure_moment_map`]).
     layout: FactorLayout,
     coefficients: wgpu::TextureView,
     spatial_maps: wgpu::TextureView,
@@ -111,7 +111,7 @@ pub fn environment_unsupported(f: &FactorisedBtf) -> Option<String> {
     }
 }
 
-impl GpuFactored {
+impl GpuFactorised {
     /// Uploads `material`; fails (with the reason) when it exceeds `budget_bytes` or the
     /// device's limits.
     ///
@@ -124,9 +124,9 @@ impl GpuFactored {
     pub fn new(
         device: &wgpu::Device,
         queue: &wgpu::Queue,
-        material: Arc<FactoredMaterial>,
+        material: Arc<FactorisedMaterial>,
         budget_bytes: u64,
-    ) -> Result<GpuFactored, RenderError> {
+    ) -> Result<GpuFactorised, RenderError> {
         let f = &material.btf;
         let info = f.info();
         let (w, h, rank) = (info.image_width, info.image_height, f.rank());
@@ -178,7 +178,7 @@ impl GpuFactored {
             coefficient_texture(device, queue, &material, &layout, maps.maps.view.as_ref());
         let (map_format, map_bytes, fallback) = spatial_maps(device, f, &layout)?;
         let spatial_maps = texture(
-            format!("factored maps: {}", material.name),
+            format!("factorised maps: {}", material.name),
             w,
             h,
             layers,
@@ -191,7 +191,7 @@ impl GpuFactored {
         });
         let (cluster_width, cluster_height) = FactorLayout::cluster_map_size(f);
         let cluster_map = texture(
-            format!("factored clusters: {}", material.name),
+            format!("factorised clusters: {}", material.name),
             cluster_width,
             cluster_height,
             1,
@@ -200,7 +200,7 @@ impl GpuFactored {
         )
         .create_view(&Default::default());
         let quadrature = texture(
-            format!("factored environment table: {}", material.name),
+            format!("factorised environment table: {}", material.name),
             table_width,
             3,
             1,
@@ -210,11 +210,11 @@ impl GpuFactored {
         .create_view(&Default::default());
         let params = layout.params(f, maps.maps.light.nearest.resolution(), material.uv_scale);
         let params_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("factored params"),
+            label: Some("factorised params"),
             contents: bytemuck::bytes_of(&params),
             usage: wgpu::BufferUsages::UNIFORM,
         });
-        Ok(GpuFactored {
+        Ok(GpuFactorised {
             material,
             maps,
             params_buffer,
@@ -313,7 +313,7 @@ impl GpuFactored {
         use crate::gpu_data::bindings as b;
         let group = crate::pipelines::bind_group(
             device,
-            "factored material",
+            "factorised material",
             layout,
             &[
                 (b::FACTOR_PARAMS, self.params_buffer.as_entire_binding()),
@@ -393,7 +393,7 @@ fn spatial_maps(
 fn coefficient_texture(
     device: &wgpu::Device,
     queue: &wgpu::Queue,
-    material: &FactoredMaterial,
+    material: &FactorisedMaterial,
     layout: &FactorLayout,
     view_maps: &btf_core::angular_map::AxisMaps,
 ) -> wgpu::TextureView {
@@ -403,7 +403,7 @@ fn coefficient_texture(
     upload(
         device,
         queue,
-        &format!("factored coefficients: {}", material.name),
+        &format!("factorised coefficients: {}", material.name),
         [COEFFICIENT_WIDTH, layout.coefficient_rows as u32, 1],
         wgpu::TextureFormat::Rgba32Uint,
         &layout.coefficient_bytes(f, moments.as_ref()),

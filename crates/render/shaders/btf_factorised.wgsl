@@ -21,7 +21,7 @@
 // This file holds the program's codes, parameters and bindings and its `shade`; the sums are in
 // factor_sample.wgsl and factor_environment.wgsl, the twins of btf-core factor/sample.rs and
 // factor/environment.rs.
-// Keep in sync with crates/render/src/gpu_data.rs (FactorParams, the codes) and factored.rs.
+// Keep in sync with crates/render/src/gpu_data.rs (FactorParams, the codes) and factorised.rs.
 #include "shade_entry.wgsl"
 #include "angular.wgsl"
 
@@ -136,7 +136,7 @@ fn shade(in: VertexOut) -> Shaded {
         if i == 0u {
             s.light0 = local;
         }
-        s.radiance += sample_factored(in.uv, local, s.view) * inc.radiance;
+        s.radiance += sample_factorised(in.uv, local, s.view) * inc.radiance;
     }
     // The renderer sets ENVIRONMENT only for global shared terms of rank <= 4 MAX_ENV_GROUPS.
     if ENVIRONMENT == ENV_FITTED {
