@@ -408,7 +408,7 @@ fn block_rows(bench: &mut Bench) {
             let report = bench.renderer.residency(encoded.id()).expect("drawn");
             assert_eq!(
                 report.gpu_encoding,
-                format.to_string(),
+                render::GpuEncoding::Block(format),
                 "not a silent fallback"
             );
             lines.push(format!(

@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # The viewer in a web browser.
 #
-#   scripts/web.sh build          # writes target/web/: index.html, viewer.js, viewer_bg.wasm, forms/
+#   scripts/web.sh build          # writes target/web/: index.html, viewer.js, viewer_bg.wasm, environment-factors/
 #   scripts/web.sh serve [PORT]   # serves target/web on http://127.0.0.1:PORT/ (default 8000)
 #
 # `build` compiles the viewer for wasm32-unknown-unknown (release) and runs wasm-bindgen-cli on
-# it, then adds the built-in materials' environment forms (made by the native viewer, once).
+# it, then adds the built-in materials' environment factors (made by the native viewer, once).
 # The wasm target and wasm-bindgen-cli are installed from crates.io if missing, wasm-bindgen-cli
 # at the version of the `wasm-bindgen` crate in Cargo.lock (the two must match). No prebuilt
 # binary is downloaded.
@@ -33,11 +33,11 @@ build() {
     wasm-bindgen --target web --no-typescript --out-dir "$site.tmp" --out-name viewer \
         "$target/wasm32-unknown-unknown/release/viewer.wasm"
     cp web/index.html "$site.tmp/"
-    # The built-ins' environment forms, which the page fetches to light them by an environment
-    # (it cannot factorise them itself): made once into $target/web-forms, whose names hold what
-    # each was made from, and copied to the page's forms/ (viewer::web::WEB_FORMS_DIR).
-    cargo run --release -p viewer --bin viewer -- --write-web-forms "$target/web-forms"
-    cp -r "$target/web-forms" "$site.tmp/forms"
+    # The built-ins' environment factors, which the page fetches to light them by an environment
+    # (it cannot factorise them itself): made once into $target/web-environment-factors, whose names hold what
+    # each was made from, and copied to the page's environment-factors/ (viewer::web::WEB_FACTORS_DIR).
+    cargo run --release -p viewer --bin viewer -- --write-web-factors "$target/web-environment-factors"
+    cp -r "$target/web-environment-factors" "$site.tmp/environment-factors"
     rm -rf "$site"
     mv "$site.tmp" "$site"
     local raw gz

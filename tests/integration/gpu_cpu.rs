@@ -557,7 +557,7 @@ fn gpu_equals_cpu_for_block_compressed_slices() {
         let gpu = renderer.gpu_btf(material.id()).unwrap();
         assert_eq!(gpu.block_format(), Some(format), "{:?}", gpu.fallback());
         let report = renderer.residency(material.id()).unwrap();
-        assert_eq!(report.gpu_encoding, format.to_string());
+        assert_eq!(report.gpu_encoding.to_string(), format.to_string());
         let texels: u64 = (0..gpu.atlas().levels)
             .map(|k| {
                 let (w, h) = btf_core::bc::layer_level_size(&gpu.atlas(), k);
@@ -741,7 +741,7 @@ fn block_compressed_packages_draw_as_their_source_encoded_on_load() {
             .render_pixels(&scene, 96, 72, OutputMode::Display)
             .unwrap();
         let report = renderer.residency(m.id()).unwrap();
-        assert_eq!(report.gpu_encoding, "bc7");
+        assert_eq!(report.gpu_encoding.to_string(), "bc7");
         (image, report)
     };
     let ((a, ra), (b, rb)) = (draw(&mut renderer, &stored), draw(&mut renderer, &on_load));
@@ -829,7 +829,7 @@ fn block_formats_fall_back_to_rgba_with_a_warning() {
             .render_pixels(&scene, 64, 48, OutputMode::Display)
             .unwrap();
         let report = renderer.residency(material.id()).unwrap();
-        assert_eq!(report.gpu_encoding, stored, "{why}");
+        assert_eq!(report.gpu_encoding.to_string(), stored, "{why}");
         assert!(!report.resident_lights.is_empty());
         let log = renderer.take_log();
         let warnings: Vec<_> = log

@@ -3,7 +3,7 @@
 //! error in its console, and look like the native renderer's image of the same scene, size and
 //! settings: mean FLIP at most [`MEAN_FLIP_LIMIT`]. Both images and the FLIP map are written to
 //! `target/web-test/`. The page's default look is the built-in sky, the built-in material lit by
-//! it through the environment form the site ships; the native side reads the same forms.
+//! it through the environment factors the site ships; the native side reads the same factors.
 
 use crate::common;
 
@@ -14,7 +14,7 @@ use std::sync::{Mutex, OnceLock};
 use std::time::Duration;
 use viewer::cli::Args;
 use viewer::materials::MaterialLibrary;
-use viewer::web::{FIRST_FRAME_SIGNAL, INSPECT_SIGNAL, WEB_BUILTIN_SIZE, WEB_FORMS_DIR};
+use viewer::web::{FIRST_FRAME_SIGNAL, INSPECT_SIGNAL, WEB_BUILTIN_SIZE, WEB_FACTORS_DIR};
 
 /// The page's viewport and the native image, pixels.
 const SIZE: (u32, u32) = (640, 360);
@@ -35,7 +35,7 @@ fn site() -> PathBuf {
     SITE.get_or_init(build_site).clone()
 }
 
-/// What the page logs once a built-in's environment form from the site lights it.
+/// What the page logs once a built-in's environment factors from the site light it.
 const LIT_BY_THE_SITE_FORM: &str = "factorised for the environment (rank 16, fetched from the site";
 
 /// The page at `query` against the native renderer given the same options; the page's image and
@@ -99,24 +99,24 @@ fn compare(
 }
 
 /// The viewer's scene for the command-line `options`, with the web page's built-in size, as the
-/// window settles on it (an environment form waited for). The built-ins' cache starts as a copy
-/// of the site's forms, so a built-in under an environment is lit by the form the page fetches;
-/// it lives as long as the returned directory.
+/// window settles on it (environment factors waited for). The built-ins' cache starts as a copy
+/// of the site's environment factors, so a built-in under an environment is lit by the factors the
+/// page fetches; it lives as long as the returned directory.
 fn native_scene(name: &str, options: &[&str]) -> (render::Scene, tempfile::TempDir) {
     let cache = tempfile::tempdir().unwrap();
-    copy_tree(&site().join(WEB_FORMS_DIR), cache.path());
+    copy_tree(&site().join(WEB_FACTORS_DIR), cache.path());
     let size = WEB_BUILTIN_SIZE.to_string();
     let mut argv = vec!["viewer", "--builtin-size", &size];
     argv.extend_from_slice(options);
     let settings = Args::parse_from(argv).settings();
     let mut library = MaterialLibrary::with_builtin_size(cache.path().into(), WEB_BUILTIN_SIZE);
     let (mut scene, mut problems) = settings.scene(&mut library);
-    while library.form_pending(&settings.material) {
+    while library.factors_pending(&settings.material) {
         std::thread::sleep(Duration::from_millis(20));
         (scene, problems) = settings.scene(&mut library);
     }
     assert!(problems.is_empty(), "{name}: native scene: {problems:?}");
-    // A form the native side made itself would not test the site's.
+    // Factors the native side made itself would not test the site's.
     for (_, note) in library.take_notes() {
         assert!(!note.contains("factorising"), "{name}: {note}");
     }
@@ -195,27 +195,27 @@ fn a_btf_file_from_a_url_matches_the_native_renderer() {
     );
 }
 
-/// A factorised package fetched file by file (the site's own form of the fabric) is lit by the
-/// sky as it is.
+/// A factorised package fetched file by file (the site's own environment factors of the fabric) is
+/// lit by the sky as it is.
 #[test]
 fn a_factorised_package_from_a_url_matches_the_native_renderer() {
-    let forms = site().join(WEB_FORMS_DIR);
+    let forms = site().join(WEB_FACTORS_DIR);
     let fabric = std::fs::read_dir(&forms)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .find(|name| name.starts_with("fabric-"))
-        .unwrap_or_else(|| panic!("no fabric form in {}", forms.display()));
-    let package = format!("{WEB_FORMS_DIR}/{fabric}/environment-form-r16");
+        .unwrap_or_else(|| panic!("no fabric factors in {}", forms.display()));
+    let package = format!("{WEB_FACTORS_DIR}/{fabric}/environment-factors-r16");
     let (_, console) = compare(
         "factorised-url",
         &format!("backend=webgpu&material={package}/"),
-        "plane · environment-form-r16",
+        "plane · environment-factors-r16",
         &["--material", site().join(&package).to_str().unwrap()],
         vec![site()],
     );
-    // (The built-in fabric, drawn while the package downloads, is unlit until its form comes.)
+    // (The built-in fabric, drawn while the package downloads, is unlit until its factors come.)
     let unlit = format!(
-        "'environment-form-r16' {}",
+        "'environment-factors-r16' {}",
         render::notes::UNLIT_BY_ENVIRONMENT
     );
     assert!(!console.contains(&unlit), "{console}");
@@ -256,7 +256,7 @@ fn an_image_package_from_a_url_matches_the_native_renderer() {
 
 /// A quantised package (format version 5, BC5 maps) fetched file by file matches the native
 /// renderer on both backends (without an environment: the page cannot make its environment
-/// form).
+/// factors).
 #[test]
 fn a_quantised_package_from_a_url_matches_the_native_renderer() {
     use btf_core::factor::{MapFormat, QuantiseOptions, quantise};

@@ -63,9 +63,7 @@ impl AnyMaterial {
             AnyMaterial::Package(p) => return p.available_lights(),
             AnyMaterial::Factorised(f) | AnyMaterial::Dfmf(f) => f.light_layout().len(),
             // The folder's layout was built (and checked) when it was opened.
-            AnyMaterial::Folder(d) => {
-                crate::layout::Layout::new(d.info().light_layout.clone()).map_or(0, |l| l.len())
-            }
+            AnyMaterial::Folder(d) => d.info().light_layout.direction_count().unwrap_or(0),
         };
         (0..lights as u32).collect()
     }

@@ -177,12 +177,12 @@ impl LayerFormat {
         }
     }
 
-    /// What the stats call it: the block format, or the RGBA texel type.
-    fn name(&self) -> String {
+    /// The block format, or the RGBA texel type.
+    fn encoding(&self) -> GpuEncoding {
         match self.block {
-            Some(f) => f.to_string(),
-            None if self.texture == wgpu::TextureFormat::Rgba8UnormSrgb => "rgba8".into(),
-            None => "rgba16f".into(),
+            Some(f) => GpuEncoding::Block(f),
+            None if self.texture == wgpu::TextureFormat::Rgba8UnormSrgb => GpuEncoding::Rgba8,
+            None => GpuEncoding::Rgba16Float,
         }
     }
 }
@@ -192,7 +192,11 @@ type Layer = Vec<Vec<u8>>;
 
 /// A finished load: the light, the base level it was packed from, and its layer, or why it
 /// failed.
-type Loaded = (u32, u32, Result<Layer, SliceFailure>);
+struct Loaded {
+    light: u32,
+    base: u32,
+    layer: Result<Layer, SliceFailure>,
+}
 
 /// Why a light slice did not load.
 #[derive(Debug, thiserror::Error)]
@@ -229,7 +233,12 @@ impl Loader {
             .spawn(move || {
                 for (light, format) in loader_in {
                     let layer = load(&*source, light, &whole, &format);
-                    if loader_out.send((light, format.base, layer)).is_err() {
+                    let loaded = Loaded {
+                        light,
+                        base: format.base,
+                        layer,
+                    };
+                    if loader_out.send(loaded).is_err() {
                         break;
                     }
                 }
@@ -276,7 +285,11 @@ impl Loader {
                 queue,
             } => {
                 let (light, format) = queue.pop_front()?;
-                Some((light, format.base, load(&**source, light, whole, &format)))
+                Some(Loaded {
+                    light,
+                    base: format.base,
+                    layer: load(&**source, light, whole, &format),
+                })
             }
         }
     }
@@ -316,6 +329,60 @@ fn load(
     })
 }
 
+/// How the GPU stores a material. `Display` is what the stats call it: `rgba8`, `rgba16f`, a block
+/// format (`bc1`, `bc7`, `bc6h`), or the factorised form.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum GpuEncoding {
+    /// Light slices as 8-bit sRGB texels.
+    #[default]
+    Rgba8,
+    /// Light slices as half floats.
+    Rgba16Float,
+    /// Light slices block-compressed.
+    Block(BlockFormat),
+    /// One global basis of factors: every light resident.
+    Factorised {
+        /// Terms.
+        rank: u32,
+    },
+    /// Clustered factors (local PCA): every light resident.
+    LocalPca {
+        /// Clusters.
+        clusters: u32,
+        /// Terms per cluster.
+        rank: u32,
+    },
+    /// Quantised clustered factors, as their terms describe themselves.
+    Quantised(String),
+}
+
+impl GpuEncoding {
+    /// Whether the material is on the GPU as factors (every light resident; no slices, no mips).
+    pub fn is_factorised(&self) -> bool {
+        matches!(
+            self,
+            GpuEncoding::Factorised { .. }
+                | GpuEncoding::LocalPca { .. }
+                | GpuEncoding::Quantised(_)
+        )
+    }
+}
+
+impl std::fmt::Display for GpuEncoding {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            GpuEncoding::Rgba8 => f.write_str("rgba8"),
+            GpuEncoding::Rgba16Float => f.write_str("rgba16f"),
+            GpuEncoding::Block(b) => write!(f, "{b}"),
+            GpuEncoding::Factorised { rank } => write!(f, "factorised, rank {rank}"),
+            GpuEncoding::LocalPca { clusters, rank } => {
+                write!(f, "local PCA, {clusters} clusters of rank {rank}")
+            }
+            GpuEncoding::Quantised(terms) => f.write_str(terms),
+        }
+    }
+}
+
 /// What the residency of one material looks like now.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ResidencyReport {
@@ -325,9 +392,8 @@ pub struct ResidencyReport {
     pub pending: usize,
     /// Slices the scene needs beyond the budget (dropped by priority).
     pub over_budget: usize,
-    /// How the GPU stores the material: `rgba8`, `rgba16f`, a block format (`bc1`, `bc7`,
-    /// `bc6h`), or the factorised form.
-    pub gpu_encoding: String,
+    /// How the GPU stores the material.
+    pub gpu_encoding: GpuEncoding,
     /// The slices' mip level resident as the layers' level 0 (0: full resolution; coarser when
     /// the view needs no finer level).
     pub base_level: u32,
@@ -615,7 +681,12 @@ impl GpuBtf {
         let mut uploaded = 0;
         let per_frame = self.loader.per_frame();
         while !self.pending.is_empty() && (blocking || uploaded < per_frame) {
-            let Some((light, base, result)) = self.loader.next(blocking) else {
+            let Some(Loaded {
+                light,
+                base,
+                layer: result,
+            }) = self.loader.next(blocking)
+            else {
                 break;
             };
             if base != self.format.base {
@@ -755,7 +826,7 @@ impl GpuBtf {
         let slot_bytes = self.format.layer_bytes();
         let atlas = self.format.atlas;
         ResidencyReport {
-            gpu_encoding: self.format.name(),
+            gpu_encoding: self.format.encoding(),
             base_level: self.format.base,
             resident_image_size: (atlas.image_width, atlas.image_height),
             resident_bytes: resident.len() as u64 * slot_bytes,

@@ -11,7 +11,7 @@
 //! bytes reported against the budget; the fitted mode's blended moment map joins the
 //! coefficients the first time a scene needs it.
 
-use crate::btf_gpu::ResidencyReport;
+use crate::btf_gpu::{GpuEncoding, ResidencyReport};
 use crate::error::RenderError;
 use crate::gpu_data::{COEFFICIENT_WIDTH, codes};
 use crate::maps::GpuMaps;
@@ -285,9 +285,12 @@ impl GpuFactorised {
         let lights = f.light_layout().len() as u32;
         ResidencyReport {
             gpu_encoding: match (f.terms(), f.clusters()) {
-                (Terms::Quantised(_), _) => f.terms().to_string(),
-                (_, 1) => format!("factorised, rank {}", f.rank()),
-                (_, c) => format!("local PCA, {c} clusters of rank {}", f.rank()),
+                (Terms::Quantised(_), _) => GpuEncoding::Quantised(f.terms().to_string()),
+                (_, 1) => GpuEncoding::Factorised { rank: f.rank() },
+                (_, clusters) => GpuEncoding::LocalPca {
+                    clusters,
+                    rank: f.rank(),
+                },
             },
             resident_lights: (0..lights).collect(),
             resident_bytes: self.gpu_bytes,

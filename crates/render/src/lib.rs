@@ -39,7 +39,7 @@ pub(crate) mod targets;
 pub mod timing;
 pub(crate) mod uniforms;
 
-pub use btf_gpu::{COARSER_AFTER_FRAMES, GpuBtf, ResidencyReport};
+pub use btf_gpu::{COARSER_AFTER_FRAMES, GpuBtf, GpuEncoding, ResidencyReport};
 pub use context::GpuContext;
 pub use error::{MeshProblem, RenderError, ShaderError};
 pub use factorised::environment_unsupported;

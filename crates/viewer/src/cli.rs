@@ -110,11 +110,11 @@ pub struct Args {
     /// Render headless to this PNG and exit.
     #[arg(long)]
     pub screenshot: Option<PathBuf>,
-    /// Write every built-in's environment form at the web page's size (64, or --builtin-size)
-    /// into this directory, laid out as the viewer's cache keeps them (a form already there is
-    /// kept), and exit: the forms the web page fetches (`scripts/web.sh build` ships them).
+    /// Write every built-in's environment factors at the web page's size (64, or --builtin-size)
+    /// into this directory, laid out as the viewer's cache keeps them (factors already there
+    /// are kept), and exit: the factors the web page fetches (`scripts/web.sh build` ships them).
     #[arg(long, conflicts_with = "screenshot")]
-    pub write_web_forms: Option<PathBuf>,
+    pub write_web_factors: Option<PathBuf>,
     /// Window: render every frame (for FPS measurements).
     #[arg(long)]
     pub continuous: bool,

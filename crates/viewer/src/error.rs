@@ -1,4 +1,4 @@
-//! The viewer's one error type: what opening a material, an environment or an environment form
+//! The viewer's one error type: what opening a material, an environment or environment factors
 //! can fail with, and values given on the command line or in the page's address.
 
 use btf_core::BtfError;
@@ -27,9 +27,9 @@ pub enum ViewerError {
          (packages and image folders are directories)"
     )]
     NotAMaterialFile(String),
-    /// An environment form that could not be made, read or fetched, and why.
+    /// Environment factors that could not be made, read or fetched, and why.
     #[error("{0}")]
-    Form(String),
+    EnvironmentFactors(String),
     /// A value the viewer does not take (an argument, an option in the page's address).
     #[error("{0}")]
     InvalidValue(String),

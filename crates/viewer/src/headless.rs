@@ -2,7 +2,7 @@
 //! mesh or material that failed and was replaced by its fallback) are printed and make the exit
 //! code 1; warnings (a material drawn in a fallback form, or taking no light from the
 //! environment) are printed and do not; the image is still written (atomically, with btf-core's
-//! `atomic::write_file`). Under an environment a material's environment form (its
+//! `atomic::write_file`). Under an environment a material's environment factors (its
 //! factorisation, when the renderer cannot light it as it is) is waited for, so the picture is
 //! the one the window settles on.
 
@@ -25,7 +25,7 @@ pub fn screenshot(
 ) -> anyhow::Result<Vec<String>> {
     let mut renderer = render::Renderer::headless().context("cannot render headless")?;
     let (mut scene, mut problems) = settings.scene(library);
-    while library.form_pending(&settings.material) {
+    while library.factors_pending(&settings.material) {
         std::thread::sleep(std::time::Duration::from_millis(50));
         (scene, problems) = settings.scene(library);
     }

@@ -1,5 +1,5 @@
 //! `viewer`: opens the BTF Visualizer window, renders one frame headless with `--screenshot`, or
-//! writes the web page's environment forms with `--write-web-forms`.
+//! writes the web page's environment factors with `--write-web-factors`.
 //! Built for `wasm32-unknown-unknown` (`scripts/web.sh`), it starts the viewer in the web page.
 
 #[cfg(not(target_arch = "wasm32"))]
@@ -20,15 +20,15 @@ fn main() {
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
     let settings = args.settings();
-    if let Some(root) = &args.write_web_forms {
+    if let Some(root) = &args.write_web_factors {
         let size = args.builtin_size.unwrap_or(viewer::web::WEB_BUILTIN_SIZE);
-        return match MaterialLibrary::write_forms(root, size) {
+        return match MaterialLibrary::write_environment_factors(root, size) {
             Ok(lines) => {
                 lines.iter().for_each(|line| println!("{line}"));
                 std::process::ExitCode::SUCCESS
             }
             Err(e) => {
-                eprintln!("error: the web page's environment forms: {e}");
+                eprintln!("error: the web page's environment factors: {e}");
                 std::process::ExitCode::FAILURE
             }
         };

@@ -2,10 +2,11 @@
 //! slices a scene needs, cached on disk in the user's cache directory) and materials opened from
 //! disk (a package directory, a factorised package, a UTIA-style image folder, a Bonn `.btf`) or
 //! from bytes in memory (a `.btf` dropped on the web page or fetched from a URL, an image
-//! package fetched from a URL); the environment form of a material the renderer cannot light by
+//! package fetched from a URL); the environment factors of a material the renderer cannot light by
 //! an environment (an image material, or factors its sum does not take: their factorisation,
 //! made in the background the first time an environment lights them; a built-in's is kept in its
-//! cache, and on the web fetched from the site, which ships them: [`MaterialLibrary::write_forms`]);
+//! cache, and on the web fetched from the site, which ships them:
+//! [`MaterialLibrary::write_environment_factors`]);
 //! and the environments (the built-in sky, `.hdr` and `.exr` files).
 
 use crate::error::ViewerError;
@@ -126,37 +127,37 @@ pub struct MaterialLibrary {
     /// Environments read so far (files, dropped bytes), by name, and the built-in sky.
     environments: HashMap<String, Arc<Environment>>,
     sky: Option<Arc<Environment>>,
-    /// Image materials' environment forms, by choice.
-    forms: HashMap<MaterialChoice, Form>,
-    /// What the forms' jobs did, for the app's log.
+    /// Image materials' environment factors, by choice.
+    environment_factors: HashMap<MaterialChoice, EnvironmentFactors>,
+    /// What the factorising jobs did, for the app's log.
     notes: Vec<(log::Level, String)>,
 }
 
-/// A material's environment form: an image BTF's environment sum would need every light slice
+/// A material's environment factors: an image BTF's environment sum would need every light slice
 /// resident, and the GPU's sum takes only one global basis up to rank 32, so such a material is
 /// factorised (rank 16, the factor space of its encoding) and the factors are drawn under the
-/// environment instead. A built-in's form is kept in its disk cache and read from there on
-/// later starts; the web page fetches the built-ins' from the site.
-enum Form {
+/// environment instead. A built-in's environment factors are kept in its disk cache and read from
+/// there on later starts; the web page fetches the built-ins' from the site.
+enum EnvironmentFactors {
     /// Being read or factorised on a thread of its own, or fetched (the web).
     Running {
-        result: std::sync::mpsc::Receiver<Result<MadeForm, ViewerError>>,
+        result: std::sync::mpsc::Receiver<Result<MadeFactors, ViewerError>>,
         started: web_time::Instant,
     },
     /// Done: the factorised material, or none (the failure is in the notes).
     Done(Option<Material>),
 }
 
-/// What a form's job made, and what it has to say about the cache.
-struct MadeForm {
+/// What a factorising job made, and what it has to say about the cache.
+struct MadeFactors {
     factors: btf_core::factor::FactorisedBtf,
     /// How, for the log: "made in", "read from the cache in", "fetched from the site in".
     how: &'static str,
     notes: Vec<(log::Level, String)>,
 }
 
-/// How environment forms are factorised.
-fn form_options() -> btf_core::factor::CompressOptions {
+/// How the environment factors are made.
+fn factors_options() -> btf_core::factor::CompressOptions {
     btf_core::factor::CompressOptions::default()
 }
 
@@ -170,7 +171,7 @@ impl MaterialLibrary {
             encoded: HashMap::new(),
             environments: HashMap::new(),
             sky: None,
-            forms: HashMap::new(),
+            environment_factors: HashMap::new(),
             notes: Vec::new(),
         }
     }
@@ -184,7 +185,7 @@ impl MaterialLibrary {
             encoded: HashMap::new(),
             environments: HashMap::new(),
             sky: None,
-            forms: HashMap::new(),
+            environment_factors: HashMap::new(),
             notes: Vec::new(),
         }
     }
@@ -215,27 +216,27 @@ impl MaterialLibrary {
     /// cannot light by it (an image material, or factors its sum does not take: per-channel,
     /// clustered, rank above 32), its factorised form once it is made, the material itself until
     /// then. The first call starts the factorisation on a thread of its own, so the first frame
-    /// is not delayed. The web has no threads: there a built-in's form is fetched from the
-    /// site, and other materials stay unlit by the environment.
+    /// is not delayed. The web has no threads: there a built-in's environment factors are fetched
+    /// from the site, and other materials stay unlit by the environment.
     pub fn under_environment(&mut self, choice: &MaterialChoice, material: Material) -> Material {
         let Some(unlit) = Unlit::of(&material) else {
             return material;
         };
-        let kept = self.form_dir(choice);
+        let kept = self.factors_dir(choice);
         let form = self
-            .forms
+            .environment_factors
             .entry(choice.clone())
-            .or_insert_with(|| start_form(&unlit, kept, &mut self.notes));
-        if let Form::Running { result, started } = form {
+            .or_insert_with(|| start_factors(&unlit, kept, &mut self.notes));
+        if let EnvironmentFactors::Running { result, started } = form {
             let done = match result.try_recv() {
                 Ok(done) => done,
                 Err(std::sync::mpsc::TryRecvError::Empty) => return material,
                 Err(std::sync::mpsc::TryRecvError::Disconnected) => {
-                    Err(ViewerError::Form("its job stopped".into()))
+                    Err(ViewerError::EnvironmentFactors("its job stopped".into()))
                 }
             };
             let seconds = started.elapsed().as_secs_f64();
-            *form = Form::Done(match done {
+            *form = EnvironmentFactors::Done(match done {
                 Ok(made) => {
                     self.notes.extend(made.notes);
                     self.notes.push((
@@ -264,29 +265,32 @@ impl MaterialLibrary {
             });
         }
         match form {
-            Form::Done(Some(factorised)) => factorised.clone(),
+            EnvironmentFactors::Done(Some(factorised)) => factorised.clone(),
             _ => material,
         }
     }
 
-    /// True when `choice` has an environment form, made or on its way (so the material being
+    /// True when `choice` has environment factors, made or on its way (so the material being
     /// unlit by the environment meanwhile is expected).
-    pub fn has_form(&self, choice: &MaterialChoice) -> bool {
-        match self.forms.get(choice) {
-            Some(Form::Done(factorised)) => factorised.is_some(),
-            Some(Form::Running { .. }) => true,
+    pub fn has_environment_factors(&self, choice: &MaterialChoice) -> bool {
+        match self.environment_factors.get(choice) {
+            Some(EnvironmentFactors::Done(factorised)) => factorised.is_some(),
+            Some(EnvironmentFactors::Running { .. }) => true,
             None => false,
         }
     }
 
-    /// True while `choice`'s environment form is being made (the app keeps drawing to show it;
-    /// another material's form, finishing meanwhile, is taken up when that material is next
+    /// True while `choice`'s environment factors are being made (the app keeps drawing to show it;
+    /// another material's factors, finishing meanwhile, are taken up when that material is next
     /// drawn).
-    pub fn form_pending(&self, choice: &MaterialChoice) -> bool {
-        matches!(self.forms.get(choice), Some(Form::Running { .. }))
+    pub fn factors_pending(&self, choice: &MaterialChoice) -> bool {
+        matches!(
+            self.environment_factors.get(choice),
+            Some(EnvironmentFactors::Running { .. })
+        )
     }
 
-    /// What happened to environment forms since the last call, for the log.
+    /// What happened to environment factors since the last call, for the log.
     pub fn take_notes(&mut self) -> Vec<(log::Level, String)> {
         std::mem::take(&mut self.notes)
     }
@@ -419,45 +423,45 @@ impl MaterialLibrary {
         Some(self.cache_root.as_ref()?.join(self.builtin_name(kind)))
     }
 
-    /// Where `choice`'s environment form is kept, a factorised package inside the built-in's
+    /// Where `choice`'s environment factors are kept, a factorised package inside the built-in's
     /// cache (its slices' cache names what it was made from); on the web, the same path under
-    /// the site's [`WEB_FORMS_DIR`](crate::web::WEB_FORMS_DIR), fetched. Materials from disk have
-    /// none: their files may change under the same path; `atlas-cli compress` makes a package
+    /// the site's [`WEB_FACTORS_DIR`](crate::web::WEB_FACTORS_DIR), fetched. Materials from disk
+    /// have none: their files may change under the same path; `atlas-cli compress` makes a package
     /// that opens factorised at once.
-    fn form_dir(&self, choice: &MaterialChoice) -> Option<PathBuf> {
+    fn factors_dir(&self, choice: &MaterialChoice) -> Option<PathBuf> {
         let MaterialChoice::Builtin(kind) = choice else {
             return None;
         };
         #[cfg(target_arch = "wasm32")]
-        let root = PathBuf::from(crate::web::WEB_FORMS_DIR);
+        let root = PathBuf::from(crate::web::WEB_FACTORS_DIR);
         #[cfg(not(target_arch = "wasm32"))]
         let root = self.cache_root.clone()?;
-        let rank = form_options().rank;
+        let rank = factors_options().rank;
         Some(
             root.join(self.builtin_name(*kind))
-                .join(format!("environment-form-r{rank}")),
+                .join(format!("environment-factors-r{rank}")),
         )
     }
 
-    /// Writes every built-in's environment form at `size` where a library caching in `root`
+    /// Writes every built-in's environment factors at `size` where a library caching in `root`
     /// keeps it, without their slices (factorised from slices generated in memory, as the cache
-    /// would hold them): the forms the web page fetches (`viewer --write-web-forms`, run by
-    /// `scripts/web.sh build`). A form already there is kept; each is written atomically.
+    /// would hold them): the factors the web page fetches (`viewer --write-web-factors`, run by
+    /// `scripts/web.sh build`). Factors already there are kept; each is written atomically.
     /// Returns a line per built-in.
     ///
     /// # Errors
     ///
     /// The first failure, prefixed by the built-in's name: its slices cannot be generated at
-    /// `size`, or factorising them or writing the form under `root` fails.
+    /// `size`, or factorising them or writing the factors under `root` fails.
     #[cfg(not(target_arch = "wasm32"))]
-    pub fn write_forms(root: &Path, size: u32) -> Result<Vec<String>, ViewerError> {
+    pub fn write_environment_factors(root: &Path, size: u32) -> Result<Vec<String>, ViewerError> {
         let library = MaterialLibrary::with_builtin_size(root.into(), size);
         MaterialKind::ALL
             .iter()
             .map(|&kind| {
-                let Some(dir) = library.form_dir(&MaterialChoice::Builtin(kind)) else {
-                    return Err(ViewerError::Form(format!(
-                        "{kind}: a library with a cache has forms, but none"
+                let Some(dir) = library.factors_dir(&MaterialChoice::Builtin(kind)) else {
+                    return Err(ViewerError::EnvironmentFactors(format!(
+                        "{kind}: a library with a cache keeps environment factors, but has none"
                     )));
                 };
                 if dir.join(btf_core::package::MANIFEST_FILE).is_file() {
@@ -468,11 +472,14 @@ impl MaterialLibrary {
                 // Generated once and held (80 to 200 MB): the factorisation reads every slice
                 // on each of its passes.
                 let builtin = |source| ViewerError::Builtin { kind, source };
-                let lights = btf_core::Layout::new(kind.default_layout())
-                    .map_err(|e| builtin(e.into()))?
-                    .len() as u32;
+                let lights = kind
+                    .default_layout()
+                    .direction_count()
+                    .map_err(|e| builtin(e.into()))? as u32;
                 let factors = btf_core::Btf::from_source(&source, &(0..lights).collect::<Vec<_>>())
-                    .and_then(|slices| btf_core::factor::compress(&slices, &form_options(), &|| {}))
+                    .and_then(|slices| {
+                        btf_core::factor::compress(&slices, &factors_options(), &|| {})
+                    })
                     .and_then(|factors| factors.write(&dir, false))
                     .map_err(builtin)?;
                 Ok(format!(
@@ -519,7 +526,7 @@ impl MaterialLibrary {
     }
 }
 
-/// A material the renderer cannot light by an environment, as its environment form is made:
+/// A material the renderer cannot light by an environment, as its environment factors are made:
 /// its slices (an image material's source, or the reconstruction of factors the GPU's sum does
 /// not take) and why it needs one.
 // The web reads only the name: it has no thread to factorise on.
@@ -551,10 +558,14 @@ impl Unlit {
     }
 }
 
-/// Starts making `unlit`'s environment form: read from `kept` if a whole one is there, else
+/// Starts making `unlit`'s environment factors: read from `kept` if a whole one is there, else
 /// factorised and written there (atomically) for the next start.
 #[cfg(not(target_arch = "wasm32"))]
-fn start_form(unlit: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level, String)>) -> Form {
+fn start_factors(
+    unlit: &Unlit,
+    kept: Option<PathBuf>,
+    notes: &mut Vec<(log::Level, String)>,
+) -> EnvironmentFactors {
     use btf_core::factor::FactorisedBtf;
     let source = unlit.source.clone();
     let name = unlit.name.clone();
@@ -579,7 +590,7 @@ fn start_form(unlit: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level,
         if let Some(dir) = &cached {
             match FactorisedBtf::open(dir) {
                 Ok(factors) => {
-                    let _ = send.send(Ok(MadeForm {
+                    let _ = send.send(Ok(MadeFactors {
                         factors,
                         how: "read from the cache in",
                         notes,
@@ -588,39 +599,48 @@ fn start_form(unlit: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level,
                 }
                 Err(e) => notes.push((
                     log::Level::Warn,
-                    format!("'{name}': the cached environment form is unreadable ({e}); factorising again"),
+                    format!("'{name}': the cached environment factors are unreadable ({e}); factorising again"),
                 )),
             }
         }
-        let made = btf_core::factor::compress(&*source, &form_options(), &|| {}).map(|factors| {
-            if let Some(dir) = &kept
-                && let Err(e) = factors.write(dir, true)
-            {
-                notes.push((
-                    log::Level::Warn,
-                    format!("'{name}': the environment form is not kept for the next start: {e}"),
-                ));
-            }
-            MadeForm {
-                factors,
-                how: "made in",
-                notes,
-            }
-        });
+        let made =
+            btf_core::factor::compress(&*source, &factors_options(), &|| {}).map(|factors| {
+                if let Some(dir) = &kept
+                    && let Err(e) = factors.write(dir, true)
+                {
+                    notes.push((
+                        log::Level::Warn,
+                        format!(
+                            "'{name}': the environment factors are not kept for the next start: {e}"
+                        ),
+                    ));
+                }
+                MadeFactors {
+                    factors,
+                    how: "made in",
+                    notes,
+                }
+            });
         // The app may be gone; nothing to tell then.
         let _ =
-            send.send(made.map_err(|e| ViewerError::Form(format!("factorising it failed: {e}"))));
+            send.send(made.map_err(|e| {
+                ViewerError::EnvironmentFactors(format!("factorising it failed: {e}"))
+            }));
     });
-    Form::Running {
+    EnvironmentFactors::Running {
         result,
         started: web_time::Instant::now(),
     }
 }
 
-/// The web has no threads to factorise on: a built-in's form is fetched from the site, where
-/// `kept` is (`scripts/web.sh build` ships them); other materials stay unlit.
+/// The web has no threads to factorise on: a built-in's environment factors are fetched from the
+/// site, where `kept` is (`scripts/web.sh build` ships them); other materials stay unlit.
 #[cfg(target_arch = "wasm32")]
-fn start_form(unlit: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level, String)>) -> Form {
+fn start_factors(
+    unlit: &Unlit,
+    kept: Option<PathBuf>,
+    notes: &mut Vec<(log::Level, String)>,
+) -> EnvironmentFactors {
     let Some(dir) = kept else {
         notes.push((
             log::Level::Warn,
@@ -630,7 +650,7 @@ fn start_form(unlit: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level,
                 unlit.name
             ),
         ));
-        return Form::Done(None);
+        return EnvironmentFactors::Done(None);
     };
     notes.push((
         log::Level::Info,
@@ -643,22 +663,23 @@ fn start_form(unlit: &Unlit, kept: Option<PathBuf>, notes: &mut Vec<(log::Level,
     let (send, result) = std::sync::mpsc::channel();
     wasm_bindgen_futures::spawn_local(async move {
         let made = match crate::web::fetch_package(&url).await {
-            Ok(files) => btf_core::factor::FactorisedBtf::from_files(&dir, files)
-                .map_err(|e| ViewerError::Form(format!("the site's form is unreadable: {e}"))),
-            Err(e) => Err(ViewerError::Form(format!(
-                "the site has no form of it ({e}; scripts/web.sh build ships the built-ins' at \
+            Ok(files) => btf_core::factor::FactorisedBtf::from_files(&dir, files).map_err(|e| {
+                ViewerError::EnvironmentFactors(format!("the site's form is unreadable: {e}"))
+            }),
+            Err(e) => Err(ViewerError::EnvironmentFactors(format!(
+                "the site has no environment factors of it ({e}; scripts/web.sh build ships the built-ins' at \
                  {} x {})",
                 crate::web::WEB_BUILTIN_SIZE,
                 crate::web::WEB_BUILTIN_SIZE
             ))),
         };
-        let _ = send.send(made.map(|factors| MadeForm {
+        let _ = send.send(made.map(|factors| MadeFactors {
             factors,
             how: "fetched from the site in",
             notes: Vec::new(),
         }));
     });
-    Form::Running {
+    EnvironmentFactors::Running {
         result,
         started: web_time::Instant::now(),
     }

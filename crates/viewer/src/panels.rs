@@ -377,11 +377,14 @@ pub fn residency(ui: &mut egui::Ui, report: Option<&ResidencyReport>, lights: us
         r.gpu_encoding,
         100.0 * r.resident_bytes as f64 / r.full_bytes.max(1) as f64
     ));
-    let (w, h) = r.resident_image_size;
-    ui.label(format!(
-        "images resident at {w}x{h} (mip level {}: what the view needs)",
-        r.base_level
-    ));
+    // Factors have no slices and no mips: only image materials have a resident resolution.
+    if !r.gpu_encoding.is_factorised() {
+        let (w, h) = r.resident_image_size;
+        ui.label(format!(
+            "images resident at {w}x{h} (mip level {}: what the view needs)",
+            r.base_level
+        ));
+    }
     ui.label(format!(
         "budget: {} slots, {} loading, {} over budget",
         r.capacity, r.pending, r.over_budget

@@ -943,7 +943,7 @@ pub fn psnr_against(
     on_slice: &(dyn Fn() + Sync),
 ) -> Result<f64, BtfError> {
     use rayon::prelude::*;
-    let lights = crate::Layout::new(decoded.info().light_layout.clone())?.len() as u32;
+    let lights = decoded.info().light_layout.direction_count()? as u32;
     let (sum, count) = (0..lights)
         .into_par_iter()
         .map(|light| {

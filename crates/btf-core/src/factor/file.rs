@@ -423,8 +423,8 @@ impl FactorisedBtf {
             }
         };
         let layout_len = |spec: &crate::layout::LayoutSpec| {
-            crate::layout::Layout::new(spec.clone())
-                .map(|l| l.len() as u64)
+            spec.direction_count()
+                .map(|n| n as u64)
                 .map_err(|e| bad(e.into()))
         };
         let pairs = layout_len(&m.info.light_layout)? * layout_len(&m.info.view_layout)?;

@@ -252,8 +252,7 @@ fn candidates(
 ) -> Result<Vec<QuantiseOptions>, BtfError> {
     let info = source.info();
     let (w, h) = (info.image_width, info.image_height);
-    let pairs = crate::Layout::new(info.light_layout.clone())?.len()
-        * crate::Layout::new(info.view_layout.clone())?.len();
+    let pairs = info.light_layout.direction_count()? * info.view_layout.direction_count()?;
     let raw = pairs as f64 * w as f64 * h as f64 * 3.0;
     let budget = (raw / ratio.max(1.0)) as usize;
     let space = base
@@ -298,7 +297,7 @@ pub fn delta_e_against(
     use crate::tonemap::srgb_encode;
     use rayon::prelude::*;
     let info = source.info();
-    let lights = crate::Layout::new(info.light_layout.clone())?.len() as u32;
+    let lights = info.light_layout.direction_count()? as u32;
     let (w, h) = (info.image_width, info.image_height);
     let sampled: Vec<u32> = (0..lights).step_by(9).collect();
     let (sum, count) = sampled

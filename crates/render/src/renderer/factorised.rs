@@ -106,7 +106,11 @@ impl Renderer {
                     why: Unlit::SumNotBuilt { factors },
                 });
             }
-            return Some((Program::Factorised, spec, group));
+            return Some(Binding {
+                program: Program::Factorised,
+                specialisation: spec,
+                bind_group: group,
+            });
         }
         self.log(Note::MaterialUnavailable {
             material: m.name.clone(),

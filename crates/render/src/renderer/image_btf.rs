@@ -157,7 +157,11 @@ impl Renderer {
                 sampling: super::sampling_codes(options, options.sampling.spatial),
                 ..common
             };
-            return Some((Program::Btf, spec, group));
+            return Some(Binding {
+                program: Program::Btf,
+                specialisation: spec,
+                bind_group: group,
+            });
         }
         self.log(Note::MaterialUnavailable {
             material: m.name.clone(),

@@ -92,7 +92,11 @@ pub struct RenderTarget<'a> {
 }
 
 /// A material's program, specialisation and bind group.
-type Binding = (Program, Specialisation, wgpu::BindGroup);
+struct Binding {
+    program: Program,
+    specialisation: Specialisation,
+    bind_group: wgpu::BindGroup,
+}
 
 /// One draw call, everything resolved before the pass borrows it.
 struct Draw {
@@ -415,11 +419,15 @@ impl Renderer {
                 self.material_binding(&object.material, index, &options, environment, common);
             // A program that failed to compile, or a pipeline that could not be made, is
             // replaced by the fallback; the fallback failing is an error.
-            if !self.pipelines.usable(binding.0) {
+            if !self.pipelines.usable(binding.program) {
                 binding = self.fallback_binding(index, BROKEN_SHADER_COLOR, common);
             }
             loop {
-                let (program, specialisation, material) = binding;
+                let Binding {
+                    program,
+                    specialisation,
+                    bind_group: material,
+                } = binding;
                 let key = PipelineKey {
                     program,
                     pass,

@@ -65,7 +65,11 @@ impl Renderer {
         self.object_slot(index);
         let slot = &self.objects[index];
         self.ctx.queue.write_buffer(&slot.material, 0, bytes);
-        (program, common, slot.material_group.clone())
+        Binding {
+            program,
+            specialisation: common,
+            bind_group: slot.material_group.clone(),
+        }
     }
 
     /// The fallback program painting `colour`.

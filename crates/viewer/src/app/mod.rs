@@ -337,7 +337,11 @@ impl ViewerApp {
                     ..
                 }
             );
-            if unlit_image && self.library.has_form(&self.settings.material) {
+            if unlit_image
+                && self
+                    .library
+                    .has_environment_factors(&self.settings.material)
+            {
                 continue;
             }
             self.note(e.level, log_text(&e.note));
@@ -372,12 +376,12 @@ impl ViewerApp {
                 .is_some_and(|r| r.progressive_frames() < PROGRESSIVE_FRAMES);
         if pending > 0 || refining {
             ctx.request_repaint();
-        } else if self.library.form_pending(&self.settings.material) {
-            // An environment form is on its way: stay dirty and look again for it soon.
+        } else if self.library.factors_pending(&self.settings.material) {
+            // Environment factors are on their way: stay dirty and look again for them soon.
             ctx.request_repaint_after(std::time::Duration::from_millis(250));
         } else {
             self.dirty = false;
-            // Complete: the look the window settles on, an environment form included.
+            // Complete: the look the window settles on, environment factors included.
             if self.first_complete_frame.is_none() {
                 self.first_complete_frame = Some(self.started.elapsed().as_secs_f64());
             }
@@ -682,8 +686,7 @@ impl ViewerApp {
             let lights = self
                 .shown
                 .as_ref()
-                .and_then(|m| btf_core::Layout::new(m.source.info().light_layout.clone()).ok())
-                .map(|l| l.len())
+                .and_then(|m| m.source.info().light_layout.direction_count().ok())
                 .unwrap_or(0);
             let atlas = if self.panels.inspector {
                 self.atlas_texture(&ctx)

@@ -4,10 +4,10 @@
 //! `bare` (only the rendered image), `backend=webgpu|webgl` and `material=URL` (a Bonn `.btf`
 //! file or a package fetched over HTTP). Built-in materials are generated in the page, in memory,
 //! at [`WEB_BUILTIN_SIZE`] unless `builtin-size=N` says otherwise, and lit by an environment
-//! through their forms fetched from [`WEB_FORMS_DIR`]; a `.btf` file dropped on the page opens
-//! too. The log reaches the browser console, and the console says when the first complete
-//! frame is on screen (what the browser test waits for), with `frames=N` the frame rate, and with
-//! `inspect=X,Y` what the pixel inspector found there.
+//! through their environment factors fetched from [`WEB_FACTORS_DIR`]; a `.btf` file dropped on
+//! the page opens too. The log reaches the browser console, and the console says when the first
+//! complete frame is on screen (what the browser test waits for), with `frames=N` the frame
+//! rate, and with `inspect=X,Y` what the pixel inspector found there.
 
 #[cfg(target_arch = "wasm32")]
 mod page;
@@ -20,10 +20,10 @@ pub use page::start;
 /// than the native viewer's, for a first complete frame within seconds.
 pub const WEB_BUILTIN_SIZE: u32 = 64;
 
-/// Where on the site the page fetches the built-ins' environment forms from (relative to the
-/// page): a copy of the cache that `viewer --write-web-forms` writes (`scripts/web.sh build`),
+/// Where on the site the page fetches the built-ins' environment factors from (relative to the
+/// page): a copy of the cache that `viewer --write-web-factors` writes (`scripts/web.sh build`),
 /// laid out as the native viewer's cache keeps them.
-pub const WEB_FORMS_DIR: &str = "forms";
+pub const WEB_FACTORS_DIR: &str = "environment-factors";
 
 /// Starts the console line that announces the first complete frame on screen (the browser test
 /// waits for it): `btf-viewer: first complete frame after S s (...)`.

@@ -55,7 +55,7 @@ fn every_scene_and_builtin_material_renders_headless() {
     assert_eq!(cached.len(), 4);
     // Under the default sky each was factorised once, and its factors kept beside its slices.
     for dir in &cached {
-        let form = dir.path().join("environment-form-r16");
+        let form = dir.path().join("environment-factors-r16");
         assert!(
             btf_core::factor::FactorisedBtf::open(&form).is_ok(),
             "{}",
@@ -302,7 +302,7 @@ fn bad_files_end_in_a_log_entry_and_a_fallback() {
 /// A factorised package and a DFMF file open like any material, both drawn from their factors:
 /// every light is resident (the residency report says so), and moving the light needs no
 /// streaming. Under the sky, factors the GPU's environment sum does not take are drawn in their
-/// environment form.
+/// environment factors.
 #[test]
 fn factorised_packages_and_dfmf_files_open_and_render() {
     use btf_core::factor::{CompressOptions, FactorSpace, compress};
@@ -397,7 +397,7 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
         );
     }
     // Under the default sky, the factors the GPU's environment sum does not take (per-channel,
-    // clustered, quantised) were drawn in their environment form, one global basis the
+    // clustered, quantised) were drawn in their environment factors, one global basis the
     // screenshot waited for; a global basis is drawn as it is.
     for (path, form) in [
         (&dfmf, true),
@@ -406,7 +406,12 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
         (&package, false),
     ] {
         let choice = MaterialChoice::Path(path.clone());
-        assert_eq!(lib.has_form(&choice), form, "{}", path.display());
+        assert_eq!(
+            lib.has_environment_factors(&choice),
+            form,
+            "{}",
+            path.display()
+        );
         let material = lib.get(&choice, None);
         let drawn = lib.under_environment(&choice, material);
         assert!(
@@ -417,7 +422,7 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
         );
     }
     // The residency the viewer's stats show for a material (without an environment: the
-    // material itself, not its environment form).
+    // material itself, not its environment factors).
     let residency_of = |path: std::path::PathBuf| {
         let mut settings = ViewerSettings {
             material: MaterialChoice::Path(path),
@@ -433,17 +438,17 @@ fn factorised_packages_and_dfmf_files_open_and_render() {
     let report = residency_of(package);
     assert_eq!(report.resident_lights.len(), 81);
     assert_eq!(report.pending, 0);
-    assert_eq!(report.gpu_encoding, "factorised, rank 4");
+    assert_eq!(report.gpu_encoding.to_string(), "factorised, rank 4");
     // The stats name a clustered material's encoding and count its GPU bytes.
     let clustered_report = residency_of(clustered);
     assert_eq!(
-        clustered_report.gpu_encoding,
+        clustered_report.gpu_encoding.to_string(),
         "local PCA, 4 clusters of rank 4"
     );
     assert!(clustered_report.resident_bytes > report.resident_bytes);
     let quantised_report = residency_of(quantised);
     assert_eq!(
-        quantised_report.gpu_encoding,
+        quantised_report.gpu_encoding.to_string(),
         "4 clusters of rank 4, quantised (bc5 maps, ycc basis) in srgb"
     );
     assert_eq!(quantised_report.resident_lights.len(), 81);
@@ -563,7 +568,7 @@ fn environments_light_the_scene_and_bad_ones_fall_back_to_the_sky() {
     }
     let report = h.state().residency().expect("the factorised material");
     assert!(
-        report.gpu_encoding.contains("factorised")
+        report.gpu_encoding.to_string().contains("factorised")
             && report
                 .environment
                 .as_ref()
@@ -611,14 +616,14 @@ fn environments_light_the_scene_and_bad_ones_fall_back_to_the_sky() {
     let kept: Vec<_> = std::fs::read_dir(tmp.path())
         .unwrap()
         .flatten()
-        .map(|e| e.path().join("environment-form-r16"))
+        .map(|e| e.path().join("environment-factors-r16"))
         .filter(|p| p.is_dir())
         .collect();
     assert_eq!(kept.len(), 1, "{kept:?}");
     std::fs::write(kept[0].join("spatial.f16"), b"not factors").unwrap();
     let log = waited(&settings);
     assert!(
-        has(&log, "the cached environment form is unreadable")
+        has(&log, "the cached environment factors are unreadable")
             && has(&log, "made in")
             && !has(&log, "not kept"),
         "{log:?}"

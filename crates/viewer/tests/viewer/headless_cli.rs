@@ -45,15 +45,15 @@ fn screenshots_render_and_bad_meshes_fall_back() {
         .code(2);
 }
 
-/// `viewer --write-web-forms DIR`: every built-in's environment form, laid out as the viewer's
+/// `viewer --write-web-factors DIR`: every built-in's environment factors, laid out as the viewer's
 /// cache keeps them (so a viewer caching in DIR reads them instead of factorising), made once.
 #[test]
-fn web_forms_are_written_where_the_cache_reads_them() {
+fn web_factors_are_written_where_the_cache_reads_them() {
     let tmp = tempfile::tempdir().unwrap();
     let forms = tmp.path().join("forms");
     let write = || {
         cargo_bin_cmd!("viewer")
-            .args(["--builtin-size", "16", "--write-web-forms"])
+            .args(["--builtin-size", "16", "--write-web-factors"])
             .arg(&forms)
             .assert()
             .success()
@@ -62,13 +62,13 @@ fn web_forms_are_written_where_the_cache_reads_them() {
     assert_eq!(made.matches("factorised in").count(), 4, "{made}");
     let kept = String::from_utf8(write().get_output().stdout.clone()).unwrap();
     assert_eq!(kept.matches(": kept ").count(), 4, "{kept}");
-    // Only the forms: no slices beside them.
+    // Only the factors: no slices beside them.
     for built_in in std::fs::read_dir(&forms).unwrap() {
         let names: Vec<_> = std::fs::read_dir(built_in.unwrap().path())
             .unwrap()
             .map(|e| e.unwrap().file_name())
             .collect();
-        assert_eq!(names, ["environment-form-r16"], "{names:?}");
+        assert_eq!(names, ["environment-factors-r16"], "{names:?}");
     }
     let out = tmp.path().join("shot.png");
     cargo_bin_cmd!("viewer")
@@ -87,7 +87,7 @@ fn web_forms_are_written_where_the_cache_reads_them() {
     let blocked = tmp.path().join("blocked");
     std::fs::write(&blocked, "").unwrap();
     cargo_bin_cmd!("viewer")
-        .args(["--builtin-size", "16", "--write-web-forms"])
+        .args(["--builtin-size", "16", "--write-web-factors"])
         .arg(&blocked)
         .assert()
         .code(1)

@@ -100,6 +100,16 @@ fn ring_directions(rings: &[(f32, u32, f32)]) -> Vec<Spherical> {
 }
 
 impl LayoutSpec {
+    /// The number of directions, without building the layout (no triangulation): what a caller
+    /// that needs only the count asks for.
+    ///
+    /// # Errors
+    ///
+    /// As [`LayoutSpec::directions`].
+    pub fn direction_count(&self) -> Result<usize, LayoutError> {
+        self.directions().map(|d| d.len())
+    }
+
     /// The measured directions in storage order.
     ///
     /// # Errors
