@@ -36,7 +36,8 @@ build() {
     # The built-ins' environment factors, which the page fetches to light them by an environment
     # (it cannot factorise them itself): made once into $target/web-environment-factors, whose names hold what
     # each was made from, and copied to the page's environment-factors/ (viewer::web::WEB_FACTORS_DIR).
-    cargo run --release -p viewer --bin viewer -- --write-web-factors "$target/web-environment-factors"
+    # The dev profile: the test build shares its compilation (a release build cost CI minutes).
+    cargo run -p viewer --bin viewer -- --write-web-factors "$target/web-environment-factors"
     cp -r "$target/web-environment-factors" "$site.tmp/environment-factors"
     rm -rf "$site"
     mv "$site.tmp" "$site"

@@ -25,7 +25,7 @@ use btf_core::{
     fetch_at_lod,
 };
 use glam::{Vec2, Vec3};
-use render::{BtfMaterial, Light, LightKind, Material, OutputMode, RenderOptions, Renderer, Scene};
+use render::{BtfMaterial, Emitter, Light, Material, OutputMode, RenderOptions, Renderer, Scene};
 use std::collections::HashMap;
 use std::sync::Arc;
 
@@ -221,7 +221,7 @@ fn compare(
         "the comparison lights with one light"
     );
     let light = scene.lights[0];
-    let (emitter, radiance) = (light.kind.emitter(), light.color * light.intensity);
+    let (emitter, radiance) = (light.kind, light.color * light.intensity);
     agreement(renderer, scene, |uv, lod, l, v| {
         let arriving = incoming(&emitter, radiance, world(uv)).radiance;
         let weights = available_weights(&maps, light_layout, l, v, &options, |l| {
@@ -444,14 +444,14 @@ fn gpu_equals_cpu_under_point_and_spot_lights() {
     let (material, source, mut cpu) = fabric_utia_32();
     let mut renderer = common::renderer();
     let point = Light {
-        kind: LightKind::Point {
+        kind: Emitter::Point {
             position: Vec3::new(0.4, 1.1, 0.3),
         },
         color: Vec3::new(1.0, 0.8, 0.6),
         intensity: 1.5,
     };
     let spot = Light {
-        kind: LightKind::Spot {
+        kind: Emitter::Spot {
             position: Vec3::new(-0.2, 1.4, 0.1),
             direction: Vec3::new(0.1, -1.0, 0.0),
             inner_deg: 15.0,
@@ -461,7 +461,7 @@ fn gpu_equals_cpu_under_point_and_spot_lights() {
         intensity: 2.5,
     };
     let axisless_spot = Light {
-        kind: LightKind::Spot {
+        kind: Emitter::Spot {
             // Read as +z, the cone crosses the plane (normal +y) from behind it.
             position: Vec3::new(0.0, 0.6, -1.5),
             direction: Vec3::ZERO,
@@ -471,7 +471,7 @@ fn gpu_equals_cpu_under_point_and_spot_lights() {
         ..spot
     };
     let directionless = Light {
-        kind: LightKind::Directional {
+        kind: Emitter::Directional {
             direction: Vec3::ZERO,
         },
         color: Vec3::ONE,
@@ -1143,7 +1143,7 @@ impl Inputs {
         let mut render = |scene: &Scene, mode| renderer.render_pixels(scene, w, h, mode).unwrap();
         let probe = |axis: Vec3| Scene {
             lights: vec![Light {
-                kind: LightKind::Directional { direction: -axis },
+                kind: Emitter::Directional { direction: -axis },
                 color: Vec3::ONE,
                 intensity: 1.0,
             }],

@@ -161,7 +161,7 @@ fn extremes_give_no_nan_or_inf() {
     scene.lights = vec![
         Light::directional_from(150.0, 10.0, 1.0),
         Light {
-            kind: render::LightKind::Point {
+            kind: render::Emitter::Point {
                 position: Vec3::new(0.0, -1.0, 0.0),
             },
             color: Vec3::ONE,

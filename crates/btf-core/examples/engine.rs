@@ -21,8 +21,9 @@ use btf_core::angular_map::available_weights;
 use btf_core::angular_map::{LookupMaps, MapSpec};
 use btf_core::atlas::SliceAtlas;
 use btf_core::frame::TangentFrame;
+use btf_core::light::Emitter;
 use btf_core::package::Package;
-use btf_core::residency::{LightSample, SurfaceSample, required_lights};
+use btf_core::residency::{SurfaceSample, required_lights};
 use btf_core::sampler::{AngularMode, blend, fetch};
 use btf_core::{Btf, Dir, SampleOptions, Spherical};
 use glam::{Vec2, Vec3};
@@ -62,8 +63,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .collect();
     let needed = required_lights(
         &samples,
-        &[LightSample::Directional {
-            towards: towards_light,
+        &[Emitter::Directional {
+            direction: -towards_light,
         }],
         maps.light.get(sampling.light),
         btf.light_layout().len(),

@@ -418,8 +418,8 @@ pub struct ResidencyReport {
 /// One BTF material's GPU objects and residency state.
 pub struct GpuBtf {
     pub(crate) material: Arc<BtfMaterial>,
-    pub(crate) light_layout: Layout,
-    view_layout: Layout,
+    pub(crate) light_layout: Arc<Layout>,
+    view_layout: Arc<Layout>,
     maps: GpuMaps,
     views: u32,
     /// The layers of the whole material (every level).

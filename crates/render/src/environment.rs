@@ -142,38 +142,81 @@ impl GpuEnvironment {
 
 /// What a progressive frame shows: equal keys, and the frames average.
 pub fn progressive_key(scene: &Scene, width: u32, height: u32) -> u64 {
+    use crate::scene::Emitter;
     let mut h = std::collections::hash_map::DefaultHasher::new();
-    let mut floats = |values: &[f32]| values.iter().for_each(|v| v.to_bits().hash(&mut h));
-    let c = &scene.camera;
-    floats(&c.position.to_array());
-    floats(&c.target.to_array());
-    floats(&c.up.to_array());
-    floats(&[c.fov_y_deg, c.near, c.far]);
-    // The rest through their Debug forms: small values, none of them hashable as they are.
-    let mut text = format!("{width}x{height} {:?} {:?}", scene.lights, scene.options);
-    if let Some(e) = &scene.environment {
-        text += &format!("{:p} {e:?}", Arc::as_ptr(&e.map));
+    // Floats by their bits: a scene rebuilt with the same values keeps its key.
+    fn floats(h: &mut impl Hasher, values: &[f32]) {
+        values.iter().for_each(|v| v.to_bits().hash(h));
     }
-    for o in &scene.objects {
-        let material = match &o.material {
-            Material::Btf(m) => format!("btf {:?}", m.id()),
-            Material::Factorised(m) => format!("factorised {:?}", m.id()),
-            other => format!("{other:?}"),
-        };
-        // A mesh by its name, sizes and a few vertices, not its address: scenes are rebuilt
-        // each frame with new meshes of the same content.
-        let m = &o.mesh;
-        let probes = [0, m.vertices.len() / 2, m.vertices.len().saturating_sub(1)]
-            .map(|i| m.vertices.get(i).copied());
-        text += &format!(
-            "{} {} {} {probes:?} {:?} {material}",
-            m.name,
-            m.vertices.len(),
-            m.indices.len(),
-            o.transform.to_cols_array()
+    (width, height).hash(&mut h);
+    let c = &scene.camera;
+    for v in [c.position, c.target, c.up] {
+        floats(&mut h, &v.to_array());
+    }
+    floats(&mut h, &[c.fov_y_deg, c.near, c.far]);
+    for light in &scene.lights {
+        match light.kind {
+            Emitter::Directional { direction } => {
+                0u8.hash(&mut h);
+                floats(&mut h, &direction.to_array());
+            }
+            Emitter::Point { position } => {
+                1u8.hash(&mut h);
+                floats(&mut h, &position.to_array());
+            }
+            Emitter::Spot {
+                position,
+                direction,
+                inner_deg,
+                outer_deg,
+            } => {
+                2u8.hash(&mut h);
+                floats(&mut h, &position.to_array());
+                floats(&mut h, &direction.to_array());
+                floats(&mut h, &[inner_deg, outer_deg]);
+            }
+        }
+        floats(&mut h, &light.color.to_array());
+        floats(&mut h, &[light.intensity]);
+    }
+    let o = &scene.options;
+    (o.sampling, o.simple_view_vector, o.tone_map, o.msaa_samples).hash(&mut h);
+    o.slice_budget_bytes.hash(&mut h);
+    floats(&mut h, &[o.tap_threshold, o.exposure]);
+    if let Some(e) = &scene.environment {
+        Arc::as_ptr(&e.map).hash(&mut h);
+        (e.light.mode, e.background).hash(&mut h);
+        floats(
+            &mut h,
+            &[e.light.rotation_deg, e.light.intensity, e.background_lod],
         );
     }
-    text.hash(&mut h);
+    for object in &scene.objects {
+        match &object.material {
+            Material::Btf(m) => (0u8, m.id()).hash(&mut h),
+            Material::Factorised(m) => (1u8, m.id()).hash(&mut h),
+            Material::Pbr {
+                base_color,
+                metallic,
+                roughness,
+            } => {
+                2u8.hash(&mut h);
+                floats(&mut h, &base_color.to_array());
+                floats(&mut h, &[*metallic, *roughness]);
+            }
+            Material::Missing(why) => (3u8, why).hash(&mut h),
+        }
+        // A mesh by its name, sizes and a few vertices, not its address: scenes are rebuilt
+        // each frame with new meshes of the same content.
+        let m = &object.mesh;
+        (&m.name, m.vertices.len(), m.indices.len()).hash(&mut h);
+        for i in [0, m.vertices.len() / 2, m.vertices.len().saturating_sub(1)] {
+            if let Some(v) = m.vertices.get(i) {
+                bytemuck::bytes_of(v).hash(&mut h);
+            }
+        }
+        floats(&mut h, &object.transform.to_cols_array());
+    }
     h.finish()
 }
 

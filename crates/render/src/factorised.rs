@@ -15,6 +15,7 @@ use crate::btf_gpu::{GpuEncoding, ResidencyReport};
 use crate::error::RenderError;
 use crate::gpu_data::{COEFFICIENT_WIDTH, codes};
 use crate::maps::GpuMaps;
+use crate::notes::UnsummedFactors;
 use crate::scene::FactorisedMaterial;
 use btf_core::SpatialFilter;
 use btf_core::angular_map::{LookupMaps, MapSpec};
@@ -96,17 +97,20 @@ pub fn factor_codes(f: &FactorisedBtf) -> [u32; 4] {
 
 /// Why the GPU cannot light `f` by an environment, if it cannot: the shader's environment sum
 /// takes one global basis of shared terms up to rank 4 `MAX_ENV_GROUPS`.
-pub fn environment_unsupported(f: &FactorisedBtf) -> Option<String> {
+pub fn environment_unsupported(f: &FactorisedBtf) -> Option<UnsummedFactors> {
     let max_rank = 4 * codes::MAX_ENV_GROUPS;
     match f.terms() {
-        Terms::PerChannel { .. } => Some("per-channel (DFMF) factors".into()),
-        Terms::Quantised(q) => Some(format!("quantised factors ({} clusters)", q.clusters())),
-        Terms::Shared { clusters, .. } if *clusters > 1 => {
-            Some(format!("local PCA ({clusters} clusters)"))
-        }
-        Terms::Shared { rank, .. } if *rank > max_rank => {
-            Some(format!("rank {rank} (the sum takes up to {max_rank})"))
-        }
+        Terms::PerChannel { .. } => Some(UnsummedFactors::PerChannel),
+        Terms::Quantised(q) => Some(UnsummedFactors::Quantised {
+            clusters: q.clusters(),
+        }),
+        Terms::Shared { clusters, .. } if *clusters > 1 => Some(UnsummedFactors::LocalPca {
+            clusters: *clusters,
+        }),
+        Terms::Shared { rank, .. } if *rank > max_rank => Some(UnsummedFactors::RankOver {
+            rank: *rank,
+            max_rank,
+        }),
         Terms::Shared { .. } => None,
     }
 }
@@ -275,7 +279,7 @@ impl GpuFactorised {
 
     /// Why the GPU cannot light this material by an environment, if it cannot
     /// ([`environment_unsupported`]).
-    pub fn environment_unsupported(&self) -> Option<String> {
+    pub fn environment_unsupported(&self) -> Option<UnsummedFactors> {
         environment_unsupported(&self.material.btf)
     }
 

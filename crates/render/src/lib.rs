@@ -50,6 +50,6 @@ pub use renderer::{
     RenderTarget, Renderer,
 };
 pub use scene::{
-    BtfMaterial, Camera, FactorisedMaterial, Light, LightKind, Material, MaterialId, Object,
+    BtfMaterial, Camera, Emitter, FactorisedMaterial, Light, Material, MaterialId, Object,
     RenderOptions, Scene, SceneEnvironment,
 };

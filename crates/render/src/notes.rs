@@ -84,8 +84,63 @@ pub enum Unlit {
     /// Factors the GPU's environment sum is not built for.
     SumNotBuilt {
         /// What those factors are.
-        factors: String,
+        factors: UnsummedFactors,
     },
+}
+
+/// Factors the GPU's environment sum does not take: it sums one global basis of shared terms,
+/// up to a rank.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum UnsummedFactors {
+    /// Per-channel factors (DFMF): a color model per channel, not one basis.
+    PerChannel,
+    /// Vector-quantised terms.
+    Quantised {
+        /// Codebook clusters.
+        clusters: u32,
+    },
+    /// Local PCA: a basis per cluster.
+    LocalPca {
+        /// Clusters.
+        clusters: u32,
+    },
+    /// More terms than the sum takes.
+    RankOver {
+        /// Terms kept.
+        rank: u32,
+        /// Terms the sum takes.
+        max_rank: u32,
+    },
+}
+
+impl fmt::Display for UnsummedFactors {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            UnsummedFactors::PerChannel => write!(f, "per-channel (DFMF) factors"),
+            UnsummedFactors::Quantised { clusters } => {
+                write!(f, "quantised factors ({clusters} clusters)")
+            }
+            UnsummedFactors::LocalPca { clusters } => write!(f, "local PCA ({clusters} clusters)"),
+            UnsummedFactors::RankOver { rank, max_rank } => {
+                write!(f, "rank {rank} (the sum takes up to {max_rank})")
+            }
+        }
+    }
+}
+
+impl fmt::Display for Unlit {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Unlit::ImageBtf { .. } => write!(
+                f,
+                "an image BTF would need every light slice resident (the sum runs over every \
+                 light direction)"
+            ),
+            Unlit::SumNotBuilt { factors } => {
+                write!(f, "the GPU's environment sum is not built for {factors}")
+            }
+        }
+    }
 }
 
 /// Which kind of material a note is about.
@@ -133,17 +188,7 @@ impl fmt::Display for Note {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Note::UnlitByEnvironment { material, why } => {
-                write!(f, "'{material}' {UNLIT_BY_ENVIRONMENT}: ")?;
-                match why {
-                    Unlit::ImageBtf { .. } => write!(
-                        f,
-                        "an image BTF would need every light slice resident (the sum runs over \
-                         every light direction)"
-                    ),
-                    Unlit::SumNotBuilt { factors } => {
-                        write!(f, "the GPU's environment sum is not built for {factors}")
-                    }
-                }
+                write!(f, "'{material}' {UNLIT_BY_ENVIRONMENT}: {why}")
             }
             Note::Substituted { material, what } => write!(f, "{material}: {what}"),
             Note::MaterialFailed { material, error } => write!(f, "{material}: {error}"),

@@ -5,7 +5,7 @@ use crate::mesh::Mesh;
 use btf_core::bc::BlockFormat;
 use btf_core::environment::{Environment, EnvironmentLight};
 use btf_core::factor::FactorisedBtf;
-use btf_core::light::Emitter;
+pub use btf_core::light::Emitter;
 use btf_core::sampler::SampleOptions;
 use btf_core::tonemap::ToneMap;
 use btf_core::{MaterialInfo, SliceSource};
@@ -76,53 +76,11 @@ impl Camera {
     }
 }
 
-/// How a light emits.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum LightKind {
-    /// Parallel light travelling along `direction` (world).
-    Directional {
-        /// Direction the light travels.
-        direction: Vec3,
-    },
-    /// A point light with inverse-square falloff.
-    Point {
-        /// Position.
-        position: Vec3,
-    },
-    /// A point light limited to a cone with a smooth edge.
-    Spot {
-        /// Position.
-        position: Vec3,
-        /// Axis (direction the light travels).
-        direction: Vec3,
-        /// Full intensity inside this half-angle, degrees.
-        inner_deg: f32,
-        /// Dark outside this half-angle, degrees.
-        outer_deg: f32,
-    },
-}
-
-impl LightKind {
-    /// The light's shape as btf-core's CPU twin evaluates it (spot cones as cosines).
-    pub fn emitter(&self) -> Emitter {
-        match *self {
-            LightKind::Directional { direction } => Emitter::Directional { direction },
-            LightKind::Point { position } => Emitter::Point { position },
-            LightKind::Spot {
-                position,
-                direction,
-                inner_deg,
-                outer_deg,
-            } => Emitter::spot(position, direction, inner_deg, outer_deg),
-        }
-    }
-}
-
 /// A light.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Light {
-    /// Type and placement.
-    pub kind: LightKind,
+    /// Type and placement (btf-core's, which its CPU twin evaluates).
+    pub kind: Emitter,
     /// Linear RGB colour.
     pub color: Vec3,
     /// Intensity (irradiance for directional lights, intensity at 1 unit for point/spot).
@@ -136,7 +94,7 @@ impl Light {
         let (p, a) = (polar_deg.to_radians(), azimuth_deg.to_radians());
         let towards = Vec3::new(p.sin() * a.cos(), p.cos(), -p.sin() * a.sin());
         Light {
-            kind: LightKind::Directional {
+            kind: Emitter::Directional {
                 direction: -towards,
             },
             color: Vec3::ONE,

@@ -4,7 +4,7 @@
 use crate::gpu_data::{self, Frame, Lights, MAX_LIGHTS, Object, codes};
 use crate::scene::Scene;
 use btf_core::environment::EnvironmentMode;
-use btf_core::light::{Emitter, unit_or_up};
+use btf_core::light::{Emitter, spot_cosines, unit_or_up};
 use glam::{Mat3, Mat4, Vec3};
 
 /// One pixel of a `width x height` image: a crop makes a 1 x 1 target show exactly what that
@@ -94,7 +94,7 @@ pub fn lights(scene: &Scene) -> Lights {
     };
     for (slot, l) in out.items.iter_mut().zip(&scene.lights) {
         let radiance = (l.color * l.intensity).extend(1.0).to_array();
-        *slot = match l.kind.emitter() {
+        *slot = match l.kind {
             // Unit directions, with the CPU twin's fallback for degenerate ones.
             Emitter::Directional { direction } => gpu_data::Light {
                 position_or_direction: (-unit_or_up(-direction)).extend(0.0).to_array(),
@@ -111,17 +111,20 @@ pub fn lights(scene: &Scene) -> Lights {
             Emitter::Spot {
                 position,
                 direction,
-                cos_inner,
-                cos_outer,
-            } => gpu_data::Light {
-                position_or_direction: position.extend(1.0).to_array(),
-                spot_direction: unit_or_up(direction).extend(0.0).to_array(),
-                radiance,
-                kind: codes::LIGHT_SPOT,
-                cos_inner,
-                cos_outer,
-                _pad: 0,
-            },
+                inner_deg,
+                outer_deg,
+            } => {
+                let (cos_inner, cos_outer) = spot_cosines(inner_deg, outer_deg);
+                gpu_data::Light {
+                    position_or_direction: position.extend(1.0).to_array(),
+                    spot_direction: unit_or_up(direction).extend(0.0).to_array(),
+                    radiance,
+                    kind: codes::LIGHT_SPOT,
+                    cos_inner,
+                    cos_outer,
+                    _pad: 0,
+                }
+            }
         };
     }
     out
@@ -145,7 +148,7 @@ pub fn object(transform: Mat4) -> Object {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::{Camera, Light, LightKind, RenderOptions};
+    use crate::scene::{Camera, Emitter, Light, RenderOptions};
     use glam::Vec4;
 
     fn scene() -> Scene {
@@ -153,7 +156,7 @@ mod tests {
             lights: vec![
                 Light::directional_from(30.0, 0.0, 2.0),
                 Light {
-                    kind: LightKind::Spot {
+                    kind: Emitter::Spot {
                         position: Vec3::Y,
                         direction: -Vec3::Y,
                         inner_deg: 20.0,

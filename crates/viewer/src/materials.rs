@@ -535,7 +535,7 @@ struct Unlit {
     name: String,
     source: Arc<dyn SliceSource + Send + Sync>,
     uv_scale: f32,
-    why: String,
+    why: render::notes::Unlit,
 }
 
 impl Unlit {
@@ -545,14 +545,23 @@ impl Unlit {
                 name: b.name.clone(),
                 source: b.source.clone(),
                 uv_scale: b.uv_scale,
-                why: "an image BTF's sum needs every light slice".into(),
+                why: render::notes::Unlit::ImageBtf {
+                    lights: b
+                        .source
+                        .info()
+                        .light_layout
+                        .direction_count()
+                        .unwrap_or_default(),
+                },
             }),
-            Material::Factorised(f) => render::environment_unsupported(&f.btf).map(|why| Unlit {
-                name: f.name.clone(),
-                source: f.btf.clone(),
-                uv_scale: f.uv_scale,
-                why: format!("the GPU's environment sum does not take {why}"),
-            }),
+            Material::Factorised(f) => {
+                render::environment_unsupported(&f.btf).map(|factors| Unlit {
+                    name: f.name.clone(),
+                    source: f.btf.clone(),
+                    uv_scale: f.uv_scale,
+                    why: render::notes::Unlit::SumNotBuilt { factors },
+                })
+            }
             _ => None,
         }
     }

@@ -13,6 +13,7 @@ use egui::{Color32, Vec2};
 use render::ResidencyReport;
 use render::notes::{EnvironmentLight, Unlit};
 use std::collections::VecDeque;
+use std::sync::Arc;
 
 /// One frame's timings.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -73,8 +74,10 @@ pub struct Inspection {
     pub scale: f32,
     /// Linear radiance the GPU computed at the pixel (all lights).
     pub radiance: [f32; 3],
-    /// The material's layouts.
-    pub layouts: (Layout, Layout),
+    /// The material's light layout (shared with it).
+    pub light_layout: Arc<Layout>,
+    /// The material's view layout.
+    pub view_layout: Arc<Layout>,
 }
 
 fn combo<T: PartialEq + Copy>(
@@ -473,18 +476,18 @@ pub fn inspector(
     ui.horizontal(|ui| {
         ui.vertical(|ui| {
             ui.label("light layout");
-            crate::hemisphere::plot_weights(ui, &i.layouts.0, &i.light_weights, i.light, 150.0);
+            crate::hemisphere::plot_weights(ui, &i.light_layout, &i.light_weights, i.light, 150.0);
         });
         ui.vertical(|ui| {
             ui.label("view layout");
-            crate::hemisphere::plot_weights(ui, &i.layouts.1, &i.view_weights, i.view, 150.0);
+            crate::hemisphere::plot_weights(ui, &i.view_layout, &i.view_weights, i.view, 150.0);
         });
     });
     if let (Some(tex), Some((light, _))) = (atlas, i.light_weights.first()) {
         ui.label(format!(
             "atlas of light slice {light}, sampled view cells outlined"
         ));
-        let grid = i.layouts.1.atlas_grid();
+        let grid = i.view_layout.atlas_grid();
         let size = Vec2::splat(ui.available_width().min(300.0));
         let response = ui.image(egui::load::SizedTexture::new(tex.id(), size));
         let painter = ui.painter_at(response.rect);

@@ -9,7 +9,7 @@ use btf_core::bc::BlockFormat;
 use btf_core::environment::{EnvironmentLight, EnvironmentMode};
 use glam::Vec3;
 use render::demo::DemoScene;
-use render::{Light, LightKind, Material, RenderOptions, Scene, SceneEnvironment};
+use render::{Emitter, Light, Material, RenderOptions, Scene, SceneEnvironment};
 
 /// How the environment is set up in the UI.
 #[derive(Clone, Debug, PartialEq)]
@@ -88,7 +88,7 @@ impl LightSettings {
     /// The renderer's light.
     pub fn light(&self) -> Light {
         let d = Light::directional_from(self.polar_deg, self.azimuth_deg, 1.0);
-        let LightKind::Directional { direction } = d.kind else {
+        let Emitter::Directional { direction } = d.kind else {
             unreachable!()
         };
         let position = -direction * self.distance;
@@ -96,10 +96,10 @@ impl LightSettings {
         // the same irradiance at the origin as a directional one of the same intensity.
         let at_distance = self.intensity * self.distance * self.distance;
         let (kind, intensity) = match self.kind {
-            LightType::Directional => (LightKind::Directional { direction }, self.intensity),
-            LightType::Point => (LightKind::Point { position }, at_distance),
+            LightType::Directional => (Emitter::Directional { direction }, self.intensity),
+            LightType::Point => (Emitter::Point { position }, at_distance),
             LightType::Spot => (
-                LightKind::Spot {
+                Emitter::Spot {
                     position,
                     direction,
                     inner_deg: self.cone_deg * 0.7,

@@ -118,7 +118,7 @@ pub fn truth(a: TruthArgs) -> anyhow::Result<ExitCode> {
         btf_core::material::MAX_IMAGE_SIZE
     );
     let spec = a.layout.unwrap_or(a.material.default_layout());
-    let layout = Layout::new(spec).context("--layout")?;
+    let layout = Layout::shared(&spec).context("--layout")?;
     let generator = Generator::new(a.material, a.seed).with_label_layouts(layout.clone(), layout);
     let rgb = generator.pixel(a.light.to_dir(), a.view.to_dir(), a.uv, a.size);
     if a.json {

@@ -58,6 +58,7 @@ use half::f16;
 pub use quantised::{MapFormat, QuantisedParts, QuantisedTerms};
 use serde::{Deserialize, Serialize};
 use std::fmt;
+use std::sync::Arc;
 #[cfg(feature = "compress")]
 pub use svd::SvdOptions;
 
@@ -313,8 +314,8 @@ impl fmt::Display for Terms {
 #[derive(Clone, Debug, PartialEq)]
 pub struct FactorisedBtf {
     info: MaterialInfo,
-    light_layout: Layout,
-    view_layout: Layout,
+    light_layout: Arc<Layout>,
+    view_layout: Arc<Layout>,
     terms: Terms,
 }
 
@@ -353,9 +354,9 @@ impl FactorisedBtf {
     /// `BtfError::ShapeMismatch` for terms whose sizes do not match `info`.
     pub fn from_terms(info: MaterialInfo, terms: Terms) -> Result<FactorisedBtf, BtfError> {
         let name = || std::path::PathBuf::from(&info.name);
-        let light_layout = Layout::new(info.light_layout.clone())
+        let light_layout = Layout::shared(&info.light_layout)
             .map_err(|e| BtfError::bad(name(), Problem::Layout(e)))?;
-        let view_layout = Layout::new(info.view_layout.clone())
+        let view_layout = Layout::shared(&info.view_layout)
             .map_err(|e| BtfError::bad(name(), Problem::Layout(e)))?;
         info.check_dimensions()
             .map_err(|p| BtfError::bad(name(), p))?;
@@ -434,11 +435,11 @@ impl FactorisedBtf {
         &self.info
     }
     /// The light layout.
-    pub fn light_layout(&self) -> &Layout {
+    pub fn light_layout(&self) -> &Arc<Layout> {
         &self.light_layout
     }
     /// The view layout.
-    pub fn view_layout(&self) -> &Layout {
+    pub fn view_layout(&self) -> &Arc<Layout> {
         &self.view_layout
     }
     /// The factors.

@@ -19,30 +19,28 @@ pub enum Emitter {
         /// Position (world).
         position: Vec3,
     },
-    /// A point light limited to a cone, with a smoothstep edge between the cosines.
+    /// A point light limited to a cone, with a smoothstep edge between the half-angles
+    /// ([`spot_cosines`]).
     Spot {
         /// Position (world).
         position: Vec3,
         /// Axis: the direction the light travels (need not be unit).
         direction: Vec3,
-        /// Cosine of the half-angle inside which the light is full.
-        cos_inner: f32,
-        /// Cosine of the half-angle outside which it is dark (below `cos_inner`).
-        cos_outer: f32,
+        /// Full intensity inside this half-angle, degrees.
+        inner_deg: f32,
+        /// Dark outside this half-angle, degrees.
+        outer_deg: f32,
     },
 }
 
-impl Emitter {
-    /// A spot light from half-angles in degrees. A cone with no soft edge (`outer_deg <=
-    /// inner_deg`) still gets a sliver of one, 0.01°, as smoothstep needs a range.
-    pub fn spot(position: Vec3, direction: Vec3, inner_deg: f32, outer_deg: f32) -> Emitter {
-        Emitter::Spot {
-            position,
-            direction,
-            cos_inner: inner_deg.to_radians().cos(),
-            cos_outer: outer_deg.max(inner_deg + 0.01).to_radians().cos(),
-        }
-    }
+/// A spot cone's cosines `(cos_inner, cos_outer)`, between which its edge falls off (as the
+/// shader receives them). A cone with no soft edge (`outer_deg <= inner_deg`) still gets a
+/// sliver of one, 0.01°, as smoothstep needs a range.
+pub fn spot_cosines(inner_deg: f32, outer_deg: f32) -> (f32, f32) {
+    (
+        inner_deg.to_radians().cos(),
+        outer_deg.max(inner_deg + 0.01).to_radians().cos(),
+    )
 }
 
 /// What arrives at a point from one light.
@@ -71,9 +69,12 @@ pub fn incoming(emitter: &Emitter, radiance: Vec3, point: Vec3) -> Incoming {
         Emitter::Spot {
             position,
             direction,
-            cos_inner,
-            cos_outer,
-        } => (position, Some((unit(direction), cos_inner, cos_outer))),
+            inner_deg,
+            outer_deg,
+        } => {
+            let (cos_inner, cos_outer) = spot_cosines(inner_deg, outer_deg);
+            (position, Some((unit(direction), cos_inner, cos_outer)))
+        }
     };
     let to_light = position - point;
     let d2 = to_light.length_squared().max(1e-8);
@@ -125,7 +126,12 @@ mod tests {
         assert_eq!(at.towards, Vec3::Y);
         assert!((at.radiance.x - 0.25).abs() < 1e-6);
         // A spot pointing down, 20° to 30°: full on its axis, dark at 40°, between at 25°.
-        let spot = Emitter::spot(Vec3::new(0.0, 1.0, 0.0), -Vec3::Y, 20.0, 30.0);
+        let spot = Emitter::Spot {
+            position: Vec3::new(0.0, 1.0, 0.0),
+            direction: -Vec3::Y,
+            inner_deg: 20.0,
+            outer_deg: 30.0,
+        };
         let at_angle = |deg: f32| {
             let x = deg.to_radians().tan();
             incoming(&spot, white, Vec3::new(x, 0.0, 0.0)).radiance.x * (1.0 + x * x)
@@ -136,14 +142,7 @@ mod tests {
         let mid = at_angle(25.0);
         assert!(mid > 0.2 && mid < 0.8, "{mid}");
         // A hard cone still has an edge of 0.01°.
-        let Emitter::Spot {
-            cos_inner,
-            cos_outer,
-            ..
-        } = Emitter::spot(Vec3::ZERO, Vec3::X, 10.0, 10.0)
-        else {
-            unreachable!("spot() makes a spot")
-        };
+        let (cos_inner, cos_outer) = spot_cosines(10.0, 10.0);
         assert!(cos_outer < cos_inner);
     }
 
@@ -161,7 +160,7 @@ mod tests {
             for e in [
                 Emitter::Directional { direction: d },
                 Emitter::Point { position: q },
-                Emitter::spot(q, d, inner, outer),
+                Emitter::Spot { position: q, direction: d, inner_deg: inner, outer_deg: outer },
             ] {
                 for point in [p, q] {
                     let i = incoming(&e, Vec3::ONE, point);

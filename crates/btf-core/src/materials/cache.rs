@@ -29,12 +29,12 @@ impl DiskCache {
     ///
     /// # Errors
     ///
-    /// [`BtfError::Layout`] when `inner`'s view layout cannot be built ([`Layout::new`]).
+    /// [`BtfError::Layout`] when `inner`'s view layout cannot be built ([`Layout::shared`]).
     pub fn new(
         inner: Arc<dyn SliceSource + Send + Sync>,
         dir: impl AsRef<Path>,
     ) -> Result<DiskCache, BtfError> {
-        let layout = Layout::new(inner.info().view_layout.clone())?;
+        let layout = Layout::shared(&inner.info().view_layout)?;
         Ok(DiskCache {
             views: layout.len() as u32,
             grid: layout.atlas_grid(),

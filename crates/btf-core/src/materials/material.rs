@@ -11,6 +11,7 @@ use crate::layout::{Layout, LayoutSpec};
 pub use crate::limits::MAX_IMAGE_SIZE;
 pub use crate::texels::{Encoding, LightSlice, SliceData};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// What a material is, without its texels.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -94,8 +95,8 @@ impl SliceSource for Btf {
 #[derive(Clone, Debug)]
 pub struct Btf {
     info: MaterialInfo,
-    light_layout: Layout,
-    view_layout: Layout,
+    light_layout: Arc<Layout>,
+    view_layout: Arc<Layout>,
     slices: Vec<Option<LightSlice>>,
 }
 
@@ -109,9 +110,9 @@ impl Btf {
     /// ([`MaterialInfo::check_dimensions`]).
     pub fn new(info: MaterialInfo) -> Result<Btf, BtfError> {
         let name = || std::path::PathBuf::from(&info.name);
-        let light_layout = Layout::new(info.light_layout.clone())
+        let light_layout = Layout::shared(&info.light_layout)
             .map_err(|e| BtfError::bad(name(), Problem::Layout(e)))?;
-        let view_layout = Layout::new(info.view_layout.clone())
+        let view_layout = Layout::shared(&info.view_layout)
             .map_err(|e| BtfError::bad(name(), Problem::Layout(e)))?;
         info.check_dimensions()
             .map_err(|p| BtfError::bad(name(), p))?;
@@ -225,12 +226,12 @@ impl Btf {
     }
 
     /// The light layout.
-    pub fn light_layout(&self) -> &Layout {
+    pub fn light_layout(&self) -> &Arc<Layout> {
         &self.light_layout
     }
 
     /// The view layout.
-    pub fn view_layout(&self) -> &Layout {
+    pub fn view_layout(&self) -> &Arc<Layout> {
         &self.view_layout
     }
 

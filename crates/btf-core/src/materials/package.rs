@@ -395,9 +395,9 @@ impl Package {
         }
         manifest.info.check_dimensions().map_err(bad)?;
         let light_layout =
-            Layout::new(manifest.info.light_layout.clone()).map_err(|e| bad(Problem::Layout(e)))?;
+            Layout::shared(&manifest.info.light_layout).map_err(|e| bad(Problem::Layout(e)))?;
         let view_layout =
-            Layout::new(manifest.info.view_layout.clone()).map_err(|e| bad(Problem::Layout(e)))?;
+            Layout::shared(&manifest.info.view_layout).map_err(|e| bad(Problem::Layout(e)))?;
         let AtlasSpec { columns, rows, .. } = manifest.atlas;
         let grid = AtlasGrid::new(columns, rows);
         let atlas_ok = columns <= MAX_ATLAS_CELLS_PER_SIDE

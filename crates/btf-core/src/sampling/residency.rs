@@ -10,22 +10,8 @@
 use crate::angular_map::AngularMap;
 use crate::direction::Dir;
 use crate::frame::TangentFrame;
+use crate::light::Emitter;
 use glam::Vec3;
-
-/// A light as residency sees it.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum LightSample {
-    /// Parallel light arriving *from* `towards` (unit, world).
-    Directional {
-        /// Direction towards the light.
-        towards: Vec3,
-    },
-    /// A point (or spot) light at `position` (world).
-    Point {
-        /// Position.
-        position: Vec3,
-    },
-}
 
 /// A point on a surface that uses the material.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -41,7 +27,7 @@ pub struct SurfaceSample {
 /// samples), highest priority first (ties by index). Lights below a point's horizon add nothing.
 pub fn required_lights(
     samples: &[SurfaceSample],
-    lights: &[LightSample],
+    lights: &[Emitter],
     light_map: &AngularMap,
     light_count: usize,
 ) -> Vec<(u32, f32)> {
@@ -49,8 +35,10 @@ pub fn required_lights(
     for s in samples {
         for light in lights {
             let towards = match *light {
-                LightSample::Directional { towards } => towards,
-                LightSample::Point { position } => position - s.position,
+                Emitter::Directional { direction } => -direction.normalize_or_zero(),
+                Emitter::Point { position } | Emitter::Spot { position, .. } => {
+                    position - s.position
+                }
             };
             let local = Dir::new(s.frame.to_tangent(towards));
             if !local.is_above_horizon() {
@@ -96,8 +84,8 @@ mod tests {
                 frame: TangentFrame::IDENTITY,
             })
             .collect();
-        let light = [LightSample::Directional {
-            towards: Vec3::new(0.3, 0.2, 0.9).normalize(),
+        let light = [Emitter::Directional {
+            direction: -Vec3::new(0.3, 0.2, 0.9).normalize(),
         }];
         let needed = required_lights(&plane, &light, utia.get(AngularMode::Interpolated), 81);
         assert!(!needed.is_empty() && needed.len() <= 3, "{needed:?}");
@@ -106,7 +94,7 @@ mod tests {
             1
         );
         // From below the plane nothing is needed.
-        let below = [LightSample::Directional { towards: -Vec3::Z }];
+        let below = [Emitter::Directional { direction: Vec3::Z }];
         assert!(
             required_lights(&plane, &below, utia.get(AngularMode::Interpolated), 81).is_empty()
         );
@@ -128,7 +116,7 @@ mod tests {
                 }
             })
             .collect();
-        let light = [LightSample::Point {
+        let light = [Emitter::Point {
             position: Vec3::new(0.0, 0.0, 5.0),
         }];
         let needed = required_lights(&sphere, &light, utia.get(AngularMode::Interpolated), 81);

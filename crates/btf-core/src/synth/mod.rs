@@ -96,7 +96,7 @@ pub struct Generator {
     kind: MaterialKind,
     surface: Surface,
     /// Layouts whose nearest indices the test pattern prints.
-    labels: (Layout, Layout),
+    labels: (Arc<Layout>, Arc<Layout>),
     /// Recently used shadow maps, most recent first, keyed by the light vector's bits.
     shadow_maps: Mutex<Vec<([u32; 3], Arc<ShadowMap>)>>,
     rays_override: Option<u32>,
@@ -128,7 +128,7 @@ impl Generator {
             }
             MaterialKind::Test => Surface::tabulate(1, |_, _| surface::SurfacePoint::default()),
         };
-        let layout = Layout::new(kind.default_layout()).expect("built-in layouts are valid");
+        let layout = Layout::shared(&kind.default_layout()).expect("built-in layouts are valid");
         Generator {
             kind,
             surface,
@@ -139,7 +139,7 @@ impl Generator {
     }
 
     /// Sets the light and view layouts whose indices the test pattern shows.
-    pub fn with_label_layouts(mut self, light: Layout, view: Layout) -> Generator {
+    pub fn with_label_layouts(mut self, light: Arc<Layout>, view: Arc<Layout>) -> Generator {
         self.labels = (light, view);
         self
     }
@@ -345,8 +345,8 @@ impl Generator {
 pub struct SynthSource {
     generator: Generator,
     info: MaterialInfo,
-    light_layout: Layout,
-    view_layout: Layout,
+    light_layout: Arc<Layout>,
+    view_layout: Arc<Layout>,
     view_hits: Vec<OnceLock<Vec<Vec3>>>,
 }
 

@@ -94,9 +94,9 @@ impl Renderer {
                         EnvironmentLight::Fitted { lights }
                     }
                     None => EnvironmentLight::Summed { lights },
-                    Some(factors) => EnvironmentLight::Unlit(Unlit::SumNotBuilt {
-                        factors: factors.clone(),
-                    }),
+                    Some(factors) => {
+                        EnvironmentLight::Unlit(Unlit::SumNotBuilt { factors: *factors })
+                    }
                 };
                 self.environment_light.insert(m.id(), light);
             }

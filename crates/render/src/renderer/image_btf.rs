@@ -7,12 +7,12 @@ use crate::btf_gpu::GpuBtf;
 use crate::gpu_data::{self, Specialisation};
 use crate::mesh::Mesh;
 use crate::notes::{EnvironmentLight, MaterialKind, Note, Unlit};
-use crate::scene::{BtfMaterial, LightKind, Material, MaterialId, Object, RenderOptions, Scene};
+use crate::scene::{BtfMaterial, Emitter, Material, MaterialId, Object, RenderOptions, Scene};
 use crate::shaders::Program;
 use btf_core::SpatialFilter;
 use btf_core::environment::EnvironmentMode;
 use btf_core::frame::TangentFrame;
-use btf_core::residency::{LightSample, SurfaceSample, required_lights};
+use btf_core::residency::{SurfaceSample, required_lights};
 use glam::{Mat3, Vec3, Vec4};
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -33,18 +33,11 @@ impl Renderer {
     /// waiting (at most a few uploads per call) or, when `blocking`, until every needed slice is
     /// resident.
     pub(super) fn prepare_image_btfs(&mut self, scene: &Scene, blocking: bool) {
-        let lights: Vec<LightSample> = scene
+        let lights: Vec<Emitter> = scene
             .lights
             .iter()
             .take(gpu_data::MAX_LIGHTS)
-            .map(|l| match l.kind {
-                LightKind::Directional { direction } => LightSample::Directional {
-                    towards: -direction.normalize_or_zero(),
-                },
-                LightKind::Point { position } | LightKind::Spot { position, .. } => {
-                    LightSample::Point { position }
-                }
-            })
+            .map(|l| l.kind)
             .collect();
         let tau = scene.options.tap_threshold;
         let mut per_material: HashMap<MaterialId, Needs> = HashMap::new();

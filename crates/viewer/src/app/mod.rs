@@ -489,7 +489,8 @@ impl ViewerApp {
             view_weights,
             scale: weights.scale,
             radiance: pixel.radiance.to_array(),
-            layouts: (btf.light_layout().clone(), btf.view_layout().clone()),
+            light_layout: btf.light_layout().clone(),
+            view_layout: btf.view_layout().clone(),
         });
         self.atlas = None;
         false
@@ -510,7 +511,7 @@ impl ViewerApp {
                 return None;
             }
         };
-        let grid = self.inspection.as_ref()?.layouts.1.atlas_grid();
+        let grid = self.inspection.as_ref()?.view_layout.atlas_grid();
         let atlas = btf_core::package::slice_to_atlas(&slice, grid);
         let (w, h) = (atlas.width as usize, atlas.height as usize);
         let rgba: Vec<u8> = (0..w * h)

@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 use std::f32::consts::{FRAC_PI_2, TAU};
 use std::fmt;
 use std::str::FromStr;
+use std::sync::{Arc, Mutex, Weak};
 
 /// The most directions a layout may hold (anything larger is treated as corrupt input).
 pub const MAX_DIRECTIONS: usize = 16_384;
@@ -394,6 +395,33 @@ impl Layout {
             triangulation,
             atlas,
         })
+    }
+
+    /// The layout of `spec`, built once and shared: every material (and each stage of one: its
+    /// source, cache, resident copy and GPU upload) with an equal spec holds the same tables
+    /// while any holds them, instead of triangulating again (10-20 ms for a measured layout).
+    ///
+    /// # Errors
+    ///
+    /// As [`Layout::new`].
+    pub fn shared(spec: &LayoutSpec) -> Result<Arc<Layout>, LayoutError> {
+        // Weak: a layout no material holds any more is freed; the list stays as short as the
+        // layouts in use.
+        static BUILT: Mutex<Vec<Weak<Layout>>> = Mutex::new(Vec::new());
+        let mut built = BUILT
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        built.retain(|w| w.strong_count() > 0);
+        if let Some(layout) = built
+            .iter()
+            .filter_map(Weak::upgrade)
+            .find(|l| l.spec == *spec)
+        {
+            return Ok(layout);
+        }
+        let layout = Arc::new(Layout::new(spec.clone())?);
+        built.push(Arc::downgrade(&layout));
+        Ok(layout)
     }
 
     /// The description this layout was built from.

@@ -374,3 +374,30 @@ fn nearest_walk_equals_the_scan_on_a_dense_sweep() {
         }
     }
 }
+
+#[test]
+fn a_shared_layout_is_built_once_while_held_and_freed_after() {
+    // A spec no other test uses, so the shared list holds it only here.
+    let spec = LayoutSpec::Uniform(UniformGrid {
+        polar_steps: 5,
+        azimuth_steps: 7,
+        max_polar_deg: 77.0,
+    });
+    let a = Layout::shared(&spec).unwrap();
+    let b = Layout::shared(&spec).unwrap();
+    assert!(Arc::ptr_eq(&a, &b), "an equal spec shares the tables");
+    assert_eq!(*a, Layout::new(spec.clone()).unwrap());
+    let other = Layout::shared(&LayoutSpec::Utia81).unwrap();
+    assert!(!Arc::ptr_eq(&a, &other));
+    let weak = Arc::downgrade(&a);
+    drop((a, b));
+    assert!(
+        weak.upgrade().is_none(),
+        "nothing keeps a layout no one holds"
+    );
+    let empty = LayoutSpec::Measured { directions: vec![] };
+    assert!(
+        Layout::shared(&empty).is_err(),
+        "an invalid spec fails as Layout::new does"
+    );
+}
