@@ -30,8 +30,10 @@ rm -rf "$(dirname "$example_pkg")"
 
 if rustup target list --installed 2>/dev/null | grep -q '^wasm32-unknown-unknown$' \
     || rustup target add wasm32-unknown-unknown; then
-    cargo build -p btf-core --target wasm32-unknown-unknown
-    echo "btf-core builds for wasm32-unknown-unknown"
+    # A check, not a build: an rlib has nothing more to fail on, and the checked dependencies
+    # are the ones the viewer's wasm clippy reads next.
+    cargo check -p btf-core --target wasm32-unknown-unknown
+    echo "btf-core compiles for wasm32-unknown-unknown"
 else
     echo "WARNING: the wasm32-unknown-unknown target cannot be installed here; skipped only the wasm build" >&2
 fi
