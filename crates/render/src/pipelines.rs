@@ -1,6 +1,7 @@
 //! Shader modules and render pipelines: one module per program (its WGSL resolved and checked by
 //! naga first), one pipeline per (program, pass, specialisation), made on first use; the bind
-//! group layouts, with the slots of [`crate::gpu_data::bindings`]. A program that fails to
+//! group layouts every program shares and the entries each kind of material builds its own
+//! group 2 from, with the slots of [`crate::gpu_data::bindings`]. A program that fails to
 //! compile is reported once and replaced by the fallback program by the caller.
 
 use crate::environment::ACCUMULATION_FORMAT;
@@ -54,23 +55,32 @@ pub struct PipelineKey {
     pub specialisation: Specialisation,
 }
 
-/// The bind group layouts.
-pub struct Layouts {
+/// The bind group layouts every program shares: group 0 (frame, lights, environment), group 1
+/// (the object) and the resolve pass's group 2. Each kind of material owns its own group 2
+/// (`renderer::image_btf`, `renderer::factorised`, `renderer::uniform`) and registers it here.
+pub struct SharedLayouts {
     /// Group 0: frame and lights.
     pub frame: wgpu::BindGroupLayout,
     /// Group 1: the object.
     pub object: wgpu::BindGroupLayout,
-    /// Group 2 of the image BTF program.
-    pub btf: wgpu::BindGroupLayout,
-    /// Group 2 of the factorised program.
-    pub factorised: wgpu::BindGroupLayout,
-    /// Group 2 of the PBR and fallback programs: one uniform.
-    pub uniform_material: wgpu::BindGroupLayout,
     /// Group 2 of the resolve program: this frame and the mean before it.
     pub resolve: wgpu::BindGroupLayout,
 }
 
-fn uniform(binding: u32, visibility: wgpu::ShaderStages) -> wgpu::BindGroupLayoutEntry {
+/// A bind group layout of `entries`.
+pub fn layout(
+    device: &wgpu::Device,
+    label: &str,
+    entries: &[wgpu::BindGroupLayoutEntry],
+) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some(label),
+        entries,
+    })
+}
+
+/// A uniform buffer entry.
+pub fn uniform(binding: u32, visibility: wgpu::ShaderStages) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility,
@@ -83,11 +93,16 @@ fn uniform(binding: u32, visibility: wgpu::ShaderStages) -> wgpu::BindGroupLayou
     }
 }
 
-fn texture_array(binding: u32, sample_type: wgpu::TextureSampleType) -> wgpu::BindGroupLayoutEntry {
+/// A fragment stage 2D texture array entry.
+pub fn texture_array(
+    binding: u32,
+    sample_type: wgpu::TextureSampleType,
+) -> wgpu::BindGroupLayoutEntry {
     texture(binding, sample_type, wgpu::TextureViewDimension::D2Array)
 }
 
-fn texture(
+/// A fragment stage texture entry.
+pub fn texture(
     binding: u32,
     sample_type: wgpu::TextureSampleType,
     view_dimension: wgpu::TextureViewDimension,
@@ -104,7 +119,8 @@ fn texture(
     }
 }
 
-fn sampler(binding: u32) -> wgpu::BindGroupLayoutEntry {
+/// A fragment stage filtering sampler entry.
+pub fn sampler(binding: u32) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::FRAGMENT,
@@ -113,101 +129,37 @@ fn sampler(binding: u32) -> wgpu::BindGroupLayoutEntry {
     }
 }
 
-impl Layouts {
-    fn new(device: &wgpu::Device) -> Layouts {
+impl SharedLayouts {
+    fn new(device: &wgpu::Device) -> SharedLayouts {
         let fragment = wgpu::ShaderStages::FRAGMENT;
         let both = wgpu::ShaderStages::VERTEX | fragment;
         let filterable = wgpu::TextureSampleType::Float { filterable: true };
-        let layout = |label, entries: &[wgpu::BindGroupLayoutEntry]| {
-            device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some(label),
-                entries,
-            })
-        };
-        Layouts {
+        let unfilterable = wgpu::TextureSampleType::Float { filterable: false };
+        let d2 = wgpu::TextureViewDimension::D2;
+        SharedLayouts {
             frame: layout(
+                device,
                 "frame",
                 &[
                     uniform(b::FRAME, both),
                     uniform(b::LIGHTS, both),
-                    texture(
-                        b::ENVIRONMENT_MAP,
-                        filterable,
-                        wgpu::TextureViewDimension::D2,
-                    ),
+                    texture(b::ENVIRONMENT_MAP, filterable, d2),
                     sampler(b::ENVIRONMENT_SAMPLER),
-                    texture(b::SPECULAR_MAP, filterable, wgpu::TextureViewDimension::D2),
-                    texture(b::ALBEDO_TABLE, filterable, wgpu::TextureViewDimension::D2),
+                    texture(b::SPECULAR_MAP, filterable, d2),
+                    texture(b::ALBEDO_TABLE, filterable, d2),
                     uniform(b::ENVIRONMENT_TERMS, fragment),
                 ],
             ),
-            object: layout("object", &[uniform(b::OBJECT, both)]),
-            btf: layout(
-                "btf material",
-                &[
-                    uniform(b::BTF_PARAMS, fragment),
-                    uniform(b::BTF_SLOT_TABLE, fragment),
-                    texture_array(b::BTF_LOOKUP_MAPS, wgpu::TextureSampleType::Uint),
-                    texture_array(b::BTF_SLICES, filterable),
-                    sampler(b::BTF_SAMPLER),
-                ],
-            ),
-            factorised: layout(
-                "factorised material",
-                &[
-                    uniform(b::FACTOR_PARAMS, fragment),
-                    texture_array(b::FACTOR_LOOKUP_MAPS, wgpu::TextureSampleType::Uint),
-                    texture(
-                        b::FACTOR_COEFFICIENTS,
-                        wgpu::TextureSampleType::Uint,
-                        wgpu::TextureViewDimension::D2,
-                    ),
-                    texture_array(b::FACTOR_SPATIAL_MAPS, filterable),
-                    sampler(b::FACTOR_SAMPLER),
-                    texture(
-                        b::FACTOR_CLUSTER_MAP,
-                        wgpu::TextureSampleType::Uint,
-                        wgpu::TextureViewDimension::D2,
-                    ),
-                    texture(
-                        b::FACTOR_QUADRATURE,
-                        wgpu::TextureSampleType::Float { filterable: false },
-                        wgpu::TextureViewDimension::D2,
-                    ),
-                ],
-            ),
-            uniform_material: layout(
-                "uniform material",
-                &[uniform(b::UNIFORM_MATERIAL, fragment)],
-            ),
+            object: layout(device, "object", &[uniform(b::OBJECT, both)]),
             resolve: layout(
+                device,
                 "progressive resolve",
                 &[
-                    texture(
-                        b::RESOLVE_SAMPLE,
-                        wgpu::TextureSampleType::Float { filterable: false },
-                        wgpu::TextureViewDimension::D2,
-                    ),
-                    texture(
-                        b::RESOLVE_ACCUMULATED,
-                        wgpu::TextureSampleType::Float { filterable: false },
-                        wgpu::TextureViewDimension::D2,
-                    ),
+                    texture(b::RESOLVE_SAMPLE, unfilterable, d2),
+                    texture(b::RESOLVE_ACCUMULATED, unfilterable, d2),
                 ],
             ),
         }
-    }
-
-    /// The bind group layouts of `program`'s pipelines, by group.
-    fn of(&self, program: Program) -> Vec<Option<&wgpu::BindGroupLayout>> {
-        let material = match program {
-            Program::Btf => &self.btf,
-            Program::Factorised => &self.factorised,
-            Program::Pbr | Program::Fallback => &self.uniform_material,
-            Program::Background => return vec![Some(&self.frame)],
-            Program::Resolve => return vec![Some(&self.frame), None, Some(&self.resolve)],
-        };
-        vec![Some(&self.frame), Some(&self.object), Some(material)]
     }
 }
 
@@ -234,8 +186,10 @@ pub fn bind_group(
 
 /// The programs' modules and pipelines on one device.
 pub struct Pipelines {
-    /// The bind group layouts.
-    pub layouts: Layouts,
+    /// The bind group layouts every program shares.
+    pub layouts: SharedLayouts,
+    /// Group 2 of each material program, as its kind registered it.
+    material_layouts: HashMap<Program, wgpu::BindGroupLayout>,
     modules: HashMap<Program, Result<wgpu::ShaderModule, ShaderError>>,
     sources: HashMap<Program, String>,
     /// Made pipelines, and the problem of each that could not be made (not retried).
@@ -243,10 +197,15 @@ pub struct Pipelines {
 }
 
 impl Pipelines {
-    /// Compiles every program; returns the problems met (each program that failed).
-    pub fn new(device: &wgpu::Device) -> (Pipelines, Vec<ShaderError>) {
+    /// Compiles every program, the material programs' group 2 being `material_layouts`
+    /// (each kind's own); returns the problems met (each program that failed).
+    pub fn new(
+        device: &wgpu::Device,
+        material_layouts: impl IntoIterator<Item = (Program, wgpu::BindGroupLayout)>,
+    ) -> (Pipelines, Vec<ShaderError>) {
         let mut p = Pipelines {
-            layouts: Layouts::new(device),
+            layouts: SharedLayouts::new(device),
+            material_layouts: material_layouts.into_iter().collect(),
             modules: HashMap::new(),
             sources: HashMap::new(),
             pipelines: HashMap::new(),
@@ -296,6 +255,20 @@ impl Pipelines {
         problem
     }
 
+    /// The bind group layouts of `program`'s pipelines, by group.
+    fn layouts_of(&self, program: Program) -> Vec<Option<&wgpu::BindGroupLayout>> {
+        let shared = &self.layouts;
+        match program {
+            Program::Background => vec![Some(&shared.frame)],
+            Program::Resolve => vec![Some(&shared.frame), None, Some(&shared.resolve)],
+            material => vec![
+                Some(&shared.frame),
+                Some(&shared.object),
+                self.material_layouts.get(&material),
+            ],
+        }
+    }
+
     /// Whether `program` compiled.
     pub fn usable(&self, program: Program) -> bool {
         matches!(self.modules.get(&program), Some(Ok(_)))
@@ -333,7 +306,7 @@ impl Pipelines {
         };
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some(program.file()),
-            bind_group_layouts: &self.layouts.of(program),
+            bind_group_layouts: &self.layouts_of(program),
             immediate_size: 0,
         });
         let constants = key.specialisation.constants();

@@ -1,16 +1,60 @@
-//! Factorised BTFs (global, clustered, quantised, per channel): every light resident as factors,
-//! uploaded once per material; the per-frame tap threshold and the fitted mode's moment map;
-//! the program, specialisation and bind group an object in one is drawn with.
+//! Factorised BTFs (global, clustered, quantised, per channel): their material bind group
+//! layout and every light resident as factors, uploaded once per material; the per-frame tap
+//! threshold and the fitted mode's moment map; the program, specialisation and bind group an
+//! object in one is drawn with.
 
 use super::{Binding, Renderer};
+use crate::error::RenderError;
 use crate::factorised::GpuFactorised;
-use crate::gpu_data::{Specialisation, environment_code};
+use crate::gpu_data::{Specialisation, bindings as b, environment_code};
 use crate::notes::{EnvironmentLight, MaterialKind, Note, Unlit};
-use crate::scene::{FactorisedMaterial, Material, RenderOptions, Scene};
+use crate::pipelines;
+use crate::scene::{FactorisedMaterial, Material, MaterialId, RenderOptions, Scene};
 use crate::shaders::Program;
 use btf_core::environment::EnvironmentMode;
 use btf_core::{AngularMode, SpatialFilter};
+use std::collections::HashMap;
 use std::sync::Arc;
+
+/// The factorised BTFs on the GPU: group 2 of [`Program::Factorised`] and each material's
+/// factors (or why it could not be uploaded, not retried).
+pub(super) struct FactorisedBtfs {
+    /// Group 2 of the factorised program.
+    pub(super) layout: wgpu::BindGroupLayout,
+    /// Each material seen, by id.
+    pub(super) gpu: HashMap<MaterialId, Result<GpuFactorised, RenderError>>,
+}
+
+impl FactorisedBtfs {
+    pub(super) fn new(device: &wgpu::Device) -> FactorisedBtfs {
+        let uint = wgpu::TextureSampleType::Uint;
+        let d2 = wgpu::TextureViewDimension::D2;
+        let layout = pipelines::layout(
+            device,
+            "factorised material",
+            &[
+                pipelines::uniform(b::FACTOR_PARAMS, wgpu::ShaderStages::FRAGMENT),
+                pipelines::texture_array(b::FACTOR_LOOKUP_MAPS, uint),
+                pipelines::texture(b::FACTOR_COEFFICIENTS, uint, d2),
+                pipelines::texture_array(
+                    b::FACTOR_SPATIAL_MAPS,
+                    wgpu::TextureSampleType::Float { filterable: true },
+                ),
+                pipelines::sampler(b::FACTOR_SAMPLER),
+                pipelines::texture(b::FACTOR_CLUSTER_MAP, uint, d2),
+                pipelines::texture(
+                    b::FACTOR_QUADRATURE,
+                    wgpu::TextureSampleType::Float { filterable: false },
+                    d2,
+                ),
+            ],
+        );
+        FactorisedBtfs {
+            layout,
+            gpu: HashMap::new(),
+        }
+    }
+}
 
 impl Renderer {
     /// Uploads each factorised material of `scene` the first time it is seen, and sets what the
@@ -25,7 +69,7 @@ impl Renderer {
             && scene.options.sampling.view == AngularMode::Interpolated;
         for object in &scene.objects {
             if let Material::Factorised(m) = &object.material {
-                if !self.factorised.contains_key(&m.id()) {
+                if !self.factorised.gpu.contains_key(&m.id()) {
                     let budget = scene.options.slice_budget_bytes;
                     let result =
                         GpuFactorised::new(&self.ctx.device, &self.ctx.queue, m.clone(), budget);
@@ -43,9 +87,9 @@ impl Renderer {
                             }
                         }
                     }
-                    self.factorised.insert(m.id(), result);
+                    self.factorised.gpu.insert(m.id(), result);
                 }
-                if let Some(Ok(f)) = self.factorised.get_mut(&m.id()) {
+                if let Some(Ok(f)) = self.factorised.gpu.get_mut(&m.id()) {
                     f.set_tap_threshold(&self.ctx.device, &self.ctx.queue, tau);
                     if fitted_interpolated {
                         f.ensure_moment_map(&self.ctx.device, &self.ctx.queue);
@@ -70,13 +114,9 @@ impl Renderer {
             s => s,
         };
         let sampler = self.sampler(spatial);
-        if let Some(Ok(gpu)) = self.factorised.get_mut(&m.id()) {
-            let group = gpu.bind_group(
-                &self.ctx.device,
-                &self.pipelines.layouts.factorised,
-                &sampler,
-                spatial,
-            );
+        if let Some(Ok(gpu)) = self.factorised.gpu.get_mut(&m.id()) {
+            let group =
+                gpu.bind_group(&self.ctx.device, &self.factorised.layout, &sampler, spatial);
             let unsupported = environment.and(gpu.environment_unsupported());
             let spec = Specialisation {
                 sampling: super::sampling_codes(options, spatial),

@@ -1,12 +1,14 @@
-//! Image BTFs: the light slices each material's objects need under the scene's lights (from
-//! their tangent frames, btf-core's `residency`), streamed in under the budget at the mip levels
-//! the view samples; the program, specialisation and bind group an object in one is drawn with.
+//! Image BTFs: their material bind group layout and each one's resident slices; the light
+//! slices each material's objects need under the scene's lights (from their tangent frames,
+//! btf-core's `residency`), streamed in under the budget at the mip levels the view samples;
+//! the program, specialisation and bind group an object in one is drawn with.
 
 use super::{Binding, Renderer};
 use crate::btf_gpu::GpuBtf;
-use crate::gpu_data::{self, Specialisation};
+use crate::gpu_data::{self, Specialisation, bindings as b};
 use crate::mesh::Mesh;
 use crate::notes::{EnvironmentLight, MaterialKind, Note, Unlit};
+use crate::pipelines;
 use crate::scene::{BtfMaterial, Emitter, Material, MaterialId, Object, RenderOptions, Scene};
 use crate::shaders::Program;
 use btf_core::SpatialFilter;
@@ -19,6 +21,36 @@ use std::sync::Arc;
 
 /// Vertices sampled per object for residency planning (a stride over larger meshes).
 const RESIDENCY_SAMPLES: usize = 4096;
+
+/// The image BTFs on the GPU: group 2 of [`Program::Btf`] and each material's resident slices.
+pub(super) struct ImageBtfs {
+    /// Group 2 of the image BTF program.
+    pub(super) layout: wgpu::BindGroupLayout,
+    /// Each material seen, by id.
+    pub(super) gpu: HashMap<MaterialId, GpuBtf>,
+}
+
+impl ImageBtfs {
+    pub(super) fn new(device: &wgpu::Device) -> ImageBtfs {
+        let filterable = wgpu::TextureSampleType::Float { filterable: true };
+        let fragment = wgpu::ShaderStages::FRAGMENT;
+        let layout = pipelines::layout(
+            device,
+            "btf material",
+            &[
+                pipelines::uniform(b::BTF_PARAMS, fragment),
+                pipelines::uniform(b::BTF_SLOT_TABLE, fragment),
+                pipelines::texture_array(b::BTF_LOOKUP_MAPS, wgpu::TextureSampleType::Uint),
+                pipelines::texture_array(b::BTF_SLICES, filterable),
+                pipelines::sampler(b::BTF_SAMPLER),
+            ],
+        );
+        ImageBtfs {
+            layout,
+            gpu: HashMap::new(),
+        }
+    }
+}
 
 /// What an image BTF needs this frame: its surface samples, and the finest mip level any of its
 /// objects needs.
@@ -84,7 +116,7 @@ impl Renderer {
                 samples,
                 finest_level,
             } = needs;
-            if !self.btfs.contains_key(&id) {
+            if !self.image_btfs.gpu.contains_key(&id) {
                 match GpuBtf::new(&self.ctx.device, &self.ctx.queue, material.clone(), budget) {
                     Ok(g) => {
                         if let Some(what) = g.fallback() {
@@ -93,7 +125,7 @@ impl Renderer {
                                 what: what.to_string(),
                             });
                         }
-                        self.btfs.insert(id, g);
+                        self.image_btfs.gpu.insert(id, g);
                     }
                     Err(e) => {
                         self.log(Note::MaterialFailed {
@@ -104,7 +136,7 @@ impl Renderer {
                     }
                 }
             }
-            let Some(gpu) = self.btfs.get_mut(&id) else {
+            let Some(gpu) = self.image_btfs.gpu.get_mut(&id) else {
                 continue; // not made: the error is logged above
             };
             gpu.set_tap_threshold(&self.ctx.device, &self.ctx.queue, tau);
@@ -128,10 +160,15 @@ impl Renderer {
         common: Specialisation,
     ) -> Option<Binding> {
         let sampler = self.sampler(options.sampling.spatial);
-        if let Some(gpu) = self.btfs.get_mut(&m.id()).filter(|g| !g.has_failures()) {
+        if let Some(gpu) = self
+            .image_btfs
+            .gpu
+            .get_mut(&m.id())
+            .filter(|g| !g.has_failures())
+        {
             let group = gpu.bind_group(
                 &self.ctx.device,
-                &self.pipelines.layouts.btf,
+                &self.image_btfs.layout,
                 &sampler,
                 options.sampling.spatial,
             );

@@ -5,9 +5,10 @@
 //! fails to compile is replaced by the fallback program painting one loud colour; each logs the
 //! cause once.
 //!
-//! One renderer per kind of thing drawn, each owning its GPU state and how its objects are
-//! bound: `image_btf` (light slices streamed by the scene's needs), `factorised` (every light
-//! resident as factors), `uniform` (the GGX reference and the fallback colour); around them
+//! One renderer per kind of thing drawn, each owning its GPU state, its material bind group
+//! layout (group 2, registered with the shared pipeline cache) and how its objects are bound:
+//! `image_btf` (light slices streamed by the scene's needs), `factorised` (every light resident
+//! as factors), `uniform` (the GGX reference and the fallback colour); around them
 //! `meshes` (vertex buffers), `progressive` (the environment's running mean) and
 //! `headless` (images and pixels read back). This file keeps the frame: its uniforms, the
 //! dispatch of each object to its kind, and the scene pass. What it has to say is typed
@@ -21,15 +22,16 @@ mod progressive;
 mod uniform;
 
 pub use crate::gpu_data::OutputMode;
+use factorised::FactorisedBtfs;
 pub use headless::{PendingInspection, PixelData, PixelInspection, Pixels};
+use image_btf::ImageBtfs;
 use meshes::GpuMesh;
-use uniform::ObjectSlot;
+use uniform::ObjectSlots;
 
 use crate::btf_gpu::{GpuBtf, ResidencyReport};
 use crate::context::GpuContext;
 use crate::environment::{Accumulation, GpuEnvironment};
 use crate::error::RenderError;
-use crate::factorised::GpuFactorised;
 use crate::gpu_data::{
     self, Lights, Specialisation, bindings, horizon_code, mode_code, output_code, spatial_code,
     tone_code,
@@ -126,9 +128,10 @@ pub struct Renderer {
     accumulation: Option<Accumulation>,
     meshes: HashMap<usize, GpuMesh>,
     default_mesh: Arc<Mesh>,
-    objects: Vec<ObjectSlot>,
-    btfs: HashMap<MaterialId, GpuBtf>,
-    factorised: HashMap<MaterialId, Result<GpuFactorised, RenderError>>,
+    /// Each object's slot (its transform; a PBR or fallback material's uniform).
+    objects: ObjectSlots,
+    image_btfs: ImageBtfs,
+    factorised: FactorisedBtfs,
     targets: Targets,
     frame_index: u64,
     log: Vec<LogEntry>,
@@ -158,7 +161,19 @@ impl Renderer {
     /// A renderer on `ctx` (its own headless device, or the viewer's).
     pub fn new(ctx: GpuContext) -> Renderer {
         let device = &ctx.device;
-        let (pipelines, problems) = Pipelines::new(device);
+        // Each kind of material owns its group 2 and registers it with the pipelines.
+        let image_btfs = ImageBtfs::new(device);
+        let factorised = FactorisedBtfs::new(device);
+        let objects = ObjectSlots::new(device);
+        let (pipelines, problems) = Pipelines::new(
+            device,
+            [
+                (Program::Btf, image_btfs.layout.clone()),
+                (Program::Factorised, factorised.layout.clone()),
+                (Program::Pbr, objects.material_layout.clone()),
+                (Program::Fallback, objects.material_layout.clone()),
+            ],
+        );
         let uniform = |label, size: usize| {
             device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -191,9 +206,9 @@ impl Renderer {
             accumulation: None,
             meshes: HashMap::new(),
             default_mesh: Arc::new(Mesh::cube(1.0)),
-            objects: Vec::new(),
-            btfs: HashMap::new(),
-            factorised: HashMap::new(),
+            objects,
+            image_btfs,
+            factorised,
             targets: Targets::default(),
             frame_index: 0,
             viewport: (1280, 720),
@@ -245,9 +260,9 @@ impl Renderer {
     /// The residency of a material, if the renderer has seen it (a factorised material has
     /// every light resident, its bytes being those of its factors).
     pub fn residency(&self, material_id: MaterialId) -> Option<ResidencyReport> {
-        let mut report = match self.factorised.get(&material_id) {
+        let mut report = match self.factorised.gpu.get(&material_id) {
             Some(Ok(f)) => f.report(),
-            _ => self.btfs.get(&material_id).map(GpuBtf::report)?,
+            _ => self.image_btfs.gpu.get(&material_id).map(GpuBtf::report)?,
         };
         report.environment = self.environment_light.get(&material_id).cloned();
         Some(report)
@@ -255,7 +270,7 @@ impl Renderer {
 
     /// GPU bytes of a factorised material the renderer has uploaded, if it has.
     pub fn factorised_bytes(&self, material_id: MaterialId) -> Option<u64> {
-        match self.factorised.get(&material_id) {
+        match self.factorised.gpu.get(&material_id) {
             Some(Ok(g)) => Some(g.gpu_bytes),
             _ => None,
         }
@@ -264,15 +279,18 @@ impl Renderer {
     /// The lookup maps the GPU reads for a material it has uploaded (what the CPU twin needs
     /// to reproduce its lookups).
     pub fn lookup_maps(&self, material_id: MaterialId) -> Option<Arc<LookupMaps>> {
-        if let Some(Ok(f)) = self.factorised.get(&material_id) {
+        if let Some(Ok(f)) = self.factorised.gpu.get(&material_id) {
             return Some(f.maps().clone());
         }
-        self.btfs.get(&material_id).map(|g| g.maps().clone())
+        self.image_btfs
+            .gpu
+            .get(&material_id)
+            .map(|g| g.maps().clone())
     }
 
     /// The BTF state of an image material the renderer has uploaded.
     pub fn gpu_btf(&self, material_id: MaterialId) -> Option<&GpuBtf> {
-        self.btfs.get(&material_id)
+        self.image_btfs.gpu.get(&material_id)
     }
 
     fn sampler(&mut self, spatial: SpatialFilter) -> wgpu::Sampler {
@@ -604,7 +622,7 @@ impl Renderer {
                 pass.set_pipeline(&d.pipeline);
                 pass.set_bind_group(
                     bindings::OBJECT_GROUP,
-                    &self.objects[d.object].bind_group,
+                    &self.objects.slots[d.object].bind_group,
                     &[],
                 );
                 pass.set_bind_group(bindings::MATERIAL_GROUP, &d.material, &[]);

@@ -8,6 +8,32 @@ use crate::shaders::Program;
 use btf_core::environment::EnvironmentMode;
 use glam::Vec3;
 
+/// Each object's slot, and group 2 of the PBR and fallback programs (one uniform), which those
+/// slots hold.
+pub(super) struct ObjectSlots {
+    /// Group 2 of the PBR and fallback programs.
+    pub(super) material_layout: wgpu::BindGroupLayout,
+    /// By object index.
+    pub(super) slots: Vec<ObjectSlot>,
+}
+
+impl ObjectSlots {
+    pub(super) fn new(device: &wgpu::Device) -> ObjectSlots {
+        let material_layout = crate::pipelines::layout(
+            device,
+            "uniform material",
+            &[crate::pipelines::uniform(
+                bindings::UNIFORM_MATERIAL,
+                wgpu::ShaderStages::FRAGMENT,
+            )],
+        );
+        ObjectSlots {
+            material_layout,
+            slots: Vec::new(),
+        }
+    }
+}
+
 /// Per-object GPU state: its transform uniform and the uniform of a PBR or fallback material.
 pub(super) struct ObjectSlot {
     pub(super) buffer: wgpu::Buffer,
@@ -18,7 +44,7 @@ pub(super) struct ObjectSlot {
 
 impl Renderer {
     pub(super) fn object_slot(&mut self, index: usize) -> &ObjectSlot {
-        while self.objects.len() <= index {
+        while self.objects.slots.len() <= index {
             let device = &self.ctx.device;
             let buffer = |label, size: usize| {
                 device.create_buffer(&wgpu::BufferDescriptor {
@@ -39,11 +65,11 @@ impl Renderer {
             let object = buffer("object", std::mem::size_of::<Object>());
             let size = std::mem::size_of::<PbrMaterial>().max(std::mem::size_of::<Fallback>());
             let material = buffer("object material", size);
-            let layouts = &self.pipelines.layouts;
-            self.objects.push(ObjectSlot {
-                bind_group: group(&layouts.object, bindings::OBJECT, &object),
+            let object_layout = &self.pipelines.layouts.object;
+            self.objects.slots.push(ObjectSlot {
+                bind_group: group(object_layout, bindings::OBJECT, &object),
                 material_group: group(
-                    &layouts.uniform_material,
+                    &self.objects.material_layout,
                     bindings::UNIFORM_MATERIAL,
                     &material,
                 ),
@@ -51,7 +77,7 @@ impl Renderer {
                 material,
             });
         }
-        &self.objects[index]
+        &self.objects.slots[index]
     }
 
     /// A program whose material is one uniform (PBR, fallback), in object `index`'s buffer.
@@ -63,7 +89,7 @@ impl Renderer {
         common: Specialisation,
     ) -> Binding {
         self.object_slot(index);
-        let slot = &self.objects[index];
+        let slot = &self.objects.slots[index];
         self.ctx.queue.write_buffer(&slot.material, 0, bytes);
         Binding {
             program,
