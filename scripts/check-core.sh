@@ -24,7 +24,11 @@ fi
 echo "btf-core without default features: $(echo "$lean" | wc -l) crates:" $lean
 cargo build -p btf-core --no-default-features --lib --examples
 example_pkg=$(mktemp -d)/fabric
-cargo run -q -p atlas-cli -- --quiet synth --material fabric --size 16 -o "$example_pkg"
+# atlas-cli as `cargo test --workspace` builds it: these targets resolve the tests' features
+# (`-p atlas-cli` alone resolves others, a second build of its dependencies that nothing else
+# uses), so the test stage finds them built.
+cargo build -q --workspace --bins --examples --tests
+"${CARGO_TARGET_DIR:-target}/debug/atlas-cli" --quiet synth --material fabric --size 16 -o "$example_pkg"
 cargo run -q -p btf-core --no-default-features --example engine -- "$example_pkg"
 rm -rf "$(dirname "$example_pkg")"
 

@@ -10,14 +10,26 @@ use std::net::{TcpListener, TcpStream};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
+use viewer::materials::MaterialLibrary;
+use viewer::web::WEB_BUILTIN_SIZE;
 
 /// Builds the site into `target/web` (incremental; installs the wasm target and a pinned
 /// wasm-bindgen-cli where missing) and returns its directory.
 pub fn build_site() -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join("target"));
+    // The environment factors as `viewer --write-web-factors` makes them, by the same library
+    // call: web.sh then builds no native viewer (a second build of the GPU stack, with other
+    // features than this test binary's).
+    let factors = target.join("web-environment-factors");
+    MaterialLibrary::write_environment_factors(&factors, WEB_BUILTIN_SIZE)
+        .unwrap_or_else(|e| panic!("the site's environment factors: {e}"));
     let out = Command::new("bash")
         .arg(root.join("scripts/web.sh"))
-        .arg("build")
+        .args(["build", "--factors-from"])
+        .arg(&factors)
         .current_dir(root)
         .output()
         .expect("bash runs scripts/web.sh");
@@ -26,9 +38,6 @@ pub fn build_site() -> PathBuf {
         "scripts/web.sh build failed:\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let target = std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root.join("target"));
     let site = target.join("web");
     assert!(
         site.join("index.html").is_file(),

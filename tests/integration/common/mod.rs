@@ -16,15 +16,20 @@ pub fn renderer() -> Renderer {
         .unwrap_or_else(|e| panic!("GPU tests need a GPU adapter and found none: {e}"))
 }
 
-/// A synthetic material captured on `layout` at `size` x `size` (slices rendered on demand).
+/// A synthetic material captured on `layout` at `size` x `size` (slices rendered on demand), one
+/// ray per texel: these tests compare samplers of the same stored texels, for which the capture's
+/// antialiasing is irrelevant, and its 16 rays per texel at 32 x 32 were most of their run time.
 pub fn synth(
     kind: MaterialKind,
     layout: LayoutSpec,
     size: u32,
     encoding: Encoding,
 ) -> (Arc<BtfMaterial>, Arc<SynthSource>) {
-    let source =
-        Arc::new(SynthSource::new(kind, 1, layout.clone(), layout, size, encoding).unwrap());
+    let source = Arc::new(
+        SynthSource::new(kind, 1, layout.clone(), layout, size, encoding)
+            .unwrap()
+            .with_rays_per_pixel_side(1),
+    );
     (
         BtfMaterial::new(kind.to_string(), source.clone(), 2.0),
         source,

@@ -286,17 +286,30 @@ pub fn test_label(u: f32, v: f32, light: u32, view: u32) -> i32 {
     let px = 0.8 / 16.0;
     let fx = ((u - 0.1) / px).floor() as i32;
     let row_from_top = ((0.9 - v) / px).floor() as i32;
-    let (line, row) = match row_from_top {
-        0..=4 => (format!("L{light}"), row_from_top),
-        8..=12 => (format!("V{view}"), row_from_top - 8),
+    let (letter, number, row) = match row_from_top {
+        0..=4 => ('L', light, row_from_top),
+        8..=12 => ('V', view, row_from_top - 8),
         _ => return 0,
     };
     if fx < 0 {
         return 0;
     }
     let (char_index, col) = ((fx / 4) as usize, fx % 4);
-    match line.chars().nth(char_index) {
+    // The line's characters, the letter then the number's digits (no string per call: the test
+    // pattern evaluates this for every ray).
+    let c = match char_index {
+        0 => Some(letter),
+        k => decimal_digit(number, k - 1),
+    };
+    match c {
         Some(c) if col < 3 && glyph(c)[row as usize] & (4 >> col) != 0 => 1,
         _ => 0,
     }
+}
+
+/// The `k`-th decimal digit of `n` from the left, as `n.to_string()` writes it.
+pub(super) fn decimal_digit(n: u32, k: usize) -> Option<char> {
+    let digits = n.checked_ilog10().unwrap_or(0) as usize + 1;
+    let place = 10u32.pow(u32::try_from(digits.checked_sub(k + 1)?).ok()?);
+    char::from_digit(n / place % 10, 10)
 }

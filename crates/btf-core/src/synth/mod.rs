@@ -91,6 +91,16 @@ impl FromStr for MaterialKind {
 /// How many shadow maps a generator keeps (a few per thread of a parallel capture).
 const SHADOW_MAP_CACHE: usize = 8;
 
+/// What every ray of one (light, view) image shares: the rig's vectors, the light's shadow map
+/// and, for the test pattern, the indices it prints (a nearest-direction search per image, not per
+/// ray).
+struct ImageLighting {
+    light: Vec3,
+    view: Vec3,
+    shadows: Arc<ShadowMap>,
+    labels: (u32, u32),
+}
+
 /// Evaluates a synthetic material at any light and view direction.
 pub struct Generator {
     kind: MaterialKind,
@@ -183,14 +193,34 @@ impl Generator {
         self.surface.primary_hit(uv.x, uv.y, view)
     }
 
-    /// Radiance leaving `hit` towards `view` under `light` (vectors as the rig uses them).
-    fn shade(&self, light: Vec3, view: Vec3, hit: Vec3, shadows: &ShadowMap) -> [f32; 3] {
+    /// What every ray of one (light, view) image shares, found once per image.
+    fn lighting(&self, light: Dir, view: Dir) -> ImageLighting {
+        let (light, view) = (Generator::light_vector(light), Generator::view_vector(view));
+        let labels = if self.kind == MaterialKind::Test {
+            (
+                self.labels.0.nearest(Dir::new(light)),
+                self.labels.1.nearest(Dir::new(view)),
+            )
+        } else {
+            (0, 0)
+        };
+        ImageLighting {
+            light,
+            view,
+            shadows: self.shadow_map(light),
+            labels,
+        }
+    }
+
+    /// Radiance leaving `hit` towards the image's view under its light.
+    fn shade(&self, lit: &ImageLighting, hit: Vec3) -> [f32; 3] {
+        let (light, view) = (lit.light, lit.view);
         if self.kind == MaterialKind::Test {
-            return self.test_value(light, view, hit.truncate());
+            return Generator::test_value(lit, hit.truncate());
         }
         let s = &self.surface;
         let point = s.point(hit.x, hit.y);
-        let visibility = s.visibility(shadows, hit.x, hit.y);
+        let visibility = s.visibility(&lit.shadows, hit.x, hit.y);
         let direct = if visibility > 0.0 {
             reflected(&point, s.normal(hit.x, hit.y), light, view).map(|c| c * visibility)
         } else {
@@ -210,14 +240,13 @@ impl Generator {
     /// Reflected radiance (linear RGB) for the single camera ray through `uv` (bottom-left
     /// origin, periodic): the exact value, no pixel footprint.
     pub fn value(&self, light: Dir, view: Dir, uv: Vec2) -> [f32; 3] {
-        let (l, v) = (Generator::light_vector(light), Generator::view_vector(view));
-        self.shade(l, v, self.hit(v, uv), &self.shadow_map(l))
+        let lit = self.lighting(light, view);
+        self.shade(&lit, self.hit(lit.view, uv))
     }
 
-    fn test_value(&self, light: Vec3, view: Vec3, uv: Vec2) -> [f32; 3] {
-        let li = self.labels.0.nearest(Dir::new(light));
-        let vi = self.labels.1.nearest(Dir::new(view));
-        match materials::test_label(uv.x, uv.y, li, vi) {
+    fn test_value(lit: &ImageLighting, uv: Vec2) -> [f32; 3] {
+        let (light, view) = (lit.light, lit.view);
+        match materials::test_label(uv.x, uv.y, lit.labels.0, lit.labels.1) {
             1 => [0.9, 0.9, 0.9],
             -1 => [0.02, 0.02, 0.02],
             _ => {
@@ -276,19 +305,18 @@ impl Generator {
     /// the mean of the rays over the footprint ([`Generator::rays_per_pixel_side`]). At a pixel
     /// centre this is exactly what a capture at that resolution stores (before encoding).
     pub fn pixel(&self, light: Dir, view: Dir, uv: Vec2, resolution: u32) -> [f32; 3] {
-        let (l, v) = (Generator::light_vector(light), Generator::view_vector(view));
-        let shadows = self.shadow_map(l);
+        let lit = self.lighting(light, view);
         let hits: Vec<Vec3> = self
             .footprint(uv, resolution)
-            .map(|p| self.hit(v, p))
+            .map(|p| self.hit(lit.view, p))
             .collect();
-        self.average(l, v, &hits, &shadows)
+        self.average(&lit, &hits)
     }
 
-    fn average(&self, light: Vec3, view: Vec3, hits: &[Vec3], shadows: &ShadowMap) -> [f32; 3] {
+    fn average(&self, lit: &ImageLighting, hits: &[Vec3]) -> [f32; 3] {
         let mut acc = [0.0f32; 3];
         for &hit in hits {
-            let c = self.shade(light, view, hit, shadows);
+            let c = self.shade(lit, hit);
             for k in 0..3 {
                 acc[k] += c[k];
             }
@@ -319,12 +347,9 @@ impl Generator {
         hits: &[Vec3],
         resolution: u32,
     ) -> Vec<[f32; 3]> {
-        let (l, v) = (Generator::light_vector(light), Generator::view_vector(view));
-        let shadows = self.shadow_map(l);
+        let lit = self.lighting(light, view);
         let rays = (self.rays_per_pixel_side(resolution).pow(2)) as usize;
-        hits.chunks(rays)
-            .map(|h| self.average(l, v, h, &shadows))
-            .collect()
+        hits.chunks(rays).map(|h| self.average(&lit, h)).collect()
     }
 
     /// The ground truth image at any light and view direction (linear f32, rows top-down).

@@ -115,6 +115,16 @@ fn fabric_fibres_are_anisotropic() {
 }
 
 #[test]
+fn the_test_patterns_digits_are_the_numbers_decimal_text() {
+    for n in [0u32, 7, 10, 99, 100, 6560, u32::MAX] {
+        let text: String = std::iter::once('L')
+            .chain((0..12).map_while(|k| materials::decimal_digit(n, k)))
+            .collect();
+        assert_eq!(text, format!("L{n}"));
+    }
+}
+
+#[test]
 fn test_pattern_shows_its_indices() {
     let px = 0.8 / 16.0;
     // Top-left font pixel of 'L' is lit; the pixel right of it is not (L is "100" on top).
