@@ -163,6 +163,17 @@ impl SharedLayouts {
     }
 }
 
+/// Group 2 of each material program, as its kind made it (`renderer::image_btf`,
+/// `renderer::factorised`, `renderer::uniform`): one field per program, so none can be missing.
+pub struct MaterialLayouts {
+    /// [`Program::Btf`]'s.
+    pub btf: wgpu::BindGroupLayout,
+    /// [`Program::Factorised`]'s.
+    pub factorised: wgpu::BindGroupLayout,
+    /// [`Program::Pbr`]'s and [`Program::Fallback`]'s: one uniform.
+    pub uniform: wgpu::BindGroupLayout,
+}
+
 /// A bind group of `(binding, resource)` entries.
 pub fn bind_group(
     device: &wgpu::Device,
@@ -189,7 +200,7 @@ pub struct Pipelines {
     /// The bind group layouts every program shares.
     pub layouts: SharedLayouts,
     /// Group 2 of each material program, as its kind registered it.
-    material_layouts: HashMap<Program, wgpu::BindGroupLayout>,
+    material_layouts: MaterialLayouts,
     modules: HashMap<Program, Result<wgpu::ShaderModule, ShaderError>>,
     sources: HashMap<Program, String>,
     /// Made pipelines, and the problem of each that could not be made (not retried).
@@ -201,11 +212,11 @@ impl Pipelines {
     /// (each kind's own); returns the problems met (each program that failed).
     pub fn new(
         device: &wgpu::Device,
-        material_layouts: impl IntoIterator<Item = (Program, wgpu::BindGroupLayout)>,
+        material_layouts: MaterialLayouts,
     ) -> (Pipelines, Vec<ShaderError>) {
         let mut p = Pipelines {
             layouts: SharedLayouts::new(device),
-            material_layouts: material_layouts.into_iter().collect(),
+            material_layouts,
             modules: HashMap::new(),
             sources: HashMap::new(),
             pipelines: HashMap::new(),
@@ -257,16 +268,15 @@ impl Pipelines {
 
     /// The bind group layouts of `program`'s pipelines, by group.
     fn layouts_of(&self, program: Program) -> Vec<Option<&wgpu::BindGroupLayout>> {
-        let shared = &self.layouts;
-        match program {
-            Program::Background => vec![Some(&shared.frame)],
-            Program::Resolve => vec![Some(&shared.frame), None, Some(&shared.resolve)],
-            material => vec![
-                Some(&shared.frame),
-                Some(&shared.object),
-                self.material_layouts.get(&material),
-            ],
-        }
+        let (shared, materials) = (&self.layouts, &self.material_layouts);
+        let material = match program {
+            Program::Background => return vec![Some(&shared.frame)],
+            Program::Resolve => return vec![Some(&shared.frame), None, Some(&shared.resolve)],
+            Program::Btf => &materials.btf,
+            Program::Factorised => &materials.factorised,
+            Program::Pbr | Program::Fallback => &materials.uniform,
+        };
+        vec![Some(&shared.frame), Some(&shared.object), Some(material)]
     }
 
     /// Whether `program` compiled.

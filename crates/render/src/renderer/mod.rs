@@ -39,7 +39,7 @@ use crate::gpu_data::{
 use crate::gpu_timer::{GpuTimer, GpuTiming};
 use crate::mesh::Mesh;
 use crate::notes::{EnvironmentLight, Note};
-use crate::pipelines::{Pass, PipelineKey, Pipelines};
+use crate::pipelines::{MaterialLayouts, Pass, PipelineKey, Pipelines};
 use crate::scene::{Material, MaterialId, RenderOptions, Scene};
 use crate::shaders::Program;
 use crate::targets::Targets;
@@ -161,18 +161,17 @@ impl Renderer {
     /// A renderer on `ctx` (its own headless device, or the viewer's).
     pub fn new(ctx: GpuContext) -> Renderer {
         let device = &ctx.device;
-        // Each kind of material owns its group 2 and registers it with the pipelines.
+        // Each kind of material owns its group 2 and hands it to the pipelines.
         let image_btfs = ImageBtfs::new(device);
         let factorised = FactorisedBtfs::new(device);
         let objects = ObjectSlots::new(device);
         let (pipelines, problems) = Pipelines::new(
             device,
-            [
-                (Program::Btf, image_btfs.layout.clone()),
-                (Program::Factorised, factorised.layout.clone()),
-                (Program::Pbr, objects.material_layout.clone()),
-                (Program::Fallback, objects.material_layout.clone()),
-            ],
+            MaterialLayouts {
+                btf: image_btfs.layout.clone(),
+                factorised: factorised.layout.clone(),
+                uniform: objects.material_layout.clone(),
+            },
         );
         let uniform = |label, size: usize| {
             device.create_buffer(&wgpu::BufferDescriptor {
