@@ -10,6 +10,7 @@
     reason = "a test fails by panicking, and a test reads best as one story"
 )]
 
+mod bonn_reference;
 mod common;
 mod dfmf_reference;
 mod faults;

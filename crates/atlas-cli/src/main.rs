@@ -25,8 +25,8 @@ struct Cli {
 enum Command {
     /// Capture a synthetic material (with ground truth) into a package.
     Synth(commands::synth::Args),
-    /// Pack a UTIA-style image directory (tl{θ}_pl{φ}_tv{θ}_pv{φ}.png|.exr), or a Bonn DFMF
-    /// `.btf` file (UBO2014), into a package.
+    /// Pack a UTIA-style image directory (tl{θ}_pl{φ}_tv{θ}_pv{φ}.png|.exr), a Bonn UBO2003 /
+    /// ATRIUM `.zip` archive, or a Bonn DFMF `.btf` file (UBO2014), into a package.
     Pack(commands::pack::Args),
     /// Write a package back out as one UTIA-style image per (light, view).
     Unpack(commands::unpack::Args),

@@ -402,7 +402,7 @@ fn pack_and_unpack_report_bad_input() {
         .arg(tmp.path().join("o"))
         .assert()
         .code(1)
-        .stderr(predicate::str::contains("no UTIA-style images"));
+        .stderr(predicate::str::contains("no images named by their angles"));
 
     let pkg = synth(tmp.path(), "pkg", "srgb8", "all");
     let images = tmp.path().join("images");
@@ -639,9 +639,14 @@ fn every_command_accepts_every_material_kind() {
     ok(&["compress", "--rank", "4", "-o"], &[&btf, &images]);
     let per_channel = t.join("per-channel");
     ok(&["pack", "-o"], &[&per_channel, &btf]);
+    let archive = t.join("UBO_FABRIC.zip");
+    let package = btf_core::package::Package::open(&images).unwrap();
+    let jpeg = btf_core::bonn_archive::ImageFormat::Jpeg { quality: 95 };
+    btf_core::bonn_archive::write_bonn_archive(&archive, &package, jpeg).unwrap();
     let kinds = [
         (&images, "image package"),
         (&folder, "folder of UTIA-style images"),
+        (&archive, "Bonn UBO2003/ATRIUM zip archive"),
         (&shared, "factorised package"),
         (&btf, "Bonn DFMF file"),
         (&per_channel, "factorised package"),
@@ -996,4 +1001,43 @@ fn compress_block_formats_write_packages_of_gpu_layers() {
         .code(2)
         .stderr(predicate::str::contains("not a method"));
     assert!(!tmp.path().join("no").exists());
+}
+
+/// A damaged Bonn archive: `pack` names the entry it could not read and leaves no output.
+#[test]
+fn pack_of_a_damaged_archive_names_the_entry_and_writes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let images = synth(tmp.path(), "images", "srgb8", "all");
+    let archive = tmp.path().join("UBO_FABRIC.zip");
+    let package = btf_core::package::Package::open(&images).unwrap();
+    let jpeg = btf_core::bonn_archive::ImageFormat::Jpeg { quality: 95 };
+    btf_core::bonn_archive::write_bonn_archive(&archive, &package, jpeg).unwrap();
+    let inspect = cli().arg("inspect").arg(&archive).assert().success();
+    let text = String::from_utf8_lossy(&inspect.get_output().stdout).into_owned();
+    assert!(text.contains("Bonn UBO2003/ATRIUM zip archive"), "{text}");
+    assert!(text.contains("8x8 srgb8 (JPEG files)"), "{text}");
+    // Damage the last light's entries (the scan reads headers only; pack reads them all).
+    let mut bytes = std::fs::read(&archive).unwrap();
+    let central = bytes.windows(4).position(|w| w == b"PK\x01\x02").unwrap();
+    for b in &mut bytes[central - 3000..central - 100] {
+        *b = !*b;
+    }
+    std::fs::write(&archive, &bytes).unwrap();
+    let out = tmp.path().join("packed");
+    cli()
+        .args(["pack", "-o"])
+        .arg(&out)
+        .arg(&archive)
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains(
+            "UBO_FABRIC.zip/UBO2003/MANYFILES/",
+        ));
+    assert!(!out.exists());
+    let leftovers: Vec<_> = std::fs::read_dir(tmp.path())
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().contains("partial"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
 }

@@ -164,7 +164,7 @@ pub enum Problem {
     },
     /// A path that is none of the material kinds (`crate::open::open_material`).
     #[error(
-        "not a material: expected a package directory (with material.json), a folder of UTIA-style images (tl…_pl…_tv…_pv….png|exr) or a Bonn DFMF .btf file"
+        "not a material: expected a package directory (with material.json), a folder of UTIA-style images (tl…_pl…_tv…_pv….png|exr), a Bonn UBO2003/ATRIUM .zip archive (or a folder it was unpacked to) or a Bonn DFMF .btf file"
     )]
     NotAMaterial,
     /// Two slice entries for one light.
@@ -215,7 +215,9 @@ pub enum Problem {
         found_height: u32,
     },
     /// Not an RGB image (grey, grey+alpha, RGBA, 16-bit, ...).
-    #[error("image has pixel format {0}, expected 8-bit RGB (PNG) or RGB half/float (OpenEXR)")]
+    #[error(
+        "image has pixel format {0}, expected 8-bit RGB (PNG, JPEG) or RGB half/float (OpenEXR)"
+    )]
     PixelFormat(String),
     /// A file whose encoding differs from the material's.
     #[error("image is stored as {found}, but the material's encoding is {expected}")]
@@ -246,8 +248,30 @@ pub enum Problem {
         value: f32,
     },
     /// No image named like `tl015_pl060_tv000_pv000.png` was found.
-    #[error("no UTIA-style images (tl{{θ}}_pl{{φ}}_tv{{θ}}_pv{{φ}}.png or .exr) found")]
+    #[error(
+        "no images named by their angles (UTIA's tl{{θ}}_pl{{φ}}_tv{{θ}}_pv{{φ}}.png|exr, Bonn's tl{{θ}} pl{{φ}} tv{{θ}} pv{{φ}}.jpg|hdr) found"
+    )]
     NoImages,
+    /// A zip archive whose directory or an entry cannot be read (truncated, corrupt, or using
+    /// a compression method this build does not read).
+    #[error("corrupt or unreadable zip archive: {0}")]
+    CorruptArchive(String),
+    /// A zip entry whose name leaves the archive (absolute, or through `..`).
+    #[error("entry '{0}' points outside the archive")]
+    EntryEscapes(String),
+    /// An image file, or a zip entry, whose (declared) size is beyond what an image needs or
+    /// what its compressed bytes can hold (a zip bomb).
+    #[error(
+        "declares {declared} bytes ({compressed} stored): more than the {max} accepted for an image, or than deflate can make of what is stored (a zip bomb?)"
+    )]
+    EntryTooLarge {
+        /// Uncompressed size declared.
+        declared: u64,
+        /// Compressed size.
+        compressed: u64,
+        /// The most accepted.
+        max: u64,
+    },
     /// Some (light, view) pairs have no image.
     #[error("{count} (light, view) images are missing, e.g. {examples}")]
     MissingAngles {

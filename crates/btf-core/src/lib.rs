@@ -63,6 +63,8 @@ pub mod synth;
 pub use environment::pbr;
 pub use factor::dfmf;
 pub use hemisphere::{direction, frame, grid, layout, light};
+#[cfg(feature = "archives")]
+pub use materials::bonn_archive;
 pub use materials::{atlas, atomic, bc, cache, codec, material, mip, package, texels, utia_dir};
 pub use sampling::{angular_map, residency, sampler};
 

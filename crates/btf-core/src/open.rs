@@ -1,5 +1,6 @@
 //! One way to open a material, whatever its kind: an image package, a factorised package, a
-//! Bonn DFMF `.btf` file (kept as its own factors) or a folder of UTIA-style images. Every tool
+//! Bonn DFMF `.btf` file (kept as its own factors), a folder of UTIA-style images, or a Bonn
+//! UBO2003 / ATRIUM zip archive (or a folder it was unpacked to). Every tool
 //! opens materials through [`open_material`], so each accepts every kind.
 
 use crate::dfmf;
@@ -16,8 +17,9 @@ use std::path::{Path, PathBuf};
 pub enum AnyMaterial {
     /// An image package: light slices read on demand.
     Package(Package),
-    /// A folder of UTIA-style images: light slices read on demand.
-    Folder(UtiaDir),
+    /// Images named by their angles, in a folder or a zip archive (UTIA's, Bonn's UBO2003 and
+    /// ATRIUM): light slices read on demand.
+    Images(UtiaDir),
     /// A factorised package, every light resident.
     Factorised(FactorisedBtf),
     /// A Bonn DFMF file, read as its own factors (every light resident).
@@ -29,7 +31,7 @@ impl AnyMaterial {
     pub fn kind(&self) -> &'static str {
         match self {
             AnyMaterial::Package(_) => "image package",
-            AnyMaterial::Folder(_) => "folder of UTIA-style images",
+            AnyMaterial::Images(d) => d.kind(),
             AnyMaterial::Factorised(_) => "factorised package",
             AnyMaterial::Dfmf(_) => "Bonn DFMF file (its factors)",
         }
@@ -47,7 +49,7 @@ impl AnyMaterial {
     pub fn source(&self) -> &(dyn SliceSource + Send + Sync) {
         match self {
             AnyMaterial::Package(p) => p,
-            AnyMaterial::Folder(d) => d,
+            AnyMaterial::Images(d) => d,
             AnyMaterial::Factorised(f) | AnyMaterial::Dfmf(f) => f,
         }
     }
@@ -63,7 +65,7 @@ impl AnyMaterial {
             AnyMaterial::Package(p) => return p.available_lights(),
             AnyMaterial::Factorised(f) | AnyMaterial::Dfmf(f) => f.light_layout().len(),
             // The folder's layout was built (and checked) when it was opened.
-            AnyMaterial::Folder(d) => d.info().light_layout.direction_count().unwrap_or(0),
+            AnyMaterial::Images(d) => d.info().light_layout.direction_count().unwrap_or(0),
         };
         (0..lights as u32).collect()
     }
@@ -97,15 +99,16 @@ pub fn open_package_files(
 }
 
 /// Opens `path` as whichever kind of material it is: a directory with `material.json` (an
-/// image or a factorised package, by its `kind`), a `.btf` file (Bonn DFMF), or a directory of
-/// UTIA-style images (read with `utia` options). Errors name the path and what is wrong.
+/// image or a factorised package, by its `kind`), a `.btf` file (Bonn DFMF), a `.zip` archive
+/// of images named by their angles (Bonn's UBO2003 / ATRIUM), or a directory of such images
+/// (read with `utia` options). Errors name the path and what is wrong.
 ///
 /// # Errors
 ///
 /// [`BtfError::Io`] when `path` cannot be found or read; [`BtfError::BadInput`] with
-/// [`Problem::NotAMaterial`] for a file that is not a `.btf`; otherwise the errors of
+/// [`Problem::NotAMaterial`] for a file that is neither a `.btf` nor a `.zip`; otherwise the errors of
 /// [`dfmf::import`], [`Package::open`] (or [`FactorisedBtf::open`] for a factorised manifest),
-/// or [`UtiaDir::open`] for the kind `path` is.
+/// or [`UtiaDir::open`] (archives and folders of images) for the kind `path` is.
 pub fn open_material(
     path: impl AsRef<Path>,
     utia: &UtiaReadOptions,
@@ -119,6 +122,9 @@ pub fn open_material(
         {
             return dfmf::import(path).map(AnyMaterial::Dfmf);
         }
+        if crate::utia_dir::is_zip(path) {
+            return UtiaDir::open(path, utia).map(AnyMaterial::Images);
+        }
         return Err(BtfError::bad(path, Problem::NotAMaterial));
     }
     let manifest: PathBuf = path.join(MANIFEST_FILE);
@@ -130,5 +136,5 @@ pub fn open_material(
             other => other.map(AnyMaterial::Package),
         };
     }
-    UtiaDir::open(path, utia).map(AnyMaterial::Folder)
+    UtiaDir::open(path, utia).map(AnyMaterial::Images)
 }

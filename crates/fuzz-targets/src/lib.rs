@@ -29,6 +29,7 @@ pub const TARGETS: &[(&str, Body)] = &[
     ("slice_image", slice_image),
     ("dfmf", dfmf_file),
     ("utia_names", utia_names),
+    ("bonn_archive", bonn_archive),
     ("layout_spec", layout_spec),
     ("factorised", factorised),
     ("quantised", quantised),
@@ -230,6 +231,19 @@ pub fn utia_names(data: &[u8]) {
         {
             assert_eq!(slice.width(), 2);
         }
+    }
+}
+
+/// A zip archive held in memory, read as a Bonn UBO2003 / ATRIUM archive: its directory, its
+/// entries' names and headers, and (when it opens) its first light slice, sampled.
+///
+/// # Panics
+///
+/// When what it accepts samples to a non-finite or negative value.
+pub fn bonn_archive(data: &[u8]) {
+    let options = UtiaReadOptions::default();
+    if let Ok(archive) = UtiaDir::open_zip_bytes("fuzz.zip", data.to_vec(), &options) {
+        exercise(&btf_core::AnyMaterial::Images(archive));
     }
 }
 

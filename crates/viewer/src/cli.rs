@@ -33,7 +33,8 @@ pub struct Args {
     #[arg(long, value_enum)]
     pub scene: Option<SceneName>,
     /// Material: fabric, grass, test, leather, or the path of a package (images or factorised),
-    /// a UTIA-style folder or a DFMF `.btf` file.
+    /// a UTIA-style folder, a Bonn UBO2003 / ATRIUM `.zip` archive (or the folder it was
+    /// unpacked to) or a DFMF `.btf` file.
     #[arg(long)]
     pub material: Option<String>,
     /// A mesh (.obj, .gltf, .glb) for the custom scene.

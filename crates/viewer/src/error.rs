@@ -23,8 +23,8 @@ pub enum ViewerError {
     NoLongerInMemory(String),
     /// Bytes of a file that is no material the viewer reads from bytes.
     #[error(
-        "{0}: not a material: from a file's bytes only a Bonn DFMF .btf file can be read \
-         (packages and image folders are directories)"
+        "{0}: not a material: from a file's bytes only a Bonn DFMF .btf file or a Bonn \
+         UBO2003/ATRIUM .zip archive can be read (packages and image folders are directories)"
     )]
     NotAMaterialFile(String),
     /// Environment factors that could not be made, read or fetched, and why.

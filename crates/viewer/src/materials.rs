@@ -1,7 +1,8 @@
 //! The materials the viewer offers: the built-in synthetic ones (generated on demand, only the
 //! slices a scene needs, cached on disk in the user's cache directory) and materials opened from
-//! disk (a package directory, a factorised package, a UTIA-style image folder, a Bonn `.btf`) or
-//! from bytes in memory (a `.btf` dropped on the web page or fetched from a URL, an image
+//! disk (a package directory, a factorised package, a UTIA-style image folder, a Bonn `.btf` or
+//! `.zip` archive) or from bytes in memory (a `.btf` or `.zip` dropped on the web page or
+//! fetched from a URL, an image
 //! package fetched from a URL); the environment factors of a material the renderer cannot light by
 //! an environment (an image material, or factors its sum does not take: their factorisation,
 //! made in the background the first time an environment lights them; a built-in's is kept in its
@@ -34,7 +35,8 @@ const BUILTIN_RAYS_PER_PIXEL_SIDE: u32 = 1;
 pub enum MaterialChoice {
     /// A built-in synthetic material.
     Builtin(MaterialKind),
-    /// A package directory, a factorised package, a UTIA-style image folder or a DFMF `.btf`.
+    /// A package directory, a factorised package, a UTIA-style image folder, a Bonn `.zip`
+    /// archive or a DFMF `.btf`.
     Path(PathBuf),
     /// A material read from bytes in memory ([`MaterialLibrary::insert_bytes`],
     /// [`MaterialLibrary::insert_package`]), by its name.
@@ -363,26 +365,34 @@ impl MaterialLibrary {
         material
     }
 
-    /// Reads a material from a file's bytes (a Bonn `.btf`, the one single-file kind), keeps it
-    /// under the file's name and returns its choice.
+    /// Reads a material from a file's bytes (the single-file kinds: a Bonn DFMF `.btf`, a Bonn
+    /// UBO2003 / ATRIUM `.zip` archive), keeps it under the file's name and returns its choice.
     ///
     /// # Errors
     ///
-    /// A message saying so when `name` does not end in `.btf`, or btf-core's message when the
-    /// bytes cannot be imported as a DFMF file.
+    /// A message saying so when `name` ends in neither `.btf` nor `.zip`, or btf-core's message
+    /// when the bytes cannot be read as that kind.
     pub fn insert_bytes(
         &mut self,
         name: &str,
         bytes: &[u8],
     ) -> Result<MaterialChoice, ViewerError> {
-        let is_btf = Path::new(name)
+        let path = Path::new(name);
+        let choice = MaterialChoice::Memory(name.to_string());
+        if btf_core::utia_dir::is_zip(path) {
+            let options = UtiaReadOptions::default();
+            let images =
+                btf_core::utia_dir::UtiaDir::open_zip_bytes(path, bytes.to_vec(), &options)?;
+            let material = drawn(choice.label(), AnyMaterial::Images(images));
+            return Ok(self.keep(choice, material));
+        }
+        let is_btf = path
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("btf"));
         if !is_btf {
             return Err(ViewerError::NotAMaterialFile(name.to_string()));
         }
-        let factors = btf_core::dfmf::import_bytes(Path::new(name), bytes)?;
-        let choice = MaterialChoice::Memory(name.to_string());
+        let factors = btf_core::dfmf::import_bytes(path, bytes)?;
         let material = FactorisedMaterial::new(choice.label(), Arc::new(factors), 1.0);
         Ok(self.keep(choice, Material::Factorised(material)))
     }
@@ -695,8 +705,8 @@ fn start_factors(
 }
 
 /// A material of any kind (`btf_core::open_material`): factorised packages and Bonn `.btf` files
-/// are drawn from their factors (every light resident), image packages and UTIA-style folders
-/// stream their light slices.
+/// are drawn from their factors (every light resident), image packages, UTIA-style folders and
+/// Bonn's zip archives stream their light slices.
 ///
 /// # Errors
 ///
@@ -719,6 +729,6 @@ fn drawn(name: String, material: AnyMaterial) -> Material {
             let block_format = p.block_format();
             Material::Btf(BtfMaterial::encoded(name, Arc::new(p), 1.0, block_format))
         }
-        AnyMaterial::Folder(d) => Material::Btf(BtfMaterial::new(name, Arc::new(d), 1.0)),
+        AnyMaterial::Images(d) => Material::Btf(BtfMaterial::new(name, Arc::new(d), 1.0)),
     }
 }

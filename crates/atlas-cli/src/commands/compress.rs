@@ -60,7 +60,8 @@ impl std::str::FromStr for Method {
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// The material (every light must have data): a package directory (images or factors, which
-    /// are decoded and factorised again), a Bonn `.btf` file or a folder of UTIA-style images.
+    /// are decoded and factorised again), a Bonn `.btf` file or `.zip` archive, or a folder of
+    /// UTIA-style images.
     input: PathBuf,
     /// svd (factorise), lpca (factorise clusters of texels, each its own basis), quantised
     /// (lpca in 8 bits: a package of format version 5), auto (quantised, its clusters, rank and

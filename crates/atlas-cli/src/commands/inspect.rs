@@ -13,8 +13,8 @@ use std::process::ExitCode;
 /// `inspect` arguments.
 #[derive(clap::Args, Debug)]
 pub struct InspectArgs {
-    /// The material: a package directory (images or factors), a Bonn `.btf` file or a folder of
-    /// UTIA-style images.
+    /// The material: a package directory (images or factors), a Bonn `.btf` file or `.zip`
+    /// archive, or a folder of UTIA-style images.
     package: PathBuf,
     /// Print JSON.
     #[arg(long)]
@@ -99,6 +99,10 @@ pub fn inspect(a: InspectArgs) -> anyhow::Result<ExitCode> {
         _ => (None, None, None, None),
     };
     let factors = material.factorised();
+    let image_format = match &material {
+        AnyMaterial::Images(d) => Some(d.image_format()),
+        _ => None,
+    };
     if a.json {
         print_json(&json!({
             "name": info.name,
@@ -108,7 +112,7 @@ pub fn inspect(a: InspectArgs) -> anyhow::Result<ExitCode> {
             "light_layout": info.light_layout.to_string(), "lights": lights, "lights_present": present,
             "view_layout": info.view_layout.to_string(), "views": views,
             "image_width": info.image_width, "image_height": info.image_height,
-            "encoding": info.encoding,
+            "encoding": info.encoding, "image_format": image_format,
             "atlas": atlas.map(|(columns, rows)| json!({"columns": columns, "rows": rows})),
             "terms": factors.map(terms_json),
             "bytes_on_disk": on_disk,
@@ -133,8 +137,13 @@ pub fn inspect(a: InspectArgs) -> anyhow::Result<ExitCode> {
     );
     println!("view layout     {} ({views} directions)", info.view_layout);
     println!(
-        "images          {}x{} {}",
-        info.image_width, info.image_height, info.encoding
+        "images          {}x{} {}{}",
+        info.image_width,
+        info.image_height,
+        info.encoding,
+        image_format
+            .map(|f| format!(" ({f} files)"))
+            .unwrap_or_default()
     );
     if let Some((columns, rows)) = atlas {
         println!("atlas           {columns} x {rows} cells");
@@ -172,8 +181,8 @@ pub fn inspect(a: InspectArgs) -> anyhow::Result<ExitCode> {
 /// `validate` arguments.
 #[derive(clap::Args, Debug)]
 pub struct ValidateArgs {
-    /// The material: a package directory (images or factors), a Bonn `.btf` file or a folder of
-    /// UTIA-style images.
+    /// The material: a package directory (images or factors), a Bonn `.btf` file or `.zip`
+    /// archive, or a folder of UTIA-style images.
     package: PathBuf,
     /// Print JSON: {"valid": bool, "problems": [...]}.
     #[arg(long)]

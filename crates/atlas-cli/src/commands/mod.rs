@@ -13,7 +13,8 @@ use btf_core::{AngularWeights, AnyMaterial, Layout};
 use serde_json::{Value, json};
 use std::path::Path;
 
-/// Opens a material of any kind (image or factorised package, Bonn `.btf`, UTIA-style folder).
+/// Opens a material of any kind (image or factorised package, Bonn `.btf` or `.zip`, UTIA-style
+/// folder).
 pub fn open(path: &Path) -> anyhow::Result<AnyMaterial> {
     // btf-core's errors name the path and the problem.
     Ok(btf_core::open_material(path, &UtiaReadOptions::default())?)

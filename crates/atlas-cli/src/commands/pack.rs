@@ -1,5 +1,5 @@
-//! `pack`: a material of any kind into a package: a UTIA-style image directory into an image
-//! package (one light slice at a time), a Bonn DFMF `.btf` file into a factorised package that
+//! `pack`: a material of any kind into a package: a UTIA-style image directory or a Bonn
+//! UBO2003 / ATRIUM zip archive into an image package (one light slice at a time), a Bonn DFMF `.btf` file into a factorised package that
 //! keeps the file's factors, or, with `--decode`, any factors into images.
 
 use super::print_json;
@@ -29,8 +29,9 @@ pub enum Orientation {
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// The material: a directory of images named tl{θ}_pl{φ}_tv{θ}_pv{φ}.png|.exr (flat or one
-    /// folder per view), a Bonn DFMF `.btf` file (kept as its factors unless --decode), or a
-    /// package (images, or factors).
+    /// folder per view), a Bonn UBO2003 / ATRIUM `.zip` archive of images named
+    /// `tl{θ} pl{φ} tv{θ} pv{φ}.jpg|.hdr` (or the folder it was unpacked to), a Bonn DFMF `.btf`
+    /// file (kept as its factors unless --decode), or a package (images, or factors).
     input: PathBuf,
     /// Output package directory.
     #[arg(long, short)]
@@ -103,10 +104,10 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
     let info = material.info().clone();
     let lights = Layout::new(info.light_layout.clone())?.len() as u32;
     let views = Layout::new(info.view_layout.clone())?.len();
-    if let AnyMaterial::Folder(dir) = &material {
+    if let AnyMaterial::Images(dir) = &material {
         for ignored in &dir.report().ignored {
             ctx.info(format!(
-                "warning: ignored {} (name is not tl…_pl…_tv…_pv….png|exr)",
+                "warning: ignored {} (name is not tl…_pl…_tv…_pv….png|exr or tl… pl… tv… pv….jpg|hdr)",
                 ignored.display()
             ));
         }
@@ -179,14 +180,14 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
     let seconds = start.elapsed().as_secs_f64();
     let clamped = decoder.map(|d| d.clamped.into_inner());
     let images = match &material {
-        AnyMaterial::Folder(dir) => Some(dir.report().images),
+        AnyMaterial::Images(dir) => Some(dir.report().images),
         _ => None,
     };
     if a.json {
         print_json(&json!({
             "output": out, "kind": "images",
             "images": images,
-            "ignored": match &material { AnyMaterial::Folder(dir) => json!(dir.report().ignored), _ => json!([]) },
+            "ignored": match &material { AnyMaterial::Images(dir) => json!(dir.report().ignored), _ => json!([]) },
             "light_layout": info.light_layout.to_string(), "lights": lights,
             "view_layout": info.view_layout.to_string(), "views": views,
             "image_width": info.image_width, "image_height": info.image_height,

@@ -15,8 +15,8 @@ use std::process::ExitCode;
 /// `sample` arguments.
 #[derive(clap::Args, Debug)]
 pub struct SampleArgs {
-    /// The material: a package directory (images or factors), a Bonn `.btf` file or a folder of
-    /// UTIA-style images.
+    /// The material: a package directory (images or factors), a Bonn `.btf` file or `.zip`
+    /// archive, or a folder of UTIA-style images.
     package: PathBuf,
     /// Light direction, POLAR,AZIMUTH in degrees (tangent frame).
     #[arg(long, value_parser = args::direction, allow_hyphen_values = true)]

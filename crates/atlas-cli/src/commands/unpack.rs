@@ -1,9 +1,11 @@
-//! `unpack`: a material of any kind out as one UTIA-style image per (light, view), written
+//! `unpack`: a material of any kind out as one UTIA-style image per (light, view), or as a Bonn
+//! UBO2003 / ATRIUM zip archive (JPEG for 8-bit data, ATRIUM's RGBE for linear), written
 //! atomically (factors are decoded, negative reconstructions clamped to zero).
 
 use crate::progress::Context;
 use anyhow::bail;
 use btf_core::atomic::AtomicDir;
+use btf_core::bonn_archive::{ImageFormat, write_bonn_archive};
 use btf_core::codec::{encode_image, file_extension};
 use btf_core::utia_dir::utia_file_stem;
 use btf_core::{BtfError, Layout};
@@ -18,9 +20,13 @@ pub struct Args {
     /// The material: a package directory (images or factors), a Bonn `.btf` file or a folder of
     /// UTIA-style images.
     package: PathBuf,
-    /// Output directory for the images.
+    /// Output directory for the images, or a `.zip` archive laid out as Bonn's UBO2003 (JPEG,
+    /// for 8-bit materials) and ATRIUM HDR (Radiance RGBE, for linear ones) archives are.
     #[arg(long, short)]
     output: PathBuf,
+    /// JPEG quality of a `.zip` output's images (1 to 100).
+    #[arg(long, default_value_t = 95, value_parser = clap::value_parser!(u8).range(1..=100))]
+    quality: u8,
     /// One sub-folder per view (tv000_pv000/...), as some UTIA downloads are laid out.
     #[arg(long)]
     per_view_folders: bool,
@@ -57,6 +63,9 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
             }
         }
     }
+    if btf_core::utia_dir::is_zip(&a.output) {
+        return archive(&a, ctx, package, lights.len());
+    }
     let out = AtomicDir::create(&a.output, a.force)?;
     let bar = ctx.bar(lights.len() as u64, "unpack");
     lights.par_iter().try_for_each(|&l| {
@@ -82,6 +91,41 @@ pub fn run(a: Args, ctx: &Context) -> anyhow::Result<ExitCode> {
         "wrote {} images to {}",
         lights.len() * view_layout.len(),
         done.display()
+    ));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `unpack -o X.zip`: every light slice into a Bonn-style archive.
+fn archive(
+    a: &Args,
+    ctx: &Context,
+    package: &(dyn btf_core::SliceSource + Send + Sync),
+    available: usize,
+) -> anyhow::Result<ExitCode> {
+    let info = package.info();
+    let lights = info.light_layout.direction_count()?;
+    if available < lights {
+        bail!(
+            "{}: {available} of {lights} lights have data; an archive holds every light",
+            a.package.display()
+        );
+    }
+    if a.output.exists() && !a.force {
+        return Err(BtfError::bad(&a.output, btf_core::Problem::OutputExists).into());
+    }
+    let format = if info.encoding == btf_core::Encoding::Srgb8 {
+        ImageFormat::Jpeg { quality: a.quality }
+    } else {
+        ImageFormat::AtriumHdr
+    };
+    let start = std::time::Instant::now();
+    let spinner = ctx.spinner("unpack");
+    let images = write_bonn_archive(&a.output, package, format)?;
+    spinner.finish_and_clear();
+    ctx.info(format!(
+        "wrote {} ({images} images, {format:?}) in {:.1} s",
+        a.output.display(),
+        start.elapsed().as_secs_f64()
     ));
     Ok(ExitCode::SUCCESS)
 }

@@ -255,11 +255,11 @@ impl Environment {
     ///
     /// # Errors
     ///
-    /// [`BtfError::BadInput`] naming `path` when [`codec::decode_environment`] rejects `bytes`
+    /// [`BtfError::BadInput`] naming `path` when [`codec::decode_image`] rejects `bytes`
     /// (not a readable image, too large, or a non-finite or negative value), or with
     /// [`Problem::CorruptImage`] when the decoded image is empty.
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Environment, BtfError> {
-        let image = codec::decode_environment(path, bytes)?;
+        let image = codec::decode_image(path, bytes, None)?;
         let name = path.file_name().map_or_else(
             || path.display().to_string(),
             |n| n.to_string_lossy().into(),

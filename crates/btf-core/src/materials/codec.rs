@@ -1,13 +1,18 @@
-//! Image files: 8-bit sRGB RGB PNG and half/float linear RGB OpenEXR, decoded into and encoded
-//! from texel buffers, with the checks every reader makes (format, size, finite non-negative
-//! values). Decoders work on bytes already in memory so that the same bytes are checksummed and
-//! decoded.
+//! Image files: 8-bit sRGB RGB PNG and JPEG, half/float linear RGB OpenEXR and Radiance RGBE
+//! (`.hdr`, read as linear f32), decoded into and encoded from texel buffers, with the checks
+//! every reader makes (format, size, finite non-negative values). Decoders work on bytes already
+//! in memory so that the same bytes are checksummed and decoded.
+//!
+//! Radiance files whose resolution line is `+X W -Y H` (ATRIUM's HDR archives write it so) are
+//! read as btf-extractor's `AtriumHdr` reads them: as `-Y W +X H` scanlines, flipped upside
+//! down (docs/conventions.md).
 
 use crate::error::{BtfError, Problem};
 pub use crate::texels::RgbImage;
 use crate::texels::{Encoding, SliceData};
 use half::f16;
 use image::ImageDecoder;
+use std::borrow::Cow;
 use std::io::Cursor;
 use std::path::Path;
 
@@ -27,44 +32,183 @@ pub fn file_extension(encoding: Encoding) -> &'static str {
 
 const PNG_MAGIC: &[u8] = b"\x89PNG\r\n\x1a\n";
 const EXR_MAGIC: &[u8] = &[0x76, 0x2f, 0x31, 0x01];
+const JPEG_MAGIC: &[u8] = &[0xff, 0xd8, 0xff];
+const HDR_MAGICS: [&[u8]; 2] = [b"#?RADIANCE", b"#?RGBE"];
+
+/// The image formats read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Format {
+    Png,
+    Exr,
+    Jpeg,
+    Radiance,
+}
+
+fn format_of(bytes: &[u8]) -> Option<Format> {
+    if bytes.starts_with(PNG_MAGIC) {
+        Some(Format::Png)
+    } else if bytes.starts_with(EXR_MAGIC) {
+        Some(Format::Exr)
+    } else if bytes.starts_with(JPEG_MAGIC) {
+        Some(Format::Jpeg)
+    } else if HDR_MAGICS.iter().any(|m| bytes.starts_with(m)) {
+        Some(Format::Radiance)
+    } else {
+        None
+    }
+}
 
 /// Size and encoding of an image file, from its header only.
 ///
 /// # Errors
 ///
-/// [`BtfError::BadInput`] naming `path`: [`Problem::CorruptImage`] when `bytes` are neither a
-/// PNG nor an OpenEXR file or their header cannot be read, [`Problem::PixelFormat`] for a PNG
-/// that is not 8-bit RGB or an OpenEXR file without R, G and B channels of one float type,
-/// [`Problem::AbsurdDimensions`] for an OpenEXR side of 0 or over [`MAX_FILE_SIDE`], and
-/// [`Problem::NotBuiltIn`] for OpenEXR in a build without the `exr` feature.
+/// [`BtfError::BadInput`] naming `path`: [`Problem::CorruptImage`] when `bytes` are none of
+/// PNG, JPEG, OpenEXR or Radiance or their header cannot be read, [`Problem::PixelFormat`] for
+/// a PNG or JPEG that is not 8-bit RGB or an OpenEXR file without R, G and B channels of one
+/// float type, [`Problem::AbsurdDimensions`] for a side of 0 or over [`MAX_FILE_SIDE`], and
+/// [`Problem::NotBuiltIn`] for OpenEXR in a build without the `exr` feature (JPEG without
+/// `archives`).
 pub fn read_header(path: &Path, bytes: &[u8]) -> Result<(u32, u32, Encoding), BtfError> {
     let bad = |p| BtfError::bad(path, p);
-    if bytes.starts_with(PNG_MAGIC) {
-        let decoder = png_decoder(bytes).map_err(|e| bad(Problem::CorruptImage(e.to_string())))?;
-        let (w, h) = decoder.dimensions();
-        check_png_color(decoder.color_type()).map_err(bad)?;
-        Ok((w, h, Encoding::Srgb8))
-    } else if bytes.starts_with(EXR_MAGIC) {
-        let (w, h, encoding) = exr_header(bytes).map_err(bad)?;
-        Ok((w, h, encoding))
-    } else {
-        Err(bad(Problem::CorruptImage(
-            "neither a PNG nor an OpenEXR file".into(),
-        )))
+    let corrupt = |e: image::ImageError| bad(Problem::CorruptImage(e.to_string()));
+    let (w, h, encoding) = match format_of(bytes) {
+        Some(Format::Png) => {
+            let decoder = png_decoder(bytes).map_err(corrupt)?;
+            check_8bit_rgb(decoder.color_type()).map_err(bad)?;
+            let (w, h) = decoder.dimensions();
+            (w, h, Encoding::Srgb8)
+        }
+        Some(Format::Exr) => exr_header(bytes).map_err(bad)?,
+        Some(Format::Jpeg) => {
+            let (w, h) = jpeg_header(bytes).map_err(bad)?;
+            (w, h, Encoding::Srgb8)
+        }
+        Some(Format::Radiance) => {
+            let decoder = radiance_decoder(bytes).map_err(bad)?.0;
+            let (w, h) = decoder.dimensions();
+            (w, h, Encoding::LinearF32)
+        }
+        None => {
+            return Err(bad(Problem::CorruptImage(
+                "none of PNG, JPEG, OpenEXR or Radiance HDR".into(),
+            )));
+        }
+    };
+    if w == 0 || h == 0 || w > MAX_FILE_SIDE || h > MAX_FILE_SIDE {
+        return Err(bad(Problem::AbsurdDimensions {
+            width: w,
+            height: h,
+        }));
     }
+    Ok((w, h, encoding))
+}
+
+fn decoder_limits() -> image::Limits {
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_FILE_SIDE);
+    limits.max_image_height = Some(MAX_FILE_SIDE);
+    limits.max_alloc = Some(MAX_DECODED_BYTES);
+    limits
+}
+
+#[cfg(feature = "archives")]
+fn jpeg_decoder(bytes: &[u8]) -> Result<impl ImageDecoder + '_, Problem> {
+    let corrupt = |e: image::ImageError| Problem::CorruptImage(e.to_string());
+    let mut decoder = image::codecs::jpeg::JpegDecoder::new(Cursor::new(bytes)).map_err(corrupt)?;
+    decoder.set_limits(decoder_limits()).map_err(corrupt)?;
+    check_8bit_rgb(decoder.color_type())?;
+    Ok(decoder)
+}
+
+#[cfg(feature = "archives")]
+fn jpeg_header(bytes: &[u8]) -> Result<(u32, u32), Problem> {
+    Ok(jpeg_decoder(bytes)?.dimensions())
+}
+
+#[cfg(not(feature = "archives"))]
+fn jpeg_header(_bytes: &[u8]) -> Result<(u32, u32), Problem> {
+    Err(Problem::NotBuiltIn {
+        what: "JPEG images",
+        feature: "archives",
+    })
+}
+
+#[cfg(feature = "archives")]
+fn decode_jpeg(bytes: &[u8]) -> Result<Vec<u8>, Problem> {
+    let decoder = jpeg_decoder(bytes)?;
+    let mut buf = vec![0u8; decoder.total_bytes() as usize];
+    decoder
+        .read_image(&mut buf)
+        .map_err(|e| Problem::CorruptImage(e.to_string()))?;
+    Ok(buf)
+}
+
+#[cfg(not(feature = "archives"))]
+fn decode_jpeg(bytes: &[u8]) -> Result<Vec<u8>, Problem> {
+    jpeg_header(bytes).map(|_| Vec::new())
+}
+
+/// A Radiance decoder over the bytes of a file, as they are or with a line rewritten.
+type RadianceDecoder<'a> = image::codecs::hdr::HdrDecoder<Cursor<Cow<'a, [u8]>>>;
+
+/// A Radiance decoder over `bytes` with ATRIUM's `+X W -Y H` resolution line rewritten to
+/// `-Y W +X H`, and whether the rows then come bottom first (so the decoded image is to be
+/// flipped).
+fn radiance_decoder(bytes: &[u8]) -> Result<(RadianceDecoder<'_>, bool), Problem> {
+    let (bytes, flip) = match atrium_resolution_line(bytes) {
+        Some((at, line)) => {
+            let mut fixed = bytes[..at].to_vec();
+            fixed.extend_from_slice(&line);
+            fixed.extend_from_slice(&bytes[at + line.len()..]);
+            (Cow::Owned(fixed), true)
+        }
+        None => (Cow::Borrowed(bytes), false),
+    };
+    let decoder = image::codecs::hdr::HdrDecoder::new(Cursor::new(bytes))
+        .map_err(|e| Problem::CorruptImage(e.to_string()))?;
+    Ok((decoder, flip))
+}
+
+/// Where a `+X W -Y H` resolution line starts (after the header's blank line) and the
+/// `-Y W +X H` line of the same length that replaces it.
+fn atrium_resolution_line(bytes: &[u8]) -> Option<(usize, Vec<u8>)> {
+    let head = &bytes[..bytes.len().min(64 << 10)];
+    let at = head.windows(2).position(|w| w == b"\n\n")? + 2;
+    let end = at + head[at..].iter().position(|&b| b == b'\n')?;
+    let line = std::str::from_utf8(&head[at..end]).ok()?;
+    let fields: Vec<&str> = line.split_ascii_whitespace().collect();
+    let ["+X", w, "-Y", h] = fields.as_slice() else {
+        return None;
+    };
+    let fixed = format!("-Y {w} +X {h}");
+    (fixed.len() == end - at).then(|| (at, fixed.into_bytes()))
+}
+
+fn decode_radiance(bytes: &[u8], width: u32) -> Result<Vec<f32>, Problem> {
+    let corrupt = |e: image::ImageError| Problem::CorruptImage(e.to_string());
+    let (mut decoder, flip) = radiance_decoder(bytes)?;
+    decoder.set_limits(decoder_limits()).map_err(corrupt)?;
+    let mut buf = vec![0u8; decoder.total_bytes() as usize];
+    decoder.read_image(&mut buf).map_err(corrupt)?;
+    let mut values: Vec<f32> = bytemuck::pod_collect_to_vec(&buf);
+    if flip {
+        let row = width as usize * 3;
+        let rows = values.len() / row.max(1);
+        for y in 0..rows / 2 {
+            let (top, bottom) = values.split_at_mut((rows - 1 - y) * row);
+            top[y * row..(y + 1) * row].swap_with_slice(&mut bottom[..row]);
+        }
+    }
+    Ok(values)
 }
 
 fn png_decoder(bytes: &[u8]) -> image::ImageResult<impl ImageDecoder + '_> {
     let mut reader = image::ImageReader::with_format(Cursor::new(bytes), image::ImageFormat::Png);
-    let mut limits = image::Limits::default();
-    limits.max_image_width = Some(MAX_FILE_SIDE);
-    limits.max_image_height = Some(MAX_FILE_SIDE);
-    limits.max_alloc = Some(4 << 30);
-    reader.limits(limits);
+    reader.limits(decoder_limits());
     reader.into_decoder()
 }
 
-fn check_png_color(color: image::ColorType) -> Result<(), Problem> {
+fn check_8bit_rgb(color: image::ColorType) -> Result<(), Problem> {
     if color == image::ColorType::Rgb8 {
         Ok(())
     } else {
@@ -181,8 +325,18 @@ pub fn decode_image(
             }));
         }
     }
-    let data = match encoding {
-        Encoding::Srgb8 => {
+    let floats = |values: Vec<f32>| {
+        if values.len() != width as usize * height as usize * 3 {
+            return Err(bad(Problem::CorruptImage("truncated pixel data".into())));
+        }
+        Ok(if encoding == Encoding::LinearF16 {
+            SliceData::LinearF16(values.iter().map(|&v| f16::from_f32(v)).collect())
+        } else {
+            SliceData::LinearF32(values)
+        })
+    };
+    let data = match format_of(bytes) {
+        Some(Format::Png) => {
             let decoder =
                 png_decoder(bytes).map_err(|e| bad(Problem::CorruptImage(e.to_string())))?;
             let mut buf = vec![0u8; decoder.total_bytes() as usize];
@@ -191,17 +345,11 @@ pub fn decode_image(
                 .map_err(|e| bad(Problem::CorruptImage(e.to_string())))?;
             SliceData::Srgb8(buf)
         }
-        Encoding::LinearF16 | Encoding::LinearF32 => {
-            let values = decode_exr(bytes).map_err(bad)?;
-            if values.len() != width as usize * height as usize * 3 {
-                return Err(bad(Problem::CorruptImage("truncated pixel data".into())));
-            }
-            if encoding == Encoding::LinearF16 {
-                SliceData::LinearF16(values.iter().map(|&v| f16::from_f32(v)).collect())
-            } else {
-                SliceData::LinearF32(values)
-            }
-        }
+        Some(Format::Jpeg) => SliceData::Srgb8(decode_jpeg(bytes).map_err(bad)?),
+        Some(Format::Exr) => floats(decode_exr(bytes).map_err(bad)?)?,
+        Some(Format::Radiance) => floats(decode_radiance(bytes, width).map_err(bad)?)?,
+        // read_header accepted it.
+        None => return Err(bad(Problem::CorruptImage("unknown format".into()))),
     };
     let image = RgbImage {
         width,
@@ -243,45 +391,6 @@ fn decode_exr(bytes: &[u8]) -> Result<Vec<f32>, Problem> {
         .from_buffered(Cursor::new(bytes))
         .map_err(|e| Problem::CorruptImage(e.to_string()))?;
     Ok(image.layer_data.channel_data.pixels.values)
-}
-
-const HDR_MAGICS: [&[u8]; 2] = [b"#?RADIANCE", b"#?RGBE"];
-
-/// Decodes an environment map held in `bytes`: a Radiance `.hdr` file (RGBE, read as linear
-/// f32) or any image [`decode_image`] reads, with the same size limit and value checks.
-///
-/// # Errors
-///
-/// For a Radiance file, [`BtfError::BadInput`] naming `path`: [`Problem::CorruptImage`] when
-/// it cannot be decoded, [`Problem::TooLargeDecoded`] when it is empty or its pixels would
-/// take more than [`MAX_DECODED_BYTES`], and [`Problem::NonFinite`] or [`Problem::Negative`]
-/// for a bad value. Any other file fails as [`decode_image`] does.
-pub fn decode_environment(path: &Path, bytes: &[u8]) -> Result<RgbImage, BtfError> {
-    if !HDR_MAGICS.iter().any(|m| bytes.starts_with(m)) {
-        return decode_image(path, bytes, None);
-    }
-    let bad = |p| BtfError::bad(path, p);
-    let corrupt = |e: image::ImageError| bad(Problem::CorruptImage(e.to_string()));
-    let decoder = image::codecs::hdr::HdrDecoder::new(Cursor::new(bytes)).map_err(corrupt)?;
-    let (width, height) = decoder.dimensions();
-    let decoded = decoder.total_bytes();
-    if decoded > MAX_DECODED_BYTES || width == 0 || height == 0 {
-        return Err(bad(Problem::TooLargeDecoded {
-            width,
-            height,
-            bytes: decoded,
-            max: MAX_DECODED_BYTES,
-        }));
-    }
-    let mut buf = vec![0u8; decoded as usize];
-    decoder.read_image(&mut buf).map_err(corrupt)?;
-    let image = RgbImage {
-        width,
-        height,
-        data: SliceData::LinearF32(bytemuck::pod_collect_to_vec(&buf)),
-    };
-    check_values(&image).map_err(bad)?;
-    Ok(image)
 }
 
 /// Every value finite and non-negative (only float data can fail).

@@ -1,6 +1,10 @@
-//! Reader for UTIA-style image directories: one image per (light, view) pair named
-//! `tl{θ_light}_pl{φ_light}_tv{θ_view}_pv{φ_view}.png|.exr` (θ polar, φ azimuth, whole degrees),
-//! flat or one sub-folder per view. The layouts are inferred from the angles present.
+//! Reader for images named by their angles: UTIA's folders, one image per (light, view) pair
+//! named `tl{θ_light}_pl{φ_light}_tv{θ_view}_pv{φ_view}.png|.exr`, and Bonn's UBO2003 / ATRIUM
+//! archives, `tl{θ} pl{φ} tv{θ} pv{φ}.jpg|.hdr` (spaces, any prefix, e.g.
+//! `UBO2003/MANYFILES/tv030_pv030/00008 tl000 pl000 tv030 pv030.jpg`), read straight from the
+//! `.zip` as downloaded (random access: only the entries of the slices asked for are inflated)
+//! or from a folder it was unpacked to (θ polar, φ azimuth, whole degrees; up to
+//! [`MAX_FOLDER_DEPTH`] folders deep). The layouts are inferred from the angles present.
 //!
 //! Inference, per axis: the named directions are matched against UTIA 81, then Bonn UBO2014 151,
 //! then a uniform grid (rows of equal size, polar values evenly spaced from 0; the polar range is
@@ -19,8 +23,17 @@ use crate::error::{BtfError, Problem};
 use crate::layout::{Layout, LayoutSpec, UniformGrid};
 use crate::material::{Encoding, LightSlice, MaterialInfo, SliceSource};
 use std::collections::BTreeMap;
-use std::io::Read;
+use std::io::{Read, Seek};
 use std::path::{Path, PathBuf};
+
+/// How many folders deep a folder's images may be (Bonn's archives unpack to three).
+pub const MAX_FOLDER_DEPTH: usize = 4;
+/// The most bytes one image file may take (compressed or not, in a folder or an archive).
+pub const MAX_IMAGE_FILE_BYTES: u64 = 1 << 30;
+/// The largest ratio of an entry's declared to its compressed size accepted (deflate cannot
+/// exceed about 1 032:1; a larger declared size is a lie, a zip bomb).
+#[cfg(feature = "archives")]
+const MAX_DEFLATE_RATIO: u64 = 1100;
 
 /// Which way the files' azimuths turn, seen from above the surface.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -63,9 +76,10 @@ impl NamedDir {
     }
 }
 
-/// Parses `tl015_pl060_tv000_pv000` (the last four `_` parts of a file stem).
+/// Parses `tl015_pl060_tv000_pv000` or `tl015 pl060 tv000 pv000` (the last four `_`- or
+/// space-separated parts of a file stem).
 fn parse_name(stem: &str, orientation: AzimuthOrientation) -> Option<(NamedDir, NamedDir)> {
-    let parts: Vec<&str> = stem.rsplitn(5, '_').collect();
+    let parts: Vec<&str> = stem.rsplitn(5, ['_', ' ']).collect();
     if parts.len() < 4 {
         return None;
     }
@@ -181,98 +195,313 @@ fn uniform_candidate(named: &[NamedDir]) -> Option<LayoutSpec> {
 pub struct ScanReport {
     /// Images used.
     pub images: usize,
-    /// Files skipped because their names do not follow the pattern.
+    /// Files (or archive entries) skipped because their names do not follow the pattern.
     pub ignored: Vec<PathBuf>,
 }
 
-/// A UTIA-style directory opened for reading; images are read per light slice on demand.
+/// How the images are named: UTIA's `tl…_pl…_tv…_pv….png|exr` or Bonn's
+/// `tl… pl… tv… pv….jpg|hdr` (UBO2003, ATRIUM).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Naming {
+    /// Underscores between the angles.
+    Utia,
+    /// Spaces between the angles (Bonn's UBO2003 and ATRIUM archives).
+    Bonn,
+}
+
+/// Where the images are.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Container {
+    /// Files in a folder (and its sub-folders).
+    Folder,
+    /// Entries of a zip archive, read in place.
+    Zip,
+}
+
+/// A seekable byte source an archive is read from (a file, or bytes in memory).
+trait ArchiveBytes: Read + Seek + Send {}
+impl<T: Read + Seek + Send> ArchiveBytes for T {}
+
+#[cfg(feature = "archives")]
+type Archive = zip::ZipArchive<Box<dyn ArchiveBytes>>;
+
+/// The images' bytes: files under the root, or one zip archive's entries (one reader, behind a
+/// lock: entries are read one at a time and decoded in parallel).
+enum Store {
+    Folder,
+    #[cfg(feature = "archives")]
+    Zip(std::sync::Mutex<Archive>),
+}
+
+impl std::fmt::Debug for Store {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Store::Folder => "Folder",
+            #[cfg(feature = "archives")]
+            Store::Zip(_) => "Zip",
+        })
+    }
+}
+
+/// One image: its name (a path under the root, or the entry's name) and, in an archive, its
+/// entry's index.
+#[derive(Clone, Debug)]
+struct Entry {
+    name: PathBuf,
+    #[cfg_attr(not(feature = "archives"), allow(dead_code))]
+    index: usize,
+}
+
+/// A UTIA-style directory, or a Bonn archive, opened for reading; images are read per light
+/// slice on demand.
 #[derive(Debug)]
 pub struct UtiaDir {
     root: PathBuf,
+    store: Store,
+    naming: Naming,
     info: MaterialInfo,
     views: u32,
     /// `files[light * views + view]`.
-    files: Vec<PathBuf>,
+    files: Vec<Entry>,
     report: ScanReport,
 }
 
-/// Lists files directly in `dir` and one level of sub-folders, sorted.
-fn list_candidates(dir: &Path) -> Result<Vec<PathBuf>, BtfError> {
-    let read = |d: &Path| -> Result<Vec<PathBuf>, BtfError> {
-        let mut out = Vec::new();
-        for entry in std::fs::read_dir(d).map_err(|e| BtfError::io(d, e))? {
-            out.push(entry.map_err(|e| BtfError::io(d, e))?.path());
+/// Lists files in `dir` and its sub-folders down to [`MAX_FOLDER_DEPTH`], as paths relative to
+/// `dir`, sorted.
+fn list_folder(dir: &Path) -> Result<Vec<Entry>, BtfError> {
+    fn walk(root: &Path, rel: &Path, depth: usize, out: &mut Vec<Entry>) -> Result<(), BtfError> {
+        let d = root.join(rel);
+        for entry in std::fs::read_dir(&d).map_err(|e| BtfError::io(&d, e))? {
+            let path = entry.map_err(|e| BtfError::io(&d, e))?.path();
+            let Some(name) = path.file_name() else {
+                continue;
+            };
+            let rel = rel.join(name);
+            if path.is_dir() {
+                if depth < MAX_FOLDER_DEPTH {
+                    walk(root, &rel, depth + 1, out)?;
+                }
+            } else if path.is_file() {
+                out.push(Entry {
+                    name: rel,
+                    index: out.len(),
+                });
+            }
         }
-        Ok(out)
-    };
-    let mut files = Vec::new();
-    for p in read(dir)? {
-        if p.is_dir() {
-            files.extend(read(&p)?.into_iter().filter(|f| f.is_file()));
-        } else if p.is_file() {
-            files.push(p);
-        }
+        Ok(())
     }
-    files.sort();
+    let mut files = Vec::new();
+    walk(dir, Path::new(""), 1, &mut files)?;
+    files.sort_by(|a, b| a.name.cmp(&b.name));
     Ok(files)
 }
 
-/// Size and encoding of an image file from its first 4 KiB (a PNG's header is 33 bytes, an
-/// OpenEXR header usually well under 4 KiB; a longer one is read whole).
-fn header_of(path: &Path) -> Result<(u32, u32, Encoding), BtfError> {
-    let mut head = Vec::new();
-    std::fs::File::open(path)
-        .and_then(|f| f.take(4096).read_to_end(&mut head))
-        .map_err(|e| BtfError::io(path, e))?;
-    read_header(path, &head).or_else(|e| {
-        if head.len() < 4096 {
-            return Err(e);
+/// Opens a zip archive and lists its file entries (folders skipped), refusing names that leave
+/// the archive.
+#[cfg(feature = "archives")]
+fn open_zip(root: &Path, bytes: Box<dyn ArchiveBytes>) -> Result<(Store, Vec<Entry>), BtfError> {
+    let bad = |p| BtfError::bad(root, p);
+    let archive =
+        zip::ZipArchive::new(bytes).map_err(|e| bad(Problem::CorruptArchive(e.to_string())))?;
+    let mut entries = Vec::new();
+    for (index, name) in archive.file_names().enumerate() {
+        if name.ends_with('/') {
+            continue;
         }
-        let whole = std::fs::read(path).map_err(|e| BtfError::io(path, e))?;
-        read_header(path, &whole)
-    })
+        let path = PathBuf::from(name);
+        let escapes = name.starts_with(['/', '\\'])
+            || name.contains('\\')
+            || path.components().any(|c| {
+                !matches!(
+                    c,
+                    std::path::Component::Normal(_) | std::path::Component::CurDir
+                )
+            });
+        if escapes {
+            return Err(bad(Problem::EntryEscapes(name.to_string())));
+        }
+        entries.push(Entry { name: path, index });
+    }
+    // file_names() follows the central directory; the index is the entry's position in it.
+    entries.sort_by(|a, b| a.name.cmp(&b.name));
+    Ok((Store::Zip(std::sync::Mutex::new(archive)), entries))
 }
 
-fn rel(root: &Path, p: &Path) -> String {
-    p.strip_prefix(root).unwrap_or(p).display().to_string()
+#[cfg(not(feature = "archives"))]
+fn open_zip(root: &Path, _bytes: Box<dyn ArchiveBytes>) -> Result<(Store, Vec<Entry>), BtfError> {
+    Err(BtfError::bad(
+        root,
+        Problem::NotBuiltIn {
+            what: "zip archives",
+            feature: "archives",
+        },
+    ))
+}
+
+impl Store {
+    /// The first `limit` bytes of `entry` (all of it without a limit), with the entry named
+    /// under `root` in errors.
+    fn read(&self, root: &Path, entry: &Entry, limit: Option<u64>) -> Result<Vec<u8>, BtfError> {
+        let path = root.join(&entry.name);
+        let cap = limit.unwrap_or(MAX_IMAGE_FILE_BYTES);
+        let mut bytes = Vec::new();
+        match self {
+            Store::Folder => {
+                let file = std::fs::File::open(&path).map_err(|e| BtfError::io(&path, e))?;
+                let len = file.metadata().map_err(|e| BtfError::io(&path, e))?.len();
+                if limit.is_none() && len > MAX_IMAGE_FILE_BYTES {
+                    return Err(BtfError::bad(
+                        &path,
+                        Problem::EntryTooLarge {
+                            declared: len,
+                            compressed: len,
+                            max: MAX_IMAGE_FILE_BYTES,
+                        },
+                    ));
+                }
+                file.take(cap)
+                    .read_to_end(&mut bytes)
+                    .map_err(|e| BtfError::io(&path, e))?;
+            }
+            #[cfg(feature = "archives")]
+            Store::Zip(archive) => {
+                let corrupt = |e: &dyn std::fmt::Display| {
+                    BtfError::bad(&path, Problem::CorruptArchive(e.to_string()))
+                };
+                // A panic elsewhere while holding the lock leaves the reader usable: every
+                // read seeks to its entry first.
+                let mut archive = archive.lock().unwrap_or_else(|p| p.into_inner());
+                let file = archive.by_index(entry.index).map_err(|e| corrupt(&e))?;
+                let (declared, compressed) = (file.size(), file.compressed_size());
+                if declared > MAX_IMAGE_FILE_BYTES
+                    || declared > compressed.saturating_mul(MAX_DEFLATE_RATIO) + 1024
+                {
+                    return Err(BtfError::bad(
+                        &path,
+                        Problem::EntryTooLarge {
+                            declared,
+                            compressed,
+                            max: MAX_IMAGE_FILE_BYTES,
+                        },
+                    ));
+                }
+                let want = declared.min(cap);
+                bytes.reserve(want as usize);
+                // One byte more than declared: an entry that inflates past its size is caught
+                // without reading it all.
+                file.take(want + u64::from(limit.is_none()))
+                    .read_to_end(&mut bytes)
+                    .map_err(|e| corrupt(&e))?;
+                if bytes.len() as u64 != want {
+                    return Err(corrupt(&format!(
+                        "entry inflates to {} bytes or more, its header says {declared}",
+                        bytes.len()
+                    )));
+                }
+            }
+        }
+        Ok(bytes)
+    }
+
+    /// Size and encoding of `entry`'s image from its first 4 KiB (a PNG's header is 33 bytes,
+    /// a JPEG's or an OpenEXR header usually well under 4 KiB; a longer one is read whole).
+    fn header(&self, root: &Path, entry: &Entry) -> Result<(u32, u32, Encoding), BtfError> {
+        let path = root.join(&entry.name);
+        let head = self.read(root, entry, Some(4096))?;
+        read_header(&path, &head).or_else(|e| {
+            if head.len() < 4096 {
+                return Err(e);
+            }
+            read_header(&path, &self.read(root, entry, None)?)
+        })
+    }
+}
+
+fn rel(p: &Path) -> String {
+    p.display().to_string()
 }
 
 impl UtiaDir {
-    /// Scans `root`: parses names, infers the layouts, checks that every (light, view) pair is
-    /// present exactly once and that all images share one size and encoding (headers only).
+    /// Opens `root`: a zip archive (a file named `.zip`) or a folder (even one named `.zip`,
+    /// as an archive unpacked beside itself may be). See [`UtiaDir::scan`] for what is checked.
     ///
     /// # Errors
     ///
     /// [`BtfError::Io`] when `root` or a folder in it cannot be listed or an image cannot be
-    /// read; [`BtfError::BadInput`] naming an image whose header [`read_header`] rejects; and
+    /// read; [`BtfError::BadInput`] naming an archive that is not one
+    /// ([`Problem::CorruptArchive`]) or has an entry named outside it
+    /// ([`Problem::EntryEscapes`]); and the errors of [`UtiaDir::scan`].
+    pub fn open(root: impl AsRef<Path>, options: &UtiaReadOptions) -> Result<UtiaDir, BtfError> {
+        let root = root.as_ref().to_path_buf();
+        if is_zip(&root) && root.is_file() {
+            let file = std::fs::File::open(&root).map_err(|e| BtfError::io(&root, e))?;
+            let (store, entries) = open_zip(&root, Box::new(std::io::BufReader::new(file)))?;
+            return UtiaDir::scan(root, store, entries, options);
+        }
+        let entries = list_folder(&root)?;
+        UtiaDir::scan(root, Store::Folder, entries, options)
+    }
+
+    /// Opens a zip archive held in memory (a browser's download); `name` names it in errors.
+    ///
+    /// # Errors
+    ///
+    /// As [`UtiaDir::open`] for an archive.
+    pub fn open_zip_bytes(
+        name: impl AsRef<Path>,
+        bytes: Vec<u8>,
+        options: &UtiaReadOptions,
+    ) -> Result<UtiaDir, BtfError> {
+        let root = name.as_ref().to_path_buf();
+        let (store, entries) = open_zip(&root, Box::new(std::io::Cursor::new(bytes)))?;
+        UtiaDir::scan(root, store, entries, options)
+    }
+
+    /// Parses names, infers the layouts, checks that every (light, view) pair is present
+    /// exactly once and that all images share one size and encoding (headers only).
+    ///
+    /// # Errors
+    ///
+    /// [`BtfError::BadInput`] naming an image whose header [`read_header`] rejects or an entry
+    /// that cannot be read ([`Problem::CorruptArchive`], [`Problem::EntryTooLarge`]); and
     /// [`BtfError::BadInput`] naming `root`: [`Problem::NoImages`], [`Problem::DuplicateAngles`],
     /// [`Problem::MissingAngles`], [`Problem::MixedImageSizes`], [`Problem::MixedEncodings`], or
     /// [`Problem::AbsurdDimensions`] for an image size out of range.
-    pub fn open(root: impl AsRef<Path>, options: &UtiaReadOptions) -> Result<UtiaDir, BtfError> {
-        let root = root.as_ref().to_path_buf();
+    fn scan(
+        root: PathBuf,
+        store: Store,
+        entries: Vec<Entry>,
+        options: &UtiaReadOptions,
+    ) -> Result<UtiaDir, BtfError> {
         let bad = |p| BtfError::bad(&root, p);
-        let mut by_angles: BTreeMap<(NamedDir, NamedDir), PathBuf> = BTreeMap::new();
+        let mut by_angles: BTreeMap<(NamedDir, NamedDir), Entry> = BTreeMap::new();
         let mut ignored = Vec::new();
-        for path in list_candidates(&root)? {
+        let mut spaced = false;
+        for entry in entries {
+            let path = &entry.name;
             let ext = path
                 .extension()
                 .and_then(|e| e.to_str())
                 .map(str::to_ascii_lowercase);
-            let parsed = match (ext.as_deref(), path.file_stem().and_then(|s| s.to_str())) {
-                (Some("png" | "exr"), Some(stem)) => parse_name(stem, options.orientation),
+            let stem = path.file_stem().and_then(|s| s.to_str());
+            let parsed = match (ext.as_deref(), stem) {
+                (Some("png" | "exr" | "jpg" | "jpeg" | "hdr"), Some(stem)) => {
+                    parse_name(stem, options.orientation).map(|key| (key, stem.contains(' ')))
+                }
                 _ => None,
             };
-            let Some(key) = parsed else {
-                ignored.push(path);
+            let Some((key, has_space)) = parsed else {
+                ignored.push(entry.name);
                 continue;
             };
+            spaced |= has_space;
             if let Some(first) = by_angles.get(&key) {
                 return Err(bad(Problem::DuplicateAngles {
-                    first: rel(&root, first),
-                    second: rel(&root, &path),
+                    first: rel(&first.name),
+                    second: rel(path),
                 }));
             }
-            by_angles.insert(key, path);
+            by_angles.insert(key, entry);
         }
         if by_angles.is_empty() {
             return Err(bad(Problem::NoImages));
@@ -286,9 +515,9 @@ impl UtiaDir {
         let (light_spec, light_map) = infer_layout(&distinct(|k| k.0), options.tolerance_deg);
         let (view_spec, view_map) = infer_layout(&distinct(|k| k.1), options.tolerance_deg);
         let (lights, views) = (light_map.len(), view_map.len());
-        let mut files: Vec<Option<PathBuf>> = vec![None; lights * views];
-        for ((l, v), path) in &by_angles {
-            files[light_map[l] as usize * views + view_map[v] as usize] = Some(path.clone());
+        let mut files: Vec<Option<Entry>> = vec![None; lights * views];
+        for ((l, v), entry) in by_angles {
+            files[light_map[&l] as usize * views + view_map[&v] as usize] = Some(entry);
         }
         let missing: Vec<String> = light_map
             .keys()
@@ -309,34 +538,38 @@ impl UtiaDir {
                     .join(", "),
             }));
         }
-        let files: Vec<PathBuf> = files.into_iter().flatten().collect();
-        // Headers only (4 KiB a file), in parallel; then one pass for consistency.
+        let files: Vec<Entry> = files.into_iter().flatten().collect();
+        // Headers only (4 KiB an image), in parallel (an archive's are read in turn); then one
+        // pass for consistency.
         let headers: Vec<(u32, u32, Encoding)> =
-            crate::parallel::try_map(&files, |p| header_of(p))?;
-        let (p0, h0) = (&files[0], headers[0]);
-        for (path, header) in files.iter().zip(&headers) {
+            crate::parallel::try_map(&files, |e| store.header(&root, e))?;
+        let (p0, h0) = (&files[0].name, headers[0]);
+        for (entry, header) in files.iter().zip(&headers) {
             if (h0.0, h0.1) != (header.0, header.1) {
                 return Err(bad(Problem::MixedImageSizes {
-                    first: rel(&root, p0),
+                    first: rel(p0),
                     first_size: format!("{}x{}", h0.0, h0.1),
-                    other: rel(&root, path),
+                    other: rel(&entry.name),
                     other_size: format!("{}x{}", header.0, header.1),
                 }));
             }
             if h0.2 != header.2 {
                 return Err(bad(Problem::MixedEncodings {
-                    first: rel(&root, p0),
+                    first: rel(p0),
                     first_encoding: h0.2.to_string(),
-                    other: rel(&root, path),
+                    other: rel(&entry.name),
                     other_encoding: header.2.to_string(),
                 }));
             }
         }
         let (width, height, encoding) = h0;
-        let name = root
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "material".into());
+        // An archive is named without its `.zip`.
+        let name = match store {
+            Store::Folder => root.file_name(),
+            #[cfg(feature = "archives")]
+            Store::Zip(_) => root.file_stem(),
+        };
+        let name = name.map_or_else(|| "material".into(), |n| n.to_string_lossy().into_owned());
         let info = MaterialInfo {
             name,
             light_layout: light_spec,
@@ -352,13 +585,15 @@ impl UtiaDir {
                 ignored,
             },
             root,
+            store,
+            naming: if spaced { Naming::Bonn } else { Naming::Utia },
             info,
             views: views as u32,
             files,
         })
     }
 
-    /// The directory.
+    /// The folder or archive.
     pub fn root(&self) -> &Path {
         &self.root
     }
@@ -368,13 +603,56 @@ impl UtiaDir {
         &self.report
     }
 
-    /// The file holding (light, view).
+    /// How the images are named.
+    pub fn naming(&self) -> Naming {
+        self.naming
+    }
+
+    /// Where the images are.
+    pub fn container(&self) -> Container {
+        match self.store {
+            Store::Folder => Container::Folder,
+            #[cfg(feature = "archives")]
+            Store::Zip(_) => Container::Zip,
+        }
+    }
+
+    /// What it is, in words (UTIA folder, Bonn archive, ...).
+    pub fn kind(&self) -> &'static str {
+        match (self.naming, self.container()) {
+            (Naming::Utia, Container::Folder) => "folder of UTIA-style images",
+            (Naming::Utia, Container::Zip) => "zip archive of UTIA-style images",
+            (Naming::Bonn, Container::Folder) => "folder of Bonn UBO2003/ATRIUM images",
+            (Naming::Bonn, Container::Zip) => "Bonn UBO2003/ATRIUM zip archive",
+        }
+    }
+
+    /// The image files' format, by the first one's extension: PNG, OpenEXR, JPEG or Radiance HDR
+    /// (one encoding throughout was checked when it opened).
+    pub fn image_format(&self) -> &'static str {
+        let ext = self.files[0].name.extension().and_then(|e| e.to_str());
+        match ext.map(str::to_ascii_lowercase).as_deref() {
+            Some("png") => "PNG",
+            Some("exr") => "OpenEXR",
+            Some("jpg" | "jpeg") => "JPEG",
+            _ => "Radiance HDR",
+        }
+    }
+
+    /// Where (light, view)'s image is: its path under [`UtiaDir::root`], or its entry's name
+    /// in the archive.
     ///
     /// # Panics
     /// When `light` or `view` is outside the directory's layouts.
     pub fn image_path(&self, light: u32, view: u32) -> &Path {
-        &self.files[(light * self.views + view) as usize]
+        &self.files[(light * self.views + view) as usize].name
     }
+}
+
+/// Whether `path` names a zip archive (by its extension).
+pub fn is_zip(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("zip"))
 }
 
 impl SliceSource for UtiaDir {
@@ -395,12 +673,20 @@ impl SliceSource for UtiaDir {
             self.info.image_height,
             self.info.encoding,
         );
+        let start = (light * self.views) as usize;
+        let entries = &self.files[start..start + self.views as usize];
+        // Read in turn (an archive has one reader), decode in parallel.
+        let bytes: Vec<Vec<u8>> = entries
+            .iter()
+            .map(|e| self.store.read(&self.root, e, None))
+            .collect::<Result<_, _>>()?;
+        let pairs: Vec<(&Entry, Vec<u8>)> = entries.iter().zip(bytes).collect();
+        let images = crate::parallel::try_map(&pairs, |(entry, bytes)| {
+            decode_image(&self.root.join(&entry.name), bytes, Some((w, h, encoding)))
+        })?;
         let mut slice = LightSlice::zeroed(encoding, self.views, w, h);
-        for view in 0..self.views {
-            let path = self.image_path(light, view);
-            let bytes = std::fs::read(path).map_err(|e| BtfError::io(path, e))?;
-            let image = decode_image(path, &bytes, Some((w, h, encoding)))?;
-            slice.set_view_image(view, &image)?;
+        for (view, image) in images.iter().enumerate() {
+            slice.set_view_image(view as u32, image)?;
         }
         Ok(slice)
     }

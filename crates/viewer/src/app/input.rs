@@ -50,7 +50,7 @@ impl ViewerApp {
                     self.dialog = Some(FileDialog::new(Pick::Material));
                 }
                 #[cfg(target_arch = "wasm32")]
-                ui.label("Drop a Bonn .btf file on the page to open it");
+                ui.label("Drop a Bonn .btf file or .zip archive on the page to open it");
             });
             ui.menu_button("Environment", |ui| {
                 for (label, choice) in [

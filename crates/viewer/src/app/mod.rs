@@ -538,12 +538,13 @@ impl ViewerApp {
         self.changed();
     }
 
-    /// A folder or a `.btf` file is a material, an `.hdr` or `.exr` file an environment,
-    /// anything else a mesh.
+    /// A folder, a `.btf` file or a `.zip` archive is a material, an `.hdr` or `.exr` file an
+    /// environment, anything else a mesh.
     fn open_path(&mut self, path: PathBuf) {
         if btf_core::environment::is_environment_file(&path) {
             self.set_environment(EnvironmentChoice::Path(path));
         } else if path.is_dir()
+            || btf_core::utia_dir::is_zip(&path)
             || path
                 .extension()
                 .is_some_and(|e| e.eq_ignore_ascii_case("btf"))
@@ -554,8 +555,8 @@ impl ViewerApp {
         }
     }
 
-    /// A material from a file's bytes (a `.btf` dropped on the web page or fetched from a URL);
-    /// anything else is refused in the log.
+    /// A material from a file's bytes (a `.btf` or a Bonn `.zip` archive dropped on the web page
+    /// or fetched from a URL); anything else is refused in the log.
     pub fn open_bytes(&mut self, name: &str, bytes: &[u8]) {
         if btf_core::environment::is_environment_file(std::path::Path::new(name)) {
             match self.library.insert_environment_bytes(name, bytes) {

@@ -2,10 +2,10 @@
 //! (`#btf-viewer`), WebGPU where the browser has it and WebGL2 otherwise. The page's query string
 //! holds the native command line's options (`?scene=object&light=30,45&mode=nearest`), plus
 //! `bare` (only the rendered image), `backend=webgpu|webgl` and `material=URL` (a Bonn `.btf`
-//! file or a package fetched over HTTP). Built-in materials are generated in the page, in memory,
+//! file, a Bonn UBO2003 / ATRIUM `.zip` archive or a package fetched over HTTP). Built-in materials are generated in the page, in memory,
 //! at [`WEB_BUILTIN_SIZE`] unless `builtin-size=N` says otherwise, and lit by an environment
-//! through their environment factors fetched from [`WEB_FACTORS_DIR`]; a `.btf` file dropped on
-//! the page opens too. The log reaches the browser console, and the console says when the first
+//! through their environment factors fetched from [`WEB_FACTORS_DIR`]; a `.btf` file or a `.zip`
+//! archive dropped on the page opens too. The log reaches the browser console, and the console says when the first
 //! complete frame is on screen (what the browser test waits for), with `frames=N` the frame
 //! rate, and with `inspect=X,Y` what the pixel inspector found there.
 

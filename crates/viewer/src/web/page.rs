@@ -16,7 +16,7 @@ use web_time::Instant;
 
 /// A material whose bytes arrived (fetched or dropped), for the next frame to open.
 enum Arrival {
-    /// One file (a `.btf`), by its name.
+    /// One file (a `.btf` or a `.zip` archive), by its name.
     File(String, Result<Vec<u8>, ViewerError>),
     /// A package (of images or factors): its files by their names in the package.
     Package(String, Result<HashMap<String, Vec<u8>>, ViewerError>),
@@ -295,11 +295,11 @@ impl WebApp {
     }
 }
 
-/// The material at `url`: a `.btf` file, or else a package directory.
+/// The material at `url`: a `.btf` file or a `.zip` archive, or else a package directory.
 async fn fetch_material(url: &str) -> Arrival {
     // Named by the URL in errors; the viewer labels it with the last part.
     let base = url.trim_end_matches("material.json").trim_end_matches('/');
-    if base.to_lowercase().ends_with(".btf") {
+    if base.to_lowercase().ends_with(".btf") || base.to_lowercase().ends_with(".zip") {
         return Arrival::File(url.into(), fetch(url).await.map_err(|e| at(url, e)));
     }
     Arrival::Package(base.into(), fetch_package(base).await)

@@ -293,7 +293,7 @@ fn bad_files_end_in_a_log_entry_and_a_fallback() {
         h.state()
             .log
             .iter()
-            .any(|l| l.message.contains("no UTIA-style images")),
+            .any(|l| l.message.contains("no images named by their angles")),
         "{:?}",
         h.state().log
     );
@@ -629,4 +629,60 @@ fn environments_light_the_scene_and_bad_ones_fall_back_to_the_sky() {
         "{log:?}"
     );
     assert!(btf_core::factor::FactorisedBtf::open(&kept[0]).is_ok());
+}
+
+/// A Bonn UBO2003-style zip archive opens as downloaded, from disk (the menu, `--material`) and
+/// from bytes (the web page's URL or drop), streams its light slices and renders; a file of
+/// another kind is refused by name.
+#[test]
+fn bonn_archives_open_from_disk_and_from_bytes_and_render() {
+    use btf_core::bonn_archive::{ImageFormat, write_bonn_archive};
+    use btf_core::layout::{LayoutSpec, UniformGrid};
+    use btf_core::synth::SynthSource;
+    let tmp = tempfile::tempdir().unwrap();
+    let grid = LayoutSpec::Uniform(UniformGrid {
+        azimuth_steps: 6,
+        polar_steps: 3,
+        max_polar_deg: 75.0,
+    });
+    let source = SynthSource::new(
+        MaterialKind::Fabric,
+        1,
+        grid.clone(),
+        grid,
+        16,
+        btf_core::Encoding::Srgb8,
+    )
+    .unwrap()
+    .with_rays_per_pixel_side(1);
+    let archive = tmp.path().join("UBO_FABRIC.zip");
+    write_bonn_archive(&archive, &source, ImageFormat::Jpeg { quality: 90 }).unwrap();
+    let mut lib = library(tmp.path());
+    let m = lib.get(&MaterialChoice::Path(archive.clone()), None);
+    assert!(matches!(m, Material::Btf(_)), "{m:?}");
+    let settings = ViewerSettings {
+        scene: DemoScene::Plane,
+        material: MaterialChoice::Path(archive.clone()),
+        ..Default::default()
+    };
+    let out = tmp.path().join("shot.png");
+    let problems = viewer::headless::screenshot(&settings, (64, 48), &out, &mut lib).unwrap();
+    assert!(problems.is_empty(), "{problems:?}");
+    let from_disk = image::open(&out).unwrap().to_rgb8();
+    assert!(
+        from_disk.pixels().any(|p| p.0 != [0, 0, 0]),
+        "rendered black"
+    );
+    let bytes = std::fs::read(&archive).unwrap();
+    let choice = lib.insert_bytes("UBO_FABRIC.zip", &bytes).unwrap();
+    assert!(matches!(lib.get(&choice, None), Material::Btf(_)));
+    let memory = ViewerSettings {
+        material: choice,
+        ..settings
+    };
+    let problems = viewer::headless::screenshot(&memory, (64, 48), &out, &mut lib).unwrap();
+    assert!(problems.is_empty(), "{problems:?}");
+    assert_eq!(image::open(&out).unwrap().to_rgb8(), from_disk);
+    let refused = lib.insert_bytes("notes.txt", b"x").unwrap_err().to_string();
+    assert!(refused.contains(".zip archive"), "{refused}");
 }
