@@ -16,6 +16,8 @@
 
 #[path = "common/memory.rs"]
 mod memory;
+#[path = "common/steps.rs"]
+mod steps;
 
 use btf_core::bonn_archive::{ImageFormat, write_bonn_archive};
 use btf_core::layout::LayoutSpec;
@@ -139,17 +141,7 @@ fn main() {
     println!("| step | seconds | peak memory MiB | |");
     println!("|---|---:|---:|---|");
     for name in ["inspect", "slice", "first-frame"] {
-        let output = std::process::Command::new(&args[0])
-            .args(["--step", name])
-            .arg(&path)
-            .output()
-            .expect("run a step");
-        assert!(
-            output.status.success(),
-            "{name}: {}",
-            String::from_utf8_lossy(&output.stderr)
-        );
-        let line = String::from_utf8_lossy(&output.stdout);
+        let line = steps::run_step(name, &[&path]);
         let mut fields = line.trim().splitn(3, ' ');
         let seconds: f64 = fields.next().unwrap().parse().unwrap();
         let peak: f64 = fields.next().unwrap().parse().unwrap();

@@ -17,6 +17,8 @@
 
 #[path = "common/memory.rs"]
 mod memory;
+#[path = "common/steps.rs"]
+mod steps;
 #[path = "common/ubo2014.rs"]
 mod ubo2014;
 
@@ -105,18 +107,7 @@ fn main() {
     println!("|---|---:|---:|---:|---|");
     let out = tmp.path().join("package");
     for name in ["inspect", "pack", "viewer", "viewer-pbr"] {
-        let output = std::process::Command::new(&args[0])
-            .args(["--step", name])
-            .arg(&path)
-            .arg(&out)
-            .output()
-            .expect("run a step");
-        assert!(
-            output.status.success(),
-            "{name}: {}",
-            String::from_utf8_lossy(&output.stderr)
-        );
-        let line = String::from_utf8_lossy(&output.stdout);
+        let line = steps::run_step(name, &[&path, &out]);
         let v: Vec<f64> = line
             .split_whitespace()
             .map(|x| x.parse().expect("a number"))

@@ -1,6 +1,7 @@
 //! Benchmark (not a test): what the renderer keeps resident of an image BTF at a real size
-//! under the default slice budget (512 MiB), and what that choice costs. For the plane and the
-//! object scene at 1280x720, in the default mode (full interpolation, bilinear) and trilinear:
+//! under the default slice budget (512 MiB), and what that choice costs. For the plane scene at
+//! 1280x720, as it opens and seen from 8 times as far, in the default mode (full interpolation,
+//! bilinear) and trilinear:
 //! the slices needed and resident, the encoding and the mip level the layers start at, the
 //! bytes on the GPU; the ΔE2000 of that frame against the same frame with everything it needs
 //! resident (a budget as large as the whole material); and the frame time against the same
@@ -94,7 +95,7 @@ fn main() {
         "| scene, mode | slices needed / resident | GPU encoding | layers start at | resident MiB (budget 512) | ΔE2000 against all resident (mean, p95) | ms | ms with fabric 128 | ratio |"
     );
     println!("|---|---:|---|---|---:|---:|---:|---:|---:|");
-    for demo in [DemoScene::Plane, DemoScene::Object] {
+    for distance in [1.0f32, 8.0] {
         for spatial in [SpatialFilter::Bilinear, SpatialFilter::Trilinear] {
             let options = RenderOptions {
                 sampling: SampleOptions {
@@ -106,7 +107,10 @@ fn main() {
                 ..RenderOptions::default()
             };
             let make = |m: &Arc<BtfMaterial>, options: RenderOptions| -> Scene {
-                scene(&demo, Material::Btf(m.clone()), options).0
+                let mut s = scene(&DemoScene::Plane, Material::Btf(m.clone()), options).0;
+                s.camera.position =
+                    s.camera.target + (s.camera.position - s.camera.target) * distance;
+                s
             };
             let chosen = make(&big, options);
             let frame = renderer
@@ -161,7 +165,7 @@ fn main() {
                 .expect("frames");
             let r = renderer.residency(big.id()).expect("seen");
             println!(
-                "| {demo:?}, interpolated, {spatial:?} | {needed} / {} | {:?} | level {} ({}x{}) | {:.1} | {mean:.3}, {p95:.3} ({all_resident} resident) | {ms:.1} | {small_ms:.1} | {:.2} |",
+                "| plane at {distance}x, interpolated, {spatial:?} | {needed} / {} | {:?} | level {} ({}x{}) | {:.1} | {mean:.3}, {p95:.3} ({all_resident} resident) | {ms:.1} | {small_ms:.1} | {:.2} |",
                 r.resident_lights.len(),
                 r.gpu_encoding,
                 r.base_level,

@@ -6,7 +6,8 @@
 # viewer's first frame of the plane under one light from the archive and from the package, each
 # with its wall time, peak memory (/usr/bin/time's maximum resident set) and disk. Then
 # `cargo bench --bench real_size` on the package: what the renderer keeps resident under its
-# budget and what that costs. Figures: docs/benchmarks.md.
+# budget and what that costs. Figures: docs/benchmarks.md. At 512 it takes over an hour on two
+# cores (BC7 alone about 53 minutes; the capture, made once, 4 minutes).
 #
 #   scripts/real-size.sh [SIZE]
 set -euo pipefail
@@ -52,8 +53,12 @@ step "compress lpca (rank 8, 16 clusters)" "$work/lpca" "$cli" --quiet compress 
 step "sample" - "$cli" sample "$work/packed" --light 30,100 --view 27,110 --uv 0.25,0.5
 for material in capture.zip packed bc1; do
     step "viewer's first frame, plane, $material" "$work/first-frame-${material%.zip}.png" \
-        "$viewer" --scene plane --material "$work/$material" --light 30,45 --size 1280x720 \
-        --screenshot "$work/first-frame-${material%.zip}.png"
+        "$viewer" --scene plane --material "$work/$material" --environment none --light 30,45 \
+        --size 1280x720 --screenshot "$work/first-frame-${material%.zip}.png"
 done
+# Under the default sky an image material is first factorised for the environment.
+step "viewer's first frame, plane, packed, under the sky" "$work/first-frame-sky.png" \
+    "$viewer" --scene plane --material "$work/packed" --light 30,45 --size 1280x720 \
+    --screenshot "$work/first-frame-sky.png"
 cat "$work/inspect the archive.log"
 cargo bench -q --bench real_size -- "$work/packed"

@@ -423,14 +423,20 @@ fn rel(p: &Path) -> String {
 
 impl UtiaDir {
     /// Opens `root`: a zip archive (a file named `.zip`) or a folder (even one named `.zip`,
-    /// as an archive unpacked beside itself may be). See [`UtiaDir::scan`] for what is checked.
+    /// as an archive unpacked beside itself may be). Parses the names, infers the layouts, and
+    /// checks that every (light, view) pair is present exactly once and that all images share
+    /// one size and encoding (headers only).
     ///
     /// # Errors
     ///
     /// [`BtfError::Io`] when `root` or a folder in it cannot be listed or an image cannot be
     /// read; [`BtfError::BadInput`] naming an archive that is not one
     /// ([`Problem::CorruptArchive`]) or has an entry named outside it
-    /// ([`Problem::EntryEscapes`]); and the errors of [`UtiaDir::scan`].
+    /// ([`Problem::EntryEscapes`]), an image whose header [`read_header`] rejects, or an entry
+    /// that cannot be read ([`Problem::CorruptArchive`], [`Problem::EntryTooLarge`]); and
+    /// [`BtfError::BadInput`] naming `root`: [`Problem::NoImages`], [`Problem::DuplicateAngles`],
+    /// [`Problem::MissingAngles`], [`Problem::MixedImageSizes`], [`Problem::MixedEncodings`], or
+    /// [`Problem::AbsurdDimensions`] for an image size out of range.
     pub fn open(root: impl AsRef<Path>, options: &UtiaReadOptions) -> Result<UtiaDir, BtfError> {
         let root = root.as_ref().to_path_buf();
         if is_zip(&root) && root.is_file() {
@@ -457,16 +463,7 @@ impl UtiaDir {
         UtiaDir::scan(root, store, entries, options)
     }
 
-    /// Parses names, infers the layouts, checks that every (light, view) pair is present
-    /// exactly once and that all images share one size and encoding (headers only).
-    ///
-    /// # Errors
-    ///
-    /// [`BtfError::BadInput`] naming an image whose header [`read_header`] rejects or an entry
-    /// that cannot be read ([`Problem::CorruptArchive`], [`Problem::EntryTooLarge`]); and
-    /// [`BtfError::BadInput`] naming `root`: [`Problem::NoImages`], [`Problem::DuplicateAngles`],
-    /// [`Problem::MissingAngles`], [`Problem::MixedImageSizes`], [`Problem::MixedEncodings`], or
-    /// [`Problem::AbsurdDimensions`] for an image size out of range.
+    /// What [`UtiaDir::open`] does once the entries are listed.
     fn scan(
         root: PathBuf,
         store: Store,
