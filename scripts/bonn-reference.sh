@@ -3,7 +3,7 @@
 # (its `Ubo2003` and `AtriumHdr` classes): writes the fixture archives with btf-core, decodes
 # them with btf-extractor and stores what it decoded next to them; tests/integration/
 # bonn_reference.rs then compares btf-core's decoding with it on every test run (no Python
-# there). Needs btf-extractor (see docs/conventions.md for its install line) and FreeImage
+# there). Needs btf-extractor (the script prints its install line when it is missing) and FreeImage
 # (`apt-get install libfreeimage3`, which its HDR reader loads); run it after changing the
 # fixtures or the archive reader.
 set -euo pipefail
