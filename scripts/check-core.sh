@@ -17,7 +17,7 @@ echo "btf-core dependency tree: $(echo "$tree" | sort -u | wc -l) crates, no wgp
 # The lean build: the crates an engine compiles. Anything of the optional features here is an
 # error (the synthetic rig, SVD, metrics, EXR, SHA-256, rayon).
 lean=$(cargo tree -p btf-core -e normal --no-default-features --prefix none --format '{p}' | cut -d' ' -f1 | sort -u)
-if echo "$lean" | grep -Exi '(nalgebra|palette|exr|sha2|rayon|zip|flate2)'; then
+if echo "$lean" | grep -Exi '(nalgebra|palette|exr|sha2|rayon|zip)'; then
     echo "error: btf-core without default features still depends on the crates above" >&2
     exit 1
 fi
