@@ -359,10 +359,33 @@ fn files_are_not_mistaken_for_archives() {
     let e = open_material(&other, &UtiaReadOptions::default()).unwrap_err();
     assert!(matches!(problem(&e), Problem::NotAMaterial), "{e}");
     assert!(e.to_string().contains("UBO2003/ATRIUM .zip"), "{e}");
+    // A UTIA name whose prefix holds a space is still UTIA's naming.
+    let (path, _) = jpeg_archive(tmp.path());
+    let utia = tmp.path().join("utia");
+    std::fs::create_dir(&utia).unwrap();
+    let jpeg = &entries(&path)[0].1;
+    std::fs::write(utia.join("my fabric_tl000_pl000_tv000_pv000.jpg"), jpeg).unwrap();
+    let dir = UtiaDir::open(&utia, &UtiaReadOptions::default()).unwrap();
+    assert_eq!(
+        (dir.naming(), dir.container()),
+        (Naming::Utia, Container::Folder)
+    );
     // The names parse with either separator.
     let d = Spherical::from_deg(15.0, 60.0);
     assert_eq!(
         bonn_file_name(1, d, d, ImageFormat::AtriumHdr),
         "UBO2003/MANYFILES/tv015_pv060/00001 tl015 pl060 tv015 pv060.hdr"
     );
+}
+
+#[test]
+fn grey_jpegs_are_refused_as_not_rgb() {
+    use image::ImageEncoder;
+    let mut grey = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut grey, 90)
+        .write_image(&[128u8; 64], 8, 8, image::ExtendedColorType::L8)
+        .unwrap();
+    let e = decode_image(Path::new("grey.jpg"), &grey, None).unwrap_err();
+    assert!(matches!(problem(&e), Problem::PixelFormat(_)), "{e}");
+    assert!(e.to_string().starts_with("grey.jpg: "), "{e}");
 }

@@ -281,8 +281,8 @@ fn exr_header(bytes: &[u8]) -> Result<(u32, u32, Encoding), Problem> {
     Ok((w, h, encoding))
 }
 
-/// Decodes a PNG or OpenEXR file held in `bytes`, requiring `expected` size and encoding when
-/// given, and checking that every value is finite and non-negative.
+/// Decodes a PNG, JPEG, OpenEXR or Radiance file held in `bytes`, requiring `expected` size and
+/// encoding when given, and checking that every value is finite and non-negative.
 ///
 /// # Errors
 ///

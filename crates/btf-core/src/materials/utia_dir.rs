@@ -417,10 +417,6 @@ impl Store {
     }
 }
 
-fn rel(p: &Path) -> String {
-    p.display().to_string()
-}
-
 impl UtiaDir {
     /// Opens `root`: a zip archive (a file named `.zip`) or a folder (even one named `.zip`,
     /// as an archive unpacked beside itself may be). Parses the names, infers the layouts, and
@@ -483,7 +479,11 @@ impl UtiaDir {
             let stem = path.file_stem().and_then(|s| s.to_str());
             let parsed = match (ext.as_deref(), stem) {
                 (Some("png" | "exr" | "jpg" | "jpeg" | "hdr"), Some(stem)) => {
-                    parse_name(stem, options.orientation).map(|key| (key, stem.contains(' ')))
+                    // Bonn's names separate the angles by spaces (a prefix may hold either).
+                    let spaced = stem
+                        .rsplit_once(['_', ' '])
+                        .is_some_and(|(head, _)| stem.as_bytes()[head.len()] == b' ');
+                    parse_name(stem, options.orientation).map(|key| (key, spaced))
                 }
                 _ => None,
             };
@@ -494,8 +494,8 @@ impl UtiaDir {
             spaced |= has_space;
             if let Some(first) = by_angles.get(&key) {
                 return Err(bad(Problem::DuplicateAngles {
-                    first: rel(&first.name),
-                    second: rel(path),
+                    first: first.name.display().to_string(),
+                    second: path.display().to_string(),
                 }));
             }
             by_angles.insert(key, entry);
@@ -544,17 +544,17 @@ impl UtiaDir {
         for (entry, header) in files.iter().zip(&headers) {
             if (h0.0, h0.1) != (header.0, header.1) {
                 return Err(bad(Problem::MixedImageSizes {
-                    first: rel(p0),
+                    first: p0.display().to_string(),
                     first_size: format!("{}x{}", h0.0, h0.1),
-                    other: rel(&entry.name),
+                    other: entry.name.display().to_string(),
                     other_size: format!("{}x{}", header.0, header.1),
                 }));
             }
             if h0.2 != header.2 {
                 return Err(bad(Problem::MixedEncodings {
-                    first: rel(p0),
+                    first: p0.display().to_string(),
                     first_encoding: h0.2.to_string(),
-                    other: rel(&entry.name),
+                    other: entry.name.display().to_string(),
                     other_encoding: header.2.to_string(),
                 }));
             }
