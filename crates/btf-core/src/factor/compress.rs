@@ -76,71 +76,95 @@ struct SliceColumns<'a> {
     entries: Entries,
     rows: usize,
     blocks: Vec<usize>,
-    /// The slice's row (texel x channel) of each matrix row, when they are reordered (texels
-    /// grouped by cluster).
+    /// The slice's row (texel x channel, or texel for a channel model's rows) of each matrix
+    /// row, when they are reordered (texels grouped by cluster).
     order: Option<Vec<usize>>,
+    /// Each sRGB byte in the factor space (`Entries::Space`): `space.encode(linear)` without two
+    /// powers per value.
+    srgb8_encoded: [f32; 256],
+}
+
+impl<'a> SliceColumns<'a> {
+    fn new(
+        source: &'a (dyn SliceSource + Sync),
+        entries: Entries,
+        rows: usize,
+        blocks: Vec<usize>,
+    ) -> SliceColumns<'a> {
+        let linear = crate::tonemap::srgb8_to_linear_table();
+        let srgb8_encoded = std::array::from_fn(|b| match entries {
+            Entries::Space(space, _) => space.encode(linear[b]),
+            Entries::Channel(..) => linear[b],
+        });
+        SliceColumns {
+            source,
+            entries,
+            rows,
+            blocks,
+            order: None,
+            srgb8_encoded,
+        }
+    }
 }
 
 impl svd::ColumnBlocks for SliceColumns<'_> {
     type Error = BtfError;
+    type Block = crate::material::LightSlice;
     fn rows(&self) -> usize {
         self.rows
     }
     fn block_columns(&self) -> &[usize] {
         &self.blocks
     }
-    fn load(&self, index: usize) -> Result<DMatrix<f32>, BtfError> {
-        let slice = self.source.load_slice(index as u32)?;
-        let views = self.blocks[index];
-        // The slice is `[view][row][column][rgb]`: column-major with one column per view, so the
-        // matrix's values are the slice's, converted (and reordered when texels are grouped).
-        let values = match self.entries {
-            Entries::Space(space, basis) => {
-                let mut values = space_values(slice.data(), space);
-                if basis != ColorBasis::Rgb {
-                    for rgb in values.chunks_exact_mut(3) {
-                        let c = basis.forward([rgb[0], rgb[1], rgb[2]]);
-                        rgb.copy_from_slice(&c);
-                    }
-                }
-                values
-            }
-            Entries::Channel(model, channel) => {
-                let data = slice.data();
-                (0..data.len() / 3)
-                    .map(|t| {
-                        let o = t * 3;
-                        let rgb = [data.linear(o), data.linear(o + 1), data.linear(o + 2)];
-                        model.from_rgb(rgb)[channel]
-                    })
-                    .collect()
-            }
+    fn load(&self, index: usize) -> Result<crate::material::LightSlice, BtfError> {
+        self.source.load_slice(index as u32)
+    }
+    fn read_rows(
+        &self,
+        slice: &crate::material::LightSlice,
+        rows: std::ops::Range<usize>,
+        panel: &mut DMatrix<f32>,
+    ) {
+        use crate::material::SliceData;
+        let data = slice.data();
+        // Channel value `i` of the slice, `[view][row][column][rgb]`, in the factor space (or
+        // linear, for a colour model).
+        let value = |i: usize| match (data, self.entries) {
+            (SliceData::Srgb8(bytes), _) => self.srgb8_encoded[bytes[i] as usize],
+            (_, Entries::Space(space, _)) => space.encode(data.linear(i)),
+            (_, Entries::Channel(..)) => data.linear(i),
         };
+        let rgb = |i: usize| [value(i), value(i + 1), value(i + 2)];
         // A non-finite value (an HDR file may hold one) is 0: one NaN would make every factor
         // NaN, and the eigensolver never converge.
         let finite = |x: f32| if x.is_finite() { x } else { 0.0 };
-        Ok(match &self.order {
-            None => DMatrix::from_iterator(self.rows, views, values.into_iter().map(finite)),
-            Some(order) => DMatrix::from_fn(self.rows, views, |i, v| {
-                finite(values[v * self.rows + order[i]])
-            }),
-        })
-    }
-}
-
-/// Every channel value of `data` in `space` (a table for 8-bit data: the same values as
-/// `space.encode(data.linear(i))`, without two powers per value).
-fn space_values(data: &crate::material::SliceData, space: FactorSpace) -> Vec<f32> {
-    use crate::material::SliceData;
-    match data {
-        SliceData::Srgb8(bytes) => {
-            let linear = crate::tonemap::srgb8_to_linear_table();
-            let table: [f32; 256] = std::array::from_fn(|b| space.encode(linear[b]));
-            bytes.iter().map(|&b| table[b as usize]).collect()
+        let view_values = match self.entries {
+            Entries::Space(..) => self.rows,
+            Entries::Channel(..) => 3 * self.rows,
+        };
+        for (v, mut column) in panel.column_iter_mut().enumerate() {
+            let view = v * view_values;
+            // The common case (8-bit RGB rows in slice order) is a table lookup per byte.
+            if let (SliceData::Srgb8(bytes), Entries::Space(_, ColorBasis::Rgb), None) =
+                (data, self.entries, &self.order)
+            {
+                let bytes = &bytes[view + rows.start..view + rows.end];
+                for (out, &b) in column.iter_mut().zip(bytes) {
+                    *out = self.srgb8_encoded[b as usize];
+                }
+                continue;
+            }
+            for (out, row) in column.iter_mut().zip(rows.clone()) {
+                let row = self.order.as_ref().map_or(row, |order| order[row]);
+                *out = finite(match self.entries {
+                    Entries::Space(_, ColorBasis::Rgb) => value(view + row),
+                    Entries::Space(_, basis) => basis.forward(rgb(view + row - row % 3))[row % 3],
+                    Entries::Channel(model, channel) => {
+                        model.from_rgb(rgb(view + 3 * row))[channel]
+                    }
+                });
+            }
         }
-        _ => (0..data.len())
-            .map(|i| space.encode(data.linear(i)))
-            .collect(),
     }
 }
 
@@ -238,13 +262,12 @@ fn slice_columns<'a>(
         .space
         .unwrap_or(FactorSpace::for_encoding(info.encoding));
     let pixels = info.image_width as usize * info.image_height as usize;
-    let columns = SliceColumns {
+    let columns = SliceColumns::new(
         source,
-        entries: Entries::Space(space, options.basis),
-        rows: pixels * 3,
-        blocks: vec![view_layout.len(); light_layout.len()],
-        order: None,
-    };
+        Entries::Space(space, options.basis),
+        pixels * 3,
+        vec![view_layout.len(); light_layout.len()],
+    );
     Ok((columns, space))
 }
 
@@ -871,13 +894,12 @@ pub fn compress_per_channel(
     let pairs = light_layout.len() * view_layout.len();
     let factorise = |channel: usize| -> Result<ChannelTerms, BtfError> {
         let rank = ranks[channel];
-        let columns = SliceColumns {
+        let columns = SliceColumns::new(
             source,
-            entries: Entries::Channel(model, channel),
-            rows: pixels,
-            blocks: vec![view_layout.len(); light_layout.len()],
-            order: None,
-        };
+            Entries::Channel(model, channel),
+            pixels,
+            vec![view_layout.len(); light_layout.len()],
+        );
         let svd_options = CompressOptions { rank, ..*options }.svd(0x5eed + channel as u64);
         let svd = svd::randomized_svd(&columns, &svd_options, on_slice)?;
         let k = rank as usize;

@@ -1,27 +1,35 @@
 //! A randomised truncated SVD (Halko, Martinsson & Tropp 2011) of a matrix that is never held in
 //! memory: the matrix is a row of column blocks that are loaded one at a time (for a BTF, one
 //! light slice each), and every step touches it only through block products, one pass over the
-//! blocks per product. Memory is a few `rows x (rank + oversample)` panels plus the blocks being
-//! multiplied.
+//! blocks per product. A loaded block is read a panel of rows at a time, so it is never held as
+//! floats: memory is a few `rows x (rank + oversample)` panels, the blocks loaded together (one
+//! per thread, at most 256 M values in all: four 512 x 512 light slices, 256 MB as 8-bit) and a
+//! panel per thread. The sums run in a fixed order, so the result does not depend on the thread
+//! count either.
 
 use nalgebra::{DMatrix, SymmetricEigen};
 use rayon::prelude::*;
+use std::ops::Range;
 
-/// A matrix given as column blocks, loaded on demand.
+/// A matrix given as column blocks, loaded on demand and read by rows.
 pub trait ColumnBlocks: Sync {
     /// The error loading a block can give.
     type Error: Send;
+    /// A loaded block (for a BTF, a light slice as stored: 8-bit texels stay 8-bit).
+    type Block: Send + Sync;
     /// Rows of the matrix (and of every block).
     fn rows(&self) -> usize;
     /// Columns of each block, in order.
     fn block_columns(&self) -> &[usize];
-    /// Block `index` as a `rows x block_columns()[index]` matrix.
+    /// Block `index`.
     ///
     /// # Errors
     ///
     /// [`ColumnBlocks::Error`] when block `index` cannot be loaded (for a BTF, when its light
     /// slice cannot be read or made).
-    fn load(&self, index: usize) -> Result<DMatrix<f32>, Self::Error>;
+    fn load(&self, index: usize) -> Result<Self::Block, Self::Error>;
+    /// Rows `rows` of `block` into `panel` (`rows.len()` x the block's columns), as floats.
+    fn read_rows(&self, block: &Self::Block, rows: Range<usize>, panel: &mut DMatrix<f32>);
 }
 
 /// Parameters of [`randomized_svd`].
@@ -96,6 +104,70 @@ fn group_starts(groups: &[usize]) -> Vec<usize> {
     starts
 }
 
+/// Rows of a block read, converted and multiplied at a time (a multiple of 3, so a texel's
+/// channels share a panel): at 81 columns a panel is 4 MB of floats, where a 512 x 512 light
+/// slice whole would be 255 MB.
+const PANEL_ROWS: usize = 3 * 4096;
+
+/// The row panels of a matrix of `rows` rows.
+fn panels(rows: usize) -> Vec<Range<usize>> {
+    (0..rows)
+        .step_by(PANEL_ROWS)
+        .map(|first| first..(first + PANEL_ROWS).min(rows))
+        .collect()
+}
+
+/// The groups `panel` meets, with the rows of each inside it (`starts` from [`group_starts`]).
+fn pieces(starts: &[usize], panel: &Range<usize>) -> impl Iterator<Item = (usize, Range<usize>)> {
+    starts.windows(2).enumerate().filter_map(move |(g, w)| {
+        let rows = w[0].max(panel.start)..w[1].min(panel.end);
+        (!rows.is_empty()).then_some((g, rows))
+    })
+}
+
+/// Values (block rows x columns) loaded at once, at most, but never fewer than one block: at
+/// 512 x 512 a light slice is 64 M values, so at most four load together whatever the thread
+/// count, while small slices load one per thread.
+const VALUES_LOADED_AT_ONCE: usize = 256 << 20;
+
+/// `f(b, block)` for every block in order: blocks load in parallel, a few at a time (loading is
+/// mostly one thread's work per block: decoding files, or generating the slice), then `f` runs
+/// on each in turn (its own work is parallel over row panels).
+fn for_each_block<S: ColumnBlocks>(
+    src: &S,
+    mut f: impl FnMut(usize, &S::Block),
+) -> Result<(), S::Error> {
+    let columns = src.block_columns();
+    let values = src.rows() * columns.iter().copied().max().unwrap_or(1);
+    let at_once = (VALUES_LOADED_AT_ONCE / values.max(1)).clamp(1, rayon::current_num_threads());
+    for first in (0..columns.len()).step_by(at_once) {
+        let batch = first..(first + at_once).min(columns.len());
+        let blocks = batch
+            .clone()
+            .into_par_iter()
+            .map(|b| src.load(b))
+            .collect::<Result<Vec<_>, _>>()?;
+        for (b, block) in batch.zip(&blocks) {
+            f(b, block);
+        }
+    }
+    Ok(())
+}
+
+/// Rows `rows` of `block` read into `panel`, resized to fit.
+fn read_panel<S: ColumnBlocks>(
+    src: &S,
+    block: &S::Block,
+    rows: Range<usize>,
+    columns: usize,
+    panel: &mut DMatrix<f32>,
+) {
+    if panel.shape() != (rows.len(), columns) {
+        *panel = DMatrix::zeros(rows.len(), columns);
+    }
+    src.read_rows(block, rows, panel);
+}
+
 /// Per row group `g`: `Σ_b X_b[rows of g] · right[g][columns of block b]`: one pass.
 fn times<S: ColumnBlocks>(
     src: &S,
@@ -104,28 +176,44 @@ fn times<S: ColumnBlocks>(
     starts: &[usize],
     on_block: &(dyn Fn() + Sync),
 ) -> Result<Vec<DMatrix<f32>>, S::Error> {
-    let zeros = || {
-        right
-            .iter()
-            .enumerate()
-            .map(|(g, r)| DMatrix::<f32>::zeros(starts[g + 1] - starts[g], r.ncols()))
-            .collect::<Vec<_>>()
-    };
-    (0..src.block_columns().len())
-        .into_par_iter()
-        .try_fold(zeros, |mut acc, b| {
-            let block = src.load(b)?;
-            for (g, (acc, right)) in acc.iter_mut().zip(right).enumerate() {
-                let rows = block.rows(starts[g], starts[g + 1] - starts[g]);
-                let part = right.rows(offsets[b], offsets[b + 1] - offsets[b]);
-                acc.gemm(1.0, &rows, &part, 1.0);
-            }
-            on_block();
-            Ok(acc)
+    let panels = panels(src.rows());
+    // Each panel's rows of each group's product: panels own disjoint rows, so threads add into
+    // them without sharing.
+    let mut sums: Vec<Vec<DMatrix<f32>>> = panels
+        .iter()
+        .map(|panel| {
+            pieces(starts, panel)
+                .map(|(g, rows)| DMatrix::zeros(rows.len(), right[g].ncols()))
+                .collect()
         })
-        .try_reduce(zeros, |a, b| {
-            Ok(a.into_iter().zip(b).map(|(a, b)| a + b).collect())
-        })
+        .collect();
+    for_each_block(src, |b, block| {
+        let columns = offsets[b + 1] - offsets[b];
+        sums.par_iter_mut().zip(&panels).for_each_init(
+            || DMatrix::zeros(0, 0),
+            |values, (sums, panel)| {
+                read_panel(src, block, panel.clone(), columns, values);
+                for ((g, rows), sum) in pieces(starts, panel).zip(sums) {
+                    let x = values.rows(rows.start - panel.start, rows.len());
+                    sum.gemm(1.0, &x, &right[g].rows(offsets[b], columns), 1.0);
+                }
+            },
+        );
+        on_block();
+    })?;
+    let mut out: Vec<DMatrix<f32>> = right
+        .iter()
+        .enumerate()
+        .map(|(g, r)| DMatrix::zeros(starts[g + 1] - starts[g], r.ncols()))
+        .collect();
+    for (panel, sums) in panels.iter().zip(sums) {
+        for ((g, rows), sum) in pieces(starts, panel).zip(sums) {
+            out[g]
+                .rows_mut(rows.start - starts[g], rows.len())
+                .copy_from(&sum);
+        }
+    }
+    Ok(out)
 }
 
 /// Per row group `g`: `X[rows of g]ᵀ · left[g]`, block by block: one pass.
@@ -136,31 +224,38 @@ fn transpose_times<S: ColumnBlocks>(
     starts: &[usize],
     on_block: &(dyn Fn() + Sync),
 ) -> Result<Vec<DMatrix<f32>>, S::Error> {
-    let parts: Vec<Vec<DMatrix<f32>>> = (0..src.block_columns().len())
-        .into_par_iter()
-        .map(|b| {
-            let block = src.load(b)?;
-            on_block();
-            Ok(left
-                .iter()
-                .enumerate()
-                .map(|(g, l)| block.rows(starts[g], starts[g + 1] - starts[g]).transpose() * l)
-                .collect())
-        })
-        .collect::<Result<_, _>>()?;
+    let panels = panels(src.rows());
     let columns = *offsets.last().unwrap_or(&0);
-    Ok(left
+    let mut out: Vec<DMatrix<f32>> = left
         .iter()
-        .enumerate()
-        .map(|(g, l)| {
-            let mut out = DMatrix::<f32>::zeros(columns, l.ncols());
-            for (b, part) in parts.iter().enumerate() {
-                out.rows_mut(offsets[b], part[g].nrows())
-                    .copy_from(&part[g]);
-            }
-            out
-        })
-        .collect())
+        .map(|l| DMatrix::zeros(columns, l.ncols()))
+        .collect();
+    for_each_block(src, |b, block| {
+        let block_columns = offsets[b + 1] - offsets[b];
+        // Each panel's share of each group's product, summed below in panel order.
+        let shares: Vec<Vec<(usize, DMatrix<f32>)>> = panels
+            .par_iter()
+            .map_init(
+                || DMatrix::zeros(0, 0),
+                |values, panel| {
+                    read_panel(src, block, panel.clone(), block_columns, values);
+                    pieces(starts, panel)
+                        .map(|(g, rows)| {
+                            let x = values.rows(rows.start - panel.start, rows.len());
+                            let l = left[g].rows(rows.start - starts[g], rows.len());
+                            (g, x.transpose() * l)
+                        })
+                        .collect()
+                },
+            )
+            .collect();
+        for (g, share) in shares.into_iter().flatten() {
+            let mut part = out[g].rows_mut(offsets[b], block_columns);
+            part += share;
+        }
+        on_block();
+    })?;
+    Ok(out)
 }
 
 /// Passes over the blocks [`randomized_svd`] makes with these options.
@@ -195,6 +290,18 @@ pub fn randomized_svd<S: ColumnBlocks>(
 ///
 /// The first error [`ColumnBlocks::load`] returns for a block of `src`.
 pub fn randomized_svd_grouped<S: ColumnBlocks>(
+    src: &S,
+    groups: &[usize],
+    options: &SvdOptions,
+    on_block: &(dyn Fn() + Sync),
+) -> Result<Vec<TruncatedSvd>, S::Error> {
+    // On one of the pool's threads from the start: called from outside the pool (the viewer's
+    // background thread), each block's join would otherwise queue behind whatever else the pool
+    // is running, hundreds of times a factorisation.
+    rayon::scope(|_| grouped_on_the_pool(src, groups, options, on_block))
+}
+
+fn grouped_on_the_pool<S: ColumnBlocks>(
     src: &S,
     groups: &[usize],
     options: &SvdOptions,
@@ -271,9 +378,13 @@ mod tests {
         fn block_columns(&self) -> &[usize] {
             &self.blocks
         }
+        type Block = DMatrix<f32>;
         fn load(&self, index: usize) -> Result<DMatrix<f32>, Infallible> {
             let start: usize = self.blocks[..index].iter().sum();
             Ok(self.matrix.columns(start, self.blocks[index]).into_owned())
+        }
+        fn read_rows(&self, block: &DMatrix<f32>, rows: Range<usize>, panel: &mut DMatrix<f32>) {
+            panel.copy_from(&block.rows(rows.start, rows.len()));
         }
     }
 
@@ -340,6 +451,48 @@ mod tests {
             err > 0.01,
             "one basis of rank 3 fits a rank-6 matrix: {err}"
         );
+    }
+
+    /// Groups whose rows cross the panels a block is read in (and a panel shorter than the
+    /// rest at the end) give what they give read whole: each is recovered exactly, and the same
+    /// factors come out on one thread as on several.
+    #[test]
+    fn groups_across_row_panels_are_recovered_on_any_thread_count() {
+        let (top, bottom) = (PANEL_ROWS + 700, PANEL_ROWS + 11);
+        let mut matrix = DMatrix::<f32>::zeros(top + bottom, 24);
+        matrix
+            .rows_mut(0, top)
+            .copy_from(&(pseudo_random(top, 2, 11) * pseudo_random(2, 24, 12)));
+        matrix
+            .rows_mut(top, bottom)
+            .copy_from(&(pseudo_random(bottom, 2, 13) * pseudo_random(2, 24, 14)));
+        assert_eq!(panels(matrix.nrows()).len(), 3);
+        let src = InMemory {
+            matrix,
+            blocks: vec![8, 8, 8],
+        };
+        let options = SvdOptions {
+            rank: 2,
+            ..SvdOptions::default()
+        };
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| randomized_svd_grouped(&src, &[top, bottom], &options, &|| {}))
+                .unwrap()
+        };
+        let grouped = run(3);
+        for (g, (start, rows)) in [(0, top), (top, bottom)].into_iter().enumerate() {
+            let want = src.matrix.rows(start, rows);
+            let err = (&grouped[g].left * &grouped[g].right - want).norm() / want.norm();
+            assert!(err < 1e-4, "group {g}: relative error {err}");
+        }
+        for (one, several) in run(1).iter().zip(&grouped) {
+            assert_eq!(one.left, several.left);
+            assert_eq!(one.right, several.right);
+        }
     }
 
     #[test]

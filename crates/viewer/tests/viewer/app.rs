@@ -187,9 +187,18 @@ fn the_window_draws_on_its_own_device_what_a_screenshot_shows() {
         Some(state.clone()),
     );
     let mut h = harness(app);
-    for _ in 0..200 {
+    // The screenshot waits for the sky's factors; the window is compared once it has them too
+    // (made in the background: seconds, longer while other tests share the cores).
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
+    while std::time::Instant::now() < deadline {
         h.run_steps(1);
-        if h.state().residency().is_some_and(|r| r.pending == 0) {
+        let app = h.state();
+        if app.residency().is_some_and(|r| r.pending == 0)
+            && app
+                .log
+                .iter()
+                .any(|l| l.message.contains("factorised for the environment"))
+        {
             break;
         }
         std::thread::sleep(std::time::Duration::from_millis(20));
@@ -596,8 +605,9 @@ fn environments_light_the_scene_and_bad_ones_fall_back_to_the_sky() {
             library(tmp.path()),
         ));
         let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
-        while !logged(&h, "factorised for the environment") && std::time::Instant::now() < deadline
-        {
+        // Until the factors arrive ("reading 'fabric' factorised ... from the cache" is only
+        // the start).
+        while !logged(&h, "lit by it from now on") && std::time::Instant::now() < deadline {
             h.run_steps(1);
             std::thread::sleep(std::time::Duration::from_millis(50));
         }
