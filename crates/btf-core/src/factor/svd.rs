@@ -104,9 +104,8 @@ fn group_starts(groups: &[usize]) -> Vec<usize> {
     starts
 }
 
-/// Rows of a block read, converted and multiplied at a time (a multiple of 3, so a texel's
-/// channels share a panel): at 81 columns a panel is 4 MB of floats, where a 512 x 512 light
-/// slice whole would be 255 MB.
+/// Rows of a block read, converted and multiplied at a time: at 81 columns a panel is 4 MB of
+/// floats, where a 512 x 512 light slice whole would be 255 MB.
 const PANEL_ROWS: usize = 3 * 4096;
 
 /// The row panels of a matrix of `rows` rows.
@@ -296,8 +295,8 @@ pub fn randomized_svd_grouped<S: ColumnBlocks>(
     on_block: &(dyn Fn() + Sync),
 ) -> Result<Vec<TruncatedSvd>, S::Error> {
     // On one of the pool's threads from the start: called from outside the pool (the viewer's
-    // background thread), each block's join would otherwise queue behind whatever else the pool
-    // is running, hundreds of times a factorisation.
+    // background thread), each block's parallel step would otherwise queue behind whatever else
+    // the pool is running, hundreds of times a factorisation.
     rayon::scope(|_| grouped_on_the_pool(src, groups, options, on_block))
 }
 
