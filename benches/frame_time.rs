@@ -8,11 +8,16 @@
 //! shader's split sum, and factorised fabric at rank 16 (sRGB and linear factors) in exact,
 //! progressive and fitted mode against it (and fitted mode with the sky alone, no light on
 //! either side), with progressive mode's ΔE2000 against exact mode after 1, 4, 16 and 64
-//! frames and fitted mode's.
+//! frames and fitted mode's; and a scene of several measured materials (`scene`, issue 31): the
+//! showroom's four built-ins (64 x 64, a budget that holds every slice they need) beside its two
+//! textured PBR objects, against the same meshes with one measured material for all four; and
+//! the showroom under a budget a quarter of what its materials need: what the shared budget's
+//! rule chose for each material and the ΔE2000 it costs on that material's pixels against
+//! everything resident.
 //!
 //! `cargo bench --bench frame_time`. `BTF_BENCH_FRAMES` frames per row (default 30),
-//! `BTF_BENCH_ROWS=images|dense|blocks|factorised|quantised|dfmf|residency|environment` runs only
-//! those rows,
+//! `BTF_BENCH_ROWS=images|dense|blocks|factorised|quantised|dfmf|residency|environment|scene` runs
+//! only those rows,
 //! `BTF_BENCH_SIZE=1920x1080`
 //! changes the frame (default 1280x720).
 //!
@@ -156,6 +161,142 @@ fn main() {
     }
     if all || rows == "environment" {
         environment_rows(&mut bench, width, height);
+    }
+    if all || rows == "scene" {
+        scene_rows(&mut bench);
+    }
+}
+
+/// The showroom in its four measured materials against the same showroom with fabric for all
+/// four (the textured PBR objects in both), every needed slice resident in both: frame cost
+/// should follow the pixels drawn, not the number of materials.
+fn scene_rows(bench: &mut Bench) {
+    use render::demo::scene_with;
+    // 64 x 64: every slice the four need fits a 1 GiB budget (at 128 x 128 they would take
+    // about 2.3 GiB, lavapipe's "GPU" memory being the process's).
+    let builtins: Vec<(MaterialKind, Material)> = MaterialKind::ALL
+        .into_iter()
+        .map(|k| (k, Material::Btf(builtin_material(k, 64).unwrap())))
+        .collect();
+    let options = RenderOptions {
+        slice_budget_bytes: 1 << 30,
+        ..Default::default()
+    };
+    let showroom = |pick: &dyn Fn(MaterialKind) -> MaterialKind| {
+        let (scene, problems) = scene_with(
+            &DemoScene::Showroom,
+            Material::Missing("not drawn".into()),
+            options,
+            &mut |kind| {
+                let kind = pick(kind);
+                builtins.iter().find(|(k, _)| *k == kind).unwrap().1.clone()
+            },
+        );
+        assert!(problems.is_empty(), "{problems:?}");
+        scene
+    };
+    let four = showroom(&|k| k);
+    let one = showroom(&|_| MaterialKind::Fabric);
+    let (ms, one_ms) = bench
+        .timer
+        .interleaved_ms(&mut bench.renderer, &four, &one, bench.frames)
+        .expect("frame");
+    for (_, m) in &builtins {
+        if let Material::Btf(b) = m {
+            let r = bench.renderer.residency(b.id()).unwrap();
+            assert_eq!(
+                r.over_budget, 0,
+                "{}: the budget holds every needed slice",
+                b.name
+            );
+        }
+    }
+    println!();
+    println!("| scene | ms | x one material |");
+    println!("|---|---:|---:|");
+    println!("| showroom, one measured material (fabric) for all four | {one_ms:.2} | 1.00 |");
+    println!(
+        "| showroom, four measured materials (grass, fabric, leather, test) | {ms:.2} | {:.2} |",
+        ms / one_ms
+    );
+    budget_rows(bench, &builtins, &four);
+}
+
+/// The showroom with every needed slice resident, then under a quarter of that budget: each
+/// material's share, slices needed and held, and ΔE2000 (display images, the pixels the
+/// material covers when drawn alone) against everything resident.
+fn budget_rows(bench: &mut Bench, builtins: &[(MaterialKind, Material)], full: &render::Scene) {
+    use btf_core::metrics::{ImageRef, delta_e2000_stats};
+    use render::OutputMode;
+    let (w, h) = (640, 360);
+    let pixels = |renderer: &mut Renderer, scene: &render::Scene, mode| {
+        let p = renderer.render_pixels(scene, w, h, mode).unwrap();
+        (0..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .map(|(x, y)| p.get(x, y))
+            .collect::<Vec<[f32; 4]>>()
+    };
+    let id = |m: &Material| match m {
+        Material::Btf(b) => b.id(),
+        _ => unreachable!("built-ins are image BTFs"),
+    };
+    let everything = pixels(&mut bench.renderer, full, OutputMode::Display);
+    let needs: Vec<render::ResidencyReport> = builtins
+        .iter()
+        .map(|(_, m)| bench.renderer.residency(id(m)).unwrap())
+        .collect();
+    let needed: u64 = needs.iter().map(|r| r.resident_bytes).sum();
+    let mut tight = full.clone();
+    tight.options.slice_budget_bytes = needed / 4;
+    let mut renderer = Renderer::headless().unwrap();
+    let squeezed = pixels(&mut renderer, &tight, OutputMode::Display);
+    println!();
+    println!(
+        "Showroom (640 x 360) under a budget of {:.1} MiB, a quarter of the {:.1} MiB its four \
+         materials' needed slices take (btf-core residency::share_budget):",
+        tight.options.slice_budget_bytes as f64 / 1048576.0,
+        needed as f64 / 1048576.0
+    );
+    println!(
+        "| material | slices held with room for all | share MiB | slices held | over budget (stand-ins) | mean ΔE2000 | p95 ΔE2000 |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|---:|");
+    for ((kind, m), need) in builtins.iter().zip(&needs) {
+        let r = renderer.residency(id(m)).unwrap();
+        // The material's pixels: where it alone covers the frame.
+        let mut alone = full.clone();
+        alone
+            .objects
+            .retain(|o| matches!(&o.material, Material::Btf(b) if b.id() == id(m)));
+        let covered = pixels(&mut bench.renderer, &alone, OutputMode::UvLod);
+        let pick = |image: &[[f32; 4]]| -> Vec<[f32; 3]> {
+            image
+                .iter()
+                .zip(&covered)
+                .filter(|(_, c)| c[3] > 0.5)
+                .map(|(p, _)| [p[0], p[1], p[2]])
+                .collect()
+        };
+        let (a, b) = (pick(&everything), pick(&squeezed));
+        let (mean, p95) = delta_e2000_stats(
+            ImageRef {
+                width: a.len(),
+                height: 1,
+                pixels: &a,
+            },
+            ImageRef {
+                width: b.len(),
+                height: 1,
+                pixels: &b,
+            },
+        );
+        println!(
+            "| {kind} | {} | {:.1} | {} | {} | {mean:.3} | {p95:.3} |",
+            need.resident_lights.len(),
+            r.budget_bytes as f64 / 1048576.0,
+            r.resident_lights.len(),
+            r.over_budget,
+        );
     }
 }
 

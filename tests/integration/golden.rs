@@ -1,6 +1,7 @@
 //! Golden images of the demo scenes (PBR reference, BTF plane, BTF on Spot and a torus, BTF on a
-//! custom glTF mesh, and Spot and the torus in factorised fabric under the built-in sky),
-//! compared with NVIDIA's FLIP.
+//! custom glTF mesh, Spot and the torus in factorised fabric under the built-in sky, the
+//! showroom's four measured materials and two textured PBR objects, and a glTF scene made by
+//! others with its normal-mapped materials), compared with NVIDIA's FLIP.
 //!
 //! On failure `tests/golden/NAME-actual.png` and `NAME-diff.png` (the FLIP error map) are
 //! written beside the reference. `UPDATE_GOLDEN=1 cargo test --test integration golden::` rewrites the
@@ -123,6 +124,46 @@ fn factorised_object_scene_under_the_sky() {
     assert!(renderer.take_log().is_empty(), "the demo logged errors");
     check(
         "object-fabric-sky",
+        &image::DynamicImage::ImageRgba8(img).to_rgb8(),
+    );
+}
+
+/// The showroom: grass, fabric, leather and the test pattern (32 x 32 built-ins) beside the wood
+/// and brass tiles, under its sun and spot light.
+#[test]
+fn showroom_scene() {
+    use render::demo::scene_with;
+    let mut renderer = common::renderer();
+    let (scene, problems) = scene_with(
+        &DemoScene::Showroom,
+        Material::Missing("not drawn".into()),
+        RenderOptions::default(),
+        &mut |kind| Material::Btf(builtin_material(kind, 32).unwrap()),
+    );
+    assert!(problems.is_empty(), "{problems:?}");
+    let img = renderer.render_to_image(&scene, SIZE.0, SIZE.1).unwrap();
+    assert!(renderer.take_log().is_empty(), "the showroom logged errors");
+    check("showroom", &image::DynamicImage::ImageRgba8(img).to_rgb8());
+}
+
+/// Khronos' NormalTangentTest (assets/meshes) as a glTF scene: its materials and normal maps,
+/// the framing camera, under a light from above the front.
+#[test]
+fn gltf_normal_tangent_test_scene() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/meshes/NormalTangentTest/NormalTangentTest.glb");
+    let (mut scene, problem) = scene(
+        &DemoScene::Gltf(path),
+        Material::Missing("not drawn".into()),
+        RenderOptions::default(),
+    );
+    assert_eq!(problem, None);
+    scene.lights = vec![render::Light::directional_from(45.0, 270.0, 1.0)];
+    let mut renderer = common::renderer();
+    let img = renderer.render_to_image(&scene, SIZE.0, SIZE.1).unwrap();
+    assert!(renderer.take_log().is_empty(), "the scene logged errors");
+    check(
+        "gltf-normal-tangent-test",
         &image::DynamicImage::ImageRgba8(img).to_rgb8(),
     );
 }

@@ -887,6 +887,182 @@ fn pbr_gpu_equals_cpu() {
     }
 }
 
+/// A textured glTF material: every texture, each sampler mode and a `KHR_texture_transform`.
+/// `alpha` gives the base colour texture's alpha per texel (for the mask test).
+fn textured_pbr(
+    alpha: impl Fn(u32, u32) -> u8,
+    cutoff: Option<f32>,
+) -> btf_core::pbr_texture::TexturedPbr {
+    use btf_core::pbr_texture::{
+        Filter, PbrFactors, SamplerSpec, TextureImage, TextureRef, TexturedPbr, UvTransform, Wrap,
+    };
+    let image = |size: u32, srgb: bool, texel: &dyn Fn(u32, u32) -> [u8; 4]| {
+        let rgba = (0..size * size)
+            .map(|i| texel(i % size, i / size))
+            .collect();
+        Arc::new(TextureImage::new(size, size, srgb, rgba).unwrap())
+    };
+    let trilinear = SamplerSpec {
+        mip: Some(Filter::Linear),
+        ..Default::default()
+    };
+    let reference = |image, sampler, transform| {
+        Some(TextureRef {
+            image,
+            sampler,
+            transform,
+        })
+    };
+    // Gentle bumps: llvmpipe's bilinear weights have 8 fractional bits, so a filtered normal is
+    // off by up to 1/256 of its neighbours' difference, which a sharp specular lobe amplifies
+    // (strong bumps under roughness 0.4 put 1.4 % of pixels past 2/255, none past 8/255).
+    let bump = |x: u32, y: u32| {
+        let (a, b) = (x as f32 * 0.7, y as f32 * 0.9);
+        let n = Vec3::new(0.35 * a.sin(), 0.35 * b.cos(), 1.0).normalize();
+        let e = |c: f32| ((c * 0.5 + 0.5) * 255.0).round() as u8;
+        [e(n.x), e(n.y), e(n.z), 255]
+    };
+    TexturedPbr {
+        factors: PbrFactors {
+            base_color: [0.9, 0.8, 1.0, 1.0],
+            metallic: 1.0,
+            roughness: 1.0,
+            emissive: [0.3, 0.2, 0.1],
+            normal_scale: 0.8,
+            occlusion_strength: 1.0,
+            alpha_cutoff: cutoff,
+        },
+        base_color: reference(
+            image(32, true, &|x, y| {
+                [
+                    (x * 8) as u8,
+                    (y * 8) as u8,
+                    96 + 64 * ((x / 4 + y / 4) % 2) as u8,
+                    alpha(x, y),
+                ]
+            }),
+            trilinear,
+            UvTransform {
+                offset: Vec2::new(0.1, 0.2),
+                rotation_rad: 0.4,
+                scale: Vec2::new(2.0, 1.5),
+            },
+        ),
+        metallic_roughness: reference(
+            // Roughness 0.59 to 0.76, metalness 0.47 to 0.65.
+            image(16, false, &|x, y| {
+                [0, 150 + (x * 3) as u8, 120 + (y * 3) as u8, 255]
+            }),
+            SamplerSpec {
+                wrap_u: Wrap::MirroredRepeat,
+                wrap_v: Wrap::ClampToEdge,
+                mag: Filter::Nearest,
+                min: Filter::Nearest,
+                mip: Some(Filter::Nearest),
+            },
+            UvTransform::default(),
+        ),
+        normal: reference(
+            image(32, false, &bump),
+            SamplerSpec::default(),
+            UvTransform::default(),
+        ),
+        occlusion: reference(
+            image(8, false, &|x, _| [(x * 30) as u8, 0, 0, 255]),
+            trilinear,
+            UvTransform::default(),
+        ),
+        emissive: reference(
+            image(8, true, &|x, y| [(x * 30) as u8, (y * 30) as u8, 40, 255]),
+            SamplerSpec {
+                wrap_u: Wrap::ClampToEdge,
+                wrap_v: Wrap::ClampToEdge,
+                ..trilinear
+            },
+            UvTransform {
+                scale: Vec2::splat(1.5),
+                ..Default::default()
+            },
+        ),
+    }
+}
+
+/// The textured PBR shader against btf-core's `pbr_texture` (textures sampled at the GPU's uv and
+/// footprint, the shading frame from the normal texture) and `pbr::ggx`; the tolerance above.
+/// With alpha mode MASK, every pixel drawn has the CPU twin's alpha at or above the cutoff and
+/// the pixels the mask drops are gone.
+#[test]
+fn textured_pbr_gpu_equals_cpu() {
+    use btf_core::pbr::ggx;
+    use render::TexturedMaterial;
+    let mut renderer = common::renderer();
+    let opaque = textured_pbr(|_, _| 255, None);
+    let material = TexturedMaterial::new("textured", opaque.clone());
+    let scene = common::sphere_scene(Material::Textured(material), RenderOptions::default());
+    let shade =
+        |pbr: &btf_core::pbr_texture::TexturedPbr, uv: Vec2, footprint: f32, l: Dir, v: Dir| {
+            let s = pbr.surface(uv, footprint);
+            let (l, v) = (
+                Dir::new(s.frame.to_tangent(l.vec())),
+                Dir::new(s.frame.to_tangent(v.vec())),
+            );
+            let rgb = ggx(&s.params, l, v);
+            [0, 1, 2].map(|k| rgb[k] + s.emissive[k])
+        };
+    // `agreement` hands uv times the BTF's uv scale (2).
+    let a = agreement(&mut renderer, &scene, |uv, footprint, l, v| {
+        shade(&opaque, uv / 2.0, footprint, l, v)
+    });
+    println!("{}", a.line("textured pbr"));
+    assert!(a.passes(), "{}", a.line("textured pbr"));
+
+    // Stripes of alpha 0 and 255 under a cutoff of 0.5: where the CPU twin's alpha at the front
+    // fragment's uv and footprint is under the cutoff, the GPU shows another fragment (the
+    // sphere's inside) or nothing; elsewhere the same fragment; and every fragment it draws
+    // has the twin's alpha at or above the cutoff. Fragments within 2/255 of it may go either
+    // way.
+    let masked = textured_pbr(|x, _| if (x / 4) % 2 == 0 { 255 } else { 0 }, Some(0.5));
+    let (w, h) = SIZE;
+    let uv_lod = |renderer: &mut Renderer, pbr: &btf_core::pbr_texture::TexturedPbr| {
+        let material = TexturedMaterial::new("t", pbr.clone());
+        let scene = common::sphere_scene(Material::Textured(material), RenderOptions::default());
+        renderer
+            .render_pixels(&scene, w, h, OutputMode::UvLod)
+            .unwrap()
+    };
+    let (all, kept) = (
+        uv_lod(&mut renderer, &opaque),
+        uv_lod(&mut renderer, &masked),
+    );
+    let alpha_at = |g: [f32; 4]| masked.surface(Vec2::new(g[0], g[1]), g[2]).alpha;
+    let clear = |alpha: f32| (alpha - 0.5).abs() > 2.0 / 255.0;
+    let (mut dropped, mut wrong) = (0, 0);
+    for y in 0..h {
+        for x in 0..w {
+            let (front, shown) = (all.get(x, y), kept.get(x, y));
+            if front[3] < 0.5 {
+                continue;
+            }
+            let same =
+                shown[3] > 0.5 && (front[0] - shown[0]).abs() + (front[1] - shown[1]).abs() < 1e-5;
+            let front_alpha = alpha_at(front);
+            dropped += !same as usize;
+            wrong += (clear(front_alpha) && same != (front_alpha >= 0.5)) as usize;
+            let shown_alpha = alpha_at(shown);
+            wrong += (shown[3] > 0.5 && clear(shown_alpha) && shown_alpha < 0.5) as usize;
+        }
+    }
+    println!(
+        "masked: {dropped} of {} px dropped, {wrong} against the CPU twin",
+        a.pixels
+    );
+    assert_eq!(
+        wrong, 0,
+        "pixels the mask treats otherwise than the CPU twin"
+    );
+    assert!(dropped > a.pixels / 10, "only {dropped} pixels dropped");
+}
+
 /// Renders `factors` on the plane and the sphere in every angular mode, with the nearest and
 /// bilinear spatial filters, against `FactorisedBtf::sample_weighted` with the lookup maps'
 /// weights (the shader's CPU twin), recording each case.

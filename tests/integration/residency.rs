@@ -141,3 +141,62 @@ fn moving_lights_stream_slices_in_without_waiting() {
     assert_eq!(after.pending, 0, "{after:?}");
     assert_ne!(after.resident_lights, before);
 }
+
+/// The showroom's four image BTFs share one budget (btf-core's `residency::share_budget`): with
+/// room for all, each holds what it needs; with too little, the shares add up to the budget at
+/// most, each material keeps slices (none vanishes) and reports what it lacks.
+#[test]
+fn materials_share_one_budget() {
+    use render::demo::{DemoScene, builtin_material, scene_with};
+    let builtins: Vec<_> = MaterialKind::ALL
+        .into_iter()
+        .map(|k| (k, builtin_material(k, 16).unwrap()))
+        .collect();
+    let showroom = |budget: u64| {
+        let options = RenderOptions {
+            slice_budget_bytes: budget,
+            ..Default::default()
+        };
+        let (scene, _) = scene_with(
+            &DemoScene::Showroom,
+            Material::Missing("not drawn".into()),
+            options,
+            &mut |kind| Material::Btf(builtins.iter().find(|(k, _)| *k == kind).unwrap().1.clone()),
+        );
+        scene
+    };
+    let reports = |renderer: &render::Renderer| -> Vec<render::ResidencyReport> {
+        builtins
+            .iter()
+            .map(|(_, m)| renderer.residency(m.id()).unwrap())
+            .collect()
+    };
+    let mut renderer = common::renderer();
+    renderer
+        .render_to_image(&showroom(512 << 20), 96, 64)
+        .unwrap();
+    let roomy = reports(&renderer);
+    for r in &roomy {
+        assert_eq!((r.over_budget, r.pending), (0, 0), "{r:?}");
+    }
+    // A budget of a fifth of what they need together.
+    let needed: u64 = roomy.iter().map(|r| r.resident_bytes).sum();
+    let budget = needed / 5;
+    let mut renderer = common::renderer();
+    renderer.render_to_image(&showroom(budget), 96, 64).unwrap();
+    let tight = reports(&renderer);
+    let shared: u64 = tight.iter().map(|r| r.budget_bytes).sum();
+    let resident: u64 = tight.iter().map(|r| r.resident_bytes).sum();
+    assert!(
+        shared <= budget && resident <= budget,
+        "{shared} {resident} of {budget}: {tight:?}"
+    );
+    assert!(
+        tight.iter().all(|r| !r.resident_lights.is_empty()),
+        "{tight:?}"
+    );
+    assert!(
+        tight.iter().map(|r| r.over_budget).sum::<usize>() > 0,
+        "{tight:?}"
+    );
+}

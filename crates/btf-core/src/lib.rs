@@ -60,7 +60,7 @@ pub mod synth;
 
 // Each layer's modules at the crate root too: the paths an engine uses (`btf_core::layout`,
 // `btf_core::sampler`, ...).
-pub use environment::pbr;
+pub use environment::{pbr, pbr_texture};
 pub use factor::dfmf;
 pub use hemisphere::{direction, frame, grid, layout, light};
 #[cfg(feature = "archives")]

@@ -533,11 +533,13 @@ pub fn obj(data: &[u8]) {
 }
 
 /// A glTF file (JSON `.gltf`, or binary `.glb` when it starts with the magic) through render's
-/// loader.
+/// loaders: the scene graph, its materials (this project's measured-material extension among
+/// them), lights and camera (`GltfScene::load`), and the merged mesh (`Mesh::load`).
 ///
 /// # Panics
 ///
-/// When the loader returns a mesh that `Mesh::validate` rejects, or when the loader panics.
+/// When a loader returns a mesh that `Mesh::validate` rejects, a light or camera that is not
+/// finite, or when a loader panics.
 /// Also, not from the input, when the scratch directory or a file in it cannot be written.
 pub fn gltf(data: &[u8]) {
     let dir = scratch();
@@ -548,6 +550,17 @@ pub fn gltf(data: &[u8]) {
     };
     let path = dir.path().join(name);
     std::fs::write(&path, data).expect("scratch write");
+    if let Ok(scene) = render::GltfScene::load(&path) {
+        assert_eq!(scene.objects.len(), scene.sources.len());
+        for o in &scene.objects {
+            assert!(o.mesh.validate().is_ok());
+        }
+        for l in &scene.lights {
+            assert!(l.color.is_finite() && l.intensity.is_finite());
+        }
+        let c = scene.camera_or_framing();
+        assert!(c.view_proj(1.5).is_finite());
+    }
     if let Ok(mesh) = render::Mesh::load(&path) {
         assert!(mesh.validate().is_ok());
     }

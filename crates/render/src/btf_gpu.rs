@@ -408,6 +408,9 @@ pub struct ResidencyReport {
     pub full_bytes_storage: u64,
     /// Slot capacity under the budget.
     pub capacity: usize,
+    /// This material's share of the scene's budget, bytes (`RenderOptions::slice_budget_bytes`
+    /// shared between the scene's image BTFs, `btf_core::residency::share_budget`).
+    pub budget_bytes: u64,
     /// Slices that failed to load (the material is drawn in the fallback colour).
     pub failed: Vec<u32>,
     /// Under an environment: whether the material takes its light, and why not (an image BTF
@@ -610,6 +613,52 @@ impl GpuBtf {
             }
         }
         self.coarser_frames = 0;
+        self.reallocate(device, queue, format);
+        true
+    }
+
+    /// Bytes of one layer as the scene will hold it with mip level `base` as level 0: the larger
+    /// of that and the layers held now (a coarser base is taken only after a while), so that a
+    /// share worked out in these holds either.
+    pub fn layer_bytes_for(&self, base: u32) -> u64 {
+        self.whole
+            .starting_at(base)
+            .layer_bytes()
+            .max(self.format.layer_bytes())
+    }
+
+    /// Bytes of the layers held now.
+    pub fn held_bytes(&self) -> u64 {
+        self.format.layer_bytes() * self.capacity as u64
+    }
+
+    /// This material's share of the scene's budget ([`btf_core::residency::share_budget`]). The
+    /// layers are made again (every slice streams in again) only when the share holds fewer
+    /// layers than now while the scene's materials hold more than the budget together
+    /// (`over_budget`: it must give some back), or more while the scene needs more than are held
+    /// (`needed` slices); otherwise the layers stay as they are. True when they were made again.
+    pub fn set_budget(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        budget_bytes: u64,
+        needed: usize,
+        over_budget: bool,
+    ) -> bool {
+        self.budget_bytes = budget_bytes;
+        let capacity = capacity_for(device, &self.format, budget_bytes, self.light_layout.len());
+        let shrink = capacity < self.capacity && over_budget;
+        let grow = capacity > self.capacity && needed > self.capacity;
+        if shrink || grow {
+            self.reallocate(device, queue, self.format);
+            return true;
+        }
+        false
+    }
+
+    /// Makes the layers again for `format`, as many as the budget holds; every slice streams in
+    /// again.
+    fn reallocate(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, format: LayerFormat) {
         let lights = self.light_layout.len();
         let (slices, base_view, mip_view, capacity) = allocate(
             device,
@@ -634,7 +683,6 @@ impl GpuBtf {
         self.pending.clear();
         self.slots_dirty = true;
         self.bind_groups = [None, None, None];
-        true
     }
 
     /// The block format the layers are stored in (`None`: RGBA).
@@ -808,6 +856,11 @@ impl GpuBtf {
         group
     }
 
+    /// Slices the scene needs that are loading.
+    pub fn pending_slices(&self) -> usize {
+        self.pending.len()
+    }
+
     /// Whether any slice the scene needs failed to load.
     pub fn has_failures(&self) -> bool {
         !self.failed.is_empty()
@@ -836,10 +889,24 @@ impl GpuBtf {
             pending: self.pending.len(),
             over_budget: self.over_budget,
             capacity: self.capacity,
+            budget_bytes: self.budget_bytes,
             failed: self.failed.clone(),
             environment: None,
         }
     }
+}
+
+/// Layers of `format` that `budget_bytes` and the device hold, at most `lights` and at least one.
+fn capacity_for(
+    device: &wgpu::Device,
+    format: &LayerFormat,
+    budget_bytes: u64,
+    lights: usize,
+) -> usize {
+    ((budget_bytes / format.layer_bytes().max(1)) as usize)
+        .min(device.limits().max_texture_array_layers as usize)
+        .min(lights)
+        .max(1)
 }
 
 /// The texture array for layers of `format`: as many layers as `budget_bytes` and the device
@@ -852,10 +919,7 @@ fn allocate(
     lights: usize,
 ) -> (wgpu::Texture, wgpu::TextureView, wgpu::TextureView, usize) {
     let atlas = format.atlas;
-    let capacity = ((budget_bytes / format.layer_bytes().max(1)) as usize)
-        .min(device.limits().max_texture_array_layers as usize)
-        .min(lights)
-        .max(1);
+    let capacity = capacity_for(device, format, budget_bytes, lights);
     let slices = device.create_texture(&wgpu::TextureDescriptor {
         label: Some(&format!("btf slices: {name}")),
         size: wgpu::Extent3d {

@@ -205,6 +205,7 @@ pub fn progressive_key(scene: &Scene, width: u32, height: u32) -> u64 {
                 floats(&mut h, &[*metallic, *roughness]);
             }
             Material::Missing(why) => (3u8, why).hash(&mut h),
+            Material::Textured(m) => (4u8, m.id()).hash(&mut h),
         }
         // A mesh by its name, sizes and a few vertices, not its address: scenes are rebuilt
         // each frame with new meshes of the same content.

@@ -113,6 +113,28 @@ pub enum MeshProblem {
         /// The types and component types the attribute takes.
         expected: String,
     },
+    /// More elements of a kind than a scene may hold.
+    #[error("{count} {what}, over the limit of {limit}")]
+    TooMany {
+        /// What there are too many of.
+        what: &'static str,
+        /// How many.
+        count: usize,
+        /// The most allowed.
+        limit: usize,
+    },
+    /// A URI naming something outside the scene's folder (or a file read without a folder).
+    #[error("URI '{uri}' leaves the scene's folder (relative paths inside it only)")]
+    UriOutsideFolder {
+        /// The URI (its first 200 characters).
+        uri: String,
+    },
+    /// A node reached twice from the scene's roots: a cycle, or a node with two parents.
+    #[error("node {node} is reached twice from the scene's roots (a cycle or two parents)")]
+    NodeGraph {
+        /// The node.
+        node: usize,
+    },
     /// A buffer file that is not a regular file of at most the buffer's length.
     #[error("buffer '{uri}' is not a regular file of at most {limit} bytes")]
     Buffer {

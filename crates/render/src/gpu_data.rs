@@ -74,10 +74,26 @@ pub mod bindings {
     pub const RESOLVE_ACCUMULATED: u32 = 1;
     /// `material: PbrMaterial` or `fallback: Fallback`.
     pub const UNIFORM_MATERIAL: u32 = 0;
+    /// The first of the PBR program's textures (`base_color_texture`, then in
+    /// `PBR_TEXTURE_NAMES` order).
+    pub const PBR_TEXTURES: u32 = 1;
+    /// The first of their samplers (`base_color_sampler`, ...).
+    pub const PBR_SAMPLERS: u32 = 6;
 }
 
 /// Shader codes: the WGSL `const`s of the same names.
 pub mod codes {
+    /// `TEX_BASE_COLOR` .. `TEX_EMISSIVE` (pbr.wgsl): indices into
+    /// [`super::PBR_TEXTURE_NAMES`].
+    pub const TEX_BASE_COLOR: u32 = 0;
+    /// The metallic-roughness texture.
+    pub const TEX_METALLIC_ROUGHNESS: u32 = 1;
+    /// The normal texture.
+    pub const TEX_NORMAL: u32 = 2;
+    /// The occlusion texture.
+    pub const TEX_OCCLUSION: u32 = 3;
+    /// The emissive texture.
+    pub const TEX_EMISSIVE: u32 = 4;
     /// `OUTPUT_*`: what `fs_main` writes.
     pub const OUTPUT_DISPLAY: u32 = 0;
     /// Linear radiance.
@@ -361,20 +377,45 @@ pub struct Object {
     pub normal_matrix: [[f32; 4]; 4],
 }
 
-/// `PbrMaterial` (group 2, binding 0 of the PBR program).
+/// Textures of a PBR material, by index: bit `k` of [`PbrMaterial::textured`], rows `2k` and
+/// `2k + 1` of [`PbrMaterial::uv_transforms`], binding `PBR_TEXTURES + k` and its sampler's
+/// `PBR_SAMPLERS + k` (pbr.wgsl's `TEX_*`).
+pub const PBR_TEXTURE_NAMES: [&str; 5] = [
+    "base_color",
+    "metallic_roughness",
+    "normal",
+    "occlusion",
+    "emissive",
+];
+
+/// `PbrMaterial` (group 2, binding 0 of the PBR program): glTF's factors, which textures there
+/// are and their uv transforms (btf-core `pbr_texture`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 pub struct PbrMaterial {
-    /// Linear base colour (w unused).
+    /// Linear RGBA base colour factor.
     pub base_color: [f32; 4],
+    /// Linear RGB emissive factor (w unused).
+    pub emissive: [f32; 4],
     /// 0 dielectric .. 1 metal.
     pub metallic: f32,
-    /// Perceptual roughness (alpha = roughness²).
+    /// Perceptual roughness (alpha = roughness², at least 0.002).
     pub roughness: f32,
+    /// The normal texture's x and y scale.
+    pub normal_scale: f32,
+    /// The occlusion texture's strength.
+    pub occlusion_strength: f32,
+    /// Fragments with less alpha are not drawn (alpha mode `MASK`); negative when opaque.
+    pub alpha_cutoff: f32,
+    /// Bit `k`: texture `k` of [`PBR_TEXTURE_NAMES`] is there (else its factor alone).
+    pub textured: u32,
     /// Padding.
     pub _pad0: f32,
     /// Padding.
     pub _pad1: f32,
+    /// Texture `k`'s `KHR_texture_transform` rows `(a, b, c, stretch)` and `(d, e, f, 0)`
+    /// (btf-core `UvTransform::rows` and `stretch`).
+    pub uv_transforms: [[f32; 4]; 10],
 }
 
 /// `Fallback` (group 2, binding 0 of the fallback program).

@@ -25,6 +25,7 @@ pub mod demo;
 pub(crate) mod environment;
 pub mod error;
 pub(crate) mod factorised;
+pub mod gltf_scene;
 pub mod gpu_data;
 pub(crate) mod gpu_timer;
 pub(crate) mod maps;
@@ -43,6 +44,7 @@ pub use btf_gpu::{COARSER_AFTER_FRAMES, GpuBtf, GpuEncoding, ResidencyReport};
 pub use context::GpuContext;
 pub use error::{MeshProblem, RenderError, ShaderError};
 pub use factorised::environment_unsupported;
+pub use gltf_scene::GltfScene;
 pub use gpu_timer::GpuTiming;
 pub use mesh::Mesh;
 pub use renderer::{
@@ -51,5 +53,5 @@ pub use renderer::{
 };
 pub use scene::{
     BtfMaterial, Camera, Emitter, FactorisedMaterial, Light, Material, MaterialId, Object,
-    RenderOptions, Scene, SceneEnvironment,
+    RenderOptions, Scene, SceneEnvironment, TexturedMaterial,
 };

@@ -8,7 +8,7 @@
 
 use crate::error::{MeshProblem, RenderError};
 use crate::gpu_data::Vertex;
-use glam::{Mat3, Mat4, Vec2, Vec3, Vec4};
+use glam::{Mat4, Vec2, Vec3};
 use std::f32::consts::{PI, TAU};
 use std::path::Path;
 
@@ -496,7 +496,7 @@ impl Mesh {
 /// accessor a mesh primitive names exists (gltf-json 1.4's validation indexes a primitive's
 /// `POSITION` accessor before checking it, and panics on a file that names a missing one). Both
 /// found by `fuzz/`; the inputs are kept in `fuzz/regressions/gltf/`.
-fn check_accessor_references(bytes: &[u8]) -> Result<(), MeshProblem> {
+pub(crate) fn check_accessor_references(bytes: &[u8]) -> Result<(), MeshProblem> {
     // gltf 1.4 subtracts the header's size from the declared length unchecked (an overflow
     // panic in debug builds; found by `fuzz/`): a binary file must declare at least its header.
     if bytes.starts_with(b"glTF") {
@@ -581,106 +581,12 @@ fn check_accessor_references(bytes: &[u8]) -> Result<(), MeshProblem> {
     Ok(())
 }
 
+/// A glTF file's geometry in world space, its materials, lights and cameras left out.
 fn load_gltf(path: &Path) -> Result<Mesh, RenderError> {
-    let fail = |m: MeshProblem| mesh_error(path, m);
-    let bytes = std::fs::read(path).map_err(|e| fail(MeshProblem::Io(e.to_string())))?;
-    check_accessor_references(&bytes).map_err(fail)?;
-    let gltf =
-        gltf::Gltf::from_slice(&bytes).map_err(|e| fail(MeshProblem::Parse(e.to_string())))?;
-    // A buffer file must be a regular file no larger than the buffer it holds: a file from a
-    // stranger could name a device (`/dev/zero`) or something huge, which the importer would read
-    // whole before checking its length.
-    let base = path.parent().unwrap_or(Path::new("."));
-    for buffer in gltf.document.buffers() {
-        if let gltf::buffer::Source::Uri(uri) = buffer.source()
-            && !uri.starts_with("data:")
-        {
-            let file = base.join(uri.strip_prefix("file://").unwrap_or(uri));
-            let fits = std::fs::metadata(&file)
-                .is_ok_and(|m| m.is_file() && m.len() <= buffer.length() as u64 + 3);
-            if !fits {
-                return Err(fail(MeshProblem::Buffer {
-                    uri: uri.to_string(),
-                    limit: buffer.length() + 3,
-                }));
-            }
-        }
-    }
-    let buffers = gltf::import_buffers(&gltf.document, path.parent(), gltf.blob.clone())
-        .map_err(|e| fail(MeshProblem::Parse(e.to_string())))?;
-    let mut mesh = Mesh {
-        name: path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        vertices: Vec::new(),
-        indices: Vec::new(),
-    };
-    let (mut missing_normals, mut missing_tangents) = (false, false);
-    let scene = gltf
-        .document
-        .default_scene()
-        .or_else(|| gltf.document.scenes().next())
-        .ok_or_else(|| fail(MeshProblem::Parse("the file has no scene".into())))?;
-    let mut stack: Vec<(gltf::Node, Mat4)> = scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
-    while let Some((node, parent)) = stack.pop() {
-        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
-        stack.extend(node.children().map(|c| (c, world)));
-        let Some(m) = node.mesh() else { continue };
-        let normal_matrix = Mat3::from_mat4(world).inverse().transpose();
-        for prim in m.primitives() {
-            if prim.mode() != gltf::mesh::Mode::Triangles {
-                continue;
-            }
-            let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
-            let positions: Vec<[f32; 3]> = reader
-                .read_positions()
-                .ok_or_else(|| fail(MeshProblem::Parse("a primitive has no positions".into())))?
-                .collect();
-            let uvs: Vec<[f32; 2]> = reader
-                .read_tex_coords(0)
-                .ok_or_else(|| fail(MeshProblem::NoTextureCoordinates))?
-                .into_f32()
-                .collect();
-            let normals: Option<Vec<[f32; 3]>> = reader.read_normals().map(|n| n.collect());
-            let tangents: Option<Vec<[f32; 4]>> = reader.read_tangents().map(|t| t.collect());
-            missing_normals |= normals.is_none();
-            missing_tangents |= tangents.is_none();
-            let base = mesh.vertices.len() as u32;
-            for (k, p) in positions.iter().enumerate() {
-                let n = normals
-                    .as_ref()
-                    .and_then(|n| n.get(k))
-                    .map(|n| (normal_matrix * Vec3::from(*n)).normalize_or_zero())
-                    .unwrap_or(Vec3::ZERO);
-                let t = tangents.as_ref().and_then(|t| t.get(k)).map(|t| {
-                    let xyz = world
-                        .transform_vector3(Vec3::new(t[0], t[1], t[2]))
-                        .normalize_or_zero();
-                    Vec4::new(xyz.x, xyz.y, xyz.z, t[3])
-                });
-                let uv = uvs.get(k).copied().unwrap_or([0.0; 2]);
-                mesh.vertices.push(Vertex {
-                    position: world.transform_point3(Vec3::from(*p)).to_array(),
-                    normal: n.to_array(),
-                    uv: [uv[0], 1.0 - uv[1]],
-                    tangent: t.unwrap_or(Vec4::ZERO).to_array(),
-                });
-            }
-            match reader.read_indices() {
-                Some(i) => mesh.indices.extend(i.into_u32().map(|i| base + i)),
-                None => mesh.indices.extend(base..base + positions.len() as u32),
-            }
-        }
-    }
-    if mesh.vertices.is_empty() {
-        return Err(fail(MeshProblem::NoTriangleGeometry));
-    }
-    if missing_normals {
-        mesh.generate_normals().map_err(fail)?;
-    }
-    if missing_tangents {
-        mesh.generate_tangents();
-    }
-    Ok(mesh)
+    let scene = crate::gltf_scene::GltfScene::load(path)?;
+    let name = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    scene.merged(&name).map_err(|m| mesh_error(path, m))
 }

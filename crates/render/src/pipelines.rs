@@ -57,7 +57,8 @@ pub struct PipelineKey {
 
 /// The bind group layouts every program shares: group 0 (frame, lights, environment), group 1
 /// (the object) and the resolve pass's group 2. Each kind of material owns its own group 2
-/// (`renderer::image_btf`, `renderer::factorised`, `renderer::uniform`) and registers it here.
+/// (`renderer::image_btf`, `renderer::factorised`, `renderer::pbr`, `renderer::uniform`) and
+/// registers it here.
 pub struct SharedLayouts {
     /// Group 0: frame and lights.
     pub frame: wgpu::BindGroupLayout,
@@ -164,13 +165,16 @@ impl SharedLayouts {
 }
 
 /// Group 2 of each material program, as its kind made it (`renderer::image_btf`,
-/// `renderer::factorised`, `renderer::uniform`): one field per program, so none can be missing.
+/// `renderer::factorised`, `renderer::pbr`, `renderer::uniform`): one field per program, so none
+/// can be missing.
 pub struct MaterialLayouts {
     /// [`Program::Btf`]'s.
     pub btf: wgpu::BindGroupLayout,
     /// [`Program::Factorised`]'s.
     pub factorised: wgpu::BindGroupLayout,
-    /// [`Program::Pbr`]'s and [`Program::Fallback`]'s: one uniform.
+    /// [`Program::Pbr`]'s: a uniform, five textures and their samplers.
+    pub pbr: wgpu::BindGroupLayout,
+    /// [`Program::Fallback`]'s: one uniform.
     pub uniform: wgpu::BindGroupLayout,
 }
 
@@ -274,7 +278,8 @@ impl Pipelines {
             Program::Resolve => return vec![Some(&shared.frame), None, Some(&shared.resolve)],
             Program::Btf => &materials.btf,
             Program::Factorised => &materials.factorised,
-            Program::Pbr | Program::Fallback => &materials.uniform,
+            Program::Pbr => &materials.pbr,
+            Program::Fallback => &materials.uniform,
         };
         vec![Some(&shared.frame), Some(&shared.object), Some(material)]
     }

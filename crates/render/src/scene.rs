@@ -6,9 +6,10 @@ use btf_core::bc::BlockFormat;
 use btf_core::environment::{Environment, EnvironmentLight};
 use btf_core::factor::FactorisedBtf;
 pub use btf_core::light::Emitter;
+use btf_core::pbr_texture::TexturedPbr;
 use btf_core::sampler::SampleOptions;
 use btf_core::tonemap::ToneMap;
-use btf_core::{MaterialInfo, SliceSource};
+use btf_core::{AnyMaterial, MaterialInfo, SliceSource};
 use glam::{Mat4, Vec3};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -221,6 +222,33 @@ impl FactorisedMaterial {
     }
 }
 
+/// A textured metallic-roughness material (glTF's): btf-core's twin holds its factors and
+/// textures, which the renderer uploads once per material.
+#[derive(Debug)]
+pub struct TexturedMaterial {
+    id: MaterialId,
+    /// A name for logs and the UI.
+    pub name: String,
+    /// Factors and textures.
+    pub pbr: TexturedPbr,
+}
+
+impl TexturedMaterial {
+    /// A material of `pbr`.
+    pub fn new(name: impl Into<String>, pbr: TexturedPbr) -> Arc<TexturedMaterial> {
+        Arc::new(TexturedMaterial {
+            id: MaterialId::next(),
+            name: name.into(),
+            pbr,
+        })
+    }
+
+    /// A unique id (the renderer keys its textures by it).
+    pub fn id(&self) -> MaterialId {
+        self.id
+    }
+}
+
 /// What an object is made of.
 #[derive(Clone, Debug)]
 pub enum Material {
@@ -237,8 +265,34 @@ pub enum Material {
         /// Perceptual roughness.
         roughness: f32,
     },
+    /// GGX metallic-roughness with glTF's textures, emission, normal map and alpha mask.
+    Textured(Arc<TexturedMaterial>),
     /// A material that failed to load: drawn in loud magenta; the reason is logged.
     Missing(String),
+}
+
+impl Material {
+    /// How an opened material file is drawn, named `name`, its mesh uv times `uv_scale` being
+    /// BTF uv: factorised packages and Bonn `.btf` files from their factors (every light
+    /// resident), image packages (a block-compressed one in its stored format), UTIA-style
+    /// folders and Bonn's zip archives from their streamed light slices.
+    pub fn opened(name: String, material: AnyMaterial, uv_scale: f32) -> Material {
+        match material {
+            AnyMaterial::Factorised(f) | AnyMaterial::Dfmf(f) => {
+                Material::Factorised(FactorisedMaterial::new(name, Arc::new(f), uv_scale))
+            }
+            AnyMaterial::Package(p) => {
+                let block_format = p.block_format();
+                Material::Btf(BtfMaterial::encoded(
+                    name,
+                    Arc::new(p),
+                    uv_scale,
+                    block_format,
+                ))
+            }
+            AnyMaterial::Images(d) => Material::Btf(BtfMaterial::new(name, Arc::new(d), uv_scale)),
+        }
+    }
 }
 
 /// One drawable.

@@ -30,6 +30,34 @@ impl Default for OrbitCamera {
 impl OrbitCamera {
     const MAX_PITCH: f32 = 89.0 * std::f32::consts::PI / 180.0;
 
+    /// The orbit camera at `position` looking at `target` (a scene's own camera, from which the
+    /// user orbits on); a position at the target looks from the default direction.
+    pub fn looking(position: Vec3, target: Vec3) -> OrbitCamera {
+        let offset = position - target;
+        let distance = offset.length();
+        if !(distance.is_finite() && distance > 1e-6 && target.is_finite()) {
+            return OrbitCamera {
+                target: if target.is_finite() {
+                    target
+                } else {
+                    Vec3::ZERO
+                },
+                ..Default::default()
+            };
+        }
+        let d = offset / distance;
+        OrbitCamera {
+            yaw: d.x.atan2(d.z),
+            pitch: d
+                .y
+                .clamp(-1.0, 1.0)
+                .asin()
+                .clamp(-Self::MAX_PITCH, Self::MAX_PITCH),
+            distance,
+            target,
+        }
+    }
+
     /// Rotates by mouse motion (pixels).
     pub fn orbit(&mut self, dx: f32, dy: f32) {
         self.yaw -= dx * 0.008;
@@ -38,7 +66,7 @@ impl OrbitCamera {
 
     /// Zooms by wheel steps (positive: closer).
     pub fn zoom(&mut self, steps: f32) {
-        self.distance = (self.distance * (1.0 - steps * 0.1).clamp(0.5, 1.5)).clamp(0.3, 50.0);
+        self.distance = (self.distance * (1.0 - steps * 0.1).clamp(0.5, 1.5)).clamp(0.3, 500.0);
     }
 
     /// The renderer's camera.
@@ -71,5 +99,17 @@ mod tests {
         assert!(c.distance >= 0.3);
         let cam = c.camera();
         assert!(cam.position.is_finite() && cam.view_proj(1.5).is_finite());
+    }
+
+    #[test]
+    fn a_scene_camera_becomes_the_same_orbit() {
+        let (position, target) = (Vec3::new(1.0, 2.0, 3.0), Vec3::new(0.5, 0.2, -0.1));
+        let c = OrbitCamera::looking(position, target).camera();
+        assert!(
+            c.position.abs_diff_eq(position, 1e-5) && c.target == target,
+            "{c:?}"
+        );
+        let degenerate = OrbitCamera::looking(target, target);
+        assert!(degenerate.camera().view_proj(1.0).is_finite());
     }
 }

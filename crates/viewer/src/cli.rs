@@ -23,15 +23,46 @@ pub enum SceneName {
     Object,
     /// The BTF on `--mesh`.
     Custom,
+    /// The four built-in measured materials and two textured PBR objects.
+    Showroom,
+}
+
+/// `--scene`: a name, or a glTF file.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum SceneArg {
+    /// A built-in scene.
+    Named(SceneName),
+    /// A `.gltf` or `.glb` file.
+    File(PathBuf),
+}
+
+fn parse_scene(s: &str) -> Result<SceneArg, ViewerError> {
+    if let Ok(name) = SceneName::from_str(s, true) {
+        return Ok(SceneArg::Named(name));
+    }
+    let path = PathBuf::from(s);
+    let gltf = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"));
+    if gltf {
+        Ok(SceneArg::File(path))
+    } else {
+        Err(invalid(format!(
+            "'{s}' is neither a scene (pbr, plane, object, custom, showroom) nor a .gltf or \
+             .glb file"
+        )))
+    }
 }
 
 /// The BTF Visualizer. With no arguments it opens a window on the synthetic fabric.
 #[derive(Parser, Debug)]
 #[command(name = "viewer", version, about)]
 pub struct Args {
-    /// Scene: pbr, plane, object or custom (with --mesh).
-    #[arg(long, value_enum)]
-    pub scene: Option<SceneName>,
+    /// Scene: pbr, plane, object, custom (with --mesh), showroom, or the path of a glTF scene
+    /// (.gltf with its files, or .glb), drawn with its own materials, lights and camera.
+    #[arg(long, value_parser = parse_scene)]
+    pub scene: Option<SceneArg>,
     /// Material: fabric, grass, test, leather, or the path of a package (images or factorised),
     /// a UTIA-style folder, a Bonn UBO2003 / ATRIUM `.zip` archive (or the folder it was
     /// unpacked to) or a DFMF `.btf` file.
@@ -197,20 +228,23 @@ fn invalid(why: String) -> ViewerError {
 impl Args {
     /// The settings these options describe (defaults for what is not given).
     pub fn settings(&self) -> ViewerSettings {
-        let scene = match (self.scene, &self.mesh) {
-            (Some(SceneName::Pbr), _) => DemoScene::Pbr,
-            (Some(SceneName::Object), _) => DemoScene::Object,
-            (Some(SceneName::Custom) | None, Some(mesh)) => DemoScene::Custom(mesh.clone()),
-            (Some(SceneName::Custom), None) => {
+        use SceneArg::Named;
+        let scene = match (&self.scene, &self.mesh) {
+            (Some(SceneArg::File(path)), _) => DemoScene::Gltf(path.clone()),
+            (Some(Named(SceneName::Showroom)), _) => DemoScene::Showroom,
+            (Some(Named(SceneName::Pbr)), _) => DemoScene::Pbr,
+            (Some(Named(SceneName::Object)), _) => DemoScene::Object,
+            (Some(Named(SceneName::Custom)) | None, Some(mesh)) => DemoScene::Custom(mesh.clone()),
+            (Some(Named(SceneName::Custom)), None) => {
                 DemoScene::Custom(PathBuf::from("(no --mesh given)"))
             }
-            (Some(SceneName::Plane) | None, _) => DemoScene::Plane,
+            (Some(Named(SceneName::Plane)) | None, _) => DemoScene::Plane,
         };
         let mut s = ViewerSettings {
-            scene,
             block_format: self.block_format,
             ..Default::default()
         };
+        s.open_scene(scene);
         if let Some(m) = &self.material {
             s.material = match m.parse::<MaterialKind>() {
                 Ok(kind) => MaterialChoice::Builtin(kind),

@@ -49,7 +49,7 @@ impl FileDialog {
     pub fn show(&mut self, ctx: &egui::Context) -> Option<Option<PathBuf>> {
         let mut result = None;
         let title = match self.pick {
-            Pick::Mesh => "Open mesh (.obj, .gltf, .glb)",
+            Pick::Mesh => "Open a glTF scene (.gltf, .glb) or a mesh (.obj)",
             Pick::Material => {
                 "Open material (package, factorised package or UTIA-style image folder)"
             }

@@ -17,7 +17,7 @@ use btf_core::environment::Environment;
 use btf_core::synth::{MaterialKind, SynthSource};
 use btf_core::utia_dir::UtiaReadOptions;
 use btf_core::{AnyMaterial, Encoding, SliceSource, open_material};
-use render::{BtfMaterial, FactorisedMaterial, Material};
+use render::{BtfMaterial, FactorisedMaterial, GltfScene, Material};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -133,6 +133,8 @@ pub struct MaterialLibrary {
     environment_factors: HashMap<MaterialChoice, EnvironmentFactors>,
     /// What the factorising jobs did, for the app's log.
     notes: Vec<(log::Level, String)>,
+    /// glTF scenes read so far, by path, or why one could not be.
+    scenes: HashMap<PathBuf, Result<Arc<GltfScene>, String>>,
 }
 
 /// A material's environment factors: an image BTF's environment sum would need every light slice
@@ -175,6 +177,7 @@ impl MaterialLibrary {
             sky: None,
             environment_factors: HashMap::new(),
             notes: Vec::new(),
+            scenes: HashMap::new(),
         }
     }
 
@@ -189,7 +192,45 @@ impl MaterialLibrary {
             sky: None,
             environment_factors: HashMap::new(),
             notes: Vec::new(),
+            scenes: HashMap::new(),
         }
+    }
+
+    /// The glTF scene at `path`, read once (what it left out goes to the notes).
+    ///
+    /// # Errors
+    ///
+    /// Why it cannot be read (`GltfScene::load`'s error, naming the file), with the stand-in the
+    /// viewer shows; kept, so a broken file is read once too.
+    pub fn gltf_scene(&mut self, path: &Path) -> Result<Arc<GltfScene>, String> {
+        if let Some(read) = self.scenes.get(path) {
+            return read.clone();
+        }
+        let read = match GltfScene::load(path) {
+            Ok(g) => {
+                let file = path.display();
+                for n in &g.notes {
+                    self.notes.push((log::Level::Warn, format!("{file}: {n}")));
+                }
+                self.notes.push((
+                    log::Level::Info,
+                    format!(
+                        "{file}: {} objects, {} lights, {}",
+                        g.objects.len(),
+                        g.lights.len(),
+                        if g.camera.is_some() {
+                            "its camera"
+                        } else {
+                            "a framing camera"
+                        }
+                    ),
+                ));
+                Ok(Arc::new(g))
+            }
+            Err(e) => Err(format!("{e}; showing a default cube")),
+        };
+        self.scenes.insert(path.to_path_buf(), read.clone());
+        read
     }
 
     /// The material for `choice`, an image material's slices block-compressed in
@@ -383,7 +424,7 @@ impl MaterialLibrary {
             let options = UtiaReadOptions::default();
             let images =
                 btf_core::utia_dir::UtiaDir::open_zip_bytes(path, bytes.to_vec(), &options)?;
-            let material = drawn(choice.label(), AnyMaterial::Images(images));
+            let material = Material::opened(choice.label(), AnyMaterial::Images(images), 1.0);
             return Ok(self.keep(choice, material));
         }
         let is_btf = path
@@ -412,7 +453,7 @@ impl MaterialLibrary {
     ) -> Result<MaterialChoice, ViewerError> {
         let opened = btf_core::open_package_files(Path::new(name), files)?;
         let choice = MaterialChoice::Memory(name.to_string());
-        let material = drawn(choice.label(), opened);
+        let material = Material::opened(choice.label(), opened, 1.0);
         Ok(self.keep(choice, material))
     }
 
@@ -715,20 +756,5 @@ fn start_factors(
 pub fn open_path(path: &Path) -> Result<Material, ViewerError> {
     let name = MaterialChoice::Path(path.to_path_buf()).label();
     let material = open_material(path, &UtiaReadOptions::default())?;
-    Ok(drawn(name, material))
-}
-
-/// How an opened material is drawn: factors from its factors, images from their slices.
-fn drawn(name: String, material: AnyMaterial) -> Material {
-    match material {
-        AnyMaterial::Factorised(f) | AnyMaterial::Dfmf(f) => {
-            Material::Factorised(FactorisedMaterial::new(name, Arc::new(f), 1.0))
-        }
-        AnyMaterial::Package(p) => {
-            // A block-compressed package is drawn from its stored layers.
-            let block_format = p.block_format();
-            Material::Btf(BtfMaterial::encoded(name, Arc::new(p), 1.0, block_format))
-        }
-        AnyMaterial::Images(d) => Material::Btf(BtfMaterial::new(name, Arc::new(d), 1.0)),
-    }
+    Ok(Material::opened(name, material, 1.0))
 }

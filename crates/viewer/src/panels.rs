@@ -362,6 +362,43 @@ pub fn stats(ui: &mut egui::Ui, history: &FrameHistory) {
     );
 }
 
+/// With several image BTFs in the scene: each one's share of the one budget, the slices it
+/// holds and how many it draws by stand-ins beyond its share (the shown one's details follow).
+pub fn scene_budget(ui: &mut egui::Ui, drawn: &[(String, ResidencyReport)]) {
+    if drawn.len() < 2 {
+        return;
+    }
+    let mib = |b: u64| b as f64 / 1048576.0;
+    let total: u64 = drawn.iter().map(|(_, r)| r.budget_bytes).sum();
+    ui.label(format!(
+        "{} measured materials share {:.1} MiB:",
+        drawn.len(),
+        mib(total)
+    ));
+    egui::Grid::new("scene budget")
+        .striped(true)
+        .show(ui, |ui| {
+            for h in ["material", "share", "held", "stand-ins", "loading"] {
+                ui.label(h);
+            }
+            ui.end_row();
+            for (name, r) in drawn {
+                ui.label(name);
+                ui.label(format!("{:.1} MiB", mib(r.budget_bytes)));
+                ui.label(format!("{} slices", r.resident_lights.len()));
+                let stood_in = format!("{}", r.over_budget);
+                if r.over_budget > 0 {
+                    ui.colored_label(Color32::YELLOW, stood_in);
+                } else {
+                    ui.label(stood_in);
+                }
+                ui.label(format!("{}", r.pending));
+                ui.end_row();
+            }
+        });
+    ui.separator();
+}
+
 /// Resident bytes against the full material, and which slices are loaded.
 pub fn residency(ui: &mut egui::Ui, report: Option<&ResidencyReport>, lights: usize) {
     let Some(r) = report else {

@@ -134,6 +134,9 @@ pub struct ViewerSettings {
     pub block_format: Option<BlockFormat>,
     /// The environment (every scene takes it).
     pub environment: EnvironmentSettings,
+    /// Draw from the scene's own camera (a glTF scene's, the showroom's) instead of `camera`,
+    /// until the user moves it ([`ViewerSettings::leave_scene_camera`]).
+    pub scene_camera: bool,
 }
 
 impl Default for ViewerSettings {
@@ -147,32 +150,75 @@ impl Default for ViewerSettings {
             camera: OrbitCamera::default(),
             block_format: None,
             environment: EnvironmentSettings::default(),
+            scene_camera: false,
         }
     }
 }
 
 impl ViewerSettings {
+    /// Shows `scene`. A scene with its own lights and camera (a glTF file, the showroom) is
+    /// drawn from its camera under its lights, the user's lights (none at first) on top.
+    pub fn open_scene(&mut self, scene: DemoScene) {
+        let own = matches!(scene, DemoScene::Gltf(_) | DemoScene::Showroom);
+        if own {
+            self.lights.clear();
+        }
+        self.scene_camera = own;
+        self.scene = scene;
+    }
+
+    /// Leaves the scene's own camera for the orbit camera, starting where `shown` (the camera
+    /// last drawn) is, so that the user's first move starts from what they see.
+    pub fn leave_scene_camera(&mut self, shown: &render::Camera) {
+        if self.scene_camera {
+            self.camera = OrbitCamera::looking(shown.position, shown.target);
+            self.scene_camera = false;
+        }
+    }
+
     /// The renderer's scene, and the problems met building it (a mesh or material that failed,
-    /// replaced by a fallback).
+    /// replaced by a fallback; what a glTF scene left out).
     pub fn scene(&self, library: &mut MaterialLibrary) -> (Scene, Vec<String>) {
-        let mut material = library.get(&self.material, self.block_format);
-        // The PBR scene does not draw the material: nothing to factorise for it.
-        if self.environment.choice != EnvironmentChoice::None && self.scene != DemoScene::Pbr {
-            material = library.under_environment(&self.material, material);
-        }
         let mut problems = Vec::new();
-        if let Material::Missing(why) = &material {
-            problems.push(format!("material {}: {why}", self.material.label()));
-        }
-        let (mut scene, problem) = render::demo::scene(&self.scene, material, self.options);
+        let material = if self.scene.takes_material() {
+            let mut material = library.get(&self.material, self.block_format);
+            if self.environment.choice != EnvironmentChoice::None {
+                material = library.under_environment(&self.material, material);
+            }
+            if let Material::Missing(why) = &material {
+                problems.push(format!("material {}: {why}", self.material.label()));
+            }
+            material
+        } else {
+            Material::Missing("not drawn".into())
+        };
+        let block_format = self.block_format;
+        let (mut scene, problem) = match &self.scene {
+            // Read once (the renderer keys GPU data by its materials).
+            DemoScene::Gltf(path) => match library.gltf_scene(path) {
+                Ok(g) => (render::demo::from_gltf(&g, self.options), Vec::new()),
+                Err(why) => (render::demo::unreadable(&why, self.options), vec![why]),
+            },
+            which => render::demo::scene_with(which, material, self.options, &mut |kind| {
+                library.get(&MaterialChoice::Builtin(kind), block_format)
+            }),
+        };
         problems.extend(problem);
-        scene.lights = self
-            .lights
-            .iter()
-            .take(render::gpu_data::MAX_LIGHTS)
-            .map(LightSettings::light)
-            .collect();
-        scene.camera = self.camera.camera();
+        let user = self.lights.iter().map(LightSettings::light);
+        if self.scene.takes_material() || self.scene == DemoScene::Pbr {
+            scene.lights = user.collect();
+        } else {
+            // The scene's own lights, the user's on top; a scene without any gets the default
+            // light (glTF viewers add one too).
+            scene.lights.extend(user);
+            if scene.lights.is_empty() {
+                scene.lights.push(LightSettings::default().light());
+            }
+        }
+        scene.lights.truncate(render::gpu_data::MAX_LIGHTS);
+        if !self.scene_camera {
+            scene.camera = self.camera.camera();
+        }
         let e = &self.environment;
         scene.environment = match library.environment(&e.choice) {
             Ok(map) => map,

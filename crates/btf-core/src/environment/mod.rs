@@ -23,6 +23,7 @@
 
 mod fit;
 pub mod pbr;
+pub mod pbr_texture;
 
 pub use fit::{
     EnvironmentFit, FitInFrame, MOMENTS, MONOMIALS, Quadratic, SUN_CONE_DEG, SUN_CONTRAST, Sun,

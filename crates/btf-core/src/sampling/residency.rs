@@ -6,6 +6,9 @@
 //!
 //! A plane under one directional light has one local light direction: at most 3 slices (4 on a
 //! uniform grid). A curved object sees a different local direction at every point.
+//!
+//! Several materials share one GPU budget ([`share_budget`]): what each needs first, by max-min
+//! fairness, then what each could keep beyond it (every light slice, a cache), the same way.
 
 use crate::angular_map::AngularMap;
 use crate::direction::Dir;
@@ -59,6 +62,51 @@ pub fn required_lights(
         .collect();
     needed.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
     needed
+}
+
+/// One material's claim on a shared budget, bytes: what the scene needs of it now, and the most
+/// it can use (every light slice; at least `need`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Claim {
+    /// The slices the scene needs now.
+    pub need: u64,
+    /// Every slice (what it keeps beyond `need` saves loading them again later).
+    pub most: u64,
+}
+
+/// Splits `budget` bytes between `claims`: first their needs by max-min fairness (claims
+/// needing less than an equal share of what is left get all they need, the rest share the
+/// remainder equally), then what is left over in equal parts towards each claim's `most`
+/// (a claim that takes less than its part leaves the rest to the others). The
+/// shares never add up to more than `budget`; with one claim the share is
+/// `min(budget, most)`. A claim whose share is under its need draws its missing slices with
+/// stand-ins (the residency's priority order decides which).
+pub fn share_budget(budget: u64, claims: &[Claim]) -> Vec<u64> {
+    let mut shares = vec![0u64; claims.len()];
+    let mut left = budget;
+    for stage in 0..2 {
+        let target = |c: &Claim| {
+            if stage == 0 {
+                c.need
+            } else {
+                c.most.max(c.need)
+            }
+        };
+        // Water-filling: smallest outstanding claims first.
+        let mut order: Vec<usize> = (0..claims.len())
+            .filter(|&i| target(&claims[i]) > shares[i])
+            .collect();
+        order.sort_by_key(|&i| target(&claims[i]) - shares[i]);
+        let mut remaining = order.len() as u64;
+        for i in order {
+            let fair = left / remaining.max(1);
+            let give = (target(&claims[i]) - shares[i]).min(fair);
+            shares[i] += give;
+            left -= give;
+            remaining -= 1;
+        }
+    }
+    shares
 }
 
 #[cfg(test)]
@@ -122,5 +170,29 @@ mod tests {
         let needed = required_lights(&sphere, &light, utia.get(AngularMode::Interpolated), 81);
         assert!(needed.len() > 20, "{}", needed.len());
         assert!(needed.windows(2).all(|w| w[0].1 >= w[1].1));
+    }
+
+    #[test]
+    fn shares_meet_needs_first_and_never_pass_the_budget() {
+        let c = |need, most| Claim { need, most };
+        // Everything fits: each keeps every slice.
+        assert_eq!(share_budget(100, &[c(10, 30), c(20, 40)]), vec![30, 40]);
+        // One claim: as before the budget was shared, min(budget, most).
+        assert_eq!(share_budget(25, &[c(10, 30)]), vec![25]);
+        // Needs fit, the rest goes towards the caches in equal parts.
+        assert_eq!(share_budget(60, &[c(10, 100), c(20, 100)]), vec![25, 35]);
+        // Needs do not fit: the small one gets all it needs, the others split the rest.
+        assert_eq!(
+            share_budget(50, &[c(5, 50), c(40, 50), c(40, 50)]),
+            vec![5, 22, 23]
+        );
+        for budget in [0u64, 1, 7, 64, 1000] {
+            let claims = [c(3, 9), c(0, 0), c(50, 60), c(7, 7)];
+            let shares = share_budget(budget, &claims);
+            assert!(shares.iter().sum::<u64>() <= budget, "{budget}: {shares:?}");
+            for (s, claim) in shares.iter().zip(&claims) {
+                assert!(*s <= claim.most.max(claim.need));
+            }
+        }
     }
 }

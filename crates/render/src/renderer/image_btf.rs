@@ -1,6 +1,7 @@
 //! Image BTFs: their material bind group layout and each one's resident slices; the light
 //! slices each material's objects need under the scene's lights (from their tangent frames,
-//! btf-core's `residency`), streamed in under the budget at the mip levels the view samples;
+//! btf-core's `residency`), streamed in at the mip levels the view samples under one budget
+//! that the scene's materials share (btf-core's `residency::share_budget`);
 //! the program, specialisation and bind group an object in one is drawn with.
 
 use super::{Binding, Renderer};
@@ -14,7 +15,7 @@ use crate::shaders::Program;
 use btf_core::SpatialFilter;
 use btf_core::environment::EnvironmentMode;
 use btf_core::frame::TangentFrame;
-use btf_core::residency::{SurfaceSample, required_lights};
+use btf_core::residency::{Claim, SurfaceSample, required_lights, share_budget};
 use glam::{Mat3, Vec3, Vec4};
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -28,6 +29,8 @@ pub(super) struct ImageBtfs {
     pub(super) layout: wgpu::BindGroupLayout,
     /// Each material seen, by id.
     pub(super) gpu: HashMap<MaterialId, GpuBtf>,
+    /// The materials the last frame drew.
+    pub(super) drawn: Vec<MaterialId>,
 }
 
 impl ImageBtfs {
@@ -48,6 +51,7 @@ impl ImageBtfs {
         ImageBtfs {
             layout,
             gpu: HashMap::new(),
+            drawn: Vec::new(),
         }
     }
 }
@@ -73,10 +77,15 @@ impl Renderer {
             .collect();
         let tau = scene.options.tap_threshold;
         let mut per_material: HashMap<MaterialId, Needs> = HashMap::new();
+        // The materials in the scene's order of first use.
+        let mut order = Vec::new();
         for object in &scene.objects {
             let Material::Btf(material) = &object.material else {
                 continue;
             };
+            if !per_material.contains_key(&material.id()) {
+                order.push(material.id());
+            }
             let entry = per_material.entry(material.id()).or_insert_with(|| Needs {
                 material: material.clone(),
                 samples: Vec::new(),
@@ -108,16 +117,20 @@ impl Renderer {
                 });
             }
         }
-        let budget = scene.options.slice_budget_bytes;
         let light_mode = scene.options.sampling.light;
-        for (id, needs) in per_material {
+        // Each material on the GPU (made with one layer; its share follows) and what it needs.
+        let mut planned = Vec::new();
+        for id in order {
+            let Some(needs) = per_material.remove(&id) else {
+                continue;
+            };
             let Needs {
                 material,
                 samples,
                 finest_level,
             } = needs;
             if !self.image_btfs.gpu.contains_key(&id) {
-                match GpuBtf::new(&self.ctx.device, &self.ctx.queue, material.clone(), budget) {
+                match GpuBtf::new(&self.ctx.device, &self.ctx.queue, material.clone(), 0) {
                     Ok(g) => {
                         if let Some(what) = g.fallback() {
                             self.log(Note::Substituted {
@@ -140,9 +153,32 @@ impl Renderer {
                 continue; // not made: the error is logged above
             };
             gpu.set_tap_threshold(&self.ctx.device, &self.ctx.queue, tau);
-            gpu.set_base_level(&self.ctx.device, &self.ctx.queue, finest_level, blocking);
             let light_map = gpu.maps().light.get(light_mode);
             let needed = required_lights(&samples, &lights, light_map, gpu.light_layout.len());
+            let layer = gpu.layer_bytes_for(finest_level);
+            let claim = Claim {
+                need: layer * needed.len() as u64,
+                most: layer * gpu.light_layout.len() as u64,
+            };
+            planned.push((id, finest_level, needed, claim));
+        }
+        self.image_btfs.drawn = planned.iter().map(|p| p.0).collect();
+        // One budget for the scene's image BTFs, shared by btf-core's rule.
+        let budget = scene.options.slice_budget_bytes;
+        let claims: Vec<Claim> = planned.iter().map(|p| p.3).collect();
+        let shares = share_budget(budget, &claims);
+        let held: u64 = planned
+            .iter()
+            .filter_map(|p| self.image_btfs.gpu.get(&p.0))
+            .map(GpuBtf::held_bytes)
+            .sum();
+        for ((id, finest_level, needed, _), share) in planned.into_iter().zip(shares) {
+            let Some(gpu) = self.image_btfs.gpu.get_mut(&id) else {
+                continue;
+            };
+            let over = held > budget;
+            gpu.set_budget(&self.ctx.device, &self.ctx.queue, share, needed.len(), over);
+            gpu.set_base_level(&self.ctx.device, &self.ctx.queue, finest_level, blocking);
             let notes = gpu.update(&self.ctx.queue, &needed, self.frame_index, blocking);
             for note in notes {
                 self.log(note);

@@ -18,6 +18,7 @@ mod factorised;
 mod headless;
 mod image_btf;
 mod meshes;
+mod pbr;
 mod progressive;
 mod uniform;
 
@@ -26,6 +27,7 @@ use factorised::FactorisedBtfs;
 pub use headless::{PendingInspection, PixelData, PixelInspection, Pixels};
 use image_btf::ImageBtfs;
 use meshes::GpuMesh;
+use pbr::{PbrMaterials, constant_pbr};
 use uniform::ObjectSlots;
 
 use crate::btf_gpu::{GpuBtf, ResidencyReport};
@@ -130,6 +132,7 @@ pub struct Renderer {
     default_mesh: Arc<Mesh>,
     /// Each object's slot (its transform; a PBR or fallback material's uniform).
     objects: ObjectSlots,
+    pbr: PbrMaterials,
     image_btfs: ImageBtfs,
     factorised: FactorisedBtfs,
     targets: Targets,
@@ -165,11 +168,13 @@ impl Renderer {
         let image_btfs = ImageBtfs::new(device);
         let factorised = FactorisedBtfs::new(device);
         let objects = ObjectSlots::new(device);
+        let pbr = PbrMaterials::new(device, &ctx.queue);
         let (pipelines, problems) = Pipelines::new(
             device,
             MaterialLayouts {
                 btf: image_btfs.layout.clone(),
                 factorised: factorised.layout.clone(),
+                pbr: pbr.layout.clone(),
                 uniform: objects.material_layout.clone(),
             },
         );
@@ -206,6 +211,7 @@ impl Renderer {
             meshes: HashMap::new(),
             default_mesh: Arc::new(Mesh::cube(1.0)),
             objects,
+            pbr,
             image_btfs,
             factorised,
             targets: Targets::default(),
@@ -259,6 +265,34 @@ impl Renderer {
     /// The residency of a material, if the renderer has seen it (a factorised material has
     /// every light resident, its bytes being those of its factors).
     pub fn residency(&self, material_id: MaterialId) -> Option<ResidencyReport> {
+        self.residency_of(material_id)
+    }
+
+    /// The image BTFs the last frame drew, in the scene's order of first use, with their
+    /// residency (the residency panel lists each).
+    pub fn drawn_residency(&self) -> Vec<(String, ResidencyReport)> {
+        self.image_btfs
+            .drawn
+            .iter()
+            .filter_map(|id| {
+                let g = self.image_btfs.gpu.get(id)?;
+                Some((g.material.name.clone(), self.residency_of(*id)?))
+            })
+            .collect()
+    }
+
+    /// Light slices still loading for the materials the last frame drew (0: every one it needs
+    /// is resident, or stood in for beyond the budget).
+    pub fn pending_slices(&self) -> usize {
+        self.image_btfs
+            .drawn
+            .iter()
+            .filter_map(|id| self.image_btfs.gpu.get(id))
+            .map(GpuBtf::pending_slices)
+            .sum()
+    }
+
+    fn residency_of(&self, material_id: MaterialId) -> Option<ResidencyReport> {
         let mut report = match self.factorised.gpu.get(&material_id) {
             Some(Ok(f)) => f.report(),
             _ => self.image_btfs.gpu.get(&material_id).map(GpuBtf::report)?,
@@ -367,8 +401,11 @@ impl Renderer {
                 metallic,
                 roughness,
             } => {
-                let (color, m, r) = (*base_color, *metallic, *roughness);
-                return self.pbr_binding(index, color, m, r, environment, common);
+                let pbr = constant_pbr(*base_color, *metallic, *roughness);
+                self.pbr_binding(index, &pbr, None, environment, common)
+            }
+            Material::Textured(m) => {
+                self.pbr_binding(index, &m.pbr, Some(m.id()), environment, common)
             }
             Material::Missing(why) => {
                 self.log(Note::MaterialMissing { why: why.clone() });

@@ -1,17 +1,15 @@
-//! Materials that are one uniform: the GGX PBR reference and the fallback painting one loud
-//! colour (a material that failed to load, a program that failed to compile); with each
-//! object's slot, its transform and that uniform.
+//! Each object's slot: its transform's uniform and its material's uniform (a PBR material's,
+//! `renderer::pbr`, or the fallback's); the fallback, painting one loud colour (a material that
+//! failed to load, a program that failed to compile).
 
 use super::{Binding, Renderer};
-use crate::gpu_data::{Fallback, Object, PbrMaterial, Specialisation, bindings, environment_code};
+use crate::gpu_data::{Fallback, Object, PbrMaterial, Specialisation, bindings};
 use crate::shaders::Program;
-use btf_core::environment::EnvironmentMode;
-use glam::Vec3;
 
-/// Each object's slot, and group 2 of the PBR and fallback programs (one uniform), which those
-/// slots hold.
+/// Each object's slot, and group 2 of the fallback program (one uniform), which those slots
+/// hold.
 pub(super) struct ObjectSlots {
-    /// Group 2 of the PBR and fallback programs.
+    /// Group 2 of the fallback program.
     pub(super) material_layout: wgpu::BindGroupLayout,
     /// By object index.
     pub(super) slots: Vec<ObjectSlot>,
@@ -34,11 +32,11 @@ impl ObjectSlots {
     }
 }
 
-/// Per-object GPU state: its transform uniform and the uniform of a PBR or fallback material.
+/// Per-object GPU state: its transform's uniform and its material's (PBR or fallback).
 pub(super) struct ObjectSlot {
     pub(super) buffer: wgpu::Buffer,
     pub(super) bind_group: wgpu::BindGroup,
-    material: wgpu::Buffer,
+    pub(super) material: wgpu::Buffer,
     material_group: wgpu::BindGroup,
 }
 
@@ -80,61 +78,23 @@ impl Renderer {
         &self.objects.slots[index]
     }
 
-    /// A program whose material is one uniform (PBR, fallback), in object `index`'s buffer.
-    pub(super) fn uniform_binding(
-        &mut self,
-        index: usize,
-        program: Program,
-        bytes: &[u8],
-        common: Specialisation,
-    ) -> Binding {
-        self.object_slot(index);
-        let slot = &self.objects.slots[index];
-        self.ctx.queue.write_buffer(&slot.material, 0, bytes);
-        Binding {
-            program,
-            specialisation: common,
-            bind_group: slot.material_group.clone(),
-        }
-    }
-
-    /// The fallback program painting `colour`.
+    /// The fallback program painting `colour`, in object `index`'s slot.
     pub(super) fn fallback_binding(
         &mut self,
         index: usize,
         color: [f32; 4],
         common: Specialisation,
     ) -> Binding {
+        self.object_slot(index);
+        let slot = &self.objects.slots[index];
         let uniform = Fallback { color };
-        self.uniform_binding(
-            index,
-            Program::Fallback,
-            bytemuck::bytes_of(&uniform),
-            common,
-        )
-    }
-
-    /// The GGX reference with `base_color`, `metallic` and `roughness`, in object `index`'s slot.
-    pub(super) fn pbr_binding(
-        &mut self,
-        index: usize,
-        base_color: Vec3,
-        metallic: f32,
-        roughness: f32,
-        environment: Option<EnvironmentMode>,
-        common: Specialisation,
-    ) -> Binding {
-        let uniform = PbrMaterial {
-            base_color: base_color.extend(1.0).to_array(),
-            metallic,
-            roughness,
-            _pad0: 0.0,
-            _pad1: 0.0,
-        };
-        let spec = Specialisation {
-            environment: environment_code(environment),
-            ..common
-        };
-        self.uniform_binding(index, Program::Pbr, bytemuck::bytes_of(&uniform), spec)
+        self.ctx
+            .queue
+            .write_buffer(&slot.material, 0, bytemuck::bytes_of(&uniform));
+        Binding {
+            program: Program::Fallback,
+            specialisation: common,
+            bind_group: slot.material_group.clone(),
+        }
     }
 }

@@ -123,7 +123,19 @@ fn shared_structs_match_the_shaders() {
     check!(
         Program::Pbr,
         PbrMaterial,
-        [base_color, metallic, roughness, _pad0, _pad1]
+        [
+            base_color,
+            emissive,
+            metallic,
+            roughness,
+            normal_scale,
+            occlusion_strength,
+            alpha_cutoff,
+            textured,
+            _pad0,
+            _pad1,
+            uv_transforms
+        ]
     );
     check!(Program::Fallback, Fallback, [color]);
     // The vertex layout matches VertexIn's locations.
@@ -188,7 +200,16 @@ fn bindings_match_the_shaders() {
         ),
         (
             Program::Pbr,
-            vec![("material", (material, b::UNIFORM_MATERIAL))],
+            std::iter::once(("material".to_string(), b::UNIFORM_MATERIAL))
+                .chain(PBR_TEXTURE_NAMES.iter().enumerate().flat_map(|(k, name)| {
+                    let k = k as u32;
+                    [
+                        (format!("{name}_texture"), b::PBR_TEXTURES + k),
+                        (format!("{name}_sampler"), b::PBR_SAMPLERS + k),
+                    ]
+                }))
+                .map(|(name, binding)| (&*name.leak(), (material, binding)))
+                .collect(),
         ),
         (
             Program::Fallback,
@@ -299,10 +320,22 @@ fn shader_codes_match_the_rust_constants() {
         ("MOMENTS", btf_core::environment::MOMENTS as u32),
         ("MOMENT_MAP_RESOLUTION", MOMENT_MAP_RESOLUTION),
     ];
+    let textures: &[(&str, u32)] = &[
+        ("TEX_BASE_COLOR", TEX_BASE_COLOR),
+        ("TEX_METALLIC_ROUGHNESS", TEX_METALLIC_ROUGHNESS),
+        ("TEX_NORMAL", TEX_NORMAL),
+        ("TEX_OCCLUSION", TEX_OCCLUSION),
+        ("TEX_EMISSIVE", TEX_EMISSIVE),
+    ];
+    // Each index names its texture in PBR_TEXTURE_NAMES.
+    for (name, k) in textures {
+        let texture = PBR_TEXTURE_NAMES[*k as usize].to_ascii_uppercase();
+        assert_eq!(name.strip_prefix("TEX_"), Some(texture.as_str()));
+    }
     let checks: [(Program, Vec<Codes>); 6] = [
         (Program::Btf, vec![shared, angular, slots]),
         (Program::Factorised, vec![shared, angular, spaces]),
-        (Program::Pbr, vec![shared]),
+        (Program::Pbr, vec![shared, textures]),
         (Program::Fallback, vec![shared]),
         (Program::Background, vec![shared]),
         (Program::Resolve, vec![shared]),

@@ -8,6 +8,7 @@
     reason = "a test fails by panicking"
 )]
 
+mod gltf_scenes;
 mod layouts;
 mod meshes;
 mod shaders;

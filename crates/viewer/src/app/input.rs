@@ -14,7 +14,7 @@ impl ViewerApp {
             // A browser has no file system to browse: materials are dropped on the page.
             #[cfg(not(target_arch = "wasm32"))]
             ui.menu_button("File", |ui| {
-                if ui.button("Open mesh...").clicked() {
+                if ui.button("Open scene or mesh...").clicked() {
                     self.dialog = Some(FileDialog::new(Pick::Mesh));
                 }
                 if ui.button("Open material...").clicked() {
@@ -29,6 +29,7 @@ impl ViewerApp {
                     ("Default PBR", DemoScene::Pbr),
                     ("Plane", DemoScene::Plane),
                     ("Object", DemoScene::Object),
+                    ("Showroom", DemoScene::Showroom),
                 ] {
                     if ui.button(label).clicked() {
                         self.set_scene(scene);
@@ -108,6 +109,7 @@ impl ViewerApp {
             (w as i32 - s as i32) as f32 * step,
         );
         if dx != 0.0 || dy != 0.0 {
+            self.settings.leave_scene_camera(&self.shown_camera);
             self.settings.camera.orbit(dx, dy);
             self.dirty = true;
             ctx.request_repaint();

@@ -97,6 +97,8 @@ pub struct ViewerApp {
     pub dropped: Vec<egui::DroppedFileHandle>,
     /// The shown BTF material (image or factorised), for the residency panel and the inspector.
     shown: Option<Shown>,
+    /// The camera of the last frame drawn (where the orbit camera starts from a scene's own).
+    shown_camera: render::Camera,
     started: Instant,
     /// Time from start to the first frame with every needed slice resident (and, under an
     /// environment, the image material's factorised form in place).
@@ -199,6 +201,7 @@ impl ViewerApp {
             #[cfg(target_arch = "wasm32")]
             dropped: Vec::new(),
             shown: None,
+            shown_camera: render::Camera::default(),
             started: Instant::now(),
             first_complete_frame: None,
         };
@@ -228,7 +231,7 @@ impl ViewerApp {
 
     /// Changes the scene or material (the next frame shows it).
     pub fn set_scene(&mut self, scene: DemoScene) {
-        self.settings.scene = scene;
+        self.settings.open_scene(scene);
         self.changed();
     }
 
@@ -288,6 +291,7 @@ impl ViewerApp {
             self.note(level, message);
         }
         self.shown = scene.objects.iter().find_map(|o| Shown::of(&o.material));
+        self.shown_camera = scene.camera;
         let Some(renderer) = self.renderer.as_mut() else {
             return;
         };
@@ -363,7 +367,8 @@ impl ViewerApp {
             Err(e) => self.note(log::Level::Error, format!("render failed: {e}")),
         }
         self.image_size = [w, h];
-        let pending = self.residency().map(|r| r.pending).unwrap_or(0);
+        // Every material the frame drew, not only the shown one.
+        let pending = self.renderer.as_ref().map_or(0, Renderer::pending_slices);
         // Progressive mode refines while nothing changes, up to PROGRESSIVE_FRAMES frames.
         let progressive = matches!(
             self.settings.environment.light.mode,
@@ -539,7 +544,7 @@ impl ViewerApp {
     }
 
     /// A folder, a `.btf` file or a `.zip` archive is a material, an `.hdr` or `.exr` file an
-    /// environment, anything else a mesh.
+    /// environment, a `.gltf` or `.glb` file a scene, anything else a mesh.
     fn open_path(&mut self, path: PathBuf) {
         if btf_core::environment::is_environment_file(&path) {
             self.set_environment(EnvironmentChoice::Path(path));
@@ -550,6 +555,12 @@ impl ViewerApp {
                 .is_some_and(|e| e.eq_ignore_ascii_case("btf"))
         {
             self.set_material(MaterialChoice::Path(path));
+        } else if path
+            .extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"))
+        {
+            self.set_scene(DemoScene::Gltf(path));
         } else {
             self.set_scene(DemoScene::Custom(path));
         }
@@ -615,12 +626,14 @@ impl ViewerApp {
         );
         if response.dragged_by(egui::PointerButton::Secondary) {
             let d = response.drag_delta();
+            self.settings.leave_scene_camera(&self.shown_camera);
             self.settings.camera.orbit(d.x, d.y);
             self.dirty = true;
         }
         if response.hovered() {
             let scroll = ctx.input(|i| i.smooth_scroll_delta.y);
             if scroll != 0.0 {
+                self.settings.leave_scene_camera(&self.shown_camera);
                 self.settings.camera.zoom(scroll / 50.0);
                 self.dirty = true;
             }
@@ -631,7 +644,7 @@ impl ViewerApp {
             let local = (p - response.rect.min) * ppp;
             self.inspect(local.x.max(0.0) as u32, local.y.max(0.0) as u32);
         }
-        let pending = self.residency().map(|r| r.pending).unwrap_or(0);
+        let pending = self.renderer.as_ref().map_or(0, Renderer::pending_slices);
         if pending > 0 {
             ui.painter().text(
                 response.rect.left_top() + egui::vec2(8.0, 8.0),
@@ -685,6 +698,11 @@ impl ViewerApp {
         }
         if self.panels.stats || self.panels.residency || self.panels.inspector {
             let report = self.residency();
+            let drawn = self
+                .renderer
+                .as_ref()
+                .map(Renderer::drawn_residency)
+                .unwrap_or_default();
             let lights = self
                 .shown
                 .as_ref()
@@ -708,7 +726,10 @@ impl ViewerApp {
                         if self.panels.residency {
                             egui::CollapsingHeader::new("Residency")
                                 .default_open(true)
-                                .show(ui, |ui| panels::residency(ui, report.as_ref(), lights));
+                                .show(ui, |ui| {
+                                    panels::scene_budget(ui, &drawn);
+                                    panels::residency(ui, report.as_ref(), lights);
+                                });
                         }
                         if self.panels.inspector {
                             egui::CollapsingHeader::new("Inspector")

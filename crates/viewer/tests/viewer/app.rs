@@ -241,6 +241,84 @@ fn the_window_draws_on_its_own_device_what_a_screenshot_shows() {
     );
 }
 
+/// One triangle (positions then uvs) as a base64 data URI, and its length.
+fn quad_buffer() -> (String, usize) {
+    let values: [f32; 15] = [
+        0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0,
+    ];
+    let bytes: &[u8] = bytemuck::cast_slice(&values);
+    use base64::Engine;
+    let encoded = base64::engine::general_purpose::STANDARD.encode(bytes);
+    (
+        format!("data:application/octet-stream;base64,{encoded}"),
+        bytes.len(),
+    )
+}
+
+/// The showroom (four measured materials, two textured PBR objects, its own lights and camera)
+/// in the window converges to what a headless screenshot of it shows.
+#[test]
+fn the_showroom_draws_in_the_window_as_in_a_screenshot() {
+    use eframe::egui_wgpu;
+    let tmp = tempfile::tempdir().unwrap();
+    let ctx = render::GpuContext::headless().unwrap();
+    let format = wgpu::TextureFormat::Rgba8Unorm;
+    let state = egui_wgpu::RenderState {
+        adapter: ctx.adapter.clone(),
+        available_adapters: vec![ctx.adapter.clone()],
+        instance: wgpu::Instance::default(),
+        device: ctx.device.clone(),
+        queue: ctx.queue.clone(),
+        target_format: format,
+        renderer: std::sync::Arc::new(egui::mutex::RwLock::new(egui_wgpu::Renderer::new(
+            &ctx.device,
+            format,
+            Default::default(),
+        ))),
+    };
+    let mut settings = ViewerSettings::default();
+    settings.open_scene(DemoScene::Showroom);
+    settings.environment.choice = viewer::settings::EnvironmentChoice::None;
+    let app = ViewerApp::in_window(settings.clone(), library(tmp.path()), Some(state.clone()));
+    let mut h = harness(app);
+    let [w, hgt] = h.state().image_size();
+    let out = tmp.path().join("shot.png");
+    let mut lib = library(tmp.path());
+    let problems = viewer::headless::screenshot(&settings, (w, hgt), &out, &mut lib).unwrap();
+    assert!(problems.is_empty(), "{problems:?}");
+    let shot = image::open(&out).unwrap().to_rgba8();
+    let lit = shot.pixels().filter(|p| p.0[..3] != [0, 0, 0]).count();
+    assert!(lit > 1000, "the showroom covers the image ({lit} px)");
+    // The window streams its slices in over frames; it must reach the screenshot.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    let mut differing = lit;
+    while std::time::Instant::now() < deadline && differing * 1000 > lit {
+        h.run_steps(5);
+        let texture = h
+            .state()
+            .window_target()
+            .expect("drawn on the window's device");
+        let window = render::readback::read_textures(&ctx, &[texture], w, hgt, 4)
+            .unwrap()
+            .pop()
+            .unwrap();
+        differing = window
+            .chunks_exact(4)
+            .zip(shot.pixels())
+            .filter(|(a, b)| (0..3).any(|k| a[k].abs_diff(b.0[k]) > 2))
+            .count();
+    }
+    assert!(
+        differing * 1000 <= lit,
+        "{differing} of {lit} px differ from the screenshot"
+    );
+    assert!(
+        h.state().log.iter().all(|l| l.level != log::Level::Error),
+        "{:?}",
+        h.state().log
+    );
+}
+
 #[test]
 fn bad_files_end_in_a_log_entry_and_a_fallback() {
     let tmp = tempfile::tempdir().unwrap();
@@ -256,6 +334,44 @@ fn bad_files_end_in_a_log_entry_and_a_fallback() {
             .log
             .iter()
             .any(|l| l.message.contains("broken.obj") && l.message.contains("default cube")),
+        "{:?}",
+        h.state().log
+    );
+    // A glTF scene whose measured material cannot be opened: drawn by its fallback, and said.
+    let gltf = tmp.path().join("scene.gltf");
+    let (uri, length) = quad_buffer();
+    let scene = serde_json::json!({
+        "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0, "name": "floor"}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "material": 0}]}],
+        "materials": [{"name": "carpet", "extensions": {"BTFR_measured_material": {"uri": "nowhere.btf"}}}],
+        "buffers": [{"uri": uri, "byteLength": length}],
+        "bufferViews": [{"buffer": 0, "byteLength": 36}, {"buffer": 0, "byteOffset": 36, "byteLength": 24}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0.0, 0.0, 0.0], "max": [1.0, 0.0, 1.0]},
+            {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC2"}
+        ]
+    });
+    std::fs::write(&gltf, scene.to_string()).unwrap();
+    h.state_mut().set_scene(DemoScene::Gltf(gltf));
+    h.run_steps(2);
+    assert!(
+        h.state().log.iter().any(|l| l.message.contains("'carpet'")
+            && l.message.contains("nowhere.btf")
+            && l.message.contains("fallback")),
+        "{:?}",
+        h.state().log
+    );
+    // A glTF file that is not one: a default cube, and why.
+    let broken = tmp.path().join("broken.glb");
+    std::fs::write(&broken, b"glTF\x02\0\0\0\xff\xff\xff\xff").unwrap();
+    h.state_mut().set_scene(DemoScene::Gltf(broken));
+    h.run_steps(2);
+    assert!(
+        h.state()
+            .log
+            .iter()
+            .any(|l| l.message.contains("broken.glb") && l.message.contains("default cube")),
         "{:?}",
         h.state().log
     );
