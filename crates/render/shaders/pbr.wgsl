@@ -22,6 +22,10 @@ struct PbrMaterial {
     uv_transforms: array<vec4<f32>, 10>,
 }
 
+// 1: textures, emission and the mask are read; 0: the constant GGX reference, whose pipeline
+// then compiles none of that (gpu_data.rs Specialisation::pbr_textured).
+override PBR_TEXTURED: u32 = 1u;
+
 // Texture indices (gpu_data.rs PBR_TEXTURE_NAMES).
 const TEX_BASE_COLOR: u32 = 0u;
 const TEX_METALLIC_ROUGHNESS: u32 = 1u;
@@ -120,7 +124,35 @@ fn ggx_environment(m: Ggx, v: vec3<f32>, f: TangentFrame) -> vec3<f32> {
     return vec3<f32>(sanitize(value.r), sanitize(value.g), sanitize(value.b));
 }
 
+// The constant GGX reference: the material's factors, shaded in the fragment's tangent frame.
+fn shade_constant(in: VertexOut) -> Shaded {
+    let m = Ggx(material.base_color.rgb, material.metallic, material.roughness);
+    let f = tangent_frame(in.world_normal, in.world_tangent.xyz, in.world_tangent.w);
+    var s: Shaded;
+    s.view = to_tangent(f, view_direction(in.world_position));
+    s.uv_lod = vec3<f32>(in.uv, 0.0);
+    for (var i = 0u; i < min(frame.light_count, MAX_LIGHTS); i++) {
+        let inc = incoming(lights.items[i], in.world_position);
+        let l = to_tangent(f, inc.direction);
+        if i == 0u {
+            s.light0 = l;
+        }
+        s.radiance += ggx(m, l, s.view) * inc.radiance;
+    }
+    if ENVIRONMENT != ENV_NONE {
+        s.radiance += ggx_environment(m, s.view, f);
+    }
+    return s;
+}
+
 fn shade(in: VertexOut) -> Shaded {
+    if PBR_TEXTURED == 0u {
+        return shade_constant(in);
+    }
+    return shade_textured(in);
+}
+
+fn shade_textured(in: VertexOut) -> Shaded {
     // Derivatives first, in uniform control flow: mesh uv units a pixel spans.
     let footprint = max(length(dpdx(in.uv)), length(dpdy(in.uv)));
     // Textures take glTF's uv (v down); meshes carry v up (mesh.rs).

@@ -265,6 +265,9 @@ pub struct Specialisation {
     /// `FACTOR_SPACE`, `CLUSTERED`, `QUANTISED` and `COLOR_BASIS` (factorised program), in
     /// [`Self::FACTORS`] order.
     pub factors: Option<[u32; 4]>,
+    /// `PBR_TEXTURED` (PBR program): 1 for a textured, emissive or masked material, 0 for the
+    /// constant GGX reference (whose pipeline then compiles no texture code).
+    pub pbr_textured: Option<u32>,
 }
 
 impl Specialisation {
@@ -281,6 +284,8 @@ impl Specialisation {
     /// Override names of the factorised program, in `factors` order.
     pub const FACTORS: [&'static str; 4] =
         ["FACTOR_SPACE", "CLUSTERED", "QUANTISED", "COLOR_BASIS"];
+    /// Override name of the PBR program.
+    pub const PBR: &'static str = "PBR_TEXTURED";
 
     /// As wgpu takes them.
     pub fn constants(&self) -> Vec<(&'static str, f64)> {
@@ -294,6 +299,9 @@ impl Specialisation {
         }
         if let Some(f) = self.factors {
             c.extend(Self::FACTORS.iter().zip(f).map(|(n, v)| (*n, v as f64)));
+        }
+        if let Some(t) = self.pbr_textured {
+            c.push((Self::PBR, t as f64));
         }
         c
     }

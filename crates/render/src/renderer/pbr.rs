@@ -194,10 +194,14 @@ impl Renderer {
                 group
             }
         };
+        // The constant reference (no texture, emission or mask) compiles none of their code.
+        let textured =
+            uniform.textured != 0 || uniform.alpha_cutoff >= 0.0 || uniform.emissive != [0.0; 4];
         Some(Binding {
             program: Program::Pbr,
             specialisation: Specialisation {
                 environment: environment_code(environment),
+                pbr_textured: Some(u32::from(textured)),
                 ..common
             },
             bind_group,

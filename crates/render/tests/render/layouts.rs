@@ -412,7 +412,13 @@ fn each_program_declares_the_overrides_the_renderer_sets() {
             ..sampling
         })
     );
-    assert_eq!(names(Program::Pbr), expected(Specialisation::default()));
+    assert_eq!(
+        names(Program::Pbr),
+        expected(Specialisation {
+            pbr_textured: Some(0),
+            ..Default::default()
+        })
+    );
     for program in [Program::Fallback, Program::Background, Program::Resolve] {
         assert_eq!(names(program), expected(Specialisation::default()));
     }
