@@ -325,7 +325,8 @@ pub struct RenderOptions {
     pub exposure: f32,
     /// MSAA samples (1 or 4).
     pub msaa_samples: u32,
-    /// GPU memory for resident light slices, bytes.
+    /// GPU memory for resident light slices, bytes: the scene's, shared by its image BTFs
+    /// (`btf_core::residency::share_budget`).
     pub slice_budget_bytes: u64,
 }
 

@@ -159,13 +159,9 @@ fn the_panels_exist_and_the_inspector_weights_sum_to_one() {
     h.get_by_label_contains("light weights (sum 1.0000)");
 }
 
-/// In the window the renderer draws on the window's own device (here a headless one standing in
-/// for eframe's) into a texture that egui shows as a native texture, and that image is the one
-/// a headless screenshot of the same settings gives.
-#[test]
-fn the_window_draws_on_its_own_device_what_a_screenshot_shows() {
+/// A headless device standing in for eframe's, and the render state egui paints with on it.
+fn window_device() -> (render::GpuContext, eframe::egui_wgpu::RenderState) {
     use eframe::egui_wgpu;
-    let tmp = tempfile::tempdir().unwrap();
     let ctx = render::GpuContext::headless().unwrap();
     let format = wgpu::TextureFormat::Rgba8Unorm;
     let state = egui_wgpu::RenderState {
@@ -181,6 +177,16 @@ fn the_window_draws_on_its_own_device_what_a_screenshot_shows() {
             Default::default(),
         ))),
     };
+    (ctx, state)
+}
+
+/// In the window the renderer draws on the window's own device (here a headless one standing in
+/// for eframe's) into a texture that egui shows as a native texture, and that image is the one
+/// a headless screenshot of the same settings gives.
+#[test]
+fn the_window_draws_on_its_own_device_what_a_screenshot_shows() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (ctx, state) = window_device();
     let app = ViewerApp::in_window(
         ViewerSettings::default(),
         library(tmp.path()),
@@ -259,23 +265,8 @@ fn quad_buffer() -> (String, usize) {
 /// in the window converges to what a headless screenshot of it shows.
 #[test]
 fn the_showroom_draws_in_the_window_as_in_a_screenshot() {
-    use eframe::egui_wgpu;
     let tmp = tempfile::tempdir().unwrap();
-    let ctx = render::GpuContext::headless().unwrap();
-    let format = wgpu::TextureFormat::Rgba8Unorm;
-    let state = egui_wgpu::RenderState {
-        adapter: ctx.adapter.clone(),
-        available_adapters: vec![ctx.adapter.clone()],
-        instance: wgpu::Instance::default(),
-        device: ctx.device.clone(),
-        queue: ctx.queue.clone(),
-        target_format: format,
-        renderer: std::sync::Arc::new(egui::mutex::RwLock::new(egui_wgpu::Renderer::new(
-            &ctx.device,
-            format,
-            Default::default(),
-        ))),
-    };
+    let (ctx, state) = window_device();
     let mut settings = ViewerSettings::default();
     settings.open_scene(DemoScene::Showroom);
     settings.environment.choice = viewer::settings::EnvironmentChoice::None;
