@@ -797,6 +797,20 @@ impl Reader<'_> {
     }
 
     fn decode(&self, image: &gltf::Image) -> Result<(u32, u32, Vec<[u8; 4]>), String> {
+        // gltf 1.4's `Image::source` unwraps these unchecked (found by `fuzz/`, input kept in
+        // `fuzz/regressions/gltf/`).
+        let json = self.doc.as_json().images.get(image.index());
+        match json.map(|j| {
+            (
+                j.buffer_view.is_some(),
+                j.uri.is_some(),
+                j.mime_type.is_some(),
+            )
+        }) {
+            Some((false, false, _)) => return Err("it has neither a uri nor a buffer view".into()),
+            Some((true, _, false)) => return Err("its buffer view has no mimeType".into()),
+            _ => {}
+        }
         let bytes = match image.source() {
             gltf::image::Source::View { view, .. } => {
                 let buffer = self

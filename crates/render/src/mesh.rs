@@ -563,6 +563,13 @@ pub(crate) fn check_accessor_references(bytes: &[u8]) -> Result<(), MeshProblem>
                 });
             }
             let accessor = &accessor_list[i as usize];
+            // gltf 1.4's reader computes `count - 1` unchecked (an overflow panic in debug
+            // builds; found by `fuzz/`): glTF requires at least one element.
+            if accessor["count"].as_u64() == Some(0) {
+                return Err(MeshProblem::Parse(format!(
+                    "attribute {name}'s accessor {i} has count 0 (glTF requires at least 1)"
+                )));
+            }
             if let Some((types, components)) = expected_type(name) {
                 let ty = accessor["type"].as_str().unwrap_or("");
                 let component = accessor["componentType"].as_u64().unwrap_or(0);
