@@ -194,6 +194,20 @@ impl TextureImage {
         }
     }
 
+    /// Whether the levels are what [`TextureImage::new`] makes: every half-size level down to
+    /// 1 x 1 (or level 0 alone), each of its size's texels (what a GPU upload needs).
+    pub fn is_whole(&self) -> bool {
+        let full = 32 - self.width.max(self.height).leading_zeros() as usize;
+        let count_ok = self.levels.len() == full || self.levels.len() == 1;
+        count_ok
+            && self.width > 0
+            && self.height > 0
+            && self.levels.iter().enumerate().all(|(k, l)| {
+                let (w, h) = self.level_size(k);
+                l.len() as u64 == w as u64 * h as u64
+            })
+    }
+
     /// Level `level`'s size.
     pub fn level_size(&self, level: usize) -> (u32, u32) {
         ((self.width >> level).max(1), (self.height >> level).max(1))
@@ -202,7 +216,13 @@ impl TextureImage {
     /// A texel's value (linear: sRGB decoded as a `*UnormSrgb` format decodes it).
     fn texel(&self, level: usize, x: u32, y: u32) -> Vec4 {
         let (w, _) = self.level_size(level);
-        let c = self.levels[level][(y * w + x) as usize];
+        // The fields are public: a level shorter than its size reads as transparent black.
+        let c = self
+            .levels
+            .get(level)
+            .and_then(|l| l.get((y * w + x) as usize))
+            .copied()
+            .unwrap_or([0; 4]);
         let table = srgb8_to_linear_table();
         let f = |k: usize| {
             if self.srgb && k < 3 {
@@ -223,7 +243,7 @@ impl TextureImage {
         // Beyond a million tiles f32 has no fraction of a texel left: bounded, no inf - inf.
         let bounded = |x: f32| finite_or_zero(x).clamp(-1.0e6, 1.0e6);
         let uv = Vec2::new(bounded(uv.x), bounded(uv.y));
-        let last = (self.levels.len() - 1) as f32;
+        let last = self.levels.len().saturating_sub(1) as f32;
         let lod = finite_or_zero(lod);
         let filter = if lod <= 0.0 { sampler.mag } else { sampler.min };
         let lod = match sampler.mip {
@@ -593,5 +613,23 @@ mod tests {
             );
         }
         assert_eq!(lod(0.25, 1.0, &t), 0.0);
+        // Levels built by hand with too few texels, or none: black, not a panic.
+        let broken = TextureImage {
+            levels: vec![vec![[9; 4]]],
+            ..t.clone()
+        };
+        assert!(
+            broken
+                .sample(&SamplerSpec::default(), Vec2::splat(0.7), 0.0)
+                .is_finite()
+        );
+        let empty = TextureImage {
+            levels: Vec::new(),
+            ..t
+        };
+        assert_eq!(
+            empty.sample(&SamplerSpec::default(), Vec2::ZERO, 3.0),
+            Vec4::ZERO
+        );
     }
 }

@@ -162,17 +162,18 @@ impl Renderer {
         common: Specialisation,
     ) -> Option<Binding> {
         let limit = self.ctx.device.limits().max_texture_dimension_2d;
-        let too_large = textures(pbr)
+        let unusable = textures(pbr)
             .into_iter()
             .flatten()
-            .find(|t| t.image.width.max(t.image.height) > limit);
-        if let Some(t) = too_large {
-            self.log(Note::MaterialMissing {
-                why: format!(
-                    "a {} x {} texture, over this device's {limit} texels a side",
-                    t.image.width, t.image.height
-                ),
-            });
+            .find(|t| t.image.width.max(t.image.height) > limit || !t.image.is_whole());
+        if let Some(t) = unusable {
+            let (w, h) = (t.image.width, t.image.height);
+            let why = if t.image.is_whole() {
+                format!("a {w} x {h} texture, over this device's {limit} texels a side")
+            } else {
+                format!("a {w} x {h} texture whose levels do not hold its texels")
+            };
+            self.log(Note::MaterialMissing { why });
             return None;
         }
         self.object_slot(index);
